@@ -1,0 +1,62 @@
+cmake_minimum_required(VERSION 3.25)
+project(hgg VERSION 0.1.0 LANGUAGES CXX)
+
+# Release with -O3 unless the caller chose otherwise: the growing grids are compute-bound.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+option(HGG_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
+option(HGG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(HGG_BUILD_TESTS "Build the GoogleTest suite" ON)
+
+if(HGG_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(HGG_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+add_compile_options(-Wall -Wextra -Wpedantic)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_library(hgg
+  src/skeleton.cpp
+  src/topologies.cpp
+  src/text_parsing.cpp
+  src/io_topology.cpp
+  src/io_msr.cpp
+  src/io_utkinect.cpp
+  src/io_florence.cpp
+  src/io_generic.cpp
+  src/io_arrays.cpp
+  src/io_registry.cpp
+  src/dataset.cpp
+  src/preprocess.cpp
+)
+target_include_directories(hgg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)
+
+# The CLI is a library too, so tests can run every subcommand in-process.
+add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp tools/cli_preprocess.cpp)
+target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
+target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)
+target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+
+add_executable(hgg_tool tools/main.cpp)
+set_target_properties(hgg_tool PROPERTIES OUTPUT_NAME hgg)
+target_link_libraries(hgg_tool PRIVATE hgg_cli)
+
+if(HGG_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,86 @@
+// Reading and writing datasets, topologies and arrays. The only part of the library that touches
+// files; algorithms take and return arrays.
+#pragma once
+
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "hgg/dataset.h"
+#include "hgg/skeleton.h"
+
+namespace hgg {
+
+// Bad input data. what() reads "FILE:LINE: message" (or "FILE: message" when no line applies).
+class DataError : public std::runtime_error {
+ public:
+  DataError(std::string file, int line, const std::string& message);
+  const std::string& file() const { return file_; }
+  int line() const { return line_; }  // 1-based; 0 when the problem is not on one line
+
+ private:
+  std::string file_;
+  int line_;
+};
+
+// Built-in topologies of the supported datasets (PROTOCOLS.md §4).
+Topology msr_topology();          // real-world coordinates, metres
+Topology msr_screen_topology();   // screen variant: pixels and depth units, not metric
+Topology utkinect_topology();
+Topology florence_topology();     // millimetres in the file, metres after loading
+
+// Topology as JSON (the generic format's topology file; docs/DATA_FORMAT.md). Joint references
+// in the file are joint names.
+Topology read_topology(const std::filesystem::path& file);
+void write_topology(const Topology& topology, const std::filesystem::path& file);
+
+// Dataset readers. Each reads raw files, converts to metres, cleans (CleanParams defaults) and
+// records everything it dropped or found unusual in Dataset::drops.
+enum class MsrVariant { real_world, screen };
+Dataset read_msr(const std::filesystem::path& dir, MsrVariant variant = MsrVariant::real_world,
+                 const CleanParams& clean = {});
+// The sequence names of meta/files_used_in_cvpr12_paper.txt under an MSR directory.
+std::vector<std::string> read_msr_cvpr12_list(const std::filesystem::path& dir);
+
+// `label_file` is a file name inside `dir` or a path: "actionLabel.txt" (the original, default)
+// or "actionLabel_modified.txt" (the corrected copy).
+Dataset read_utkinect(const std::filesystem::path& dir,
+                      const std::string& label_file = "actionLabel.txt",
+                      const CleanParams& clean = {});
+
+// `dir` holds Florence_dataset_WorldCoordinates*.txt, or `dir` is that file itself.
+Dataset read_florence(const std::filesystem::path& dir, const CleanParams& clean = {});
+
+// Generic format: a directory with topology.json, manifest.csv, optional classes.txt, and one
+// text file per sequence (docs/DATA_FORMAT.md).
+Dataset read_generic(const std::filesystem::path& dir, const CleanParams& clean = {});
+// Writes `dataset` in the generic format into `dir`, which must not exist or be empty.
+// Coordinates are written in metres with round-trip precision, so read_generic gives back the
+// same sequences. Writes into a temporary directory first: a failure leaves nothing behind.
+void write_generic(const Dataset& dataset, const std::filesystem::path& dir);
+
+// Loads a dataset by name: "msr", "msr-screen", "utkinect", "florence" or "generic".
+// `root` is either the dataset's own directory or a directory holding the standard sub-folders
+// (msr_action3d, utkinect, florence3d). `option` is the UTKinect label file (else ignored).
+Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
+                     const std::string& option = "");
+// The directory load_dataset will read for `name` under `root`.
+std::filesystem::path dataset_directory(const std::string& name, const std::filesystem::path& root);
+std::vector<std::string> dataset_names();
+
+// Arrays for people to look at. Row-major doubles.
+// .npy: NumPy format 1.0, little-endian float64, C order.
+void write_npy(const std::filesystem::path& file, const double* data, std::size_t rows,
+               std::size_t cols);
+struct NpyArray {
+  std::vector<double> data;
+  std::size_t rows = 0, cols = 0;
+};
+NpyArray read_npy(const std::filesystem::path& file);
+
+// Writes `content` to `file` through a temporary file in the same directory and a rename, so a
+// failed write never leaves a partial file or destroys an existing one.
+void write_file_atomically(const std::filesystem::path& file, const std::string& content);
+
+}  // namespace hgg

@@ -1,0 +1,145 @@
+// Label-free preprocessing (ALGORITHM.md §2). Each step is a function on arrays; `Preprocessor`
+// chains them and holds the statistics learned from training data.
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include "hgg/skeleton.h"
+
+namespace hgg {
+
+// ---- Ego-centred frame (eqs 1-5) ------------------------------------------------------------
+
+struct EgoParams {
+  // Frames whose hip width or stomach-to-hip-line distance (metres) is below this are
+  // degenerate: their axes are undefined and the frame is dropped.
+  double epsilon = 1e-3;
+};
+
+// Result of an ego transform: the kept frames, and for each kept row its row in the input.
+struct EgoResult {
+  Frames frames;
+  std::vector<int> kept_rows;
+  int dropped = 0;
+};
+
+// Requires: frames.cols() == topology.feature_count(); validate_topology passes.
+// Ensures: every kept frame is expressed in its own ego frame: origin at the stomach J1,
+// y_E along the hip line towards the right hip, z_E from the hip line towards the stomach
+// (or, with topology.ego_up set, along stomach -> up joint orthogonalised against the hip
+// line), x_E = y_E x z_E. The rotation is proper.
+EgoResult to_ego_frame(const Frames& frames, const Topology& topology, const EgoParams& params = {});
+
+// Statistics of the ego construction over some frames, to judge degeneracy (docs).
+struct EgoDiagnostics {
+  std::size_t frames = 0;
+  // Length of the vector z_E is normalised from (J1 - Jn, or the orthogonalised J1 -> J_up).
+  double median_up_offset = 0, p5_up_offset = 0, min_up_offset = 0;
+  double median_hip_width = 0;                                      // ||J3 - J2||
+  double median_axis_jitter_deg = 0, p95_axis_jitter_deg = 0;        // angle of z_E, frame to frame
+  // Angle between z_E and the sensor's vertical axis (+y in all supported datasets): a z_E
+  // dominated by depth noise would stray far from it.
+  double median_tilt_deg = 0, p95_tilt_deg = 0;
+  std::size_t degenerate = 0;                                       // frames below epsilon
+};
+EgoDiagnostics ego_diagnostics(const std::vector<const Frames*>& sequences,
+                               const Topology& topology, const EgoParams& params = {});
+
+// ---- Link scaling (eq 6) ---------------------------------------------------------------------
+
+// Mean length of each bone over all frames of the given sequences, indexed by child joint
+// (entry of the root is 0). Requires at least one frame.
+std::vector<double> mean_bone_lengths(const std::vector<const Frames*>& sequences,
+                                      const Topology& topology);
+
+// Requires: lengths.size() == joint_count. Ensures: walking the bone tree from the root, every
+// bone has length lengths[child] and its original direction; each subtree moves with its bone.
+// The root stays where it is. A zero-length bone keeps zero length (no direction to keep).
+Frames scale_links(const Frames& frames, const Topology& topology,
+                   const std::vector<double>& lengths);
+
+// ---- Attention (label-free) ------------------------------------------------------------------
+
+enum class AttentionMode { none, part, mask };
+const char* attention_mode_name(AttentionMode mode);
+AttentionMode parse_attention_mode(const std::string& text);  // throws std::invalid_argument
+
+// Movement of each body part: sum over time and the part's joints of ||p_j(t) - p_j(t-1)||.
+std::array<double, kBodyPartCount> part_movement(const Frames& frames, const Topology& topology);
+// The most-moving part (ties: the lower BodyPart value).
+BodyPart most_moving_part(const Frames& frames, const Topology& topology);
+
+// none: frames unchanged. part: only the joints of the most-moving part (3|P| columns, in the
+// part's joint order). mask: all joints, every joint outside the most-moving part held at its
+// first-frame position. Requires for `part` that all parts have the same number of joints, so
+// sequences that attend to different parts give vectors of one dimension.
+Frames apply_attention(const Frames& frames, const Topology& topology, AttentionMode mode,
+                       BodyPart* chosen = nullptr);
+
+// ---- Dynamics --------------------------------------------------------------------------------
+
+// order 0: [p]; 1: [p, g_v v]; 2: [p, g_v v, g_a a] with v_t = p_t - p_{t-1} (v_0 = 0) and
+// a_t = v_t - v_{t-1} (a_0 = a_1 = 0). Requires 0 <= order <= 2.
+Frames add_dynamics(const Frames& positions, int order, double velocity_gain,
+                    double acceleration_gain);
+
+// ---- The chain -------------------------------------------------------------------------------
+
+struct PreprocessParams {
+  bool ego = true;                            // ego-centred frame (eqs 1-5)
+  EgoParams ego_params;
+  bool scale = true;                          // link scaling (eq 6), lengths learned by fit
+  AttentionMode attention = AttentionMode::none;
+  int dynamics_order = 0;                     // 0, 1 or 2
+  double velocity_gain = 10.0;                // metres per frame are ~10x smaller than poses
+  double acceleration_gain = 10.0;
+  bool standardise = false;                   // per-feature z-score with training statistics
+};
+// Throws std::invalid_argument naming the offending field.
+void validate(const PreprocessParams& params);
+
+// What fit learns from training data; stored in a model so prediction repeats it exactly.
+struct PreprocessStats {
+  std::vector<double> bone_lengths;   // per child joint, metres (empty when scaling is off)
+  std::vector<double> feature_mean;   // per output feature (empty when standardise is off)
+  std::vector<double> feature_scale;  // 1/std per output feature
+  bool operator==(const PreprocessStats&) const = default;
+};
+
+// The result of preprocessing one sequence.
+struct Preprocessed {
+  Frames features;            // one row per kept frame
+  std::vector<int> kept_rows; // row of the input each output row came from
+  BodyPart attended = BodyPart::torso;  // meaningful for part/mask attention
+};
+
+class Preprocessor {
+ public:
+  Preprocessor(Topology topology, PreprocessParams params);
+  Preprocessor(Topology topology, PreprocessParams params, PreprocessStats stats);
+
+  // Learns bone lengths and standardisation statistics from training sequences only.
+  // Requires: at least one sequence with at least one frame that survives the ego step.
+  void fit(const std::vector<const Frames*>& training);
+  bool fitted() const { return fitted_; }
+
+  // Requires: fitted() (or constructed with stats). Never looks at a label.
+  Preprocessed transform(const Frames& frames) const;
+
+  // Dimension of every feature row transform produces.
+  int feature_count() const;
+  const PreprocessStats& stats() const { return stats_; }
+  const PreprocessParams& params() const { return params_; }
+  const Topology& topology() const { return topology_; }
+
+ private:
+  Preprocessed geometric(const Frames& frames) const;  // everything but standardisation
+  Topology topology_;
+  PreprocessParams params_;
+  PreprocessStats stats_;
+  bool fitted_ = false;
+};
+
+}  // namespace hgg

@@ -1,0 +1,6 @@
+#!/usr/bin/env bash
+# Installs dependencies, builds, and runs the whole test suite. Exit status is ctest's.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/build.sh
+ctest --test-dir build --output-on-failure --parallel "$(nproc)"

@@ -1,0 +1,87 @@
+#include <fmt/format.h>
+
+#include <cstring>
+#include <fstream>
+#include <random>
+
+#include "hgg/io.h"
+#include "text_parsing.h"
+
+namespace hgg {
+namespace fs = std::filesystem;
+
+void write_file_atomically(const fs::path& file, const std::string& content) {
+  const fs::path parent = file.has_parent_path() ? file.parent_path() : fs::path(".");
+  if (!fs::is_directory(parent))
+    throw DataError(file.string(), 0,
+                    fmt::format("cannot write: directory {} does not exist", parent.string()));
+  if (fs::is_directory(file)) throw DataError(file.string(), 0, "cannot write: is a directory");
+  std::random_device rd;
+  const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw DataError(file.string(), 0, "cannot write: temporary file cannot be created");
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    out.flush();
+    if (!out) {
+      out.close();
+      std::error_code ec;
+      fs::remove(tmp, ec);
+      throw DataError(file.string(), 0, "write failed (disk full?); nothing was changed");
+    }
+  }
+  std::error_code ec;
+  fs::rename(tmp, file, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    throw DataError(file.string(), 0, fmt::format("cannot replace: {}", ec.message()));
+  }
+}
+
+void write_npy(const fs::path& file, const double* data, std::size_t rows, std::size_t cols) {
+  std::string header =
+      fmt::format("{{'descr': '<f8', 'fortran_order': False, 'shape': ({}, {}), }}", rows, cols);
+  // Magic (6) + version (2) + header length (2) + header + '\n', padded to a multiple of 64.
+  const std::size_t unpadded = 10 + header.size() + 1;
+  header.append((64 - unpadded % 64) % 64, ' ');
+  header += '\n';
+  std::string out("\x93NUMPY\x01\x00", 8);
+  const auto len = static_cast<std::uint16_t>(header.size());
+  out += static_cast<char>(len & 0xff);
+  out += static_cast<char>(len >> 8);
+  out += header;
+  const std::size_t bytes = rows * cols * sizeof(double);
+  const std::size_t at = out.size();
+  out.resize(at + bytes);
+  if (bytes) std::memcpy(out.data() + at, data, bytes);  // x86-64 and aarch64 are little-endian
+  write_file_atomically(file, out);
+}
+
+NpyArray read_npy(const fs::path& file) {
+  const std::string name = file.string();
+  const std::string bytes = detail::read_text_file(file);
+  if (bytes.size() < 10 || bytes.compare(0, 6, "\x93NUMPY") != 0)
+    throw DataError(name, 0, "not a .npy file (bad magic)");
+  if (bytes[6] != 1) throw DataError(name, 0, "only .npy format version 1 is supported");
+  const std::size_t len = static_cast<unsigned char>(bytes[8]) |
+                          (static_cast<std::size_t>(static_cast<unsigned char>(bytes[9])) << 8);
+  if (bytes.size() < 10 + len) throw DataError(name, 0, "truncated .npy header");
+  const std::string header = bytes.substr(10, len);
+  if (header.find("'<f8'") == std::string::npos)
+    throw DataError(name, 0, "only little-endian float64 arrays are supported");
+  if (header.find("'fortran_order': False") == std::string::npos)
+    throw DataError(name, 0, "only C-order arrays are supported");
+  NpyArray a;
+  auto lp = header.find('('), rp = header.find(')');
+  if (lp == std::string::npos || rp == std::string::npos) throw DataError(name, 0, "no shape in header");
+  if (std::sscanf(header.c_str() + lp, "(%zu, %zu)", &a.rows, &a.cols) != 2)
+    throw DataError(name, 0, "only 2-D arrays are supported");
+  const std::size_t n = a.rows * a.cols;
+  if (bytes.size() != 10 + len + n * sizeof(double))
+    throw DataError(name, 0, fmt::format("size does not match shape ({}, {})", a.rows, a.cols));
+  a.data.resize(n);
+  if (n) std::memcpy(a.data.data(), bytes.data() + 10 + len, n * sizeof(double));
+  return a;
+}
+
+}  // namespace hgg

@@ -1,0 +1,238 @@
+// The generic dataset format (docs/DATA_FORMAT.md): topology.json, manifest.csv, classes.txt,
+// one text file per sequence with one frame (J x 3 numbers) per line.
+#include <fmt/format.h>
+
+#include <fstream>
+#include <map>
+#include <random>
+#include <set>
+
+#include "hgg/io.h"
+#include "text_parsing.h"
+
+namespace hgg {
+namespace fs = std::filesystem;
+
+std::string topology_json(const Topology& t);  // io_topology.cpp
+
+namespace {
+
+// One CSV line (RFC 4180 quoting, no embedded newlines).
+std::vector<std::string> split_csv(std::string_view line, const std::string& file, int line_no) {
+  std::vector<std::string> out;
+  std::string field;
+  bool quoted = false, was_quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        field += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        field += c;
+      }
+    } else if (c == '"' && detail::trim(field).empty()) {
+      quoted = was_quoted = true;
+      field.clear();
+    } else if (c == ',') {
+      out.push_back(was_quoted ? field : std::string(detail::trim(field)));
+      field.clear();
+      was_quoted = false;
+    } else {
+      field += c;
+    }
+  }
+  if (quoted) throw DataError(file, line_no, "unterminated quoted field");
+  out.push_back(was_quoted ? field : std::string(detail::trim(field)));
+  return out;
+}
+
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"") == std::string::npos && detail::trim(s) == s) return s;
+  std::string q = "\"";
+  for (char c : s) q += (c == '"') ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string safe_file_stem(const std::string& id) {
+  std::string out;
+  for (char c : id) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.') ? c : '_';
+  if (out.empty() || out[0] == '.') out = "_" + out;
+  return out;
+}
+
+}  // namespace
+
+Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
+  if (!fs::is_directory(dir)) throw DataError(dir.string(), 0, "generic dataset directory does not exist");
+  Dataset d;
+  d.name = "generic";
+  d.topology = read_topology(dir / "topology.json");
+  const int joints = d.topology.joint_count();
+
+  std::map<std::string, int> class_index;
+  const fs::path classes_file = dir / "classes.txt";
+  const bool fixed_classes = fs::exists(classes_file);
+  if (fixed_classes) {
+    const std::string text = detail::read_text_file(classes_file);
+    detail::LineCursor cursor(text);
+    std::string_view line;
+    while (cursor.next(line)) {
+      std::string c(detail::trim(line));
+      if (c.empty()) continue;
+      if (!class_index.emplace(c, static_cast<int>(d.class_names.size())).second)
+        throw DataError(classes_file.string(), cursor.line_number(),
+                        fmt::format("class '{}' is listed twice", c));
+      d.class_names.push_back(c);
+    }
+    if (d.class_names.empty()) throw DataError(classes_file.string(), 0, "no classes listed");
+  }
+
+  const fs::path manifest = dir / "manifest.csv";
+  const std::string mname = manifest.string();
+  const std::string text = detail::read_text_file(manifest);
+  detail::LineCursor cursor(text);
+  std::string_view line;
+  std::map<std::string, int> column;
+  bool have_header = false;
+  std::set<std::string> ids;
+  std::map<fs::path, detail::NumericTable> tables;  // a file may hold several sequences
+  while (cursor.next(line)) {
+    if (detail::is_blank(line) || detail::trim(line).front() == '#') continue;
+    auto fields = split_csv(line, mname, cursor.line_number());
+    if (!have_header) {
+      for (std::size_t i = 0; i < fields.size(); ++i) {
+        static const std::set<std::string> known{"id",         "file",  "label", "subject",
+                                                 "repetition", "start", "end"};
+        if (!known.count(fields[i]))
+          throw DataError(mname, cursor.line_number(),
+                          fmt::format("unknown column '{}' (columns: id, file, label, subject, "
+                                      "repetition, start, end)",
+                                      fields[i]));
+        column[fields[i]] = static_cast<int>(i);
+      }
+      for (const char* need : {"id", "file", "label", "subject"})
+        if (!column.count(need))
+          throw DataError(mname, cursor.line_number(),
+                          fmt::format("the header has no '{}' column", need));
+      if (column.count("start") != column.count("end"))
+        throw DataError(mname, cursor.line_number(), "'start' and 'end' go together");
+      have_header = true;
+      continue;
+    }
+    const int ln = cursor.line_number();
+    if (fields.size() != column.size())
+      throw DataError(mname, ln,
+                      fmt::format("{} fields, the header has {}", fields.size(), column.size()));
+    auto get = [&](const char* key) { return fields[column.at(key)]; };
+    auto integer = [&](const char* key) {
+      return static_cast<int>(detail::parse_integer(get(key), mname, ln));
+    };
+    Sequence s;
+    s.id = get("id");
+    if (s.id.empty()) throw DataError(mname, ln, "empty id");
+    if (!ids.insert(s.id).second) throw DataError(mname, ln, fmt::format("id '{}' appears twice", s.id));
+    const std::string label = get("label");
+    auto it = class_index.find(label);
+    if (it == class_index.end()) {
+      if (fixed_classes)
+        throw DataError(mname, ln, fmt::format("label '{}' is not in classes.txt", label));
+      it = class_index.emplace(label, static_cast<int>(d.class_names.size())).first;
+      d.class_names.push_back(label);
+    }
+    s.label = it->second;
+    s.subject = integer("subject");
+    s.repetition = column.count("repetition") ? integer("repetition") : 1;
+    const fs::path file = dir / get("file");
+    if (!fs::exists(file))
+      throw DataError(mname, ln, fmt::format("file '{}' does not exist", file.string()));
+    auto table_it = tables.find(file);
+    if (table_it == tables.end()) {
+      const std::string data = detail::read_text_file(file);
+      table_it = tables
+                     .emplace(file, detail::parse_numeric_table(
+                                        data, file.string(), 3 * joints,
+                                        fmt::format("x y z of {} joints per frame", joints), ","))
+                     .first;
+    }
+    const auto& table = table_it->second;
+    const int rows = static_cast<int>(table.rows());
+    int start = 0, end = rows - 1;
+    if (column.count("start")) {
+      start = integer("start");
+      end = integer("end");
+      if (start < 0 || end < start || end >= rows)
+        throw DataError(mname, ln,
+                        fmt::format("frames {}..{} are not within the {} frames of {}", start, end,
+                                    rows, file.string()));
+    }
+    s.source = file.string();
+    s.frames.resize(end - start + 1, 3 * joints);
+    for (int r = start; r <= end; ++r) {
+      for (int c = 0; c < 3 * joints; ++c)
+        s.frames(r - start, c) = table.values[static_cast<std::size_t>(r) * 3 * joints + c] *
+                                 d.topology.metres_per_unit;
+      s.source_frames.push_back(r);
+    }
+    ++d.files_read;
+    if (clean_sequence(s, clean, d.drops)) d.sequences.push_back(std::move(s));
+  }
+  if (!have_header) throw DataError(mname, 0, "empty manifest: no header line");
+  // Units are converted on load: the topology of the dataset in memory is in metres.
+  d.topology.units = "m";
+  d.topology.metres_per_unit = 1.0;
+  return d;
+}
+
+void write_generic(const Dataset& dataset, const fs::path& dir) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !(fs::is_directory(dir) && fs::is_empty(dir)))
+    throw DataError(dir.string(), 0, "output exists and is not an empty directory; not overwriting");
+  const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
+  if (!fs::is_directory(parent))
+    throw DataError(dir.string(), 0, fmt::format("parent directory {} does not exist", parent.string()));
+  std::random_device rd;
+  const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", dir.filename().string(), rd());
+  try {
+    fs::create_directories(tmp / "sequences");
+    Topology t = dataset.topology;
+    t.units = "m";
+    t.metres_per_unit = 1.0;
+    auto write = [&](const fs::path& p, const std::string& content) {
+      std::ofstream out(p, std::ios::binary);
+      out << content;
+      out.close();
+      if (!out) throw DataError(p.string(), 0, "write failed (disk full?)");
+    };
+    write(tmp / "topology.json", topology_json(t));
+    std::string classes;
+    for (const auto& c : dataset.class_names) classes += c + "\n";
+    write(tmp / "classes.txt", classes);
+    std::string manifest = "id,file,label,subject,repetition\n";
+    std::set<std::string> used;
+    for (const auto& s : dataset.sequences) {
+      std::string stem = safe_file_stem(s.id);
+      for (int k = 2; !used.insert(stem).second; ++k) stem = fmt::format("{}_{}", safe_file_stem(s.id), k);
+      const std::string rel = "sequences/" + stem + ".txt";
+      fmt::memory_buffer buf;
+      for (Eigen::Index r = 0; r < s.frames.rows(); ++r) {
+        for (Eigen::Index c = 0; c < s.frames.cols(); ++c)
+          fmt::format_to(std::back_inserter(buf), "{}{}", c ? " " : "", s.frames(r, c));
+        buf.push_back('\n');
+      }
+      write(tmp / rel, fmt::to_string(buf));
+      manifest += fmt::format("{},{},{},{},{}\n", csv_field(s.id), rel,
+                              csv_field(dataset.class_names.at(s.label)), s.subject, s.repetition);
+    }
+    write(tmp / "manifest.csv", manifest);
+    if (fs::exists(dir)) fs::remove(dir);  // empty, checked above
+    fs::rename(tmp, dir);
+  } catch (...) {
+    fs::remove_all(tmp, ec);
+    throw;
+  }
+}
+
+}  // namespace hgg

@@ -1,0 +1,66 @@
+// Datasets by name, and where each lives under a data root.
+#include <fmt/format.h>
+
+#include "hgg/io.h"
+
+namespace hgg {
+namespace fs = std::filesystem;
+
+std::vector<std::string> dataset_names() { return {"msr", "msr-screen", "utkinect", "florence", "generic"}; }
+
+namespace {
+struct Layout {
+  const char* subdir;
+  bool (*looks_like)(const fs::path&);
+};
+bool has_msr_files(const fs::path& p) {
+  if (!fs::is_directory(p)) return false;
+  for (const auto& e : fs::directory_iterator(p))
+    if (e.path().filename().string().ends_with("_skeleton3D.txt")) return true;
+  return false;
+}
+bool has_msr_screen(const fs::path& p) {
+  return fs::is_directory(p / "screen_coordinates") ||
+         (fs::is_directory(p) && p.filename() == "screen_coordinates");
+}
+bool has_utkinect(const fs::path& p) {
+  return fs::is_directory(p / "joints") || fs::exists(p / "actionLabel.txt");
+}
+bool has_florence(const fs::path& p) {
+  return fs::exists(p / "Florence_dataset_WorldCoordinates.txt") ||
+         fs::exists(p / "Florence_dataset_WorldCoordinates_reconstructed.txt");
+}
+bool has_generic(const fs::path& p) { return fs::exists(p / "manifest.csv"); }
+
+Layout layout_of(const std::string& name) {
+  if (name == "msr") return {"msr_action3d", has_msr_files};
+  if (name == "msr-screen") return {"msr_action3d", has_msr_screen};
+  if (name == "utkinect") return {"utkinect", has_utkinect};
+  if (name == "florence") return {"florence3d", has_florence};
+  if (name == "generic") return {nullptr, has_generic};
+  throw std::invalid_argument(
+      fmt::format("unknown dataset '{}' (known: msr, msr-screen, utkinect, florence, generic)", name));
+}
+}  // namespace
+
+fs::path dataset_directory(const std::string& name, const fs::path& root) {
+  const Layout layout = layout_of(name);
+  if (layout.looks_like(root)) return root;
+  if (layout.subdir && layout.looks_like(root / layout.subdir)) return root / layout.subdir;
+  if (!fs::exists(root)) throw DataError(root.string(), 0, "data directory does not exist");
+  throw DataError(root.string(), 0,
+                  layout.subdir
+                      ? fmt::format("no {} data here or in {}/", name, (root / layout.subdir).string())
+                      : std::string("no manifest.csv here: not a generic-format dataset"));
+}
+
+Dataset load_dataset(const std::string& name, const fs::path& root, const std::string& option) {
+  const fs::path dir = dataset_directory(name, root);
+  if (name == "msr") return read_msr(dir, MsrVariant::real_world);
+  if (name == "msr-screen") return read_msr(dir, MsrVariant::screen);
+  if (name == "utkinect") return read_utkinect(dir, option.empty() ? "actionLabel.txt" : option);
+  if (name == "florence") return read_florence(dir);
+  return read_generic(dir);
+}
+
+}  // namespace hgg

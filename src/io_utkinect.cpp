@@ -1,0 +1,201 @@
+// UTKinect-Action3D: joints/joints_sXX_eYY.txt (frame number + 20 x 3 per line), segmented into
+// actions by a label file (blocks of "sXX_eYY" and ten "action: start end" lines).
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <map>
+#include <regex>
+
+#include "hgg/io.h"
+#include "text_parsing.h"
+
+namespace hgg {
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::vector<std::string>& utkinect_class_names() {
+  static const std::vector<std::string> names{"walk",  "sitDown", "standUp", "pickUp",
+                                              "carry", "throw",   "push",    "pull",
+                                              "waveHands", "clapHands"};
+  return names;
+}
+
+struct Segment {
+  int label;
+  bool labelled;
+  long start, end;
+  int line;
+};
+struct Recording {
+  int subject, repetition;
+  int line;
+  std::vector<Segment> segments;
+};
+
+std::vector<Recording> parse_labels(const fs::path& file) {
+  const std::string name = file.string();
+  const std::string text = detail::read_text_file(file);
+  const std::regex header(R"(s(\d+)_e(\d+))");
+  std::vector<Recording> recordings;
+  detail::LineCursor cursor(text);
+  std::string_view line;
+  std::vector<std::string_view> fields;
+  const auto& classes = utkinect_class_names();
+  while (cursor.next(line)) {
+    auto t = detail::trim(line);
+    if (t.empty()) continue;
+    std::smatch m;
+    std::string ts(t);
+    if (std::regex_match(ts, m, header)) {
+      recordings.push_back({std::stoi(m[1]), std::stoi(m[2]), cursor.line_number(), {}});
+      continue;
+    }
+    std::size_t colon = t.find(':');
+    if (colon == std::string_view::npos)
+      throw DataError(name, cursor.line_number(),
+                      fmt::format("'{}' is neither a recording name like s01_e01 nor a line "
+                                  "'action: start end'",
+                                  t));
+    if (recordings.empty())
+      throw DataError(name, cursor.line_number(), "action line before any recording name");
+    std::string action(detail::trim(t.substr(0, colon)));
+    auto it = std::find(classes.begin(), classes.end(), action);
+    if (it == classes.end())
+      throw DataError(name, cursor.line_number(), fmt::format("unknown action '{}'", action));
+    detail::split_fields(t.substr(colon + 1), fields);
+    if (fields.size() != 2)
+      throw DataError(name, cursor.line_number(),
+                      fmt::format("{} values after '{}:', expected start and end frame numbers",
+                                  fields.size(), action));
+    Segment seg{static_cast<int>(it - classes.begin()), true, 0, 0, cursor.line_number()};
+    if (fields[0] == "NaN" || fields[1] == "NaN") {
+      seg.labelled = false;
+    } else {
+      seg.start = detail::parse_integer(fields[0], name, cursor.line_number());
+      seg.end = detail::parse_integer(fields[1], name, cursor.line_number());
+      if (seg.end < seg.start)
+        throw DataError(name, cursor.line_number(),
+                        fmt::format("segment ends ({}) before it starts ({})", seg.end, seg.start));
+    }
+    recordings.back().segments.push_back(seg);
+  }
+  if (recordings.empty()) throw DataError(name, 0, "no recordings in the label file");
+  return recordings;
+}
+
+}  // namespace
+
+Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
+                      const CleanParams& clean) {
+  if (!fs::is_directory(dir)) throw DataError(dir.string(), 0, "UTKinect directory does not exist");
+  fs::path labels = label_file.empty() ? fs::path("actionLabel.txt") : fs::path(label_file);
+  if (labels.is_relative() && !fs::exists(labels)) labels = dir / labels;
+  if (!fs::exists(labels) && fs::exists(dir / "joints" / labels.filename()))
+    labels = dir / "joints" / labels.filename();
+  const auto recordings = parse_labels(labels);
+  const fs::path joints_dir = fs::is_directory(dir / "joints") ? dir / "joints" : dir;
+
+  Dataset d;
+  d.name = "utkinect";
+  d.topology = utkinect_topology();
+  d.class_names = utkinect_class_names();
+  const int joints = d.topology.joint_count();
+  const int cols = 1 + 3 * joints;
+  for (const auto& rec : recordings) {
+    const fs::path file =
+        joints_dir / fmt::format("joints_s{:02}_e{:02}.txt", rec.subject, rec.repetition);
+    if (!fs::exists(file))
+      throw DataError(labels.string(), rec.line,
+                      fmt::format("recording s{:02}_e{:02} has no joints file {}", rec.subject,
+                                  rec.repetition, file.string()));
+    const std::string text = detail::read_text_file(file);
+    auto table = detail::parse_numeric_table(text, file.string(), cols,
+                                             "frame number, then x y z of 20 joints");
+    std::vector<long> frame_numbers(table.rows());
+    for (std::size_t r = 0; r < table.rows(); ++r) {
+      double v = table.values[r * cols];
+      if (v != static_cast<double>(static_cast<long>(v)))
+        throw DataError(file.string(), table.line_of_row[r],
+                        fmt::format("frame number {} is not an integer", v));
+      frame_numbers[r] = static_cast<long>(v);
+    }
+    auto present = [&](long fn) {
+      return std::find(frame_numbers.begin(), frame_numbers.end(), fn) != frame_numbers.end();
+    };
+    const std::string rec_name = fmt::format("s{:02}_e{:02}", rec.subject, rec.repetition);
+    for (std::size_t i = 0; i < rec.segments.size(); ++i) {
+      const Segment& seg = rec.segments[i];
+      const std::string id = fmt::format("{}_{}", rec_name, d.class_names[seg.label]);
+      ++d.files_read;
+      if (!seg.labelled) {
+        d.drops.push_back({DropRecord::Kind::sequence_skipped, id, labels.string(),
+                           "unlabelled segment", 0,
+                           fmt::format("line {}: start and end are NaN", seg.line), seg.label});
+        continue;
+      }
+      for (long boundary : {seg.start, seg.end})
+        if (!present(boundary))
+          d.drops.push_back({DropRecord::Kind::note, id, labels.string(),
+                             "label boundary absent from file", 0,
+                             fmt::format("line {}: frame {} is not in {}; range semantics used",
+                                         seg.line, boundary, file.filename().string()),
+                             seg.label});
+      for (std::size_t k = i + 1; k < rec.segments.size(); ++k) {
+        const Segment& other = rec.segments[k];
+        if (!other.labelled) continue;
+        long lo = std::max(seg.start, other.start), hi = std::min(seg.end, other.end);
+        if (lo > hi) continue;
+        long shared_rows = std::count_if(frame_numbers.begin(), frame_numbers.end(),
+                                         [&](long fn) { return fn >= lo && fn <= hi; });
+        const bool boundary_only = (lo == hi);
+        d.drops.push_back(
+            {DropRecord::Kind::note, id, labels.string(),
+             boundary_only ? "segments share a boundary frame" : "overlapping segments", 0,
+             fmt::format("frames {}-{} ({} rows) are also in {}_{}; both keep them", lo, hi,
+                         shared_rows, rec_name, d.class_names[other.label]),
+             seg.label});
+      }
+      Sequence s;
+      s.id = id;
+      s.label = seg.label;
+      s.subject = rec.subject;
+      s.repetition = rec.repetition;
+      s.source = file.string();
+      std::vector<std::size_t> rows;
+      int repeated = 0;
+      std::vector<long> repeated_numbers;
+      for (std::size_t r = 0; r < table.rows(); ++r) {
+        long fn = frame_numbers[r];
+        if (fn < seg.start || fn > seg.end) continue;
+        if (!rows.empty() && std::any_of(rows.begin(), rows.end(), [&](std::size_t q) {
+              return frame_numbers[q] == fn;
+            })) {
+          ++repeated;  // keep the first row of a repeated frame number (ALGORITHM.md §2.1)
+          repeated_numbers.push_back(fn);
+          continue;
+        }
+        rows.push_back(r);
+      }
+      if (repeated > 0) {
+        std::string list;
+        for (long fn : repeated_numbers) list += (list.empty() ? "" : ", ") + std::to_string(fn);
+        d.drops.push_back({DropRecord::Kind::frames_dropped, id, file.string(),
+                           "repeated frame number", repeated,
+                           fmt::format("later rows of frame numbers {} (first row kept)", list),
+                           seg.label});
+      }
+      s.frames.resize(static_cast<Eigen::Index>(rows.size()), 3 * joints);
+      for (std::size_t i2 = 0; i2 < rows.size(); ++i2) {
+        const double* v = &table.values[rows[i2] * cols + 1];
+        for (int c = 0; c < 3 * joints; ++c)
+          s.frames(static_cast<Eigen::Index>(i2), c) = v[c] * d.topology.metres_per_unit;
+        s.source_frames.push_back(static_cast<int>(frame_numbers[rows[i2]]));
+      }
+      if (clean_sequence(s, clean, d.drops)) d.sequences.push_back(std::move(s));
+    }
+  }
+  return d;
+}
+
+}  // namespace hgg

@@ -1,0 +1,356 @@
+#include "hgg/preprocess.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace hgg {
+
+using Vec3 = Eigen::Vector3d;
+
+namespace {
+
+Vec3 joint(const Frames& f, Eigen::Index row, int j) {
+  return Vec3(f(row, 3 * j), f(row, 3 * j + 1), f(row, 3 * j + 2));
+}
+void set_joint(Frames& f, Eigen::Index row, int j, const Vec3& v) {
+  f(row, 3 * j) = v.x();
+  f(row, 3 * j + 1) = v.y();
+  f(row, 3 * j + 2) = v.z();
+}
+void require_skeleton(const Frames& frames, const Topology& t, const char* what) {
+  if (frames.cols() != t.feature_count())
+    throw std::invalid_argument(fmt::format("{}: frames have {} columns, the topology '{}' needs {}",
+                                            what, frames.cols(), t.name, t.feature_count()));
+}
+
+// The ego axes of one frame; false if degenerate.
+struct EgoAxes {
+  Vec3 origin, x, y, z;
+  double up_offset, hip_width;
+};
+bool ego_axes(const Frames& f, Eigen::Index r, const Topology& t, double eps, EgoAxes& a) {
+  const Vec3 j1 = joint(f, r, t.stomach);
+  const Vec3 j2 = joint(f, r, t.left_hip);
+  const Vec3 j3 = joint(f, r, t.right_hip);
+  const Vec3 hip = j3 - j2;
+  a.hip_width = hip.norm();
+  a.up_offset = 0;
+  if (!(a.hip_width >= eps)) return false;
+  const Vec3 n = hip / a.hip_width;  // eq 1: direction of the hip line
+  Vec3 rise;
+  if (t.ego_up < 0 || t.ego_up == t.stomach) {
+    const Vec3 jn = j2 + (j1 - j2).dot(n) * n;  // eqs 1-3: J1 projected onto the hip line
+    rise = j1 - jn;                             // eq 2: z_E along J1 - Jn
+  } else {
+    // Deviation (docs/PREPROCESSING.md): z_E along the part of J1 -> J_up orthogonal to the
+    // hip line, for skeletons whose stomach lies (almost) on the hip line.
+    const Vec3 to_up = joint(f, r, t.ego_up) - j1;
+    rise = to_up - to_up.dot(n) * n;
+  }
+  a.up_offset = rise.norm();
+  if (!(a.up_offset >= eps)) return false;
+  a.origin = j1;
+  a.y = n;  // eq 2 writes (J3 - Jn)/|J3 - Jn|: the same unit vector whenever Jn is not past J3
+  a.z = rise / a.up_offset;
+  a.x = a.y.cross(a.z);  // unit: y and z are orthonormal by construction
+  return true;
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const double pos = p * static_cast<double>(v.size() - 1);
+  const auto lo = static_cast<std::size_t>(std::floor(pos));
+  const std::size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+}  // namespace
+
+EgoResult to_ego_frame(const Frames& frames, const Topology& t, const EgoParams& params) {
+  require_skeleton(frames, t, "ego frame");
+  EgoResult out;
+  out.frames.resize(frames.rows(), frames.cols());
+  Eigen::Index w = 0;
+  EgoAxes a;
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) {
+    if (!ego_axes(frames, r, t, params.epsilon, a)) {
+      ++out.dropped;
+      continue;
+    }
+    for (int j = 0; j < t.joint_count(); ++j) {
+      const Vec3 d = joint(frames, r, j) - a.origin;  // eq 5 with R = [x y z]: p' = R^T (p - J1)
+      set_joint(out.frames, w, j, Vec3(d.dot(a.x), d.dot(a.y), d.dot(a.z)));
+    }
+    out.kept_rows.push_back(static_cast<int>(r));
+    ++w;
+  }
+  out.frames.conservativeResize(w, Eigen::NoChange);
+  return out;
+}
+
+EgoDiagnostics ego_diagnostics(const std::vector<const Frames*>& sequences, const Topology& t,
+                               const EgoParams& params) {
+  EgoDiagnostics d;
+  std::vector<double> offsets, widths, jitter, tilt;
+  for (const Frames* f : sequences) {
+    require_skeleton(*f, t, "ego diagnostics");
+    bool have_previous = false;
+    Vec3 previous_z = Vec3::Zero();
+    for (Eigen::Index r = 0; r < f->rows(); ++r) {
+      EgoAxes a;
+      ++d.frames;
+      const bool ok = ego_axes(*f, r, t, params.epsilon, a);
+      widths.push_back(a.hip_width);
+      offsets.push_back(a.up_offset);
+      if (!ok) {
+        ++d.degenerate;
+        have_previous = false;
+        continue;
+      }
+      if (have_previous)
+        jitter.push_back(std::acos(std::clamp(a.z.dot(previous_z), -1.0, 1.0)) * 180.0 / M_PI);
+      tilt.push_back(std::acos(std::clamp(a.z.y(), -1.0, 1.0)) * 180.0 / M_PI);
+      previous_z = a.z;
+      have_previous = true;
+    }
+  }
+  d.median_up_offset = percentile(offsets, 0.5);
+  d.p5_up_offset = percentile(offsets, 0.05);
+  d.min_up_offset = offsets.empty() ? 0 : *std::min_element(offsets.begin(), offsets.end());
+  d.median_hip_width = percentile(widths, 0.5);
+  d.median_axis_jitter_deg = percentile(jitter, 0.5);
+  d.p95_axis_jitter_deg = percentile(jitter, 0.95);
+  d.median_tilt_deg = percentile(tilt, 0.5);
+  d.p95_tilt_deg = percentile(tilt, 0.95);
+  return d;
+}
+
+std::vector<double> mean_bone_lengths(const std::vector<const Frames*>& sequences,
+                                      const Topology& t) {
+  const BoneTree tree = bone_tree(t);
+  std::vector<double> sum(t.joint_count(), 0.0);
+  std::size_t count = 0;
+  for (const Frames* f : sequences) {
+    require_skeleton(*f, t, "bone lengths");
+    for (Eigen::Index r = 0; r < f->rows(); ++r) {
+      for (int j = 0; j < t.joint_count(); ++j)
+        if (tree.parent[j] >= 0) sum[j] += (joint(*f, r, j) - joint(*f, r, tree.parent[j])).norm();
+      ++count;
+    }
+  }
+  if (count == 0) throw std::invalid_argument("bone lengths: no frames to learn from");
+  for (double& s : sum) s /= static_cast<double>(count);
+  return sum;
+}
+
+Frames scale_links(const Frames& frames, const Topology& t, const std::vector<double>& lengths) {
+  require_skeleton(frames, t, "link scaling");
+  if (static_cast<int>(lengths.size()) != t.joint_count())
+    throw std::invalid_argument(fmt::format("link scaling: {} bone lengths for {} joints",
+                                            lengths.size(), t.joint_count()));
+  const BoneTree tree = bone_tree(t);
+  Frames out(frames.rows(), frames.cols());
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) {
+    for (int j : tree.order) {
+      const int p = tree.parent[j];
+      if (p < 0) {
+        set_joint(out, r, j, joint(frames, r, j));
+        continue;
+      }
+      const Vec3 bone = joint(frames, r, j) - joint(frames, r, p);
+      const double len = bone.norm();
+      // eq 6: J_n = J_parent' + L * N, with N the original bone direction.
+      const Vec3 placed = len > 0 ? Vec3(joint(out, r, p) + bone * (lengths[j] / len))
+                                  : joint(out, r, p);
+      set_joint(out, r, j, placed);
+    }
+  }
+  return out;
+}
+
+const char* attention_mode_name(AttentionMode mode) {
+  switch (mode) {
+    case AttentionMode::none: return "none";
+    case AttentionMode::part: return "part";
+    case AttentionMode::mask: return "mask";
+  }
+  return "?";
+}
+
+AttentionMode parse_attention_mode(const std::string& text) {
+  if (text == "none") return AttentionMode::none;
+  if (text == "part") return AttentionMode::part;
+  if (text == "mask") return AttentionMode::mask;
+  throw std::invalid_argument(fmt::format("attention '{}' is not one of none, part, mask", text));
+}
+
+std::array<double, kBodyPartCount> part_movement(const Frames& frames, const Topology& t) {
+  require_skeleton(frames, t, "part movement");
+  std::array<double, kBodyPartCount> movement{};
+  for (int p = 0; p < kBodyPartCount; ++p)
+    for (Eigen::Index r = 1; r < frames.rows(); ++r)
+      for (int j : t.parts[p]) movement[p] += (joint(frames, r, j) - joint(frames, r - 1, j)).norm();
+  return movement;
+}
+
+BodyPart most_moving_part(const Frames& frames, const Topology& t) {
+  const auto m = part_movement(frames, t);
+  return static_cast<BodyPart>(std::max_element(m.begin(), m.end()) - m.begin());
+}
+
+Frames apply_attention(const Frames& frames, const Topology& t, AttentionMode mode,
+                       BodyPart* chosen) {
+  require_skeleton(frames, t, "attention");
+  if (mode == AttentionMode::none) return frames;
+  const BodyPart part = most_moving_part(frames, t);
+  if (chosen) *chosen = part;
+  const auto& joints = t.parts[static_cast<int>(part)];
+  if (mode == AttentionMode::part) {
+    for (const auto& p : t.parts)
+      if (p.size() != t.parts[0].size())
+        throw std::invalid_argument(fmt::format(
+            "attention 'part' needs body parts of equal size (topology '{}' has {} and {} joints)",
+            t.name, t.parts[0].size(), p.size()));
+    Frames out(frames.rows(), static_cast<Eigen::Index>(3 * joints.size()));
+    for (Eigen::Index r = 0; r < frames.rows(); ++r)
+      for (std::size_t k = 0; k < joints.size(); ++k) set_joint(out, r, static_cast<int>(k), joint(frames, r, joints[k]));
+    return out;
+  }
+  Frames out = frames;
+  std::vector<bool> attended(t.joint_count(), false);
+  for (int j : joints) attended[j] = true;
+  for (Eigen::Index r = 1; r < frames.rows(); ++r)
+    for (int j = 0; j < t.joint_count(); ++j)
+      if (!attended[j]) set_joint(out, r, j, joint(frames, 0, j));
+  return out;
+}
+
+Frames add_dynamics(const Frames& p, int order, double velocity_gain, double acceleration_gain) {
+  if (order < 0 || order > 2)
+    throw std::invalid_argument(fmt::format("dynamics order {} is not 0, 1 or 2", order));
+  const Eigen::Index n = p.rows(), d = p.cols();
+  Frames out = Frames::Zero(n, d * (order + 1));
+  out.leftCols(d) = p;
+  if (order >= 1)
+    for (Eigen::Index t = 1; t < n; ++t)
+      out.block(t, d, 1, d) = velocity_gain * (p.row(t) - p.row(t - 1));
+  if (order >= 2)
+    for (Eigen::Index t = 2; t < n; ++t)
+      out.block(t, 2 * d, 1, d) =
+          acceleration_gain * ((p.row(t) - p.row(t - 1)) - (p.row(t - 1) - p.row(t - 2)));
+  return out;
+}
+
+void validate(const PreprocessParams& p) {
+  if (p.dynamics_order < 0 || p.dynamics_order > 2)
+    throw std::invalid_argument(fmt::format("dynamics_order {} is not 0, 1 or 2", p.dynamics_order));
+  if (!(p.ego_params.epsilon >= 0))
+    throw std::invalid_argument("ego_epsilon must be a non-negative number");
+  if (!std::isfinite(p.velocity_gain) || !std::isfinite(p.acceleration_gain))
+    throw std::invalid_argument("velocity_gain and acceleration_gain must be finite");
+}
+
+Preprocessor::Preprocessor(Topology topology, PreprocessParams params)
+    : topology_(std::move(topology)), params_(params) {
+  validate_topology(topology_);
+  validate(params_);
+}
+
+Preprocessor::Preprocessor(Topology topology, PreprocessParams params, PreprocessStats stats)
+    : Preprocessor(std::move(topology), params) {
+  if (params_.scale && static_cast<int>(stats.bone_lengths.size()) != topology_.joint_count())
+    throw std::invalid_argument("preprocessing statistics: bone lengths do not match the topology");
+  if (params_.standardise && (static_cast<int>(stats.feature_mean.size()) != feature_count() ||
+                              stats.feature_scale.size() != stats.feature_mean.size()))
+    throw std::invalid_argument("preprocessing statistics: standardisation does not match the features");
+  stats_ = std::move(stats);
+  fitted_ = true;
+}
+
+int Preprocessor::feature_count() const {
+  const int joints = params_.attention == AttentionMode::part
+                         ? static_cast<int>(topology_.parts[0].size())
+                         : topology_.joint_count();
+  return 3 * joints * (params_.dynamics_order + 1);
+}
+
+Preprocessed Preprocessor::geometric(const Frames& frames) const {
+  Preprocessed out;
+  Frames positions;
+  if (params_.ego) {
+    EgoResult ego = to_ego_frame(frames, topology_, params_.ego_params);
+    positions = std::move(ego.frames);
+    out.kept_rows = std::move(ego.kept_rows);
+  } else {
+    require_skeleton(frames, topology_, "preprocessing");
+    positions = frames;
+    out.kept_rows.resize(frames.rows());
+    for (Eigen::Index r = 0; r < frames.rows(); ++r) out.kept_rows[r] = static_cast<int>(r);
+  }
+  if (params_.scale && !stats_.bone_lengths.empty())
+    positions = scale_links(positions, topology_, stats_.bone_lengths);
+  if (positions.rows() > 0)
+    positions = apply_attention(positions, topology_, params_.attention, &out.attended);
+  else if (params_.attention == AttentionMode::part)
+    positions.resize(0, static_cast<Eigen::Index>(3 * topology_.parts[0].size()));
+  out.features = add_dynamics(positions, params_.dynamics_order, params_.velocity_gain,
+                              params_.acceleration_gain);
+  return out;
+}
+
+void Preprocessor::fit(const std::vector<const Frames*>& training) {
+  if (training.empty()) throw std::invalid_argument("preprocessing fit: no training sequences");
+  stats_ = PreprocessStats{};
+  if (params_.scale) {
+    // Lengths are measured after the ego step only so that the same frames are used as in
+    // transform; rotation does not change lengths.
+    std::vector<Frames> ego_frames;
+    std::vector<const Frames*> views;
+    ego_frames.reserve(training.size());
+    for (const Frames* f : training)
+      ego_frames.push_back(params_.ego ? to_ego_frame(*f, topology_, params_.ego_params).frames : *f);
+    for (const auto& f : ego_frames) views.push_back(&f);
+    stats_.bone_lengths = mean_bone_lengths(views, topology_);
+  }
+  if (params_.standardise) {
+    const int d = feature_count();
+    Eigen::ArrayXd sum = Eigen::ArrayXd::Zero(d), sq = Eigen::ArrayXd::Zero(d);
+    double n = 0;
+    for (const Frames* f : training) {
+      const Frames feats = geometric(*f).features;
+      for (Eigen::Index r = 0; r < feats.rows(); ++r) {
+        sum += feats.row(r).transpose().array();
+        sq += feats.row(r).transpose().array().square();
+        n += 1;
+      }
+    }
+    if (n == 0) throw std::invalid_argument("preprocessing fit: no frame survived the ego step");
+    const Eigen::ArrayXd mean = sum / n;
+    const Eigen::ArrayXd var = (sq / n - mean.square()).max(0.0);
+    stats_.feature_mean.assign(mean.data(), mean.data() + d);
+    stats_.feature_scale.resize(d);
+    // A constant feature (e.g. the ego origin, always 0) keeps scale 1 instead of dividing by 0.
+    for (int i = 0; i < d; ++i) stats_.feature_scale[i] = var[i] > 1e-24 ? 1.0 / std::sqrt(var[i]) : 1.0;
+  }
+  fitted_ = true;
+}
+
+Preprocessed Preprocessor::transform(const Frames& frames) const {
+  if (!fitted_) throw std::logic_error("Preprocessor::transform before fit");
+  Preprocessed out = geometric(frames);
+  if (params_.standardise) {
+    const Eigen::Map<const Eigen::RowVectorXd> mean(stats_.feature_mean.data(), feature_count());
+    const Eigen::Map<const Eigen::RowVectorXd> scale(stats_.feature_scale.data(), feature_count());
+    for (Eigen::Index r = 0; r < out.features.rows(); ++r)
+      out.features.row(r) = (out.features.row(r) - mean).cwiseProduct(scale);
+  }
+  return out;
+}
+
+}  // namespace hgg

@@ -1,0 +1,13 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+add_executable(hgg_tests
+  test_topology.cpp
+  test_readers.cpp
+  test_bad_input.cpp
+  test_generic.cpp
+  test_preprocess.cpp
+  test_cli.cpp
+)
+target_link_libraries(hgg_tests PRIVATE hgg hgg_cli GTest::gtest GTest::gtest_main)
+target_compile_definitions(hgg_tests PRIVATE HGG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(hgg_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,209 @@
+// Every kind of bad input gets a DataError naming the file (and line) and what is wrong.
+#include <gtest/gtest.h>
+
+#include <fmt/format.h>
+
+#include "hgg/io.h"
+#include "test_support.h"
+
+namespace hgg {
+namespace {
+
+using test::TempDir;
+using test::write_text;
+
+// A valid MSR real-world file: `frames` frames of 20 "x y z c" rows.
+std::string msr_text(int frames) {
+  std::string s;
+  const Frames f = test::msr_pose_sequence(frames, 1);
+  for (int t = 0; t < frames; ++t)
+    for (int j = 0; j < 20; ++j)
+      s += fmt::format("{:.6f} {:.6f} {:.6f} 1.000000\n", f(t, 3 * j), f(t, 3 * j + 1), f(t, 3 * j + 2));
+  return s;
+}
+
+// Runs `load` and checks the error names `file`, `line` (0: any) and contains `needle`.
+template <class F>
+void expect_error(F load, const std::filesystem::path& file, int line, const std::string& needle) {
+  try {
+    load();
+    ADD_FAILURE() << "no error; expected one about " << needle;
+  } catch (const DataError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(file.string()), std::string::npos) << what;
+    if (line > 0) {
+      EXPECT_EQ(e.line(), line) << what;
+      EXPECT_NE(what.find(fmt::format(":{}:", line)), std::string::npos) << what;
+    }
+    EXPECT_NE(what.find(needle), std::string::npos) << what;
+  }
+}
+
+std::string replace_line(std::string text, int line, const std::string& with) {
+  std::size_t pos = 0;
+  for (int i = 1; i < line; ++i) pos = text.find('\n', pos) + 1;
+  const std::size_t end = text.find('\n', pos);
+  return text.replace(pos, end - pos, with);
+}
+
+TEST(BadInput, MsrWrongColumnCount) {
+  TempDir dir;
+  const auto file = dir / "a01_s01_e01_skeleton3D.txt";
+  write_text(file, replace_line(msr_text(3), 27, "0.1 0.2 0.3"));
+  expect_error([&] { read_msr(dir.path()); }, file, 27, "3 columns, expected 4");
+}
+
+TEST(BadInput, MsrNonNumericToken) {
+  TempDir dir;
+  const auto file = dir / "a02_s03_e01_skeleton3D.txt";
+  write_text(file, replace_line(msr_text(3), 5, "0.1 0.2x 0.3 1"));
+  expect_error([&] { read_msr(dir.path()); }, file, 5, "'0.2x' is not a number");
+}
+
+TEST(BadInput, MsrTruncatedFrame) {
+  TempDir dir;
+  const auto file = dir / "a01_s01_e01_skeleton3D.txt";
+  std::string text = msr_text(3);
+  text = text.substr(0, text.size() - 5 * 29);  // drop the last few joint rows (~29 chars each)
+  text = text.substr(0, text.rfind('\n') + 1);
+  write_text(file, text);
+  expect_error([&] { read_msr(dir.path()); }, file, 41, "truncated frame");
+}
+
+TEST(BadInput, MsrEmptyFile) {
+  TempDir dir;
+  const auto file = dir / "a01_s01_e01_skeleton3D.txt";
+  write_text(file, "");
+  expect_error([&] { read_msr(dir.path()); }, file, 0, "empty file");
+}
+
+TEST(BadInput, MsrDirectoryWithoutFiles) {
+  TempDir dir;
+  expect_error([&] { read_msr(dir.path()); }, dir.path(), 0, "no MSRAction3D files");
+}
+
+TEST(BadInput, MsrDefectsAreCleanedAndReported) {
+  TempDir dir;
+  std::string text = msr_text(4);
+  // Frame 1 all zeros, frame 2 holds a NaN.
+  for (int j = 0; j < 20; ++j) text = replace_line(text, 21 + j, "0 0 0 0");
+  text = replace_line(text, 45, "nan 0.2 0.3 1");
+  write_text(dir / "a01_s01_e01_skeleton3D.txt", text);
+  write_text(dir / "a01_s01_e02_skeleton3D.txt", std::string(20, '\n') + [] {
+    std::string z;
+    for (int j = 0; j < 20; ++j) z += "0 0 0 0\n";
+    return z;
+  }());
+  const Dataset d = read_msr(dir.path());
+  ASSERT_EQ(d.sequences.size(), 1u);
+  EXPECT_EQ(d.sequences[0].frames.rows(), 2);
+  EXPECT_EQ(d.sequences[0].source_frames, (std::vector<int>{0, 3}));
+  ASSERT_EQ(d.drops.size(), 4u);  // zero frame, NaN frame, zero frame + skip of e02
+  EXPECT_EQ(d.drops[0].reason, "all-zero frame");
+  EXPECT_EQ(d.drops[1].reason, "non-finite value");
+  EXPECT_EQ(d.drops[3].kind, DropRecord::Kind::sequence_skipped);
+  EXPECT_EQ(d.drops[3].sequence_id, "a01_s01_e02");
+}
+
+TEST(BadInput, UtkinectJointsWrongColumns) {
+  TempDir dir;
+  write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 3\n");
+  std::string row = "1";
+  for (int i = 0; i < 60; ++i) row += " 0.5";
+  write_text(dir / "joints" / "joints_s01_e01.txt", row + "\n" + "2 0.5 0.5\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "joints" / "joints_s01_e01.txt", 2,
+               "3 columns, expected 61");
+}
+
+TEST(BadInput, UtkinectMalformedLabelLine) {
+  TempDir dir;
+  write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 3\nsitDown 5 9\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
+               "neither a recording name");
+  write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 x3\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2, "'x3' is not an integer");
+  write_text(dir / "actionLabel.txt", "s01_e01\nfly: 1 3\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2, "unknown action 'fly'");
+}
+
+TEST(BadInput, UtkinectMissingJointsFile) {
+  TempDir dir;
+  write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 3\ns02_e01\nwalk: 1 3\n");
+  std::string row = "1";
+  for (int i = 0; i < 60; ++i) row += " 0.5";
+  write_text(dir / "joints" / "joints_s01_e01.txt", row + "\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3, "has no joints file");
+}
+
+TEST(BadInput, FlorenceWrongColumnsAndInconsistentVideo) {
+  TempDir dir;
+  auto line = [](int video, int actor, int category) {
+    std::string s = fmt::format("{} {} {}", video, actor, category);
+    for (int i = 0; i < 45; ++i) s += " 100.5";
+    return s + "\n";
+  };
+  const auto file = dir / "Florence_dataset_WorldCoordinates.txt";
+  write_text(file, line(1, 1, 1) + line(1, 1, 1) + "1 1 1 2.0\n");
+  expect_error([&] { read_florence(dir.path()); }, file, 3, "4 columns, expected 48");
+  write_text(file, line(1, 1, 1) + line(1, 2, 1));
+  expect_error([&] { read_florence(dir.path()); }, file, 2, "changes actor/category");
+  write_text(file, line(1, 1, 1) + line(2, 1, 1) + line(1, 1, 1));
+  expect_error([&] { read_florence(dir.path()); }, file, 3, "appears again");
+  write_text(file, line(1, 1, 12));
+  expect_error([&] { read_florence(dir.path()); }, file, 1, "idcategory 12");
+}
+
+// A generic dataset with a 6-joint topology.
+void write_tiny_generic(const std::filesystem::path& dir) {
+  write_text(dir / "topology.json", R"({"joints": ["root", "lhip", "rhip", "head", "larm", "rarm"],
+  "bones": [["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","rarm"]],
+  "parts": {"torso": ["root", "head"], "left_arm": ["larm"], "right_arm": ["rarm"],
+            "left_leg": ["lhip"], "right_leg": ["rhip"]},
+  "ego": {"stomach": "root", "left_hip": "lhip", "right_hip": "rhip"}, "units": "m"})");
+  std::string frames;
+  for (int t = 0; t < 3; ++t) frames += fmt::format("0 0 {0} -0.1 -0.1 {0} 0.1 -0.1 {0} 0 0.5 {0} -0.3 0.4 {0} 0.3 0.4 {0}\n", 2 + 0.01 * t);
+  write_text(dir / "seq" / "one.txt", frames);
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,1\n");
+}
+
+TEST(BadInput, GenericJointCountDoesNotMatchTopology) {
+  TempDir dir;
+  write_tiny_generic(dir.path());
+  EXPECT_EQ(read_generic(dir.path()).sequences.size(), 1u);
+  write_text(dir / "seq" / "one.txt", "0 0 2 -0.1 -0.1 2 0.1 -0.1 2 0 0.5 2 -0.3 0.4 2 0.3 0.4 2\n0 0 2 0 0 2\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "seq" / "one.txt", 2, "6 columns, expected 18");
+}
+
+TEST(BadInput, GenericManifestRowWithMissingFile) {
+  TempDir dir;
+  write_tiny_generic(dir.path());
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,1\nsecond,seq/two.txt,wave,2\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 3, "seq/two.txt' does not exist");
+}
+
+TEST(BadInput, GenericManifestProblems) {
+  TempDir dir;
+  write_tiny_generic(dir.path());
+  write_text(dir / "manifest.csv", "id,file,label\nfirst,seq/one.txt,wave\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 1, "no 'subject' column");
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,one\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "'one' is not an integer");
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,1\nfirst,seq/one.txt,wave,1\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 3, "appears twice");
+  write_text(dir / "manifest.csv", "id,file,label,subject,start,end\nfirst,seq/one.txt,wave,1,1,7\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "not within the 3 frames");
+  write_text(dir / "manifest.csv", "");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 0, "empty");
+}
+
+TEST(BadInput, GenericTopologyNotATree) {
+  TempDir dir;
+  write_tiny_generic(dir.path());
+  std::string topo = test::read_text(dir / "topology.json");
+  topo.replace(topo.find(R"(["head","rarm"])"), 15, R"(["larm","root"])");
+  write_text(dir / "topology.json", topo);
+  expect_error([&] { read_generic(dir.path()); }, dir / "topology.json", 0, "not a tree");
+}
+
+}  // namespace
+}  // namespace hgg

@@ -1,0 +1,289 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "hgg/io.h"
+#include "hgg/preprocess.h"
+#include "test_support.h"
+
+namespace hgg {
+namespace {
+
+Eigen::Vector3d at(const Frames& f, Eigen::Index r, int j) {
+  return {f(r, 3 * j), f(r, 3 * j + 1), f(r, 3 * j + 2)};
+}
+
+// The paper's construction (up reference = stomach) on a topology without a special up joint.
+Topology paper_msr() {
+  Topology t = msr_topology();
+  t.ego_up = -1;
+  return t;
+}
+
+Frames rigidly_moved(const Frames& f, const Eigen::Matrix3d& rot, const Eigen::Vector3d& shift) {
+  Frames out(f.rows(), f.cols());
+  for (Eigen::Index r = 0; r < f.rows(); ++r)
+    for (int j = 0; j < f.cols() / 3; ++j) {
+      const Eigen::Vector3d p = rot * at(f, r, j) + shift;
+      out(r, 3 * j) = p.x();
+      out(r, 3 * j + 1) = p.y();
+      out(r, 3 * j + 2) = p.z();
+    }
+  return out;
+}
+
+TEST(EgoFrame, StomachAtOriginHipsOnTheYAxisLine) {
+  const Topology t = paper_msr();
+  const Frames f = test::msr_pose_sequence(20, 3, 0.03);
+  const EgoResult e = to_ego_frame(f, t);
+  ASSERT_EQ(e.frames.rows(), 20);
+  EXPECT_EQ(e.dropped, 0);
+  for (Eigen::Index r = 0; r < e.frames.rows(); ++r) {
+    EXPECT_LT(at(e.frames, r, t.stomach).norm(), 1e-12);
+    const Eigen::Vector3d l = at(e.frames, r, t.left_hip), rh = at(e.frames, r, t.right_hip);
+    // Both hips on one line parallel to y_E, in the y-z plane, right hip on +y; the stomach
+    // lies above that line on +z.
+    EXPECT_NEAR(l.x(), 0, 1e-12);
+    EXPECT_NEAR(rh.x(), 0, 1e-12);
+    EXPECT_NEAR(l.z(), rh.z(), 1e-12);
+    EXPECT_LT(l.z(), 0);
+    EXPECT_GT(rh.y(), l.y());
+  }
+}
+
+TEST(EgoFrame, IsAProperRotationOfEachFrame) {
+  const Topology t = paper_msr();
+  const Frames f = test::msr_pose_sequence(10, 5, 0.03);
+  const EgoResult e = to_ego_frame(f, t);
+  for (Eigen::Index r = 0; r < f.rows(); ++r) {
+    // An isometry: all pairwise distances kept.
+    for (int a = 0; a < 20; ++a)
+      for (int b = a + 1; b < 20; ++b)
+        EXPECT_NEAR((at(f, r, a) - at(f, r, b)).norm(), (at(e.frames, r, a) - at(e.frames, r, b)).norm(), 1e-12);
+    // Orientation kept (det +1, not a reflection): the sign of a triple product survives.
+    auto triple = [&](const Frames& g) {
+      const Eigen::Vector3d o = at(g, r, 6);
+      return (at(g, r, 0) - o).cross(at(g, r, 1) - o).dot(at(g, r, 19) - o);
+    };
+    EXPECT_NEAR(triple(f), triple(e.frames), 1e-12);
+  }
+}
+
+TEST(EgoFrame, InvariantToRigidMotionOfTheInput) {
+  for (const Topology& t : {paper_msr(), msr_topology()}) {
+    const Frames f = test::msr_pose_sequence(15, 11, 0.03);
+    const Eigen::Matrix3d rot =
+        (Eigen::AngleAxisd(1.1, Eigen::Vector3d(0.3, 1, -0.2).normalized()) *
+         Eigen::AngleAxisd(-0.4, Eigen::Vector3d::UnitX()))
+            .toRotationMatrix();
+    const Frames moved = rigidly_moved(f, rot, Eigen::Vector3d(4.0, -2.5, 7.0));
+    const EgoResult a = to_ego_frame(f, t), b = to_ego_frame(moved, t);
+    ASSERT_EQ(a.frames.rows(), b.frames.rows());
+    EXPECT_LT((a.frames - b.frames).cwiseAbs().maxCoeff(), 1e-11);
+    // Not trivially so: the input did change.
+    EXPECT_GT((f - moved).cwiseAbs().maxCoeff(), 1.0);
+  }
+}
+
+TEST(EgoFrame, SpineUpReferenceKeepsTheSpineInTheYzPlane) {
+  const Topology t = msr_topology();  // ego_up = spine
+  const Frames f = test::msr_pose_sequence(10, 13, 0.03);
+  const EgoResult e = to_ego_frame(f, t);
+  for (Eigen::Index r = 0; r < e.frames.rows(); ++r) {
+    EXPECT_NEAR(at(e.frames, r, t.ego_up).x(), 0, 1e-12);
+    EXPECT_GT(at(e.frames, r, t.ego_up).z(), 0);
+  }
+}
+
+TEST(EgoFrame, DegenerateFramesAreDropped) {
+  const Topology t = paper_msr();
+  Frames f = test::msr_pose_sequence(5, 17);
+  for (int c = 0; c < 3; ++c) f(2, 3 * t.right_hip + c) = f(2, 3 * t.left_hip + c);  // hips coincide
+  const EgoResult e = to_ego_frame(f, t);
+  EXPECT_EQ(e.dropped, 1);
+  EXPECT_EQ(e.kept_rows, (std::vector<int>{0, 1, 3, 4}));
+}
+
+TEST(LinkScaling, EveryBoneGetsItsReferenceLengthAndKeepsItsDirection) {
+  const Topology t = msr_topology();
+  const Frames f = test::msr_pose_sequence(8, 19, 0.03);
+  const BoneTree tree = bone_tree(t);
+  std::vector<double> lengths(20, 0.0);
+  for (int j = 0; j < 20; ++j)
+    if (tree.parent[j] >= 0) lengths[j] = 0.1 + 0.01 * j;
+  const Frames s = scale_links(f, t, lengths);
+  for (Eigen::Index r = 0; r < f.rows(); ++r) {
+    EXPECT_EQ(at(s, r, t.stomach), at(f, r, t.stomach));  // the root stays
+    for (int j = 0; j < 20; ++j) {
+      const int p = tree.parent[j];
+      if (p < 0) continue;
+      const Eigen::Vector3d before = at(f, r, j) - at(f, r, p), after = at(s, r, j) - at(s, r, p);
+      EXPECT_NEAR(after.norm(), lengths[j], 1e-12);
+      EXPECT_NEAR(after.normalized().dot(before.normalized()), 1.0, 1e-12);
+    }
+  }
+}
+
+TEST(LinkScaling, MeanBoneLengthsOfKnownSkeletons) {
+  const Topology t = msr_topology();
+  const Frames a = test::msr_pose_sequence(1, 1, 0.0);
+  Frames b = a * 2.0;  // every bone twice as long
+  const auto la = mean_bone_lengths({&a}, t);
+  const auto lab = mean_bone_lengths({&a, &b}, t);
+  EXPECT_EQ(la[t.stomach], 0.0);
+  for (int j = 0; j < 20; ++j) EXPECT_NEAR(lab[j], 1.5 * la[j], 1e-12);
+  // Spine -> hip centre in the pose: (0, 0.25, 2.5) - (0, 0.02, 2.55).
+  EXPECT_NEAR(la[3], std::hypot(0.23, 0.05), 1e-12);
+}
+
+// A sequence in which only the given part's joints move.
+Frames moving(const Topology& t, BodyPart part, int frames) {
+  Frames f = test::msr_pose_sequence(1, 23, 0.0).replicate(frames, 1);
+  for (int r = 0; r < frames; ++r)
+    for (int j : t.parts[static_cast<int>(part)]) f(r, 3 * j + 1) += 0.05 * std::sin(0.7 * r);
+  return f;
+}
+
+TEST(Attention, PicksThePartThatMoves) {
+  const Topology t = msr_topology();
+  for (BodyPart p : {BodyPart::left_arm, BodyPart::right_leg, BodyPart::torso}) {
+    const Frames f = moving(t, p, 12);
+    EXPECT_EQ(most_moving_part(f, t), p);
+    const auto m = part_movement(f, t);
+    for (int q = 0; q < kBodyPartCount; ++q)
+      if (q != static_cast<int>(p)) EXPECT_EQ(m[q], 0.0);
+    BodyPart chosen;
+    const Frames part = apply_attention(f, t, AttentionMode::part, &chosen);
+    EXPECT_EQ(chosen, p);
+    ASSERT_EQ(part.cols(), 12);
+    const auto& joints = t.parts[static_cast<int>(p)];
+    for (Eigen::Index r = 0; r < f.rows(); ++r)
+      for (std::size_t k = 0; k < joints.size(); ++k)
+        EXPECT_EQ(at(part, r, static_cast<int>(k)), at(f, r, joints[k]));
+  }
+}
+
+TEST(Attention, MaskHoldsOtherPartsAtTheFirstFrame) {
+  const Topology t = msr_topology();
+  Frames f = moving(t, BodyPart::right_arm, 10);
+  f += test::msr_pose_sequence(10, 29, 0.001) - test::msr_pose_sequence(1, 1, 0.0).replicate(10, 1);
+  const Frames m = apply_attention(f, t, AttentionMode::mask);
+  ASSERT_EQ(m.cols(), 60);
+  for (Eigen::Index r = 0; r < f.rows(); ++r)
+    for (int j = 0; j < 20; ++j) {
+      const bool attended = std::count(t.parts[2].begin(), t.parts[2].end(), j) > 0;
+      EXPECT_EQ(at(m, r, j), attended ? at(f, r, j) : at(f, 0, j)) << r << " " << j;
+    }
+  EXPECT_EQ(apply_attention(f, t, AttentionMode::none), f);
+}
+
+TEST(Attention, PartModeNeedsEqualPartSizes) {
+  Topology t = florence_topology();
+  t.parts[0] = {0, 1};
+  t.parts[3].push_back(2);
+  EXPECT_THROW(apply_attention(Frames::Zero(3, 45), t, AttentionMode::part), std::invalid_argument);
+  EXPECT_THROW(parse_attention_mode("all"), std::invalid_argument);
+}
+
+TEST(Dynamics, VelocityAndAccelerationOfAKnownSequence) {
+  Frames p(5, 2);
+  for (int t = 0; t < 5; ++t) {
+    p(t, 0) = t * t;      // v = 0 1 3 5 7, a = 0 0 2 2 2
+    p(t, 1) = 3.0 * t;    // v = 0 3 3 3 3, a = 0 0 0 0 0
+  }
+  const Frames d = add_dynamics(p, 2, 10.0, 100.0);
+  ASSERT_EQ(d.cols(), 6);
+  const double v0[] = {0, 1, 3, 5, 7}, a0[] = {0, 0, 2, 2, 2}, v1[] = {0, 3, 3, 3, 3};
+  for (int t = 0; t < 5; ++t) {
+    EXPECT_EQ(d(t, 0), p(t, 0));
+    EXPECT_EQ(d(t, 2), 10.0 * v0[t]);
+    EXPECT_EQ(d(t, 3), 10.0 * v1[t]);
+    EXPECT_EQ(d(t, 4), 100.0 * a0[t]);
+    EXPECT_EQ(d(t, 5), 0.0);
+  }
+  EXPECT_EQ(add_dynamics(p, 0, 1, 1), p);
+  EXPECT_EQ(add_dynamics(p, 1, 1, 1).cols(), 4);
+  EXPECT_THROW(add_dynamics(p, 3, 1, 1), std::invalid_argument);
+}
+
+TEST(Preprocessor, FitsStatisticsOnTrainingOnlyAndStandardises) {
+  const Topology t = msr_topology();
+  PreprocessParams params;
+  params.dynamics_order = 1;
+  params.standardise = true;
+  params.attention = AttentionMode::mask;
+  Preprocessor pre(t, params);
+  std::vector<Frames> train{test::msr_pose_sequence(30, 31, 0.02), test::msr_pose_sequence(25, 37, 0.02)};
+  const Frames unseen = test::msr_pose_sequence(20, 41, 0.05) * 1.3;
+  pre.fit({&train[0], &train[1]});
+  const PreprocessStats stats = pre.stats();
+  EXPECT_EQ(stats.bone_lengths.size(), 20u);
+  EXPECT_EQ(pre.feature_count(), 120);
+  EXPECT_EQ(static_cast<int>(stats.feature_mean.size()), 120);
+  // Transforming other data never changes what was learned.
+  (void)pre.transform(unseen);
+  EXPECT_EQ(pre.stats(), stats);
+  // On the training features the non-constant columns are standardised.
+  Eigen::ArrayXd sum = Eigen::ArrayXd::Zero(120), sq = Eigen::ArrayXd::Zero(120);
+  double n = 0;
+  for (const auto& f : train) {
+    const Frames x = pre.transform(f).features;
+    for (Eigen::Index r = 0; r < x.rows(); ++r) {
+      sum += x.row(r).transpose().array();
+      sq += x.row(r).transpose().array().square();
+      ++n;
+    }
+  }
+  int standardised = 0;
+  for (int c = 0; c < 120; ++c) {
+    EXPECT_NEAR(sum[c] / n, 0.0, 1e-9) << c;
+    const double var = sq[c] / n - (sum[c] / n) * (sum[c] / n);
+    if (var > 1e-6) {
+      EXPECT_NEAR(var, 1.0, 1e-9) << c;
+      ++standardised;
+    }
+  }
+  EXPECT_GT(standardised, 60);
+  // The same statistics rebuild an identical preprocessor.
+  Preprocessor again(t, params, stats);
+  EXPECT_EQ(again.transform(unseen).features, pre.transform(unseen).features);
+  // Scaling gives the unseen (1.3x larger) skeleton the training bone lengths.
+  PreprocessParams geometric_only;
+  Preprocessor scaler(t, geometric_only);
+  scaler.fit({&train[0], &train[1]});
+  const Frames scaled = scaler.transform(unseen).features;
+  const BoneTree tree = bone_tree(t);
+  for (int j = 0; j < 20; ++j)
+    if (tree.parent[j] >= 0)
+      EXPECT_NEAR((at(scaled, 0, j) - at(scaled, 0, tree.parent[j])).norm(), scaler.stats().bone_lengths[j], 1e-12);
+}
+
+TEST(Preprocessor, RejectsBadParameters) {
+  PreprocessParams p;
+  p.dynamics_order = 4;
+  EXPECT_THROW(Preprocessor(msr_topology(), p), std::invalid_argument);
+  p.dynamics_order = 0;
+  Preprocessor pre(msr_topology(), p);
+  EXPECT_THROW(pre.transform(Frames::Zero(3, 60)), std::logic_error);  // not fitted
+  EXPECT_THROW(pre.fit({}), std::invalid_argument);
+  const Frames wrong = Frames::Zero(3, 45);
+  EXPECT_THROW(pre.fit({&wrong}), std::invalid_argument);
+}
+
+TEST(EgoDiagnosticsOnRealData, MsrStomachAxisPointsAlongDepthSpineAxisIsUpright) {
+  HGG_REQUIRE_REAL_DATA();
+  const Dataset d = load_dataset("msr", test::data_root());
+  std::vector<const Frames*> frames;
+  for (const auto& s : d.sequences) frames.push_back(&s.frames);
+  const EgoDiagnostics spine = ego_diagnostics(frames, d.topology);
+  const EgoDiagnostics paper = ego_diagnostics(frames, paper_msr());
+  // The measurement behind MSR's ego_up = spine (docs/PREPROCESSING.md).
+  EXPECT_GT(paper.median_tilt_deg, 60.0);
+  EXPECT_LT(spine.median_tilt_deg, 15.0);
+  EXPECT_LT(spine.median_axis_jitter_deg, paper.median_axis_jitter_deg);
+  EXPECT_EQ(spine.frames, 22365u);
+}
+
+}  // namespace
+}  // namespace hgg

@@ -1,0 +1,116 @@
+#include "cli.h"
+
+#include <fmt/format.h>
+#include <fmt/ostream.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdlib>
+#include <iostream>
+
+#include "hgg/io.h"
+
+namespace hgg::cli {
+namespace fs = std::filesystem;
+
+fs::path resolve_data_root(const std::string& flag) {
+  if (!flag.empty()) {
+    if (!fs::exists(flag)) throw UsageError(fmt::format("--data {}: no such directory", flag));
+    return flag;
+  }
+  if (const char* env = std::getenv("HGG_DATA"); env && *env) {
+    if (!fs::exists(env)) throw UsageError(fmt::format("HGG_DATA={}: no such directory", env));
+    return env;
+  }
+  std::vector<fs::path> candidates{fs::path("..") / "shared" / "datasets"};
+#ifdef HGG_SOURCE_DIR
+  candidates.push_back(fs::path(HGG_SOURCE_DIR) / ".." / "shared" / "datasets");
+#endif
+  std::string looked;
+  for (const auto& c : candidates) {
+    std::error_code ec;
+    if (fs::is_directory(c, ec)) return fs::weakly_canonical(c);
+    looked += fmt::format("\n  {} (from the default list: not found)", fs::absolute(c).string());
+  }
+  throw UsageError(fmt::format(
+      "no data directory. Looked at:\n  --data (not given)\n  $HGG_DATA (not set){}\n"
+      "Point hgg at the datasets with --data DIR or HGG_DATA=DIR.",
+      looked));
+}
+
+void DatasetOptions::add_to(CLI::App& app, bool dataset_required) {
+  auto* opt = app.add_option("--dataset", dataset, "msr | msr-screen | utkinect | florence | generic")
+                  ->check(CLI::IsMember(dataset_names()));
+  if (dataset_required) opt->required();
+  app.add_option("--data", data,
+                 "Data directory: the dataset's own folder or one holding msr_action3d/, "
+                 "utkinect/, florence3d/ (default: $HGG_DATA, else ../shared/datasets)");
+  app.add_option("--subset", subset,
+                 "Action subset: all, MSR P1 P2 AS1 AS2 AS3 cvpr12, or action ids like 1,3,5-7")
+      ->capture_default_str();
+  app.add_option("--labels", labels,
+                 "UTKinect label file: actionLabel.txt (default) or actionLabel_modified.txt");
+}
+
+fs::path DatasetOptions::directory() const {
+  return dataset_directory(dataset, resolve_data_root(data));
+}
+
+Dataset DatasetOptions::load() const {
+  const fs::path root = resolve_data_root(data);
+  if (!labels.empty() && dataset != "utkinect")
+    throw UsageError("--labels applies to --dataset utkinect only");
+  Dataset d = load_dataset(dataset, root, labels);
+  if (subset.empty() || subset == "all") return d;
+  std::vector<std::string> cvpr12;
+  if (subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(dataset, root));
+  try {
+    return select_subset(d, subset, cvpr12);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
+  }
+}
+
+void check_output_free(const fs::path& path, bool force) {
+  std::error_code ec;
+  if (fs::exists(path, ec) && !force)
+    throw UsageError(fmt::format("{} exists; not overwriting it (use --force to replace it)",
+                                 path.string()));
+}
+
+int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+  CLI::App app{
+      "hgg: skeleton-based action recognition with hierarchical growing grid networks "
+      "(Gharaee 2020).\nData is read from --data DIR, else $HGG_DATA, else ../shared/datasets.",
+      "hgg"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "hgg 0.1.0");
+  add_inspect(app, out, err);
+  add_convert(app, out, err);
+  add_preprocess(app, out, err);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e, out, err) == 0 ? 0 : 2;
+  } catch (const UsageError& e) {
+    fmt::print(err, "hgg: error: {}\n", e.what());
+    return 2;
+  } catch (const DataError& e) {
+    fmt::print(err, "hgg: error: {}\n", e.what());
+    return 1;
+  } catch (const std::invalid_argument& e) {
+    fmt::print(err, "hgg: error: {}\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(err, "hgg: error: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}
+
+int run(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
+  std::vector<const char*> argv{"hgg"};
+  for (const auto& a : args) argv.push_back(a.c_str());
+  return run(static_cast<int>(argv.size()), argv.data(), out, err);
+}
+
+}  // namespace hgg::cli

@@ -1,0 +1,50 @@
+// The `hgg` command line, as a library so tests run every subcommand in-process.
+#pragma once
+
+#include <filesystem>
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+#include "hgg/dataset.h"
+
+namespace CLI {
+class App;
+}
+
+namespace hgg::cli {
+
+// Runs `hgg` with argv (argv[0] is the program name). Returns the exit status: 0 success,
+// 1 an error in the data or a failed operation, 2 a usage error. Never calls exit().
+int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err);
+int run(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+
+// A usage error: bad or conflicting parameters (exit status 2).
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Where the data is: --data, else $HGG_DATA, else ../shared/datasets (from the working
+// directory, then from the source tree). Throws UsageError saying where it looked.
+std::filesystem::path resolve_data_root(const std::string& flag);
+
+// Options shared by subcommands that read a dataset.
+struct DatasetOptions {
+  std::string dataset;
+  std::string data;
+  std::string subset = "all";
+  std::string labels;  // UTKinect label file
+  void add_to(CLI::App& app, bool dataset_required = true);
+  Dataset load() const;  // resolves the root, loads, applies the subset
+  std::filesystem::path directory() const;
+};
+
+// Refuses to replace an existing output unless `force` (nothing the user had is lost).
+void check_output_free(const std::filesystem::path& path, bool force);
+
+// Subcommands. Each adds itself to `app`; the callback runs it with the streams given.
+void add_inspect(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_convert(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err);
+
+}  // namespace hgg::cli
