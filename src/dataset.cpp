@@ -13,9 +13,12 @@ namespace hgg {
 
 const char* drop_kind_name(DropRecord::Kind kind) {
   switch (kind) {
-    case DropRecord::Kind::frames_dropped: return "frames dropped";
-    case DropRecord::Kind::sequence_skipped: return "sequence skipped";
-    case DropRecord::Kind::note: return "note";
+    case DropRecord::Kind::frames_dropped:
+      return "frames dropped";
+    case DropRecord::Kind::sequence_skipped:
+      return "sequence skipped";
+    case DropRecord::Kind::note:
+      return "note";
   }
   return "?";
 }
@@ -36,7 +39,11 @@ bool clean_sequence(Sequence& s, const CleanParams& params, std::vector<DropReco
       non_finite_rows.push_back(static_cast<int>(r));
       continue;
     }
-    if (finite && params.sentinel_abs > 0 && row.cwiseAbs().maxCoeff() >= params.sentinel_abs) {
+    const bool has_sentinel =
+        params.sentinel_abs > 0 && std::any_of(row.data(), row.data() + row.size(), [&](double v) {
+          return std::abs(v) >= params.sentinel_abs;
+        });
+    if (finite && has_sentinel) {
       ++sentinel;
       sentinel_rows.push_back(static_cast<int>(r));
       continue;
@@ -106,8 +113,7 @@ std::vector<int> parse_id_list(const std::string& spec, int class_count) {
     auto [p, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
     if (ec != std::errc() || p != t.data() + t.size() || t.empty())
       bad(fmt::format("'{}' is not an action id", t));
-    if (v < 1 || v > class_count)
-      bad(fmt::format("action id {} is outside 1..{}", v, class_count));
+    if (v < 1 || v > class_count) bad(fmt::format("action id {} is outside 1..{}", v, class_count));
     return v;
   };
   while (pos <= spec.size()) {

@@ -73,7 +73,8 @@ NpyArray read_npy(const fs::path& file) {
     throw DataError(name, 0, "only C-order arrays are supported");
   NpyArray a;
   auto lp = header.find('('), rp = header.find(')');
-  if (lp == std::string::npos || rp == std::string::npos) throw DataError(name, 0, "no shape in header");
+  if (lp == std::string::npos || rp == std::string::npos)
+    throw DataError(name, 0, "no shape in header");
   if (std::sscanf(header.c_str() + lp, "(%zu, %zu)", &a.rows, &a.cols) != 2)
     throw DataError(name, 0, "only 2-D arrays are supported");
   const std::size_t n = a.rows * a.cols;

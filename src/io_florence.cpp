@@ -11,15 +11,16 @@ namespace fs = std::filesystem;
 
 namespace {
 const std::vector<std::string>& florence_class_names() {
-  static const std::vector<std::string> names{"wave",       "drink from a bottle", "answer phone",
-                                              "clap",       "tight lace",          "sit down",
-                                              "stand up",   "read watch",          "bow"};
+  static const std::vector<std::string> names{"wave",     "drink from a bottle", "answer phone",
+                                              "clap",     "tight lace",          "sit down",
+                                              "stand up", "read watch",          "bow"};
   return names;
 }
 
 fs::path florence_file(const fs::path& dir) {
   if (fs::is_regular_file(dir)) return dir;
-  if (!fs::is_directory(dir)) throw DataError(dir.string(), 0, "Florence3D directory does not exist");
+  if (!fs::is_directory(dir))
+    throw DataError(dir.string(), 0, "Florence3D directory does not exist");
   // The official single file if present, else the reconstruction shipped in shared/.
   for (const char* name : {"Florence_dataset_WorldCoordinates.txt",
                            "Florence_dataset_WorldCoordinates_reconstructed.txt"})
@@ -58,8 +59,9 @@ Dataset read_florence(const fs::path& dir, const CleanParams& clean) {
     const int actor = integer_at(r, 1, "idactor");
     const int category = integer_at(r, 2, "idcategory");
     if (category > static_cast<int>(d.class_names.size()))
-      throw DataError(name, table.line_of_row[r],
-                      fmt::format("idcategory {} is outside 1..{}", category, d.class_names.size()));
+      throw DataError(
+          name, table.line_of_row[r],
+          fmt::format("idcategory {} is outside 1..{}", category, d.class_names.size()));
     auto it = index_of_video.find(video);
     if (it == index_of_video.end()) {
       Sequence s;

@@ -58,7 +58,9 @@ std::string csv_field(const std::string& s) {
 
 std::string safe_file_stem(const std::string& id) {
   std::string out;
-  for (char c : id) out += (std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.') ? c : '_';
+  for (char c : id)
+    out +=
+        (std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.') ? c : '_';
   if (out.empty() || out[0] == '.') out = "_" + out;
   return out;
 }
@@ -66,7 +68,8 @@ std::string safe_file_stem(const std::string& id) {
 }  // namespace
 
 Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
-  if (!fs::is_directory(dir)) throw DataError(dir.string(), 0, "generic dataset directory does not exist");
+  if (!fs::is_directory(dir))
+    throw DataError(dir.string(), 0, "generic dataset directory does not exist");
   Dataset d;
   d.name = "generic";
   d.topology = read_topology(dir / "topology.json");
@@ -133,7 +136,8 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
     Sequence s;
     s.id = get("id");
     if (s.id.empty()) throw DataError(mname, ln, "empty id");
-    if (!ids.insert(s.id).second) throw DataError(mname, ln, fmt::format("id '{}' appears twice", s.id));
+    if (!ids.insert(s.id).second)
+      throw DataError(mname, ln, fmt::format("id '{}' appears twice", s.id));
     const std::string label = get("label");
     auto it = class_index.find(label);
     if (it == class_index.end()) {
@@ -172,8 +176,8 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
     s.frames.resize(end - start + 1, 3 * joints);
     for (int r = start; r <= end; ++r) {
       for (int c = 0; c < 3 * joints; ++c)
-        s.frames(r - start, c) = table.values[static_cast<std::size_t>(r) * 3 * joints + c] *
-                                 d.topology.metres_per_unit;
+        s.frames(r - start, c) =
+            table.values[static_cast<std::size_t>(r) * 3 * joints + c] * d.topology.metres_per_unit;
       s.source_frames.push_back(r);
     }
     ++d.files_read;
@@ -189,10 +193,12 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
 void write_generic(const Dataset& dataset, const fs::path& dir) {
   std::error_code ec;
   if (fs::exists(dir, ec) && !(fs::is_directory(dir) && fs::is_empty(dir)))
-    throw DataError(dir.string(), 0, "output exists and is not an empty directory; not overwriting");
+    throw DataError(dir.string(), 0,
+                    "output exists and is not an empty directory; not overwriting");
   const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
   if (!fs::is_directory(parent))
-    throw DataError(dir.string(), 0, fmt::format("parent directory {} does not exist", parent.string()));
+    throw DataError(dir.string(), 0,
+                    fmt::format("parent directory {} does not exist", parent.string()));
   std::random_device rd;
   const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", dir.filename().string(), rd());
   try {
@@ -214,7 +220,8 @@ void write_generic(const Dataset& dataset, const fs::path& dir) {
     std::set<std::string> used;
     for (const auto& s : dataset.sequences) {
       std::string stem = safe_file_stem(s.id);
-      for (int k = 2; !used.insert(stem).second; ++k) stem = fmt::format("{}_{}", safe_file_stem(s.id), k);
+      for (int k = 2; !used.insert(stem).second; ++k)
+        stem = fmt::format("{}_{}", safe_file_stem(s.id), k);
       const std::string rel = "sequences/" + stem + ".txt";
       fmt::memory_buffer buf;
       for (Eigen::Index r = 0; r < s.frames.rows(); ++r) {

@@ -15,10 +15,11 @@ namespace {
 
 const std::vector<std::string>& msr_class_names() {
   static const std::vector<std::string> names{
-      "high arm wave", "horizontal arm wave", "hammer", "hand catch", "forward punch",
-      "high throw", "draw x", "draw tick", "draw circle", "hand clap", "two hand wave",
-      "side boxing", "bend", "forward kick", "side kick", "jogging", "tennis swing",
-      "tennis serve", "golf swing", "pick up & throw"};
+      "high arm wave", "horizontal arm wave", "hammer",        "hand catch",
+      "forward punch", "high throw",          "draw x",        "draw tick",
+      "draw circle",   "hand clap",           "two hand wave", "side boxing",
+      "bend",          "forward kick",        "side kick",     "jogging",
+      "tennis swing",  "tennis serve",        "golf swing",    "pick up & throw"};
   return names;
 }
 
@@ -76,9 +77,10 @@ Dataset read_msr(const fs::path& dir_in, MsrVariant variant, const CleanParams& 
     entries.push_back({e.path(), std::stoi(m[1]), std::stoi(m[2]), std::stoi(m[3])});
   }
   if (entries.empty())
-    throw DataError(dir.string(), 0,
-                    fmt::format("no MSRAction3D files named {} in this directory",
-                                screen ? "aXX_sYY_eZZ_skeleton.txt" : "aXX_sYY_eZZ_skeleton3D.txt"));
+    throw DataError(
+        dir.string(), 0,
+        fmt::format("no MSRAction3D files named {} in this directory",
+                    screen ? "aXX_sYY_eZZ_skeleton.txt" : "aXX_sYY_eZZ_skeleton3D.txt"));
   std::sort(entries.begin(), entries.end(),
             [](const Entry& a, const Entry& b) { return a.path.filename() < b.path.filename(); });
 
@@ -98,7 +100,8 @@ Dataset read_msr(const fs::path& dir_in, MsrVariant variant, const CleanParams& 
 
 std::vector<std::string> read_msr_cvpr12_list(const fs::path& dir) {
   fs::path file = dir / "meta" / "files_used_in_cvpr12_paper.txt";
-  if (!fs::exists(file) && fs::exists(dir.parent_path() / "meta" / "files_used_in_cvpr12_paper.txt"))
+  if (!fs::exists(file) &&
+      fs::exists(dir.parent_path() / "meta" / "files_used_in_cvpr12_paper.txt"))
     file = dir.parent_path() / "meta" / "files_used_in_cvpr12_paper.txt";
   const std::string text = detail::read_text_file(file);
   std::vector<std::string> names;

@@ -6,7 +6,9 @@
 namespace hgg {
 namespace fs = std::filesystem;
 
-std::vector<std::string> dataset_names() { return {"msr", "msr-screen", "utkinect", "florence", "generic"}; }
+std::vector<std::string> dataset_names() {
+  return {"msr", "msr-screen", "utkinect", "florence", "generic"};
+}
 
 namespace {
 struct Layout {
@@ -38,8 +40,8 @@ Layout layout_of(const std::string& name) {
   if (name == "utkinect") return {"utkinect", has_utkinect};
   if (name == "florence") return {"florence3d", has_florence};
   if (name == "generic") return {nullptr, has_generic};
-  throw std::invalid_argument(
-      fmt::format("unknown dataset '{}' (known: msr, msr-screen, utkinect, florence, generic)", name));
+  throw std::invalid_argument(fmt::format(
+      "unknown dataset '{}' (known: msr, msr-screen, utkinect, florence, generic)", name));
 }
 }  // namespace
 
@@ -48,10 +50,11 @@ fs::path dataset_directory(const std::string& name, const fs::path& root) {
   if (layout.looks_like(root)) return root;
   if (layout.subdir && layout.looks_like(root / layout.subdir)) return root / layout.subdir;
   if (!fs::exists(root)) throw DataError(root.string(), 0, "data directory does not exist");
-  throw DataError(root.string(), 0,
-                  layout.subdir
-                      ? fmt::format("no {} data here or in {}/", name, (root / layout.subdir).string())
-                      : std::string("no manifest.csv here: not a generic-format dataset"));
+  throw DataError(
+      root.string(), 0,
+      layout.subdir
+          ? fmt::format("no {} data here or in {}/", name, (root / layout.subdir).string())
+          : std::string("no manifest.csv here: not a generic-format dataset"));
 }
 
 Dataset load_dataset(const std::string& name, const fs::path& root, const std::string& option) {

@@ -43,7 +43,7 @@ Topology read_topology(const fs::path& file) {
   }
   auto fail = [&](const std::string& why) { throw DataError(name, 0, why); };
   if (!doc.is_object()) fail("a topology file holds a JSON object");
-  static const std::set<std::string> known{"format", "version", "name",  "joints", "bones",
+  static const std::set<std::string> known{"format", "version", "name",  "joints",         "bones",
                                            "parts",  "ego",     "units", "metres_per_unit"};
   for (const auto& [key, value] : doc.items())
     if (!known.count(key)) fail(fmt::format("unknown key '{}'", key));
@@ -64,7 +64,8 @@ Topology read_topology(const fs::path& file) {
     auto joint = [&](const json& v, const std::string& where) {
       const std::string n = v.get<std::string>();
       auto it = index.find(n);
-      if (it == index.end()) fail(fmt::format("{} names joint '{}', which is not in 'joints'", where, n));
+      if (it == index.end())
+        fail(fmt::format("{} names joint '{}', which is not in 'joints'", where, n));
       return it->second;
     };
     for (const auto& bone : doc["bones"]) {
@@ -76,9 +77,10 @@ Topology read_topology(const fs::path& file) {
     if (!parts.is_object()) fail("'parts' must be an object with the five body parts");
     for (const auto& [key, value] : parts.items())
       if (std::find(std::begin(kPartKeys), std::end(kPartKeys), key) == std::end(kPartKeys))
-        fail(fmt::format("unknown body part '{}' (the parts are torso, left_arm, right_arm, "
-                         "left_leg, right_leg)",
-                         key));
+        fail(
+            fmt::format("unknown body part '{}' (the parts are torso, left_arm, right_arm, "
+                        "left_leg, right_leg)",
+                        key));
     for (int p = 0; p < kBodyPartCount; ++p) {
       if (!parts.contains(kPartKeys[p])) fail(fmt::format("missing body part '{}'", kPartKeys[p]));
       for (const auto& j : parts[kPartKeys[p]])

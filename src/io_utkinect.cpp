@@ -15,8 +15,8 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::vector<std::string>& utkinect_class_names() {
-  static const std::vector<std::string> names{"walk",  "sitDown", "standUp", "pickUp",
-                                              "carry", "throw",   "push",    "pull",
+  static const std::vector<std::string> names{"walk",      "sitDown",  "standUp", "pickUp",
+                                              "carry",     "throw",    "push",    "pull",
                                               "waveHands", "clapHands"};
   return names;
 }
@@ -168,9 +168,8 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
       for (std::size_t r = 0; r < table.rows(); ++r) {
         long fn = frame_numbers[r];
         if (fn < seg.start || fn > seg.end) continue;
-        if (!rows.empty() && std::any_of(rows.begin(), rows.end(), [&](std::size_t q) {
-              return frame_numbers[q] == fn;
-            })) {
+        if (!rows.empty() && std::any_of(rows.begin(), rows.end(),
+                                         [&](std::size_t q) { return frame_numbers[q] == fn; })) {
           ++repeated;  // keep the first row of a repeated frame number (ALGORITHM.md §2.1)
           repeated_numbers.push_back(fn);
           continue;
@@ -180,10 +179,9 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
       if (repeated > 0) {
         std::string list;
         for (long fn : repeated_numbers) list += (list.empty() ? "" : ", ") + std::to_string(fn);
-        d.drops.push_back({DropRecord::Kind::frames_dropped, id, file.string(),
-                           "repeated frame number", repeated,
-                           fmt::format("later rows of frame numbers {} (first row kept)", list),
-                           seg.label});
+        d.drops.push_back(
+            {DropRecord::Kind::frames_dropped, id, file.string(), "repeated frame number", repeated,
+             fmt::format("later rows of frame numbers {} (first row kept)", list), seg.label});
       }
       s.frames.resize(static_cast<Eigen::Index>(rows.size()), 3 * joints);
       for (std::size_t i2 = 0; i2 < rows.size(); ++i2) {

@@ -3,7 +3,6 @@
 #include <fmt/format.h>
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -24,8 +23,9 @@ void set_joint(Frames& f, Eigen::Index row, int j, const Vec3& v) {
 }
 void require_skeleton(const Frames& frames, const Topology& t, const char* what) {
   if (frames.cols() != t.feature_count())
-    throw std::invalid_argument(fmt::format("{}: frames have {} columns, the topology '{}' needs {}",
-                                            what, frames.cols(), t.name, t.feature_count()));
+    throw std::invalid_argument(
+        fmt::format("{}: frames have {} columns, the topology '{}' needs {}", what, frames.cols(),
+                    t.name, t.feature_count()));
 }
 
 // The ego axes of one frame; false if degenerate.
@@ -166,8 +166,8 @@ Frames scale_links(const Frames& frames, const Topology& t, const std::vector<do
       const Vec3 bone = joint(frames, r, j) - joint(frames, r, p);
       const double len = bone.norm();
       // eq 6: J_n = J_parent' + L * N, with N the original bone direction.
-      const Vec3 placed = len > 0 ? Vec3(joint(out, r, p) + bone * (lengths[j] / len))
-                                  : joint(out, r, p);
+      const Vec3 placed =
+          len > 0 ? Vec3(joint(out, r, p) + bone * (lengths[j] / len)) : joint(out, r, p);
       set_joint(out, r, j, placed);
     }
   }
@@ -176,9 +176,12 @@ Frames scale_links(const Frames& frames, const Topology& t, const std::vector<do
 
 const char* attention_mode_name(AttentionMode mode) {
   switch (mode) {
-    case AttentionMode::none: return "none";
-    case AttentionMode::part: return "part";
-    case AttentionMode::mask: return "mask";
+    case AttentionMode::none:
+      return "none";
+    case AttentionMode::part:
+      return "part";
+    case AttentionMode::mask:
+      return "mask";
   }
   return "?";
 }
@@ -195,7 +198,8 @@ std::array<double, kBodyPartCount> part_movement(const Frames& frames, const Top
   std::array<double, kBodyPartCount> movement{};
   for (int p = 0; p < kBodyPartCount; ++p)
     for (Eigen::Index r = 1; r < frames.rows(); ++r)
-      for (int j : t.parts[p]) movement[p] += (joint(frames, r, j) - joint(frames, r - 1, j)).norm();
+      for (int j : t.parts[p])
+        movement[p] += (joint(frames, r, j) - joint(frames, r - 1, j)).norm();
   return movement;
 }
 
@@ -219,7 +223,8 @@ Frames apply_attention(const Frames& frames, const Topology& t, AttentionMode mo
             t.name, t.parts[0].size(), p.size()));
     Frames out(frames.rows(), static_cast<Eigen::Index>(3 * joints.size()));
     for (Eigen::Index r = 0; r < frames.rows(); ++r)
-      for (std::size_t k = 0; k < joints.size(); ++k) set_joint(out, r, static_cast<int>(k), joint(frames, r, joints[k]));
+      for (std::size_t k = 0; k < joints.size(); ++k)
+        set_joint(out, r, static_cast<int>(k), joint(frames, r, joints[k]));
     return out;
   }
   Frames out = frames;
@@ -249,7 +254,8 @@ Frames add_dynamics(const Frames& p, int order, double velocity_gain, double acc
 
 void validate(const PreprocessParams& p) {
   if (p.dynamics_order < 0 || p.dynamics_order > 2)
-    throw std::invalid_argument(fmt::format("dynamics_order {} is not 0, 1 or 2", p.dynamics_order));
+    throw std::invalid_argument(
+        fmt::format("dynamics_order {} is not 0, 1 or 2", p.dynamics_order));
   if (!(p.ego_params.epsilon >= 0))
     throw std::invalid_argument("ego_epsilon must be a non-negative number");
   if (!std::isfinite(p.velocity_gain) || !std::isfinite(p.acceleration_gain))
@@ -268,7 +274,8 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params, Preproces
     throw std::invalid_argument("preprocessing statistics: bone lengths do not match the topology");
   if (params_.standardise && (static_cast<int>(stats.feature_mean.size()) != feature_count() ||
                               stats.feature_scale.size() != stats.feature_mean.size()))
-    throw std::invalid_argument("preprocessing statistics: standardisation does not match the features");
+    throw std::invalid_argument(
+        "preprocessing statistics: standardisation does not match the features");
   stats_ = std::move(stats);
   fitted_ = true;
 }
@@ -314,7 +321,8 @@ void Preprocessor::fit(const std::vector<const Frames*>& training) {
     std::vector<const Frames*> views;
     ego_frames.reserve(training.size());
     for (const Frames* f : training)
-      ego_frames.push_back(params_.ego ? to_ego_frame(*f, topology_, params_.ego_params).frames : *f);
+      ego_frames.push_back(params_.ego ? to_ego_frame(*f, topology_, params_.ego_params).frames
+                                       : *f);
     for (const auto& f : ego_frames) views.push_back(&f);
     stats_.bone_lengths = mean_bone_lengths(views, topology_);
   }
@@ -336,7 +344,8 @@ void Preprocessor::fit(const std::vector<const Frames*>& training) {
     stats_.feature_mean.assign(mean.data(), mean.data() + d);
     stats_.feature_scale.resize(d);
     // A constant feature (e.g. the ego origin, always 0) keeps scale 1 instead of dividing by 0.
-    for (int i = 0; i < d; ++i) stats_.feature_scale[i] = var[i] > 1e-24 ? 1.0 / std::sqrt(var[i]) : 1.0;
+    for (int i = 0; i < d; ++i)
+      stats_.feature_scale[i] = var[i] > 1e-24 ? 1.0 / std::sqrt(var[i]) : 1.0;
   }
   fitted_ = true;
 }

@@ -10,11 +10,16 @@ namespace hgg {
 
 const char* body_part_name(BodyPart part) {
   switch (part) {
-    case BodyPart::torso: return "torso";
-    case BodyPart::left_arm: return "left_arm";
-    case BodyPart::right_arm: return "right_arm";
-    case BodyPart::left_leg: return "left_leg";
-    case BodyPart::right_leg: return "right_leg";
+    case BodyPart::torso:
+      return "torso";
+    case BodyPart::left_arm:
+      return "left_arm";
+    case BodyPart::right_arm:
+      return "right_arm";
+    case BodyPart::left_leg:
+      return "left_leg";
+    case BodyPart::right_leg:
+      return "right_leg";
   }
   return "?";
 }
@@ -34,7 +39,8 @@ void validate_topology(const Topology& t) {
     if (!names.insert(name).second) fail(t, fmt::format("joint name '{}' appears twice", name));
   }
   auto check_joint = [&](int j, const std::string& role) {
-    if (j < 0 || j >= n) fail(t, fmt::format("{} joint {} is not one of the {} joints", role, j, n));
+    if (j < 0 || j >= n)
+      fail(t, fmt::format("{} joint {} is not one of the {} joints", role, j, n));
   };
   check_joint(t.stomach, "stomach");
   check_joint(t.left_hip, "left hip");
@@ -50,7 +56,9 @@ void validate_topology(const Topology& t) {
   for (const auto& [a, b] : t.bones) {
     check_joint(a, "bone");
     check_joint(b, "bone");
-    if (a == b) fail(t, fmt::format("bone {}-{} links a joint to itself", t.joint_names[a], t.joint_names[a]));
+    if (a == b)
+      fail(t,
+           fmt::format("bone {}-{} links a joint to itself", t.joint_names[a], t.joint_names[a]));
     adjacency[a].push_back(b);
     adjacency[b].push_back(a);
   }
@@ -80,7 +88,8 @@ void validate_topology(const Topology& t) {
   std::vector<int> owner(n, -1);
   for (int p = 0; p < kBodyPartCount; ++p) {
     if (t.parts[p].empty())
-      fail(t, fmt::format("body part '{}' has no joints", body_part_name(static_cast<BodyPart>(p))));
+      fail(t,
+           fmt::format("body part '{}' has no joints", body_part_name(static_cast<BodyPart>(p))));
     for (int j : t.parts[p]) {
       check_joint(j, fmt::format("part '{}'", body_part_name(static_cast<BodyPart>(p))));
       if (owner[j] != -1)

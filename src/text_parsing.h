@@ -38,7 +38,7 @@ long parse_integer(std::string_view token, const std::string& file, int line);
 
 // A table of numbers: every non-blank line holds exactly `cols` numbers.
 struct NumericTable {
-  std::vector<double> values;  // row-major
+  std::vector<double> values;    // row-major
   std::vector<int> line_of_row;  // 1-based line number of each row
   std::size_t rows() const { return line_of_row.size(); }
 };

@@ -1,7 +1,6 @@
 // Every kind of bad input gets a DataError naming the file (and line) and what is wrong.
-#include <gtest/gtest.h>
-
 #include <fmt/format.h>
+#include <gtest/gtest.h>
 
 #include "hgg/io.h"
 #include "test_support.h"
@@ -18,7 +17,8 @@ std::string msr_text(int frames) {
   const Frames f = test::msr_pose_sequence(frames, 1);
   for (int t = 0; t < frames; ++t)
     for (int j = 0; j < 20; ++j)
-      s += fmt::format("{:.6f} {:.6f} {:.6f} 1.000000\n", f(t, 3 * j), f(t, 3 * j + 1), f(t, 3 * j + 2));
+      s += fmt::format("{:.6f} {:.6f} {:.6f} 1.000000\n", f(t, 3 * j), f(t, 3 * j + 1),
+                       f(t, 3 * j + 2));
   return s;
 }
 
@@ -89,11 +89,12 @@ TEST(BadInput, MsrDefectsAreCleanedAndReported) {
   for (int j = 0; j < 20; ++j) text = replace_line(text, 21 + j, "0 0 0 0");
   text = replace_line(text, 45, "nan 0.2 0.3 1");
   write_text(dir / "a01_s01_e01_skeleton3D.txt", text);
-  write_text(dir / "a01_s01_e02_skeleton3D.txt", std::string(20, '\n') + [] {
-    std::string z;
-    for (int j = 0; j < 20; ++j) z += "0 0 0 0\n";
-    return z;
-  }());
+  write_text(
+      dir / "a01_s01_e02_skeleton3D.txt", std::string(20, '\n') + [] {
+        std::string z;
+        for (int j = 0; j < 20; ++j) z += "0 0 0 0\n";
+        return z;
+      }());
   const Dataset d = read_msr(dir.path());
   ASSERT_EQ(d.sequences.size(), 1u);
   EXPECT_EQ(d.sequences[0].frames.rows(), 2);
@@ -121,9 +122,11 @@ TEST(BadInput, UtkinectMalformedLabelLine) {
   expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
                "neither a recording name");
   write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 x3\n");
-  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2, "'x3' is not an integer");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2,
+               "'x3' is not an integer");
   write_text(dir / "actionLabel.txt", "s01_e01\nfly: 1 3\n");
-  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2, "unknown action 'fly'");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2,
+               "unknown action 'fly'");
 }
 
 TEST(BadInput, UtkinectMissingJointsFile) {
@@ -132,7 +135,8 @@ TEST(BadInput, UtkinectMissingJointsFile) {
   std::string row = "1";
   for (int i = 0; i < 60; ++i) row += " 0.5";
   write_text(dir / "joints" / "joints_s01_e01.txt", row + "\n");
-  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3, "has no joints file");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
+               "has no joints file");
 }
 
 TEST(BadInput, FlorenceWrongColumnsAndInconsistentVideo) {
@@ -161,7 +165,9 @@ void write_tiny_generic(const std::filesystem::path& dir) {
             "left_leg": ["lhip"], "right_leg": ["rhip"]},
   "ego": {"stomach": "root", "left_hip": "lhip", "right_hip": "rhip"}, "units": "m"})");
   std::string frames;
-  for (int t = 0; t < 3; ++t) frames += fmt::format("0 0 {0} -0.1 -0.1 {0} 0.1 -0.1 {0} 0 0.5 {0} -0.3 0.4 {0} 0.3 0.4 {0}\n", 2 + 0.01 * t);
+  for (int t = 0; t < 3; ++t)
+    frames += fmt::format("0 0 {0} -0.1 -0.1 {0} 0.1 -0.1 {0} 0 0.5 {0} -0.3 0.4 {0} 0.3 0.4 {0}\n",
+                          2 + 0.01 * t);
   write_text(dir / "seq" / "one.txt", frames);
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,1\n");
 }
@@ -170,15 +176,19 @@ TEST(BadInput, GenericJointCountDoesNotMatchTopology) {
   TempDir dir;
   write_tiny_generic(dir.path());
   EXPECT_EQ(read_generic(dir.path()).sequences.size(), 1u);
-  write_text(dir / "seq" / "one.txt", "0 0 2 -0.1 -0.1 2 0.1 -0.1 2 0 0.5 2 -0.3 0.4 2 0.3 0.4 2\n0 0 2 0 0 2\n");
-  expect_error([&] { read_generic(dir.path()); }, dir / "seq" / "one.txt", 2, "6 columns, expected 18");
+  write_text(dir / "seq" / "one.txt",
+             "0 0 2 -0.1 -0.1 2 0.1 -0.1 2 0 0.5 2 -0.3 0.4 2 0.3 0.4 2\n0 0 2 0 0 2\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "seq" / "one.txt", 2,
+               "6 columns, expected 18");
 }
 
 TEST(BadInput, GenericManifestRowWithMissingFile) {
   TempDir dir;
   write_tiny_generic(dir.path());
-  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,1\nsecond,seq/two.txt,wave,2\n");
-  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 3, "seq/two.txt' does not exist");
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject\nfirst,seq/one.txt,wave,1\nsecond,seq/two.txt,wave,2\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 3,
+               "seq/two.txt' does not exist");
 }
 
 TEST(BadInput, GenericManifestProblems) {
@@ -187,11 +197,15 @@ TEST(BadInput, GenericManifestProblems) {
   write_text(dir / "manifest.csv", "id,file,label\nfirst,seq/one.txt,wave\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 1, "no 'subject' column");
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,one\n");
-  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "'one' is not an integer");
-  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,1\nfirst,seq/one.txt,wave,1\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
+               "'one' is not an integer");
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject\nfirst,seq/one.txt,wave,1\nfirst,seq/one.txt,wave,1\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 3, "appears twice");
-  write_text(dir / "manifest.csv", "id,file,label,subject,start,end\nfirst,seq/one.txt,wave,1,1,7\n");
-  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "not within the 3 frames");
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject,start,end\nfirst,seq/one.txt,wave,1,1,7\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
+               "not within the 3 frames");
   write_text(dir / "manifest.csv", "");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 0, "empty");
 }

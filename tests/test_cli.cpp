@@ -29,8 +29,8 @@ TEST(Cli, HelpAndUsageErrors) {
   EXPECT_EQ(r.status, 0);
   EXPECT_NE(r.out.find("inspect"), std::string::npos);
   EXPECT_NE(r.out.find("preprocess"), std::string::npos);
-  EXPECT_EQ(hgg_run({}).status, 2);                                 // no subcommand
-  EXPECT_EQ(hgg_run({"inspect"}).status, 2);                        // --dataset missing
+  EXPECT_EQ(hgg_run({}).status, 2);                                    // no subcommand
+  EXPECT_EQ(hgg_run({"inspect"}).status, 2);                           // --dataset missing
   EXPECT_EQ(hgg_run({"inspect", "--dataset", "kinetics"}).status, 2);  // unknown dataset
   r = hgg_run({"preprocess", "--dataset", "msr", "--dynamics", "3", "-o", "x.csv"});
   EXPECT_EQ(r.status, 2);
@@ -68,7 +68,8 @@ TEST(Cli, InspectCountsOnRealData) {
   r = hgg_run({"inspect", "--dataset", "msr", "--data", data(), "--subset", "AS9"});
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("unknown subset 'AS9'"), std::string::npos) << r.err;
-  EXPECT_EQ(hgg_run({"inspect", "--dataset", "msr", "--data", data(), "--labels", "x.txt"}).status, 2);
+  EXPECT_EQ(hgg_run({"inspect", "--dataset", "msr", "--data", data(), "--labels", "x.txt"}).status,
+            2);
 }
 
 TEST(Cli, BadDataFileGivesFileAndLineAndStatusOne) {
@@ -91,7 +92,8 @@ TEST(Cli, PreprocessWritesCsvAndNpyAndNeverOverwrites) {
                       "--dynamics", "1", "--attention", "part", "-o", csv});
   ASSERT_EQ(r.status, 0) << r.err;
   const std::string text = test::read_text(csv);
-  EXPECT_EQ(text.rfind("sequence,label,subject,attended,frame,part0_x", 0), 0u) << text.substr(0, 80);
+  EXPECT_EQ(text.rfind("sequence,label,subject,attended,frame,part0_x", 0), 0u)
+      << text.substr(0, 80);
   EXPECT_NE(text.find("v_part3_z"), std::string::npos);
   // Refuses to replace it, and leaves it as it was.
   r = hgg_run({"preprocess", "--dataset", "msr", "--data", data(), "--subset", "P1", "-o", csv});

@@ -71,13 +71,16 @@ TEST(Generic, RefusesToOverwriteAndLeavesNothingOnFailure) {
 
 TEST(Generic, StartEndSegmentsUnitsAndClassesFile) {
   TempDir dir;
-  test::write_text(dir / "topology.json", R"({"joints": ["root", "lhip", "rhip", "head", "larm", "rarm"],
+  test::write_text(dir / "topology.json",
+                   R"({"joints": ["root", "lhip", "rhip", "head", "larm", "rarm"],
   "bones": [["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","rarm"]],
   "parts": {"torso": ["root", "head"], "left_arm": ["larm"], "right_arm": ["rarm"],
             "left_leg": ["lhip"], "right_leg": ["rhip"]},
   "ego": {"stomach": "root", "left_hip": "lhip", "right_hip": "rhip"}, "units": "cm"})");
   std::string frames;
-  for (int t = 0; t < 6; ++t) frames += std::to_string(t) + ",0,200, -10,-10,200, 10,-10,200, 0,50,200, -30,40,200, 30,40,200\n";
+  for (int t = 0; t < 6; ++t)
+    frames +=
+        std::to_string(t) + ",0,200, -10,-10,200, 10,-10,200, 0,50,200, -30,40,200, 30,40,200\n";
   test::write_text(dir / "rec.txt", frames);
   test::write_text(dir / "classes.txt", "clap\nwave\n");
   test::write_text(dir / "manifest.csv",

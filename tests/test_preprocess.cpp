@@ -60,7 +60,8 @@ TEST(EgoFrame, IsAProperRotationOfEachFrame) {
     // An isometry: all pairwise distances kept.
     for (int a = 0; a < 20; ++a)
       for (int b = a + 1; b < 20; ++b)
-        EXPECT_NEAR((at(f, r, a) - at(f, r, b)).norm(), (at(e.frames, r, a) - at(e.frames, r, b)).norm(), 1e-12);
+        EXPECT_NEAR((at(f, r, a) - at(f, r, b)).norm(),
+                    (at(e.frames, r, a) - at(e.frames, r, b)).norm(), 1e-12);
     // Orientation kept (det +1, not a reflection): the sign of a triple product survives.
     auto triple = [&](const Frames& g) {
       const Eigen::Vector3d o = at(g, r, 6);
@@ -99,7 +100,8 @@ TEST(EgoFrame, SpineUpReferenceKeepsTheSpineInTheYzPlane) {
 TEST(EgoFrame, DegenerateFramesAreDropped) {
   const Topology t = paper_msr();
   Frames f = test::msr_pose_sequence(5, 17);
-  for (int c = 0; c < 3; ++c) f(2, 3 * t.right_hip + c) = f(2, 3 * t.left_hip + c);  // hips coincide
+  for (int c = 0; c < 3; ++c)
+    f(2, 3 * t.right_hip + c) = f(2, 3 * t.left_hip + c);  // hips coincide
   const EgoResult e = to_ego_frame(f, t);
   EXPECT_EQ(e.dropped, 1);
   EXPECT_EQ(e.kept_rows, (std::vector<int>{0, 1, 3, 4}));
@@ -189,8 +191,8 @@ TEST(Attention, PartModeNeedsEqualPartSizes) {
 TEST(Dynamics, VelocityAndAccelerationOfAKnownSequence) {
   Frames p(5, 2);
   for (int t = 0; t < 5; ++t) {
-    p(t, 0) = t * t;      // v = 0 1 3 5 7, a = 0 0 2 2 2
-    p(t, 1) = 3.0 * t;    // v = 0 3 3 3 3, a = 0 0 0 0 0
+    p(t, 0) = t * t;    // v = 0 1 3 5 7, a = 0 0 2 2 2
+    p(t, 1) = 3.0 * t;  // v = 0 3 3 3 3, a = 0 0 0 0 0
   }
   const Frames d = add_dynamics(p, 2, 10.0, 100.0);
   ASSERT_EQ(d.cols(), 6);
@@ -214,7 +216,8 @@ TEST(Preprocessor, FitsStatisticsOnTrainingOnlyAndStandardises) {
   params.standardise = true;
   params.attention = AttentionMode::mask;
   Preprocessor pre(t, params);
-  std::vector<Frames> train{test::msr_pose_sequence(30, 31, 0.02), test::msr_pose_sequence(25, 37, 0.02)};
+  std::vector<Frames> train{test::msr_pose_sequence(30, 31, 0.02),
+                            test::msr_pose_sequence(25, 37, 0.02)};
   const Frames unseen = test::msr_pose_sequence(20, 41, 0.05) * 1.3;
   pre.fit({&train[0], &train[1]});
   const PreprocessStats stats = pre.stats();
@@ -256,7 +259,8 @@ TEST(Preprocessor, FitsStatisticsOnTrainingOnlyAndStandardises) {
   const BoneTree tree = bone_tree(t);
   for (int j = 0; j < 20; ++j)
     if (tree.parent[j] >= 0)
-      EXPECT_NEAR((at(scaled, 0, j) - at(scaled, 0, tree.parent[j])).norm(), scaler.stats().bone_lengths[j], 1e-12);
+      EXPECT_NEAR((at(scaled, 0, j) - at(scaled, 0, tree.parent[j])).norm(),
+                  scaler.stats().bone_lengths[j], 1e-12);
 }
 
 TEST(Preprocessor, RejectsBadParameters) {

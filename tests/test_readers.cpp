@@ -78,7 +78,9 @@ TEST_F(RealData, MsrSubsets) {
   labels.clear();
   for (const auto& s : as1.sequences) labels.insert(s.label + 1);
   EXPECT_EQ(labels, (std::set<int>{2, 3, 5, 6, 10, 13, 18, 20}));
-  EXPECT_EQ(count_drops(select_subset(d, "AS2"), DropRecord::Kind::sequence_skipped, "too few frames"), 0);
+  EXPECT_EQ(
+      count_drops(select_subset(d, "AS2"), DropRecord::Kind::sequence_skipped, "too few frames"),
+      0);
   EXPECT_EQ(select_subset(d, "1,3-4").sequences.size(), 27u + 27 + 26);
   EXPECT_EQ(select_subset(d, "P2").sequences.size(), 566u);
   EXPECT_THROW(select_subset(d, "P9"), std::invalid_argument);
@@ -113,7 +115,7 @@ TEST_F(RealData, UtkinectCountsAndDefects) {
     for (std::size_t i = 1; i < s.source_frames.size(); ++i)
       ASSERT_LT(s.source_frames[i - 1], s.source_frames[i]) << s.id;
   }
-  EXPECT_EQ(min_frames, 5u);    // unique frame numbers per segment: min 5, max 170
+  EXPECT_EQ(min_frames, 5u);  // unique frame numbers per segment: min 5, max 170
   EXPECT_EQ(max_frames, 170u);
   const Sequence* push = find(d, "s03_e01_push");
   ASSERT_NE(push, nullptr);

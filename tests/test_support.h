@@ -22,12 +22,13 @@ inline fs::path data_root() {
 }
 
 // Real-data tests skip when the data is absent, unless HGG_REQUIRE_DATA is set (CI sets it).
-#define HGG_REQUIRE_REAL_DATA()                                                    \
-  do {                                                                             \
-    if (!std::filesystem::is_directory(::hgg::test::data_root())) {                \
-      if (std::getenv("HGG_REQUIRE_DATA")) FAIL() << "no data at " << ::hgg::test::data_root(); \
-      GTEST_SKIP() << "no data at " << ::hgg::test::data_root();                   \
-    }                                                                              \
+#define HGG_REQUIRE_REAL_DATA()                                     \
+  do {                                                              \
+    if (!std::filesystem::is_directory(::hgg::test::data_root())) { \
+      if (const char* r = std::getenv("HGG_REQUIRE_DATA"); r && *r) \
+        FAIL() << "no data at " << ::hgg::test::data_root();        \
+      GTEST_SKIP() << "no data at " << ::hgg::test::data_root();    \
+    }                                                               \
   } while (0)
 
 class TempDir {
@@ -65,11 +66,11 @@ inline std::string read_text(const fs::path& file) {
 inline Frames msr_pose_sequence(int frames, unsigned seed, double jitter = 0.01) {
   // x, y, z of the 20 MSR joints (see PROTOCOLS.md §4 for the order).
   static const double base[20][3] = {
-      {-0.18, 0.45, 2.5}, {0.18, 0.45, 2.5},  {0.0, 0.50, 2.5},   {0.0, 0.25, 2.5},
-      {-0.12, 0.0, 2.45}, {0.12, 0.0, 2.45},  {0.0, 0.02, 2.55},  {-0.25, 0.2, 2.5},
-      {0.25, 0.2, 2.5},   {-0.28, 0.0, 2.45}, {0.28, 0.0, 2.45},  {-0.29, -0.08, 2.43},
+      {-0.18, 0.45, 2.5},  {0.18, 0.45, 2.5},    {0.0, 0.50, 2.5},    {0.0, 0.25, 2.5},
+      {-0.12, 0.0, 2.45},  {0.12, 0.0, 2.45},    {0.0, 0.02, 2.55},   {-0.25, 0.2, 2.5},
+      {0.25, 0.2, 2.5},    {-0.28, 0.0, 2.45},   {0.28, 0.0, 2.45},   {-0.29, -0.08, 2.43},
       {0.29, -0.08, 2.43}, {-0.13, -0.42, 2.45}, {0.13, -0.42, 2.45}, {-0.13, -0.82, 2.5},
-      {0.13, -0.82, 2.5}, {-0.13, -0.88, 2.42}, {0.13, -0.88, 2.42}, {0.0, 0.70, 2.5}};
+      {0.13, -0.82, 2.5},  {-0.13, -0.88, 2.42}, {0.13, -0.88, 2.42}, {0.0, 0.70, 2.5}};
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, jitter);
   Frames f(frames, 60);

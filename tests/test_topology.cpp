@@ -9,7 +9,8 @@ namespace {
 using test::TempDir;
 
 TEST(Topology, BuiltInsAreValidTrees) {
-  for (const Topology& t : {msr_topology(), msr_screen_topology(), utkinect_topology(), florence_topology()}) {
+  for (const Topology& t :
+       {msr_topology(), msr_screen_topology(), utkinect_topology(), florence_topology()}) {
     EXPECT_NO_THROW(validate_topology(t)) << t.name;
     const BoneTree tree = bone_tree(t);
     ASSERT_EQ(static_cast<int>(tree.order.size()), t.joint_count());
@@ -17,7 +18,8 @@ TEST(Topology, BuiltInsAreValidTrees) {
     EXPECT_EQ(tree.parent[t.stomach], -1);
     // Every parent comes before its child in the walk.
     std::vector<int> position(t.joint_count());
-    for (std::size_t i = 0; i < tree.order.size(); ++i) position[tree.order[i]] = static_cast<int>(i);
+    for (std::size_t i = 0; i < tree.order.size(); ++i)
+      position[tree.order[i]] = static_cast<int>(i);
     for (int j = 0; j < t.joint_count(); ++j)
       if (tree.parent[j] >= 0) EXPECT_LT(position[tree.parent[j]], position[j]);
   }
@@ -80,7 +82,8 @@ TEST(TopologyFile, RoundTripsThroughJson) {
 
 std::string topology_text(const std::string& bones) {
   return R"({"joints": ["root", "lhip", "rhip", "head", "larm", "rarm"],
-  "bones": )" + bones + R"(,
+  "bones": )" +
+         bones + R"(,
   "parts": {"torso": ["root", "head"], "left_arm": ["larm"], "right_arm": ["rarm"],
             "left_leg": ["lhip"], "right_leg": ["rhip"]},
   "ego": {"stomach": "root", "left_hip": "lhip", "right_hip": "rhip"},
@@ -89,7 +92,10 @@ std::string topology_text(const std::string& bones) {
 
 TEST(TopologyFile, ReadsUnitsAndNames) {
   TempDir dir;
-  test::write_text(dir / "t.json", topology_text(R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","rarm"]])"));
+  test::write_text(
+      dir / "t.json",
+      topology_text(
+          R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","rarm"]])"));
   const Topology t = read_topology(dir / "t.json");
   EXPECT_EQ(t.joint_count(), 6);
   EXPECT_DOUBLE_EQ(t.metres_per_unit, 0.001);
@@ -108,11 +114,17 @@ void expect_data_error(const std::filesystem::path& file, const std::string& nee
 TEST(TopologyFile, NotATreeIsAnErrorNamingTheFile) {
   TempDir dir;
   // A cycle root-head-larm-root, and rarm left unconnected.
-  test::write_text(dir / "cycle.json", topology_text(R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["larm","root"]])"));
+  test::write_text(
+      dir / "cycle.json",
+      topology_text(
+          R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["larm","root"]])"));
   expect_data_error(dir / "cycle.json", "not a tree");
   test::write_text(dir / "short.json", topology_text(R"([["root","lhip"],["root","rhip"]])"));
   expect_data_error(dir / "short.json", "a tree has exactly 5");
-  test::write_text(dir / "unknown.json", topology_text(R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","tail"]])"));
+  test::write_text(
+      dir / "unknown.json",
+      topology_text(
+          R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","tail"]])"));
   expect_data_error(dir / "unknown.json", "'tail'");
   test::write_text(dir / "broken.json", "{\n  \"joints\": [\"a\",\n  ]\n}");
   try {

@@ -31,15 +31,16 @@ fs::path resolve_data_root(const std::string& flag) {
     if (fs::is_directory(c, ec)) return fs::weakly_canonical(c);
     looked += fmt::format("\n  {} (from the default list: not found)", fs::absolute(c).string());
   }
-  throw UsageError(fmt::format(
-      "no data directory. Looked at:\n  --data (not given)\n  $HGG_DATA (not set){}\n"
-      "Point hgg at the datasets with --data DIR or HGG_DATA=DIR.",
-      looked));
+  throw UsageError(
+      fmt::format("no data directory. Looked at:\n  --data (not given)\n  $HGG_DATA (not set){}\n"
+                  "Point hgg at the datasets with --data DIR or HGG_DATA=DIR.",
+                  looked));
 }
 
 void DatasetOptions::add_to(CLI::App& app, bool dataset_required) {
-  auto* opt = app.add_option("--dataset", dataset, "msr | msr-screen | utkinect | florence | generic")
-                  ->check(CLI::IsMember(dataset_names()));
+  auto* opt =
+      app.add_option("--dataset", dataset, "msr | msr-screen | utkinect | florence | generic")
+          ->check(CLI::IsMember(dataset_names()));
   if (dataset_required) opt->required();
   app.add_option("--data", data,
                  "Data directory: the dataset's own folder or one holding msr_action3d/, "
@@ -73,8 +74,8 @@ Dataset DatasetOptions::load() const {
 void check_output_free(const fs::path& path, bool force) {
   std::error_code ec;
   if (fs::exists(path, ec) && !force)
-    throw UsageError(fmt::format("{} exists; not overwriting it (use --force to replace it)",
-                                 path.string()));
+    throw UsageError(
+        fmt::format("{} exists; not overwriting it (use --force to replace it)", path.string()));
 }
 
 int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {

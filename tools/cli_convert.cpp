@@ -31,8 +31,10 @@ void add_convert(CLI::App& app, std::ostream& out, std::ostream&) {
     fmt::print(out, "wrote {} sequences ({} frames, {} classes) of {} to {}\n", d.sequences.size(),
                frames, d.class_names.size(), d.name, o->output);
     if (!d.drops.empty())
-      fmt::print(out, "{} drop/note records from loading are not part of the output; "
-                      "see hgg inspect\n", d.drops.size());
+      fmt::print(out,
+                 "{} drop/note records from loading are not part of the output; "
+                 "see hgg inspect\n",
+                 d.drops.size());
   });
 }
 

@@ -63,7 +63,8 @@ EgoDiagnostics diagnostics(const Dataset& d, const std::string& up) {
   Topology t = d.topology;
   if (!up.empty()) {
     auto it = std::find(t.joint_names.begin(), t.joint_names.end(), up);
-    if (it == t.joint_names.end()) throw UsageError(fmt::format("--ego-up: no joint named '{}' in {}", up, t.name));
+    if (it == t.joint_names.end())
+      throw UsageError(fmt::format("--ego-up: no joint named '{}' in {}", up, t.name));
     t.ego_up = static_cast<int>(it - t.joint_names.begin());
   }
   std::vector<const Frames*> frames;
@@ -103,7 +104,8 @@ void print_text(const InspectOptions& o, const Dataset& d, std::ostream& out) {
                              : fmt::format("{} sequences", g.records.size());
       fmt::print(out, "  {:<16} {:<32} {}\n", drop_kind_name(g.kind), g.reason, what);
       if (o.details) {
-        for (const auto* r : g.records) fmt::print(out, "      {:<22} {}\n", r->sequence_id, r->detail);
+        for (const auto* r : g.records)
+          fmt::print(out, "      {:<22} {}\n", r->sequence_id, r->detail);
       } else {
         std::string ids;
         std::size_t shown = 0;
@@ -123,9 +125,9 @@ void print_text(const InspectOptions& o, const Dataset& d, std::ostream& out) {
   if (o.ego) {
     const auto e = diagnostics(d, o.ego_up);
     const Topology& t = d.topology;
-    const std::string up = !o.ego_up.empty() ? o.ego_up
+    const std::string up = !o.ego_up.empty()                         ? o.ego_up
                            : (t.ego_up < 0 || t.ego_up == t.stomach) ? std::string("stomach")
-                                                                      : t.joint_names[t.ego_up];
+                                                                     : t.joint_names[t.ego_up];
     fmt::print(out, "ego frame  over {} frames (up reference: {}{})\n", e.frames, up,
                up == "stomach" || up == t.joint_names[t.stomach] ? ", as in the paper" : "");
     fmt::print(out, "  up offset from hip line  median {:.4f} m, 5th pct {:.4f} m, min {:.4f} m\n",
@@ -163,7 +165,8 @@ void print_json(const InspectOptions& o, const Dataset& d, std::ostream& out) {
     classes.push_back({{"id", label + 1}, {"name", d.class_names[label]}, {"sequences", count}});
   j["classes"] = classes;
   json subjects = json::array();
-  for (auto [subject, count] : per_subject) subjects.push_back({{"subject", subject}, {"sequences", count}});
+  for (auto [subject, count] : per_subject)
+    subjects.push_back({{"subject", subject}, {"sequences", count}});
   j["subjects"] = subjects;
   json drops = json::array();
   for (const auto& r : d.drops)
@@ -177,19 +180,20 @@ void print_json(const InspectOptions& o, const Dataset& d, std::ostream& out) {
   if (o.ego) {
     const auto e = diagnostics(d, o.ego_up);
     const Topology& t = d.topology;
-    j["ego"] = {{"up_reference", !o.ego_up.empty() ? o.ego_up
-                                 : (t.ego_up < 0 || t.ego_up == t.stomach) ? std::string("stomach")
-                                                                            : t.joint_names[t.ego_up]},
-                {"frames", e.frames},
-                {"median_up_offset_m", e.median_up_offset},
-                {"p5_up_offset_m", e.p5_up_offset},
-                {"min_up_offset_m", e.min_up_offset},
-                {"median_hip_width_m", e.median_hip_width},
-                {"median_axis_jitter_deg", e.median_axis_jitter_deg},
-                {"p95_axis_jitter_deg", e.p95_axis_jitter_deg},
-                {"median_tilt_deg", e.median_tilt_deg},
-                {"p95_tilt_deg", e.p95_tilt_deg},
-                {"degenerate_frames", e.degenerate}};
+    j["ego"] = {
+        {"up_reference", !o.ego_up.empty()                         ? o.ego_up
+                         : (t.ego_up < 0 || t.ego_up == t.stomach) ? std::string("stomach")
+                                                                   : t.joint_names[t.ego_up]},
+        {"frames", e.frames},
+        {"median_up_offset_m", e.median_up_offset},
+        {"p5_up_offset_m", e.p5_up_offset},
+        {"min_up_offset_m", e.min_up_offset},
+        {"median_hip_width_m", e.median_hip_width},
+        {"median_axis_jitter_deg", e.median_axis_jitter_deg},
+        {"p95_axis_jitter_deg", e.p95_axis_jitter_deg},
+        {"median_tilt_deg", e.median_tilt_deg},
+        {"p95_tilt_deg", e.p95_tilt_deg},
+        {"degenerate_frames", e.degenerate}};
   }
   out << j.dump(2) << "\n";
 }
@@ -199,13 +203,15 @@ void print_json(const InspectOptions& o, const Dataset& d, std::ostream& out) {
 void add_inspect(CLI::App& app, std::ostream& out, std::ostream&) {
   auto o = std::make_shared<InspectOptions>();
   auto* sub = app.add_subcommand(
-      "inspect", "Show a dataset's sequences, classes, subjects, frame counts and what was dropped");
+      "inspect",
+      "Show a dataset's sequences, classes, subjects, frame counts and what was dropped");
   o->data.add_to(*sub);
   sub->add_flag("--json", o->json, "Machine-readable output");
   sub->add_flag("--details", o->details, "List every dropped or noted record with its frames");
   sub->add_flag("--ego", o->ego, "Measure how well-defined the ego-centred frame is on this data");
   sub->add_option("--ego-up", o->ego_up,
-                  "With --ego: joint whose offset from the hip line gives z_E (default: stomach)");
+                  "With --ego: measure with this ego up reference joint instead of the topology's "
+                  "(name the stomach joint for the paper's construction)");
   sub->callback([o, &out] {
     const Dataset d = o->data.load();
     if (o->json)

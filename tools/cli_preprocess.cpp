@@ -62,9 +62,11 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
       ->required();
   sub->add_flag("--force", o->force, "Replace an existing output file");
   sub->add_flag("--no-ego", o->no_ego, "Skip the ego-centred frame (eqs 1-5)");
-  sub->add_option("--ego-up", o->ego_up,
-                  "Joint whose offset from the hip line defines z_E (default: the stomach, as in "
-                  "the paper)");
+  sub->add_option(
+      "--ego-up", o->ego_up,
+      "Ego up reference joint: z_E follows stomach -> this joint, orthogonal to the hip "
+      "line (default: the topology's: spine for MSR, else the paper's hip line -> "
+      "stomach; name the stomach joint to force the paper's construction)");
   sub->add_option("--ego-epsilon", o->params.ego_params.epsilon,
                   "Frames with hip width or up offset below this (m) are dropped")
       ->capture_default_str();
@@ -102,7 +104,8 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
     if (!o->ego_up.empty()) {
       auto it = std::find(topology.joint_names.begin(), topology.joint_names.end(), o->ego_up);
       if (it == topology.joint_names.end())
-        throw UsageError(fmt::format("--ego-up: no joint named '{}' in {}", o->ego_up, topology.name));
+        throw UsageError(
+            fmt::format("--ego-up: no joint named '{}' in {}", o->ego_up, topology.name));
       topology.ego_up = static_cast<int>(it - topology.joint_names.begin());
     }
     Preprocessor pre(topology, params);
@@ -119,17 +122,20 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
       for (const auto& n : names) fmt::format_to(std::back_inserter(csv), ",{}", n);
       csv.push_back('\n');
     } else {
-      fmt::format_to(std::back_inserter(index_csv), "sequence,label,subject,attended,first_row,rows\n");
+      fmt::format_to(std::back_inserter(index_csv),
+                     "sequence,label,subject,attended,first_row,rows\n");
     }
     for (const auto& s : d.sequences) {
       const Preprocessed p = pre.transform(s.frames);
       dropped += static_cast<std::size_t>(s.frames.rows() - p.features.rows());
       if (p.features.rows() == 0) ++empty;
       const std::string label = csv_escape(d.class_names[s.label]);
-      const char* attended = params.attention == AttentionMode::none ? "" : body_part_name(p.attended);
+      const char* attended =
+          params.attention == AttentionMode::none ? "" : body_part_name(p.attended);
       if (ext == ".csv") {
         for (Eigen::Index r = 0; r < p.features.rows(); ++r) {
-          const int frame = s.source_frames.empty() ? p.kept_rows[r] : s.source_frames[p.kept_rows[r]];
+          const int frame =
+              s.source_frames.empty() ? p.kept_rows[r] : s.source_frames[p.kept_rows[r]];
           fmt::format_to(std::back_inserter(csv), "{},{},{},{},{}", csv_escape(s.id), label,
                          s.subject, attended, frame);
           for (Eigen::Index c = 0; c < p.features.cols(); ++c)
@@ -137,8 +143,8 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
           csv.push_back('\n');
         }
       } else {
-        fmt::format_to(std::back_inserter(index_csv), "{},{},{},{},{},{}\n", csv_escape(s.id), label,
-                       s.subject, attended, rows, p.features.rows());
+        fmt::format_to(std::back_inserter(index_csv), "{},{},{},{},{},{}\n", csv_escape(s.id),
+                       label, s.subject, attended, rows, p.features.rows());
         matrix.insert(matrix.end(), p.features.data(), p.features.data() + p.features.size());
       }
       rows += static_cast<std::size_t>(p.features.rows());

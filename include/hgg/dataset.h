@@ -26,21 +26,21 @@ struct DropRecord {
 const char* drop_kind_name(DropRecord::Kind kind);
 
 struct Dataset {
-  std::string name;                      // "msr", "utkinect", "florence" or "generic"
+  std::string name;  // "msr", "utkinect", "florence" or "generic"
   Topology topology;
   std::vector<std::string> class_names;  // label i has name class_names[i]
   std::vector<Sequence> sequences;
   std::vector<DropRecord> drops;
-  int files_read = 0;                    // source files (or segments) considered
+  int files_read = 0;  // source files (or segments) considered
 };
 
 // Requires: the cleaning parameters below. Applies them to one raw sequence in place and
 // appends what was dropped to `drops`. Returns false (and records a sequence_skipped) when
 // fewer than `min_frames` frames remain: the caller must then leave the sequence out.
 struct CleanParams {
-  bool drop_all_zero = true;      // tracking lost: every coordinate exactly 0
-  bool drop_non_finite = true;    // NaN or Inf anywhere in the frame
-  double sentinel_abs = 1e9;      // |value| at or above this is a sentinel (MSR screen: 2.147e9)
+  bool drop_all_zero = true;    // tracking lost: every coordinate exactly 0
+  bool drop_non_finite = true;  // NaN or Inf anywhere in the frame
+  double sentinel_abs = 1e9;    // |value| at or above this is a sentinel (MSR screen: 2.147e9)
   int min_frames = 2;
 };
 bool clean_sequence(Sequence& sequence, const CleanParams& params, std::vector<DropRecord>& drops);

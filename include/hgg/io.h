@@ -25,10 +25,10 @@ class DataError : public std::runtime_error {
 };
 
 // Built-in topologies of the supported datasets (PROTOCOLS.md §4).
-Topology msr_topology();          // real-world coordinates, metres
-Topology msr_screen_topology();   // screen variant: pixels and depth units, not metric
+Topology msr_topology();         // real-world coordinates, metres
+Topology msr_screen_topology();  // screen variant: pixels and depth units, not metric
 Topology utkinect_topology();
-Topology florence_topology();     // millimetres in the file, metres after loading
+Topology florence_topology();  // millimetres in the file, metres after loading
 
 // Topology as JSON (the generic format's topology file; docs/DATA_FORMAT.md). Joint references
 // in the file are joint names.

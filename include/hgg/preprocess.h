@@ -30,19 +30,20 @@ struct EgoResult {
 // y_E along the hip line towards the right hip, z_E from the hip line towards the stomach
 // (or, with topology.ego_up set, along stomach -> up joint orthogonalised against the hip
 // line), x_E = y_E x z_E. The rotation is proper.
-EgoResult to_ego_frame(const Frames& frames, const Topology& topology, const EgoParams& params = {});
+EgoResult to_ego_frame(const Frames& frames, const Topology& topology,
+                       const EgoParams& params = {});
 
 // Statistics of the ego construction over some frames, to judge degeneracy (docs).
 struct EgoDiagnostics {
   std::size_t frames = 0;
   // Length of the vector z_E is normalised from (J1 - Jn, or the orthogonalised J1 -> J_up).
   double median_up_offset = 0, p5_up_offset = 0, min_up_offset = 0;
-  double median_hip_width = 0;                                      // ||J3 - J2||
-  double median_axis_jitter_deg = 0, p95_axis_jitter_deg = 0;        // angle of z_E, frame to frame
+  double median_hip_width = 0;                                 // ||J3 - J2||
+  double median_axis_jitter_deg = 0, p95_axis_jitter_deg = 0;  // angle of z_E, frame to frame
   // Angle between z_E and the sensor's vertical axis (+y in all supported datasets): a z_E
   // dominated by depth noise would stray far from it.
   double median_tilt_deg = 0, p95_tilt_deg = 0;
-  std::size_t degenerate = 0;                                       // frames below epsilon
+  std::size_t degenerate = 0;  // frames below epsilon
 };
 EgoDiagnostics ego_diagnostics(const std::vector<const Frames*>& sequences,
                                const Topology& topology, const EgoParams& params = {});
@@ -88,14 +89,17 @@ Frames add_dynamics(const Frames& positions, int order, double velocity_gain,
 // ---- The chain -------------------------------------------------------------------------------
 
 struct PreprocessParams {
-  bool ego = true;                            // ego-centred frame (eqs 1-5)
+  bool ego = true;  // ego-centred frame (eqs 1-5)
   EgoParams ego_params;
-  bool scale = true;                          // link scaling (eq 6), lengths learned by fit
+  bool scale = true;  // link scaling (eq 6), lengths learned by fit
   AttentionMode attention = AttentionMode::none;
-  int dynamics_order = 0;                     // 0, 1 or 2
-  double velocity_gain = 10.0;                // metres per frame are ~10x smaller than poses
-  double acceleration_gain = 10.0;
-  bool standardise = false;                   // per-feature z-score with training statistics
+  int dynamics_order = 0;  // 0, 1 or 2
+  // Gains bring v and a to the spread of the positions: over the ego-frame, scaled frames of
+  // MSR, UTKinect and Florence the mean per-feature std of p is 2.5-3.1x that of v and
+  // 1.8-2.5x that of a (docs/PREPROCESSING.md).
+  double velocity_gain = 3.0;
+  double acceleration_gain = 2.0;
+  bool standardise = false;  // per-feature z-score with training statistics
 };
 // Throws std::invalid_argument naming the offending field.
 void validate(const PreprocessParams& params);
@@ -110,8 +114,8 @@ struct PreprocessStats {
 
 // The result of preprocessing one sequence.
 struct Preprocessed {
-  Frames features;            // one row per kept frame
-  std::vector<int> kept_rows; // row of the input each output row came from
+  Frames features;                      // one row per kept frame
+  std::vector<int> kept_rows;           // row of the input each output row came from
   BodyPart attended = BodyPart::torso;  // meaningful for part/mask attention
 };
 

@@ -21,17 +21,17 @@ const char* body_part_name(BodyPart part);
 // Skeleton topology. Joint indices are 0-based everywhere in the library; files and docs that
 // follow the datasets' 1-based numbering convert at the IO boundary.
 struct Topology {
-  std::string name;                                // e.g. "msr_action3d"
-  std::vector<std::string> joint_names;            // one per joint, in file order
-  std::vector<std::pair<int, int>> bones;          // undirected links between joints
+  std::string name;                                    // e.g. "msr_action3d"
+  std::vector<std::string> joint_names;                // one per joint, in file order
+  std::vector<std::pair<int, int>> bones;              // undirected links between joints
   std::array<std::vector<int>, kBodyPartCount> parts;  // indexed by BodyPart, disjoint
-  int stomach = -1;                                // ego origin and bone-tree root (J1)
-  int left_hip = -1;                               // J2
-  int right_hip = -1;                              // J3
+  int stomach = -1;                                    // ego origin and bone-tree root (J1)
+  int left_hip = -1;                                   // J2
+  int right_hip = -1;                                  // J3
   // The ego "up" reference. -1: z_E points from the hip line to the stomach, as in the paper
   // (eq 2). A joint j: z_E is the direction stomach -> j made orthogonal to the hip line.
   int ego_up = -1;
-  std::string units = "m";      // units of the coordinates in the dataset's files
+  std::string units = "m";       // units of the coordinates in the dataset's files
   double metres_per_unit = 1.0;  // readers multiply coordinates by this on load
 
   int joint_count() const { return static_cast<int>(joint_names.size()); }
@@ -57,12 +57,12 @@ BoneTree bone_tree(const Topology& topology);
 
 // One recorded action.
 struct Sequence {
-  std::string id;       // stable and unique within its dataset, e.g. "a01_s01_e01"
-  int label = -1;       // 0-based index into the dataset's class_names
-  int subject = 0;      // 1-based as in the datasets
-  int repetition = 0;   // 1-based
-  Frames frames;        // T x 3J, metres after loading
-  std::string source;   // file it was read from, for messages
+  std::string id;      // stable and unique within its dataset, e.g. "a01_s01_e01"
+  int label = -1;      // 0-based index into the dataset's class_names
+  int subject = 0;     // 1-based as in the datasets
+  int repetition = 0;  // 1-based
+  Frames frames;       // T x 3J, metres after loading
+  std::string source;  // file it was read from, for messages
   // Frame index (or frame number, for formats that carry one) of each row in the source file.
   std::vector<int> source_frames;
 };
