@@ -42,6 +42,14 @@ add_library(hgg
   src/io_registry.cpp
   src/dataset.cpp
   src/preprocess.cpp
+  src/map.cpp
+  src/growing_grid.cpp
+  src/som.cpp
+  src/ordered_vector.cpp
+  src/labeller.cpp
+  src/pipeline.cpp
+  src/eval.cpp
+  src/config.cpp
 )
 target_include_directories(hgg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)

@@ -99,6 +99,15 @@ bool clean_sequence(Sequence& s, const CleanParams& params, std::vector<DropReco
   return true;
 }
 
+void mark_converted_to_metres(Dataset& d) {
+  d.file_units = d.topology.units;
+  const std::string& u = d.topology.units;
+  if (u == "m" || u == "cm" || u == "mm" || d.topology.metres_per_unit != 1.0) {
+    d.topology.units = "m";
+    d.topology.metres_per_unit = 1.0;
+  }
+}
+
 namespace {
 
 std::vector<int> parse_id_list(const std::string& spec, int class_count) {

@@ -101,6 +101,7 @@ Dataset read_florence(const fs::path& dir, const CleanParams& clean) {
     ++d.files_read;
     if (clean_sequence(s, clean, d.drops)) d.sequences.push_back(std::move(s));
   }
+  mark_converted_to_metres(d);
   return d;
 }
 

@@ -13,7 +13,6 @@
 namespace hgg {
 namespace fs = std::filesystem;
 
-std::string topology_json(const Topology& t);  // io_topology.cpp
 
 namespace {
 
@@ -184,9 +183,7 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
     if (clean_sequence(s, clean, d.drops)) d.sequences.push_back(std::move(s));
   }
   if (!have_header) throw DataError(mname, 0, "empty manifest: no header line");
-  // Units are converted on load: the topology of the dataset in memory is in metres.
-  d.topology.units = "m";
-  d.topology.metres_per_unit = 1.0;
+  mark_converted_to_metres(d);
   return d;
 }
 
@@ -203,9 +200,7 @@ void write_generic(const Dataset& dataset, const fs::path& dir) {
   const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", dir.filename().string(), rd());
   try {
     fs::create_directories(tmp / "sequences");
-    Topology t = dataset.topology;
-    t.units = "m";
-    t.metres_per_unit = 1.0;
+    const Topology& t = dataset.topology;  // already in metres after loading
     auto write = [&](const fs::path& p, const std::string& content) {
       std::ofstream out(p, std::ios::binary);
       out << content;

@@ -95,6 +95,7 @@ Dataset read_msr(const fs::path& dir_in, MsrVariant variant, const CleanParams& 
     ++d.files_read;
     if (clean_sequence(s, clean, d.drops)) d.sequences.push_back(std::move(s));
   }
+  mark_converted_to_metres(d);
   return d;
 }
 

@@ -41,6 +41,10 @@ Topology read_topology(const fs::path& file) {
   } catch (const json::parse_error& e) {
     throw DataError(name, line_of_offset(text, e.byte), fmt::format("invalid JSON: {}", e.what()));
   }
+  return topology_from_json(doc, name);
+}
+
+Topology topology_from_json(const json& doc, const std::string& name) {
   auto fail = [&](const std::string& why) { throw DataError(name, 0, why); };
   if (!doc.is_object()) fail("a topology file holds a JSON object");
   static const std::set<std::string> known{"format", "version", "name",  "joints",         "bones",
@@ -54,7 +58,7 @@ Topology read_topology(const fs::path& file) {
                      doc["version"].dump()));
   Topology t;
   try {
-    t.name = doc.value("name", file.stem().string());
+    t.name = doc.value("name", fs::path(name).stem().string());
     t.joint_names = doc["joints"].get<std::vector<std::string>>();
     std::map<std::string, int> index;
     for (int j = 0; j < t.joint_count(); ++j) {
@@ -109,7 +113,7 @@ Topology read_topology(const fs::path& file) {
   return t;
 }
 
-std::string topology_json(const Topology& t) {
+json topology_to_json(const Topology& t) {
   json doc;
   doc["format"] = "hgg-topology";
   doc["version"] = 1;
@@ -132,8 +136,10 @@ std::string topology_json(const Topology& t) {
   doc["ego"] = ego;
   doc["units"] = t.units;
   doc["metres_per_unit"] = t.metres_per_unit;
-  return doc.dump(2) + "\n";
+  return doc;
 }
+
+std::string topology_json(const Topology& t) { return topology_to_json(t).dump(2) + "\n"; }
 
 void write_topology(const Topology& t, const fs::path& file) {
   validate_topology(t);

@@ -193,6 +193,7 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
       if (clean_sequence(s, clean, d.drops)) d.sequences.push_back(std::move(s));
     }
   }
+  mark_converted_to_metres(d);
   return d;
 }
 

@@ -82,8 +82,8 @@ void print_text(const InspectOptions& o, const Dataset& d, std::ostream& out) {
   fmt::print(out, "dataset    {} ({})\n", d.name, o.data.directory().string());
   if (o.data.subset != "all") fmt::print(out, "subset     {}\n", o.data.subset);
   fmt::print(out, "topology   {}: {} joints, {} bones; files in {}{}\n", d.topology.name,
-             d.topology.joint_count(), d.topology.bones.size(), d.topology.units,
-             d.topology.metres_per_unit != 1.0 ? " (converted to m on load)" : "");
+             d.topology.joint_count(), d.topology.bones.size(), d.file_units,
+             d.file_units != d.topology.units ? " (converted to m on load)" : "");
   fmt::print(out, "sequences  {} usable of {} read\n", d.sequences.size(), d.files_read);
   fmt::print(out, "frames     per sequence min {}, median {}, max {}; total {}\n", fs.min,
              fs.median, fs.max, fs.total);
@@ -151,6 +151,7 @@ void print_json(const InspectOptions& o, const Dataset& d, std::ostream& out) {
   j["topology"] = {{"name", d.topology.name},
                    {"joints", d.topology.joint_names},
                    {"bones", d.topology.bones.size()},
+                   {"file_units", d.file_units},
                    {"units", d.topology.units}};
   j["read"] = d.files_read;
   j["sequences"] = d.sequences.size();

@@ -27,7 +27,8 @@ const char* drop_kind_name(DropRecord::Kind kind);
 
 struct Dataset {
   std::string name;  // "msr", "utkinect", "florence" or "generic"
-  Topology topology;
+  Topology topology;                     // in the units of the data in memory (metres)
+  std::string file_units;                // units of the source files, e.g. "mm"
   std::vector<std::string> class_names;  // label i has name class_names[i]
   std::vector<Sequence> sequences;
   std::vector<DropRecord> drops;
@@ -44,6 +45,10 @@ struct CleanParams {
   int min_frames = 2;
 };
 bool clean_sequence(Sequence& sequence, const CleanParams& params, std::vector<DropRecord>& drops);
+
+// After a reader converted coordinates to metres: records the file units and makes the
+// dataset's topology say metres (metric units only; "screen" and other units stay as they are).
+void mark_converted_to_metres(Dataset& dataset);
 
 // Action subsets. `spec` is a subset name known to the dataset (MSR: P1, P2, AS1, AS2, AS3,
 // cvpr12, all) or an explicit list of 1-based action ids such as "1,3,10-12".

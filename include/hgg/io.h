@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json_fwd.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -34,6 +35,10 @@ Topology florence_topology();  // millimetres in the file, metres after loading
 // in the file are joint names.
 Topology read_topology(const std::filesystem::path& file);
 void write_topology(const Topology& topology, const std::filesystem::path& file);
+// The same as JSON values; `source` names the origin in error messages.
+nlohmann::json topology_to_json(const Topology& topology);
+Topology topology_from_json(const nlohmann::json& doc, const std::string& source);
+std::string topology_json(const Topology& topology);  // pretty-printed text
 
 // Dataset readers. Each reads raw files, converts to metres, cleans (CleanParams defaults) and
 // records everything it dropped or found unusual in Dataset::drops.

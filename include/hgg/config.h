@@ -1,0 +1,29 @@
+// Pipeline parameters as JSON: the config files of `hgg train --config`, `--set key=value`
+// overrides, `--dry-run` output, and the parameters stored in a model file.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "hgg/pipeline.h"
+
+namespace hgg {
+
+// Every parameter, nested by section: architecture, seed, preprocess, layer1_gg, layer2_gg,
+// layer1_som, layer2_som, layer2_activity, labeller.
+nlohmann::json to_json(const PipelineParams& params);
+
+// Applies the keys present in `config` on top of `base`. Unknown sections or keys, and values of
+// the wrong type, throw std::invalid_argument naming the key and listing the known ones.
+PipelineParams apply_config(const PipelineParams& base, const nlohmann::json& config);
+
+// Applies one "section.key=value" override. The value is read as JSON when it parses as JSON
+// (numbers, true/false), else as a string (gg, part, uniform, ...).
+PipelineParams apply_override(const PipelineParams& base, const std::string& assignment);
+
+// The paper's parameters for a dataset and architecture (PROTOCOLS.md, Table 1 and 4): gamma
+// 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4 for the SOM.
+PipelineParams paper_params(const std::string& dataset, const std::string& subset, Architecture arch);
+
+}  // namespace hgg

@@ -1,0 +1,47 @@
+// Evaluation protocols (PROTOCOLS.md §2) and scores: splits as lists of sequence ids, accuracy,
+// per-class accuracy and confusion matrices.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "hgg/dataset.h"
+
+namespace hgg {
+
+struct Fold {
+  std::vector<std::string> train, test;  // sequence ids
+};
+
+// A split: everything needed to repeat a run's data selection exactly.
+struct Split {
+  std::string dataset, subset, protocol;
+  std::uint64_t seed = 0;
+  std::vector<Fold> folds;
+};
+
+// rand25: class-stratified, round(25%) of each class's sequences for test (seeded).
+// cs: subjects 1,3,5,7,9 train, 2,4,6,8,10 test. loso: one fold per subject.
+// Requires: a dataset with sequences. Throws std::invalid_argument for an unknown protocol.
+Split make_split(const Dataset& dataset, const std::string& subset, const std::string& protocol,
+                 std::uint64_t seed);
+std::vector<std::string> protocol_names();
+
+// The sequences of `ids`, in the order given. Throws std::invalid_argument naming an id that
+// is not in the dataset.
+std::vector<const Sequence*> select(const Dataset& dataset, const std::vector<std::string>& ids);
+
+struct Scores {
+  std::vector<int> labels;               // dataset labels, the rows/columns of the matrix
+  std::vector<std::vector<long>> confusion;  // [true][predicted]
+  long correct = 0, total = 0;
+  double accuracy() const { return total ? static_cast<double>(correct) / total : 0.0; }
+  // Per true class: correct / count (NaN-free: 0 for a class with no samples).
+  std::vector<double> per_class_accuracy() const;
+};
+// `labels` lists the classes in matrix order; every truth and prediction must be one of them.
+Scores score(const std::vector<int>& truth, const std::vector<int>& predicted,
+             const std::vector<int>& labels);
+
+}  // namespace hgg

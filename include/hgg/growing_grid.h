@@ -1,0 +1,57 @@
+// The growing grid (Fritzke; ALGORITHM.md §3): layers 1 and 2 of the hierarchical model.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "hgg/map.h"
+
+namespace hgg {
+
+struct GrowingGridParams {
+  int max_neurons = 900;        // gamma: growth never makes the grid larger (P: 900 layer 1)
+  double insertion_fraction = 0.5;  // lambda as a fraction of one epoch's inputs ("middle", P)
+  long insertion_interval = 0;  // lambda in inputs; > 0 overrides insertion_fraction
+  double learning_rate = 0.1;   // alpha, constant during growth (P)
+  double neighbour_factor = 1.0;  // neighbours learn at alpha * this (P: 1.0; author: 0.8)
+  double fine_tune_decay = 0.9999;  // alpha <- max(min, decay * alpha) after every input (A)
+  double min_learning_rate = 0.01;
+  int epochs = 150;             // growth + fine-tuning (A: 150 layer 1, 300 layer 2)
+  InitMode init = InitMode::uniform;  // U[0,1] (P)
+  std::uint64_t seed = 0;
+  bool operator==(const GrowingGridParams&) const = default;
+};
+// Throws std::invalid_argument naming the offending field.
+void validate(const GrowingGridParams& params);
+
+class GrowingGrid {
+ public:
+  explicit GrowingGrid(GrowingGridParams params = {});
+
+  // Requires: validate(set) passes. Trains from a fresh 2x2 grid. Ensures: the grid never has
+  // more than max_neurons neurons; stats() holds one entry per epoch, insertions() every growth.
+  void fit(const TrainingSet& set, const EpochCallback& on_epoch = {});
+
+  const NeuronGrid& grid() const { return grid_; }
+  NeuronGrid& grid() { return grid_; }
+  const GrowingGridParams& params() const { return params_; }
+  const std::vector<EpochStats>& stats() const { return stats_; }
+  const std::vector<InsertionEvent>& insertions() const { return insertions_; }
+  // The epoch in which growth ended (0 if it never did).
+  int growth_epochs() const { return growth_epochs_; }
+
+  // For tests and the fine-grained steps of the algorithm: the growth step on the current grid
+  // and local counters. Returns false (and changes nothing) if the insertion would exceed
+  // max_neurons.
+  bool grow(std::vector<long>& local_counters);
+
+ private:
+  GrowingGridParams params_;
+  NeuronGrid grid_;
+  std::vector<EpochStats> stats_;
+  std::vector<InsertionEvent> insertions_;
+  int growth_epochs_ = 0;
+  long step_ = 0;
+};
+
+}  // namespace hgg

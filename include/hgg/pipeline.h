@@ -1,0 +1,100 @@
+// The hierarchical model (ALGORITHM.md §7): preprocessing statistics, layer 1, ordered vectors,
+// layer 2 and the labelling layer, fitted on training sequences only.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "hgg/growing_grid.h"
+#include "hgg/labeller.h"
+#include "hgg/map.h"
+#include "hgg/ordered_vector.h"
+#include "hgg/preprocess.h"
+#include "hgg/skeleton.h"
+#include "hgg/som.h"
+
+namespace hgg {
+
+enum class Architecture { gg, som };
+const char* architecture_name(Architecture a);
+Architecture parse_architecture(const std::string& text);
+
+struct PipelineParams {
+  Architecture architecture = Architecture::gg;
+  PreprocessParams preprocess;
+  // Growing grids (P: gamma 900 / 1600; A: 150 / 300 epochs). Their seed fields are ignored:
+  // every seed derives from `seed` below.
+  GrowingGridParams layer1_gg = {900, 0.5, 0, 0.1, 1.0, 0.9999, 0.01, 150, InitMode::uniform, 0};
+  GrowingGridParams layer2_gg = {1600, 0.5, 0, 0.1, 1.0, 0.9999, 0.01, 300, InitMode::uniform, 0};
+  // The SOM baseline: same neuron counts as the grids' gamma, P Table 4 epochs.
+  SomParams layer1_som = {30, 30, 0.1, 0.01, 0, 1.0, 1300, InitMode::uniform, 0};
+  SomParams layer2_som = {40, 40, 0.1, 0.01, 0, 1.0, 1300, InitMode::uniform, 0};
+  // P gives sigma = 10^3 for layer 2; with the paper's distance that leaves the activity map flat
+  // (every value within exp(-1) of the max) and the labeller at 46% training accuracy on MSR-P1.
+  // sigma = 3 was chosen on a validation split inside MSR-P1's training set (docs/DEVIATIONS.md).
+  ActivityParams layer2_activity = {3.0, 10.0, false};
+  LabellerParams labeller;
+  std::uint64_t seed = 0;
+};
+void validate(const PipelineParams& params);
+
+// What training went through, for logs and reports.
+struct LayerReport {
+  std::vector<EpochStats> epochs;
+  std::vector<InsertionEvent> insertions;  // growing grid only
+  int growth_epochs = 0;
+  double seconds = 0;
+};
+struct TrainingReport {
+  LayerReport layer1, layer2;
+  std::vector<double> labeller_accuracy;  // training accuracy per labeller epoch
+  double preprocess_seconds = 0, ordered_vector_seconds = 0, labeller_seconds = 0;
+  int k_max = 0;
+  std::size_t training_frames = 0;
+};
+
+// Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.
+using ProgressCallback = std::function<void(const std::string& layer, const EpochStats&, int total_epochs)>;
+
+struct Prediction {
+  int label = -1;               // dataset label (index into the dataset's class names)
+  std::string name;
+  std::vector<double> scores;   // per model class, in Model::class_labels order
+  std::size_t frames_used = 0;  // frames that survived preprocessing
+};
+
+class Model {
+ public:
+  PipelineParams params;
+  Topology topology;
+  std::vector<int> class_labels;         // dataset label of each model class, ascending
+  std::vector<std::string> class_names;  // their names
+  PreprocessStats preprocess_stats;
+  NeuronGrid layer1, layer2;
+  int k_max = 0;
+  Labeller labeller;
+
+  // Requires: frames in the topology's layout (T x 3J, metres). Throws std::invalid_argument if
+  // no frame survives preprocessing.
+  Prediction predict(const Frames& frames) const;
+  // The stages of predict, for reports and tests.
+  std::vector<Activation> layer1_winners(const Frames& frames) const;
+  std::vector<float> pattern(const Frames& frames) const;
+  std::vector<double> layer2_activity(const std::vector<float>& pattern) const;
+};
+
+// One labelled training sequence.
+struct LabelledFrames {
+  const Frames* frames;
+  int label;  // dataset label
+};
+
+// Fits every stage on `training` only. `class_names` are the dataset's (indexed by label).
+Model fit_model(const PipelineParams& params, const Topology& topology,
+                const std::vector<LabelledFrames>& training,
+                const std::vector<std::string>& class_names, const ProgressCallback& progress = {},
+                TrainingReport* report = nullptr);
+
+}  // namespace hgg

@@ -1,0 +1,185 @@
+#include "hgg/config.h"
+
+#include <fmt/format.h>
+
+#include <set>
+#include <stdexcept>
+
+namespace hgg {
+using nlohmann::json;
+
+namespace {
+
+// A field visitor per parameter struct: one list of (name, member) serves both directions.
+template <class F>
+void fields(PreprocessParams& p, F&& f) {
+  f("ego", p.ego);
+  f("ego_epsilon", p.ego_params.epsilon);
+  f("scale", p.scale);
+  f("attention", p.attention);
+  f("dynamics_order", p.dynamics_order);
+  f("velocity_gain", p.velocity_gain);
+  f("acceleration_gain", p.acceleration_gain);
+  f("standardise", p.standardise);
+}
+template <class F>
+void fields(GrowingGridParams& p, F&& f) {
+  f("max_neurons", p.max_neurons);
+  f("insertion_fraction", p.insertion_fraction);
+  f("insertion_interval", p.insertion_interval);
+  f("learning_rate", p.learning_rate);
+  f("neighbour_factor", p.neighbour_factor);
+  f("fine_tune_decay", p.fine_tune_decay);
+  f("min_learning_rate", p.min_learning_rate);
+  f("epochs", p.epochs);
+  f("init", p.init);
+}
+template <class F>
+void fields(SomParams& p, F&& f) {
+  f("rows", p.rows);
+  f("cols", p.cols);
+  f("initial_learning_rate", p.initial_learning_rate);
+  f("final_learning_rate", p.final_learning_rate);
+  f("initial_radius", p.initial_radius);
+  f("final_radius", p.final_radius);
+  f("epochs", p.epochs);
+  f("init", p.init);
+}
+template <class F>
+void fields(ActivityParams& p, F&& f) {
+  f("sigma", p.sigma);
+  f("exponent", p.exponent);
+  f("squared_distance", p.squared_distance);
+}
+template <class F>
+void fields(LabellerParams& p, F&& f) {
+  f("learning_rate", p.learning_rate);
+  f("epochs", p.epochs);
+}
+template <class F>
+void sections(PipelineParams& p, F&& f) {
+  f("preprocess", p.preprocess);
+  f("layer1_gg", p.layer1_gg);
+  f("layer2_gg", p.layer2_gg);
+  f("layer1_som", p.layer1_som);
+  f("layer2_som", p.layer2_som);
+  f("layer2_activity", p.layer2_activity);
+  f("labeller", p.labeller);
+}
+
+json value_json(const AttentionMode& v) { return attention_mode_name(v); }
+json value_json(const InitMode& v) { return init_mode_name(v); }
+template <class T>
+json value_json(const T& v) { return v; }
+
+void read_value(const json& j, AttentionMode& v) { v = parse_attention_mode(j.get<std::string>()); }
+void read_value(const json& j, InitMode& v) { v = parse_init_mode(j.get<std::string>()); }
+void read_value(const json& j, bool& v) {
+  if (!j.is_boolean()) throw std::invalid_argument("expected true or false");
+  v = j.get<bool>();
+}
+template <class T>
+void read_value(const json& j, T& v) {
+  if (!j.is_number()) throw std::invalid_argument("expected a number");
+  if constexpr (std::is_integral_v<T>) {
+    if (!j.is_number_integer()) throw std::invalid_argument("expected an integer");
+  }
+  v = j.get<T>();
+}
+
+template <class S>
+json section_json(const S& s) {
+  json out = json::object();
+  fields(const_cast<S&>(s), [&](const char* name, auto& member) { out[name] = value_json(member); });
+  return out;
+}
+
+template <class S>
+void read_section(const std::string& section, const json& j, S& s) {
+  if (!j.is_object()) throw std::invalid_argument(fmt::format("config '{}': expected an object", section));
+  std::set<std::string> known;
+  fields(s, [&](const char* name, auto&) { known.insert(name); });
+  for (const auto& [key, value] : j.items())
+    if (!known.count(key)) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      throw std::invalid_argument(fmt::format("config: unknown key '{}.{}' (known: {})", section, key, list));
+    }
+  fields(s, [&](const char* name, auto& member) {
+    if (!j.contains(name)) return;
+    try {
+      read_value(j[name], member);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(fmt::format("config '{}.{}' = {}: {}", section, name, j[name].dump(), e.what()));
+    }
+  });
+}
+
+}  // namespace
+
+json to_json(const PipelineParams& params) {
+  PipelineParams p = params;
+  json out;
+  out["architecture"] = architecture_name(p.architecture);
+  out["seed"] = p.seed;
+  sections(p, [&](const char* name, auto& s) { out[name] = section_json(s); });
+  return out;
+}
+
+PipelineParams apply_config(const PipelineParams& base, const json& config) {
+  if (!config.is_object()) throw std::invalid_argument("config: expected a JSON object");
+  PipelineParams p = base;
+  std::set<std::string> known{"architecture", "seed"};
+  sections(p, [&](const char* name, auto&) { known.insert(name); });
+  for (const auto& [key, value] : config.items())
+    if (!known.count(key)) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      throw std::invalid_argument(fmt::format("config: unknown section '{}' (known: {})", key, list));
+    }
+  if (config.contains("architecture")) {
+    if (!config["architecture"].is_string()) throw std::invalid_argument("config 'architecture': expected \"gg\" or \"som\"");
+    p.architecture = parse_architecture(config["architecture"].get<std::string>());
+  }
+  if (config.contains("seed")) {
+    if (!config["seed"].is_number_unsigned()) throw std::invalid_argument("config 'seed': expected a non-negative integer");
+    p.seed = config["seed"].get<std::uint64_t>();
+  }
+  sections(p, [&](const char* name, auto& s) {
+    if (config.contains(name)) read_section(name, config[name], s);
+  });
+  return p;
+}
+
+PipelineParams apply_override(const PipelineParams& base, const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw std::invalid_argument(fmt::format("--set '{}': expected section.key=value", assignment));
+  const std::string path = assignment.substr(0, eq), text = assignment.substr(eq + 1);
+  json value = json::parse(text, nullptr, false);
+  if (value.is_discarded()) value = text;
+  json config;
+  const auto dot = path.find('.');
+  if (dot == std::string::npos)
+    config[path] = value;
+  else
+    config[path.substr(0, dot)][path.substr(dot + 1)] = value;
+  return apply_config(base, config);
+}
+
+PipelineParams paper_params(const std::string& dataset, const std::string& subset, Architecture arch) {
+  PipelineParams p;
+  p.architecture = arch;
+  const bool msr = dataset == "msr" || dataset == "msr-screen";
+  const bool msr_all = msr && (subset == "P2" || subset == "all" || subset == "cvpr12");
+  if (msr_all) {  // P: 2500 / 2500 for MSR's 20 classes
+    p.layer1_gg.max_neurons = p.layer2_gg.max_neurons = 2500;
+    p.layer1_som.rows = p.layer1_som.cols = p.layer2_som.rows = p.layer2_som.cols = 50;
+  }
+  // P, Table 4: SOM epochs 1300 (MSR-P1) or 1600 (the others).
+  const int som_epochs = (msr && subset == "P1") ? 1300 : 1600;
+  p.layer1_som.epochs = p.layer2_som.epochs = som_epochs;
+  return p;
+}
+
+}  // namespace hgg

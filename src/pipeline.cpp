@@ -1,0 +1,222 @@
+#include "hgg/pipeline.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <stdexcept>
+
+#include "hgg/random.h"
+
+namespace hgg {
+
+const char* architecture_name(Architecture a) { return a == Architecture::gg ? "gg" : "som"; }
+
+Architecture parse_architecture(const std::string& text) {
+  if (text == "gg") return Architecture::gg;
+  if (text == "som") return Architecture::som;
+  throw std::invalid_argument(fmt::format("architecture '{}' is not gg or som", text));
+}
+
+void validate(const PipelineParams& p) {
+  validate(p.preprocess);
+  if (p.architecture == Architecture::gg) {
+    validate(p.layer1_gg);
+    validate(p.layer2_gg);
+  } else {
+    validate(p.layer1_som);
+    validate(p.layer2_som);
+  }
+  if (!(p.layer2_activity.sigma > 0)) throw std::invalid_argument("layer2_activity: sigma must be positive");
+  if (!(p.layer2_activity.exponent > 0)) throw std::invalid_argument("layer2_activity: exponent must be positive");
+  validate(p.labeller);
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Trains one layer with the configured architecture; returns its grid.
+NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& set,
+                       const ProgressCallback& progress, LayerReport& report) {
+  const std::string name = layer == 1 ? "layer1" : "layer2";
+  const auto start = Clock::now();
+  NeuronGrid grid;
+  if (p.architecture == Architecture::gg) {
+    GrowingGridParams gp = layer == 1 ? p.layer1_gg : p.layer2_gg;
+    gp.seed = derive_seed(p.seed, 10 + layer);
+    GrowingGrid gg(gp);
+    gg.fit(set, [&](const EpochStats& s) {
+      if (progress) progress(name, s, gp.epochs);
+    });
+    report.epochs = gg.stats();
+    report.insertions = gg.insertions();
+    report.growth_epochs = gg.growth_epochs();
+    grid = gg.grid();
+  } else {
+    SomParams sp = layer == 1 ? p.layer1_som : p.layer2_som;
+    sp.seed = derive_seed(p.seed, 10 + layer);
+    Som som(sp);
+    som.fit(set, [&](const EpochStats& s) {
+      if (progress) progress(name, s, sp.epochs);
+    });
+    report.epochs = som.stats();
+    grid = som.grid();
+  }
+  report.seconds = since(start);
+  return grid;
+}
+
+std::vector<float> to_float(const Frames& f) {
+  std::vector<float> out(static_cast<std::size_t>(f.size()));
+  for (Eigen::Index i = 0; i < f.size(); ++i) out[i] = static_cast<float>(f.data()[i]);
+  return out;
+}
+
+std::vector<Activation> winners_of(const NeuronGrid& grid, const std::vector<float>& x, int dim) {
+  std::vector<Activation> out;
+  const std::size_t n = x.size() / dim;
+  out.reserve(n);
+  for (std::size_t r = 0; r < n; ++r) {
+    const int w = grid.winner(x.data() + r * dim).index;
+    out.emplace_back(w / grid.cols(), w % grid.cols());
+  }
+  return out;
+}
+
+}  // namespace
+
+Model fit_model(const PipelineParams& params, const Topology& topology,
+                const std::vector<LabelledFrames>& training,
+                const std::vector<std::string>& class_names, const ProgressCallback& progress,
+                TrainingReport* report_out) {
+  validate(params);
+  if (training.empty()) throw std::invalid_argument("fit: no training sequences");
+  TrainingReport report;
+  Model m;
+  m.params = params;
+  m.topology = topology;
+  // Model classes: the labels present in training, ascending.
+  for (const auto& t : training) {
+    if (t.label < 0 || t.label >= static_cast<int>(class_names.size()))
+      throw std::invalid_argument(fmt::format("fit: label {} has no class name", t.label));
+    m.class_labels.push_back(t.label);
+  }
+  std::sort(m.class_labels.begin(), m.class_labels.end());
+  m.class_labels.erase(std::unique(m.class_labels.begin(), m.class_labels.end()), m.class_labels.end());
+  std::map<int, int> class_of;
+  for (std::size_t i = 0; i < m.class_labels.size(); ++i) {
+    class_of[m.class_labels[i]] = static_cast<int>(i);
+    m.class_names.push_back(class_names[m.class_labels[i]]);
+  }
+
+  // 1. Preprocessing statistics and features, from training data only.
+  auto t0 = Clock::now();
+  Preprocessor pre(topology, params.preprocess);
+  std::vector<const Frames*> frames;
+  for (const auto& t : training) frames.push_back(t.frames);
+  pre.fit(frames);
+  m.preprocess_stats = pre.stats();
+  const int dim = pre.feature_count();
+  std::vector<float> all;
+  std::vector<std::pair<std::size_t, std::size_t>> blocks;
+  std::vector<std::size_t> block_of(training.size(), SIZE_MAX);
+  for (std::size_t i = 0; i < training.size(); ++i) {
+    const Frames feats = pre.transform(*training[i].frames).features;
+    if (feats.rows() == 0) continue;  // nothing survived the ego step: not a training input
+    const std::size_t begin = all.size() / dim;
+    const auto f = to_float(feats);
+    all.insert(all.end(), f.begin(), f.end());
+    block_of[i] = blocks.size();
+    blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));
+  }
+  if (blocks.empty()) throw std::invalid_argument("fit: no training frame survived preprocessing");
+  report.preprocess_seconds = since(t0);
+  report.training_frames = all.size() / dim;
+
+  // 2. Layer 1 over all training frames.
+  TrainingSet set1{all.data(), all.size() / dim, dim, blocks};
+  m.layer1 = train_layer(params, 1, set1, progress, report.layer1);
+
+  // 3. Ordered vectors; K_max from the training sequences only.
+  t0 = Clock::now();
+  std::vector<std::vector<Activation>> winners;
+  std::vector<int> labels;
+  for (std::size_t i = 0; i < training.size(); ++i) {
+    if (block_of[i] == SIZE_MAX) continue;
+    const auto [b, e] = blocks[block_of[i]];
+    std::vector<float> x(all.begin() + static_cast<std::ptrdiff_t>(b * dim),
+                         all.begin() + static_cast<std::ptrdiff_t>(e * dim));
+    winners.push_back(winners_of(m.layer1, x, dim));
+    labels.push_back(class_of[training[i].label]);
+  }
+  OrderedVector ov;
+  ov.fit(winners);
+  m.k_max = ov.k_max();
+  report.k_max = m.k_max;
+  std::vector<float> patterns;
+  for (const auto& w : winners) {
+    const auto v = ov.transform(w);
+    patterns.insert(patterns.end(), v.begin(), v.end());
+  }
+  report.ordered_vector_seconds = since(t0);
+
+  // 4. Layer 2 over the pattern vectors.
+  const TrainingSet set2 = rows_as_blocks(patterns.data(), winners.size(), ov.dim());
+  m.layer2 = train_layer(params, 2, set2, progress, report.layer2);
+
+  // 5. Labelling layer on the layer-2 activities of the training patterns.
+  t0 = Clock::now();
+  const int n2 = m.layer2.size();
+  std::vector<double> activity(winners.size() * static_cast<std::size_t>(n2));
+  for (std::size_t i = 0; i < winners.size(); ++i)
+    m.layer2.activity(set2.row(i), params.layer2_activity, &activity[i * n2]);
+  LabellerParams lp = params.labeller;
+  lp.seed = derive_seed(params.seed, 13);
+  m.labeller = Labeller(lp);
+  m.labeller.fit(activity, n2, labels, static_cast<int>(m.class_labels.size()));
+  report.labeller_accuracy = m.labeller.epoch_accuracy();
+  report.labeller_seconds = since(t0);
+  if (report_out) *report_out = std::move(report);
+  return m;
+}
+
+std::vector<Activation> Model::layer1_winners(const Frames& frames) const {
+  Preprocessor pre(topology, params.preprocess, preprocess_stats);
+  const Frames feats = pre.transform(frames).features;
+  if (feats.cols() != layer1.dim())
+    throw std::invalid_argument(fmt::format("model: features have {} columns, layer 1 expects {}",
+                                            feats.cols(), layer1.dim()));
+  return winners_of(layer1, to_float(feats), layer1.dim());
+}
+
+std::vector<float> Model::pattern(const Frames& frames) const {
+  const auto w = layer1_winners(frames);
+  if (w.empty()) throw std::invalid_argument("predict: no frame survived preprocessing");
+  return OrderedVector(k_max).transform(w);
+}
+
+std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) const {
+  if (static_cast<int>(pattern.size()) != layer2.dim())
+    throw std::invalid_argument("model: pattern does not match layer 2");
+  std::vector<double> a(static_cast<std::size_t>(layer2.size()));
+  layer2.activity(pattern.data(), params.layer2_activity, a.data());
+  return a;
+}
+
+Prediction Model::predict(const Frames& frames) const {
+  const auto w = layer1_winners(frames);
+  if (w.empty()) throw std::invalid_argument("predict: no frame survived preprocessing");
+  const auto a = layer2_activity(OrderedVector(k_max).transform(w));
+  Prediction p;
+  p.scores = labeller.scores(a.data());
+  const int c = static_cast<int>(std::max_element(p.scores.begin(), p.scores.end()) - p.scores.begin());
+  p.label = class_labels[c];
+  p.name = class_names[c];
+  p.frames_used = w.size();
+  return p;
+}
+
+}  // namespace hgg

@@ -1,0 +1,94 @@
+#include "hgg/som.h"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "hgg/random.h"
+
+namespace hgg {
+
+void validate(const SomParams& p) {
+  auto bad = [](const std::string& what) { throw std::invalid_argument("som: " + what); };
+  if (p.rows < 1 || p.cols < 1) bad(fmt::format("grid {}x{} is empty", p.rows, p.cols));
+  if (!(p.initial_learning_rate > 0 && p.initial_learning_rate <= 1))
+    bad("initial_learning_rate must be in (0, 1]");
+  if (!(p.final_learning_rate > 0 && p.final_learning_rate <= p.initial_learning_rate))
+    bad("final_learning_rate must be in (0, initial_learning_rate]");
+  if (!(p.initial_radius >= 0)) bad("initial_radius must be >= 0 (0: half the larger side)");
+  if (!(p.final_radius > 0)) bad("final_radius must be positive");
+  if (p.epochs < 1) bad("epochs must be at least 1");
+}
+
+Som::Som(SomParams params) : params_(params) { validate(params_); }
+
+double Som::learning_rate_at(const SomParams& p, double step, double total) {
+  const double f = total > 0 ? step / total : 0.0;
+  return p.initial_learning_rate * std::pow(p.final_learning_rate / p.initial_learning_rate, f);
+}
+
+double Som::radius_at(const SomParams& p, double step, double total) {
+  const double r0 = p.initial_radius > 0 ? p.initial_radius : 0.5 * std::max(p.rows, p.cols);
+  const double r1 = std::min(p.final_radius, r0);
+  const double f = total > 0 ? step / total : 0.0;
+  return r0 * std::pow(r1 / r0, f);
+}
+
+void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
+  validate(set);
+  grid_ = NeuronGrid(params_.rows, params_.cols, set.dim);
+  initialise(grid_, params_.init, set, derive_seed(params_.seed, 1));
+  stats_.clear();
+  Random order_rng(derive_seed(params_.seed, 2));
+  std::vector<std::size_t> order(set.blocks.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  const double total = static_cast<double>(params_.epochs) * static_cast<double>(set.rows);
+  double step = 0;
+  // The Gaussian is separable over rows and columns: exp(-(dr^2 + dc^2) / 2r^2).
+  std::vector<float> hr(params_.rows), hc(params_.cols);
+  double alpha = params_.initial_learning_rate, radius = 0;
+  for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
+    const auto start = std::chrono::steady_clock::now();
+    order_rng.shuffle(order);
+    double qe = 0;
+    long topo_errors = 0;
+    for (std::size_t b : order) {
+      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) {
+        const float* x = set.row(r);
+        const Winner w = grid_.winner(x);
+        qe += std::sqrt(static_cast<double>(w.distance_sq));
+        if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
+        alpha = learning_rate_at(params_, step, total);
+        radius = radius_at(params_, step, total);
+        const double inv = 1.0 / (2.0 * radius * radius);
+        const int wr = w.index / params_.cols, wc = w.index % params_.cols;
+        for (int i = 0; i < params_.rows; ++i)
+          hr[i] = static_cast<float>(alpha * std::exp(-(i - wr) * (i - wr) * inv));
+        for (int j = 0; j < params_.cols; ++j)
+          hc[j] = static_cast<float>(std::exp(-(j - wc) * (j - wc) * inv));
+        for (int i = 0; i < params_.rows; ++i)
+          for (int j = 0; j < params_.cols; ++j) {
+            const float rate = hr[i] * hc[j];
+            float* wv = grid_.neuron(i * params_.cols + j);
+            for (int k = 0; k < set.dim; ++k) wv[k] += rate * (x[k] - wv[k]);
+          }
+        step += 1;
+      }
+    }
+    EpochStats s;
+    s.epoch = epoch;
+    s.rows = params_.rows;
+    s.cols = params_.cols;
+    s.quantisation_error = qe / static_cast<double>(set.rows);
+    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
+    s.learning_rate = alpha;
+    s.radius = radius;
+    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    stats_.push_back(s);
+    if (on_epoch) on_epoch(s);
+  }
+}
+
+}  // namespace hgg
