@@ -187,6 +187,15 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
   return d;
 }
 
+Frames read_frames_file(const fs::path& file, int joints, double metres_per_unit) {
+  const std::string text = detail::read_text_file(file);
+  const auto table = detail::parse_numeric_table(
+      text, file.string(), 3 * joints, fmt::format("x y z of {} joints per frame", joints), ",");
+  Frames f(static_cast<Eigen::Index>(table.rows()), 3 * joints);
+  for (std::size_t i = 0; i < table.values.size(); ++i) f.data()[i] = table.values[i] * metres_per_unit;
+  return f;
+}
+
 void write_generic(const Dataset& dataset, const fs::path& dir) {
   std::error_code ec;
   if (fs::exists(dir, ec) && !(fs::is_directory(dir) && fs::is_empty(dir)))

@@ -99,6 +99,25 @@ Dataset read_msr(const fs::path& dir_in, MsrVariant variant, const CleanParams& 
   return d;
 }
 
+Sequence read_msr_sequence(const fs::path& file, std::vector<DropRecord>* drops) {
+  const std::regex pattern(R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton3D\.txt)");
+  std::smatch m;
+  const std::string fname = file.filename().string();
+  int action = 1, subject = 0, repetition = 0;
+  if (std::regex_match(fname, m, pattern)) {
+    action = std::stoi(m[1]);
+    subject = std::stoi(m[2]);
+    repetition = std::stoi(m[3]);
+  }
+  Sequence s = read_msr_file(file, msr_topology(), action, subject, repetition);
+  if (!std::regex_match(fname, m, pattern)) s.id = file.stem().string();
+  std::vector<DropRecord> local;
+  CleanParams clean;
+  clean.min_frames = 1;
+  clean_sequence(s, clean, drops ? *drops : local);
+  return s;
+}
+
 std::vector<std::string> read_msr_cvpr12_list(const fs::path& dir) {
   fs::path file = dir / "meta" / "files_used_in_cvpr12_paper.txt";
   if (!fs::exists(file) &&

@@ -4,7 +4,9 @@
 #include <fmt/ostream.h>
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cstdlib>
+#include <memory>
 #include <iostream>
 
 #include "hgg/io.h"
@@ -78,7 +80,67 @@ void check_output_free(const fs::path& path, bool force) {
         fmt::format("{} exists; not overwriting it (use --force to replace it)", path.string()));
 }
 
-int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err) {
+namespace {
+bool g_err_is_terminal = false;
+}
+bool err_is_terminal() { return g_err_is_terminal; }
+
+void SplitOptions::add_to(CLI::App& app, bool with_protocol) {
+  app.add_option("--split", file, "Split file written by `hgg split` (sequence ids per fold)");
+  if (with_protocol) {
+    app.add_option("--protocol", protocol, "Make the split here: rand25 | cs | loso")
+        ->check(CLI::IsMember(protocol_names()));
+    app.add_option("--seed", seed, "Seed of the split (and, for train, of the model)")
+        ->capture_default_str();
+  }
+  app.add_option("--fold", fold, "Fold of the split (0-based; loso has one per subject)")
+      ->capture_default_str();
+}
+
+std::optional<Split> SplitOptions::resolve(const Dataset& d, const std::string& subset) const {
+  if (!file.empty() && !protocol.empty()) throw UsageError("give --split FILE or --protocol, not both");
+  std::optional<Split> split;
+  if (!file.empty()) {
+    split = read_split(file);
+    if (split->dataset != d.name)
+      throw UsageError(fmt::format("split {} is for dataset '{}', not '{}'", file, split->dataset, d.name));
+    if (split->subset != subset)
+      throw UsageError(fmt::format("split {} is for subset '{}', not '{}' (pass --subset {})", file,
+                                   split->subset, subset, split->subset));
+  } else if (!protocol.empty()) {
+    split = make_split(d, subset, protocol, seed);
+  }
+  if (split && (fold < 0 || fold >= static_cast<int>(split->folds.size())))
+    throw UsageError(fmt::format("--fold {}: the split has folds 0..{}", fold, split->folds.size() - 1));
+  return split;
+}
+
+ProgressCallback progress_printer(std::ostream& err, bool enabled) {
+  if (!enabled) return {};
+  struct State {
+    std::string layer;
+    std::chrono::steady_clock::time_point start;
+  };
+  auto state = std::make_shared<State>();
+  return [&err, state](const std::string& layer, const EpochStats& s, int total) {
+    if (layer != state->layer) {
+      state->layer = layer;
+      state->start = std::chrono::steady_clock::now();
+    }
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - state->start).count();
+    const double eta = elapsed / s.epoch * (total - s.epoch);
+    fmt::print(err, "\r{} epoch {:>4}/{} {:<11} grid {:>2}x{:<2} qe {:.4f} lr {:.4f}  ETA {:>4.0f}s  ",
+               layer, s.epoch, total, s.growing ? "growing" : (s.radius > 0 ? "som" : "fine-tuning"),
+               s.rows, s.cols, s.quantisation_error, s.learning_rate, eta);
+    if (s.epoch == total) fmt::print(err, "\n");
+    err.flush();
+  };
+}
+
+int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
+        bool terminal) {
+  g_err_is_terminal = terminal;
   CLI::App app{
       "hgg: skeleton-based action recognition with hierarchical growing grid networks "
       "(Gharaee 2020).\nData is read from --data DIR, else $HGG_DATA, else ../shared/datasets.",
@@ -88,6 +150,10 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err)
   add_inspect(app, out, err);
   add_convert(app, out, err);
   add_preprocess(app, out, err);
+  add_split(app, out, err);
+  add_train(app, out, err);
+  add_predict(app, out, err);
+  add_eval(app, out, err);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

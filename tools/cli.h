@@ -6,7 +6,11 @@
 #include <string>
 #include <vector>
 
+#include <optional>
+
 #include "hgg/dataset.h"
+#include "hgg/eval.h"
+#include "hgg/pipeline.h"
 
 namespace CLI {
 class App;
@@ -16,7 +20,9 @@ namespace hgg::cli {
 
 // Runs `hgg` with argv (argv[0] is the program name). Returns the exit status: 0 success,
 // 1 an error in the data or a failed operation, 2 a usage error. Never calls exit().
-int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err);
+// `err_is_terminal` enables live progress lines on `err` (main passes isatty(stderr)).
+int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
+        bool err_is_terminal = false);
 int run(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
 // A usage error: bad or conflicting parameters (exit status 2).
@@ -39,6 +45,22 @@ struct DatasetOptions {
   std::filesystem::path directory() const;
 };
 
+// Which sequences train and test: a split file, or a protocol with a seed, and a fold.
+struct SplitOptions {
+  std::string file;
+  std::string protocol;
+  std::uint64_t seed = 0;
+  int fold = 0;
+  void add_to(CLI::App& app, bool with_protocol = true);
+  // The split to use, or nothing when neither a file nor a protocol was given. Checks that the
+  // split belongs to this dataset and that the fold exists.
+  std::optional<Split> resolve(const Dataset& dataset, const std::string& subset) const;
+};
+
+// Progress lines for training: live on a terminal, silent otherwise.
+ProgressCallback progress_printer(std::ostream& err, bool enabled);
+bool err_is_terminal();
+
 // Refuses to replace an existing output unless `force` (nothing the user had is lost).
 void check_output_free(const std::filesystem::path& path, bool force);
 
@@ -46,5 +68,9 @@ void check_output_free(const std::filesystem::path& path, bool force);
 void add_inspect(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_convert(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_split(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_train(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_predict(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_eval(CLI::App& app, std::ostream& out, std::ostream& err);
 
 }  // namespace hgg::cli

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "hgg/dataset.h"
+#include "hgg/eval.h"
 #include "hgg/skeleton.h"
 
 namespace hgg {
@@ -73,6 +74,17 @@ Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
 // The directory load_dataset will read for `name` under `root`.
 std::filesystem::path dataset_directory(const std::string& name, const std::filesystem::path& root);
 std::vector<std::string> dataset_names();
+
+// Splits as JSON files (format "hgg-split", version 1): dataset, subset, protocol, seed and the
+// folds' train and test sequence ids.
+void write_split(const Split& split, const std::filesystem::path& file);
+Split read_split(const std::filesystem::path& file);
+
+// One sequence file of the generic format (a frame per line, 3 * joints numbers), coordinates
+// multiplied by metres_per_unit.
+Frames read_frames_file(const std::filesystem::path& file, int joints, double metres_per_unit = 1.0);
+// One MSRAction3D real-world file (aXX_sYY_eZZ_skeleton3D.txt), cleaned.
+Sequence read_msr_sequence(const std::filesystem::path& file, std::vector<DropRecord>* drops = nullptr);
 
 // Arrays for people to look at. Row-major doubles.
 // .npy: NumPy format 1.0, little-endian float64, C order.

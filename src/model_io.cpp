@@ -1,0 +1,175 @@
+#include "hgg/model_io.h"
+
+#include <fmt/format.h>
+
+#include <cstring>
+#include <nlohmann/json.hpp>
+
+#include "hgg/config.h"
+#include "hgg/io.h"
+#include "text_parsing.h"
+
+namespace hgg {
+using nlohmann::json;
+
+namespace {
+
+constexpr char kMagic[8] = {'H', 'G', 'G', 'M', 'O', 'D', 'E', 'L'};
+constexpr std::size_t kHeader = 8 + 4 + 4 + 8;
+
+std::uint64_t fnv1a(const std::string& s, std::size_t begin, std::size_t size) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::size_t i = begin; i < begin + size; ++i) {
+    h ^= static_cast<unsigned char>(s[i]);
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+void put_u32(std::string& out, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) out += static_cast<char>((v >> (8 * i)) & 0xff);
+}
+void put_u64(std::string& out, std::uint64_t v) {
+  for (int i = 0; i < 8; ++i) out += static_cast<char>((v >> (8 * i)) & 0xff);
+}
+std::uint64_t get_u(const std::string& s, std::size_t at, int bytes) {
+  std::uint64_t v = 0;
+  for (int i = 0; i < bytes; ++i) v |= static_cast<std::uint64_t>(static_cast<unsigned char>(s[at + i])) << (8 * i);
+  return v;
+}
+
+template <class T>
+json blob(const std::vector<T>& v) {
+  std::vector<std::uint8_t> bytes(v.size() * sizeof(T));
+  if (!v.empty()) std::memcpy(bytes.data(), v.data(), bytes.size());  // little-endian hosts only
+  return json::binary(std::move(bytes));
+}
+template <class T>
+std::vector<T> unblob(const json& j, std::size_t expected, const std::string& what) {
+  const auto& bytes = j.get_binary();
+  if (bytes.size() != expected * sizeof(T))
+    throw std::invalid_argument(fmt::format("{}: {} bytes, expected {}", what, bytes.size(), expected * sizeof(T)));
+  std::vector<T> v(expected);
+  if (expected) std::memcpy(v.data(), bytes.data(), bytes.size());
+  return v;
+}
+
+json grid_json(const NeuronGrid& g) {
+  return {{"rows", g.rows()}, {"cols", g.cols()}, {"dim", g.dim()}, {"weights", blob(g.weights())}};
+}
+NeuronGrid grid_from(const json& j, const std::string& what) {
+  NeuronGrid g(j.at("rows").get<int>(), j.at("cols").get<int>(), j.at("dim").get<int>());
+  g.weights() = unblob<float>(j.at("weights"), g.weights().size(), what);
+  return g;
+}
+
+}  // namespace
+
+std::string serialise_model(const Model& m, const ModelInfo& info) {
+  json doc;
+  doc["format"] = "hgg-model";
+  doc["params"] = to_json(m.params);
+  doc["topology"] = topology_to_json(m.topology);
+  doc["classes"] = {{"labels", m.class_labels}, {"names", m.class_names}};
+  doc["preprocess_stats"] = {{"bone_lengths", blob(m.preprocess_stats.bone_lengths)},
+                             {"feature_mean", blob(m.preprocess_stats.feature_mean)},
+                             {"feature_scale", blob(m.preprocess_stats.feature_scale)}};
+  doc["k_max"] = m.k_max;
+  doc["layer1"] = grid_json(m.layer1);
+  doc["layer2"] = grid_json(m.layer2);
+  doc["labeller"] = {{"classes", m.labeller.classes()},
+                     {"dim", m.labeller.dim()},
+                     {"learning_rate", m.labeller.params().learning_rate},
+                     {"epochs", m.labeller.params().epochs},
+                     {"weights", blob(m.labeller.weights())}};
+  doc["info"] = {{"dataset", info.dataset}, {"subset", info.subset}, {"protocol", info.protocol},
+                 {"split_file", info.split_file}, {"split_seed", info.split_seed}, {"fold", info.fold},
+                 {"test_ids", info.test_ids}};
+  const std::vector<std::uint8_t> cbor = json::to_cbor(doc);
+  std::string out(kMagic, 8);
+  put_u32(out, kModelFormatVersion);
+  put_u32(out, 0);
+  put_u64(out, cbor.size());
+  const std::size_t at = out.size();
+  out.append(reinterpret_cast<const char*>(cbor.data()), cbor.size());
+  put_u64(out, fnv1a(out, at, cbor.size()));
+  return out;
+}
+
+Model deserialise_model(const std::string& bytes, const std::string& source, ModelInfo* info) {
+  auto fail = [&](const std::string& why) { throw DataError(source, 0, why); };
+  if (bytes.size() < 8 || std::memcmp(bytes.data(), kMagic, 8) != 0)
+    fail("not an hgg model file (bad magic)");
+  if (bytes.size() < kHeader) fail("truncated model file (incomplete header)");
+  const auto version = get_u(bytes, 8, 4);
+  if (version != kModelFormatVersion)
+    fail(fmt::format("model format version {}; this hgg reads version {}", version, kModelFormatVersion));
+  const auto size = get_u(bytes, 16, 8);
+  if (bytes.size() < kHeader + size + 8)
+    fail(fmt::format("truncated model file: {} bytes, expected {}", bytes.size(), kHeader + size + 8));
+  if (bytes.size() > kHeader + size + 8) fail("trailing bytes after the model: not a valid model file");
+  if (fnv1a(bytes, kHeader, size) != get_u(bytes, kHeader + size, 8))
+    fail("checksum mismatch: the model file is corrupted");
+  Model m;
+  try {
+    const json doc = json::from_cbor(bytes.begin() + kHeader, bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size));
+    if (doc.at("format") != "hgg-model") fail("not an hgg model payload");
+    m.params = apply_config(PipelineParams{}, doc.at("params"));
+    m.topology = topology_from_json(doc.at("topology"), source + " (topology)");
+    m.class_labels = doc.at("classes").at("labels").get<std::vector<int>>();
+    m.class_names = doc.at("classes").at("names").get<std::vector<std::string>>();
+    const auto& ps = doc.at("preprocess_stats");
+    auto doubles = [&](const json& j) {
+      const auto& b = j.get_binary();
+      return unblob<double>(j, b.size() / sizeof(double), "preprocess_stats");
+    };
+    m.preprocess_stats.bone_lengths = doubles(ps.at("bone_lengths"));
+    m.preprocess_stats.feature_mean = doubles(ps.at("feature_mean"));
+    m.preprocess_stats.feature_scale = doubles(ps.at("feature_scale"));
+    m.k_max = doc.at("k_max").get<int>();
+    m.layer1 = grid_from(doc.at("layer1"), "layer1");
+    m.layer2 = grid_from(doc.at("layer2"), "layer2");
+    const auto& lj = doc.at("labeller");
+    const int classes = lj.at("classes").get<int>(), dim = lj.at("dim").get<int>();
+    LabellerParams lp;
+    lp.learning_rate = lj.at("learning_rate").get<double>();
+    lp.epochs = lj.at("epochs").get<int>();
+    m.labeller = Labeller(lp, classes, dim, unblob<double>(lj.at("weights"), static_cast<std::size_t>(classes) * dim, "labeller"));
+    if (info) {
+      const auto& ij = doc.at("info");
+      info->dataset = ij.at("dataset").get<std::string>();
+      info->subset = ij.at("subset").get<std::string>();
+      info->protocol = ij.at("protocol").get<std::string>();
+      info->split_file = ij.at("split_file").get<std::string>();
+      info->split_seed = ij.at("split_seed").get<std::uint64_t>();
+      info->fold = ij.at("fold").get<int>();
+      info->test_ids = ij.at("test_ids").get<std::vector<std::string>>();
+    }
+  } catch (const DataError&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail(fmt::format("malformed model contents: {}", e.what()));
+  }
+  // The parts must fit together.
+  if (m.class_labels.size() != m.class_names.size() || static_cast<int>(m.class_labels.size()) != m.labeller.classes())
+    fail("classes do not match the labeller");
+  if (m.labeller.dim() != m.layer2.size()) fail("labeller does not match layer 2");
+  if (m.layer2.dim() != 2 * m.k_max) fail("layer 2 does not match K_max");
+  try {
+    Preprocessor check(m.topology, m.params.preprocess, m.preprocess_stats);
+    if (check.feature_count() != m.layer1.dim()) fail("layer 1 does not match the preprocessing");
+  } catch (const std::invalid_argument& e) {
+    fail(e.what());
+  }
+  return m;
+}
+
+void save_model(const Model& model, const std::filesystem::path& file, const ModelInfo& info) {
+  write_file_atomically(file, serialise_model(model, info));
+}
+
+Model load_model(const std::filesystem::path& file, ModelInfo* info) {
+  return deserialise_model(detail::read_text_file(file), file.string(), info);
+}
+
+}  // namespace hgg

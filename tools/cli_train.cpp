@@ -1,0 +1,170 @@
+// hgg train: fit the hierarchical model on the training sequences of a split and save it.
+#include <fmt/format.h>
+#include <fmt/ostream.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "hgg/config.h"
+#include "hgg/io.h"
+#include "hgg/model_io.h"
+
+namespace hgg::cli {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+json stats_json(const std::vector<EpochStats>& stats) {
+  json a = json::array();
+  for (const auto& s : stats)
+    a.push_back({{"epoch", s.epoch}, {"rows", s.rows}, {"cols", s.cols}, {"growing", s.growing},
+                 {"max_local_counter", s.max_local_counter},
+                 {"quantisation_error", s.quantisation_error},
+                 {"topographic_error", s.topographic_error}, {"learning_rate", s.learning_rate},
+                 {"radius", s.radius}, {"seconds", s.seconds}});
+  return a;
+}
+json insertions_json(const std::vector<InsertionEvent>& ins) {
+  json a = json::array();
+  for (const auto& e : ins)
+    a.push_back({{"step", e.step}, {"max_local_counter", e.max_local_counter},
+                 {"inserted", e.row ? "row" : "column"}, {"rows", e.rows}, {"cols", e.cols}});
+  return a;
+}
+
+std::string log_csv(const TrainingReport& r) {
+  std::string s = "layer,epoch,rows,cols,growing,max_local_counter,quantisation_error,topographic_error,learning_rate,radius,seconds\n";
+  for (const auto& [name, layer] : {std::pair{"layer1", &r.layer1}, std::pair{"layer2", &r.layer2}})
+    for (const auto& e : layer->epochs)
+      s += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", name, e.epoch, e.rows, e.cols,
+                       e.growing ? 1 : 0, e.max_local_counter, e.quantisation_error,
+                       e.topographic_error, e.learning_rate, e.radius, e.seconds);
+  return s;
+}
+
+}  // namespace
+
+json training_log_json(const TrainingReport& r) {
+  return {{"layer1", {{"epochs", stats_json(r.layer1.epochs)}, {"insertions", insertions_json(r.layer1.insertions)},
+                      {"growth_epochs", r.layer1.growth_epochs}, {"seconds", r.layer1.seconds}}},
+          {"layer2", {{"epochs", stats_json(r.layer2.epochs)}, {"insertions", insertions_json(r.layer2.insertions)},
+                      {"growth_epochs", r.layer2.growth_epochs}, {"seconds", r.layer2.seconds}}},
+          {"labeller_accuracy", r.labeller_accuracy},
+          {"seconds", {{"preprocess", r.preprocess_seconds}, {"ordered_vector", r.ordered_vector_seconds},
+                       {"labeller", r.labeller_seconds}}},
+          {"k_max", r.k_max},
+          {"training_frames", r.training_frames}};
+}
+
+void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
+  struct Options {
+    DatasetOptions data;
+    SplitOptions split;
+    std::string arch = "gg";
+    std::string config;
+    std::vector<std::string> sets;
+    bool dry_run = false, quiet = false, force = false;
+    std::string log;
+    std::string output;
+  };
+  auto o = std::make_shared<Options>();
+  auto* sub = app.add_subcommand(
+      "train",
+      "Train the hierarchical model on the training sequences of a split (or on all sequences) "
+      "and save it. Parameters start from the paper's for the dataset (gamma 2500/2500 for MSR's "
+      "20 classes, else 900/1600; SOM epochs of Table 4), then --config, then --set.");
+  o->data.add_to(*sub);
+  o->split.add_to(*sub);
+  sub->add_option("--arch", o->arch, "gg (growing grids) or som (the paper's SOM baseline)")
+      ->check(CLI::IsMember({"gg", "som"}))
+      ->capture_default_str();
+  sub->add_option("--config", o->config, "JSON file of parameters (see --dry-run for every key)");
+  sub->add_option("--set", o->sets, "Override one parameter: section.key=value (repeatable), "
+                                    "e.g. layer1_gg.epochs=50 preprocess.attention=part");
+  sub->add_flag("--dry-run", o->dry_run, "Print the effective configuration and data, train nothing");
+  sub->add_flag("-q,--quiet", o->quiet, "No progress on stderr");
+  sub->add_option("--log", o->log, "Write per-epoch statistics of both layers (.json or .csv)");
+  sub->add_option("-o,--output", o->output, "Model file to write");
+  sub->add_flag("--force", o->force, "Replace an existing model or log file");
+  sub->callback([o, &out, &err] {
+    if (!o->dry_run && o->output.empty()) throw UsageError("-o MODEL is required (or --dry-run)");
+    if (!o->dry_run) check_output_free(o->output, o->force);
+    if (!o->log.empty()) {
+      const auto ext = fs::path(o->log).extension();
+      if (ext != ".json" && ext != ".csv") throw UsageError("--log must end in .json or .csv");
+      check_output_free(o->log, o->force);
+    }
+    PipelineParams params = paper_params(o->data.dataset, o->data.subset, parse_architecture(o->arch));
+    params.seed = o->split.seed;
+    try {
+      if (!o->config.empty()) {
+        std::ifstream in(o->config);
+        if (!in) throw UsageError(fmt::format("--config {}: cannot be read", o->config));
+        json c = json::parse(in, nullptr, false);
+        if (c.is_discarded()) throw UsageError(fmt::format("--config {}: not valid JSON", o->config));
+        params = apply_config(params, c);
+      }
+      for (const auto& s : o->sets) params = apply_override(params, s);
+      validate(params);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(e.what());
+    }
+    const Dataset d = o->data.load();
+    const auto split = o->split.resolve(d, o->data.subset);
+    std::vector<const Sequence*> train;
+    if (split) {
+      train = select(d, split->folds[o->split.fold].train);
+    } else {
+      for (const auto& s : d.sequences) train.push_back(&s);
+    }
+    if (o->dry_run) {
+      json j{{"dataset", d.name}, {"subset", o->data.subset}, {"training_sequences", train.size()},
+             {"split", split ? json{{"protocol", split->protocol}, {"seed", split->seed}, {"fold", o->split.fold},
+                                    {"test_sequences", split->folds[o->split.fold].test.size()}}
+                             : json(nullptr)},
+             {"params", to_json(params)}};
+      out << j.dump(2) << "\n";
+      return;
+    }
+    if (!split)
+      fmt::print(err, "note: no --split or --protocol: training on all {} sequences, none held out\n", train.size());
+    std::vector<LabelledFrames> lf;
+    for (const auto* s : train) lf.push_back({&s->frames, s->label});
+    TrainingReport report;
+    const auto start = std::chrono::steady_clock::now();
+    const Model m = fit_model(params, d.topology, lf, d.class_names,
+                              progress_printer(err, !o->quiet && err_is_terminal()), &report);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    long correct = 0;
+    for (const auto* s : train) correct += m.predict(s->frames).label == s->label;
+    ModelInfo info{d.name, o->data.subset, split ? split->protocol : "", o->split.file,
+                   split ? split->seed : 0, o->split.fold,
+                   split ? split->folds[o->split.fold].test : std::vector<std::string>{}};
+    save_model(m, o->output, info);
+    if (!o->log.empty()) {
+      if (fs::path(o->log).extension() == ".json")
+        write_file_atomically(o->log, training_log_json(report).dump(1) + "\n");
+      else
+        write_file_atomically(o->log, log_csv(report));
+    }
+    fmt::print(out, "trained {} on {} {} ({} sequences, {} frames, {} classes) in {:.1f} s\n",
+               architecture_name(params.architecture), d.name, o->data.subset, train.size(),
+               report.training_frames, m.class_labels.size(), seconds);
+    fmt::print(out, "  layer 1  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer1.rows(),
+               m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs, report.layer1.seconds);
+    fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
+    fmt::print(out, "  layer 2  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer2.rows(),
+               m.layer2.cols(), report.layer2.epochs.size(), report.layer2.growth_epochs, report.layer2.seconds);
+    fmt::print(out, "  training accuracy {:.2f}%\n", 100.0 * correct / static_cast<double>(train.size()));
+    fmt::print(out, "wrote {} ({} bytes)\n", o->output, fs::file_size(o->output));
+    if (split) fmt::print(out, "evaluate with: hgg eval --model {} --dataset {}{}\n", o->output, d.name,
+                          o->data.data.empty() ? "" : " --data " + o->data.data);
+  });
+}
+
+}  // namespace hgg::cli
