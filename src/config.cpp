@@ -70,7 +70,9 @@ void sections(PipelineParams& p, F&& f) {
 json value_json(const AttentionMode& v) { return attention_mode_name(v); }
 json value_json(const InitMode& v) { return init_mode_name(v); }
 template <class T>
-json value_json(const T& v) { return v; }
+json value_json(const T& v) {
+  return v;
+}
 
 void read_value(const json& j, AttentionMode& v) { v = parse_attention_mode(j.get<std::string>()); }
 void read_value(const json& j, InitMode& v) { v = parse_init_mode(j.get<std::string>()); }
@@ -90,27 +92,31 @@ void read_value(const json& j, T& v) {
 template <class S>
 json section_json(const S& s) {
   json out = json::object();
-  fields(const_cast<S&>(s), [&](const char* name, auto& member) { out[name] = value_json(member); });
+  fields(const_cast<S&>(s),
+         [&](const char* name, auto& member) { out[name] = value_json(member); });
   return out;
 }
 
 template <class S>
 void read_section(const std::string& section, const json& j, S& s) {
-  if (!j.is_object()) throw std::invalid_argument(fmt::format("config '{}': expected an object", section));
+  if (!j.is_object())
+    throw std::invalid_argument(fmt::format("config '{}': expected an object", section));
   std::set<std::string> known;
   fields(s, [&](const char* name, auto&) { known.insert(name); });
   for (const auto& [key, value] : j.items())
     if (!known.count(key)) {
       std::string list;
       for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
-      throw std::invalid_argument(fmt::format("config: unknown key '{}.{}' (known: {})", section, key, list));
+      throw std::invalid_argument(
+          fmt::format("config: unknown key '{}.{}' (known: {})", section, key, list));
     }
   fields(s, [&](const char* name, auto& member) {
     if (!j.contains(name)) return;
     try {
       read_value(j[name], member);
     } catch (const std::exception& e) {
-      throw std::invalid_argument(fmt::format("config '{}.{}' = {}: {}", section, name, j[name].dump(), e.what()));
+      throw std::invalid_argument(
+          fmt::format("config '{}.{}' = {}: {}", section, name, j[name].dump(), e.what()));
     }
   });
 }
@@ -135,14 +141,17 @@ PipelineParams apply_config(const PipelineParams& base, const json& config) {
     if (!known.count(key)) {
       std::string list;
       for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
-      throw std::invalid_argument(fmt::format("config: unknown section '{}' (known: {})", key, list));
+      throw std::invalid_argument(
+          fmt::format("config: unknown section '{}' (known: {})", key, list));
     }
   if (config.contains("architecture")) {
-    if (!config["architecture"].is_string()) throw std::invalid_argument("config 'architecture': expected \"gg\" or \"som\"");
+    if (!config["architecture"].is_string())
+      throw std::invalid_argument("config 'architecture': expected \"gg\" or \"som\"");
     p.architecture = parse_architecture(config["architecture"].get<std::string>());
   }
   if (config.contains("seed")) {
-    if (!config["seed"].is_number_unsigned()) throw std::invalid_argument("config 'seed': expected a non-negative integer");
+    if (!config["seed"].is_number_unsigned())
+      throw std::invalid_argument("config 'seed': expected a non-negative integer");
     p.seed = config["seed"].get<std::uint64_t>();
   }
   sections(p, [&](const char* name, auto& s) {
@@ -167,7 +176,8 @@ PipelineParams apply_override(const PipelineParams& base, const std::string& ass
   return apply_config(base, config);
 }
 
-PipelineParams paper_params(const std::string& dataset, const std::string& subset, Architecture arch) {
+PipelineParams paper_params(const std::string& dataset, const std::string& subset,
+                            Architecture arch) {
   PipelineParams p;
   p.architecture = arch;
   const bool msr = dataset == "msr" || dataset == "msr-screen";

@@ -26,7 +26,8 @@ Split make_split(const Dataset& d, const std::string& subset, const std::string&
     for (auto& [label, ids] : by_class) {
       std::sort(ids.begin(), ids.end());
       rng.shuffle(ids);
-      const auto n_test = static_cast<std::size_t>(std::lround(0.25 * static_cast<double>(ids.size())));
+      const auto n_test =
+          static_cast<std::size_t>(std::lround(0.25 * static_cast<double>(ids.size())));
       f.test.insert(f.test.end(), ids.begin(), ids.begin() + static_cast<std::ptrdiff_t>(n_test));
       f.train.insert(f.train.end(), ids.begin() + static_cast<std::ptrdiff_t>(n_test), ids.end());
     }
@@ -49,7 +50,8 @@ Split make_split(const Dataset& d, const std::string& subset, const std::string&
       s.folds.push_back(std::move(f));
     }
   } else {
-    throw std::invalid_argument(fmt::format("unknown protocol '{}' (known: rand25, cs, loso)", protocol));
+    throw std::invalid_argument(
+        fmt::format("unknown protocol '{}' (known: rand25, cs, loso)", protocol));
   }
   return s;
 }
@@ -61,7 +63,8 @@ std::vector<const Sequence*> select(const Dataset& d, const std::vector<std::str
   for (const auto& id : ids) {
     auto it = by_id.find(id);
     if (it == by_id.end())
-      throw std::invalid_argument(fmt::format("sequence '{}' of the split is not in the dataset", id));
+      throw std::invalid_argument(
+          fmt::format("sequence '{}' of the split is not in the dataset", id));
     out.push_back(it->second);
   }
   return out;

@@ -13,12 +13,14 @@ namespace hgg {
 
 void validate(const GrowingGridParams& p) {
   auto bad = [](const std::string& what) { throw std::invalid_argument("growing grid: " + what); };
-  if (p.max_neurons < 4) bad(fmt::format("max_neurons {} is below the initial 2x2 grid", p.max_neurons));
+  if (p.max_neurons < 4)
+    bad(fmt::format("max_neurons {} is below the initial 2x2 grid", p.max_neurons));
   if (p.insertion_interval < 0) bad("insertion_interval must be >= 0 (0: use insertion_fraction)");
   if (p.insertion_interval == 0 && !(p.insertion_fraction > 0))
     bad("insertion_fraction must be positive");
   if (!(p.learning_rate > 0 && p.learning_rate <= 1)) bad("learning_rate must be in (0, 1]");
-  if (!(p.neighbour_factor >= 0 && p.neighbour_factor <= 1)) bad("neighbour_factor must be in [0, 1]");
+  if (!(p.neighbour_factor >= 0 && p.neighbour_factor <= 1))
+    bad("neighbour_factor must be in [0, 1]");
   if (!(p.fine_tune_decay > 0 && p.fine_tune_decay <= 1)) bad("fine_tune_decay must be in (0, 1]");
   if (!(p.min_learning_rate >= 0 && p.min_learning_rate <= p.learning_rate))
     bad("min_learning_rate must be in [0, learning_rate]");

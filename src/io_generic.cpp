@@ -13,7 +13,6 @@
 namespace hgg {
 namespace fs = std::filesystem;
 
-
 namespace {
 
 // One CSV line (RFC 4180 quoting, no embedded newlines).
@@ -192,7 +191,8 @@ Frames read_frames_file(const fs::path& file, int joints, double metres_per_unit
   const auto table = detail::parse_numeric_table(
       text, file.string(), 3 * joints, fmt::format("x y z of {} joints per frame", joints), ",");
   Frames f(static_cast<Eigen::Index>(table.rows()), 3 * joints);
-  for (std::size_t i = 0; i < table.values.size(); ++i) f.data()[i] = table.values[i] * metres_per_unit;
+  for (std::size_t i = 0; i < table.values.size(); ++i)
+    f.data()[i] = table.values[i] * metres_per_unit;
   return f;
 }
 

@@ -11,8 +11,12 @@ using nlohmann::json;
 void write_split(const Split& split, const std::filesystem::path& file) {
   json folds = json::array();
   for (const auto& f : split.folds) folds.push_back({{"train", f.train}, {"test", f.test}});
-  json doc{{"format", "hgg-split"}, {"version", 1},        {"dataset", split.dataset},
-           {"subset", split.subset}, {"protocol", split.protocol}, {"seed", split.seed},
+  json doc{{"format", "hgg-split"},
+           {"version", 1},
+           {"dataset", split.dataset},
+           {"subset", split.subset},
+           {"protocol", split.protocol},
+           {"seed", split.seed},
            {"folds", folds}};
   write_file_atomically(file, doc.dump(1) + "\n");
 }
@@ -23,18 +27,23 @@ Split read_split(const std::filesystem::path& file) {
   json doc = json::parse(text, nullptr, false);
   if (doc.is_discarded()) throw DataError(name, 0, "not valid JSON: not a split file");
   try {
-    if (doc.at("format") != "hgg-split") throw DataError(name, 0, "not a split file (format is not hgg-split)");
-    if (doc.at("version") != 1) throw DataError(name, 0, fmt::format("split version {} is not supported", doc["version"].dump()));
+    if (doc.at("format") != "hgg-split")
+      throw DataError(name, 0, "not a split file (format is not hgg-split)");
+    if (doc.at("version") != 1)
+      throw DataError(name, 0,
+                      fmt::format("split version {} is not supported", doc["version"].dump()));
     Split s;
     s.dataset = doc.at("dataset").get<std::string>();
     s.subset = doc.at("subset").get<std::string>();
     s.protocol = doc.at("protocol").get<std::string>();
     s.seed = doc.at("seed").get<std::uint64_t>();
     for (const auto& f : doc.at("folds"))
-      s.folds.push_back({f.at("train").get<std::vector<std::string>>(), f.at("test").get<std::vector<std::string>>()});
+      s.folds.push_back({f.at("train").get<std::vector<std::string>>(),
+                         f.at("test").get<std::vector<std::string>>()});
     if (s.folds.empty()) throw DataError(name, 0, "the split has no folds");
     for (std::size_t i = 0; i < s.folds.size(); ++i)
-      if (s.folds[i].train.empty()) throw DataError(name, 0, fmt::format("fold {} has no training sequences", i));
+      if (s.folds[i].train.empty())
+        throw DataError(name, 0, fmt::format("fold {} has no training sequences", i));
     return s;
   } catch (const json::exception& e) {
     throw DataError(name, 0, fmt::format("malformed split file: {}", e.what()));

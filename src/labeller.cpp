@@ -11,7 +11,8 @@
 namespace hgg {
 
 void validate(const LabellerParams& p) {
-  if (!(p.learning_rate > 0)) throw std::invalid_argument("labeller: learning_rate must be positive");
+  if (!(p.learning_rate > 0))
+    throw std::invalid_argument("labeller: learning_rate must be positive");
   if (p.epochs < 1) throw std::invalid_argument("labeller: epochs must be at least 1");
 }
 
@@ -37,10 +38,11 @@ void Labeller::fit(const std::vector<double>& inputs, int dim, const std::vector
   if (dim < 1 || classes < 1) throw std::invalid_argument("labeller: empty problem");
   const std::size_t n = labels.size();
   if (inputs.size() != n * static_cast<std::size_t>(dim))
-    throw std::invalid_argument(fmt::format("labeller: {} inputs for {} labels of dimension {}",
-                                            inputs.size(), n, dim));
+    throw std::invalid_argument(
+        fmt::format("labeller: {} inputs for {} labels of dimension {}", inputs.size(), n, dim));
   for (int l : labels)
-    if (l < 0 || l >= classes) throw std::invalid_argument(fmt::format("labeller: label {} outside [0, {})", l, classes));
+    if (l < 0 || l >= classes)
+      throw std::invalid_argument(fmt::format("labeller: label {} outside [0, {})", l, classes));
   classes_ = classes;
   dim_ = dim;
   Random rng(derive_seed(params_.seed, 3));

@@ -30,9 +30,12 @@ TrainingSet rows_as_blocks(const float* data, std::size_t rows, int dim) {
 
 const char* init_mode_name(InitMode mode) {
   switch (mode) {
-    case InitMode::uniform: return "uniform";
-    case InitMode::zeros: return "zeros";
-    case InitMode::samples: return "samples";
+    case InitMode::uniform:
+      return "uniform";
+    case InitMode::zeros:
+      return "zeros";
+    case InitMode::samples:
+      return "samples";
   }
   return "?";
 }
@@ -45,10 +48,13 @@ InitMode parse_init_mode(const std::string& text) {
 }
 
 NeuronGrid::NeuronGrid(int rows, int cols, int dim)
-    : rows_(rows), cols_(cols), dim_(dim),
+    : rows_(rows),
+      cols_(cols),
+      dim_(dim),
       weights_(static_cast<std::size_t>(rows) * cols * dim, 0.0f) {
   if (rows < 1 || cols < 1 || dim < 1)
-    throw std::invalid_argument(fmt::format("grid {}x{} of dimension {} is empty", rows, cols, dim));
+    throw std::invalid_argument(
+        fmt::format("grid {}x{} of dimension {} is empty", rows, cols, dim));
 }
 
 float squared_distance(const float* x, const float* w, int dim) {
@@ -155,7 +161,9 @@ void initialise(NeuronGrid& grid, InitMode mode, const TrainingSet& data, std::u
   Random rng(seed);
   auto& w = grid.weights();
   switch (mode) {
-    case InitMode::zeros: std::fill(w.begin(), w.end(), 0.0f); break;
+    case InitMode::zeros:
+      std::fill(w.begin(), w.end(), 0.0f);
+      break;
     case InitMode::uniform:
       for (auto& v : w) v = static_cast<float>(rng.uniform());
       break;

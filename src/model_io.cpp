@@ -34,7 +34,8 @@ void put_u64(std::string& out, std::uint64_t v) {
 }
 std::uint64_t get_u(const std::string& s, std::size_t at, int bytes) {
   std::uint64_t v = 0;
-  for (int i = 0; i < bytes; ++i) v |= static_cast<std::uint64_t>(static_cast<unsigned char>(s[at + i])) << (8 * i);
+  for (int i = 0; i < bytes; ++i)
+    v |= static_cast<std::uint64_t>(static_cast<unsigned char>(s[at + i])) << (8 * i);
   return v;
 }
 
@@ -48,7 +49,8 @@ template <class T>
 std::vector<T> unblob(const json& j, std::size_t expected, const std::string& what) {
   const auto& bytes = j.get_binary();
   if (bytes.size() != expected * sizeof(T))
-    throw std::invalid_argument(fmt::format("{}: {} bytes, expected {}", what, bytes.size(), expected * sizeof(T)));
+    throw std::invalid_argument(
+        fmt::format("{}: {} bytes, expected {}", what, bytes.size(), expected * sizeof(T)));
   std::vector<T> v(expected);
   if (expected) std::memcpy(v.data(), bytes.data(), bytes.size());
   return v;
@@ -82,8 +84,9 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                      {"learning_rate", m.labeller.params().learning_rate},
                      {"epochs", m.labeller.params().epochs},
                      {"weights", blob(m.labeller.weights())}};
-  doc["info"] = {{"dataset", info.dataset}, {"subset", info.subset}, {"protocol", info.protocol},
-                 {"split_file", info.split_file}, {"split_seed", info.split_seed}, {"fold", info.fold},
+  doc["info"] = {{"dataset", info.dataset},       {"subset", info.subset},
+                 {"protocol", info.protocol},     {"split_file", info.split_file},
+                 {"split_seed", info.split_seed}, {"fold", info.fold},
                  {"test_ids", info.test_ids}};
   const std::vector<std::uint8_t> cbor = json::to_cbor(doc);
   std::string out(kMagic, 8);
@@ -103,16 +106,20 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
   if (bytes.size() < kHeader) fail("truncated model file (incomplete header)");
   const auto version = get_u(bytes, 8, 4);
   if (version != kModelFormatVersion)
-    fail(fmt::format("model format version {}; this hgg reads version {}", version, kModelFormatVersion));
+    fail(fmt::format("model format version {}; this hgg reads version {}", version,
+                     kModelFormatVersion));
   const auto size = get_u(bytes, 16, 8);
   if (bytes.size() < kHeader + size + 8)
-    fail(fmt::format("truncated model file: {} bytes, expected {}", bytes.size(), kHeader + size + 8));
-  if (bytes.size() > kHeader + size + 8) fail("trailing bytes after the model: not a valid model file");
+    fail(fmt::format("truncated model file: {} bytes, expected {}", bytes.size(),
+                     kHeader + size + 8));
+  if (bytes.size() > kHeader + size + 8)
+    fail("trailing bytes after the model: not a valid model file");
   if (fnv1a(bytes, kHeader, size) != get_u(bytes, kHeader + size, 8))
     fail("checksum mismatch: the model file is corrupted");
   Model m;
   try {
-    const json doc = json::from_cbor(bytes.begin() + kHeader, bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size));
+    const json doc = json::from_cbor(bytes.begin() + kHeader,
+                                     bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size));
     if (doc.at("format") != "hgg-model") fail("not an hgg model payload");
     m.params = apply_config(PipelineParams{}, doc.at("params"));
     m.topology = topology_from_json(doc.at("topology"), source + " (topology)");
@@ -134,7 +141,9 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     LabellerParams lp;
     lp.learning_rate = lj.at("learning_rate").get<double>();
     lp.epochs = lj.at("epochs").get<int>();
-    m.labeller = Labeller(lp, classes, dim, unblob<double>(lj.at("weights"), static_cast<std::size_t>(classes) * dim, "labeller"));
+    m.labeller = Labeller(
+        lp, classes, dim,
+        unblob<double>(lj.at("weights"), static_cast<std::size_t>(classes) * dim, "labeller"));
     if (info) {
       const auto& ij = doc.at("info");
       info->dataset = ij.at("dataset").get<std::string>();
@@ -151,7 +160,8 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     fail(fmt::format("malformed model contents: {}", e.what()));
   }
   // The parts must fit together.
-  if (m.class_labels.size() != m.class_names.size() || static_cast<int>(m.class_labels.size()) != m.labeller.classes())
+  if (m.class_labels.size() != m.class_names.size() ||
+      static_cast<int>(m.class_labels.size()) != m.labeller.classes())
     fail("classes do not match the labeller");
   if (m.labeller.dim() != m.layer2.size()) fail("labeller does not match layer 2");
   if (m.layer2.dim() != 2 * m.k_max) fail("layer 2 does not match K_max");

@@ -28,15 +28,19 @@ void validate(const PipelineParams& p) {
     validate(p.layer1_som);
     validate(p.layer2_som);
   }
-  if (!(p.layer2_activity.sigma > 0)) throw std::invalid_argument("layer2_activity: sigma must be positive");
-  if (!(p.layer2_activity.exponent > 0)) throw std::invalid_argument("layer2_activity: exponent must be positive");
+  if (!(p.layer2_activity.sigma > 0))
+    throw std::invalid_argument("layer2_activity: sigma must be positive");
+  if (!(p.layer2_activity.exponent > 0))
+    throw std::invalid_argument("layer2_activity: exponent must be positive");
   validate(p.labeller);
 }
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 // Trains one layer with the configured architecture; returns its grid.
 NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& set,
@@ -105,7 +109,8 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
     m.class_labels.push_back(t.label);
   }
   std::sort(m.class_labels.begin(), m.class_labels.end());
-  m.class_labels.erase(std::unique(m.class_labels.begin(), m.class_labels.end()), m.class_labels.end());
+  m.class_labels.erase(std::unique(m.class_labels.begin(), m.class_labels.end()),
+                       m.class_labels.end());
   std::map<int, int> class_of;
   for (std::size_t i = 0; i < m.class_labels.size(); ++i) {
     class_of[m.class_labels[i]] = static_cast<int>(i);
@@ -212,7 +217,8 @@ Prediction Model::predict(const Frames& frames) const {
   const auto a = layer2_activity(OrderedVector(k_max).transform(w));
   Prediction p;
   p.scores = labeller.scores(a.data());
-  const int c = static_cast<int>(std::max_element(p.scores.begin(), p.scores.end()) - p.scores.begin());
+  const int c =
+      static_cast<int>(std::max_element(p.scores.begin(), p.scores.end()) - p.scores.begin());
   p.label = class_labels[c];
   p.name = class_names[c];
   p.frames_used = w.size();

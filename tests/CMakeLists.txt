@@ -7,6 +7,9 @@ add_executable(hgg_tests
   test_generic.cpp
   test_preprocess.cpp
   test_cli.cpp
+  test_maps.cpp
+  test_model.cpp
+  test_cli_model.cpp
 )
 target_link_libraries(hgg_tests PRIVATE hgg hgg_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(hgg_tests PRIVATE HGG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

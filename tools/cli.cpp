@@ -6,8 +6,8 @@
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdlib>
-#include <memory>
 #include <iostream>
+#include <memory>
 
 #include "hgg/io.h"
 
@@ -98,12 +98,14 @@ void SplitOptions::add_to(CLI::App& app, bool with_protocol) {
 }
 
 std::optional<Split> SplitOptions::resolve(const Dataset& d, const std::string& subset) const {
-  if (!file.empty() && !protocol.empty()) throw UsageError("give --split FILE or --protocol, not both");
+  if (!file.empty() && !protocol.empty())
+    throw UsageError("give --split FILE or --protocol, not both");
   std::optional<Split> split;
   if (!file.empty()) {
     split = read_split(file);
     if (split->dataset != d.name)
-      throw UsageError(fmt::format("split {} is for dataset '{}', not '{}'", file, split->dataset, d.name));
+      throw UsageError(
+          fmt::format("split {} is for dataset '{}', not '{}'", file, split->dataset, d.name));
     if (split->subset != subset)
       throw UsageError(fmt::format("split {} is for subset '{}', not '{}' (pass --subset {})", file,
                                    split->subset, subset, split->subset));
@@ -111,7 +113,8 @@ std::optional<Split> SplitOptions::resolve(const Dataset& d, const std::string& 
     split = make_split(d, subset, protocol, seed);
   }
   if (split && (fold < 0 || fold >= static_cast<int>(split->folds.size())))
-    throw UsageError(fmt::format("--fold {}: the split has folds 0..{}", fold, split->folds.size() - 1));
+    throw UsageError(
+        fmt::format("--fold {}: the split has folds 0..{}", fold, split->folds.size() - 1));
   return split;
 }
 
@@ -130,16 +133,16 @@ ProgressCallback progress_printer(std::ostream& err, bool enabled) {
     const double elapsed =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - state->start).count();
     const double eta = elapsed / s.epoch * (total - s.epoch);
-    fmt::print(err, "\r{} epoch {:>4}/{} {:<11} grid {:>2}x{:<2} qe {:.4f} lr {:.4f}  ETA {:>4.0f}s  ",
-               layer, s.epoch, total, s.growing ? "growing" : (s.radius > 0 ? "som" : "fine-tuning"),
-               s.rows, s.cols, s.quantisation_error, s.learning_rate, eta);
+    fmt::print(
+        err, "\r{} epoch {:>4}/{} {:<11} grid {:>2}x{:<2} qe {:.4f} lr {:.4f}  ETA {:>4.0f}s  ",
+        layer, s.epoch, total, s.growing ? "growing" : (s.radius > 0 ? "som" : "fine-tuning"),
+        s.rows, s.cols, s.quantisation_error, s.learning_rate, eta);
     if (s.epoch == total) fmt::print(err, "\n");
     err.flush();
   };
 }
 
-int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
-        bool terminal) {
+int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err, bool terminal) {
   g_err_is_terminal = terminal;
   CLI::App app{
       "hgg: skeleton-based action recognition with hierarchical growing grid networks "

@@ -3,10 +3,9 @@
 
 #include <filesystem>
 #include <iosfwd>
+#include <optional>
 #include <string>
 #include <vector>
-
-#include <optional>
 
 #include "hgg/dataset.h"
 #include "hgg/eval.h"

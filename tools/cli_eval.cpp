@@ -16,9 +16,10 @@ using nlohmann::json;
 
 void check_topology(const Model& m, const Topology& t, const std::string& what) {
   if (m.topology.joint_names != t.joint_names)
-    throw UsageError(fmt::format("the model was trained on topology '{}' ({} joints) but {} has "
-                                 "topology '{}' ({} joints)",
-                                 m.topology.name, m.topology.joint_count(), what, t.name, t.joint_count()));
+    throw UsageError(
+        fmt::format("the model was trained on topology '{}' ({} joints) but {} has "
+                    "topology '{}' ({} joints)",
+                    m.topology.name, m.topology.joint_count(), what, t.name, t.joint_count()));
 }
 
 void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
@@ -53,7 +54,8 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
     std::string which;
     if (split) {
       test = select(d, split->folds[o->split.fold].test);
-      which = fmt::format("test fold {} of {} (seed {})", o->split.fold, split->protocol, split->seed);
+      which =
+          fmt::format("test fold {} of {} (seed {})", o->split.fold, split->protocol, split->seed);
     } else if (!info.test_ids.empty() && info.dataset == d.name) {
       test = select(d, info.test_ids);
       which = fmt::format("the {} sequences held out at training ({} seed {} fold {})", test.size(),
@@ -61,7 +63,8 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
     } else {
       for (const auto& s : d.sequences) test.push_back(&s);
       which = "every sequence of the data";
-      fmt::print(err, "note: no split given or recorded in the model: scoring all {} sequences\n", test.size());
+      fmt::print(err, "note: no split given or recorded in the model: scoring all {} sequences\n",
+                 test.size());
     }
     if (test.empty()) throw UsageError("no sequences to evaluate");
     std::vector<int> truth, predicted;
@@ -69,7 +72,8 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
     for (const auto* s : test) {
       truth.push_back(s->label);
       predicted.push_back(m.predict(s->frames).label);
-      if (std::find(labels.begin(), labels.end(), s->label) == labels.end()) labels.push_back(s->label);
+      if (std::find(labels.begin(), labels.end(), s->label) == labels.end())
+        labels.push_back(s->label);
     }
     std::sort(labels.begin(), labels.end());
     const Scores sc = score(truth, predicted, labels);
@@ -85,7 +89,9 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
     for (std::size_t i = 0; i < labels.size(); ++i) {
       long n = 0;
       for (long v : sc.confusion[i]) n += v;
-      pc.push_back({{"id", labels[i] + 1}, {"name", d.class_names[labels[i]]}, {"sequences", n},
+      pc.push_back({{"id", labels[i] + 1},
+                    {"name", d.class_names[labels[i]]},
+                    {"sequences", n},
                     {"accuracy", per_class[i]}});
     }
     j["per_class"] = pc;
@@ -111,8 +117,9 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
     fmt::print(out, "accuracy {:.2f}% ({} of {})\n", 100 * sc.accuracy(), sc.correct, sc.total);
     fmt::print(out, "per class\n");
     for (const auto& c : pc)
-      fmt::print(out, "  {:>3}  {:<22} {:>4} seq  {:6.2f}%\n", c["id"].get<int>(), c["name"].get<std::string>(),
-                 c["sequences"].get<long>(), 100 * c["accuracy"].get<double>());
+      fmt::print(out, "  {:>3}  {:<22} {:>4} seq  {:6.2f}%\n", c["id"].get<int>(),
+                 c["name"].get<std::string>(), c["sequences"].get<long>(),
+                 100 * c["accuracy"].get<double>());
     fmt::print(out, "confusion (rows: true, columns: predicted; ids)\n      ");
     for (int l : labels) fmt::print(out, "{:>4}", l + 1);
     fmt::print(out, "\n");

@@ -49,13 +49,15 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
       if (fs::is_directory(p)) {
         const Dataset d = read_generic(p);
         check_topology(m, d.topology, in);
-        for (const auto& s : d.sequences) items.push_back({in, s.id, s.frames, d.class_names[s.label]});
+        for (const auto& s : d.sequences)
+          items.push_back({in, s.id, s.frames, d.class_names[s.label]});
       } else if (p.filename().string().ends_with("_skeleton3D.txt")) {
         check_topology(m, msr_topology(), in);
         Sequence s = read_msr_sequence(p);
         items.push_back({in, s.id, std::move(s.frames), ""});
       } else {
-        items.push_back({in, p.stem().string(), read_frames_file(p, m.topology.joint_count(), factor), ""});
+        items.push_back(
+            {in, p.stem().string(), read_frames_file(p, m.topology.joint_count(), factor), ""});
       }
     }
     json results = json::array();
@@ -64,7 +66,8 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
       try {
         const Prediction pred = m.predict(it.frames);
         json scores = json::object();
-        for (std::size_t c = 0; c < m.class_names.size(); ++c) scores[m.class_names[c]] = pred.scores[c];
+        for (std::size_t c = 0; c < m.class_names.size(); ++c)
+          scores[m.class_names[c]] = pred.scores[c];
         r["predicted"] = pred.name;
         r["action_id"] = pred.label + 1;
         r["score"] = *std::max_element(pred.scores.begin(), pred.scores.end());
@@ -82,12 +85,14 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
     }
     for (const auto& r : results) {
       if (r.contains("error")) {
-        fmt::print(out, "{:<28} error: {}\n", r["id"].get<std::string>(), r["error"].get<std::string>());
+        fmt::print(out, "{:<28} error: {}\n", r["id"].get<std::string>(),
+                   r["error"].get<std::string>());
         continue;
       }
-      fmt::print(out, "{:<28} {:<22} score {:.4f}{}\n", r["id"].get<std::string>(),
-                 r["predicted"].get<std::string>(), r["score"].get<double>(),
-                 r.contains("true") ? fmt::format("  (true: {})", r["true"].get<std::string>()) : "");
+      fmt::print(
+          out, "{:<28} {:<22} score {:.4f}{}\n", r["id"].get<std::string>(),
+          r["predicted"].get<std::string>(), r["score"].get<double>(),
+          r.contains("true") ? fmt::format("  (true: {})", r["true"].get<std::string>()) : "");
     }
   });
 }

@@ -39,7 +39,8 @@ void add_split(CLI::App& app, std::ostream& out, std::ostream&) {
     fmt::print(out, "wrote {} fold(s) of {} on {} ({} sequences) to {}\n", s.folds.size(),
                o->protocol, d.name, d.sequences.size(), o->output);
     for (std::size_t i = 0; i < s.folds.size() && i < 12; ++i)
-      fmt::print(out, "  fold {}: {} train, {} test\n", i, s.folds[i].train.size(), s.folds[i].test.size());
+      fmt::print(out, "  fold {}: {} train, {} test\n", i, s.folds[i].train.size(),
+                 s.folds[i].test.size());
   });
 }
 

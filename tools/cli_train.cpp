@@ -22,23 +22,33 @@ namespace {
 json stats_json(const std::vector<EpochStats>& stats) {
   json a = json::array();
   for (const auto& s : stats)
-    a.push_back({{"epoch", s.epoch}, {"rows", s.rows}, {"cols", s.cols}, {"growing", s.growing},
+    a.push_back({{"epoch", s.epoch},
+                 {"rows", s.rows},
+                 {"cols", s.cols},
+                 {"growing", s.growing},
                  {"max_local_counter", s.max_local_counter},
                  {"quantisation_error", s.quantisation_error},
-                 {"topographic_error", s.topographic_error}, {"learning_rate", s.learning_rate},
-                 {"radius", s.radius}, {"seconds", s.seconds}});
+                 {"topographic_error", s.topographic_error},
+                 {"learning_rate", s.learning_rate},
+                 {"radius", s.radius},
+                 {"seconds", s.seconds}});
   return a;
 }
 json insertions_json(const std::vector<InsertionEvent>& ins) {
   json a = json::array();
   for (const auto& e : ins)
-    a.push_back({{"step", e.step}, {"max_local_counter", e.max_local_counter},
-                 {"inserted", e.row ? "row" : "column"}, {"rows", e.rows}, {"cols", e.cols}});
+    a.push_back({{"step", e.step},
+                 {"max_local_counter", e.max_local_counter},
+                 {"inserted", e.row ? "row" : "column"},
+                 {"rows", e.rows},
+                 {"cols", e.cols}});
   return a;
 }
 
 std::string log_csv(const TrainingReport& r) {
-  std::string s = "layer,epoch,rows,cols,growing,max_local_counter,quantisation_error,topographic_error,learning_rate,radius,seconds\n";
+  std::string s =
+      "layer,epoch,rows,cols,growing,max_local_counter,quantisation_error,topographic_error,"
+      "learning_rate,radius,seconds\n";
   for (const auto& [name, layer] : {std::pair{"layer1", &r.layer1}, std::pair{"layer2", &r.layer2}})
     for (const auto& e : layer->epochs)
       s += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", name, e.epoch, e.rows, e.cols,
@@ -50,13 +60,21 @@ std::string log_csv(const TrainingReport& r) {
 }  // namespace
 
 json training_log_json(const TrainingReport& r) {
-  return {{"layer1", {{"epochs", stats_json(r.layer1.epochs)}, {"insertions", insertions_json(r.layer1.insertions)},
-                      {"growth_epochs", r.layer1.growth_epochs}, {"seconds", r.layer1.seconds}}},
-          {"layer2", {{"epochs", stats_json(r.layer2.epochs)}, {"insertions", insertions_json(r.layer2.insertions)},
-                      {"growth_epochs", r.layer2.growth_epochs}, {"seconds", r.layer2.seconds}}},
+  return {{"layer1",
+           {{"epochs", stats_json(r.layer1.epochs)},
+            {"insertions", insertions_json(r.layer1.insertions)},
+            {"growth_epochs", r.layer1.growth_epochs},
+            {"seconds", r.layer1.seconds}}},
+          {"layer2",
+           {{"epochs", stats_json(r.layer2.epochs)},
+            {"insertions", insertions_json(r.layer2.insertions)},
+            {"growth_epochs", r.layer2.growth_epochs},
+            {"seconds", r.layer2.seconds}}},
           {"labeller_accuracy", r.labeller_accuracy},
-          {"seconds", {{"preprocess", r.preprocess_seconds}, {"ordered_vector", r.ordered_vector_seconds},
-                       {"labeller", r.labeller_seconds}}},
+          {"seconds",
+           {{"preprocess", r.preprocess_seconds},
+            {"ordered_vector", r.ordered_vector_seconds},
+            {"labeller", r.labeller_seconds}}},
           {"k_max", r.k_max},
           {"training_frames", r.training_frames}};
 }
@@ -84,9 +102,11 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       ->check(CLI::IsMember({"gg", "som"}))
       ->capture_default_str();
   sub->add_option("--config", o->config, "JSON file of parameters (see --dry-run for every key)");
-  sub->add_option("--set", o->sets, "Override one parameter: section.key=value (repeatable), "
-                                    "e.g. layer1_gg.epochs=50 preprocess.attention=part");
-  sub->add_flag("--dry-run", o->dry_run, "Print the effective configuration and data, train nothing");
+  sub->add_option("--set", o->sets,
+                  "Override one parameter: section.key=value (repeatable), "
+                  "e.g. layer1_gg.epochs=50 preprocess.attention=part");
+  sub->add_flag("--dry-run", o->dry_run,
+                "Print the effective configuration and data, train nothing");
   sub->add_flag("-q,--quiet", o->quiet, "No progress on stderr");
   sub->add_option("--log", o->log, "Write per-epoch statistics of both layers (.json or .csv)");
   sub->add_option("-o,--output", o->output, "Model file to write");
@@ -99,14 +119,16 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       if (ext != ".json" && ext != ".csv") throw UsageError("--log must end in .json or .csv");
       check_output_free(o->log, o->force);
     }
-    PipelineParams params = paper_params(o->data.dataset, o->data.subset, parse_architecture(o->arch));
+    PipelineParams params =
+        paper_params(o->data.dataset, o->data.subset, parse_architecture(o->arch));
     params.seed = o->split.seed;
     try {
       if (!o->config.empty()) {
         std::ifstream in(o->config);
         if (!in) throw UsageError(fmt::format("--config {}: cannot be read", o->config));
         json c = json::parse(in, nullptr, false);
-        if (c.is_discarded()) throw UsageError(fmt::format("--config {}: not valid JSON", o->config));
+        if (c.is_discarded())
+          throw UsageError(fmt::format("--config {}: not valid JSON", o->config));
         params = apply_config(params, c);
       }
       for (const auto& s : o->sets) params = apply_override(params, s);
@@ -123,8 +145,12 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       for (const auto& s : d.sequences) train.push_back(&s);
     }
     if (o->dry_run) {
-      json j{{"dataset", d.name}, {"subset", o->data.subset}, {"training_sequences", train.size()},
-             {"split", split ? json{{"protocol", split->protocol}, {"seed", split->seed}, {"fold", o->split.fold},
+      json j{{"dataset", d.name},
+             {"subset", o->data.subset},
+             {"training_sequences", train.size()},
+             {"split", split ? json{{"protocol", split->protocol},
+                                    {"seed", split->seed},
+                                    {"fold", o->split.fold},
                                     {"test_sequences", split->folds[o->split.fold].test.size()}}
                              : json(nullptr)},
              {"params", to_json(params)}};
@@ -132,18 +158,25 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       return;
     }
     if (!split)
-      fmt::print(err, "note: no --split or --protocol: training on all {} sequences, none held out\n", train.size());
+      fmt::print(err,
+                 "note: no --split or --protocol: training on all {} sequences, none held out\n",
+                 train.size());
     std::vector<LabelledFrames> lf;
     for (const auto* s : train) lf.push_back({&s->frames, s->label});
     TrainingReport report;
     const auto start = std::chrono::steady_clock::now();
     const Model m = fit_model(params, d.topology, lf, d.class_names,
                               progress_printer(err, !o->quiet && err_is_terminal()), &report);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     long correct = 0;
     for (const auto* s : train) correct += m.predict(s->frames).label == s->label;
-    ModelInfo info{d.name, o->data.subset, split ? split->protocol : "", o->split.file,
-                   split ? split->seed : 0, o->split.fold,
+    ModelInfo info{d.name,
+                   o->data.subset,
+                   split ? split->protocol : "",
+                   o->split.file,
+                   split ? split->seed : 0,
+                   o->split.fold,
                    split ? split->folds[o->split.fold].test : std::vector<std::string>{}};
     save_model(m, o->output, info);
     if (!o->log.empty()) {
@@ -156,14 +189,18 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                architecture_name(params.architecture), d.name, o->data.subset, train.size(),
                report.training_frames, m.class_labels.size(), seconds);
     fmt::print(out, "  layer 1  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer1.rows(),
-               m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs, report.layer1.seconds);
+               m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs,
+               report.layer1.seconds);
     fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
     fmt::print(out, "  layer 2  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer2.rows(),
-               m.layer2.cols(), report.layer2.epochs.size(), report.layer2.growth_epochs, report.layer2.seconds);
-    fmt::print(out, "  training accuracy {:.2f}%\n", 100.0 * correct / static_cast<double>(train.size()));
+               m.layer2.cols(), report.layer2.epochs.size(), report.layer2.growth_epochs,
+               report.layer2.seconds);
+    fmt::print(out, "  training accuracy {:.2f}%\n",
+               100.0 * correct / static_cast<double>(train.size()));
     fmt::print(out, "wrote {} ({} bytes)\n", o->output, fs::file_size(o->output));
-    if (split) fmt::print(out, "evaluate with: hgg eval --model {} --dataset {}{}\n", o->output, d.name,
-                          o->data.data.empty() ? "" : " --data " + o->data.data);
+    if (split)
+      fmt::print(out, "evaluate with: hgg eval --model {} --dataset {}{}\n", o->output, d.name,
+                 o->data.data.empty() ? "" : " --data " + o->data.data);
   });
 }
 

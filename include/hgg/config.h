@@ -24,6 +24,7 @@ PipelineParams apply_override(const PipelineParams& base, const std::string& ass
 
 // The paper's parameters for a dataset and architecture (PROTOCOLS.md, Table 1 and 4): gamma
 // 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4 for the SOM.
-PipelineParams paper_params(const std::string& dataset, const std::string& subset, Architecture arch);
+PipelineParams paper_params(const std::string& dataset, const std::string& subset,
+                            Architecture arch);
 
 }  // namespace hgg

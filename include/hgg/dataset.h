@@ -26,7 +26,7 @@ struct DropRecord {
 const char* drop_kind_name(DropRecord::Kind kind);
 
 struct Dataset {
-  std::string name;  // "msr", "utkinect", "florence" or "generic"
+  std::string name;                      // "msr", "utkinect", "florence" or "generic"
   Topology topology;                     // in the units of the data in memory (metres)
   std::string file_units;                // units of the source files, e.g. "mm"
   std::vector<std::string> class_names;  // label i has name class_names[i]

@@ -33,7 +33,7 @@ std::vector<std::string> protocol_names();
 std::vector<const Sequence*> select(const Dataset& dataset, const std::vector<std::string>& ids);
 
 struct Scores {
-  std::vector<int> labels;               // dataset labels, the rows/columns of the matrix
+  std::vector<int> labels;                   // dataset labels, the rows/columns of the matrix
   std::vector<std::vector<long>> confusion;  // [true][predicted]
   long correct = 0, total = 0;
   double accuracy() const { return total ? static_cast<double>(correct) / total : 0.0; }

@@ -9,14 +9,14 @@
 namespace hgg {
 
 struct GrowingGridParams {
-  int max_neurons = 900;        // gamma: growth never makes the grid larger (P: 900 layer 1)
+  int max_neurons = 900;            // gamma: growth never makes the grid larger (P: 900 layer 1)
   double insertion_fraction = 0.5;  // lambda as a fraction of one epoch's inputs ("middle", P)
-  long insertion_interval = 0;  // lambda in inputs; > 0 overrides insertion_fraction
-  double learning_rate = 0.1;   // alpha, constant during growth (P)
-  double neighbour_factor = 1.0;  // neighbours learn at alpha * this (P: 1.0; author: 0.8)
+  long insertion_interval = 0;      // lambda in inputs; > 0 overrides insertion_fraction
+  double learning_rate = 0.1;       // alpha, constant during growth (P)
+  double neighbour_factor = 1.0;    // neighbours learn at alpha * this (P: 1.0; author: 0.8)
   double fine_tune_decay = 0.9999;  // alpha <- max(min, decay * alpha) after every input (A)
   double min_learning_rate = 0.01;
-  int epochs = 150;             // growth + fine-tuning (A: 150 layer 1, 300 layer 2)
+  int epochs = 150;                   // growth + fine-tuning (A: 150 layer 1, 300 layer 2)
   InitMode init = InitMode::uniform;  // U[0,1] (P)
   std::uint64_t seed = 0;
   bool operator==(const GrowingGridParams&) const = default;

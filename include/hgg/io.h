@@ -82,9 +82,11 @@ Split read_split(const std::filesystem::path& file);
 
 // One sequence file of the generic format (a frame per line, 3 * joints numbers), coordinates
 // multiplied by metres_per_unit.
-Frames read_frames_file(const std::filesystem::path& file, int joints, double metres_per_unit = 1.0);
+Frames read_frames_file(const std::filesystem::path& file, int joints,
+                        double metres_per_unit = 1.0);
 // One MSRAction3D real-world file (aXX_sYY_eZZ_skeleton3D.txt), cleaned.
-Sequence read_msr_sequence(const std::filesystem::path& file, std::vector<DropRecord>* drops = nullptr);
+Sequence read_msr_sequence(const std::filesystem::path& file,
+                           std::vector<DropRecord>* drops = nullptr);
 
 // Arrays for people to look at. Row-major doubles.
 // .npy: NumPy format 1.0, little-endian float64, C order.

@@ -31,8 +31,8 @@ InitMode parse_init_mode(const std::string& text);
 
 // How the activity map is computed from distances (ALGORITHM.md §3).
 struct ActivityParams {
-  double sigma = 1e6;         // y = exp(-d / sigma)
-  double exponent = 10.0;     // y is raised to this power ("Soft-Max Exp")
+  double sigma = 1e6;             // y = exp(-d / sigma)
+  double exponent = 10.0;         // y is raised to this power ("Soft-Max Exp")
   bool squared_distance = false;  // d = ||x - w||^2 (the author's code) instead of ||x - w||
 };
 
@@ -44,10 +44,10 @@ struct Winner {
 
 // Statistics of one training epoch.
 struct EpochStats {
-  int epoch = 0;               // 1-based
-  int rows = 0, cols = 0;      // grid shape at the end of the epoch
-  bool growing = false;        // growth phase still on at the end of the epoch
-  long max_local_counter = 0;  // largest local counter seen in the epoch (growing grid)
+  int epoch = 0;                  // 1-based
+  int rows = 0, cols = 0;         // grid shape at the end of the epoch
+  bool growing = false;           // growth phase still on at the end of the epoch
+  long max_local_counter = 0;     // largest local counter seen in the epoch (growing grid)
   double quantisation_error = 0;  // mean ||x - w_winner|| at presentation
   double topographic_error = 0;   // fraction of inputs whose two best neurons are not adjacent
   double learning_rate = 0;       // at the end of the epoch

@@ -28,7 +28,8 @@ struct ModelInfo {
 std::string serialise_model(const Model& model, const ModelInfo& info = {});
 // Throws DataError(source, ...) for a wrong magic, an unsupported version, a truncated or
 // corrupted payload, or contents that do not fit together.
-Model deserialise_model(const std::string& bytes, const std::string& source, ModelInfo* info = nullptr);
+Model deserialise_model(const std::string& bytes, const std::string& source,
+                        ModelInfo* info = nullptr);
 
 // Atomic: a temporary file in the same directory, then a rename.
 void save_model(const Model& model, const std::filesystem::path& file, const ModelInfo& info = {});

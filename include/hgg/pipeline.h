@@ -56,10 +56,11 @@ struct TrainingReport {
 };
 
 // Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.
-using ProgressCallback = std::function<void(const std::string& layer, const EpochStats&, int total_epochs)>;
+using ProgressCallback =
+    std::function<void(const std::string& layer, const EpochStats&, int total_epochs)>;
 
 struct Prediction {
-  int label = -1;               // dataset label (index into the dataset's class names)
+  int label = -1;  // dataset label (index into the dataset's class names)
   std::string name;
   std::vector<double> scores;   // per model class, in Model::class_labels order
   std::size_t frames_used = 0;  // frames that survived preprocessing

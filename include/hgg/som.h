@@ -9,12 +9,12 @@
 namespace hgg {
 
 struct SomParams {
-  int rows = 30, cols = 30;     // the growing grid's gamma as a grid (900 = 30 x 30)
+  int rows = 30, cols = 30;  // the growing grid's gamma as a grid (900 = 30 x 30)
   double initial_learning_rate = 0.1;
   double final_learning_rate = 0.01;
-  double initial_radius = 0;    // 0: half the grid's larger side
+  double initial_radius = 0;  // 0: half the grid's larger side
   double final_radius = 1.0;
-  int epochs = 1300;            // P, Table 4: 1300-1600
+  int epochs = 1300;  // P, Table 4: 1300-1600
   InitMode init = InitMode::uniform;
   std::uint64_t seed = 0;
   bool operator==(const SomParams&) const = default;

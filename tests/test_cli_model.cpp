@@ -1,0 +1,161 @@
+// train / eval / predict / split through the CLI, in-process, on real data with few epochs.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cli.h"
+#include "hgg/io.h"
+#include "test_support.h"
+
+namespace hgg {
+namespace {
+
+using test::TempDir;
+
+struct Result {
+  int status;
+  std::string out, err;
+};
+Result hgg_run(std::vector<std::string> args) {
+  std::ostringstream out, err;
+  const int status = cli::run(args, out, err);
+  return {status, out.str(), err.str()};
+}
+std::vector<std::string> quick() {
+  return {"--set", "layer1_gg.epochs=6",        "--set", "layer2_gg.epochs=12",
+          "--set", "layer1_gg.max_neurons=100", "--set", "layer2_gg.max_neurons=100",
+          "--set", "labeller.epochs=30",        "-q"};
+}
+std::vector<std::string> operator+(std::vector<std::string> a, const std::vector<std::string>& b) {
+  a.insert(a.end(), b.begin(), b.end());
+  return a;
+}
+
+class CliModel : public ::testing::Test {
+ protected:
+  void SetUp() override { HGG_REQUIRE_REAL_DATA(); }
+  std::string data = test::data_root().string();
+  TempDir dir;
+};
+
+TEST_F(CliModel, SplitTrainEvalPredict) {
+  const std::string split = (dir / "split.json").string(), model = (dir / "m.hgg").string();
+  Result r = hgg_run(
+      {"split", "--dataset", "florence", "--data", data, "--protocol", "loso", "-o", split});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read_split(split).folds.size(), 10u);
+  r = hgg_run(std::vector<std::string>{"train", "--dataset", "florence", "--data", data, "--split",
+                                       split, "--fold", "2", "-o", model} +
+              quick());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("training accuracy"), std::string::npos);
+  // eval without --split scores the fold held out at training: subject 3's 21 sequences.
+  r = hgg_run({"eval", "--model", model, "--dataset", "florence", "--data", data, "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sequences"], 21);
+  EXPECT_GT(j["accuracy"].get<double>(), 0.2);  // chance is 1/9
+  EXPECT_EQ(j["confusion"]["matrix"].size(), 9u);
+  r = hgg_run({"eval", "--model", model, "--dataset", "florence", "--data", data, "-o",
+               (dir / "ev").string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(test::read_text(dir / "ev" / "confusion.csv").find("true\\predicted,wave"),
+            std::string::npos);
+  EXPECT_NE(hgg_run({"eval", "--model", model, "--dataset", "florence", "--data", data, "-o",
+                     (dir / "ev").string()})
+                .status,
+            0);
+
+  // predict: a generic-format dataset (true labels shown) and a single sequence file.
+  r = hgg_run({"convert", "--dataset", "florence", "--data", data, "--subset", "1,4", "-o",
+               (dir / "g").string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  r = hgg_run({"predict", "--model", model, (dir / "g").string(), "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto p = nlohmann::json::parse(r.out);
+  EXPECT_EQ(p.size(), 24u + 29u);
+  EXPECT_EQ(p[0]["scores"].size(), 9u);
+  EXPECT_TRUE(p[0].contains("true"));
+  const std::string one = (dir / "g" / "sequences" / "a01_s01_v001.txt").string();
+  r = hgg_run({"predict", "--model", model, one});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("a01_s01_v001"), std::string::npos);
+  EXPECT_NE(r.out.find("score"), std::string::npos);
+
+  // A model of another topology is refused, naming both.
+  r = hgg_run({"predict", "--model", model, data + "/msr_action3d/a01_s01_e01_skeleton3D.txt"});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("florence3d"), std::string::npos) << r.err;
+  r = hgg_run({"eval", "--model", model, "--dataset", "msr", "--data", data});
+  EXPECT_EQ(r.status, 2);
+}
+
+TEST_F(CliModel, BadParametersAreRejectedAndNothingIsWritten) {
+  const std::string model = (dir / "m.hgg").string();
+  auto train = [&](std::vector<std::string> extra) {
+    return hgg_run(std::vector<std::string>{"train", "--dataset", "florence", "--data", data,
+                                            "--protocol", "rand25", "-o", model} +
+                   extra);
+  };
+  for (const auto& bad :
+       std::vector<std::vector<std::string>>{{"--set", "layer1_gg.epochz=3"},
+                                             {"--set", "layer1_gg.epochs=0"},
+                                             {"--set", "layer2_gg.max_neurons=2"},
+                                             {"--set", "preprocess.dynamics_order=5"},
+                                             {"--set", "labeller.learning_rate=-1"},
+                                             {"--arch", "kohonen"},
+                                             {"--fold", "3"},
+                                             {"--log", (dir / "log.txt").string()}}) {
+    const Result r = train(bad);
+    EXPECT_EQ(r.status, 2) << bad[0] << " " << bad[1] << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(model)) << bad[1];
+  }
+  Result r =
+      train({"--set", "layer1_gg.epochs=7", "--set", "preprocess.attention=part", "--dry-run"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["params"]["layer1_gg"]["epochs"], 7);
+  EXPECT_EQ(j["params"]["preprocess"]["attention"], "part");
+  EXPECT_EQ(j["params"]["layer1_gg"]["max_neurons"], 900);
+  EXPECT_FALSE(std::filesystem::exists(model));
+  // --config takes a file; an unknown key there is an error too.
+  test::write_text(dir / "c.json", R"({"layer2_gg": {"epochs": 9}, "seed": 4})");
+  r = train({"--config", (dir / "c.json").string(), "--dry-run"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["params"]["layer2_gg"]["epochs"], 9);
+  test::write_text(dir / "c.json", R"({"layer2": {"epochs": 9}})");
+  EXPECT_EQ(train({"--config", (dir / "c.json").string(), "--dry-run"}).status, 2);
+}
+
+TEST_F(CliModel, SameSeedSameModelFileAndNoOverwrite) {
+  const std::string a = (dir / "a.hgg").string(), b = (dir / "b.hgg").string(),
+                    log = (dir / "log.json").string();
+  auto train = [&](const std::string& out, std::vector<std::string> extra) {
+    return hgg_run(std::vector<std::string>{"train", "--dataset", "florence", "--data", data,
+                                            "--protocol", "rand25", "--seed", "3", "-o", out} +
+                   quick() + extra);
+  };
+  ASSERT_EQ(train(a, {"--log", log}).status, 0);
+  ASSERT_EQ(train(b, {}).status, 0);
+  EXPECT_EQ(test::read_text(a), test::read_text(b));
+  const auto l = nlohmann::json::parse(test::read_text(log));
+  EXPECT_EQ(l["layer1"]["epochs"].size(), 6u);
+  EXPECT_GT(l["layer1"]["insertions"].size(), 0u);
+  // An existing model is not replaced without --force, and is left intact.
+  const std::string before = test::read_text(a);
+  Result r = train(a, {"--seed", "4"});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_EQ(test::read_text(a), before);
+  // A corrupted model file is refused with exit status 1.
+  std::string bytes = before;
+  bytes[bytes.size() / 3] ^= 1;
+  test::write_text(dir / "bad.hgg", bytes);
+  r = hgg_run(
+      {"eval", "--model", (dir / "bad.hgg").string(), "--dataset", "florence", "--data", data});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("corrupted"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace hgg

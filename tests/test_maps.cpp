@@ -1,0 +1,218 @@
+// Growing grid and SOM: winner search, insertion, growth limit, counters, schedules.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "hgg/growing_grid.h"
+#include "hgg/random.h"
+#include "hgg/som.h"
+
+namespace hgg {
+namespace {
+
+std::vector<float> random_data(std::size_t rows, int dim, std::uint64_t seed, double scale = 1.0) {
+  Random rng(seed);
+  std::vector<float> v(rows * dim);
+  for (auto& x : v) x = static_cast<float>(scale * rng.uniform());
+  return v;
+}
+
+TEST(NeuronGrid, WinnerIsTheBruteForceArgmin) {
+  for (int dim : {1, 3, 12, 17, 60, 181}) {
+    NeuronGrid g(7, 9, dim);
+    g.weights() = random_data(63, dim, 1 + dim);
+    const auto xs = random_data(200, dim, 100 + dim);
+    for (int i = 0; i < 200; ++i) {
+      const float* x = &xs[static_cast<std::size_t>(i) * dim];
+      const Winner w = g.winner(x);
+      // Brute force in double precision: the winner's distance is the minimum (up to float
+      // rounding of the kernel), and the lowest index among exact ties.
+      double best = 1e300;
+      int best_index = -1;
+      std::vector<double> d(63);
+      for (int n = 0; n < 63; ++n) {
+        double s = 0;
+        for (int k = 0; k < dim; ++k) s += std::pow(double(x[k]) - g.neuron(n)[k], 2);
+        d[n] = s;
+        if (s < best) best = s, best_index = n;
+      }
+      EXPECT_NEAR(d[w.index], best, 1e-5 * (1 + best)) << "dim " << dim;
+      // Where the minimum is clearly separated the indices agree exactly.
+      std::vector<double> sorted = d;
+      std::sort(sorted.begin(), sorted.end());
+      if (sorted[1] - sorted[0] > 1e-4 * (1 + best)) {
+        EXPECT_EQ(w.index, best_index);
+        EXPECT_EQ(d[w.second], sorted[1]);
+      }
+      // And it is exactly the argmin of the library's own distance (ties: lowest index).
+      int exact = 0;
+      for (int n = 1; n < 63; ++n)
+        if (g.distance_sq(x, n) < g.distance_sq(x, exact)) exact = n;
+      EXPECT_EQ(w.index, exact);
+    }
+  }
+}
+
+TEST(NeuronGrid, TiesGoToTheLowestIndex) {
+  NeuronGrid g(2, 2, 2);
+  g.weights() = {1, 0, 0, 1, 1, 0, 0, 1};  // neurons 0 and 2 identical, 1 and 3 identical
+  const float x[2] = {1, 0};
+  EXPECT_EQ(g.winner(x).index, 0);
+  const float y[2] = {0, 1};
+  EXPECT_EQ(g.winner(y).index, 1);
+}
+
+TEST(NeuronGrid, ActivityIsNormalisedAndDoesNotUnderflow) {
+  NeuronGrid g(1, 3, 1);
+  g.weights() = {0, 1000, 5};
+  const float x[1] = {0};
+  double a[3];
+  g.activity(x, {1e-3, 10, false}, a);  // exp(-10 * 1000 / 1e-3) underflows without the log domain
+  EXPECT_EQ(a[0], 1.0);
+  EXPECT_EQ(a[1], 0.0);
+  g.activity(x, {10, 2, false}, a);
+  EXPECT_NEAR(a[2], std::exp(-2 * 5 / 10.0), 1e-12);
+  g.activity(x, {10, 2, true}, a);
+  EXPECT_NEAR(a[2], std::exp(-2 * 25 / 10.0), 1e-12);
+}
+
+// A 2x3 grid whose neuron `q` has the largest counter.
+GrowingGrid grid_for_growth(const std::vector<float>& weights, int rows, int cols,
+                            int max_neurons = 100) {
+  GrowingGridParams p;
+  p.max_neurons = max_neurons;
+  GrowingGrid gg(p);
+  gg.grid() = NeuronGrid(rows, cols, 1);
+  gg.grid().weights() = weights;
+  return gg;
+}
+
+TEST(GrowingGrid, InsertsAColumnBetweenMaxCounterAndItsFarthestRowNeighbour) {
+  // Row-major 2x3, dim 1. q = neuron 1 (row 0, col 1); neighbours: 0 (w 0), 2 (w 10), 4 (w 2).
+  GrowingGrid gg = grid_for_growth({0, 1, 10, 3, 2, 7}, 2, 3);
+  std::vector<long> lc{1, 9, 2, 0, 3, 1};
+  ASSERT_TRUE(gg.grow(lc));
+  const NeuronGrid& g = gg.grid();
+  ASSERT_EQ(g.rows(), 2);
+  ASSERT_EQ(g.cols(), 4);  // same row -> a new column, between columns 1 and 2
+  const std::vector<float> expected{0, 1, 5.5f, 10, 3, 2, 4.5f, 7};  // means of left and right
+  EXPECT_EQ(g.weights(), expected);
+  EXPECT_EQ(lc, std::vector<long>(8, 0));  // every counter reset
+  ASSERT_EQ(gg.insertions().size(), 1u);
+  EXPECT_FALSE(gg.insertions()[0].row);
+  EXPECT_EQ(gg.insertions()[0].max_local_counter, 9);
+}
+
+TEST(GrowingGrid, InsertsARowBetweenMaxCounterAndItsFarthestColumnNeighbour) {
+  // 3x2, q = neuron 2 (row 1, col 0): neighbours 0 (w 0), 3 (w 1), 4 (w 9) -> 4 is farthest.
+  GrowingGrid gg = grid_for_growth({0, 5, 1, 1, 9, 4}, 3, 2);
+  std::vector<long> lc{0, 0, 5, 1, 2, 0};
+  ASSERT_TRUE(gg.grow(lc));
+  const NeuronGrid& g = gg.grid();
+  ASSERT_EQ(g.rows(), 4);  // same column -> a new row, between rows 1 and 2
+  ASSERT_EQ(g.cols(), 2);
+  const std::vector<float> expected{0, 5, 1, 1, 5, 2.5f, 9, 4};
+  EXPECT_EQ(g.weights(), expected);
+  EXPECT_TRUE(gg.insertions()[0].row);
+}
+
+TEST(GrowingGrid, RefusesAnInsertionBeyondGamma) {
+  GrowingGrid gg = grid_for_growth({0, 1, 10, 3, 2, 7}, 2, 3, 7);
+  std::vector<long> lc{1, 9, 2, 0, 3, 1};
+  const auto before = gg.grid().weights();
+  EXPECT_FALSE(gg.grow(lc));  // a column would make 8 > 7
+  EXPECT_EQ(gg.grid().weights(), before);
+  EXPECT_EQ(lc[1], 9);
+}
+
+TEST(GrowingGrid, NeverExceedsGammaAndFineTuningDecaysToTheFloor) {
+  const auto data = random_data(300, 4, 7);
+  TrainingSet set{data.data(), 300, 4, {}};
+  for (std::size_t b = 0; b < 300; b += 10) set.blocks.emplace_back(b, b + 10);
+  for (int gamma : {4, 11, 30}) {
+    GrowingGridParams p;
+    p.max_neurons = gamma;
+    p.epochs = 40;
+    p.insertion_interval = 50;
+    p.fine_tune_decay = 0.99;
+    GrowingGrid gg(p);
+    gg.fit(set);
+    ASSERT_EQ(gg.stats().size(), 40u);
+    for (const auto& s : gg.stats()) EXPECT_LE(s.rows * s.cols, gamma);
+    EXPECT_GT(gg.growth_epochs(), 0);
+    const auto& last = gg.stats().back();
+    EXPECT_FALSE(last.growing);
+    EXPECT_DOUBLE_EQ(last.learning_rate, p.min_learning_rate);  // 0.99^n reaches 0.01 quickly
+    // While growing the rate stays alpha.
+    for (const auto& s : gg.stats())
+      if (s.growing) EXPECT_DOUBLE_EQ(s.learning_rate, p.learning_rate);
+    // Growth stopped only because the next insertion would pass gamma.
+    const int r = last.rows, c = last.cols;
+    EXPECT_TRUE((r + 1) * c > gamma || r * (c + 1) > gamma);
+  }
+}
+
+TEST(GrowingGrid, SameSeedSameGrid) {
+  const auto data = random_data(200, 3, 9);
+  const TrainingSet set = rows_as_blocks(data.data(), 200, 3);
+  GrowingGridParams p;
+  p.max_neurons = 20;
+  p.epochs = 10;
+  p.seed = 5;
+  GrowingGrid a(p), b(p);
+  a.fit(set);
+  b.fit(set);
+  EXPECT_EQ(a.grid().weights(), b.grid().weights());
+  p.seed = 6;
+  GrowingGrid c(p);
+  c.fit(set);
+  EXPECT_NE(a.grid().weights(), c.grid().weights());
+}
+
+TEST(GrowingGrid, RejectsBadParameters) {
+  GrowingGridParams p;
+  p.max_neurons = 3;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+  p = {};
+  p.epochs = 0;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+  p = {};
+  p.learning_rate = 1.5;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+  p = {};
+  p.min_learning_rate = 0.5;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+}
+
+TEST(Som, SchedulesDecayFromTheirStartToTheirEnd) {
+  SomParams p;
+  p.rows = 10;
+  p.cols = 20;
+  EXPECT_DOUBLE_EQ(Som::learning_rate_at(p, 0, 1000), 0.1);
+  EXPECT_NEAR(Som::learning_rate_at(p, 1000, 1000), 0.01, 1e-15);
+  EXPECT_NEAR(Som::learning_rate_at(p, 500, 1000), std::sqrt(0.1 * 0.01), 1e-15);  // exponential
+  EXPECT_DOUBLE_EQ(Som::radius_at(p, 0, 1000), 10.0);  // half the larger side
+  EXPECT_NEAR(Som::radius_at(p, 1000, 1000), 1.0, 1e-12);
+  EXPECT_GT(Som::radius_at(p, 400, 1000), Som::radius_at(p, 600, 1000));
+}
+
+TEST(Som, OneStepMovesEveryNeuronByTheGaussianOfItsGridDistance) {
+  SomParams p;
+  p.rows = 5;
+  p.cols = 5;
+  p.epochs = 1;
+  p.init = InitMode::zeros;
+  const std::vector<float> x{1.0f};
+  Som som(p);
+  som.fit(rows_as_blocks(x.data(), 1, 1));
+  // All weights were 0 (ties: neuron 0 wins); after one input w = alpha0 * h(g), r = 2.5.
+  const double r = 2.5;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j) {
+      const double h = std::exp(-(i * i + j * j) / (2 * r * r));
+      EXPECT_NEAR(som.grid().neuron(i * 5 + j)[0], 0.1 * h, 1e-6) << i << "," << j;
+    }
+}
+
+}  // namespace
+}  // namespace hgg

@@ -1,0 +1,274 @@
+// Ordered vectors, the labeller, and the whole model: fit, predict, save, load, determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "hgg/config.h"
+#include "hgg/eval.h"
+#include "hgg/io.h"
+#include "hgg/labeller.h"
+#include "hgg/model_io.h"
+#include "hgg/ordered_vector.h"
+#include "hgg/pipeline.h"
+#include "hgg/random.h"
+#include "test_support.h"
+
+namespace hgg {
+namespace {
+
+TEST(OrderedVector, CollapsesRepeatsAndLearnsKMaxFromTraining) {
+  const std::vector<Activation> w{{0, 0}, {0, 0}, {0, 1}, {0, 1}, {1, 1}, {0, 0}};
+  EXPECT_EQ(collapse_repeats(w), (std::vector<Activation>{{0, 0}, {0, 1}, {1, 1}, {0, 0}}));
+  OrderedVector ov;
+  ov.fit({w, {{2, 2}}, {{1, 0}, {1, 1}}});
+  EXPECT_EQ(ov.k_max(), 4);
+  EXPECT_EQ(ov.transform({{3, 3}, {3, 3}, {4, 4}}).size(), 8u);
+}
+
+TEST(OrderedVector, EqualArcSpacingWithEndpointsKept) {
+  // An L-shaped path of length 4 + 2 = 6, resampled to 7 points: one unit apart.
+  const std::vector<Activation> a{{0, 0}, {0, 4}, {2, 4}};
+  const auto v = resample_pattern(a, 7);
+  ASSERT_EQ(v.size(), 14u);
+  const std::vector<float> expected{0, 0, 0, 1, 0, 2, 0, 3, 0, 4, 1, 4, 2, 4};
+  for (std::size_t i = 0; i < v.size(); ++i) EXPECT_NEAR(v[i], expected[i], 1e-6) << i;
+  // Spacing along the path is equal for an uneven polyline too.
+  const std::vector<Activation> b{{0, 0}, {3, 4}, {3, 5}, {10, 5}};
+  const auto u = resample_pattern(b, 11);
+  EXPECT_EQ(u[0], 0);
+  EXPECT_EQ(u[1], 0);
+  EXPECT_EQ(u[20], 10);
+  EXPECT_EQ(u[21], 5);
+}
+
+TEST(OrderedVector, DownsamplesLongerAndRepeatsSingle) {
+  std::vector<Activation> line;
+  for (int i = 0; i <= 10; ++i) line.emplace_back(i, 0);
+  const auto v = resample_pattern(line, 3);  // 11 activations -> 3 points: ends and middle
+  EXPECT_EQ(v, (std::vector<float>{0, 0, 5, 0, 10, 0}));
+  EXPECT_EQ(resample_pattern({{4, 7}}, 3), (std::vector<float>{4, 7, 4, 7, 4, 7}));
+  EXPECT_EQ(resample_pattern(line, 1), (std::vector<float>{0, 0}));
+  EXPECT_THROW(resample_pattern({}, 3), std::invalid_argument);
+}
+
+TEST(Labeller, LearnsASeparableToyProblem) {
+  // Three classes, each a bump on a different block of a 30-dim positive input.
+  Random rng(3);
+  std::vector<double> x;
+  std::vector<int> y;
+  for (int i = 0; i < 90; ++i) {
+    const int c = i % 3;
+    for (int k = 0; k < 30; ++k) x.push_back(0.2 * rng.uniform() + (k / 10 == c ? 1.0 : 0.0));
+    y.push_back(c);
+  }
+  LabellerParams p;
+  p.epochs = 30;
+  Labeller l(p);
+  l.fit(x, 30, y, 3);
+  EXPECT_EQ(l.epoch_accuracy().back(), 1.0);
+  for (int i = 0; i < 90; ++i) EXPECT_EQ(l.predict(&x[i * 30]), y[i]);
+  for (int c = 0; c < 3; ++c) {
+    double n = 0;
+    for (int k = 0; k < 30; ++k) n += l.weights()[c * 30 + k] * l.weights()[c * 30 + k];
+    EXPECT_NEAR(n, 1.0, 1e-12);  // renormalised
+  }
+  // The sign of the delta rule matters: a class's own bump must score highest.
+  std::vector<double> probe(30, 0.0);
+  for (int k = 20; k < 30; ++k) probe[k] = 1.0;
+  EXPECT_EQ(l.predict(probe.data()), 2);
+}
+
+// A small synthetic action set: three classes moving different parts.
+struct Toy {
+  Topology topology = msr_topology();
+  std::vector<Frames> frames;
+  std::vector<int> labels;
+  std::vector<std::string> names{"left arm", "right arm", "legs"};
+  std::vector<LabelledFrames> training() const {
+    std::vector<LabelledFrames> t;
+    for (std::size_t i = 0; i < frames.size(); ++i) t.push_back({&frames[i], labels[i]});
+    return t;
+  }
+};
+Toy make_toy() {
+  Toy toy;
+  for (int i = 0; i < 18; ++i) {
+    const int c = i % 3;
+    Frames f = test::msr_pose_sequence(25, 50 + i, 0.005);
+    const std::vector<int> joints = c == 0   ? std::vector<int>{7, 9, 11}
+                                    : c == 1 ? std::vector<int>{8, 10, 12}
+                                             : std::vector<int>{13, 15, 17};
+    for (int t = 0; t < 25; ++t)
+      for (int j : joints) f(t, 3 * j + 1) += 0.3 * std::sin(0.25 * t + 0.1 * i);
+    toy.frames.push_back(f);
+    toy.labels.push_back(c);
+  }
+  return toy;
+}
+PipelineParams small_params(Architecture arch) {
+  PipelineParams p;
+  p.architecture = arch;
+  p.layer1_gg.max_neurons = 64;
+  p.layer1_gg.epochs = 15;
+  p.layer2_gg.max_neurons = 36;
+  p.layer2_gg.epochs = 30;
+  p.layer1_som.rows = p.layer1_som.cols = 6;
+  p.layer1_som.epochs = 10;
+  p.layer2_som.rows = p.layer2_som.cols = 5;
+  p.layer2_som.epochs = 20;
+  p.labeller.epochs = 50;
+  p.seed = 1;
+  return p;
+}
+
+TEST(Model, LearnsTheToyActionsWithBothArchitectures) {
+  const Toy toy = make_toy();
+  for (Architecture arch : {Architecture::gg, Architecture::som}) {
+    TrainingReport report;
+    const Model m =
+        fit_model(small_params(arch), toy.topology, toy.training(), toy.names, {}, &report);
+    EXPECT_EQ(m.class_labels, (std::vector<int>{0, 1, 2}));
+    EXPECT_LE(m.layer1.size(), 64);
+    EXPECT_GE(m.k_max, 2);
+    EXPECT_EQ(report.k_max, m.k_max);
+    int correct = 0;
+    for (std::size_t i = 0; i < toy.frames.size(); ++i)
+      correct += m.predict(toy.frames[i]).label == toy.labels[i];
+    EXPECT_GE(correct, 16) << architecture_name(arch);
+  }
+}
+
+TEST(Model, SaveLoadGivesIdenticalPredictionsAndBytes) {
+  const Toy toy = make_toy();
+  const Model m =
+      fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
+  test::TempDir dir;
+  save_model(m, dir / "m.hgg", {"toy", "all", "rand25", "", 0, 0, {"x"}});
+  ModelInfo info;
+  const Model back = load_model(dir / "m.hgg", &info);
+  EXPECT_EQ(info.dataset, "toy");
+  EXPECT_EQ(info.test_ids, std::vector<std::string>{"x"});
+  for (const auto& f : toy.frames) {
+    const Prediction a = m.predict(f), b = back.predict(f);
+    EXPECT_EQ(a.label, b.label);
+    EXPECT_EQ(a.scores, b.scores);
+  }
+  EXPECT_EQ(serialise_model(back, info), serialise_model(m, info));
+}
+
+TEST(Model, TwoSeededRunsGiveByteIdenticalModels) {
+  const Toy toy = make_toy();
+  for (Architecture arch : {Architecture::gg, Architecture::som}) {
+    const std::string a =
+        serialise_model(fit_model(small_params(arch), toy.topology, toy.training(), toy.names));
+    const std::string b =
+        serialise_model(fit_model(small_params(arch), toy.topology, toy.training(), toy.names));
+    EXPECT_EQ(a, b);
+    PipelineParams other = small_params(arch);
+    other.seed = 2;
+    EXPECT_NE(serialise_model(fit_model(other, toy.topology, toy.training(), toy.names)), a);
+  }
+}
+
+TEST(ModelFile, CorruptedTruncatedAndWrongVersionAreRejected) {
+  const Toy toy = make_toy();
+  const std::string bytes = serialise_model(
+      fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names));
+  auto rejects = [&](std::string b, const std::string& needle) {
+    try {
+      deserialise_model(b, "m.hgg");
+      ADD_FAILURE() << "accepted; expected " << needle;
+    } catch (const DataError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("m.hgg"), std::string::npos) << e.what();
+    }
+  };
+  std::string flipped = bytes;
+  flipped[bytes.size() / 2] ^= 0x10;
+  rejects(flipped, "checksum");
+  rejects(bytes.substr(0, bytes.size() - 100), "truncated");
+  rejects(bytes.substr(0, 12), "truncated");
+  std::string version = bytes;
+  version[8] = 7;
+  rejects(version, "version 7");
+  rejects("PK\x03\x04 not a model", "bad magic");
+  rejects(bytes + "x", "trailing");
+  EXPECT_NO_THROW(deserialise_model(bytes, "m.hgg"));
+}
+
+TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
+  PipelineParams p = small_params(Architecture::som);
+  p.preprocess.attention = AttentionMode::mask;
+  p.layer2_gg.init = InitMode::samples;
+  const PipelineParams back = apply_config(PipelineParams{}, to_json(p));
+  EXPECT_EQ(to_json(back), to_json(p));
+  EXPECT_EQ(back.layer1_som, p.layer1_som);
+  EXPECT_EQ(apply_override(p, "layer1_gg.epochs=7").layer1_gg.epochs, 7);
+  EXPECT_EQ(apply_override(p, "preprocess.attention=part").preprocess.attention,
+            AttentionMode::part);
+  EXPECT_EQ(apply_override(p, "architecture=gg").architecture, Architecture::gg);
+  EXPECT_THROW(apply_override(p, "layer1_gg.epoch=7"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "layer3.epochs=7"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "layer1_gg.epochs=many"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "layer1_gg.epochs=1.5"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "preprocess.attention=all"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "noequals"), std::invalid_argument);
+  const PipelineParams paper = paper_params("msr", "P2", Architecture::gg);
+  EXPECT_EQ(paper.layer1_gg.max_neurons, 2500);
+  EXPECT_EQ(paper.layer1_som.rows * paper.layer1_som.cols, 2500);
+  EXPECT_EQ(paper_params("msr", "P1", Architecture::som).layer1_som.epochs, 1300);
+  EXPECT_EQ(paper_params("florence", "all", Architecture::som).layer2_som.epochs, 1600);
+}
+
+TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
+  Dataset d;
+  d.name = "toy";
+  d.class_names = {"a", "b"};
+  for (int i = 0; i < 40; ++i) {
+    Sequence s;
+    s.id = "s" + std::to_string(i);
+    s.label = i % 2;
+    s.subject = 1 + i % 4;
+    d.sequences.push_back(s);
+  }
+  const Split r = make_split(d, "all", "rand25", 3);
+  ASSERT_EQ(r.folds.size(), 1u);
+  EXPECT_EQ(r.folds[0].test.size(), 10u);  // 5 of each class
+  EXPECT_EQ(r.folds[0].train.size(), 30u);
+  EXPECT_EQ(make_split(d, "all", "rand25", 3).folds[0].test, r.folds[0].test);
+  EXPECT_NE(make_split(d, "all", "rand25", 4).folds[0].test, r.folds[0].test);
+  for (const auto& id : r.folds[0].test)
+    EXPECT_EQ(std::count(r.folds[0].train.begin(), r.folds[0].train.end(), id), 0);
+  const Split cs = make_split(d, "all", "cs", 0);
+  for (const auto* s : select(d, cs.folds[0].test)) EXPECT_EQ(s->subject % 2, 0);
+  EXPECT_EQ(make_split(d, "all", "loso", 0).folds.size(), 4u);
+  EXPECT_THROW(make_split(d, "all", "kfold", 0), std::invalid_argument);
+  const Scores sc = score({0, 0, 1, 1}, {0, 1, 1, 1}, {0, 1});
+  EXPECT_DOUBLE_EQ(sc.accuracy(), 0.75);
+  EXPECT_EQ(sc.per_class_accuracy(), (std::vector<double>{0.5, 1.0}));
+  EXPECT_EQ(sc.confusion[0][1], 1);
+}
+
+// The real pipeline on real data, with epochs cut to keep the suite fast (the full paper
+// parameters are measured in the issue notes, not here).
+TEST(RealAccuracy, MsrP1Rand25Seed0) {
+  HGG_REQUIRE_REAL_DATA();
+  const Dataset d = select_subset(load_dataset("msr", test::data_root()), "P1");
+  const Split split = make_split(d, "P1", "rand25", 0);
+  PipelineParams p = paper_params("msr", "P1", Architecture::gg);
+  p.layer1_gg.epochs = 30;
+  p.layer2_gg.epochs = 60;
+  std::vector<LabelledFrames> train;
+  for (const auto* s : select(d, split.folds[0].train)) train.push_back({&s->frames, s->label});
+  const Model m = fit_model(p, d.topology, train, d.class_names);
+  long correct = 0;
+  const auto test = select(d, split.folds[0].test);
+  for (const auto* s : test) correct += m.predict(s->frames).label == s->label;
+  const double accuracy = static_cast<double>(correct) / static_cast<double>(test.size());
+  RecordProperty("accuracy", std::to_string(accuracy));
+  std::printf("MSR-P1 rand25 seed 0 (30/60 epochs): test accuracy %.4f\n", accuracy);
+  EXPECT_GE(accuracy, 0.55);  // chance is 0.10
+}
+
+}  // namespace
+}  // namespace hgg
