@@ -196,6 +196,22 @@ TEST(ModelFile, CorruptedTruncatedAndWrongVersionAreRejected) {
   EXPECT_NO_THROW(deserialise_model(bytes, "m.hgg"));
 }
 
+TEST(ModelFile, ATopologyThatDoesNotFitIsRejected) {
+  const Toy toy = make_toy();
+  Model m = fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
+  Model broken = m;
+  broken.topology.bones.pop_back();  // no longer a tree
+  EXPECT_THROW(deserialise_model(serialise_model(broken), "m.hgg"), DataError);
+  Model other = m;
+  other.topology = florence_topology();  // a valid tree, but 15 joints for a 20-joint layer 1
+  try {
+    deserialise_model(serialise_model(other), "m.hgg");
+    ADD_FAILURE() << "accepted a model whose topology does not fit layer 1";
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find("bone lengths do not match"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   PipelineParams p = small_params(Architecture::som);
   p.preprocess.attention = AttentionMode::mask;
