@@ -14,6 +14,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 option(HGG_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
 option(HGG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(HGG_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(HGG_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
 
 if(HGG_NATIVE)
   add_compile_options(-march=native)
@@ -66,6 +67,10 @@ target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURC
 add_executable(hgg_tool tools/main.cpp)
 set_target_properties(hgg_tool PROPERTIES OUTPUT_NAME hgg)
 target_link_libraries(hgg_tool PRIVATE hgg_cli)
+
+if(HGG_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
 
 if(HGG_BUILD_TESTS)
   enable_testing()

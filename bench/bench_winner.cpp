@@ -1,0 +1,102 @@
+// Winner-search kernel: GFLOP/s and fraction of this machine's FP32 peak, the peak measured by a
+// register-resident FMA loop in the same run. Counts 3 flops per weight (subtract, multiply, add)
+// for the direct ||x - w||^2 search.
+//
+//   build/bench/bench_winner --benchmark_min_time=0.2
+#include <benchmark/benchmark.h>
+#include <immintrin.h>
+
+#include <chrono>
+#include <cstdio>
+#include <vector>
+
+#include "hgg/map.h"
+#include "hgg/random.h"
+
+namespace {
+
+double g_peak_flops = 0;  // FP32 flop/s of one core, measured at start-up
+
+// Independent FMA chains in registers: the machine's FP32 peak for one thread.
+double measure_peak() {
+  constexpr long kIterations = 20'000'000;
+#if defined(__AVX512F__)
+  __m512 acc[12];
+  for (int i = 0; i < 12; ++i) acc[i] = _mm512_set1_ps(1.0f + i * 1e-3f);
+  const __m512 a = _mm512_set1_ps(0.999999f), b = _mm512_set1_ps(1e-7f);
+  constexpr int kWidth = 16;
+#else
+  __m256 acc[12];
+  for (int i = 0; i < 12; ++i) acc[i] = _mm256_set1_ps(1.0f + i * 1e-3f);
+  const __m256 a = _mm256_set1_ps(0.999999f), b = _mm256_set1_ps(1e-7f);
+  constexpr int kWidth = 8;
+#endif
+  double best = 0;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto start = std::chrono::steady_clock::now();
+    for (long i = 0; i < kIterations; ++i)
+      for (int k = 0; k < 12; ++k)
+#if defined(__AVX512F__)
+        acc[k] = _mm512_fmadd_ps(acc[k], a, b);
+#else
+        acc[k] = _mm256_fmadd_ps(acc[k], a, b);
+#endif
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    float sink = 0;
+    for (int k = 0; k < 12; ++k) {
+      float tmp[16];
+#if defined(__AVX512F__)
+      _mm512_storeu_ps(tmp, acc[k]);
+#else
+      _mm256_storeu_ps(tmp, acc[k]);
+#endif
+      sink += tmp[0];
+    }
+    benchmark::DoNotOptimize(sink);
+    best = std::max(best, 2.0 * kWidth * 12 * static_cast<double>(kIterations) / s);
+  }
+  return best;
+}
+
+void BM_Peak(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(g_peak_flops);
+  state.counters["GFLOPs"] = g_peak_flops / 1e9;
+}
+BENCHMARK(BM_Peak)->Iterations(1);
+
+void BM_WinnerSearch(benchmark::State& state) {
+  const int neurons = static_cast<int>(state.range(0)), dim = static_cast<int>(state.range(1));
+  int rows = 1;
+  while ((rows + 1) * (rows + 1) <= neurons) ++rows;
+  const int cols = neurons / rows;
+  hgg::NeuronGrid grid(rows, cols, dim);
+  hgg::Random rng(1);
+  for (auto& w : grid.weights()) w = static_cast<float>(rng.uniform());
+  constexpr int kInputs = 64;
+  std::vector<float> x(static_cast<std::size_t>(kInputs) * dim);
+  for (auto& v : x) v = static_cast<float>(rng.uniform());
+  long n = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(grid.winner(&x[static_cast<std::size_t>(n % kInputs) * dim]));
+    ++n;
+  }
+  const double flops = 3.0 * grid.size() * dim * static_cast<double>(n);
+  state.counters["GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
+  state.counters["peak_fraction"] = benchmark::Counter(flops / g_peak_flops, benchmark::Counter::kIsRate);
+  state.counters["neurons"] = grid.size();
+}
+BENCHMARK(BM_WinnerSearch)
+    ->ArgsProduct({{4, 36, 100, 400, 900, 1600, 2500}, {12, 60, 180}})
+    ->ArgNames({"neurons", "dim"});
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  g_peak_flops = measure_peak();
+  std::fprintf(stderr, "measured FP32 peak of one core: %.1f GFLOP/s\n", g_peak_flops / 1e9);
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
