@@ -24,6 +24,9 @@ if(HGG_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wpedantic)
+# No fused multiply-add contraction: every float result is then fixed by the source, the same with
+# or without FMA hardware, and the vectorised kernels match their scalar references bit for bit.
+add_compile_options(-ffp-contract=off)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
@@ -63,6 +66,10 @@ add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp to
 target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)
 target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+# Nothing in the CLI is hot (the library is): -O1 halves the compile time of its CLI11-heavy files.
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  target_compile_options(hgg_cli PRIVATE -O1)
+endif()
 
 add_executable(hgg_tool tools/main.cpp)
 set_target_properties(hgg_tool PROPERTIES OUTPUT_NAME hgg)

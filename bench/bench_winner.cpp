@@ -41,7 +41,8 @@ double measure_peak() {
 #else
         acc[k] = _mm256_fmadd_ps(acc[k], a, b);
 #endif
-    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     float sink = 0;
     for (int k = 0; k < 12; ++k) {
       float tmp[16];
@@ -71,7 +72,9 @@ void BM_WinnerSearch(benchmark::State& state) {
   const int cols = neurons / rows;
   hgg::NeuronGrid grid(rows, cols, dim);
   hgg::Random rng(1);
-  for (auto& w : grid.weights()) w = static_cast<float>(rng.uniform());
+  std::vector<float> w(static_cast<std::size_t>(grid.size()) * dim);
+  for (auto& v : w) v = static_cast<float>(rng.uniform());
+  grid.set_weights(w);
   constexpr int kInputs = 64;
   std::vector<float> x(static_cast<std::size_t>(kInputs) * dim);
   for (auto& v : x) v = static_cast<float>(rng.uniform());
@@ -82,7 +85,8 @@ void BM_WinnerSearch(benchmark::State& state) {
   }
   const double flops = 3.0 * grid.size() * dim * static_cast<double>(n);
   state.counters["GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
-  state.counters["peak_fraction"] = benchmark::Counter(flops / g_peak_flops, benchmark::Counter::kIsRate);
+  state.counters["peak_fraction"] =
+      benchmark::Counter(flops / g_peak_flops, benchmark::Counter::kIsRate);
   state.counters["neurons"] = grid.size();
 }
 BENCHMARK(BM_WinnerSearch)

@@ -29,13 +29,6 @@ void validate(const GrowingGridParams& p) {
 
 GrowingGrid::GrowingGrid(GrowingGridParams params) : params_(params) { validate(params_); }
 
-namespace {
-// Moves w towards x by rate.
-inline void pull(float* w, const float* x, int dim, float rate) {
-  for (int k = 0; k < dim; ++k) w[k] += rate * (x[k] - w[k]);
-}
-}  // namespace
-
 bool GrowingGrid::grow(std::vector<long>& lc) {
   NeuronGrid& g = grid_;
   const int q = static_cast<int>(std::max_element(lc.begin(), lc.end()) - lc.begin());
@@ -45,7 +38,7 @@ bool GrowingGrid::grow(std::vector<long>& lc) {
   float best = -1;
   for (int nb : {q - g.cols(), q - 1, q + 1, q + g.cols()}) {
     if (nb < 0 || nb >= g.size() || !g.adjacent(q, nb)) continue;
-    const float d = g.distance_sq(g.neuron(q), nb);
+    const float d = g.distance_sq_between(q, nb);
     if (d > best) {
       best = d;
       f = nb;
@@ -102,11 +95,11 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
         const int cols = grid_.cols(), cr = w.index / cols, cc = w.index % cols;
         const float a = static_cast<float>(alpha);
         const float an = static_cast<float>(alpha * params_.neighbour_factor);
-        pull(grid_.neuron(w.index), x, set.dim, a);
-        if (cr > 0) pull(grid_.neuron(w.index - cols), x, set.dim, an);
-        if (cr + 1 < grid_.rows()) pull(grid_.neuron(w.index + cols), x, set.dim, an);
-        if (cc > 0) pull(grid_.neuron(w.index - 1), x, set.dim, an);
-        if (cc + 1 < cols) pull(grid_.neuron(w.index + 1), x, set.dim, an);
+        grid_.pull(w.index, x, a);
+        if (cr > 0) grid_.pull(w.index - cols, x, an);
+        if (cr + 1 < grid_.rows()) grid_.pull(w.index + cols, x, an);
+        if (cc > 0) grid_.pull(w.index - 1, x, an);
+        if (cc + 1 < cols) grid_.pull(w.index + 1, x, an);
         ++step_;
         if (growing) {
           if (++since_insertion == lambda) {

@@ -4,8 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <utility>
 
 #include "hgg/random.h"
 
@@ -47,58 +50,207 @@ InitMode parse_init_mode(const std::string& text) {
   throw std::invalid_argument(fmt::format("init '{}' is not one of uniform, zeros, samples", text));
 }
 
-NeuronGrid::NeuronGrid(int rows, int cols, int dim)
-    : rows_(rows),
-      cols_(cols),
-      dim_(dim),
-      weights_(static_cast<std::size_t>(rows) * cols * dim, 0.0f) {
+float squared_distance(const float* x, const float* w, int dim) {
+  float s = 0;
+  for (int k = 0; k < dim; ++k) {
+    const float d = x[k] - w[k];
+    s += d * d;
+  }
+  return s;
+}
+
+namespace {
+
+// kBlock floats as one value: GCC and Clang map it to one AVX-512 register, two AVX2 registers or
+// four SSE registers, with the same lane-wise arithmetic on each.
+typedef float Lanes __attribute__((vector_size(64)));
+static_assert(NeuronGrid::kBlock * sizeof(float) == sizeof(Lanes));
+
+inline Lanes load(const float* p) {
+  Lanes v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+inline void store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
+
+// Distances of x to the kBlock * G neurons of G consecutive blocks starting at w.
+template <int G>
+inline void block_distances(const float* x, const float* w, int dim, float* out) {
+  Lanes acc[G];
+  for (int g = 0; g < G; ++g) acc[g] = Lanes{};
+  const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
+  for (int k = 0; k < dim; ++k) {
+    const float xk = x[k];
+    for (int g = 0; g < G; ++g) {
+      const Lanes d = xk - load(w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
+      acc[g] += d * d;
+    }
+  }
+  for (int g = 0; g < G; ++g) store(out + g * NeuronGrid::kBlock, acc[g]);
+}
+
+}  // namespace
+
+NeuronGrid::NeuronGrid(int rows, int cols, int dim) : rows_(rows), cols_(cols), dim_(dim) {
   if (rows < 1 || cols < 1 || dim < 1)
     throw std::invalid_argument(
         fmt::format("grid {}x{} of dimension {} is empty", rows, cols, dim));
+  data_.assign(static_cast<std::size_t>(padded_size()) * dim_, 0.0f);
 }
 
-float squared_distance(const float* x, const float* w, int dim) {
-  // Sixteen independent partial sums, combined in a fixed tree: the compiler vectorises the lane
-  // loop, and the order of every addition is set here, not by the instruction set, so results
-  // are identical on every x86-64 (and with -ffp-contract=off, which -std=c++20 implies, no FMA
-  // contraction changes them either).
-  constexpr int kLanes = 16;
-  float acc[kLanes] = {};
-  int k = 0;
-  for (; k + kLanes <= dim; k += kLanes)
-    for (int l = 0; l < kLanes; ++l) {
-      const float d = x[k + l] - w[k + l];
-      acc[l] += d * d;
-    }
-  for (int l = 0; k < dim; ++k, ++l) {
-    const float d = x[k] - w[k];
-    acc[l] += d * d;
+void NeuronGrid::get(int index, float* out) const {
+  for (int k = 0; k < dim_; ++k) out[k] = data_[offset(index, k)];
+}
+
+void NeuronGrid::set(int index, const float* w) {
+  for (int k = 0; k < dim_; ++k) data_[offset(index, k)] = w[k];
+}
+
+std::vector<float> NeuronGrid::weights() const {
+  std::vector<float> out(static_cast<std::size_t>(size()) * dim_);
+  for (int i = 0; i < size(); ++i) get(i, out.data() + static_cast<std::size_t>(i) * dim_);
+  return out;
+}
+
+void NeuronGrid::set_weights(const std::vector<float>& w) {
+  if (w.size() != static_cast<std::size_t>(size()) * dim_)
+    throw std::invalid_argument(fmt::format("set_weights: {} values for {} neurons of dimension {}",
+                                            w.size(), size(), dim_));
+  std::fill(data_.begin(), data_.end(), 0.0f);
+  for (int i = 0; i < size(); ++i) set(i, w.data() + static_cast<std::size_t>(i) * dim_);
+}
+
+void NeuronGrid::pull(int index, const float* x, float rate) {
+  for (int k = 0; k < dim_; ++k) {
+    float& w = data_[offset(index, k)];
+    w += rate * (x[k] - w);
   }
-  for (int width = kLanes / 2; width > 0; width /= 2)
-    for (int l = 0; l < width; ++l) acc[l] += acc[l + width];
-  return acc[0];
+}
+
+void NeuronGrid::pull_all(const float* x, const float* rates) {
+  const int blocks = padded_size() / kBlock;
+  for (int b = 0; b < blocks; ++b) {
+    const Lanes r = load(rates + static_cast<std::size_t>(b) * kBlock);
+    float* w = data_.data() + static_cast<std::size_t>(b) * dim_ * kBlock;
+    for (int k = 0; k < dim_; ++k) {
+      Lanes v = load(w + static_cast<std::size_t>(k) * kBlock);
+      v += r * (x[k] - v);
+      store(w + static_cast<std::size_t>(k) * kBlock, v);
+    }
+  }
+}
+
+void NeuronGrid::distances_sq(const float* x, float* out) const {
+  const int blocks = padded_size() / kBlock;
+  const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
+  alignas(64) float tail[4 * kBlock];
+  int b = 0;
+  for (; b + 4 <= blocks; b += 4) {
+    block_distances<4>(x, data_.data() + b * stride, dim_, tail);
+    const int count = std::min(4 * kBlock, size() - b * kBlock);
+    std::copy_n(tail, count, out + b * kBlock);
+  }
+  for (; b < blocks; ++b) {
+    block_distances<1>(x, data_.data() + b * stride, dim_, tail);
+    const int count = std::min(kBlock, size() - b * kBlock);
+    std::copy_n(tail, count, out + b * kBlock);
+  }
 }
 
 float NeuronGrid::distance_sq(const float* x, int index) const {
-  return squared_distance(x, neuron(index), dim_);
+  float s = 0;
+  for (int k = 0; k < dim_; ++k) {
+    const float d = x[k] - data_[offset(index, k)];
+    s += d * d;
+  }
+  return s;
 }
 
-Winner NeuronGrid::winner(const float* x) const {
-  Winner best;
-  float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
-  const int n = size();
-  for (int i = 0; i < n; ++i) {
-    const float d = distance_sq(x, i);
-    if (d < d1) {
-      d2 = d1;
-      best.second = best.index;
-      d1 = d;
-      best.index = i;
-    } else if (d < d2) {
-      d2 = d;
-      best.second = i;
+float NeuronGrid::distance_sq_between(int a, int b) const {
+  std::vector<float> wa(dim_);
+  get(a, wa.data());
+  return distance_sq(wa.data(), b);
+}
+
+namespace {
+
+typedef std::int32_t IndexLanes __attribute__((vector_size(64)));
+
+// Per lane, the best and second-best (distance, index) seen so far; ties keep the earlier index,
+// exactly as a scalar scan in index order would.
+struct LaneTop2 {
+  Lanes best, second;
+  IndexLanes best_index, second_index;
+  LaneTop2() {
+    const float inf = std::numeric_limits<float>::infinity();
+    for (int l = 0; l < NeuronGrid::kBlock; ++l) {
+      best[l] = second[l] = inf;
+      best_index[l] = second_index[l] = -1;
     }
   }
+  void add(Lanes d, IndexLanes index) {
+    const IndexLanes below_best = d < best;
+    const IndexLanes below_second = d < second;
+    second = below_best ? best : (below_second ? d : second);
+    second_index = below_best ? best_index : (below_second ? index : second_index);
+    best = below_best ? d : best;
+    best_index = below_best ? index : best_index;
+  }
+};
+
+// G consecutive blocks of distances, each handed to `top` as it is finished.
+template <int G>
+inline void scan_blocks(const float* x, const float* w, int dim, int first_index, int size,
+                        LaneTop2& top) {
+  Lanes acc[G];
+  for (int g = 0; g < G; ++g) acc[g] = Lanes{};
+  const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
+  for (int k = 0; k < dim; ++k) {
+    const float xk = x[k];
+    for (int g = 0; g < G; ++g) {
+      const Lanes d = xk - load(w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
+      acc[g] += d * d;
+    }
+  }
+  IndexLanes index;
+  for (int l = 0; l < NeuronGrid::kBlock; ++l) index[l] = first_index + l;
+  const Lanes inf = Lanes{} + std::numeric_limits<float>::infinity();
+  for (int g = 0; g < G; ++g) {
+    // Padding lanes past the last neuron never win.
+    const Lanes d = index < size ? acc[g] : inf;
+    top.add(d, index);
+    index += NeuronGrid::kBlock;
+  }
+}
+
+}  // namespace
+
+Winner NeuronGrid::winner(const float* x) const {
+  const int n = size(), blocks = padded_size() / kBlock;
+  const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
+  LaneTop2 top;
+  int b = 0;
+  // Eight independent sums per step hide the latency of the additions.
+  for (; b + 8 <= blocks; b += 8)
+    scan_blocks<8>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  for (; b + 4 <= blocks; b += 4)
+    scan_blocks<4>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  for (; b < blocks; ++b) scan_blocks<1>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  // The overall top two by (distance, index) are among the lanes' top twos: what a scalar scan in
+  // index order with strict comparisons finds.
+  Winner best;
+  float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
+  auto better = [](float v, int i, float w, int j) { return v < w || (v == w && i < j); };
+  for (int l = 0; l < kBlock; ++l) {
+    const int i = top.best_index[l];
+    if (i >= 0 && (best.index < 0 || better(top.best[l], i, d1, best.index)))
+      d1 = top.best[l], best.index = i;
+  }
+  for (int l = 0; l < kBlock; ++l)
+    for (const auto [v, i] : {std::pair<float, int>{top.best[l], top.best_index[l]},
+                              std::pair<float, int>{top.second[l], top.second_index[l]}})
+      if (i >= 0 && i != best.index && (best.second < 0 || better(v, i, d2, best.second)))
+        d2 = v, best.second = i;
   if (best.index < 0) best.index = 0;  // only if every distance is NaN: keep a valid index
   best.distance_sq = d1;
   return best;
@@ -106,10 +258,12 @@ Winner NeuronGrid::winner(const float* x) const {
 
 void NeuronGrid::activity(const float* x, const ActivityParams& p, double* out) const {
   const int n = size();
+  std::vector<float> d2(static_cast<std::size_t>(n));
+  distances_sq(x, d2.data());
   double dmin = std::numeric_limits<double>::infinity();
   for (int i = 0; i < n; ++i) {
-    const double d2 = distance_sq(x, i);
-    out[i] = p.squared_distance ? d2 : std::sqrt(d2);
+    out[i] =
+        p.squared_distance ? static_cast<double>(d2[i]) : std::sqrt(static_cast<double>(d2[i]));
     dmin = std::min(dmin, out[i]);
   }
   // log y_i = -exponent * d_i / sigma; dividing by the max subtracts the max log.
@@ -122,56 +276,63 @@ bool NeuronGrid::adjacent(int a, int b) const {
   return std::abs(ra - rb) + std::abs(ca - cb) == 1;
 }
 
+// Insertions are rare (about a hundred per training): they go through the neuron-major layout.
 void NeuronGrid::insert_column_after(int c) {
   if (c < 0 || c + 1 >= cols_) throw std::out_of_range("insert_column_after: no column pair there");
+  const std::vector<float> old = weights();
+  auto at = [&](int r, int j) {
+    return old.data() + (static_cast<std::size_t>(r) * cols_ + j) * dim_;
+  };
   std::vector<float> w(static_cast<std::size_t>(rows_) * (cols_ + 1) * dim_);
   for (int r = 0; r < rows_; ++r) {
     for (int j = 0, k = 0; j <= cols_; ++j) {
       float* dst = w.data() + (static_cast<std::size_t>(r) * (cols_ + 1) + j) * dim_;
       if (j == c + 1) {
-        const float* a = neuron(r * cols_ + c);
-        const float* b = neuron(r * cols_ + c + 1);
-        for (int d = 0; d < dim_; ++d) dst[d] = 0.5f * (a[d] + b[d]);
+        for (int d = 0; d < dim_; ++d) dst[d] = 0.5f * (at(r, c)[d] + at(r, c + 1)[d]);
       } else {
-        std::copy_n(neuron(r * cols_ + k), dim_, dst);
+        std::copy_n(at(r, k), dim_, dst);
         ++k;
       }
     }
   }
-  weights_ = std::move(w);
   ++cols_;
+  data_.assign(static_cast<std::size_t>(padded_size()) * dim_, 0.0f);
+  set_weights(w);
 }
 
 void NeuronGrid::insert_row_after(int r) {
   if (r < 0 || r + 1 >= rows_) throw std::out_of_range("insert_row_after: no row pair there");
+  const std::vector<float> old = weights();
   const std::size_t row_floats = static_cast<std::size_t>(cols_) * dim_;
   std::vector<float> w(static_cast<std::size_t>(rows_ + 1) * row_floats);
-  std::copy_n(weights_.data(), (r + 1) * row_floats, w.data());
-  const float* a = weights_.data() + r * row_floats;
+  std::copy_n(old.data(), (r + 1) * row_floats, w.data());
+  const float* a = old.data() + r * row_floats;
   const float* b = a + row_floats;
   float* mid = w.data() + (r + 1) * row_floats;
   for (std::size_t k = 0; k < row_floats; ++k) mid[k] = 0.5f * (a[k] + b[k]);
-  std::copy_n(weights_.data() + (r + 1) * row_floats, (rows_ - r - 1) * row_floats,
+  std::copy_n(old.data() + (r + 1) * row_floats, (rows_ - r - 1) * row_floats,
               w.data() + (r + 2) * row_floats);
-  weights_ = std::move(w);
   ++rows_;
+  data_.assign(static_cast<std::size_t>(padded_size()) * dim_, 0.0f);
+  set_weights(w);
 }
 
 void initialise(NeuronGrid& grid, InitMode mode, const TrainingSet& data, std::uint64_t seed) {
   Random rng(seed);
-  auto& w = grid.weights();
+  std::vector<float> w(static_cast<std::size_t>(grid.size()) * grid.dim(), 0.0f);
   switch (mode) {
     case InitMode::zeros:
-      std::fill(w.begin(), w.end(), 0.0f);
       break;
     case InitMode::uniform:
       for (auto& v : w) v = static_cast<float>(rng.uniform());
       break;
     case InitMode::samples:
       for (int i = 0; i < grid.size(); ++i)
-        std::copy_n(data.row(rng.below(data.rows)), grid.dim(), grid.neuron(i));
+        std::copy_n(data.row(rng.below(data.rows)), grid.dim(),
+                    w.data() + static_cast<std::size_t>(i) * grid.dim());
       break;
   }
+  grid.set_weights(w);
 }
 
 }  // namespace hgg

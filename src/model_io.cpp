@@ -61,7 +61,7 @@ json grid_json(const NeuronGrid& g) {
 }
 NeuronGrid grid_from(const json& j, const std::string& what) {
   NeuronGrid g(j.at("rows").get<int>(), j.at("cols").get<int>(), j.at("dim").get<int>());
-  g.weights() = unblob<float>(j.at("weights"), g.weights().size(), what);
+  g.set_weights(unblob<float>(j.at("weights"), static_cast<std::size_t>(g.size()) * g.dim(), what));
   return g;
 }
 

@@ -48,6 +48,7 @@ void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   double step = 0;
   // The Gaussian is separable over rows and columns: exp(-(dr^2 + dc^2) / 2r^2).
   std::vector<float> hr(params_.rows), hc(params_.cols);
+  std::vector<float> rates(static_cast<std::size_t>(grid_.padded_size()), 0.0f);
   double alpha = params_.initial_learning_rate, radius = 0;
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
@@ -69,11 +70,8 @@ void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
         for (int j = 0; j < params_.cols; ++j)
           hc[j] = static_cast<float>(std::exp(-(j - wc) * (j - wc) * inv));
         for (int i = 0; i < params_.rows; ++i)
-          for (int j = 0; j < params_.cols; ++j) {
-            const float rate = hr[i] * hc[j];
-            float* wv = grid_.neuron(i * params_.cols + j);
-            for (int k = 0; k < set.dim; ++k) wv[k] += rate * (x[k] - wv[k]);
-          }
+          for (int j = 0; j < params_.cols; ++j) rates[i * params_.cols + j] = hr[i] * hc[j];
+        grid_.pull_all(x, rates.data());
         step += 1;
       }
     }

@@ -13,4 +13,8 @@ add_executable(hgg_tests
 )
 target_link_libraries(hgg_tests PRIVATE hgg hgg_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(hgg_tests PRIVATE HGG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The test code itself is not hot; the library it calls keeps its own -O3.
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  target_compile_options(hgg_tests PRIVATE -O1)
+endif()
 gtest_discover_tests(hgg_tests DISCOVERY_TIMEOUT 60)

@@ -20,7 +20,7 @@ std::vector<float> random_data(std::size_t rows, int dim, std::uint64_t seed, do
 TEST(NeuronGrid, WinnerIsTheBruteForceArgmin) {
   for (int dim : {1, 3, 12, 17, 60, 181}) {
     NeuronGrid g(7, 9, dim);
-    g.weights() = random_data(63, dim, 1 + dim);
+    g.set_weights(random_data(63, dim, 1 + dim));
     const auto xs = random_data(200, dim, 100 + dim);
     for (int i = 0; i < 200; ++i) {
       const float* x = &xs[static_cast<std::size_t>(i) * dim];
@@ -32,7 +32,7 @@ TEST(NeuronGrid, WinnerIsTheBruteForceArgmin) {
       std::vector<double> d(63);
       for (int n = 0; n < 63; ++n) {
         double s = 0;
-        for (int k = 0; k < dim; ++k) s += std::pow(double(x[k]) - g.neuron(n)[k], 2);
+        for (int k = 0; k < dim; ++k) s += std::pow(double(x[k]) - g.weight(n, k), 2);
         d[n] = s;
         if (s < best) best = s, best_index = n;
       }
@@ -44,18 +44,28 @@ TEST(NeuronGrid, WinnerIsTheBruteForceArgmin) {
         EXPECT_EQ(w.index, best_index);
         EXPECT_EQ(d[w.second], sorted[1]);
       }
-      // And it is exactly the argmin of the library's own distance (ties: lowest index).
+      // And it is exactly the argmin of the plain reference kernel (ties: lowest index), with
+      // bit-identical distances.
+      const std::vector<float> weights = g.weights();
+      std::vector<float> fast(63);
+      g.distances_sq(x, fast.data());
       int exact = 0;
-      for (int n = 1; n < 63; ++n)
-        if (g.distance_sq(x, n) < g.distance_sq(x, exact)) exact = n;
+      float exact_d = squared_distance(x, &weights[0], dim);
+      for (int n = 0; n < 63; ++n) {
+        const float r = squared_distance(x, &weights[static_cast<std::size_t>(n) * dim], dim);
+        EXPECT_EQ(fast[n], r);
+        EXPECT_EQ(g.distance_sq(x, n), r);
+        if (r < exact_d) exact = n, exact_d = r;
+      }
       EXPECT_EQ(w.index, exact);
+      EXPECT_EQ(w.distance_sq, exact_d);
     }
   }
 }
 
 TEST(NeuronGrid, TiesGoToTheLowestIndex) {
   NeuronGrid g(2, 2, 2);
-  g.weights() = {1, 0, 0, 1, 1, 0, 0, 1};  // neurons 0 and 2 identical, 1 and 3 identical
+  g.set_weights({1, 0, 0, 1, 1, 0, 0, 1});  // neurons 0 and 2 identical, 1 and 3 identical
   const float x[2] = {1, 0};
   EXPECT_EQ(g.winner(x).index, 0);
   const float y[2] = {0, 1};
@@ -64,7 +74,7 @@ TEST(NeuronGrid, TiesGoToTheLowestIndex) {
 
 TEST(NeuronGrid, ActivityIsNormalisedAndDoesNotUnderflow) {
   NeuronGrid g(1, 3, 1);
-  g.weights() = {0, 1000, 5};
+  g.set_weights({0, 1000, 5});
   const float x[1] = {0};
   double a[3];
   g.activity(x, {1e-3, 10, false}, a);  // exp(-10 * 1000 / 1e-3) underflows without the log domain
@@ -83,7 +93,7 @@ GrowingGrid grid_for_growth(const std::vector<float>& weights, int rows, int col
   p.max_neurons = max_neurons;
   GrowingGrid gg(p);
   gg.grid() = NeuronGrid(rows, cols, 1);
-  gg.grid().weights() = weights;
+  gg.grid().set_weights(weights);
   return gg;
 }
 
@@ -210,7 +220,7 @@ TEST(Som, OneStepMovesEveryNeuronByTheGaussianOfItsGridDistance) {
   for (int i = 0; i < 5; ++i)
     for (int j = 0; j < 5; ++j) {
       const double h = std::exp(-(i * i + j * j) / (2 * r * r));
-      EXPECT_NEAR(som.grid().neuron(i * 5 + j)[0], 0.1 * h, 1e-6) << i << "," << j;
+      EXPECT_NEAR(som.grid().weight(i * 5 + j, 0), 0.1 * h, 1e-6) << i << "," << j;
     }
 }
 

@@ -208,7 +208,8 @@ TEST(ModelFile, ATopologyThatDoesNotFitIsRejected) {
     deserialise_model(serialise_model(other), "m.hgg");
     ADD_FAILURE() << "accepted a model whose topology does not fit layer 1";
   } catch (const DataError& e) {
-    EXPECT_NE(std::string(e.what()).find("bone lengths do not match"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bone lengths do not match"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -65,32 +65,48 @@ struct InsertionEvent {
 
 using EpochCallback = std::function<void(const EpochStats&)>;
 
-// ||x - w||^2 in float, summed in a fixed order (the same on every machine). Every distance in
-// the maps goes through this function, so a brute-force check that calls it agrees exactly.
+// The reference ||x - w||^2: float, summed in index order, s += d * d (no fused multiply-add: the
+// build uses -ffp-contract=off). The maps' vectorised kernels give bit-identical values.
 float squared_distance(const float* x, const float* w, int dim);
 
-// A rectangular grid of neurons, row-major: neuron (r, c) has index r * cols + c and weights
-// weights[index * dim ... + dim).
+// A rectangular grid of neurons: neuron (r, c) has index r * cols + c. The weights are stored in
+// blocks of kBlock neurons, dimension-major inside a block ([block][k][lane]), so that the winner
+// search runs over kBlock neurons per vector instruction; use the accessors, not the layout.
 class NeuronGrid {
  public:
+  static constexpr int kBlock = 16;
+
   NeuronGrid() = default;
   NeuronGrid(int rows, int cols, int dim);
   int rows() const { return rows_; }
   int cols() const { return cols_; }
   int dim() const { return dim_; }
   int size() const { return rows_ * cols_; }
-  float* neuron(int index) { return weights_.data() + static_cast<std::size_t>(index) * dim_; }
-  const float* neuron(int index) const {
-    return weights_.data() + static_cast<std::size_t>(index) * dim_;
-  }
-  const std::vector<float>& weights() const { return weights_; }
-  std::vector<float>& weights() { return weights_; }
+  // size() rounded up to a whole block.
+  int padded_size() const { return (size() + kBlock - 1) / kBlock * kBlock; }
+
+  float weight(int index, int k) const { return data_[offset(index, k)]; }
+  void get(int index, float* out) const;
+  void set(int index, const float* w);
+  // All weights as a neuron-major (size() x dim()) array, and back.
+  std::vector<float> weights() const;
+  void set_weights(const std::vector<float>& neuron_major);
+
+  // w_index += rate * (x - w_index), lane by lane as written (no fused multiply-add).
+  void pull(int index, const float* x, float rate);
+  // The same for every neuron, neuron i at rates[i]. Requires rates of padded_size() values
+  // (the padding's are ignored).
+  void pull_all(const float* x, const float* rates);
 
   // Requires: x has dim() floats. Ensures: the exact argmin of ||x - w||^2 over all neurons
-  // (ties: lowest index), and the runner-up.
+  // (ties: lowest index), and the runner-up. Every distance is bit-identical to
+  // squared_distance(x, w, dim) on the neuron's weights.
   Winner winner(const float* x) const;
-  // ||x - w_index||^2.
   float distance_sq(const float* x, int index) const;
+  // ||x - w_i||^2 for every neuron into out[0 .. size()).
+  void distances_sq(const float* x, float* out) const;
+  // ||w_a - w_b||^2.
+  float distance_sq_between(int a, int b) const;
   // The activity map y_i = exp(-d_i/sigma)^exponent / max_j(...), computed in the log domain in
   // double precision so that it neither underflows nor saturates. Values in (0, 1], max 1.
   void activity(const float* x, const ActivityParams& params, double* out) const;
@@ -103,8 +119,11 @@ class NeuronGrid {
   void insert_row_after(int r);
 
  private:
+  std::size_t offset(int index, int k) const {
+    return (static_cast<std::size_t>(index / kBlock) * dim_ + k) * kBlock + index % kBlock;
+  }
   int rows_ = 0, cols_ = 0, dim_ = 0;
-  std::vector<float> weights_;
+  std::vector<float> data_;  // padded_size() * dim_ floats
 };
 
 // Initial weights for a grid (the same for GG and SOM): U[0,1], zeros, or rows of the training
