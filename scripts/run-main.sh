@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs dependencies, builds, and runs the main job on the default data
-# (--data / $HGG_DATA / ../shared/datasets): inspects the three datasets and writes the
-# preprocessed MSR-P1 frames to out/.
+# (--data / $HGG_DATA / ../shared/datasets): inspects the three datasets, writes the preprocessed
+# MSR-P1 frames, then trains the growing-grid model on MSR-P1 (rand25, seed 0, the paper's
+# parameters) and evaluates it on the held-out quarter. Everything goes to out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/build.sh
@@ -12,4 +13,10 @@ for dataset in msr utkinect florence; do
   build/hgg inspect --dataset "$dataset" "${data_args[@]}" --ego
   echo
 done
-build/hgg preprocess --dataset msr --subset P1 "${data_args[@]}" --dynamics 1 --force -o out/msr-p1-preprocessed.csv
+build/hgg preprocess --dataset msr --subset P1 "${data_args[@]}" --force -o out/msr-p1-preprocessed.csv
+echo
+build/hgg train --dataset msr --subset P1 --protocol rand25 --seed 0 "${data_args[@]}" \
+  --log out/msr-p1-gg-log.csv --force -o out/msr-p1-gg.hgg
+echo
+build/hgg eval --model out/msr-p1-gg.hgg --dataset msr --subset P1 "${data_args[@]}" \
+  --force -o out/msr-p1-gg-eval
