@@ -13,15 +13,8 @@ namespace {
 
 using test::TempDir;
 
-struct Result {
-  int status;
-  std::string out, err;
-};
-Result hgg_run(std::vector<std::string> args) {
-  std::ostringstream out, err;
-  const int status = cli::run(args, out, err);
-  return {status, out.str(), err.str()};
-}
+using Result = test::CliResult;
+using test::hgg_run;
 std::vector<std::string> quick() {
   return {"--set", "layer1_gg.epochs=6",        "--set", "layer2_gg.epochs=12",
           "--set", "layer1_gg.max_neurons=100", "--set", "layer2_gg.max_neurons=100",

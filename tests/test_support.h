@@ -7,8 +7,11 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <string>
+#include <vector>
 
+#include "cli.h"
 #include "hgg/skeleton.h"
 
 namespace hgg::test {
@@ -78,6 +81,17 @@ inline Frames msr_pose_sequence(int frames, unsigned seed, double jitter = 0.01)
     for (int j = 0; j < 20; ++j)
       for (int c = 0; c < 3; ++c) f(t, 3 * j + c) = base[j][c] + noise(rng);
   return f;
+}
+
+// Runs the CLI in-process and captures its exit status and output.
+struct CliResult {
+  int status;
+  std::string out, err;
+};
+inline CliResult hgg_run(const std::vector<std::string>& args) {
+  std::ostringstream out, err;
+  const int status = cli::run(args, out, err);
+  return {status, out.str(), err.str()};
 }
 
 }  // namespace hgg::test

@@ -10,6 +10,7 @@
 #include "hgg/dataset.h"
 #include "hgg/eval.h"
 #include "hgg/pipeline.h"
+#include "hgg/skeleton.h"
 
 namespace CLI {
 class App;
@@ -59,6 +60,9 @@ struct SplitOptions {
 // Progress lines for training: live on a terminal, silent otherwise.
 ProgressCallback progress_printer(std::ostream& err, bool enabled);
 bool err_is_terminal();
+
+// Throws UsageError when `topology` (of the data named by `what`) is not the model's.
+void check_topology(const Model& model, const Topology& topology, const std::string& what);
 
 // Refuses to replace an existing output unless `force` (nothing the user had is lost).
 void check_output_free(const std::filesystem::path& path, bool force);

@@ -14,8 +14,6 @@ namespace hgg::cli {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-void check_topology(const Model& m, const Topology& t, const std::string& what);  // cli_eval.cpp
-
 void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
   struct Options {
     std::string model;

@@ -57,8 +57,6 @@ std::string log_csv(const TrainingReport& r) {
   return s;
 }
 
-}  // namespace
-
 json training_log_json(const TrainingReport& r) {
   return {{"layer1",
            {{"epochs", stats_json(r.layer1.epochs)},
@@ -78,6 +76,8 @@ json training_log_json(const TrainingReport& r) {
           {"k_max", r.k_max},
           {"training_frames", r.training_frames}};
 }
+
+}  // namespace
 
 void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
