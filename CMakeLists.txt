@@ -32,6 +32,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(OpenMP REQUIRED)
 
 add_library(hgg
   src/skeleton.cpp
@@ -58,7 +59,7 @@ add_library(hgg
   src/model_io.cpp
 )
 target_include_directories(hgg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)
+target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 
 # The CLI is a library too, so tests can run every subcommand in-process.
 add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp tools/cli_preprocess.cpp

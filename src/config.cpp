@@ -44,6 +44,9 @@ void fields(SomParams& p, F&& f) {
   f("final_radius", p.final_radius);
   f("epochs", p.epochs);
   f("init", p.init);
+  f("schedule", p.schedule);
+  f("mode", p.mode);
+  f("threads", p.threads);
 }
 template <class F>
 void fields(ActivityParams& p, F&& f) {
@@ -69,6 +72,8 @@ void sections(PipelineParams& p, F&& f) {
 
 json value_json(const AttentionMode& v) { return attention_mode_name(v); }
 json value_json(const InitMode& v) { return init_mode_name(v); }
+json value_json(const SomSchedule& v) { return som_schedule_name(v); }
+json value_json(const SomMode& v) { return som_mode_name(v); }
 template <class T>
 json value_json(const T& v) {
   return v;
@@ -76,6 +81,8 @@ json value_json(const T& v) {
 
 void read_value(const json& j, AttentionMode& v) { v = parse_attention_mode(j.get<std::string>()); }
 void read_value(const json& j, InitMode& v) { v = parse_init_mode(j.get<std::string>()); }
+void read_value(const json& j, SomSchedule& v) { v = parse_som_schedule(j.get<std::string>()); }
+void read_value(const json& j, SomMode& v) { v = parse_som_mode(j.get<std::string>()); }
 void read_value(const json& j, bool& v) {
   if (!j.is_boolean()) throw std::invalid_argument("expected true or false");
   v = j.get<bool>();

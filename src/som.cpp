@@ -3,12 +3,30 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 #include <cmath>
 #include <stdexcept>
 
 #include "hgg/random.h"
 
 namespace hgg {
+
+const char* som_schedule_name(SomSchedule s) {
+  return s == SomSchedule::exponential ? "exponential" : "linear";
+}
+SomSchedule parse_som_schedule(const std::string& text) {
+  if (text == "exponential") return SomSchedule::exponential;
+  if (text == "linear") return SomSchedule::linear;
+  throw std::invalid_argument(fmt::format("schedule '{}' is not exponential or linear", text));
+}
+const char* som_mode_name(SomMode m) { return m == SomMode::online ? "online" : "batch"; }
+SomMode parse_som_mode(const std::string& text) {
+  if (text == "online") return SomMode::online;
+  if (text == "batch") return SomMode::batch;
+  throw std::invalid_argument(fmt::format("mode '{}' is not online or batch", text));
+}
 
 void validate(const SomParams& p) {
   auto bad = [](const std::string& what) { throw std::invalid_argument("som: " + what); };
@@ -20,12 +38,15 @@ void validate(const SomParams& p) {
   if (!(p.initial_radius >= 0)) bad("initial_radius must be >= 0 (0: half the larger side)");
   if (!(p.final_radius > 0)) bad("final_radius must be positive");
   if (p.epochs < 1) bad("epochs must be at least 1");
+  if (p.threads < 0) bad("threads must be >= 0 (0: all cores)");
 }
 
 Som::Som(SomParams params) : params_(params) { validate(params_); }
 
 double Som::learning_rate_at(const SomParams& p, double step, double total) {
   const double f = total > 0 ? step / total : 0.0;
+  if (p.schedule == SomSchedule::linear)
+    return p.initial_learning_rate - (p.initial_learning_rate - p.final_learning_rate) * f;
   return p.initial_learning_rate * std::pow(p.final_learning_rate / p.initial_learning_rate, f);
 }
 
@@ -33,6 +54,7 @@ double Som::radius_at(const SomParams& p, double step, double total) {
   const double r0 = p.initial_radius > 0 ? p.initial_radius : 0.5 * std::max(p.rows, p.cols);
   const double r1 = std::min(p.final_radius, r0);
   const double f = total > 0 ? step / total : 0.0;
+  if (p.schedule == SomSchedule::linear) return r0 - (r0 - r1) * f;
   return r0 * std::pow(r1 / r0, f);
 }
 
@@ -41,6 +63,10 @@ void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   grid_ = NeuronGrid(params_.rows, params_.cols, set.dim);
   initialise(grid_, params_.init, set, derive_seed(params_.seed, 1));
   stats_.clear();
+  if (params_.mode == SomMode::batch) {
+    fit_batch(set, on_epoch);
+    return;
+  }
   Random order_rng(derive_seed(params_.seed, 2));
   std::vector<std::size_t> order(set.blocks.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -82,6 +108,79 @@ void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
     s.quantisation_error = qe / static_cast<double>(set.rows);
     s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
     s.learning_rate = alpha;
+    s.radius = radius;
+    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    stats_.push_back(s);
+    if (on_epoch) on_epoch(s);
+  }
+}
+
+void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
+  const int rows = params_.rows, cols = params_.cols, n = rows * cols, dim = set.dim;
+  const auto inputs = static_cast<std::ptrdiff_t>(set.rows);
+  std::vector<int> winner(set.rows), second(set.rows);
+  std::vector<float> distance(set.rows);
+  std::vector<double> sums(static_cast<std::size_t>(n) * dim), counts(n);
+  std::vector<float> next(static_cast<std::size_t>(n) * dim);
+  std::vector<double> hr(rows), hc(cols);
+#ifdef _OPENMP
+  const int threads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
+#endif
+  for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
+    const auto start = std::chrono::steady_clock::now();
+    const double radius = radius_at(params_, epoch - 1, params_.epochs);
+    // 1. Winners, independent per input.
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::ptrdiff_t i = 0; i < inputs; ++i) {
+      const Winner w = grid_.winner(set.row(static_cast<std::size_t>(i)));
+      winner[i] = w.index;
+      second[i] = w.second;
+      distance[i] = w.distance_sq;
+    }
+    // 2. Per winner: the sum and count of its inputs, in input order.
+    std::fill(sums.begin(), sums.end(), 0.0);
+    std::fill(counts.begin(), counts.end(), 0.0);
+    double qe = 0;
+    long topo_errors = 0;
+    for (std::size_t i = 0; i < set.rows; ++i) {
+      double* s = &sums[static_cast<std::size_t>(winner[i]) * dim];
+      const float* x = set.row(i);
+      for (int k = 0; k < dim; ++k) s[k] += x[k];
+      counts[winner[i]] += 1;
+      qe += std::sqrt(static_cast<double>(distance[i]));
+      if (second[i] >= 0 && !grid_.adjacent(winner[i], second[i])) ++topo_errors;
+    }
+    // 3. Every neuron: the neighbourhood-weighted mean over the winners (fixed order per neuron).
+    const double inv = 1.0 / (2.0 * radius * radius);
+    std::vector<int> used;
+    for (int c = 0; c < n; ++c)
+      if (counts[c] > 0) used.push_back(c);
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (int m = 0; m < n; ++m) {
+      const int mr = m / cols, mc = m % cols;
+      std::vector<double> num(dim, 0.0);
+      double den = 0;
+      for (int c : used) {
+        const int dr = c / cols - mr, dc = c % cols - mc;
+        const double h = std::exp(-(dr * dr + dc * dc) * inv);
+        den += h * counts[c];
+        const double* s = &sums[static_cast<std::size_t>(c) * dim];
+        for (int k = 0; k < dim; ++k) num[k] += h * s[k];
+      }
+      float* out = &next[static_cast<std::size_t>(m) * dim];
+      if (den > 0) {
+        for (int k = 0; k < dim; ++k) out[k] = static_cast<float>(num[k] / den);
+      } else {
+        grid_.get(m, out);
+      }
+    }
+    grid_.set_weights(next);
+    EpochStats s;
+    s.epoch = epoch;
+    s.rows = rows;
+    s.cols = cols;
+    s.quantisation_error = qe / static_cast<double>(set.rows);
+    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
     s.radius = radius;
     s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     stats_.push_back(s);

@@ -226,3 +226,42 @@ TEST(Som, OneStepMovesEveryNeuronByTheGaussianOfItsGridDistance) {
 
 }  // namespace
 }  // namespace hgg
+
+namespace hgg {
+namespace {
+
+TEST(Som, LinearScheduleAsInKohonen) {
+  SomParams p;
+  p.rows = p.cols = 10;
+  p.schedule = SomSchedule::linear;
+  EXPECT_DOUBLE_EQ(Som::learning_rate_at(p, 500, 1000), 0.055);
+  EXPECT_DOUBLE_EQ(Som::radius_at(p, 500, 1000), 3.0);  // 5 -> 1
+}
+
+TEST(Som, BatchModeConvergesAndDoesNotDependOnThreads) {
+  const auto data = random_data(500, 6, 21);
+  const TrainingSet set = rows_as_blocks(data.data(), 500, 6);
+  SomParams p;
+  p.rows = 6;
+  p.cols = 7;
+  p.epochs = 15;
+  p.mode = SomMode::batch;
+  p.init = InitMode::samples;
+  p.threads = 1;
+  Som one(p);
+  one.fit(set);
+  p.threads = 2;
+  Som two(p);
+  two.fit(set);
+  EXPECT_EQ(one.grid().weights(), two.grid().weights());
+  // The first epochs pull every neuron towards the mean; shrinking the radius spreads them again.
+  EXPECT_LT(one.stats().back().quantisation_error, one.stats()[1].quantisation_error);
+  // Each neuron is the weighted mean of inputs in [0, 1): it stays inside the data's box.
+  for (float w : one.grid().weights()) {
+    EXPECT_GE(w, 0.0f);
+    EXPECT_LT(w, 1.0f);
+  }
+}
+
+}  // namespace
+}  // namespace hgg

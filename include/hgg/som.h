@@ -2,11 +2,19 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "hgg/map.h"
 
 namespace hgg {
+
+enum class SomSchedule { exponential, linear };
+enum class SomMode { online, batch };
+const char* som_schedule_name(SomSchedule s);
+SomSchedule parse_som_schedule(const std::string& text);
+const char* som_mode_name(SomMode m);
+SomMode parse_som_mode(const std::string& text);
 
 struct SomParams {
   int rows = 30, cols = 30;  // the growing grid's gamma as a grid (900 = 30 x 30)
@@ -17,13 +25,22 @@ struct SomParams {
   int epochs = 1300;  // P, Table 4: 1300-1600
   InitMode init = InitMode::uniform;
   std::uint64_t seed = 0;
+  // How alpha and the radius go from their initial to their final values (D: exponential;
+  // linear is what R kohonen does).
+  SomSchedule schedule = SomSchedule::exponential;
+  // online: the paper's SOM, one update per input. batch: per epoch, every neuron becomes the
+  // neighbourhood-weighted mean of the inputs (no learning rate); the winners are found in
+  // parallel and each neuron's sum has a fixed order, so the result does not depend on threads.
+  SomMode mode = SomMode::online;
+  int threads = 0;  // batch mode: OpenMP threads (0: all cores)
   bool operator==(const SomParams&) const = default;
 };
 void validate(const SomParams& params);
 
 // Online SOM: after each input every neuron moves towards it by alpha(t) * h, h = exp(-g^2 /
-// (2 r(t)^2)) with g the grid distance to the winner. alpha and r decay exponentially from their
-// initial to their final values over all the inputs of all epochs.
+// (2 r(t)^2)) with g the grid distance to the winner. alpha and r decay (exponentially or
+// linearly) from their initial to their final values over all the inputs of all epochs.
+// Batch SOM: r decays over the epochs; each epoch sets w_n = sum_i h(c_i, n) x_i / sum_i h(c_i, n).
 class Som {
  public:
   explicit Som(SomParams params = {});
@@ -37,6 +54,7 @@ class Som {
   static double radius_at(const SomParams& p, double step, double total);
 
  private:
+  void fit_batch(const TrainingSet& set, const EpochCallback& on_epoch);
   SomParams params_;
   NeuronGrid grid_;
   std::vector<EpochStats> stats_;
