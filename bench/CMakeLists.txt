@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_winner bench_winner.cpp)
 target_link_libraries(bench_winner PRIVATE hgg benchmark::benchmark)
+add_executable(som_bench som_bench.cpp)
+target_link_libraries(som_bench PRIVATE hgg)

@@ -225,6 +225,54 @@ inline void scan_blocks(const float* x, const float* w, int dim, int first_index
 
 }  // namespace
 
+namespace {
+
+// G blocks updated towards x at their lanes' rates, then scored against `next`.
+template <int G>
+inline void pull_and_scan_blocks(const float* x, const float* rates, const float* next, float* w,
+                                 int dim, int first_index, int size, LaneTop2& top) {
+  Lanes acc[G], r[G];
+  for (int g = 0; g < G; ++g) {
+    acc[g] = Lanes{};
+    r[g] = load(rates + g * NeuronGrid::kBlock);
+  }
+  const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
+  for (int k = 0; k < dim; ++k) {
+    const float xk = x[k], nk = next[k];
+    for (int g = 0; g < G; ++g) {
+      float* p = w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock;
+      Lanes v = load(p);
+      v += r[g] * (xk - v);
+      store(p, v);
+      const Lanes d = nk - v;
+      acc[g] += d * d;
+    }
+  }
+  IndexLanes index;
+  for (int l = 0; l < NeuronGrid::kBlock; ++l) index[l] = first_index + l;
+  const Lanes inf = Lanes{} + std::numeric_limits<float>::infinity();
+  for (int g = 0; g < G; ++g) {
+    top.add(index < size ? acc[g] : inf, index);
+    index += NeuronGrid::kBlock;
+  }
+}
+
+Winner finish(const LaneTop2& top);
+
+}  // namespace
+
+Winner NeuronGrid::pull_all_then_winner(const float* x, const float* rates, const float* next) {
+  const int n = size(), blocks = padded_size() / kBlock;
+  const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
+  LaneTop2 top;
+  int b = 0;
+  for (; b + 4 <= blocks; b += 4)
+    pull_and_scan_blocks<4>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  for (; b < blocks; ++b)
+    pull_and_scan_blocks<1>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  return finish(top);
+}
+
 Winner NeuronGrid::winner(const float* x) const {
   const int n = size(), blocks = padded_size() / kBlock;
   const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
@@ -236,6 +284,12 @@ Winner NeuronGrid::winner(const float* x) const {
   for (; b + 4 <= blocks; b += 4)
     scan_blocks<4>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
   for (; b < blocks; ++b) scan_blocks<1>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  return finish(top);
+}
+
+namespace {
+Winner finish(const LaneTop2& top) {
+  constexpr int kBlock = NeuronGrid::kBlock;
   // The overall top two by (distance, index) are among the lanes' top twos: what a scalar scan in
   // index order with strict comparisons finds.
   Winner best;
@@ -255,6 +309,8 @@ Winner NeuronGrid::winner(const float* x) const {
   best.distance_sq = d1;
   return best;
 }
+}  // namespace
+
 
 void NeuronGrid::activity(const float* x, const ActivityParams& p, double* out) const {
   const int n = size();

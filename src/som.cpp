@@ -60,8 +60,16 @@ double Som::radius_at(const SomParams& p, double step, double total) {
 
 void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   validate(set);
-  grid_ = NeuronGrid(params_.rows, params_.cols, set.dim);
-  initialise(grid_, params_.init, set, derive_seed(params_.seed, 1));
+  NeuronGrid initial(params_.rows, params_.cols, set.dim);
+  initialise(initial, params_.init, set, derive_seed(params_.seed, 1));
+  fit_from(set, initial, on_epoch);
+}
+
+void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial, const EpochCallback& on_epoch) {
+  validate(set);
+  if (initial.rows() != params_.rows || initial.cols() != params_.cols || initial.dim() != set.dim)
+    throw std::invalid_argument("som: the initial codebook does not match the grid and the data");
+  grid_ = initial;
   stats_.clear();
   if (params_.mode == SomMode::batch) {
     fit_batch(set, on_epoch);
@@ -76,31 +84,48 @@ void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   std::vector<float> hr(params_.rows), hc(params_.cols);
   std::vector<float> rates(static_cast<std::size_t>(grid_.padded_size()), 0.0f);
   double alpha = params_.initial_learning_rate, radius = 0;
+  // The presentation order of an epoch: blocks shuffled, rows of a block in order. The next
+  // epoch's order is drawn before this epoch ends, so the last update can already score the
+  // next epoch's first input (the shuffles happen in the same sequence either way).
+  auto presentation = [&](std::vector<std::size_t>& rows_out) {
+    order_rng.shuffle(order);
+    rows_out.clear();
+    for (std::size_t b : order)
+      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) rows_out.push_back(r);
+  };
+  std::vector<std::size_t> rows_now, rows_next;
+  presentation(rows_now);
+  Winner w = grid_.winner(set.row(rows_now.front()));
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
-    order_rng.shuffle(order);
+    if (epoch < params_.epochs) presentation(rows_next);
     double qe = 0;
     long topo_errors = 0;
-    for (std::size_t b : order) {
-      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) {
-        const float* x = set.row(r);
-        const Winner w = grid_.winner(x);
-        qe += std::sqrt(static_cast<double>(w.distance_sq));
-        if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
-        alpha = learning_rate_at(params_, step, total);
-        radius = radius_at(params_, step, total);
-        const double inv = 1.0 / (2.0 * radius * radius);
-        const int wr = w.index / params_.cols, wc = w.index % params_.cols;
-        for (int i = 0; i < params_.rows; ++i)
-          hr[i] = static_cast<float>(alpha * std::exp(-(i - wr) * (i - wr) * inv));
-        for (int j = 0; j < params_.cols; ++j)
-          hc[j] = static_cast<float>(std::exp(-(j - wc) * (j - wc) * inv));
-        for (int i = 0; i < params_.rows; ++i)
-          for (int j = 0; j < params_.cols; ++j) rates[i * params_.cols + j] = hr[i] * hc[j];
+    for (std::size_t t = 0; t < rows_now.size(); ++t) {
+      const float* x = set.row(rows_now[t]);
+      qe += std::sqrt(static_cast<double>(w.distance_sq));
+      if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
+      alpha = learning_rate_at(params_, step, total);
+      radius = radius_at(params_, step, total);
+      const double inv = 1.0 / (2.0 * radius * radius);
+      const int wr = w.index / params_.cols, wc = w.index % params_.cols;
+      for (int i = 0; i < params_.rows; ++i)
+        hr[i] = static_cast<float>(alpha * std::exp(-(i - wr) * (i - wr) * inv));
+      for (int j = 0; j < params_.cols; ++j)
+        hc[j] = static_cast<float>(std::exp(-(j - wc) * (j - wc) * inv));
+      for (int i = 0; i < params_.rows; ++i)
+        for (int j = 0; j < params_.cols; ++j) rates[i * params_.cols + j] = hr[i] * hc[j];
+      // Update for this input and find the next input's winner in the same pass.
+      const float* next = t + 1 < rows_now.size() ? set.row(rows_now[t + 1])
+                          : epoch < params_.epochs ? set.row(rows_next.front())
+                                                   : nullptr;
+      if (next)
+        w = grid_.pull_all_then_winner(x, rates.data(), next);
+      else
         grid_.pull_all(x, rates.data());
-        step += 1;
-      }
+      step += 1;
     }
+    std::swap(rows_now, rows_next);
     EpochStats s;
     s.epoch = epoch;
     s.rows = params_.rows;

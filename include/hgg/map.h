@@ -97,6 +97,10 @@ class NeuronGrid {
   // The same for every neuron, neuron i at rates[i]. Requires rates of padded_size() values
   // (the padding's are ignored).
   void pull_all(const float* x, const float* rates);
+  // pull_all(x, rates), then winner(next), in one pass over the weights: each block's updated
+  // weights are scored against `next` while they are in registers. The same values as the two
+  // calls, with half the memory traffic.
+  Winner pull_all_then_winner(const float* x, const float* rates, const float* next);
 
   // Requires: x has dim() floats. Ensures: the exact argmin of ||x - w||^2 over all neurons
   // (ties: lowest index), and the runner-up. Every distance is bit-identical to
