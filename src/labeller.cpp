@@ -17,13 +17,27 @@ void validate(const LabellerParams& p) {
 }
 
 namespace {
+
+// Dot products in eight fixed lanes, combined in a fixed order: vectorised, and the same result
+// on every machine (the order of every addition is set here).
+double dot(const double* a, const double* b, int n) {
+  constexpr int kLanes = 8;
+  double acc[kLanes] = {};
+  int k = 0;
+  for (; k + kLanes <= n; k += kLanes)
+    for (int l = 0; l < kLanes; ++l) acc[l] += a[k + l] * b[k + l];
+  for (int l = 0; k < n; ++k, ++l) acc[l] += a[k] * b[k];
+  for (int width = kLanes / 2; width > 0; width /= 2)
+    for (int l = 0; l < width; ++l) acc[l] += acc[l + width];
+  return acc[0];
+}
+
 void normalise(double* v, int n) {
-  double s = 0;
-  for (int i = 0; i < n; ++i) s += v[i] * v[i];
-  s = std::sqrt(s);
+  const double s = std::sqrt(dot(v, v, n));
   if (s > 0)
     for (int i = 0; i < n; ++i) v[i] /= s;
 }
+
 }  // namespace
 
 Labeller::Labeller(LabellerParams params, int classes, int dim, std::vector<double> weights)
@@ -56,33 +70,31 @@ void Labeller::fit(const std::vector<double>& inputs, int dim, const std::vector
   epoch_accuracy_.clear();
   for (int e = 0; e < params_.epochs; ++e) {
     rng.shuffle(order);
+    std::size_t correct = 0;
     for (std::size_t i : order) {
       const double* xi = &x[i * dim];
+      // Training accuracy is taken on the fly: the class scores before this sample's update.
+      double best = -2;
+      int predicted = 0;
       for (int c = 0; c < classes; ++c) {
         double* w = &weights_[static_cast<std::size_t>(c) * dim];
-        double y = 0;
-        for (int k = 0; k < dim; ++k) y += w[k] * xi[k];
+        const double y = dot(w, xi, dim);
+        if (y > best) best = y, predicted = c;
         const double delta = params_.learning_rate * ((c == labels[i] ? 1.0 : 0.0) - y);
         for (int k = 0; k < dim; ++k) w[k] += delta * xi[k];
         normalise(w, dim);
       }
+      correct += predicted == labels[i];
     }
-    std::size_t correct = 0;
-    for (std::size_t i = 0; i < n; ++i) correct += predict(&x[i * dim]) == labels[i];
     epoch_accuracy_.push_back(n ? static_cast<double>(correct) / static_cast<double>(n) : 0.0);
   }
 }
 
 std::vector<double> Labeller::scores(const double* x) const {
-  double norm = 0;
-  for (int k = 0; k < dim_; ++k) norm += x[k] * x[k];
-  norm = std::sqrt(norm);
+  const double norm = std::sqrt(dot(x, x, dim_));
   std::vector<double> s(classes_, 0.0);
   for (int c = 0; c < classes_; ++c) {
-    const double* w = &weights_[static_cast<std::size_t>(c) * dim_];
-    double y = 0;
-    for (int k = 0; k < dim_; ++k) y += w[k] * x[k];
-    s[c] = norm > 0 ? y / norm : 0.0;
+    s[c] = norm > 0 ? dot(&weights_[static_cast<std::size_t>(c) * dim_], x, dim_) / norm : 0.0;
   }
   return s;
 }

@@ -31,7 +31,7 @@ class Labeller {
   int dim() const { return dim_; }
   const std::vector<double>& weights() const { return weights_; }
   const LabellerParams& params() const { return params_; }
-  // Training accuracy after each epoch.
+  // Training accuracy of each epoch, measured on the fly (each sample scored before its update).
   const std::vector<double>& epoch_accuracy() const { return epoch_accuracy_; }
 
  private:
