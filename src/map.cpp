@@ -73,10 +73,10 @@ inline Lanes load(const float* p) {
 }
 inline void store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
 
-// Distances of x to the kBlock * G neurons of G consecutive blocks starting at w.
+// Squared distances of x to the kBlock * G neurons of G consecutive blocks starting at w, into
+// acc (one Lanes per block). Every neuron's sum runs over k in order, as the reference does.
 template <int G>
-inline void block_distances(const float* x, const float* w, int dim, float* out) {
-  Lanes acc[G];
+inline void accumulate_distances(const float* x, const float* w, int dim, Lanes (&acc)[G]) {
   for (int g = 0; g < G; ++g) acc[g] = Lanes{};
   const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
   for (int k = 0; k < dim; ++k) {
@@ -86,6 +86,12 @@ inline void block_distances(const float* x, const float* w, int dim, float* out)
       acc[g] += d * d;
     }
   }
+}
+
+template <int G>
+inline void block_distances(const float* x, const float* w, int dim, float* out) {
+  Lanes acc[G];
+  accumulate_distances<G>(x, w, dim, acc);
   for (int g = 0; g < G; ++g) store(out + g * NeuronGrid::kBlock, acc[g]);
 }
 
@@ -203,15 +209,7 @@ template <int G>
 inline void scan_blocks(const float* x, const float* w, int dim, int first_index, int size,
                         LaneTop2& top) {
   Lanes acc[G];
-  for (int g = 0; g < G; ++g) acc[g] = Lanes{};
-  const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
-  for (int k = 0; k < dim; ++k) {
-    const float xk = x[k];
-    for (int g = 0; g < G; ++g) {
-      const Lanes d = xk - load(w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
-      acc[g] += d * d;
-    }
-  }
+  accumulate_distances<G>(x, w, dim, acc);
   IndexLanes index;
   for (int l = 0; l < NeuronGrid::kBlock; ++l) index[l] = first_index + l;
   const Lanes inf = Lanes{} + std::numeric_limits<float>::infinity();
@@ -267,9 +265,11 @@ Winner NeuronGrid::pull_all_then_winner(const float* x, const float* rates, cons
   LaneTop2 top;
   int b = 0;
   for (; b + 4 <= blocks; b += 4)
-    pull_and_scan_blocks<4>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_, b * kBlock, n, top);
+    pull_and_scan_blocks<4>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_,
+                            b * kBlock, n, top);
   for (; b < blocks; ++b)
-    pull_and_scan_blocks<1>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_, b * kBlock, n, top);
+    pull_and_scan_blocks<1>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_,
+                            b * kBlock, n, top);
   return finish(top);
 }
 
@@ -310,7 +310,6 @@ Winner finish(const LaneTop2& top) {
   return best;
 }
 }  // namespace
-
 
 void NeuronGrid::activity(const float* x, const ActivityParams& p, double* out) const {
   const int n = size();
