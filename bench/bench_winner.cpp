@@ -93,6 +93,42 @@ BENCHMARK(BM_WinnerSearch)
     ->ArgsProduct({{4, 36, 100, 400, 900, 1600, 2500}, {12, 60, 180}})
     ->ArgNames({"neurons", "dim"});
 
+// What growing-grid training runs: the winners of 16 inputs from one pass over the weights
+// (distances_sq_many, one thread) and a scan of each input's distances (winner_of).
+void BM_WinnerSearchLookahead(benchmark::State& state) {
+  const int neurons = static_cast<int>(state.range(0)), dim = static_cast<int>(state.range(1));
+  int rows = 1;
+  while ((rows + 1) * (rows + 1) <= neurons) ++rows;
+  const int cols = neurons / rows;
+  hgg::NeuronGrid grid(rows, cols, dim);
+  hgg::Random rng(1);
+  std::vector<float> w(static_cast<std::size_t>(grid.size()) * dim);
+  for (auto& v : w) v = static_cast<float>(rng.uniform());
+  grid.set_weights(w);
+  constexpr int kInputs = 16;
+  std::vector<float> x(static_cast<std::size_t>(kInputs) * dim);
+  for (auto& v : x) v = static_cast<float>(rng.uniform());
+  const float* xs[kInputs];
+  for (int j = 0; j < kInputs; ++j) xs[j] = &x[static_cast<std::size_t>(j) * dim];
+  std::vector<float> d(static_cast<std::size_t>(kInputs) * grid.padded_size());
+  long n = 0;
+  for (auto _ : state) {
+    grid.distances_sq_many(xs, kInputs, d.data(), 1);
+    for (int j = 0; j < kInputs; ++j)
+      benchmark::DoNotOptimize(hgg::NeuronGrid::winner_of(
+          d.data() + static_cast<std::size_t>(j) * grid.padded_size(), grid.size()));
+    n += kInputs;
+  }
+  const double flops = 3.0 * grid.size() * dim * static_cast<double>(n);
+  state.counters["GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
+  state.counters["peak_fraction"] =
+      benchmark::Counter(flops / g_peak_flops, benchmark::Counter::kIsRate);
+  state.counters["neurons"] = grid.size();
+}
+BENCHMARK(BM_WinnerSearchLookahead)
+    ->ArgsProduct({{4, 36, 100, 400, 900, 1600, 2500}, {12, 60, 180}})
+    ->ArgNames({"neurons", "dim"});
+
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -16,7 +16,9 @@
 
 int main(int argc, char** argv) {
   if (argc < 10) {
-    std::fprintf(stderr, "usage: som_bench FRAMES.npy ROWS COLS EPOCHS online|batch THREADS R0 R1 SEED [CODEBOOK_OUT.csv]\n");
+    std::fprintf(stderr,
+                 "usage: som_bench FRAMES.npy ROWS COLS EPOCHS online|batch THREADS R0 R1 SEED "
+                 "[CODEBOOK_OUT.csv]\n");
     return 2;
   }
   const hgg::NpyArray a = hgg::read_npy(argv[1]);
@@ -42,21 +44,24 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < a.rows; ++i) order[i] = i;
     rng.shuffle(order);
     std::vector<float> w;
-    for (int i = 0; i < initial.size(); ++i) w.insert(w.end(), set.row(order[i]), set.row(order[i]) + set.dim);
+    for (int i = 0; i < initial.size(); ++i)
+      w.insert(w.end(), set.row(order[i]), set.row(order[i]) + set.dim);
     initial.set_weights(w);
   }
   if (argc > 10) {
     std::ofstream out(argv[10]);
     const auto w = initial.weights();
     for (int i = 0; i < initial.size(); ++i) {
-      for (int k = 0; k < set.dim; ++k) out << (k ? "," : "") << fmt::format("{}", w[static_cast<std::size_t>(i) * set.dim + k]);
+      for (int k = 0; k < set.dim; ++k)
+        out << (k ? "," : "") << fmt::format("{}", w[static_cast<std::size_t>(i) * set.dim + k]);
       out << "\n";
     }
   }
   hgg::Som som(p);
   const auto start = std::chrono::steady_clock::now();
   som.fit_from(set, initial);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::printf("hgg %s som %dx%d, %zu x %d inputs, %d epochs, %d thread(s): %.3f s, final qe %.5f\n",
               argv[5], p.rows, p.cols, a.rows, set.dim, p.epochs, p.threads, seconds,
               som.stats().back().quantisation_error);

@@ -33,6 +33,8 @@ void fields(GrowingGridParams& p, F&& f) {
   f("min_learning_rate", p.min_learning_rate);
   f("epochs", p.epochs);
   f("init", p.init);
+  f("threads", p.threads);
+  f("lookahead", p.lookahead);
 }
 template <class F>
 void fields(SomParams& p, F&& f) {
@@ -58,6 +60,7 @@ template <class F>
 void fields(LabellerParams& p, F&& f) {
   f("learning_rate", p.learning_rate);
   f("epochs", p.epochs);
+  f("threads", p.threads);
 }
 template <class F>
 void sections(PipelineParams& p, F&& f) {

@@ -1,10 +1,14 @@
 #include "hgg/growing_grid.h"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <memory>
 #include <stdexcept>
 
 #include "hgg/random.h"
@@ -25,6 +29,9 @@ void validate(const GrowingGridParams& p) {
   if (!(p.min_learning_rate >= 0 && p.min_learning_rate <= p.learning_rate))
     bad("min_learning_rate must be in [0, learning_rate]");
   if (p.epochs < 1) bad("epochs must be at least 1");
+  if (p.threads < 0) bad("threads must be >= 0 (0: all cores)");
+  if (p.lookahead < 1 || p.lookahead > NeuronGrid::kBlock)
+    bad(fmt::format("lookahead must be in [1, {}]", NeuronGrid::kBlock));
 }
 
 GrowingGrid::GrowingGrid(GrowingGridParams params) : params_(params) { validate(params_); }
@@ -58,6 +65,86 @@ bool GrowingGrid::grow(std::vector<long>& lc) {
   return true;
 }
 
+namespace {
+
+// One thread's best two neurons for one input, on a cache line of its own.
+struct alignas(64) Top2Slot {
+  Winner best;
+  float second_distance = 0;  // of best.second
+};
+
+// The overall winner and runner-up from each thread's best two of its own neurons, by
+// (distance, index): what one scan over every neuron finds.
+Winner merge_top2(const Top2Slot* slots, int count) {
+  auto better = [](float v, int i, float u, int k) { return k < 0 || v < u || (v == u && i < k); };
+  Winner w;
+  w.distance_sq = std::numeric_limits<float>::infinity();
+  for (int t = 0; t < count; ++t) {
+    const Winner& s = slots[t].best;
+    if (s.index >= 0 && better(s.distance_sq, s.index, w.distance_sq, w.index))
+      w.index = s.index, w.distance_sq = s.distance_sq;
+  }
+  if (w.index < 0) {  // every distance is NaN or infinite, as in NeuronGrid::winner_of
+    w.index = 0;
+    return w;
+  }
+  // The runner-up is another thread's best or the winner's own thread's second.
+  float d2 = std::numeric_limits<float>::infinity();
+  for (int t = 0; t < count; ++t) {
+    const Winner& s = slots[t].best;
+    if (s.index < 0) continue;
+    if (s.index != w.index) {
+      if (better(s.distance_sq, s.index, d2, w.second)) w.second = s.index, d2 = s.distance_sq;
+    } else if (s.second >= 0 && better(slots[t].second_distance, s.second, d2, w.second)) {
+      w.second = s.second, d2 = slots[t].second_distance;
+    }
+  }
+  return w;
+}
+
+// A barrier for the threads of one team that spins before it sleeps: the growing grid meets one
+// per input, a few microseconds apart, where OpenMP's own barrier costs more than the work it
+// separates. A thread that has spun for a while (another process has the core) sleeps on the
+// generation counter instead (C++20 atomic wait), so an oversubscribed machine is not wasted.
+class SpinBarrier {
+ public:
+  explicit SpinBarrier(int team) : team_(team) {}
+  void wait() {
+    const unsigned generation = generation_.load(std::memory_order_acquire);
+    if (arrived_.fetch_add(1, std::memory_order_acq_rel) == team_ - 1) {
+      arrived_.store(0, std::memory_order_relaxed);
+      generation_.fetch_add(1, std::memory_order_seq_cst);
+      // Wake sleepers only if there are any: a wake-up is a system call. Both sides use
+      // sequentially consistent operations, so either the sleeper sees the new generation or
+      // this thread sees the sleeper.
+      if (sleepers_.load(std::memory_order_seq_cst) > 0) generation_.notify_all();
+      return;
+    }
+    for (int spins = 0; spins < 4000; ++spins) {
+      if (generation_.load(std::memory_order_acquire) != generation) return;
+#if defined(__x86_64__) || defined(__i386__)
+      __builtin_ia32_pause();
+#endif
+    }
+    sleepers_.fetch_add(1, std::memory_order_seq_cst);
+    while (generation_.load(std::memory_order_seq_cst) == generation)
+      generation_.wait(generation, std::memory_order_seq_cst);
+    sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+  }
+
+ private:
+  const int team_;
+  alignas(64) std::atomic<int> arrived_{0};
+  alignas(64) std::atomic<unsigned> generation_{0};
+  std::atomic<int> sleepers_{0};
+};
+
+// Maps smaller than this (neurons x dimension) are trained on one thread: below it a barrier
+// per input costs more than the half of the distances it saves.
+constexpr double kSharedWork = 32768;
+
+}  // namespace
+
 void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   validate(set);
   grid_ = NeuronGrid(2, 2, set.dim);
@@ -72,48 +159,152 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
                           ? params_.insertion_interval
                           : std::max<long>(1, std::lround(params_.insertion_fraction *
                                                           static_cast<double>(set.rows)));
+  constexpr int kBlock = NeuronGrid::kBlock;
+  const int lookahead = params_.lookahead;
+  const int nthreads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
   std::vector<long> lc(4, 0);
   bool growing = true;
   double alpha = params_.learning_rate;
   long since_insertion = 0;
   std::vector<std::size_t> order(set.blocks.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::vector<std::size_t> sequence;
+  sequence.reserve(set.rows);
+  // Distances of the inputs ahead: lookahead rows of padded_size() floats. The grid never holds
+  // more than max_neurons neurons, so this never reallocates.
+  const std::size_t max_padded =
+      static_cast<std::size_t>((params_.max_neurons + kBlock - 1) / kBlock * kBlock);
+  std::vector<float> distances(static_cast<std::size_t>(lookahead) * max_padded);
+  std::vector<Top2Slot> slots(2 * static_cast<std::size_t>(nthreads));
+  bool grew_shared = false;  // thread 0's growth result, read by all after a barrier
+  std::unique_ptr<SpinBarrier> barrier;
 
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
     order_rng.shuffle(order);
     double qe = 0;
     long topo_errors = 0, max_lc = 0;
-    for (std::size_t b : order) {
-      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) {
-        const float* x = set.row(r);
-        const Winner w = grid_.winner(x);
-        qe += std::sqrt(static_cast<double>(w.distance_sq));
-        if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
-        const long c_lc = ++lc[w.index];
-        max_lc = std::max(max_lc, c_lc);
-        const int cols = grid_.cols(), cr = w.index / cols, cc = w.index % cols;
-        const float a = static_cast<float>(alpha);
-        const float an = static_cast<float>(alpha * params_.neighbour_factor);
-        grid_.pull(w.index, x, a);
-        if (cr > 0) grid_.pull(w.index - cols, x, an);
-        if (cr + 1 < grid_.rows()) grid_.pull(w.index + cols, x, an);
-        if (cc > 0) grid_.pull(w.index - 1, x, an);
-        if (cc + 1 < cols) grid_.pull(w.index + 1, x, an);
-        ++step_;
-        if (growing) {
-          if (++since_insertion == lambda) {
-            since_insertion = 0;
-            if (!grow(lc)) {
-              growing = false;  // the next insertion would exceed gamma: fine-tuning starts
-              growth_epochs_ = epoch;
+    // The epoch's inputs in presentation order.
+    sequence.clear();
+    for (std::size_t b : order)
+      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r)
+        sequence.push_back(r);
+
+        // Each thread owns a range of neuron blocks: it scores the inputs ahead against them, finds
+        // its best two for each input, and updates and rescores its own neurons; one barrier per
+        // input lets every thread merge the bests into the same winner. Thread 0 alone keeps the
+        // counters and grows the grid, between barriers. The learning-rate schedule runs on every
+        // thread alike. Small maps run on thread 0 alone.
+#pragma omp parallel num_threads(nthreads) if (nthreads > 1)
+    {
+      const int tid = omp_get_thread_num(), team = omp_get_num_threads();
+#pragma omp single
+      barrier = std::make_unique<SpinBarrier>(team);  // the single's end is a barrier
+      bool my_growing = growing;
+      double my_alpha = alpha;
+      long my_since = since_insertion;
+      const float* inputs[kBlock];
+      InputLanes lanes;
+      int mine[5];
+      long rounds = 0;
+      float rescored[5 * kBlock];
+      for (std::size_t p = 0; p < sequence.size();) {
+        // Score the next inputs against the current weights in one pass. An update changes
+        // only the winner and its neighbours, so after each update those neurons (and only
+        // those) are rescored exactly against the inputs still ahead: the winners are those of
+        // scoring every input against every neuron, as the plain online algorithm does.
+        const int count = static_cast<int>(
+            std::min<std::size_t>(static_cast<std::size_t>(lookahead), sequence.size() - p));
+        const int n = grid_.size(), blocks = grid_.padded_size() / kBlock;
+        const auto stride = static_cast<std::size_t>(grid_.padded_size());
+        const bool shared =
+            team > 1 && static_cast<double>(n) * set.dim >= kSharedWork && blocks >= 2 * team;
+        const int b0 = shared ? blocks * tid / team : 0;
+        const int b1 = shared ? blocks * (tid + 1) / team : (tid == 0 ? blocks : 0);
+        const int n0 = std::min(n, b0 * kBlock), n1 = std::min(n, b1 * kBlock);
+        const bool owner = n1 > n0;
+        for (int j = 0; j < count; ++j)
+          inputs[j] = set.row(sequence[p + static_cast<std::size_t>(j)]);
+        if (owner) {
+          grid_.distances_sq_many_blocks(inputs, count, distances.data(), b0, b1);
+          lanes.assign(inputs, count, set.dim);
+        }
+        int j = 0;
+        bool grew = false;
+        while (j < count && !grew) {
+          const float* x = inputs[j];
+          const float* d = distances.data() + static_cast<std::size_t>(j) * stride;
+          Winner w;
+          if (shared) {
+            // Two sets of slots, alternating: a thread may write the next input's slot while
+            // another still reads this one, never the one after.
+            Top2Slot* round = slots.data() + static_cast<std::size_t>(rounds++ & 1) * team;
+            round[tid].best = NeuronGrid::winner_of(d, n0, n1);
+            if (round[tid].best.second >= 0) round[tid].second_distance = d[round[tid].best.second];
+            barrier->wait();
+            w = merge_top2(round, team);
+          } else if (tid == 0) {
+            w = NeuronGrid::winner_of(d, n);
+          }
+          ++j;
+          if (tid == 0) {
+            qe += std::sqrt(static_cast<double>(w.distance_sq));
+            if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
+            const long c_lc = ++lc[static_cast<std::size_t>(w.index)];
+            max_lc = std::max(max_lc, c_lc);
+            ++step_;
+          }
+          if (owner) {
+            const int cols = grid_.cols(), cr = w.index / cols, cc = w.index % cols;
+            const auto a = static_cast<float>(my_alpha);
+            const auto an = static_cast<float>(my_alpha * params_.neighbour_factor);
+            int changed = 0;
+            auto update = [&](int i, float rate) {
+              if (i < n0 || i >= n1) return;  // another thread's neuron
+              grid_.pull(i, x, rate);
+              mine[changed++] = i;
+            };
+            update(w.index, a);
+            if (cr > 0) update(w.index - cols, an);
+            if (cr + 1 < grid_.rows()) update(w.index + cols, an);
+            if (cc > 0) update(w.index - 1, an);
+            if (cc + 1 < cols) update(w.index + 1, an);
+            // The inputs ahead see the changed neurons as they are now.
+            if (j < count && changed > 0) {
+              grid_.distances_to_lanes(mine, changed, lanes, rescored);
+              for (int c = 0; c < changed; ++c)
+                for (int ahead = j; ahead < count; ++ahead)
+                  distances[static_cast<std::size_t>(ahead) * stride +
+                            static_cast<std::size_t>(mine[c])] = rescored[c * kBlock + ahead];
             }
           }
-        } else {
-          alpha = std::max(params_.min_learning_rate, params_.fine_tune_decay * alpha);
+          if (my_growing) {
+            if (++my_since == lambda) {
+              my_since = 0;
+              barrier->wait();
+              if (tid == 0) {
+                grew_shared = grow(lc);
+                if (!grew_shared) growth_epochs_ = epoch;
+              }
+              barrier->wait();
+              if (grew_shared)
+                grew = true;  // every index moved: score the inputs ahead afresh
+              else
+                my_growing = false;  // the next insertion would exceed gamma: fine-tuning starts
+            }
+          } else {
+            my_alpha = std::max(params_.min_learning_rate, params_.fine_tune_decay * my_alpha);
+          }
         }
+        p += static_cast<std::size_t>(j);
+      }
+      if (tid == 0) {
+        growing = my_growing;
+        alpha = my_alpha;
+        since_insertion = my_since;
       }
     }
+
     EpochStats s;
     s.epoch = epoch;
     s.rows = grid_.rows();

@@ -1,6 +1,7 @@
 #include "hgg/labeller.h"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -14,6 +15,7 @@ void validate(const LabellerParams& p) {
   if (!(p.learning_rate > 0))
     throw std::invalid_argument("labeller: learning_rate must be positive");
   if (p.epochs < 1) throw std::invalid_argument("labeller: epochs must be at least 1");
+  if (p.threads < 0) throw std::invalid_argument("labeller: threads must be >= 0 (0: all cores)");
 }
 
 namespace {
@@ -46,7 +48,7 @@ Labeller::Labeller(LabellerParams params, int classes, int dim, std::vector<doub
     throw std::invalid_argument("labeller: weights do not match classes x dim");
 }
 
-void Labeller::fit(const std::vector<double>& inputs, int dim, const std::vector<int>& labels,
+void Labeller::fit(std::vector<double> inputs, int dim, const std::vector<int>& labels,
                    int classes) {
   validate(params_);
   if (dim < 1 || classes < 1) throw std::invalid_argument("labeller: empty problem");
@@ -63,28 +65,61 @@ void Labeller::fit(const std::vector<double>& inputs, int dim, const std::vector
   weights_.resize(static_cast<std::size_t>(classes) * dim);
   for (auto& w : weights_) w = rng.uniform();
   for (int c = 0; c < classes; ++c) normalise(&weights_[static_cast<std::size_t>(c) * dim], dim);
-  std::vector<double> x(inputs);
+  std::vector<double>& x = inputs;
   for (std::size_t i = 0; i < n; ++i) normalise(&x[i * dim], dim);
+  // Every epoch's presentation order, drawn up front in the order a serial run draws them.
+  std::vector<std::vector<std::size_t>> orders(static_cast<std::size_t>(params_.epochs));
   std::vector<std::size_t> order(n);
   for (std::size_t i = 0; i < n; ++i) order[i] = i;
+  for (auto& o : orders) {
+    rng.shuffle(order);
+    o = order;
+  }
+  // Each class neuron's updates depend on its own output only, so each thread trains a fixed
+  // range of classes through all epochs. For the training accuracy, taken on the fly (the class
+  // scores before this sample's update), each thread records its best class per step; merging
+  // them in thread order with strict comparisons gives the serial scan's answer.
+  struct Best {
+    double y = -2;
+    int c = 0;
+  };
+  const int team =
+      std::max(1, std::min(classes, params_.threads > 0 ? params_.threads : omp_get_max_threads()));
+  const std::size_t steps = static_cast<std::size_t>(params_.epochs) * n;
+  std::vector<Best> bests(steps * static_cast<std::size_t>(team));
+#pragma omp parallel num_threads(team) if (team > 1)
+  {
+    const int tid = omp_get_thread_num(), size = omp_get_num_threads();
+    const int c0 = classes * tid / size, c1 = classes * (tid + 1) / size;
+    std::size_t step = 0;
+    for (const auto& epoch_order : orders)
+      for (std::size_t i : epoch_order) {
+        const double* xi = &x[i * dim];
+        Best best;
+        best.c = c0;
+        for (int c = c0; c < c1; ++c) {
+          double* w = &weights_[static_cast<std::size_t>(c) * dim];
+          const double y = dot(w, xi, dim);
+          if (y > best.y) best.y = y, best.c = c;
+          const double delta = params_.learning_rate * ((c == labels[i] ? 1.0 : 0.0) - y);
+          for (int k = 0; k < dim; ++k) w[k] += delta * xi[k];
+          normalise(w, dim);
+        }
+        bests[step++ * static_cast<std::size_t>(size) + static_cast<std::size_t>(tid)] = best;
+      }
+  }
   epoch_accuracy_.clear();
   for (int e = 0; e < params_.epochs; ++e) {
-    rng.shuffle(order);
     std::size_t correct = 0;
-    for (std::size_t i : order) {
-      const double* xi = &x[i * dim];
-      // Training accuracy is taken on the fly: the class scores before this sample's update.
+    for (std::size_t pos = 0; pos < n; ++pos) {
+      const std::size_t step = static_cast<std::size_t>(e) * n + pos;
       double best = -2;
       int predicted = 0;
-      for (int c = 0; c < classes; ++c) {
-        double* w = &weights_[static_cast<std::size_t>(c) * dim];
-        const double y = dot(w, xi, dim);
-        if (y > best) best = y, predicted = c;
-        const double delta = params_.learning_rate * ((c == labels[i] ? 1.0 : 0.0) - y);
-        for (int k = 0; k < dim; ++k) w[k] += delta * xi[k];
-        normalise(w, dim);
+      for (int t = 0; t < team; ++t) {
+        const Best& b = bests[step * static_cast<std::size_t>(team) + static_cast<std::size_t>(t)];
+        if (b.y > best) best = b.y, predicted = b.c;
       }
-      correct += predicted == labels[i];
+      correct += predicted == labels[orders[static_cast<std::size_t>(e)][pos]];
     }
     epoch_accuracy_.push_back(n ? static_cast<double>(correct) / static_cast<double>(n) : 0.0);
   }

@@ -1,6 +1,7 @@
 #include "hgg/map.h"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -127,9 +128,10 @@ void NeuronGrid::set_weights(const std::vector<float>& w) {
 }
 
 void NeuronGrid::pull(int index, const float* x, float rate) {
+  float* w = data_.data() + offset(index, 0);  // dimension k sits k * kBlock floats further
   for (int k = 0; k < dim_; ++k) {
-    float& w = data_[offset(index, k)];
-    w += rate * (x[k] - w);
+    float& v = w[static_cast<std::size_t>(k) * kBlock];
+    v += rate * (x[k] - v);
   }
 }
 
@@ -271,6 +273,202 @@ Winner NeuronGrid::pull_all_then_winner(const float* x, const float* rates, cons
     pull_and_scan_blocks<1>(x, rates + b * kBlock, next, data_.data() + b * stride, dim_,
                             b * kBlock, n, top);
   return finish(top);
+}
+
+namespace {
+
+constexpr int kManyInputs = 8;  // inputs per pass over a group of weights
+
+// Distances of B inputs to the kBlock * G neurons of G consecutive blocks starting at w. The G
+// blocks' weights for one dimension are loaded once and used for all B inputs; each sum still
+// runs over k in order, as the reference does.
+template <int G, int B>
+inline void accumulate_many(const float* const* xs, const float* w, int dim, Lanes (&acc)[G][B]) {
+  for (int g = 0; g < G; ++g)
+    for (int j = 0; j < B; ++j) acc[g][j] = Lanes{};
+  const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
+  for (int k = 0; k < dim; ++k) {
+    Lanes wv[G];
+    for (int g = 0; g < G; ++g)
+      wv[g] = load(w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
+    for (int j = 0; j < B; ++j) {
+      const float xk = xs[j][k];
+      for (int g = 0; g < G; ++g) {
+        const Lanes d = xk - wv[g];
+        acc[g][j] += d * d;
+      }
+    }
+  }
+}
+
+// All inputs against the G blocks starting at block b: the weights stay in L1 across the chunks.
+template <int G>
+inline void group_distances_many(const float* const* xs, int count, const float* w, int dim,
+                                 float* out, std::size_t out_stride, int b) {
+  for (int j0 = 0; j0 < count; j0 += kManyInputs) {
+    const int c = std::min(kManyInputs, count - j0);
+    const float* chunk[kManyInputs];
+    for (int j = 0; j < kManyInputs; ++j) chunk[j] = xs[j0 + std::min(j, c - 1)];
+    Lanes acc[G][kManyInputs];
+    accumulate_many<G, kManyInputs>(chunk, w, dim, acc);
+    for (int j = 0; j < c; ++j)
+      for (int g = 0; g < G; ++g)
+        store(out + (j0 + j) * out_stride + static_cast<std::size_t>(b + g) * NeuronGrid::kBlock,
+              acc[g][j]);
+  }
+}
+
+}  // namespace
+
+void NeuronGrid::distances_sq_many_blocks(const float* const* xs, int count, float* out,
+                                          int first_block, int end_block) const {
+  constexpr int G = 2;
+  const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
+  const std::size_t out_stride = static_cast<std::size_t>(padded_size());
+  for (int b = first_block; b < end_block; b += G) {
+    if (b + G <= end_block)
+      group_distances_many<G>(xs, count, data_.data() + b * stride, dim_, out, out_stride, b);
+    else
+      group_distances_many<1>(xs, count, data_.data() + b * stride, dim_, out, out_stride, b);
+  }
+}
+
+void NeuronGrid::distances_sq_many(const float* const* xs, int count, float* out,
+                                   int threads) const {
+  if (count <= 0) return;
+  constexpr int G = 2;
+  const int blocks = padded_size() / kBlock, groups = (blocks + G - 1) / G;
+  const int nthreads = threads > 0 ? threads : omp_get_max_threads();
+  // Below about 10^5 multiply-adds a parallel region costs more than it saves.
+  const bool parallel =
+      nthreads > 1 && static_cast<double>(count) * padded_size() * dim_ >= 1e5 && groups > 1;
+#pragma omp parallel for schedule(static) num_threads(nthreads) if (parallel)
+  for (int gi = 0; gi < groups; ++gi)
+    distances_sq_many_blocks(xs, count, out, gi * G, std::min(blocks, gi * G + G));
+}
+
+void InputLanes::assign(const float* const* xs, int n, int d) {
+  constexpr int kBlock = NeuronGrid::kBlock;
+  if (n < 1 || n > kBlock || d < 1)
+    throw std::invalid_argument(fmt::format("InputLanes: {} inputs of dimension {}", n, d));
+  dim = d;
+  count = n;
+  data.assign(static_cast<std::size_t>(d) * kBlock, 0.0f);
+  for (int j = 0; j < n; ++j)
+    for (int k = 0; k < d; ++k) data[static_cast<std::size_t>(k) * kBlock + j] = xs[j][k];
+}
+
+namespace {
+
+// G neurons' distances to the inputs in lanes, the G sums interleaved to hide their latency.
+template <int G>
+inline void neurons_to_lanes(const float* const (&w)[G], const float* lanes, int dim, float* out) {
+  Lanes acc[G];
+  for (int g = 0; g < G; ++g) acc[g] = Lanes{};
+  for (int k = 0; k < dim; ++k) {
+    const Lanes x = load(lanes + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
+    for (int g = 0; g < G; ++g) {
+      const Lanes d = x - w[g][static_cast<std::size_t>(k) * NeuronGrid::kBlock];
+      acc[g] += d * d;
+    }
+  }
+  for (int g = 0; g < G; ++g) store(out + g * NeuronGrid::kBlock, acc[g]);
+}
+
+}  // namespace
+
+void NeuronGrid::distances_to_lanes(const int* neurons, int count, const InputLanes& lanes,
+                                    float* out) const {
+  if (lanes.dim != dim_)
+    throw std::invalid_argument(
+        fmt::format("distances_to_lanes: inputs of dimension {}, grid of {}", lanes.dim, dim_));
+  // A neuron's weight for dimension k sits kBlock floats after its weight for k - 1.
+  auto base = [&](int i) { return data_.data() + offset(i, 0); };
+  int n = 0;
+  for (; n + 4 <= count; n += 4) {
+    const float* const w[4] = {base(neurons[n]), base(neurons[n + 1]), base(neurons[n + 2]),
+                               base(neurons[n + 3])};
+    neurons_to_lanes<4>(w, lanes.data.data(), dim_, out + n * kBlock);
+  }
+  for (; n + 2 <= count; n += 2) {
+    const float* const w[2] = {base(neurons[n]), base(neurons[n + 1])};
+    neurons_to_lanes<2>(w, lanes.data.data(), dim_, out + n * kBlock);
+  }
+  for (; n < count; ++n) {
+    const float* const w[1] = {base(neurons[n])};
+    neurons_to_lanes<1>(w, lanes.data.data(), dim_, out + n * kBlock);
+  }
+}
+
+namespace {
+
+// The smallest of d[begin .. n) other than d[skip] and the first index holding it, NaN and +inf
+// never counting; (+inf, -1) if there is none. Four independent (minimum, index) pairs per lane
+// keep the comparisons from waiting on each other; they are merged lane-wise, then across lanes.
+std::pair<float, int> argmin_except(const float* d, int begin, int n, int skip) {
+  constexpr int kBlock = NeuronGrid::kBlock;
+  const float inf = std::numeric_limits<float>::infinity();
+  const Lanes infs = Lanes{} + inf;
+  Lanes m[4];
+  IndexLanes at[4], index;
+  for (int g = 0; g < 4; ++g) {
+    m[g] = infs;
+    at[g] = IndexLanes{} - 1;
+  }
+  for (int l = 0; l < kBlock; ++l) index[l] = begin + l;
+  auto take = [&](Lanes& acc, IndexLanes& acc_at, Lanes v, IndexLanes v_at) {
+    v = v_at == skip ? infs : v;
+    const IndexLanes below = v < acc;
+    acc = below ? v : acc;
+    acc_at = below ? v_at : acc_at;
+  };
+  int i = begin;
+  for (; i + 4 * kBlock <= n; i += 4 * kBlock)
+    for (int g = 0; g < 4; ++g) {
+      take(m[g], at[g], load(d + i + g * kBlock), index);
+      index += kBlock;
+    }
+  for (; i + kBlock <= n; i += kBlock) {
+    take(m[0], at[0], load(d + i), index);
+    index += kBlock;
+  }
+  // Lane-wise merge: the smaller value, on ties the lower index (-1 marks an empty slot).
+  auto merge = [](Lanes& a, IndexLanes& a_at, Lanes b, IndexLanes b_at) {
+    const IndexLanes use_b = (b_at >= 0) & ((a_at < 0) | (b < a) | ((b == a) & (b_at < a_at)));
+    a = use_b ? b : a;
+    a_at = use_b ? b_at : a_at;
+  };
+  merge(m[0], at[0], m[1], at[1]);
+  merge(m[2], at[2], m[3], at[3]);
+  merge(m[0], at[0], m[2], at[2]);
+  float best = inf;
+  int best_at = -1;
+  for (int l = 0; l < kBlock; ++l)
+    if (at[0][l] >= 0 && (m[0][l] < best || (m[0][l] == best && at[0][l] < best_at)))
+      best = m[0][l], best_at = at[0][l];
+  for (; i < n; ++i)  // the tail comes after every index above: strict comparison
+    if (i != skip && d[i] < best) best = d[i], best_at = i;
+  return {best, best_at};
+}
+
+}  // namespace
+
+Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
+  // Two passes that each track one (distance, index) pair per lane, cheaper than one tracking
+  // two: the winner, then the best of the others. The same winner and runner-up as winner()'s
+  // scan, ties to the lowest index, NaN and +inf never counting.
+  Winner w;
+  w.distance_sq = std::numeric_limits<float>::infinity();
+  if (n <= begin) return w;
+  const auto [d1, i1] = argmin_except(d, begin, n, -1);
+  if (i1 < 0) {                   // every distance is NaN or infinite
+    if (begin == 0) w.index = 0;  // over a whole map, keep a valid index
+    return w;
+  }
+  w.index = i1;
+  w.distance_sq = d1;
+  w.second = argmin_except(d, begin, n, i1).second;
+  return w;
 }
 
 Winner NeuronGrid::winner(const float* x) const {

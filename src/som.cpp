@@ -65,7 +65,8 @@ void Som::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   fit_from(set, initial, on_epoch);
 }
 
-void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial, const EpochCallback& on_epoch) {
+void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial,
+                   const EpochCallback& on_epoch) {
   validate(set);
   if (initial.rows() != params_.rows || initial.cols() != params_.cols || initial.dim() != set.dim)
     throw std::invalid_argument("som: the initial codebook does not match the grid and the data");
@@ -91,7 +92,8 @@ void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial, const Epoc
     order_rng.shuffle(order);
     rows_out.clear();
     for (std::size_t b : order)
-      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) rows_out.push_back(r);
+      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r)
+        rows_out.push_back(r);
   };
   std::vector<std::size_t> rows_now, rows_next;
   presentation(rows_now);
@@ -116,7 +118,7 @@ void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial, const Epoc
       for (int i = 0; i < params_.rows; ++i)
         for (int j = 0; j < params_.cols; ++j) rates[i * params_.cols + j] = hr[i] * hc[j];
       // Update for this input and find the next input's winner in the same pass.
-      const float* next = t + 1 < rows_now.size() ? set.row(rows_now[t + 1])
+      const float* next = t + 1 < rows_now.size()  ? set.row(rows_now[t + 1])
                           : epoch < params_.epochs ? set.row(rows_next.front())
                                                    : nullptr;
       if (next)

@@ -63,6 +63,44 @@ TEST(NeuronGrid, WinnerIsTheBruteForceArgmin) {
   }
 }
 
+TEST(NeuronGrid, ManyInputKernelsAreBitIdenticalToTheReference) {
+  for (int dim : {1, 3, 12, 17, 60, 181}) {
+    NeuronGrid g(7, 9, dim);  // 63 neurons: four blocks, the last one padded
+    g.set_weights(random_data(63, dim, 1 + dim));
+    const std::vector<float> weights = g.weights();
+    const auto xs = random_data(16, dim, 200 + dim);
+    const float* inputs[16];
+    for (int j = 0; j < 16; ++j) inputs[j] = &xs[static_cast<std::size_t>(j) * dim];
+    auto reference = [&](int j, int n) {
+      return squared_distance(inputs[j], &weights[static_cast<std::size_t>(n) * dim], dim);
+    };
+    for (int count : {1, 5, 8, 13, 16})
+      for (int threads : {1, 2}) {
+        std::vector<float> d(static_cast<std::size_t>(count) * g.padded_size(), -1.0f);
+        g.distances_sq_many(inputs, count, d.data(), threads);
+        for (int j = 0; j < count; ++j) {
+          const float* dj = &d[static_cast<std::size_t>(j) * g.padded_size()];
+          for (int n = 0; n < 63; ++n) ASSERT_EQ(dj[n], reference(j, n)) << dim << " " << j;
+          const Winner a = NeuronGrid::winner_of(dj, g.size()), b = g.winner(inputs[j]);
+          EXPECT_EQ(a.index, b.index);
+          EXPECT_EQ(a.second, b.second);
+          EXPECT_EQ(a.distance_sq, b.distance_sq);
+        }
+      }
+    InputLanes lanes;
+    lanes.assign(inputs, 11, dim);
+    const std::vector<int> neurons = {62, 0, 17, 16, 5, 33, 40};
+    for (int count = 1; count <= 7; ++count) {
+      std::vector<float> out(static_cast<std::size_t>(count) * NeuronGrid::kBlock);
+      g.distances_to_lanes(neurons.data(), count, lanes, out.data());
+      for (int c = 0; c < count; ++c)
+        for (int j = 0; j < 11; ++j)
+          ASSERT_EQ(out[static_cast<std::size_t>(c) * NeuronGrid::kBlock + j],
+                    reference(j, neurons[c]));
+    }
+  }
+}
+
 TEST(NeuronGrid, TiesGoToTheLowestIndex) {
   NeuronGrid g(2, 2, 2);
   g.set_weights({1, 0, 0, 1, 1, 0, 0, 1});  // neurons 0 and 2 identical, 1 and 3 identical
@@ -179,6 +217,95 @@ TEST(GrowingGrid, SameSeedSameGrid) {
   EXPECT_NE(a.grid().weights(), c.grid().weights());
 }
 
+// The growing grid as ALGORITHM.md states it, written plainly: every input scored against every
+// neuron with the reference distance, then the updates. The same seeds, the same steps.
+GrowingGrid plain_growing_grid(const GrowingGridParams& p, const TrainingSet& set) {
+  GrowingGrid gg(p);
+  NeuronGrid& g = gg.grid();
+  g = NeuronGrid(2, 2, set.dim);
+  initialise(g, p.init, set, derive_seed(p.seed, 1));
+  Random order_rng(derive_seed(p.seed, 2));
+  std::vector<std::size_t> order(set.blocks.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::vector<long> lc(4, 0);
+  bool growing = true;
+  double alpha = p.learning_rate;
+  long since = 0;
+  for (int epoch = 1; epoch <= p.epochs; ++epoch) {
+    order_rng.shuffle(order);
+    for (std::size_t b : order)
+      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) {
+        const float* x = set.row(r);
+        const std::vector<float> w = g.weights();
+        int best = 0;
+        float best_d = squared_distance(x, w.data(), set.dim);
+        for (int n = 1; n < g.size(); ++n) {
+          const float d = squared_distance(x, &w[static_cast<std::size_t>(n) * set.dim], set.dim);
+          if (d < best_d) best = n, best_d = d;
+        }
+        ++lc[best];
+        const int cols = g.cols(), cr = best / cols, cc = best % cols;
+        const auto a = static_cast<float>(alpha);
+        const auto an = static_cast<float>(alpha * p.neighbour_factor);
+        g.pull(best, x, a);
+        if (cr > 0) g.pull(best - cols, x, an);
+        if (cr + 1 < g.rows()) g.pull(best + cols, x, an);
+        if (cc > 0) g.pull(best - 1, x, an);
+        if (cc + 1 < cols) g.pull(best + 1, x, an);
+        if (growing) {
+          if (++since == p.insertion_interval) {
+            since = 0;
+            if (!gg.grow(lc)) growing = false;
+          }
+        } else {
+          alpha = std::max(p.min_learning_rate, p.fine_tune_decay * alpha);
+        }
+      }
+  }
+  return gg;
+}
+
+TEST(GrowingGrid, LookaheadAndThreadsGiveThePlainAlgorithmsGridBitForBit) {
+  // Large enough that the map ends above the size from which threads share it (683 neurons of
+  // dimension 48), small enough to grow through many blocks of 16 on the way.
+  const int dim = 48;
+  const auto data = random_data(600, dim, 11);
+  TrainingSet set{data.data(), 600, dim, {}};
+  for (std::size_t b = 0; b < 600; b += 12) set.blocks.emplace_back(b, b + 12);
+  GrowingGridParams p;
+  p.max_neurons = 800;
+  p.epochs = 7;
+  p.insertion_interval = 30;
+  p.fine_tune_decay = 0.999;
+  p.seed = 3;
+  const GrowingGrid plain = plain_growing_grid(p, set);
+  ASSERT_GT(plain.grid().size(), 700);
+  for (int lookahead : {1, 5, 16})
+    for (int threads : {1, 2, 3}) {
+      p.lookahead = lookahead;
+      p.threads = threads;
+      GrowingGrid gg(p);
+      gg.fit(set);
+      EXPECT_EQ(gg.grid().rows(), plain.grid().rows());
+      EXPECT_EQ(gg.grid().cols(), plain.grid().cols());
+      EXPECT_EQ(gg.grid().weights(), plain.grid().weights())
+          << "lookahead " << lookahead << " threads " << threads;
+      // The statistics come from the same winners and runners-up.
+      ASSERT_EQ(gg.stats().size(), 7u);
+      if (lookahead == 1 && threads == 1) continue;
+      p.lookahead = 1;
+      p.threads = 1;
+      GrowingGrid serial(p);
+      serial.fit(set);
+      for (std::size_t e = 0; e < 7; ++e) {
+        EXPECT_EQ(gg.stats()[e].quantisation_error, serial.stats()[e].quantisation_error);
+        EXPECT_EQ(gg.stats()[e].topographic_error, serial.stats()[e].topographic_error);
+        EXPECT_EQ(gg.stats()[e].max_local_counter, serial.stats()[e].max_local_counter);
+      }
+      EXPECT_EQ(gg.insertions().size(), serial.insertions().size());
+    }
+}
+
 TEST(GrowingGrid, RejectsBadParameters) {
   GrowingGridParams p;
   p.max_neurons = 3;
@@ -191,6 +318,14 @@ TEST(GrowingGrid, RejectsBadParameters) {
   EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
   p = {};
   p.min_learning_rate = 0.5;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+  p = {};
+  p.lookahead = 0;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+  p.lookahead = NeuronGrid::kBlock + 1;
+  EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
+  p = {};
+  p.threads = -1;
   EXPECT_THROW(GrowingGrid{p}, std::invalid_argument);
 }
 

@@ -51,6 +51,33 @@ TEST(OrderedVector, DownsamplesLongerAndRepeatsSingle) {
   EXPECT_THROW(resample_pattern({}, 3), std::invalid_argument);
 }
 
+TEST(Labeller, ThreadCountDoesNotChangeTheResult) {
+  // Overlapping classes, so that training accuracy moves from epoch to epoch.
+  Random rng(4);
+  std::vector<double> x;
+  std::vector<int> y;
+  for (int i = 0; i < 120; ++i) {
+    const int c = i % 7;
+    for (int k = 0; k < 25; ++k) x.push_back(rng.uniform() + (k % 7 == c ? 0.3 : 0.0));
+    y.push_back(c);
+  }
+  LabellerParams p;
+  p.epochs = 12;
+  p.threads = 1;
+  Labeller serial(p);
+  serial.fit(x, 25, y, 7);
+  for (int threads : {2, 3, 7, 16}) {
+    p.threads = threads;
+    Labeller l(p);
+    l.fit(x, 25, y, 7);
+    EXPECT_EQ(l.weights(), serial.weights()) << threads << " threads";
+    EXPECT_EQ(l.epoch_accuracy(), serial.epoch_accuracy()) << threads << " threads";
+  }
+  EXPECT_NE(serial.epoch_accuracy().front(), serial.epoch_accuracy().back());
+  p.threads = -1;
+  EXPECT_THROW(Labeller{p}.fit(x, 25, y, 7), std::invalid_argument);
+}
+
 TEST(Labeller, LearnsASeparableToyProblem) {
   // Three classes, each a bump on a different block of a 30-dim positive input.
   Random rng(3);

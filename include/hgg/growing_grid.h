@@ -19,6 +19,11 @@ struct GrowingGridParams {
   int epochs = 150;                   // growth + fine-tuning (A: 150 layer 1, 300 layer 2)
   InitMode init = InitMode::uniform;  // U[0,1] (P)
   std::uint64_t seed = 0;
+  // Speed only; neither changes the trained grid (tests check it bit for bit). The winner search
+  // scores the next `lookahead` inputs against the weights in one pass, on `threads` OpenMP
+  // threads (0: all cores), and rescores exactly the neurons that the updates in between change.
+  int threads = 0;
+  int lookahead = 16;
   bool operator==(const GrowingGridParams&) const = default;
 };
 // Throws std::invalid_argument naming the offending field.

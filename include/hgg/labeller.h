@@ -10,6 +10,9 @@ struct LabellerParams {
   double learning_rate = 0.35;  // beta (A)
   int epochs = 100;             // passes over the training patterns, seeded random order (D)
   std::uint64_t seed = 0;
+  // Speed only: the class neurons learn independently of each other, so they are split between
+  // `threads` OpenMP threads (0: all cores) with the same result whatever the count.
+  int threads = 0;
   bool operator==(const LabellerParams&) const = default;
 };
 void validate(const LabellerParams& params);
@@ -22,7 +25,8 @@ class Labeller {
   // Requires: inputs is n x dim row-major, labels in [0, classes). Weights start U[0,1]
   // normalised; each step w_i += beta (d_i - y_i) x with x the L2-normalised input, y_i = cos(x,
   // w_i), d one-hot; then w_i is renormalised.
-  void fit(const std::vector<double>& inputs, int dim, const std::vector<int>& labels, int classes);
+  // `inputs` is taken by value and normalised in place: move it in to avoid a copy.
+  void fit(std::vector<double> inputs, int dim, const std::vector<int>& labels, int classes);
   // Cosine of x with every class neuron. Requires x.size() == dim().
   std::vector<double> scores(const double* x) const;
   int predict(const double* x) const;  // argmax of scores (ties: lowest class)

@@ -109,6 +109,27 @@ class NeuronGrid {
   float distance_sq(const float* x, int index) const;
   // ||x - w_i||^2 for every neuron into out[0 .. size()).
   void distances_sq(const float* x, float* out) const;
+  // The distances of `count` inputs to every neuron: input j's into out[j * padded_size() + i]
+  // (the padding's entries are unspecified). Each weight is loaded once for up to eight inputs,
+  // and the neurons are split between `threads` OpenMP threads (0: all cores) when the map is
+  // large enough to repay it. Requires: xs[0 .. count) each hold dim() floats. Ensures: every
+  // value is bit-identical to squared_distance(x_j, w_i, dim), whatever the thread count.
+  void distances_sq_many(const float* const* xs, int count, float* out, int threads = 1) const;
+  // The same for the neurons of blocks [first_block, end_block) only, on the calling thread:
+  // threads that own disjoint block ranges fill disjoint entries of `out`.
+  void distances_sq_many_blocks(const float* const* xs, int count, float* out, int first_block,
+                                int end_block) const;
+  // For each of the neurons[0 .. count), its distances to the inputs of `lanes` (see InputLanes):
+  // out[n * kBlock + j] for input j; lanes past lanes.count are unspecified. The neurons' sums
+  // run side by side, so that a handful of them cost little more than one. Ensures: every value
+  // is bit-identical to squared_distance(x_j, w_neuron, dim).
+  void distances_to_lanes(const int* neurons, int count, const struct InputLanes& lanes,
+                          float* out) const;
+  // The winner and runner-up among d[0 .. n) by (distance, index), as winner() finds them.
+  static Winner winner_of(const float* d, int n) { return winner_of(d, 0, n); }
+  // The same among d[begin .. end) (indices stay absolute; index -1 where there is none, and
+  // distance_sq +inf if every value is NaN or +inf).
+  static Winner winner_of(const float* d, int begin, int end);
   // ||w_a - w_b||^2.
   float distance_sq_between(int a, int b) const;
   // The activity map y_i = exp(-d_i/sigma)^exponent / max_j(...), computed in the log domain in
@@ -128,6 +149,15 @@ class NeuronGrid {
   }
   int rows_ = 0, cols_ = 0, dim_ = 0;
   std::vector<float> data_;  // padded_size() * dim_ floats
+};
+
+// Up to NeuronGrid::kBlock inputs stored dimension-major (data[k * kBlock + j] is input j's k-th
+// value): the layout in which one neuron is scored against all of them in one vector sum.
+struct InputLanes {
+  int dim = 0, count = 0;
+  std::vector<float> data;
+  // Requires: 0 < count <= kBlock, each xs[j] holds dim floats. Unused lanes are zero.
+  void assign(const float* const* xs, int count, int dim);
 };
 
 // Initial weights for a grid (the same for GG and SOM): U[0,1], zeros, or rows of the training

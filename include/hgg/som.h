@@ -47,7 +47,8 @@ class Som {
   void fit(const TrainingSet& set, const EpochCallback& on_epoch = {});
   // The same from a given initial codebook (params.init is not used). Requires initial to be
   // rows x cols of the set's dimension.
-  void fit_from(const TrainingSet& set, const NeuronGrid& initial, const EpochCallback& on_epoch = {});
+  void fit_from(const TrainingSet& set, const NeuronGrid& initial,
+                const EpochCallback& on_epoch = {});
   const NeuronGrid& grid() const { return grid_; }
   NeuronGrid& grid() { return grid_; }
   const SomParams& params() const { return params_; }
