@@ -185,7 +185,7 @@ std::vector<int> subset_action_ids(const std::string& dataset_name, const std::s
   return parse_id_list(spec, class_count);
 }
 
-Dataset select_subset(const Dataset& dataset, const std::string& spec,
+Dataset select_subset(Dataset dataset, const std::string& spec,
                       const std::vector<std::string>& cvpr12_names) {
   const std::vector<int> ids =
       subset_action_ids(dataset.name, spec, static_cast<int>(dataset.class_names.size()));
@@ -203,11 +203,11 @@ Dataset select_subset(const Dataset& dataset, const std::string& spec,
   out.topology = dataset.topology;
   out.class_names = dataset.class_names;
   std::set<std::string> kept_ids;
-  for (const auto& s : dataset.sequences) {
+  for (auto& s : dataset.sequences) {
     if (!labels.count(s.label)) continue;
     if (by_list && !listed.count(s.id)) continue;
-    out.sequences.push_back(s);
     kept_ids.insert(s.id);
+    out.sequences.push_back(std::move(s));
   }
   for (const auto& d : dataset.drops) {
     bool keep = kept_ids.count(d.sequence_id) > 0 ||

@@ -68,28 +68,39 @@ NeuronGrid grid_from(const json& j, const std::string& what) {
 }  // namespace
 
 std::string serialise_model(const Model& m, const ModelInfo& info) {
-  json doc;
-  doc["format"] = "hgg-model";
-  doc["params"] = to_json(m.params);
-  doc["topology"] = topology_to_json(m.topology);
-  doc["classes"] = {{"labels", m.class_labels}, {"names", m.class_names}};
-  doc["preprocess_stats"] = {{"bone_lengths", blob(m.preprocess_stats.bone_lengths)},
-                             {"feature_mean", blob(m.preprocess_stats.feature_mean)},
-                             {"feature_scale", blob(m.preprocess_stats.feature_scale)}};
-  doc["k_max"] = m.k_max;
-  doc["layer1"] = grid_json(m.layer1);
-  doc["layer2"] = grid_json(m.layer2);
-  doc["labeller"] = {{"classes", m.labeller.classes()},
-                     {"dim", m.labeller.dim()},
-                     {"learning_rate", m.labeller.params().learning_rate},
-                     {"epochs", m.labeller.params().epochs},
-                     {"weights", blob(m.labeller.weights())}};
-  doc["info"] = {{"dataset", info.dataset},       {"subset", info.subset},
-                 {"protocol", info.protocol},     {"split_file", info.split_file},
-                 {"split_seed", info.split_seed}, {"fold", info.fold},
-                 {"test_ids", info.test_ids}};
-  const std::vector<std::uint8_t> cbor = json::to_cbor(doc);
-  std::string out(kMagic, 8);
+  // The document is dropped as soon as it is encoded, and both buffers are sized up front:
+  // growing them by doubling held several copies of the weights at the peak.
+  std::vector<std::uint8_t> cbor;
+  {
+    json doc;
+    doc["format"] = "hgg-model";
+    doc["params"] = to_json(m.params);
+    doc["topology"] = topology_to_json(m.topology);
+    doc["classes"] = {{"labels", m.class_labels}, {"names", m.class_names}};
+    doc["preprocess_stats"] = {{"bone_lengths", blob(m.preprocess_stats.bone_lengths)},
+                               {"feature_mean", blob(m.preprocess_stats.feature_mean)},
+                               {"feature_scale", blob(m.preprocess_stats.feature_scale)}};
+    doc["k_max"] = m.k_max;
+    doc["layer1"] = grid_json(m.layer1);
+    doc["layer2"] = grid_json(m.layer2);
+    doc["labeller"] = {{"classes", m.labeller.classes()},
+                       {"dim", m.labeller.dim()},
+                       {"learning_rate", m.labeller.params().learning_rate},
+                       {"epochs", m.labeller.params().epochs},
+                       {"weights", blob(m.labeller.weights())}};
+    doc["info"] = {{"dataset", info.dataset},       {"subset", info.subset},
+                   {"protocol", info.protocol},     {"split_file", info.split_file},
+                   {"split_seed", info.split_seed}, {"fold", info.fold},
+                   {"test_ids", info.test_ids}};
+    const std::size_t weights = static_cast<std::size_t>(m.layer1.size()) * m.layer1.dim() +
+                                static_cast<std::size_t>(m.layer2.size()) * m.layer2.dim();
+    cbor.reserve(weights * sizeof(float) + m.labeller.weights().size() * sizeof(double) +
+                 (std::size_t{1} << 16));
+    json::to_cbor(doc, cbor);
+  }
+  std::string out;
+  out.reserve(8 + 4 + 4 + 8 + cbor.size() + 8);
+  out.append(kMagic, 8);
   put_u32(out, kModelFormatVersion);
   put_u32(out, 0);
   put_u64(out, cbor.size());

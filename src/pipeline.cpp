@@ -128,6 +128,11 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
   std::vector<float> all;
   std::vector<std::pair<std::size_t, std::size_t>> blocks;
   std::vector<std::size_t> block_of(training.size(), SIZE_MAX);
+  // Reserved once: the ego step can only drop frames, and growing by doubling would hold up to
+  // twice the training features at the peak.
+  std::size_t frame_total = 0;
+  for (const auto& t : training) frame_total += static_cast<std::size_t>(t.frames->rows());
+  all.reserve(frame_total * static_cast<std::size_t>(dim));
   for (std::size_t i = 0; i < training.size(); ++i) {
     const Frames feats = pre.transform(*training[i].frames).features;
     if (feats.rows() == 0) continue;  // nothing survived the ego step: not a training input
@@ -167,6 +172,7 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
     patterns.insert(patterns.end(), v.begin(), v.end());
   }
   report.ordered_vector_seconds = since(t0);
+  std::vector<float>().swap(all);  // the frames' features are not needed past layer 1
 
   // 4. Layer 2 over the pattern vectors.
   const TrainingSet set2 = rows_as_blocks(patterns.data(), winners.size(), ov.dim());
@@ -181,7 +187,7 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
   LabellerParams lp = params.labeller;
   lp.seed = derive_seed(params.seed, 13);
   m.labeller = Labeller(lp);
-  m.labeller.fit(activity, n2, labels, static_cast<int>(m.class_labels.size()));
+  m.labeller.fit(std::move(activity), n2, labels, static_cast<int>(m.class_labels.size()));
   report.labeller_accuracy = m.labeller.epoch_accuracy();
   report.labeller_seconds = since(t0);
   if (report_out) *report_out = std::move(report);

@@ -131,22 +131,42 @@ EgoDiagnostics ego_diagnostics(const std::vector<const Frames*>& sequences, cons
   return d;
 }
 
-std::vector<double> mean_bone_lengths(const std::vector<const Frames*>& sequences,
-                                      const Topology& t) {
-  const BoneTree tree = bone_tree(t);
-  std::vector<double> sum(t.joint_count(), 0.0);
-  std::size_t count = 0;
-  for (const Frames* f : sequences) {
-    require_skeleton(*f, t, "bone lengths");
-    for (Eigen::Index r = 0; r < f->rows(); ++r) {
-      for (int j = 0; j < t.joint_count(); ++j)
-        if (tree.parent[j] >= 0) sum[j] += (joint(*f, r, j) - joint(*f, r, tree.parent[j])).norm();
-      ++count;
+namespace {
+
+// Sums of every bone's length over frames, one sequence at a time, so that a caller need not
+// hold every transformed sequence at once. The sums run in the order the frames are added.
+class BoneLengthSums {
+ public:
+  explicit BoneLengthSums(const Topology& t) : t_(t), tree_(bone_tree(t)), sum_(t.joint_count()) {}
+  void add(const Frames& f) {
+    require_skeleton(f, t_, "bone lengths");
+    for (Eigen::Index r = 0; r < f.rows(); ++r) {
+      for (int j = 0; j < t_.joint_count(); ++j)
+        if (tree_.parent[j] >= 0) sum_[j] += (joint(f, r, j) - joint(f, r, tree_.parent[j])).norm();
+      ++count_;
     }
   }
-  if (count == 0) throw std::invalid_argument("bone lengths: no frames to learn from");
-  for (double& s : sum) s /= static_cast<double>(count);
-  return sum;
+  std::vector<double> means() const {
+    if (count_ == 0) throw std::invalid_argument("bone lengths: no frames to learn from");
+    std::vector<double> out = sum_;
+    for (double& s : out) s /= static_cast<double>(count_);
+    return out;
+  }
+
+ private:
+  const Topology& t_;
+  BoneTree tree_;
+  std::vector<double> sum_;
+  std::size_t count_ = 0;
+};
+
+}  // namespace
+
+std::vector<double> mean_bone_lengths(const std::vector<const Frames*>& sequences,
+                                      const Topology& t) {
+  BoneLengthSums sums(t);
+  for (const Frames* f : sequences) sums.add(*f);
+  return sums.means();
 }
 
 Frames scale_links(const Frames& frames, const Topology& t, const std::vector<double>& lengths) {
@@ -317,14 +337,11 @@ void Preprocessor::fit(const std::vector<const Frames*>& training) {
   if (params_.scale) {
     // Lengths are measured after the ego step only so that the same frames are used as in
     // transform; rotation does not change lengths.
-    std::vector<Frames> ego_frames;
-    std::vector<const Frames*> views;
-    ego_frames.reserve(training.size());
+    // One sequence at a time: the transformed copies are never all held at once.
+    BoneLengthSums sums(topology_);
     for (const Frames* f : training)
-      ego_frames.push_back(params_.ego ? to_ego_frame(*f, topology_, params_.ego_params).frames
-                                       : *f);
-    for (const auto& f : ego_frames) views.push_back(&f);
-    stats_.bone_lengths = mean_bone_lengths(views, topology_);
+      sums.add(params_.ego ? to_ego_frame(*f, topology_, params_.ego_params).frames : *f);
+    stats_.bone_lengths = sums.means();
   }
   if (params_.standardise) {
     const int d = feature_count();

@@ -67,7 +67,7 @@ Dataset DatasetOptions::load() const {
   std::vector<std::string> cvpr12;
   if (subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(dataset, root));
   try {
-    return select_subset(d, subset, cvpr12);
+    return select_subset(std::move(d), subset, cvpr12);
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   }

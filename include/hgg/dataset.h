@@ -56,7 +56,8 @@ void mark_converted_to_metres(Dataset& dataset);
 // Ensures: a dataset holding only the sequences of the subset, and only the drops that concern
 // them (or sequences of the subset's classes that loading skipped).
 // Throws std::invalid_argument for an unknown name or an id out of range.
-Dataset select_subset(const Dataset& dataset, const std::string& spec,
+// Pass an rvalue to move the kept sequences instead of copying them.
+Dataset select_subset(Dataset dataset, const std::string& spec,
                       const std::vector<std::string>& cvpr12_names = {});
 
 // The action ids (1-based) of a named or explicit subset of a dataset with `class_count` classes.
