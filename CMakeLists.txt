@@ -57,13 +57,17 @@ add_library(hgg
   src/eval.cpp
   src/config.cpp
   src/model_io.cpp
+  src/baselines.cpp
+  src/experiment.cpp
+  src/report.cpp
 )
 target_include_directories(hgg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 
 # The CLI is a library too, so tests can run every subcommand in-process.
 add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp tools/cli_preprocess.cpp
-  tools/cli_split.cpp tools/cli_train.cpp tools/cli_eval.cpp tools/cli_predict.cpp)
+  tools/cli_split.cpp tools/cli_train.cpp tools/cli_eval.cpp tools/cli_predict.cpp
+  tools/cli_experiment.cpp)
 target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)
 target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

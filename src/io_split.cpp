@@ -10,7 +10,11 @@ using nlohmann::json;
 
 void write_split(const Split& split, const std::filesystem::path& file) {
   json folds = json::array();
-  for (const auto& f : split.folds) folds.push_back({{"train", f.train}, {"test", f.test}});
+  for (const auto& f : split.folds) {
+    json fold{{"train", f.train}, {"test", f.test}};
+    if (!f.validation.empty()) fold["validation"] = f.validation;
+    folds.push_back(std::move(fold));
+  }
   json doc{{"format", "hgg-split"},
            {"version", 1},
            {"dataset", split.dataset},
@@ -39,7 +43,10 @@ Split read_split(const std::filesystem::path& file) {
     s.seed = doc.at("seed").get<std::uint64_t>();
     for (const auto& f : doc.at("folds"))
       s.folds.push_back({f.at("train").get<std::vector<std::string>>(),
-                         f.at("test").get<std::vector<std::string>>()});
+                         f.at("test").get<std::vector<std::string>>(),
+                         f.contains("validation")
+                             ? f.at("validation").get<std::vector<std::string>>()
+                             : std::vector<std::string>{}});
     if (s.folds.empty()) throw DataError(name, 0, "the split has no folds");
     for (std::size_t i = 0; i < s.folds.size(); ++i)
       if (s.folds[i].train.empty())

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 
 #include "hgg/config.h"
 #include "hgg/eval.h"
@@ -287,6 +288,34 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
   for (const auto* s : select(d, cs.folds[0].test)) EXPECT_EQ(s->subject % 2, 0);
   EXPECT_EQ(make_split(d, "all", "loso", 0).folds.size(), 4u);
   EXPECT_THROW(make_split(d, "all", "kfold", 0), std::invalid_argument);
+  // rand25-cv10: the same test set as rand25, and ten disjoint validation parts covering the rest.
+  const Split cv = make_split(d, "all", "rand25-cv10", 3);
+  ASSERT_EQ(cv.folds.size(), 10u);
+  std::vector<std::string> validated;
+  for (const auto& f : cv.folds) {
+    EXPECT_EQ(f.test, r.folds[0].test);
+    EXPECT_EQ(f.validation.size(), 3u);
+    EXPECT_EQ(f.train.size(), 27u);
+    for (const auto& id : f.validation) {
+      EXPECT_EQ(std::count(f.train.begin(), f.train.end(), id), 0);
+      validated.push_back(id);
+    }
+  }
+  std::sort(validated.begin(), validated.end());
+  EXPECT_EQ(validated, r.folds[0].train);
+  // cs-all over 4 subjects: C(4,2) = 6 folds, each training on two subjects.
+  const Split all = make_split(d, "all", "cs-all", 0);
+  ASSERT_EQ(all.folds.size(), 6u);
+  std::set<std::set<int>> seen;
+  for (const auto& f : all.folds) {
+    std::set<int> subjects;
+    for (const auto* q : select(d, f.train)) subjects.insert(q->subject);
+    for (const auto* q : select(d, f.test)) EXPECT_EQ(subjects.count(q->subject), 0u);
+    EXPECT_EQ(subjects.size(), 2u);
+    seen.insert(subjects);
+  }
+  EXPECT_EQ(seen.size(), 6u);
+  EXPECT_EQ(*seen.begin(), (std::set<int>{1, 2}));
   const Scores sc = score({0, 0, 1, 1}, {0, 1, 1, 1}, {0, 1});
   EXPECT_DOUBLE_EQ(sc.accuracy(), 0.75);
   EXPECT_EQ(sc.per_class_accuracy(), (std::vector<double>{0.5, 1.0}));

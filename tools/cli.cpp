@@ -88,7 +88,7 @@ bool err_is_terminal() { return g_err_is_terminal; }
 void SplitOptions::add_to(CLI::App& app, bool with_protocol) {
   app.add_option("--split", file, "Split file written by `hgg split` (sequence ids per fold)");
   if (with_protocol) {
-    app.add_option("--protocol", protocol, "Make the split here: rand25 | cs | loso")
+    app.add_option("--protocol", protocol, "Make the split here: rand25 | rand25-cv10 | cs | cs-all | loso (PROTOCOLS.md)")
         ->check(CLI::IsMember(protocol_names()));
     app.add_option("--seed", seed, "Seed of the split (and, for train, of the model)")
         ->capture_default_str();
@@ -157,6 +157,8 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
   add_train(app, out, err);
   add_predict(app, out, err);
   add_eval(app, out, err);
+  add_experiment(app, out, err);
+  add_report(app, out, err);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

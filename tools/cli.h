@@ -75,5 +75,7 @@ void add_split(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_train(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_predict(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_eval(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_report(CLI::App& app, std::ostream& out, std::ostream& err);
 
 }  // namespace hgg::cli

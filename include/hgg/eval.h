@@ -12,6 +12,9 @@ namespace hgg {
 
 struct Fold {
   std::vector<std::string> train, test;  // sequence ids
+  // rand25-cv10 only: the held-out tenth of the non-test sequences that selects among the
+  // fold models (never used for training or for the reported score).
+  std::vector<std::string> validation;
 };
 
 // A split: everything needed to repeat a run's data selection exactly.
@@ -22,7 +25,11 @@ struct Split {
 };
 
 // rand25: class-stratified, round(25%) of each class's sequences for test (seeded).
+// rand25-cv10: the rand25 test set in every fold, and the other 75% dealt class by class into
+// ten parts; fold i validates on part i and trains on the other nine.
 // cs: subjects 1,3,5,7,9 train, 2,4,6,8,10 test. loso: one fold per subject.
+// cs-all: one fold per way of choosing half of the subjects (rounded down) for training,
+// C(10,5) = 252 on the three datasets, in lexicographic order of the training subjects.
 // Requires: a dataset with sequences. Throws std::invalid_argument for an unknown protocol.
 Split make_split(const Dataset& dataset, const std::string& subset, const std::string& protocol,
                  std::uint64_t seed);

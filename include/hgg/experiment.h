@@ -1,0 +1,82 @@
+// Experiments (the `hgg experiment` harness): a file names datasets, subsets, protocols, seeds,
+// methods and parameters; every (condition, run, method) is one job, run serially or in
+// parallel with the same results, each writing one result file so that an interrupted run can
+// be resumed. The report (report.h) is built from those files alone.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace hgg {
+
+// Methods an experiment can run: the hierarchical model with growing grids or SOMs, and the
+// baselines (baselines.h).
+std::vector<std::string> experiment_method_names();  // gg, som, dtw-1nn, linear
+
+// One dataset/subset/protocol, optionally with parameter overrides (an ablation variant).
+struct ExperimentCondition {
+  std::string label;    // unique within the experiment, used in file names and tables
+  std::string dataset;  // msr, msr-screen, utkinect, florence
+  std::string subset = "all";
+  std::string labels;             // UTKinect label file ("" = default)
+  std::string protocol;           // rand25, rand25-cv10, cs, cs-all, loso
+  int max_folds = 0;              // cs-all / loso: a seeded choice of this many folds (0: all)
+  std::vector<std::string> sets;  // section.key=value for every method (preprocess.* etc.)
+};
+
+struct ExperimentSpec {
+  std::string name, description;
+  std::vector<std::string> methods;
+  int seeds = 10;  // runs of rand25 / rand25-cv10 (seeds 0 .. seeds-1)
+  std::vector<ExperimentCondition> conditions;
+  // Overrides by method ("gg", "som"; "all" for both), after the paper's parameters.
+  std::map<std::string, std::vector<std::string>> method_sets;
+  nlohmann::json reference;  // published numbers to show beside ours (free-form, by condition)
+  nlohmann::json source;     // the file's JSON, kept in the results for --resume checks
+};
+
+// Parses and validates an experiment file's JSON. Throws std::invalid_argument naming `source`
+// and the offending key.
+ExperimentSpec parse_experiment(const nlohmann::json& doc, const std::string& source);
+ExperimentSpec read_experiment(const std::filesystem::path& file);
+
+// One unit of work.
+struct ExperimentJob {
+  int condition = 0;  // index into spec.conditions
+  int run = 0;        // seed (rand25*) or fold (cs, cs-all, loso)
+  std::string method;
+  std::uint64_t split_seed = 0;
+  int fold = -1;         // fold of the split (-1: rand25-cv10, which uses all ten)
+  bool figures = false;  // the condition's first run keeps what the report's figures need
+};
+
+struct ExperimentOptions {
+  std::filesystem::path data_root;
+  std::filesystem::path output;
+  int jobs = 1;         // jobs in parallel; each job then trains on one thread
+  int seeds = 0;        // > 0 overrides spec.seeds
+  bool force = false;   // start afresh in an existing results directory
+  bool resume = false;  // keep finished jobs of an earlier run of the same experiment
+  std::function<void(const std::string&)> log;  // one line per finished job (may be empty)
+};
+
+struct ExperimentSummary {
+  int jobs = 0, skipped = 0;  // skipped: finished by an earlier run (--resume)
+  double seconds = 0;
+};
+
+// The jobs of an experiment, in a fixed order. Needs the datasets for fold counts.
+std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
+                                           const std::filesystem::path& data_root);
+
+// Runs every job not already finished, then writes the report (report.h). Requires: the output
+// directory does not exist, is empty, or force/resume is set (resume also requires that it
+// holds the same experiment). Throws std::invalid_argument for those, and rethrows the first
+// job's failure after the other jobs finish (their results stay for --resume).
+ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOptions& options);
+
+}  // namespace hgg

@@ -1,0 +1,27 @@
+// The report of an experiment, built from its results directory alone (runs/*/*.json written by
+// run_experiment): metrics.json, the paper's Tables 3 and 4 as Markdown and CSV, confusion
+// matrices (CSV and SVG), figures (SVG) and one self-contained report.html.
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace hgg {
+
+// Reads every run of the experiment in `dir` and aggregates them: per condition and method the
+// mean and standard deviation (n - 1) over runs of test and train accuracy, per-class accuracy,
+// the summed confusion matrix, epochs, seconds, and the relative time RT = t / (t_gg + t_som)
+// as in the paper's Table 4. Throws std::invalid_argument if `dir` holds no runs.
+nlohmann::json aggregate_results(const std::filesystem::path& dir);
+
+// Writes metrics.json, table3.{md,csv}, table4.{md,csv}, confusion/, figures/ and report.html
+// into `dir` (each file atomically). Returns the aggregate.
+nlohmann::json write_report(const std::filesystem::path& dir);
+
+// docs/RESULTS.md: every experiment's Table 4 beside its references, the protocols, and the wall
+// time of each experiment, from the metrics of the given results directories.
+std::string results_markdown(const std::vector<std::filesystem::path>& dirs);
+
+}  // namespace hgg

@@ -1,0 +1,653 @@
+#include "hgg/experiment.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <set>
+#include <stdexcept>
+#include <thread>
+
+#include "hgg/baselines.h"
+#include "hgg/config.h"
+#include "hgg/dataset.h"
+#include "hgg/eval.h"
+#include "hgg/io.h"
+#include "hgg/model_io.h"
+#include "hgg/ordered_vector.h"
+#include "hgg/pipeline.h"
+#include "hgg/random.h"
+#include "hgg/report.h"
+
+namespace hgg {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::vector<std::string> experiment_method_names() { return {"gg", "som", "dtw-1nn", "linear"}; }
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+[[noreturn]] void bad_spec(const std::string& source, const std::string& what) {
+  throw std::invalid_argument(fmt::format("experiment {}: {}", source, what));
+}
+
+std::vector<std::string> string_list(const json& j, const std::string& source,
+                                     const std::string& key) {
+  if (!j.is_array()) bad_spec(source, fmt::format("'{}' must be a list of strings", key));
+  std::vector<std::string> out;
+  for (const auto& v : j) {
+    if (!v.is_string()) bad_spec(source, fmt::format("'{}' must be a list of strings", key));
+    out.push_back(v.get<std::string>());
+  }
+  return out;
+}
+
+void check_keys(const json& j, const std::set<std::string>& known, const std::string& source,
+                const std::string& where) {
+  for (const auto& [key, value] : j.items())
+    if (!known.count(key)) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      bad_spec(source, fmt::format("unknown key '{}'{} (known: {})", key, where, list));
+    }
+}
+
+bool has_validation(const std::string& protocol) { return protocol == "rand25-cv10"; }
+bool is_seeded(const std::string& protocol) {
+  return protocol == "rand25" || protocol == "rand25-cv10";
+}
+
+Dataset load_condition_data(const ExperimentCondition& c, const fs::path& root) {
+  Dataset d = load_dataset(c.dataset, root, c.labels);
+  if (c.subset.empty() || c.subset == "all") return d;
+  std::vector<std::string> cvpr12;
+  if (c.subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(c.dataset, root));
+  return select_subset(std::move(d), c.subset, cvpr12);
+}
+
+// The folds of a fold-based protocol that an experiment runs: all, or a seeded choice.
+std::vector<int> chosen_folds(const ExperimentCondition& c, int fold_count) {
+  std::vector<int> folds(static_cast<std::size_t>(fold_count));
+  for (int i = 0; i < fold_count; ++i) folds[static_cast<std::size_t>(i)] = i;
+  if (c.max_folds > 0 && c.max_folds < fold_count) {
+    Random rng(derive_seed(0, 200));
+    rng.shuffle(folds);
+    folds.resize(static_cast<std::size_t>(c.max_folds));
+    std::sort(folds.begin(), folds.end());
+  }
+  return folds;
+}
+
+std::string run_stem(const ExperimentJob& job) {
+  return fmt::format("{}-run{:03d}", job.method, job.run);
+}
+
+// Scores where a sequence may get no prediction (nothing survived preprocessing): it counts as
+// wrong and is left out of the confusion matrix, which `unpredicted` records.
+json score_json(const std::vector<int>& truth, const std::vector<int>& predicted,
+                const std::vector<int>& labels) {
+  std::map<int, std::size_t> index;
+  for (std::size_t i = 0; i < labels.size(); ++i) index[labels[i]] = i;
+  std::vector<std::vector<long>> confusion(labels.size(), std::vector<long>(labels.size(), 0));
+  long correct = 0, unpredicted = 0;
+  std::vector<long> per_total(labels.size(), 0), per_correct(labels.size(), 0);
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    const std::size_t t = index.at(truth[i]);
+    ++per_total[t];
+    auto p = index.find(predicted[i]);
+    if (p == index.end()) {
+      ++unpredicted;
+      continue;
+    }
+    ++confusion[t][p->second];
+    if (predicted[i] == truth[i]) ++correct, ++per_correct[t];
+  }
+  json per_class = json::array();
+  for (std::size_t i = 0; i < labels.size(); ++i)
+    per_class.push_back(
+        per_total[i] ? json(static_cast<double>(per_correct[i]) / static_cast<double>(per_total[i]))
+                     : json(nullptr));
+  const auto total = static_cast<long>(truth.size());
+  return {{"accuracy", total ? static_cast<double>(correct) / static_cast<double>(total) : 0.0},
+          {"correct", correct},
+          {"total", total},
+          {"unpredicted", unpredicted},
+          {"per_class", per_class},
+          {"per_class_count", per_total},
+          {"confusion", confusion}};
+}
+
+PipelineParams method_params(const ExperimentSpec& spec, const ExperimentCondition& c,
+                             const std::string& method, std::uint64_t seed, int threads) {
+  const Architecture arch = method == "som" ? Architecture::som : Architecture::gg;
+  PipelineParams p = paper_params(c.dataset, c.subset, arch);
+  p.seed = seed;
+  auto apply = [&](const std::vector<std::string>& sets) {
+    for (const auto& s : sets) p = apply_override(p, s);
+  };
+  if (auto it = spec.method_sets.find("all"); it != spec.method_sets.end()) apply(it->second);
+  if (auto it = spec.method_sets.find(method); it != spec.method_sets.end()) apply(it->second);
+  apply(c.sets);
+  p.layer1_gg.threads = p.layer2_gg.threads = threads;
+  p.layer1_som.threads = p.layer2_som.threads = threads;
+  p.labeller.threads = threads;
+  validate(p);
+  return p;
+}
+
+// Mean distance of each neuron's weights to its grid neighbours' (the U-matrix), row-major.
+std::vector<double> u_matrix(const NeuronGrid& g) {
+  std::vector<double> u(static_cast<std::size_t>(g.size()), 0.0);
+  for (int i = 0; i < g.size(); ++i) {
+    const int r = i / g.cols(), c = i % g.cols();
+    double sum = 0;
+    int n = 0;
+    for (const auto& [dr, dc] : {std::pair{-1, 0}, {1, 0}, {0, -1}, {0, 1}}) {
+      const int rr = r + dr, cc = c + dc;
+      if (rr < 0 || cc < 0 || rr >= g.rows() || cc >= g.cols()) continue;
+      sum += std::sqrt(static_cast<double>(g.distance_sq_between(i, rr * g.cols() + cc)));
+      ++n;
+    }
+    u[static_cast<std::size_t>(i)] = n ? sum / n : 0.0;
+  }
+  return u;
+}
+
+json grid_figure(const NeuronGrid& g, const std::vector<long>& hits) {
+  return {{"rows", g.rows()}, {"cols", g.cols()}, {"u_matrix", u_matrix(g)}, {"hits", hits}};
+}
+
+json insertions_figure(const std::vector<InsertionEvent>& events) {
+  json steps = json::array(), lc = json::array();
+  for (const auto& e : events) {
+    steps.push_back(e.step);
+    lc.push_back(e.max_local_counter);
+  }
+  return {{"step", steps}, {"max_local_counter", lc}};
+}
+
+// What the report draws for one run of the hierarchical model: both maps' U-matrix and hits,
+// layer 2's class map from training and from test patterns, one class's patterns, and the
+// growth of both layers.
+json model_figures(const Model& m, const std::vector<const Sequence*>& train,
+                   const std::vector<const Sequence*>& test, const TrainingReport& report) {
+  std::vector<long> hits1(static_cast<std::size_t>(m.layer1.size()), 0);
+  std::vector<long> hits2(static_cast<std::size_t>(m.layer2.size()), 0);
+  const int n2 = m.layer2.size();
+  // Votes per layer-2 neuron and class, from training and from test patterns.
+  std::vector<std::map<int, int>> votes_train(static_cast<std::size_t>(n2)),
+      votes_test(static_cast<std::size_t>(n2));
+  const int pattern_class = m.class_labels.empty() ? -1 : m.class_labels.front();
+  json patterns_train = json::array(), patterns_test = json::array();
+  auto visit = [&](const std::vector<const Sequence*>& seqs, bool is_train) {
+    for (const Sequence* s : seqs) {
+      std::vector<Activation> w;
+      try {
+        w = m.layer1_winners(s->frames);
+      } catch (const std::invalid_argument&) {
+        continue;
+      }
+      if (w.empty()) continue;
+      if (is_train)
+        for (const auto& [r, c] : w) ++hits1[static_cast<std::size_t>(r * m.layer1.cols() + c)];
+      const std::vector<float> pattern = OrderedVector(m.k_max).transform(w);
+      const int win = m.layer2.winner(pattern.data()).index;
+      if (is_train) ++hits2[static_cast<std::size_t>(win)];
+      ++(is_train ? votes_train : votes_test)[static_cast<std::size_t>(win)][s->label];
+      auto& list = is_train ? patterns_train : patterns_test;
+      if (s->label == pattern_class && list.size() < 8) list.push_back(pattern);
+    }
+  };
+  visit(train, true);
+  visit(test, false);
+  auto majority = [](const std::vector<std::map<int, int>>& votes) {
+    std::vector<int> out;
+    for (const auto& v : votes) {
+      int best = -1, count = 0;
+      for (const auto& [label, n] : v)
+        if (n > count) best = label, count = n;
+      out.push_back(best);
+    }
+    return out;
+  };
+  return {
+      {"layer1", grid_figure(m.layer1, hits1)},
+      {"layer2", grid_figure(m.layer2, hits2)},
+      {"cluster_map", {{"train", majority(votes_train)}, {"test", majority(votes_test)}}},
+      {"patterns", {{"label", pattern_class}, {"train", patterns_train}, {"test", patterns_test}}},
+      {"growth",
+       {{"layer1", insertions_figure(report.layer1.insertions)},
+        {"layer2", insertions_figure(report.layer2.insertions)}}}};
+}
+
+// Everything a job needs that is the same for every job of a condition.
+struct ConditionData {
+  Dataset dataset;
+  Split split;
+  std::vector<int> folds;  // the folds this experiment runs (fold-based protocols)
+  std::vector<int> labels;
+};
+
+std::vector<int> predict_model(const Model& m, const std::vector<const Sequence*>& seqs) {
+  std::vector<int> out;
+  for (const Sequence* s : seqs) {
+    try {
+      out.push_back(m.predict(s->frames).label);
+    } catch (const std::invalid_argument&) {
+      out.push_back(-1);
+    }
+  }
+  return out;
+}
+
+std::vector<int> truth_of(const std::vector<const Sequence*>& seqs) {
+  std::vector<int> out;
+  for (const Sequence* s : seqs) out.push_back(s->label);
+  return out;
+}
+
+std::vector<LabelledFrames> labelled(const std::vector<const Sequence*>& seqs) {
+  std::vector<LabelledFrames> out;
+  for (const Sequence* s : seqs) out.push_back({&s->frames, s->label});
+  return out;
+}
+
+json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
+                   const ConditionData& data, const ExperimentJob& job, int threads,
+                   const fs::path& model_file) {
+  const PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+  std::vector<int> fold_indices;
+  if (job.fold >= 0)
+    fold_indices.push_back(job.fold);
+  else
+    for (int i = 0; i < static_cast<int>(data.split.folds.size()); ++i) fold_indices.push_back(i);
+  json result;
+  json validation = json::array();
+  double seconds = 0, best_validation = -1;
+  int best_fold = -1;
+  Model best;
+  TrainingReport best_report;
+  double best_fit_seconds = 0;
+  for (int f : fold_indices) {
+    const Fold& fold = data.split.folds[static_cast<std::size_t>(f)];
+    const auto train = select(data.dataset, fold.train);
+    const auto t0 = Clock::now();
+    TrainingReport report;
+    Model m = fit_model(params, data.dataset.topology, labelled(train), data.dataset.class_names,
+                        {}, &report);
+    const double fit_seconds = since(t0);
+    seconds += fit_seconds;
+    double v = 0;
+    if (!fold.validation.empty()) {
+      const auto val = select(data.dataset, fold.validation);
+      const json vs = score_json(truth_of(val), predict_model(m, val), data.labels);
+      v = vs.at("accuracy").get<double>();
+      validation.push_back(v);
+    }
+    if (best_fold < 0 || v > best_validation) {  // ties: the earliest fold
+      best_validation = v;
+      best_fold = f;
+      best = std::move(m);
+      best_report = std::move(report);
+      best_fit_seconds = fit_seconds;
+    }
+  }
+  const Fold& fold = data.split.folds[static_cast<std::size_t>(best_fold)];
+  const auto train = select(data.dataset, fold.train);
+  const auto test = select(data.dataset, fold.test);
+  result["test"] = score_json(truth_of(test), predict_model(best, test), data.labels);
+  result["train"] = score_json(truth_of(train), predict_model(best, train), data.labels);
+  if (!validation.empty())
+    result["validation"] = {{"accuracy", validation}, {"selected_fold", best_fold}};
+  const bool gg = params.architecture == Architecture::gg;
+  result["epochs"] = {{"layer1", gg ? params.layer1_gg.epochs : params.layer1_som.epochs},
+                      {"layer2", gg ? params.layer2_gg.epochs : params.layer2_som.epochs},
+                      {"layer1_growth", best_report.layer1.growth_epochs},
+                      {"layer2_growth", best_report.layer2.growth_epochs}};
+  result["seconds"] = {{"total", seconds},
+                       {"fit", best_fit_seconds},
+                       {"layer1", best_report.layer1.seconds},
+                       {"layer2", best_report.layer2.seconds},
+                       {"preprocess", best_report.preprocess_seconds},
+                       {"labeller", best_report.labeller_seconds}};
+  result["maps"] = {{"layer1", {best.layer1.rows(), best.layer1.cols()}},
+                    {"layer2", {best.layer2.rows(), best.layer2.cols()}},
+                    {"k_max", best.k_max}};
+  if (job.figures) result["figures"] = model_figures(best, train, test, best_report);
+  ModelInfo info;
+  info.dataset = c.dataset;
+  info.subset = c.subset;
+  info.protocol = c.protocol;
+  info.split_seed = job.split_seed;
+  info.fold = best_fold;
+  info.test_ids = fold.test;
+  fs::create_directories(model_file.parent_path());
+  save_model(best, model_file, info);
+  return result;
+}
+
+json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
+                      const ConditionData& data, const ExperimentJob& job) {
+  // The same preprocessing as the model's for this condition, fitted on the training side.
+  const PipelineParams params = method_params(spec, c, "gg", job.split_seed, 1);
+  // Under rand25-cv10 a baseline has nothing to select, so it trains on all non-test sequences.
+  const Fold& first = data.split.folds[static_cast<std::size_t>(std::max(job.fold, 0))];
+  std::vector<std::string> train_ids = first.train;
+  if (job.fold < 0)
+    train_ids.insert(train_ids.end(), first.validation.begin(), first.validation.end());
+  std::sort(train_ids.begin(), train_ids.end());
+  const auto train = select(data.dataset, train_ids);
+  const auto test = select(data.dataset, first.test);
+  const auto t0 = Clock::now();
+  Preprocessor pre(data.dataset.topology, params.preprocess);
+  std::vector<const Frames*> frames;
+  for (const Sequence* s : train) frames.push_back(&s->frames);
+  pre.fit(frames);
+  auto features = [&](const std::vector<const Sequence*>& seqs) {
+    std::vector<Frames> out;
+    for (const Sequence* s : seqs) out.push_back(pre.transform(s->frames).features);
+    return out;
+  };
+  const std::vector<Frames> train_features = features(train), test_features = features(test);
+  std::vector<Frames> fit_x;
+  std::vector<int> fit_y;
+  for (std::size_t i = 0; i < train.size(); ++i)
+    if (train_features[i].rows() > 0) {
+      fit_x.push_back(train_features[i]);
+      fit_y.push_back(train[i]->label);
+    }
+  if (fit_x.empty())
+    throw std::invalid_argument("baseline: no training sequence survived preprocessing");
+  std::function<int(const Frames&)> predict;
+  DtwNearestNeighbour dtw;
+  LinearClassifier linear;
+  if (job.method == "dtw-1nn") {
+    dtw.fit(fit_x, fit_y);
+    predict = [&](const Frames& f) { return dtw.predict(f); };
+  } else {
+    linear.fit(fit_x, fit_y);
+    predict = [&](const Frames& f) { return linear.predict(f); };
+  }
+  const double fit_seconds = since(t0);
+  auto predictions = [&](const std::vector<Frames>& fs_) {
+    std::vector<int> out;
+    for (const auto& f : fs_) out.push_back(f.rows() > 0 ? predict(f) : -1);
+    return out;
+  };
+  json result;
+  result["test"] = score_json(truth_of(test), predictions(test_features), data.labels);
+  // 1-NN recalls every training sequence by construction; its training accuracy says nothing,
+  // and costs as much as a second test run: it is left out.
+  if (job.method == "linear")
+    result["train"] = score_json(truth_of(train), predictions(train_features), data.labels);
+  result["seconds"] = {{"total", since(t0)}, {"fit", fit_seconds}};
+  if (job.method == "linear") result["ridge"] = linear.ridge();
+  return result;
+}
+
+}  // namespace
+
+ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
+  if (!doc.is_object()) bad_spec(source, "expected a JSON object");
+  check_keys(doc, {"name", "description", "methods", "seeds", "conditions", "set", "reference"},
+             source, "");
+  ExperimentSpec s;
+  s.source = doc;
+  try {
+    s.name = doc.at("name").get<std::string>();
+    s.description = doc.value("description", "");
+    s.methods = doc.contains("methods") ? string_list(doc.at("methods"), source, "methods")
+                                        : experiment_method_names();
+    s.seeds = doc.value("seeds", 10);
+    if (doc.contains("set"))
+      for (const auto& [method, list] : doc.at("set").items())
+        s.method_sets[method] = string_list(list, source, "set." + method);
+    s.reference = doc.value("reference", json::object());
+    if (!doc.contains("conditions") || !doc.at("conditions").is_array() ||
+        doc.at("conditions").empty())
+      bad_spec(source, "'conditions' must be a non-empty list");
+    for (const auto& c : doc.at("conditions")) {
+      check_keys(c, {"label", "dataset", "subset", "labels", "protocol", "folds", "set"}, source,
+                 " in a condition");
+      ExperimentCondition x;
+      x.label = c.at("label").get<std::string>();
+      x.dataset = c.at("dataset").get<std::string>();
+      x.subset = c.value("subset", "all");
+      x.labels = c.value("labels", "");
+      x.protocol = c.at("protocol").get<std::string>();
+      x.max_folds = c.value("folds", 0);
+      if (c.contains("set")) x.sets = string_list(c.at("set"), source, "set");
+      s.conditions.push_back(std::move(x));
+    }
+  } catch (const json::exception& e) {
+    bad_spec(source, fmt::format("malformed: {}", e.what()));
+  }
+  if (s.name.empty()) bad_spec(source, "'name' is empty");
+  if (s.seeds < 1) bad_spec(source, "'seeds' must be at least 1");
+  const auto known = experiment_method_names();
+  for (const auto& m : s.methods)
+    if (std::find(known.begin(), known.end(), m) == known.end())
+      bad_spec(source, fmt::format("unknown method '{}' (known: gg, som, dtw-1nn, linear)", m));
+  for (const auto& [m, sets] : s.method_sets)
+    if (m != "all" && m != "gg" && m != "som")
+      bad_spec(source, fmt::format("'set' applies to gg, som or all, not '{}'", m));
+  std::set<std::string> labels;
+  const auto protocols = protocol_names();
+  const auto datasets = dataset_names();
+  for (const auto& c : s.conditions) {
+    if (c.label.empty() || c.label.find_first_of("/\\ ") != std::string::npos)
+      bad_spec(source,
+               fmt::format("condition label '{}' must be non-empty, without spaces or slashes",
+                           c.label));
+    if (!labels.insert(c.label).second)
+      bad_spec(source, fmt::format("condition label '{}' appears twice", c.label));
+    if (std::find(protocols.begin(), protocols.end(), c.protocol) == protocols.end())
+      bad_spec(source, fmt::format("condition '{}': unknown protocol '{}'", c.label, c.protocol));
+    if (std::find(datasets.begin(), datasets.end(), c.dataset) == datasets.end())
+      bad_spec(source, fmt::format("condition '{}': unknown dataset '{}'", c.label, c.dataset));
+    if (c.max_folds < 0)
+      bad_spec(source, fmt::format("condition '{}': folds must be >= 0", c.label));
+    // Every override must parse for every method it reaches.
+    for (const auto& m : s.methods) {
+      try {
+        (void)method_params(s, c, m == "som" ? "som" : "gg", 0, 1);
+      } catch (const std::invalid_argument& e) {
+        bad_spec(source, fmt::format("condition '{}': {}", c.label, e.what()));
+      }
+    }
+  }
+  return s;
+}
+
+ExperimentSpec read_experiment(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::invalid_argument(fmt::format("experiment {}: cannot be read", file.string()));
+  json doc = json::parse(in, nullptr, false);
+  if (doc.is_discarded())
+    throw std::invalid_argument(fmt::format("experiment {}: not valid JSON", file.string()));
+  return parse_experiment(doc, file.string());
+}
+
+namespace {
+
+ConditionData prepare_condition(const ExperimentCondition& c, const fs::path& root,
+                                std::uint64_t split_seed) {
+  ConditionData d;
+  d.dataset = load_condition_data(c, root);
+  d.split = make_split(d.dataset, c.subset, c.protocol, split_seed);
+  d.folds = chosen_folds(c, static_cast<int>(d.split.folds.size()));
+  std::set<int> labels;
+  for (const auto& s : d.dataset.sequences) labels.insert(s.label);
+  d.labels.assign(labels.begin(), labels.end());
+  return d;
+}
+
+}  // namespace
+
+std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
+                                           const fs::path& root) {
+  const int seeds = seeds_override > 0 ? seeds_override : spec.seeds;
+  std::vector<ExperimentJob> jobs;
+  for (int ci = 0; ci < static_cast<int>(spec.conditions.size()); ++ci) {
+    const auto& c = spec.conditions[static_cast<std::size_t>(ci)];
+    std::vector<std::pair<int, int>> runs;  // (run, fold)
+    if (is_seeded(c.protocol)) {
+      for (int s = 0; s < seeds; ++s) runs.emplace_back(s, has_validation(c.protocol) ? -1 : 0);
+    } else {
+      const ConditionData d = prepare_condition(c, root, 0);
+      for (int f : d.folds) runs.emplace_back(f, f);
+    }
+    for (const auto& [run, fold] : runs)
+      for (const auto& m : spec.methods)
+        jobs.push_back({ci, run, m, is_seeded(c.protocol) ? static_cast<std::uint64_t>(run) : 0,
+                        fold, run == runs.front().first});
+  }
+  return jobs;
+}
+
+ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOptions& o) {
+  const auto start = Clock::now();
+  if (o.jobs < 1) throw std::invalid_argument("experiment: jobs must be at least 1");
+  if (o.force && o.resume)
+    throw std::invalid_argument("experiment: give --force or --resume, not both");
+  const fs::path out = o.output;
+  const fs::path manifest = out / "experiment.json";
+  const bool exists = fs::exists(out);
+  if (exists && !fs::is_directory(out))
+    throw std::invalid_argument(fmt::format("{} exists and is not a directory", out.string()));
+  const bool empty = !exists || fs::is_empty(out);
+  json recorded{{"spec", spec.source}, {"seeds", o.seeds > 0 ? o.seeds : spec.seeds}};
+  if (!empty) {
+    if (o.resume) {
+      std::ifstream in(manifest);
+      json old = in ? json::parse(in, nullptr, false) : json();
+      if (old.is_discarded() || old != recorded)
+        throw std::invalid_argument(fmt::format(
+            "{} holds a different experiment (or other files): --resume continues only the same "
+            "experiment with the same seeds",
+            out.string()));
+    } else if (o.force) {
+      // Only what an experiment writes is removed; anything else stays.
+      for (const char* sub : {"runs", "models", "splits", "confusion", "figures"})
+        fs::remove_all(out / sub);
+      for (const char* file : {"experiment.json", "metrics.json", "table3.md", "table3.csv",
+                               "table4.md", "table4.csv", "report.html", "timing.json"})
+        fs::remove(out / file);
+    } else {
+      throw std::invalid_argument(fmt::format(
+          "{} is not empty: --resume to finish an interrupted run, --force to start afresh",
+          out.string()));
+    }
+  }
+  fs::create_directories(out / "runs");
+  write_file_atomically(manifest, recorded.dump(1) + "\n");
+
+  const auto jobs = plan_experiment(spec, o.seeds, o.data_root);
+  // Datasets and splits, once per (condition, split seed); jobs only read them.
+  std::map<std::pair<int, std::uint64_t>, ConditionData> prepared;
+  for (const auto& j : jobs) {
+    const auto key = std::pair{j.condition, j.split_seed};
+    if (!prepared.count(key)) {
+      const auto& c = spec.conditions[static_cast<std::size_t>(j.condition)];
+      prepared.emplace(key, prepare_condition(c, o.data_root, j.split_seed));
+      const fs::path split_file =
+          out / "splits" / c.label / fmt::format("seed{:03d}.json", j.split_seed);
+      fs::create_directories(split_file.parent_path());
+      write_split(prepared.at(key).split, split_file);
+    }
+  }
+  ExperimentSummary summary;
+  summary.jobs = static_cast<int>(jobs.size());
+  std::vector<std::size_t> todo;
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    const auto& c = spec.conditions[static_cast<std::size_t>(jobs[i].condition)];
+    const fs::path file = out / "runs" / c.label / (run_stem(jobs[i]) + ".json");
+    bool done = false;
+    if (fs::exists(file)) {
+      std::ifstream in(file);
+      done = !json::parse(in, nullptr, false).is_discarded();
+    }
+    if (done)
+      ++summary.skipped;
+    else
+      todo.push_back(i);
+  }
+  const int threads_per_job = o.jobs > 1 ? 1 : 0;
+  std::atomic<std::size_t> next{0};
+  std::mutex mutex;
+  std::string first_error;
+  int finished = 0;
+  auto worker = [&] {
+    for (std::size_t k; (k = next++) < todo.size();) {
+      const ExperimentJob& job = jobs[todo[k]];
+      const auto& c = spec.conditions[static_cast<std::size_t>(job.condition)];
+      const ConditionData& data = prepared.at({job.condition, job.split_seed});
+      const auto t0 = Clock::now();
+      try {
+        json r;
+        const fs::path model_file = out / "models" / c.label / (run_stem(job) + ".hgg");
+        if (job.method == "gg" || job.method == "som")
+          r = run_model_job(spec, c, data, job, threads_per_job, model_file);
+        else
+          r = run_baseline_job(spec, c, data, job);
+        r["condition"] = c.label;
+        r["dataset"] = c.dataset;
+        r["subset"] = c.subset;
+        r["protocol"] = c.protocol;
+        r["method"] = job.method;
+        r["run"] = job.run;
+        r["split_seed"] = job.split_seed;
+        r["fold"] = job.fold;
+        r["class_labels"] = data.labels;
+        json names = json::array();
+        for (int l : data.labels)
+          names.push_back(data.dataset.class_names[static_cast<std::size_t>(l)]);
+        r["class_names"] = names;
+        if (job.method == "gg" || job.method == "som")
+          r["model"] = (fs::path("models") / c.label / (run_stem(job) + ".hgg")).string();
+        const fs::path file = out / "runs" / c.label / (run_stem(job) + ".json");
+        fs::create_directories(file.parent_path());
+        write_file_atomically(file, r.dump() + "\n");
+        std::lock_guard<std::mutex> lock(mutex);
+        ++finished;
+        if (o.log)
+          o.log(fmt::format("[{}/{}] {} {} run {}: test {:.2f}% ({:.1f} s)",
+                            finished + summary.skipped, jobs.size(), c.label, job.method, job.run,
+                            100 * r["test"]["accuracy"].get<double>(), since(t0)));
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (first_error.empty())
+          first_error = fmt::format("{} {} run {}: {}", c.label, job.method, job.run, e.what());
+        if (o.log)
+          o.log(fmt::format("FAILED {} {} run {}: {}", c.label, job.method, job.run, e.what()));
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < o.jobs; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (!first_error.empty())
+    throw std::runtime_error(first_error + " (finished runs are kept: rerun with --resume)");
+  summary.seconds = since(start);
+  write_file_atomically(out / "timing.json", json{{"wall_seconds", summary.seconds},
+                                                  {"jobs", o.jobs},
+                                                  {"job_count", summary.jobs},
+                                                  {"skipped", summary.skipped}}
+                                                     .dump(1) +
+                                                 "\n");
+  write_report(out);
+  return summary;
+}
+
+}  // namespace hgg

@@ -1,0 +1,764 @@
+#include "hgg/report.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+#include <stdexcept>
+
+#include "hgg/io.h"
+
+namespace hgg {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+json read_json(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw std::invalid_argument(fmt::format("{}: cannot be read", file.string()));
+  json j = json::parse(in, nullptr, false);
+  if (j.is_discarded())
+    throw std::invalid_argument(fmt::format("{}: not valid JSON", file.string()));
+  return j;
+}
+
+json mean_std(const std::vector<double>& v) {
+  if (v.empty()) return nullptr;
+  double m = 0;
+  for (double x : v) m += x;
+  m /= static_cast<double>(v.size());
+  double s = 0;
+  for (double x : v) s += (x - m) * (x - m);
+  s = v.size() > 1 ? std::sqrt(s / static_cast<double>(v.size() - 1)) : 0.0;
+  return {{"mean", m}, {"std", s}, {"n", v.size()}, {"values", v}};
+}
+
+const std::vector<std::string> kMethodOrder = {"gg", "som", "dtw-1nn", "linear"};
+std::string method_title(const std::string& m) {
+  if (m == "gg") return "GG";
+  if (m == "som") return "SOM";
+  if (m == "dtw-1nn") return "DTW 1-NN";
+  if (m == "linear") return "linear";
+  return m;
+}
+
+std::string pct(const json& ms) {
+  if (ms.is_null()) return "–";
+  return fmt::format("{:.2f} ± {:.2f}", 100 * ms["mean"].get<double>(),
+                     100 * ms["std"].get<double>());
+}
+
+std::string html_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '"')
+      o += "&quot;";
+    else
+      o += c;
+  }
+  return o;
+}
+
+// --- SVG ---------------------------------------------------------------------------------------
+
+// A perceptually ordered ramp (dark blue, teal, green, yellow) for values in [0, 1].
+std::string ramp(double t) {
+  if (!std::isfinite(t)) return "#ffffff";
+  t = std::clamp(t, 0.0, 1.0);
+  static const double stops[][3] = {
+      {68, 1, 84}, {59, 82, 139}, {33, 145, 140}, {94, 201, 98}, {253, 231, 37}};
+  const double x = t * 4;
+  const int i = std::min(3, static_cast<int>(x));
+  const double f = x - i;
+  auto ch = [&](int k) {
+    return static_cast<int>(std::lround(stops[i][k] + f * (stops[i + 1][k] - stops[i][k])));
+  };
+  return fmt::format("#{:02x}{:02x}{:02x}", ch(0), ch(1), ch(2));
+}
+
+std::string category_colour(int c) {
+  static const char* palette[] = {"#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
+                                  "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
+                                  "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5",
+                                  "#c49c94", "#f7b6d2", "#c7c7c7", "#dbdb8d", "#9edae5"};
+  if (c < 0) return "#ffffff";
+  return palette[c % 20];
+}
+
+std::string svg_open(double w, double h) {
+  return fmt::format(
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{:.0f}\" height=\"{:.0f}\" viewBox=\"0 0 "
+      "{:.0f} {:.0f}\" font-family=\"sans-serif\" font-size=\"11\">\n",
+      w, h, w, h);
+}
+
+// A confusion matrix: rows true, columns predicted, shaded by row fraction, counts written in.
+std::string confusion_svg(const std::vector<std::vector<long>>& m,
+                          const std::vector<std::string>& names, const std::string& title) {
+  const int n = static_cast<int>(m.size());
+  const double cell = n > 12 ? 18 : 26, left = 130, top = 40;
+  std::string s = svg_open(left + n * cell + 20, top + n * cell + 110);
+  s += fmt::format("<text x=\"{}\" y=\"16\" font-weight=\"bold\">{}</text>\n", left,
+                   html_escape(title));
+  s += fmt::format("<text x=\"{}\" y=\"32\">predicted →</text>\n", left);
+  for (int i = 0; i < n; ++i) {
+    long row = 0;
+    for (long v : m[i]) row += v;
+    s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>\n", left - 4,
+                     top + i * cell + cell * 0.65, html_escape(names[i]));
+    for (int j = 0; j < n; ++j) {
+      const double f = row ? static_cast<double>(m[i][j]) / row : 0.0;
+      s += fmt::format(
+          "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"{}\" stroke=\"#eee\"/>",
+          left + j * cell, top + i * cell, cell, cell, row ? ramp(f) : "#ffffff");
+      if (m[i][j])
+        s += fmt::format(
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"9\" fill=\"{}\">{}</text>",
+            left + j * cell + cell / 2, top + i * cell + cell * 0.65, f > 0.6 ? "#000" : "#fff",
+            m[i][j]);
+      s += "\n";
+    }
+  }
+  for (int j = 0; j < n; ++j)
+    s += fmt::format("<text transform=\"translate({},{}) rotate(60)\">{}</text>\n",
+                     left + j * cell + cell / 3, top + n * cell + 6, html_escape(names[j]));
+  return s + "</svg>\n";
+}
+
+// A grid of values (row-major), shaded from its minimum to its maximum.
+std::string grid_svg(int rows, int cols, const std::vector<double>& v, const std::string& title) {
+  const double cell = std::max(3.0, std::min(12.0, 300.0 / std::max(rows, cols)));
+  double lo = INFINITY, hi = -INFINITY;
+  for (double x : v) lo = std::min(lo, x), hi = std::max(hi, x);
+  std::string s = svg_open(cols * cell + 20, rows * cell + 50);
+  s += fmt::format("<text x=\"10\" y=\"14\" font-weight=\"bold\">{}</text>\n", html_escape(title));
+  s += fmt::format(
+      "<text x=\"10\" y=\"{}\" font-size=\"9\">{}×{}, {:.3g} (dark) to {:.3g} (light)</text>\n",
+      rows * cell + 44, rows, cols, lo, hi);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const double x = v[static_cast<std::size_t>(r * cols + c)];
+      s += fmt::format(
+          "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\" fill=\"{}\"/>",
+          10 + c * cell, 22 + r * cell, cell, cell, ramp(hi > lo ? (x - lo) / (hi - lo) : 0.5));
+    }
+  return s + "\n</svg>\n";
+}
+
+// Which class each neuron answers (white: none), with a legend.
+std::string category_svg(int rows, int cols, const std::vector<int>& v,
+                         const std::vector<int>& labels, const std::vector<std::string>& names,
+                         const std::string& title) {
+  const double cell = std::max(3.0, std::min(12.0, 300.0 / std::max(rows, cols)));
+  std::map<int, int> index;
+  for (std::size_t i = 0; i < labels.size(); ++i) index[labels[i]] = static_cast<int>(i);
+  const double legend_x = cols * cell + 24;
+  std::string s = svg_open(legend_x + 150, std::max(rows * cell + 40, 20.0 + 13 * labels.size()));
+  s += fmt::format("<text x=\"10\" y=\"14\" font-weight=\"bold\">{}</text>\n", html_escape(title));
+  s += fmt::format(
+      "<rect x=\"10\" y=\"22\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#999\"/>",
+      cols * cell, rows * cell);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      const int label = v[static_cast<std::size_t>(r * cols + c)];
+      if (label < 0) continue;
+      s += fmt::format(
+          "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\" fill=\"{}\"/>",
+          10 + c * cell, 22 + r * cell, cell, cell, category_colour(index[label]));
+    }
+  for (std::size_t i = 0; i < labels.size(); ++i)
+    s += fmt::format(
+        "<rect x=\"{}\" y=\"{}\" width=\"9\" height=\"9\" fill=\"{}\"/><text x=\"{}\" y=\"{}\" "
+        "font-size=\"9\">{}</text>\n",
+        legend_x, 14 + 13 * i, category_colour(static_cast<int>(i)), legend_x + 13, 22 + 13 * i,
+        html_escape(names[i]));
+  return s + "\n</svg>\n";
+}
+
+struct Series {
+  std::string name, colour;
+  std::vector<double> x, y;
+  bool points = false;
+};
+
+// A line chart with axes from the data's ranges.
+std::string chart_svg(const std::vector<Series>& series, const std::string& title,
+                      const std::string& xlabel, const std::string& ylabel, bool flip_y = false) {
+  const double w = 420, h = 260, left = 56, right = 110, top = 28, bottom = 40;
+  double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+  for (const auto& s : series)
+    for (std::size_t i = 0; i < s.x.size(); ++i)
+      x0 = std::min(x0, s.x[i]), x1 = std::max(x1, s.x[i]), y0 = std::min(y0, s.y[i]),
+      y1 = std::max(y1, s.y[i]);
+  if (!std::isfinite(x0)) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  if (x1 <= x0) x1 = x0 + 1;
+  if (y1 <= y0) y1 = y0 + 1;
+  auto px = [&](double x) { return left + (x - x0) / (x1 - x0) * (w - left - right); };
+  auto py = [&](double y) {
+    const double f = (y - y0) / (y1 - y0);
+    return flip_y ? top + f * (h - top - bottom) : h - bottom - f * (h - top - bottom);
+  };
+  std::string s = svg_open(w, h);
+  s += fmt::format("<text x=\"{}\" y=\"16\" font-weight=\"bold\">{}</text>\n", left,
+                   html_escape(title));
+  s += fmt::format(
+      "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"none\" stroke=\"#999\"/>\n", left,
+      top, w - left - right, h - top - bottom);
+  s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n",
+                   (left + w - right) / 2, h - 8, html_escape(xlabel));
+  s += fmt::format(
+      "<text transform=\"translate(14,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>\n",
+      (top + h - bottom) / 2, html_escape(ylabel));
+  for (double f : {0.0, 0.5, 1.0}) {
+    s += fmt::format(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"9\">{:.4g}</text>\n",
+        px(x0 + f * (x1 - x0)), h - bottom + 12, x0 + f * (x1 - x0));
+    s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"end\" font-size=\"9\">{:.4g}</text>\n",
+                     left - 4, py(y0 + f * (y1 - y0)) + 3, y0 + f * (y1 - y0));
+  }
+  int k = 0;
+  for (const auto& ser : series) {
+    std::string pts;
+    for (std::size_t i = 0; i < ser.x.size(); ++i)
+      pts += fmt::format("{:.1f},{:.1f} ", px(ser.x[i]), py(ser.y[i]));
+    if (ser.points) {
+      for (std::size_t i = 0; i < ser.x.size(); ++i)
+        s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2\" fill=\"{}\"/>", px(ser.x[i]),
+                         py(ser.y[i]), ser.colour);
+    } else {
+      s += fmt::format(
+          "<polyline points=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.2\" "
+          "stroke-opacity=\"0.8\"/>\n",
+          pts, ser.colour);
+    }
+    if (!ser.name.empty())
+      s += fmt::format(
+          "<rect x=\"{}\" y=\"{}\" width=\"10\" height=\"3\" fill=\"{}\"/><text x=\"{}\" y=\"{}\" "
+          "font-size=\"10\">{}</text>\n",
+          w - right + 8, top + 8 + 14 * k, ser.colour, w - right + 22, top + 12 + 14 * k,
+          html_escape(ser.name)),
+          ++k;
+  }
+  return s + "</svg>\n";
+}
+
+void write_text(const fs::path& file, const std::string& text) {
+  fs::create_directories(file.parent_path());
+  write_file_atomically(file, text);
+}
+
+std::vector<std::vector<long>> add_confusion(std::vector<std::vector<long>> a, const json& b) {
+  if (a.empty()) return b.get<std::vector<std::vector<long>>>();
+  for (std::size_t i = 0; i < a.size(); ++i)
+    for (std::size_t j = 0; j < a.size(); ++j) a[i][j] += b[i][j].get<long>();
+  return a;
+}
+
+}  // namespace
+
+json aggregate_results(const fs::path& dir) {
+  const json manifest = read_json(dir / "experiment.json");
+  const json& spec = manifest.at("spec");
+  std::vector<json> runs;
+  if (fs::exists(dir / "runs"))
+    for (const auto& entry : fs::recursive_directory_iterator(dir / "runs"))
+      if (entry.is_regular_file() && entry.path().extension() == ".json")
+        runs.push_back(read_json(entry.path()));
+  if (runs.empty()) throw std::invalid_argument(fmt::format("{}: no finished runs", dir.string()));
+  std::sort(runs.begin(), runs.end(), [](const json& a, const json& b) {
+    return std::tuple(a["condition"].get<std::string>(), a["method"].get<std::string>(),
+                      a["run"].get<int>()) < std::tuple(b["condition"].get<std::string>(),
+                                                        b["method"].get<std::string>(),
+                                                        b["run"].get<int>());
+  });
+  json out{
+      {"experiment", spec.at("name")},       {"description", spec.value("description", "")},
+      {"seeds", manifest.value("seeds", 0)}, {"reference", spec.value("reference", json::object())},
+      {"conditions", json::array()},         {"runs", json::array()}};
+  if (fs::exists(dir / "timing.json")) out["timing"] = read_json(dir / "timing.json");
+  for (const auto& c : spec.at("conditions")) {
+    const std::string label = c.at("label");
+    json cond{{"label", label},
+              {"dataset", c.at("dataset")},
+              {"subset", c.value("subset", "all")},
+              {"protocol", c.at("protocol")},
+              {"set", c.value("set", json::array())},
+              {"methods", json::object()}};
+    std::map<std::string, std::vector<const json*>> by_method;
+    for (const auto& r : runs)
+      if (r["condition"] == label) by_method[r["method"].get<std::string>()].push_back(&r);
+    if (by_method.empty()) continue;
+    for (const auto& [method, rs] : by_method) {
+      const json& first = *rs.front();
+      cond["class_labels"] = first["class_labels"];
+      cond["class_names"] = first["class_names"];
+      const std::size_t k = first["class_labels"].size();
+      std::vector<double> test, train, secs, l1, l2;
+      std::vector<std::vector<double>> pc_test(k), pc_train(k);
+      std::vector<std::vector<long>> confusion;
+      for (const json* r : rs) {
+        test.push_back((*r)["test"]["accuracy"].get<double>());
+        if (r->contains("train")) train.push_back((*r)["train"]["accuracy"].get<double>());
+        secs.push_back((*r)["seconds"]["total"].get<double>());
+        if ((*r)["seconds"].contains("layer1")) {
+          l1.push_back((*r)["seconds"]["layer1"].get<double>());
+          l2.push_back((*r)["seconds"]["layer2"].get<double>());
+        }
+        for (std::size_t i = 0; i < k; ++i) {
+          const json& v = (*r)["test"]["per_class"][i];
+          if (!v.is_null()) pc_test[i].push_back(v.get<double>());
+          if (r->contains("train")) {
+            const json& u = (*r)["train"]["per_class"][i];
+            if (!u.is_null()) pc_train[i].push_back(u.get<double>());
+          }
+        }
+        confusion = add_confusion(std::move(confusion), (*r)["test"]["confusion"]);
+      }
+      json pct_test = json::array(), pct_train = json::array();
+      for (std::size_t i = 0; i < k; ++i) {
+        pct_test.push_back(mean_std(pc_test[i]));
+        pct_train.push_back(mean_std(pc_train[i]));
+      }
+      json m{{"runs", rs.size()},
+             {"test_accuracy", mean_std(test)},
+             {"train_accuracy", mean_std(train)},
+             {"per_class_test", pct_test},
+             {"per_class_train", pct_train},
+             {"confusion", confusion},
+             {"seconds", mean_std(secs)},
+             {"layer1_seconds", mean_std(l1)},
+             {"layer2_seconds", mean_std(l2)}};
+      if (first.contains("epochs")) m["epochs"] = first["epochs"];
+      cond["methods"][method] = m;
+    }
+    // The paper's relative time: each architecture's share of GG + SOM training time.
+    auto& ms = cond["methods"];
+    if (ms.contains("gg") && ms.contains("som")) {
+      const double g = ms["gg"]["seconds"]["mean"], s = ms["som"]["seconds"]["mean"];
+      ms["gg"]["relative_time"] = g / (g + s);
+      ms["som"]["relative_time"] = s / (g + s);
+    }
+    out["conditions"].push_back(cond);
+  }
+  for (const auto& r : runs) {
+    json brief{{"condition", r["condition"]},
+               {"method", r["method"]},
+               {"run", r["run"]},
+               {"split_seed", r["split_seed"]},
+               {"fold", r["fold"]},
+               {"test_accuracy", r["test"]["accuracy"]},
+               {"seconds", r["seconds"]}};
+    if (r.contains("train")) brief["train_accuracy"] = r["train"]["accuracy"];
+    if (r.contains("validation")) brief["validation"] = r["validation"];
+    if (r.contains("epochs")) brief["epochs"] = r["epochs"];
+    out["runs"].push_back(brief);
+  }
+  return out;
+}
+
+namespace {
+
+std::vector<std::string> methods_present(const json& cond) {
+  std::vector<std::string> out;
+  for (const auto& m : kMethodOrder)
+    if (cond["methods"].contains(m)) out.push_back(m);
+  return out;
+}
+
+std::string table4_md(const json& agg) {
+  std::string s =
+      "| condition | protocol | runs | method | test accuracy % | train accuracy % | epochs (layer "
+      "1 / 2) | "
+      "training s (mean) | RT |\n|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& c : agg["conditions"])
+    for (const auto& m : methods_present(c)) {
+      const json& x = c["methods"][m];
+      const std::string epochs = x.contains("epochs")
+                                     ? fmt::format("{} / {}", x["epochs"]["layer1"].get<int>(),
+                                                   x["epochs"]["layer2"].get<int>())
+                                     : "–";
+      const std::string rt = x.contains("relative_time")
+                                 ? fmt::format("{:.2f}", x["relative_time"].get<double>())
+                                 : "–";
+      s += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {:.2f} | {} |\n",
+                       c["label"].get<std::string>(), c["protocol"].get<std::string>(),
+                       x["runs"].get<int>(), method_title(m), pct(x["test_accuracy"]),
+                       pct(x["train_accuracy"]), epochs, x["seconds"]["mean"].get<double>(), rt);
+    }
+  return s;
+}
+
+std::string table4_csv(const json& agg) {
+  std::string s =
+      "condition,protocol,runs,method,test_mean,test_std,train_mean,train_std,epochs_layer1,epochs_"
+      "layer2,seconds_mean,relative_time\n";
+  for (const auto& c : agg["conditions"])
+    for (const auto& m : methods_present(c)) {
+      const json& x = c["methods"][m];
+      auto f = [&](const char* key, const char* stat) {
+        return x[key].is_null() ? std::string() : fmt::format("{}", x[key][stat].get<double>());
+      };
+      s += fmt::format(
+          "{},{},{},{},{},{},{},{},{},{},{},{}\n", c["label"].get<std::string>(),
+          c["protocol"].get<std::string>(), x["runs"].get<int>(), m, f("test_accuracy", "mean"),
+          f("test_accuracy", "std"), f("train_accuracy", "mean"), f("train_accuracy", "std"),
+          x.contains("epochs") ? std::to_string(x["epochs"]["layer1"].get<int>()) : "",
+          x.contains("epochs") ? std::to_string(x["epochs"]["layer2"].get<int>()) : "",
+          x["seconds"]["mean"].get<double>(),
+          x.contains("relative_time") ? fmt::format("{}", x["relative_time"].get<double>()) : "");
+    }
+  return s;
+}
+
+std::string cell_pct(const json& v) {
+  return v.is_null() ? "–" : fmt::format("{:.1f}", 100 * v["mean"].get<double>());
+}
+
+std::string table3_md(const json& agg) {
+  std::string s;
+  for (const auto& c : agg["conditions"]) {
+    const auto ms = methods_present(c);
+    s += fmt::format("\n**{}** ({}; per-class accuracy %, mean over runs)\n\n| class |",
+                     c["label"].get<std::string>(), c["protocol"].get<std::string>());
+    std::string sep = "|---|";
+    for (const auto& m : ms) {
+      const bool has_train = !c["methods"][m]["train_accuracy"].is_null();
+      s += has_train ? fmt::format(" {} train | {} test |", method_title(m), method_title(m))
+                     : fmt::format(" {} test |", method_title(m));
+      sep += has_train ? "---|---|" : "---|";
+    }
+    s += "\n" + sep + "\n";
+    for (std::size_t i = 0; i < c["class_names"].size(); ++i) {
+      s += fmt::format("| {} |", c["class_names"][i].get<std::string>());
+      for (const auto& m : ms) {
+        const json& x = c["methods"][m];
+        if (!x["train_accuracy"].is_null())
+          s += fmt::format(" {} |", cell_pct(x["per_class_train"][i]));
+        s += fmt::format(" {} |", cell_pct(x["per_class_test"][i]));
+      }
+      s += "\n";
+    }
+  }
+  return s;
+}
+
+std::string table3_csv(const json& agg) {
+  std::string s = "condition,class,method,train_mean,test_mean\n";
+  for (const auto& c : agg["conditions"])
+    for (const auto& m : methods_present(c))
+      for (std::size_t i = 0; i < c["class_names"].size(); ++i) {
+        const json& x = c["methods"][m];
+        const json& tr = x["per_class_train"][i];
+        const json& te = x["per_class_test"][i];
+        s += fmt::format("{},{},{},{},{}\n", c["label"].get<std::string>(),
+                         c["class_names"][i].get<std::string>(), m,
+                         tr.is_null() ? "" : fmt::format("{}", tr["mean"].get<double>()),
+                         te.is_null() ? "" : fmt::format("{}", te["mean"].get<double>()));
+      }
+  return s;
+}
+
+std::string confusion_csv(const json& c, const json& m) {
+  std::string s = "true\\predicted";
+  for (const auto& n : c["class_names"]) s += fmt::format(",{}", n.get<std::string>());
+  s += "\n";
+  for (std::size_t i = 0; i < c["class_names"].size(); ++i) {
+    s += c["class_names"][i].get<std::string>();
+    for (const auto& v : m["confusion"][i]) s += fmt::format(",{}", v.get<long>());
+    s += "\n";
+  }
+  return s;
+}
+
+// Figures from run 0 of a condition's GG and SOM runs.
+std::vector<std::pair<std::string, std::string>> condition_figures(const fs::path& dir,
+                                                                   const json& c) {
+  std::vector<std::pair<std::string, std::string>> figs;  // (file stem, svg)
+  const std::string label = c["label"];
+  const auto labels = c["class_labels"].get<std::vector<int>>();
+  const auto names = c["class_names"].get<std::vector<std::string>>();
+  for (const std::string m : {"gg", "som"}) {
+    // The first run of the condition carries the figures.
+    fs::path file;
+    if (fs::is_directory(dir / "runs" / label))
+      for (const auto& e : fs::directory_iterator(dir / "runs" / label)) {
+        const std::string stem = e.path().stem().string();
+        if (stem.rfind(m + "-run", 0) == 0 && (file.empty() || e.path() < file)) file = e.path();
+      }
+    if (file.empty()) continue;
+    const json r = read_json(file);
+    if (!r.contains("figures")) continue;
+    const json& f = r["figures"];
+    const std::string who = method_title(m);
+    for (const std::string layer : {"layer1", "layer2"}) {
+      const json& g = f[layer];
+      const int rows = g["rows"], cols = g["cols"];
+      figs.emplace_back(fmt::format("{}-{}-{}-umatrix", label, m, layer),
+                        grid_svg(rows, cols, g["u_matrix"].get<std::vector<double>>(),
+                                 fmt::format("{} {} U-matrix", who, layer)));
+      std::vector<double> hits;
+      for (const auto& h : g["hits"]) hits.push_back(std::log1p(h.get<double>()));
+      figs.emplace_back(
+          fmt::format("{}-{}-{}-hits", label, m, layer),
+          grid_svg(rows, cols, hits, fmt::format("{} {} hits (log 1+n, training)", who, layer)));
+    }
+    const json& l2 = f["layer2"];
+    for (const std::string side : {"train", "test"})
+      figs.emplace_back(
+          fmt::format("{}-{}-cluster-map-{}", label, m, side),
+          category_svg(l2["rows"], l2["cols"], f["cluster_map"][side].get<std::vector<int>>(),
+                       labels, names,
+                       fmt::format("{} layer 2: class each neuron answers ({})", who, side)));
+    // One class's time-invariant patterns: the layer-1 trajectory (column, row) of each pattern.
+    std::vector<Series> pats;
+    for (const std::string side : {"train", "test"})
+      for (const auto& p : f["patterns"][side]) {
+        Series s{pats.empty() || pats.back().colour != (side == "train" ? "#1f77b4" : "#d62728")
+                     ? (side == "train" ? "train" : "test")
+                     : "",
+                 side == "train" ? "#1f77b4" : "#d62728",
+                 {},
+                 {}};
+        for (std::size_t i = 0; i + 1 < p.size(); i += 2) {
+          s.y.push_back(p[i].get<double>());
+          s.x.push_back(p[i + 1].get<double>());
+        }
+        pats.push_back(std::move(s));
+      }
+    std::string pattern_class;
+    for (std::size_t i = 0; i < labels.size(); ++i)
+      if (labels[i] == f["patterns"]["label"].get<int>()) pattern_class = names[i];
+    figs.emplace_back(
+        fmt::format("{}-{}-patterns", label, m),
+        chart_svg(pats, fmt::format("{} patterns of '{}' on layer 1", who, pattern_class),
+                  "layer-1 column", "layer-1 row", true));
+    if (m == "gg") {
+      std::vector<Series> growth;
+      for (const auto& [layer, colour] :
+           {std::pair<std::string, std::string>{"layer1", "#1f77b4"}, {"layer2", "#ff7f0e"}}) {
+        const json& g = f["growth"][layer];
+        Series s{layer, colour, g["step"].get<std::vector<double>>(),
+                 g["max_local_counter"].get<std::vector<double>>(), true};
+        growth.push_back(std::move(s));
+      }
+      figs.emplace_back(fmt::format("{}-gg-growth", label),
+                        chart_svg(growth, "GG: max local counter at each insertion",
+                                  "adaptation step", "max local counter"));
+    }
+  }
+  return figs;
+}
+
+std::string accuracy_chart(const json& agg) {
+  // Test accuracy by condition and method, as bars with the standard deviation.
+  const double bar = 12, gap = 18, left = 150, top = 30;
+  std::size_t rows = 0;
+  for (const auto& c : agg["conditions"]) rows += methods_present(c).size();
+  const double h = top + rows * bar + agg["conditions"].size() * gap + 40;
+  std::string s = svg_open(left + 360, h);
+  s += fmt::format(
+      "<text x=\"{}\" y=\"16\" font-weight=\"bold\">Test accuracy (mean ± std over runs)</text>\n",
+      left);
+  double y = top;
+  const double scale = 320;
+  for (double f : {0.0, 0.25, 0.5, 0.75, 1.0})
+    s += fmt::format(
+        "<line x1=\"{0}\" x2=\"{0}\" y1=\"{1}\" y2=\"{2}\" stroke=\"#ddd\"/><text x=\"{0}\" "
+        "y=\"{3}\" text-anchor=\"middle\" font-size=\"9\">{4:.0f}%</text>\n",
+        left + f * scale, top, h - 30, h - 18, 100 * f);
+  for (const auto& c : agg["conditions"]) {
+    s += fmt::format("<text x=\"4\" y=\"{}\" font-weight=\"bold\">{}</text>\n", y + 9,
+                     html_escape(c["label"].get<std::string>()));
+    int k = 0;
+    for (const auto& m : methods_present(c)) {
+      const json& a = c["methods"][m]["test_accuracy"];
+      const double mean = a["mean"], sd = a["std"];
+      s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"end\" font-size=\"10\">{}</text>",
+                       left - 4, y + 9, method_title(m));
+      s += fmt::format("<rect x=\"{}\" y=\"{}\" width=\"{:.1f}\" height=\"{}\" fill=\"{}\"/>", left,
+                       y, mean * scale, bar - 2, category_colour(k++));
+      s += fmt::format("<line x1=\"{:.1f}\" x2=\"{:.1f}\" y1=\"{}\" y2=\"{}\" stroke=\"#000\"/>",
+                       left + (mean - sd) * scale, left + (mean + sd) * scale, y + bar / 2 - 1,
+                       y + bar / 2 - 1);
+      s += fmt::format("<text x=\"{:.1f}\" y=\"{}\" font-size=\"9\">{:.1f}</text>\n",
+                       left + (mean + sd) * scale + 4, y + 9, 100 * mean);
+      y += bar;
+    }
+    y += gap;
+  }
+  return s + "</svg>\n";
+}
+
+std::string md_to_html_table(const std::string& md) {
+  // The Markdown tables written here are simple: rows of cells between pipes.
+  std::string html;
+  bool open = false, header = true;
+  std::size_t start = 0;
+  while (start < md.size()) {
+    std::size_t end = md.find('\n', start);
+    if (end == std::string::npos) end = md.size();
+    const std::string line = md.substr(start, end - start);
+    start = end + 1;
+    if (line.rfind("|", 0) != 0) {
+      if (open) html += "</table>\n", open = false;
+      if (!line.empty()) {
+        std::string t = line;
+        if (t.size() > 4 && t.rfind("**", 0) == 0) {
+          const auto close = t.find("**", 2);
+          t = "<b>" + html_escape(t.substr(2, close - 2)) + "</b>" +
+              html_escape(t.substr(close + 2));
+        } else {
+          t = html_escape(t);
+        }
+        html += "<p>" + t + "</p>\n";
+      }
+      header = true;
+      continue;
+    }
+    if (line.find("---") != std::string::npos) continue;
+    if (!open) html += "<table>\n", open = true;
+    html += "<tr>";
+    std::size_t p = 1;
+    while (p < line.size()) {
+      const std::size_t q = line.find('|', p);
+      if (q == std::string::npos) break;
+      std::string cell = line.substr(p, q - p);
+      cell.erase(0, cell.find_first_not_of(' '));
+      cell.erase(cell.find_last_not_of(' ') + 1);
+      html += header ? "<th>" + html_escape(cell) + "</th>" : "<td>" + html_escape(cell) + "</td>";
+      p = q + 1;
+    }
+    html += "</tr>\n";
+    header = false;
+  }
+  if (open) html += "</table>\n";
+  return html;
+}
+
+std::string reference_md(const json& agg) {
+  const json& ref = agg["reference"];
+  if (!ref.is_object() || ref.empty()) return "";
+  std::string s =
+      "| condition | source | method | accuracy % | epochs | RT |\n|---|---|---|---|---|---|\n";
+  const std::size_t header = s.size();
+  for (const auto& [cond, r] : ref.items())
+    for (const auto& [method, v] : r.items()) {
+      if (method == "source") continue;
+      s += fmt::format(
+          "| {} | {} | {} | {} | {} | {} |\n", cond, r.value("source", ""), method,
+          v.contains("accuracy") ? fmt::format("{:.2f}", v["accuracy"].get<double>()) : "–",
+          v.contains("epochs") ? fmt::format("{}", v["epochs"].get<int>()) : "–",
+          v.contains("rt") ? fmt::format("{:.2f}", v["rt"].get<double>()) : "–");
+    }
+  return s.size() > header ? s : "";
+}
+
+}  // namespace
+
+json write_report(const fs::path& dir) {
+  const json agg = aggregate_results(dir);
+  write_text(dir / "metrics.json", agg.dump(1) + "\n");
+  const std::string t4 = table4_md(agg), t3 = table3_md(agg);
+  write_text(dir / "table4.md", "# " + agg["experiment"].get<std::string>() +
+                                    ": accuracy, epochs, relative time\n\n" + t4);
+  write_text(dir / "table4.csv", table4_csv(agg));
+  write_text(dir / "table3.md",
+             "# " + agg["experiment"].get<std::string>() + ": per-class accuracy\n" + t3);
+  write_text(dir / "table3.csv", table3_csv(agg));
+  std::string html =
+      "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>hgg: " +
+      html_escape(agg["experiment"].get<std::string>()) +
+      "</title>\n<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 "
+      "1em;color:#222}"
+      "table{border-collapse:collapse;margin:0.6em 0}td,th{border:1px solid #ccc;padding:2px "
+      "8px;text-align:right}"
+      "th{background:#f3f3f3}td:first-child,th:first-child{text-align:left}.figs{display:flex;flex-"
+      "wrap:wrap;gap:12px;"
+      "align-items:flex-start}.note{color:#555;font-size:0.9em}h2{border-bottom:1px solid "
+      "#ddd;margin-top:2em}</style>"
+      "</head><body>\n";
+  html += "<h1>" + html_escape(agg["experiment"].get<std::string>()) + "</h1>\n<p>" +
+          html_escape(agg["description"].get<std::string>()) + "</p>\n";
+  if (agg.contains("timing"))
+    html += fmt::format(
+        "<p class=\"note\">Wall time of the run that finished this experiment: {:.0f} s with {} "
+        "parallel jobs.</p>\n",
+        agg["timing"].value("wall_seconds", 0.0), agg["timing"].value("jobs", 1));
+  html +=
+      "<p class=\"note\">RT is each architecture's share of GG + SOM training time, as in the "
+      "paper's Table 4. "
+      "Baselines (DTW 1-NN, linear classifier on resampled sequences) run on the same splits and "
+      "the same "
+      "preprocessed frames.</p>\n";
+  html += "<h2>Accuracy</h2>\n" + accuracy_chart(agg) + md_to_html_table(t4);
+  const std::string ref = reference_md(agg);
+  if (!ref.empty()) html += "<h3>Published numbers for comparison</h3>\n" + md_to_html_table(ref);
+  for (const auto& c : agg["conditions"]) {
+    const std::string label = c["label"];
+    html += "<h2>" + html_escape(label) + " (" + html_escape(c["dataset"].get<std::string>()) +
+            " " + html_escape(c["subset"].get<std::string>()) + ", " +
+            html_escape(c["protocol"].get<std::string>()) + ")</h2>\n";
+    if (!c["set"].empty())
+      html += "<p class=\"note\">Overrides: " + html_escape(c["set"].dump()) + "</p>\n";
+    json one{{"conditions", json::array({c})}};
+    html += md_to_html_table(table3_md(one));
+    html += "<h3>Confusion matrices (test, summed over runs)</h3>\n<div class=\"figs\">\n";
+    for (const auto& m : methods_present(c)) {
+      const json& x = c["methods"][m];
+      const auto names = c["class_names"].get<std::vector<std::string>>();
+      const std::string svg =
+          confusion_svg(x["confusion"].get<std::vector<std::vector<long>>>(), names,
+                        fmt::format("{}: {}", method_title(m), pct(x["test_accuracy"]) + " %"));
+      write_text(dir / "confusion" / fmt::format("{}-{}.csv", label, m), confusion_csv(c, x));
+      write_text(dir / "confusion" / fmt::format("{}-{}.svg", label, m), svg);
+      html += svg;
+    }
+    html += "</div>\n";
+    const auto figs = condition_figures(dir, c);
+    if (!figs.empty()) {
+      html += "<h3>Maps and patterns (run 0)</h3>\n<div class=\"figs\">\n";
+      for (const auto& [stem, svg] : figs) {
+        write_text(dir / "figures" / (stem + ".svg"), svg);
+        html += svg;
+      }
+      html += "</div>\n";
+    }
+  }
+  html += "</body></html>\n";
+  write_text(dir / "report.html", html);
+  return agg;
+}
+
+std::string results_markdown(const std::vector<fs::path>& dirs) {
+  std::string s =
+      "# Results\n\nGenerated by `hgg report --markdown` from the results directories of real "
+      "runs; no number "
+      "here is typed by hand. Each table is one experiment (`experiments/NAME.json`), with its "
+      "protocol.\n";
+  for (const auto& d : dirs) {
+    const json agg = aggregate_results(d);
+    s += "\n## " + agg["experiment"].get<std::string>() + "\n\n" +
+         agg["description"].get<std::string>() + "\n\n";
+    if (agg.contains("timing"))
+      s += fmt::format("Wall time on this machine: {:.0f} s ({} parallel jobs, {} jobs).\n\n",
+                       agg["timing"].value("wall_seconds", 0.0), agg["timing"].value("jobs", 1),
+                       agg["timing"].value("job_count", 0));
+    s += table4_md(agg);
+    const std::string ref = reference_md(agg);
+    if (!ref.empty())
+      s += "\nPublished numbers for comparison (quoted from PROTOCOLS.md):\n\n" + ref;
+  }
+  return s;
+}
+
+}  // namespace hgg

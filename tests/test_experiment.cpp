@@ -1,0 +1,321 @@
+// Experiments: the file format is checked, jobs give the same results serially and in parallel,
+// an interrupted run resumes, results are never overwritten unasked, and the report is written.
+// The baselines are checked on small known cases.
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <nlohmann/json.hpp>
+
+#include "hgg/baselines.h"
+#include "hgg/experiment.h"
+#include "hgg/io.h"
+#include "hgg/report.h"
+#include "test_support.h"
+
+namespace hgg {
+namespace {
+
+using nlohmann::json;
+using test::TempDir;
+namespace fs = std::filesystem;
+
+Frames column(std::initializer_list<double> v) {
+  Frames f(static_cast<Eigen::Index>(v.size()), 1);
+  Eigen::Index i = 0;
+  for (double x : v) f(i++, 0) = x;
+  return f;
+}
+
+TEST(Baselines, DtwMatchesAHandComputedTable) {
+  // |a_i - b_j| for a = 0 1 2, b = 0 2: the best alignment (0-0, 1-0 or 1-2, 2-2) costs 1.
+  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 2})), 1.0);
+  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 1, 2})), 0.0);
+  // Repeating frames costs nothing: DTW absorbs a change of speed.
+  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 0, 1, 1, 2}), column({0, 1, 2})), 0.0);
+  EXPECT_DOUBLE_EQ(dtw_distance(column({5}), column({1, 2})), 7.0);
+  // A band that allows the diagonal only still reaches the end.
+  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 1, 2}), 0), 0.0);
+  EXPECT_THROW(dtw_distance(Frames(0, 1), column({1})), std::invalid_argument);
+  EXPECT_THROW(dtw_distance(column({1}), Frames::Zero(2, 2)), std::invalid_argument);
+}
+
+TEST(Baselines, ResamplingKeepsTheEndsAndInterpolates) {
+  const auto v = resample_flat(column({0, 10}), 5);
+  EXPECT_EQ(v, (std::vector<double>{0, 2.5, 5, 7.5, 10}));
+  EXPECT_EQ(resample_flat(column({3}), 3), (std::vector<double>{3, 3, 3}));
+}
+
+TEST(Baselines, BothClassifySeparableSequences) {
+  // Class 0 rises, class 1 falls, at different speeds and lengths.
+  std::vector<Frames> train, test;
+  std::vector<int> labels, truth;
+  for (int i = 0; i < 12; ++i) {
+    const int len = 6 + i % 5, label = i % 2;
+    Frames f(len, 2);
+    for (int t = 0; t < len; ++t) {
+      const double u = static_cast<double>(t) / (len - 1);
+      f(t, 0) = label ? 1 - u : u;
+      f(t, 1) = 0.1 * std::sin(i + t);
+    }
+    (i < 8 ? train : test).push_back(f);
+    (i < 8 ? labels : truth).push_back(label + 3);  // labels need not start at 0
+  }
+  DtwNearestNeighbour nn;
+  nn.fit(train, labels);
+  LinearClassifier lin;
+  lin.fit(train, labels);
+  for (std::size_t i = 0; i < test.size(); ++i) {
+    EXPECT_EQ(nn.predict(test[i]), truth[i]);
+    EXPECT_EQ(lin.predict(test[i]), truth[i]);
+  }
+  EXPECT_GT(lin.ridge(), 0);
+  EXPECT_THROW(nn.fit({}, {}), std::invalid_argument);
+  EXPECT_THROW(lin.fit(train, {1}), std::invalid_argument);
+}
+
+// Three actions by four subjects, twice each: a hand or a foot moves, each in its own way.
+fs::path write_synthetic_dataset(const fs::path& dir) {
+  Dataset d;
+  d.name = "generic";
+  d.topology = msr_topology();
+  d.class_names = {"raise right hand", "raise left hand", "kick"};
+  int k = 0;
+  for (int label = 0; label < 3; ++label)
+    for (int subject = 1; subject <= 4; ++subject)
+      for (int rep = 1; rep <= 2; ++rep) {
+        Sequence s;
+        s.id = fmt::format("a{}_s{}_e{}", label + 1, subject, rep);
+        s.label = label;
+        s.subject = subject;
+        s.repetition = rep;
+        const int frames = 14 + (subject + rep) % 5;
+        s.frames = test::msr_pose_sequence(frames, static_cast<unsigned>(++k), 0.004);
+        for (int t = 0; t < frames; ++t) {
+          const double u = static_cast<double>(t) / (frames - 1);
+          const int joint = label == 0   ? 12
+                            : label == 1 ? 11
+                                         : 18;  // R hand, L hand, R foot (0-based)
+          s.frames(t, 3 * joint + (label == 2 ? 2 : 1)) += (label == 2 ? -0.4 : 0.6) * u;
+        }
+        s.source_frames.resize(static_cast<std::size_t>(frames));
+        for (int t = 0; t < frames; ++t) s.source_frames[static_cast<std::size_t>(t)] = t;
+        d.sequences.push_back(std::move(s));
+      }
+  write_generic(d, dir);
+  return dir;
+}
+
+json small_experiment() {
+  return json::parse(R"({
+    "name": "unit",
+    "description": "synthetic",
+    "seeds": 2,
+    "set": {
+      "gg": ["layer1_gg.epochs=4", "layer2_gg.epochs=6", "layer1_gg.max_neurons=30",
+             "layer2_gg.max_neurons=20", "labeller.epochs=20"],
+      "som": ["layer1_som.epochs=4", "layer2_som.epochs=6", "layer1_som.rows=5", "layer1_som.cols=5",
+              "layer2_som.rows=4", "layer2_som.cols=4", "labeller.epochs=20"]
+    },
+    "conditions": [
+      {"label": "synth-rand25", "dataset": "generic", "protocol": "rand25"},
+      {"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 2},
+      {"label": "synth-cv10", "dataset": "generic", "protocol": "rand25-cv10",
+       "set": ["preprocess.dynamics_order=0"]}
+    ]
+  })");
+}
+
+// Every run's result without its timings, keyed by file.
+std::map<std::string, json> results_without_time(const fs::path& dir) {
+  std::map<std::string, json> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir / "runs")) {
+    if (!e.is_regular_file()) continue;
+    json j = json::parse(test::read_text(e.path()));
+    j.erase("seconds");
+    out[fs::relative(e.path(), dir).string()] = j;
+  }
+  return out;
+}
+
+TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  const ExperimentSpec spec = parse_experiment(small_experiment(), "unit.json");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "serial";
+  const ExperimentSummary serial = run_experiment(spec, o);
+  // 2 seeds + 2 folds + 2 seeds, four methods each.
+  EXPECT_EQ(serial.jobs, 24);
+  EXPECT_EQ(serial.skipped, 0);
+  o.output = tmp / "parallel";
+  o.jobs = 3;
+  run_experiment(spec, o);
+  const auto a = results_without_time(tmp / "serial"), b = results_without_time(tmp / "parallel");
+  ASSERT_EQ(a.size(), 24u);
+  EXPECT_EQ(a, b);
+
+  // An existing results directory is refused unless asked.
+  EXPECT_THROW(run_experiment(spec, o), std::invalid_argument);
+  // Resume: only the missing run is redone, with the same result.
+  const fs::path one = tmp / "parallel" / "runs" / "synth-loso" / "gg-run000.json";
+  const fs::path first_loso = fs::exists(one) ? one : tmp / "parallel" / "runs" / "synth-loso";
+  fs::path removed;
+  for (const auto& e : fs::directory_iterator(tmp / "parallel" / "runs" / "synth-loso"))
+    if (e.path().filename().string().rfind("gg-", 0) == 0) removed = e.path();
+  ASSERT_FALSE(removed.empty()) << first_loso;
+  fs::remove(removed);
+  o.resume = true;
+  const ExperimentSummary resumed = run_experiment(spec, o);
+  EXPECT_EQ(resumed.skipped, 23);
+  EXPECT_EQ(results_without_time(tmp / "parallel"), a);
+  // Resuming a different experiment into it is refused; --force starts afresh and keeps
+  // files the experiment did not write.
+  ExperimentSpec other = spec;
+  other.source["seeds"] = 3;
+  EXPECT_THROW(run_experiment(other, o), std::invalid_argument);
+  test::write_text(tmp / "parallel" / "notes.txt", "mine");
+  o.resume = false;
+  o.force = true;
+  EXPECT_EQ(run_experiment(spec, o).skipped, 0);
+  EXPECT_EQ(test::read_text(tmp / "parallel" / "notes.txt"), "mine");
+
+  // The report: metrics, both tables, confusion matrices, figures, one page.
+  const json m = json::parse(test::read_text(tmp / "serial" / "metrics.json"));
+  ASSERT_EQ(m["conditions"].size(), 3u);
+  const json& gg = m["conditions"][0]["methods"]["gg"];
+  EXPECT_EQ(gg["runs"], 2);
+  EXPECT_EQ(gg["test_accuracy"]["values"].size(), 2u);
+  const double rt = gg["relative_time"].get<double>() +
+                    m["conditions"][0]["methods"]["som"]["relative_time"].get<double>();
+  EXPECT_NEAR(rt, 1.0, 1e-12);
+  // The synthetic actions are easy: DTW separates them, and so must the model.
+  EXPECT_GE(m["conditions"][0]["methods"]["dtw-1nn"]["test_accuracy"]["mean"].get<double>(), 0.9);
+  EXPECT_GE(gg["train_accuracy"]["mean"].get<double>(), 0.6);
+  // rand25-cv10 runs record the fold each model was chosen on.
+  const json cv =
+      json::parse(test::read_text(tmp / "serial" / "runs" / "synth-cv10" / "gg-run000.json"));
+  EXPECT_EQ(cv["validation"]["accuracy"].size(), 10u);
+  for (const char* f :
+       {"table3.md", "table3.csv", "table4.md", "table4.csv", "report.html",
+        "confusion/synth-rand25-gg.csv", "confusion/synth-loso-linear.svg",
+        "figures/synth-rand25-gg-growth.svg", "figures/synth-loso-som-layer2-umatrix.svg",
+        "splits/synth-rand25/seed001.json", "models/synth-rand25/gg-run001.hgg"})
+    EXPECT_TRUE(fs::exists(tmp / "serial" / f)) << f;
+  const std::string html = test::read_text(tmp / "serial" / "report.html");
+  EXPECT_NE(html.find("<svg"), std::string::npos);
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+  // Nothing to fetch: the only URL is the SVG namespace.
+  for (const char* fetch : {"src=", "href=", "url(", "<link", "<img", "@import"})
+    EXPECT_EQ(html.find(fetch), std::string::npos) << fetch;
+  // The Markdown for docs/RESULTS.md comes from the same metrics.
+  const std::string md = results_markdown({tmp / "serial"});
+  EXPECT_NE(md.find("| synth-rand25 | rand25 | 2 | GG |"), std::string::npos);
+}
+
+TEST(Experiment, RejectsBadFilesNamingTheProblem) {
+  auto bad = [](const std::string& patch_key, const json& value, const std::string& expect) {
+    json doc = small_experiment();
+    if (patch_key.rfind("condition.", 0) == 0)
+      doc["conditions"][0][patch_key.substr(10)] = value;
+    else
+      doc[patch_key] = value;
+    try {
+      parse_experiment(doc, "bad.json");
+      ADD_FAILURE() << patch_key << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.json"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what();
+    }
+  };
+  bad("methods", json::array({"gg", "knn"}), "knn");
+  bad("seeds", 0, "seeds");
+  bad("colour", "red", "colour");
+  bad("condition.protocol", "kfold", "kfold");
+  bad("condition.dataset", "kinetics", "kinetics");
+  bad("condition.set", json::array({"layer1_gg.epochs=many"}), "synth-rand25");
+  bad("condition.label", "a b", "label");
+  bad("conditions", json::array(), "conditions");
+  json twice = small_experiment();
+  twice["conditions"][1]["label"] = "synth-rand25";
+  EXPECT_THROW(parse_experiment(twice, "x.json"), std::invalid_argument);
+}
+
+TEST(Experiment, CliRunsTheShippedSmokeExperimentAndRejectsBadUse) {
+  TempDir tmp;
+  EXPECT_EQ(test::hgg_run({"experiment"}).status, 2);
+  EXPECT_EQ(test::hgg_run({"experiment", "no-such-experiment", "-o", (tmp / "r").string()}).status,
+            2);
+  const auto list = test::hgg_run({"experiment", "--list"});
+  EXPECT_EQ(list.status, 0);
+  for (const char* name :
+       {"smoke", "paper-msr-p1", "paper-msr-p2", "paper-utkinect", "paper-florence", "msr-cs",
+        "msr-cs-all", "florence-loso", "utkinect-loso", "ablation"})
+    EXPECT_NE(list.out.find(name), std::string::npos) << name;
+  EXPECT_EQ(
+      test::hgg_run({"experiment", "smoke", "-o", (tmp / "r").string(), "--jobs", "0"}).status, 2);
+  EXPECT_EQ(test::hgg_run({"report", (tmp / "nothing").string()}).status, 2);
+}
+
+// report.html opens in a real browser without errors: headless Chromium loads it, and the page
+// it renders holds every figure. Skips without Chromium, unless CI requires it.
+TEST(Experiment, ReportRendersInHeadlessChromium) {
+  const char* candidates[] = {"/usr/bin/chromium", "/usr/bin/chromium-browser",
+                              "/usr/bin/google-chrome"};
+  std::string browser;
+  for (const char* c : candidates)
+    if (fs::exists(c)) browser = c;
+  if (browser.empty()) {
+    if (const char* r = std::getenv("HGG_REQUIRE_DATA"); r && *r) FAIL() << "no chromium";
+    GTEST_SKIP() << "no chromium (scripts/install-deps.sh installs it)";
+  }
+  TempDir tmp;
+  ExperimentOptions o;
+  o.data_root = write_synthetic_dataset(tmp / "synthetic");
+  o.output = tmp / "results";
+  json doc = small_experiment();
+  doc["conditions"].erase(2);  // two conditions suffice here
+  run_experiment(parse_experiment(doc, "unit.json"), o);
+  const fs::path page = tmp / "results" / "report.html", dom = tmp / "dom.html",
+                 log = tmp / "log.txt";
+  const std::string command = fmt::format(
+      "'{}' --headless --no-sandbox --disable-gpu --user-data-dir='{}' --enable-logging=stderr "
+      "--v=0 --dump-dom 'file://{}' > '{}' 2> '{}'",
+      browser, (tmp / "profile").string(), page.string(), dom.string(), log.string());
+  ASSERT_EQ(std::system(command.c_str()), 0) << test::read_text(log);
+  const std::string rendered = test::read_text(dom), source = test::read_text(page);
+  auto count = [](const std::string& text, const std::string& what) {
+    std::size_t n = 0;
+    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1))
+      ++n;
+    return n;
+  };
+  EXPECT_GT(count(source, "<svg"), 20u);
+  EXPECT_EQ(count(rendered, "<svg"), count(source, "<svg"));  // every figure parsed into the page
+  EXPECT_NE(rendered.find("synth-loso"), std::string::npos);
+  const std::string messages = test::read_text(log);
+  for (const char* error : {"CONSOLE", "Uncaught", "Failed to load", "ERR_FILE_NOT_FOUND"})
+    EXPECT_EQ(messages.find(error), std::string::npos) << messages;
+}
+
+// The shipped smoke experiment on real Florence3D data, end to end, as CI runs it.
+TEST(RealExperiment, SmokeOnFlorence) {
+  HGG_REQUIRE_REAL_DATA();
+  TempDir tmp;
+  const auto r = test::hgg_run({"experiment", "smoke", "--data", test::data_root().string(), "-o",
+                                (tmp / "smoke").string(), "--jobs", "2", "-q"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json m = json::parse(test::read_text(tmp / "smoke" / "metrics.json"));
+  const json& c = m["conditions"][0]["methods"];
+  // Floors the real pipeline has to earn (chance is 1/9): DTW 1-NN measured 0.81, and even with
+  // its epochs cut the model has to beat chance by far.
+  EXPECT_GE(c["dtw-1nn"]["test_accuracy"]["mean"].get<double>(), 0.7);
+  EXPECT_GE(c["gg"]["test_accuracy"]["mean"].get<double>(), 0.35);
+  EXPECT_GE(c["som"]["test_accuracy"]["mean"].get<double>(), 0.35);
+  EXPECT_TRUE(fs::exists(tmp / "smoke" / "report.html"));
+}
+
+}  // namespace
+}  // namespace hgg

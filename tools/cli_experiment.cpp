@@ -1,0 +1,142 @@
+// hgg experiment: run an experiment file's jobs and write its report; hgg report: rebuild the
+// report (or docs/RESULTS.md) from results directories.
+#include <fmt/format.h>
+#include <fmt/ostream.h>
+
+#include <CLI/CLI.hpp>
+#include <cstdlib>
+#include <memory>
+
+#include "cli.h"
+#include "hgg/experiment.h"
+#include "hgg/io.h"
+#include "hgg/report.h"
+
+namespace hgg::cli {
+namespace fs = std::filesystem;
+
+namespace {
+
+// Where named experiments live: $HGG_EXPERIMENTS, ./experiments, then the source tree's.
+std::vector<fs::path> experiment_dirs() {
+  std::vector<fs::path> dirs;
+  if (const char* env = std::getenv("HGG_EXPERIMENTS"); env && *env) dirs.emplace_back(env);
+  dirs.emplace_back("experiments");
+#ifdef HGG_SOURCE_DIR
+  dirs.push_back(fs::path(HGG_SOURCE_DIR) / "experiments");
+#endif
+  return dirs;
+}
+
+fs::path resolve_experiment(const std::string& name) {
+  if (fs::is_regular_file(name)) return name;
+  std::vector<std::string> known;
+  for (const auto& d : experiment_dirs()) {
+    const fs::path f = d / (name + ".json");
+    if (fs::is_regular_file(f)) return f;
+    if (fs::is_directory(d))
+      for (const auto& e : fs::directory_iterator(d))
+        if (e.path().extension() == ".json") known.push_back(e.path().stem().string());
+  }
+  std::sort(known.begin(), known.end());
+  known.erase(std::unique(known.begin(), known.end()), known.end());
+  std::string list;
+  for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+  throw UsageError(fmt::format("experiment '{}' is neither a file nor a known name (known: {})",
+                               name, list.empty() ? "none found" : list));
+}
+
+}  // namespace
+
+void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
+  struct Options {
+    std::string name, data, output;
+    int seeds = 0, jobs = 1;
+    bool force = false, resume = false, quiet = false, list = false;
+  };
+  auto o = std::make_shared<Options>();
+  auto* sub = app.add_subcommand(
+      "experiment",
+      "Run an experiment (experiments/NAME.json or a file): every condition, run and method, "
+      "GG and SOM with the baselines (DTW 1-NN, linear) on the same splits; then write "
+      "metrics.json, Tables 3 and 4, confusion matrices, figures and report.html into -o DIR. "
+      "Results do not depend on --jobs.");
+  sub->add_option("name", o->name, "Experiment name (e.g. paper-msr-p1) or JSON file");
+  sub->add_option("--data", o->data,
+                  "Data directory holding msr_action3d/, utkinect/, florence3d/ (default: "
+                  "$HGG_DATA, else ../shared/datasets)");
+  sub->add_option("-o,--output", o->output,
+                  "Results directory (must not exist or be empty, "
+                  "unless --resume or --force)");
+  sub->add_option("--seeds", o->seeds, "Runs of seeded protocols (rand25*), overriding the file's")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--jobs", o->jobs, "Jobs in parallel (each then trains on one thread)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_flag("--resume", o->resume, "Continue an interrupted run of the same experiment");
+  sub->add_flag("--force", o->force, "Start afresh in a non-empty results directory");
+  sub->add_flag("--list", o->list, "List the named experiments and exit");
+  sub->add_flag("-q,--quiet", o->quiet, "No progress lines");
+  sub->callback([o, &out, &err] {
+    if (o->list) {
+      for (const auto& d : experiment_dirs()) {
+        if (!fs::is_directory(d)) continue;
+        std::vector<fs::path> files;
+        for (const auto& e : fs::directory_iterator(d))
+          if (e.path().extension() == ".json") files.push_back(e.path());
+        std::sort(files.begin(), files.end());
+        for (const auto& f : files) {
+          const ExperimentSpec s = read_experiment(f);
+          fmt::print(out, "{:<18} {}\n", s.name, s.description);
+        }
+        return;
+      }
+      return;
+    }
+    if (o->name.empty()) throw UsageError("name an experiment (see --list)");
+    if (o->output.empty()) throw UsageError("-o RESULTS_DIR is required");
+    ExperimentOptions opts;
+    opts.data_root = resolve_data_root(o->data);
+    opts.output = o->output;
+    opts.jobs = o->jobs;
+    opts.seeds = o->seeds;
+    opts.force = o->force;
+    opts.resume = o->resume;
+    if (!o->quiet) opts.log = [&err](const std::string& line) { fmt::print(err, "{}\n", line); };
+    const ExperimentSpec spec = read_experiment(resolve_experiment(o->name));
+    const ExperimentSummary s = run_experiment(spec, opts);
+    fmt::print(out, "{}: {} jobs ({} already done) in {:.1f} s; report: {}\n", spec.name, s.jobs,
+               s.skipped, s.seconds, (fs::path(o->output) / "report.html").string());
+  });
+}
+
+void add_report(CLI::App& app, std::ostream& out, std::ostream&) {
+  struct Options {
+    std::vector<std::string> dirs;
+    std::string markdown;
+    bool force = false;
+  };
+  auto o = std::make_shared<Options>();
+  auto* sub = app.add_subcommand(
+      "report",
+      "Rebuild an experiment's report from its results directory, or with --markdown write one "
+      "Markdown page (docs/RESULTS.md) from several.");
+  sub->add_option("dirs", o->dirs, "Results directories written by hgg experiment")->required();
+  sub->add_option("--markdown", o->markdown, "Write the combined Markdown here instead");
+  sub->add_flag("--force", o->force, "Replace an existing --markdown file");
+  sub->callback([o, &out] {
+    if (!o->markdown.empty()) {
+      check_output_free(o->markdown, o->force);
+      std::vector<fs::path> dirs(o->dirs.begin(), o->dirs.end());
+      write_file_atomically(o->markdown, results_markdown(dirs));
+      fmt::print(out, "wrote {}\n", o->markdown);
+      return;
+    }
+    for (const auto& d : o->dirs) {
+      write_report(d);
+      fmt::print(out, "wrote {}\n", (fs::path(d) / "report.html").string());
+    }
+  });
+}
+
+}  // namespace hgg::cli
