@@ -2,7 +2,9 @@
 # Installs dependencies, builds, and runs the main job on the default data
 # (--data / $HGG_DATA / ../shared/datasets): inspects the three datasets, writes the preprocessed
 # MSR-P1 frames, then trains the growing-grid model on MSR-P1 (rand25, seed 0, the paper's
-# parameters) and evaluates it on the held-out quarter. Everything goes to out/.
+# parameters) and evaluates it on the held-out quarter; finally runs the florence-loso experiment
+# (an honest protocol: GG, SOM and the baselines over the ten subjects, about 3 minutes on 2 cores)
+# and writes its report. Everything goes to out/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/build.sh
@@ -20,3 +22,5 @@ build/hgg train --dataset msr --subset P1 --protocol rand25 --seed 0 "${data_arg
 echo
 build/hgg eval --model out/msr-p1-gg.hgg --dataset msr --subset P1 "${data_args[@]}" \
   --force -o out/msr-p1-gg-eval
+echo
+build/hgg experiment florence-loso "${data_args[@]}" --jobs "$(nproc)" --force -o out/florence-loso

@@ -582,6 +582,14 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     else
       todo.push_back(i);
   }
+  // The longest jobs first (the SOM's, then the GG's), so that no core idles at the end waiting
+  // for one long job; the order cannot change a result.
+  auto cost = [&](std::size_t i) {
+    const std::string& m = jobs[i].method;
+    return m == "som" ? 0 : m == "gg" ? 1 : 2;
+  };
+  std::stable_sort(todo.begin(), todo.end(),
+                   [&](std::size_t a, std::size_t b) { return cost(a) < cost(b); });
   const int threads_per_job = o.jobs > 1 ? 1 : 0;
   std::atomic<std::size_t> next{0};
   std::mutex mutex;

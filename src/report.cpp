@@ -48,6 +48,8 @@ std::string method_title(const std::string& m) {
 
 std::string pct(const json& ms) {
   if (ms.is_null()) return "–";
+  // One run has no spread to show.
+  if (ms["n"].get<int>() == 1) return fmt::format("{:.2f}", 100 * ms["mean"].get<double>());
   return fmt::format("{:.2f} ± {:.2f}", 100 * ms["mean"].get<double>(),
                      100 * ms["std"].get<double>());
 }
