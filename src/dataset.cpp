@@ -103,7 +103,7 @@ void mark_converted_to_metres(Dataset& d) {
   d.file_units = d.topology.units;
   const std::string& u = d.topology.units;
   if (u == "m" || u == "cm" || u == "mm" || d.topology.metres_per_unit != 1.0) {
-    d.topology.units = "m";
+    d.topology.units.assign(1, 'm');  // (assigning "m" trips a false GCC 12 -Wrestrict)
     d.topology.metres_per_unit = 1.0;
   }
 }
