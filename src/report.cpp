@@ -767,9 +767,14 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
                        p.rfind("rand25", 0) == 0 ? "subject-leaking, as in the paper"
                                                  : "honest (no subject on both sides)");
     if (agg.contains("timing"))
-      s += fmt::format("- wall time on this machine: {:.0f} s ({} jobs, {} at a time)\n",
+      s += fmt::format("- wall time on this machine: {:.0f} s ({} jobs, {} at a time{})\n",
                        agg["timing"].value("wall_seconds", 0.0),
-                       agg["timing"].value("job_count", 0), agg["timing"].value("jobs", 1));
+                       agg["timing"].value("job_count", 0), agg["timing"].value("jobs", 1),
+                       agg["timing"].value("skipped", 0) > 0
+                           ? fmt::format("; the last run only, {} jobs were finished by an "
+                                         "earlier, interrupted one",
+                                         agg["timing"].value("skipped", 0))
+                           : "");
     s += fmt::format("\n{}", table4_md(agg));
     const std::string ref = reference_md(agg);
     if (!ref.empty()) s += "\nPublished numbers for comparison (from PROTOCOLS.md §3):\n\n" + ref;
