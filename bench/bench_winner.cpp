@@ -65,16 +65,21 @@ void BM_Peak(benchmark::State& state) {
 }
 BENCHMARK(BM_Peak)->Iterations(1);
 
-void BM_WinnerSearch(benchmark::State& state) {
-  const int neurons = static_cast<int>(state.range(0)), dim = static_cast<int>(state.range(1));
+// A near-square grid of about `neurons` neurons with U[0,1] weights.
+hgg::NeuronGrid random_grid(int neurons, int dim, hgg::Random& rng) {
   int rows = 1;
   while ((rows + 1) * (rows + 1) <= neurons) ++rows;
-  const int cols = neurons / rows;
-  hgg::NeuronGrid grid(rows, cols, dim);
-  hgg::Random rng(1);
+  hgg::NeuronGrid grid(rows, neurons / rows, dim);
   std::vector<float> w(static_cast<std::size_t>(grid.size()) * dim);
   for (auto& v : w) v = static_cast<float>(rng.uniform());
   grid.set_weights(w);
+  return grid;
+}
+
+void BM_WinnerSearch(benchmark::State& state) {
+  const int neurons = static_cast<int>(state.range(0)), dim = static_cast<int>(state.range(1));
+  hgg::Random rng(1);
+  const hgg::NeuronGrid grid = random_grid(neurons, dim, rng);
   constexpr int kInputs = 64;
   std::vector<float> x(static_cast<std::size_t>(kInputs) * dim);
   for (auto& v : x) v = static_cast<float>(rng.uniform());
@@ -97,14 +102,8 @@ BENCHMARK(BM_WinnerSearch)
 // (distances_sq_many, one thread) and a scan of each input's distances (winner_of).
 void BM_WinnerSearchLookahead(benchmark::State& state) {
   const int neurons = static_cast<int>(state.range(0)), dim = static_cast<int>(state.range(1));
-  int rows = 1;
-  while ((rows + 1) * (rows + 1) <= neurons) ++rows;
-  const int cols = neurons / rows;
-  hgg::NeuronGrid grid(rows, cols, dim);
   hgg::Random rng(1);
-  std::vector<float> w(static_cast<std::size_t>(grid.size()) * dim);
-  for (auto& v : w) v = static_cast<float>(rng.uniform());
-  grid.set_weights(w);
+  const hgg::NeuronGrid grid = random_grid(neurons, dim, rng);
   constexpr int kInputs = 16;
   std::vector<float> x(static_cast<std::size_t>(kInputs) * dim);
   for (auto& v : x) v = static_cast<float>(rng.uniform());

@@ -160,12 +160,10 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   // An existing results directory is refused unless asked.
   EXPECT_THROW(run_experiment(spec, o), std::invalid_argument);
   // Resume: only the missing run is redone, with the same result.
-  const fs::path one = tmp / "parallel" / "runs" / "synth-loso" / "gg-run000.json";
-  const fs::path first_loso = fs::exists(one) ? one : tmp / "parallel" / "runs" / "synth-loso";
   fs::path removed;
   for (const auto& e : fs::directory_iterator(tmp / "parallel" / "runs" / "synth-loso"))
     if (e.path().filename().string().rfind("gg-", 0) == 0) removed = e.path();
-  ASSERT_FALSE(removed.empty()) << first_loso;
+  ASSERT_FALSE(removed.empty());
   fs::remove(removed);
   o.resume = true;
   const ExperimentSummary resumed = run_experiment(spec, o);
