@@ -4,10 +4,15 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <map>
 #include <stdexcept>
 
 #include "hgg/random.h"
+
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 namespace hgg {
 
@@ -92,10 +97,26 @@ std::vector<Activation> winners_of(const NeuronGrid& grid, const std::vector<flo
 
 }  // namespace
 
-Model fit_model(const PipelineParams& params, const Topology& topology,
-                const std::vector<LabelledFrames>& training,
-                const std::vector<std::string>& class_names, const ProgressCallback& progress,
-                TrainingReport* report_out) {
+namespace {
+
+// glibc keeps freed heap pages resident until asked, and the phases of a fit free and allocate
+// buffers of very different sizes: released frames, layer 1's buffers as the grid grows, then
+// the layer-2 activities. Trimming between phases makes the process's peak the largest phase's
+// rather than the sum of what each left behind (MSR-P2: 31 MB of RSS down to about 22 MB).
+// It changes no result, and elsewhere it does nothing.
+void return_free_memory() {
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+}
+
+// Both overloads of fit_model. `release(i)` is called once training[i].frames is no longer
+// needed; nothing reads those frames afterwards.
+Model fit_model_releasing(const PipelineParams& params, const Topology& topology,
+                          const std::vector<LabelledFrames>& training,
+                          const std::vector<std::string>& class_names,
+                          const ProgressCallback& progress, TrainingReport* report_out,
+                          const std::function<void(std::size_t)>& release) {
   validate(params);
   if (training.empty()) throw std::invalid_argument("fit: no training sequences");
   TrainingReport report;
@@ -135,6 +156,7 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
   all.reserve(frame_total * static_cast<std::size_t>(dim));
   for (std::size_t i = 0; i < training.size(); ++i) {
     const Frames feats = pre.transform(*training[i].frames).features;
+    if (release) release(i);
     if (feats.rows() == 0) continue;  // nothing survived the ego step: not a training input
     const std::size_t begin = all.size() / dim;
     const auto f = to_float(feats);
@@ -143,6 +165,7 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
     blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));
   }
   if (blocks.empty()) throw std::invalid_argument("fit: no training frame survived preprocessing");
+  return_free_memory();
   report.preprocess_seconds = since(t0);
   report.training_frames = all.size() / dim;
 
@@ -180,6 +203,7 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
 
   // 5. Labelling layer on the layer-2 activities of the training patterns.
   t0 = Clock::now();
+  return_free_memory();  // the activities are the fit's largest buffer: not on top of layer 1's
   const int n2 = m.layer2.size();
   std::vector<double> activity(winners.size() * static_cast<std::size_t>(n2));
   for (std::size_t i = 0; i < winners.size(); ++i)
@@ -190,8 +214,38 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
   m.labeller.fit(std::move(activity), n2, labels, static_cast<int>(m.class_labels.size()));
   report.labeller_accuracy = m.labeller.epoch_accuracy();
   report.labeller_seconds = since(t0);
-  if (report_out) *report_out = std::move(report);
+
+  // 6. The model's own accuracy on its training sequences, as Model::predict computes it.
+  if (report_out) {
+    std::vector<double> a(static_cast<std::size_t>(n2));
+    report.training_sequences = training.size();
+    for (std::size_t i = 0; i < winners.size(); ++i) {
+      m.layer2.activity(set2.row(i), params.layer2_activity, a.data());
+      report.training_correct += m.labeller.predict(a.data()) == labels[i];
+    }
+    *report_out = std::move(report);
+  }
   return m;
+}
+
+}  // namespace
+
+Model fit_model(const PipelineParams& params, const Topology& topology,
+                const std::vector<LabelledFrames>& training,
+                const std::vector<std::string>& class_names, const ProgressCallback& progress,
+                TrainingReport* report) {
+  return fit_model_releasing(params, topology, training, class_names, progress, report, {});
+}
+
+Model fit_model(const PipelineParams& params, const Topology& topology,
+                std::vector<OwnedLabelledFrames>&& training,
+                const std::vector<std::string>& class_names, const ProgressCallback& progress,
+                TrainingReport* report) {
+  std::vector<LabelledFrames> borrowed;
+  borrowed.reserve(training.size());
+  for (const auto& t : training) borrowed.push_back({&t.frames, t.label});
+  return fit_model_releasing(params, topology, borrowed, class_names, progress, report,
+                             [&training](std::size_t i) { Frames().swap(training[i].frames); });
 }
 
 std::vector<Activation> Model::layer1_winners(const Frames& frames) const {

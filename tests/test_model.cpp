@@ -166,6 +166,47 @@ TEST(Model, LearnsTheToyActionsWithBothArchitectures) {
   }
 }
 
+TEST(Model, ReportedTrainingAccuracyIsWhatPredictGives) {
+  const Toy toy = make_toy();
+  for (Architecture arch : {Architecture::gg, Architecture::som})
+    for (int labeller_epochs : {1, 50}) {  // 1 epoch leaves some training sequences wrong
+      PipelineParams p = small_params(arch);
+      p.labeller.epochs = labeller_epochs;
+      TrainingReport report;
+      const Model m = fit_model(p, toy.topology, toy.training(), toy.names, {}, &report);
+      std::size_t correct = 0;
+      for (std::size_t i = 0; i < toy.frames.size(); ++i)
+        correct += m.predict(toy.frames[i]).label == toy.labels[i];
+      EXPECT_EQ(report.training_sequences, toy.frames.size());
+      EXPECT_EQ(report.training_correct, correct) << architecture_name(arch) << labeller_epochs;
+    }
+}
+
+TEST(Model, TheConsumingFitGivesTheSameModelAndReleasesTheFrames) {
+  const Toy toy = make_toy();
+  for (Architecture arch : {Architecture::gg, Architecture::som}) {
+    TrainingReport borrowed_report, owned_report;
+    const std::string borrowed = serialise_model(fit_model(
+        small_params(arch), toy.topology, toy.training(), toy.names, {}, &borrowed_report));
+    std::vector<OwnedLabelledFrames> owned;
+    for (std::size_t i = 0; i < toy.frames.size(); ++i)
+      owned.push_back({toy.frames[i], toy.labels[i]});
+    const std::string consumed = serialise_model(fit_model(
+        small_params(arch), toy.topology, std::move(owned), toy.names, {}, &owned_report));
+    EXPECT_EQ(consumed, borrowed) << architecture_name(arch);
+    EXPECT_EQ(owned_report.training_correct, borrowed_report.training_correct);
+    EXPECT_EQ(owned_report.training_frames, borrowed_report.training_frames);
+  }
+  // What the fit left in the caller's vector: the same sequences, their frames released.
+  std::vector<OwnedLabelledFrames> owned;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i)
+    owned.push_back({toy.frames[i], toy.labels[i]});
+  (void)fit_model(small_params(Architecture::gg), toy.topology, std::move(owned), toy.names);
+  // fit_model takes the vector by rvalue reference and documents what it leaves in it.
+  ASSERT_EQ(owned.size(), toy.frames.size());  // NOLINT(bugprone-use-after-move)
+  for (const auto& t : owned) EXPECT_EQ(t.frames.size(), 0);
+}
+
 TEST(Model, SaveLoadGivesIdenticalPredictionsAndBytes) {
   const Toy toy = make_toy();
   const Model m =

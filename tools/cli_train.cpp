@@ -136,7 +136,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     } catch (const std::invalid_argument& e) {
       throw UsageError(e.what());
     }
-    const Dataset d = o->data.load();
+    Dataset d = o->data.load();
     const auto split = o->split.resolve(d, o->data.subset);
     std::vector<const Sequence*> train;
     if (split) {
@@ -161,16 +161,24 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       fmt::print(err,
                  "note: no --split or --protocol: training on all {} sequences, none held out\n",
                  train.size());
-    std::vector<LabelledFrames> lf;
-    for (const auto* s : train) lf.push_back({&s->frames, s->label});
+    // The fit consumes the training frames, and nothing else of the dataset is needed past this
+    // point: hand the training frames over and drop the rest, test sequences included, so that
+    // the process never holds the raw dataset and the fit's buffers at once.
+    std::vector<OwnedLabelledFrames> owned;
+    owned.reserve(train.size());
+    for (const auto* s : train) {
+      Sequence& mine = d.sequences[static_cast<std::size_t>(s - d.sequences.data())];
+      owned.push_back({std::move(mine.frames), mine.label});
+    }
+    const std::size_t train_count = train.size();
+    train.clear();
+    std::vector<Sequence>().swap(d.sequences);
     TrainingReport report;
     const auto start = std::chrono::steady_clock::now();
-    const Model m = fit_model(params, d.topology, lf, d.class_names,
+    const Model m = fit_model(params, d.topology, std::move(owned), d.class_names,
                               progress_printer(err, !o->quiet && err_is_terminal()), &report);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    long correct = 0;
-    for (const auto* s : train) correct += m.predict(s->frames).label == s->label;
     ModelInfo info{d.name,
                    o->data.subset,
                    split ? split->protocol : "",
@@ -186,7 +194,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
         write_file_atomically(o->log, log_csv(report));
     }
     fmt::print(out, "trained {} on {} {} ({} sequences, {} frames, {} classes) in {:.1f} s\n",
-               architecture_name(params.architecture), d.name, o->data.subset, train.size(),
+               architecture_name(params.architecture), d.name, o->data.subset, train_count,
                report.training_frames, m.class_labels.size(), seconds);
     fmt::print(out, "  layer 1  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer1.rows(),
                m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs,
@@ -196,7 +204,8 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                m.layer2.cols(), report.layer2.epochs.size(), report.layer2.growth_epochs,
                report.layer2.seconds);
     fmt::print(out, "  training accuracy {:.2f}%\n",
-               100.0 * correct / static_cast<double>(train.size()));
+               100.0 * static_cast<double>(report.training_correct) /
+                   static_cast<double>(report.training_sequences));
     fmt::print(out, "wrote {} ({} bytes)\n", o->output, fs::file_size(o->output));
     if (split)
       fmt::print(out, "evaluate with: hgg eval --model {} --dataset {}{}\n", o->output, d.name,

@@ -53,6 +53,10 @@ struct TrainingReport {
   double preprocess_seconds = 0, ordered_vector_seconds = 0, labeller_seconds = 0;
   int k_max = 0;
   std::size_t training_frames = 0;
+  // The fitted model's own predictions on its training sequences, computed at the end of the fit
+  // exactly as Model::predict would (same features, same activities, same scores). A sequence no
+  // frame of which survived preprocessing has no prediction and counts as wrong.
+  std::size_t training_sequences = 0, training_correct = 0;
 };
 
 // Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.
@@ -93,8 +97,27 @@ struct LabelledFrames {
 };
 
 // Fits every stage on `training` only. `class_names` are the dataset's (indexed by label).
+// Requires: training is not empty; every label indexes class_names; params pass validate().
+// Ensures: the returned model was fitted on these frames alone; `report`, if given, holds the
+// per-layer statistics and the model's accuracy on `training`.
 Model fit_model(const PipelineParams& params, const Topology& topology,
                 const std::vector<LabelledFrames>& training,
+                const std::vector<std::string>& class_names, const ProgressCallback& progress = {},
+                TrainingReport* report = nullptr);
+
+// One labelled training sequence that the fit may consume.
+struct OwnedLabelledFrames {
+  Frames frames;
+  int label;  // dataset label
+};
+
+// The same fit, for a caller that no longer needs the raw frames (hgg train). Requires and
+// ensures what the overload above does, and gives a model identical to it, bit for bit; in
+// addition each sequence's frames are released (left empty) as soon as its features exist, so
+// the raw frames are never held together with the layer-2 activities, which are the other large
+// buffer of a fit.
+Model fit_model(const PipelineParams& params, const Topology& topology,
+                std::vector<OwnedLabelledFrames>&& training,
                 const std::vector<std::string>& class_names, const ProgressCallback& progress = {},
                 TrainingReport* report = nullptr);
 
