@@ -494,8 +494,14 @@ ConditionData prepare_condition(const ExperimentCondition& c, const fs::path& ro
 
 }  // namespace
 
-std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
-                                           const fs::path& root) {
+namespace {
+
+using PreparedData = std::map<std::pair<int, std::uint64_t>, ConditionData>;
+
+// The plan; a fold-based condition's data, which the plan needs for its folds, is kept in
+// `prepared` (when given) so that running the plan does not load it again.
+std::vector<ExperimentJob> plan_jobs(const ExperimentSpec& spec, int seeds_override,
+                                     const fs::path& root, PreparedData* prepared) {
   const int seeds = seeds_override > 0 ? seeds_override : spec.seeds;
   std::vector<ExperimentJob> jobs;
   for (int ci = 0; ci < static_cast<int>(spec.conditions.size()); ++ci) {
@@ -504,8 +510,9 @@ std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds
     if (is_seeded(c.protocol)) {
       for (int s = 0; s < seeds; ++s) runs.emplace_back(s, has_validation(c.protocol) ? -1 : 0);
     } else {
-      const ConditionData d = prepare_condition(c, root, 0);
+      ConditionData d = prepare_condition(c, root, 0);
       for (int f : d.folds) runs.emplace_back(f, f);
+      if (prepared) prepared->emplace(std::pair{ci, std::uint64_t{0}}, std::move(d));
     }
     for (const auto& [run, fold] : runs)
       for (const auto& m : spec.methods)
@@ -513,6 +520,13 @@ std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds
                         fold, run == runs.front().first});
   }
   return jobs;
+}
+
+}  // namespace
+
+std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
+                                           const fs::path& root) {
+  return plan_jobs(spec, seeds_override, root, nullptr);
 }
 
 ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOptions& o) {
@@ -552,9 +566,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   fs::create_directories(out / "runs");
   write_file_atomically(manifest, recorded.dump(1) + "\n");
 
-  const auto jobs = plan_experiment(spec, o.seeds, o.data_root);
   // Datasets and splits, once per (condition, split seed); jobs only read them.
-  std::map<std::pair<int, std::uint64_t>, ConditionData> prepared;
+  PreparedData prepared;
+  const auto jobs = plan_jobs(spec, o.seeds, o.data_root, &prepared);
   for (const auto& j : jobs) {
     const auto key = std::pair{j.condition, j.split_seed};
     if (!prepared.count(key)) {

@@ -342,7 +342,11 @@ void NeuronGrid::distances_sq_many(const float* const* xs, int count, float* out
   // Below about 10^5 multiply-adds a parallel region costs more than it saves.
   const bool parallel =
       nthreads > 1 && static_cast<double>(count) * padded_size() * dim_ >= 1e5 && groups > 1;
-#pragma omp parallel for schedule(static) num_threads(nthreads) if (parallel)
+  if (!parallel) {  // not even a one-thread region: entering one costs 5 % at dimension 12
+    distances_sq_many_blocks(xs, count, out, 0, blocks);
+    return;
+  }
+#pragma omp parallel for schedule(static) num_threads(nthreads)
   for (int gi = 0; gi < groups; ++gi)
     distances_sq_many_blocks(xs, count, out, gi * G, std::min(blocks, gi * G + G));
 }
@@ -400,74 +404,92 @@ void NeuronGrid::distances_to_lanes(const int* neurons, int count, const InputLa
   }
 }
 
-namespace {
-
-// The smallest of d[begin .. n) other than d[skip] and the first index holding it, NaN and +inf
-// never counting; (+inf, -1) if there is none. Four independent (minimum, index) pairs per lane
-// keep the comparisons from waiting on each other; they are merged lane-wise, then across lanes.
-std::pair<float, int> argmin_except(const float* d, int begin, int n, int skip) {
-  constexpr int kBlock = NeuronGrid::kBlock;
+Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
+  // One pass keeps the (minimum, index) of each of 64 slots: four independent groups of 16
+  // lanes, so the comparisons do not wait on each other. The winner is the best slot (or the
+  // scalar tail); the runner-up is the best of the other slots and of the few elements that
+  // shared the winner's slot, rescanned. The same winner and runner-up as winner()'s scan: ties
+  // to the lowest index, NaN and +inf never counting.
+  constexpr int kBlock = NeuronGrid::kBlock, kGroups = 4;
   const float inf = std::numeric_limits<float>::infinity();
+  Winner w;
+  w.distance_sq = inf;
+  if (n <= begin) return w;
   const Lanes infs = Lanes{} + inf;
-  Lanes m[4];
-  IndexLanes at[4], index;
-  for (int g = 0; g < 4; ++g) {
+  Lanes m[kGroups];
+  IndexLanes at[kGroups], index;
+  for (int g = 0; g < kGroups; ++g) {
     m[g] = infs;
     at[g] = IndexLanes{} - 1;
   }
   for (int l = 0; l < kBlock; ++l) index[l] = begin + l;
-  auto take = [&](Lanes& acc, IndexLanes& acc_at, Lanes v, IndexLanes v_at) {
-    v = v_at == skip ? infs : v;
+  auto take = [](Lanes& acc, IndexLanes& acc_at, Lanes v, IndexLanes v_at) {
     const IndexLanes below = v < acc;
     acc = below ? v : acc;
     acc_at = below ? v_at : acc_at;
   };
   int i = begin;
-  for (; i + 4 * kBlock <= n; i += 4 * kBlock)
-    for (int g = 0; g < 4; ++g) {
+  for (; i + kGroups * kBlock <= n; i += kGroups * kBlock)
+    for (int g = 0; g < kGroups; ++g) {
       take(m[g], at[g], load(d + i + g * kBlock), index);
       index += kBlock;
     }
+  const int grouped_end = i;  // slot (g, l) holds begin + 64t + 16g + l below this
   for (; i + kBlock <= n; i += kBlock) {
     take(m[0], at[0], load(d + i), index);
     index += kBlock;
   }
-  // Lane-wise merge: the smaller value, on ties the lower index (-1 marks an empty slot).
-  auto merge = [](Lanes& a, IndexLanes& a_at, Lanes b, IndexLanes b_at) {
-    const IndexLanes use_b = (b_at >= 0) & ((a_at < 0) | (b < a) | ((b == a) & (b_at < a_at)));
-    a = use_b ? b : a;
-    a_at = use_b ? b_at : a_at;
+  const int blocked_end = i;  // and slot (0, l) also grouped_end + 16u + l below this
+  // (value, index) order: smaller value, then lower index; nothing beats a real candidate with
+  // +inf or NaN, and an empty best (index -1) takes only a finite value.
+  auto better = [](float v, int vi, float best, int best_i) {
+    return v < best || (v == best && best_i >= 0 && vi < best_i);
   };
-  merge(m[0], at[0], m[1], at[1]);
-  merge(m[2], at[2], m[3], at[3]);
-  merge(m[0], at[0], m[2], at[2]);
-  float best = inf;
-  int best_at = -1;
-  for (int l = 0; l < kBlock; ++l)
-    if (at[0][l] >= 0 && (m[0][l] < best || (m[0][l] == best && at[0][l] < best_at)))
-      best = m[0][l], best_at = at[0][l];
-  for (; i < n; ++i)  // the tail comes after every index above: strict comparison
-    if (i != skip && d[i] < best) best = d[i], best_at = i;
-  return {best, best_at};
-}
-
-}  // namespace
-
-Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
-  // Two passes that each track one (distance, index) pair per lane, cheaper than one tracking
-  // two: the winner, then the best of the others. The same winner and runner-up as winner()'s
-  // scan, ties to the lowest index, NaN and +inf never counting.
-  Winner w;
-  w.distance_sq = std::numeric_limits<float>::infinity();
-  if (n <= begin) return w;
-  const auto [d1, i1] = argmin_except(d, begin, n, -1);
+  // The best of the 64 slots: merged lane-wise (smaller value, on ties the lower index, -1
+  // marking an empty slot), then across the 16 lanes.
+  auto best_of_slots = [&](const Lanes(&sm)[kGroups], const IndexLanes(&sa)[kGroups], float& bd,
+                           int& bi) {
+    Lanes v[kGroups] = {sm[0], sm[1], sm[2], sm[3]};
+    IndexLanes vi[kGroups] = {sa[0], sa[1], sa[2], sa[3]};
+    auto merge = [](Lanes& x, IndexLanes& x_at, Lanes y, IndexLanes y_at) {
+      const IndexLanes use_y = (y_at >= 0) & ((x_at < 0) | (y < x) | ((y == x) & (y_at < x_at)));
+      x = use_y ? y : x;
+      x_at = use_y ? y_at : x_at;
+    };
+    merge(v[0], vi[0], v[1], vi[1]);
+    merge(v[2], vi[2], v[3], vi[3]);
+    merge(v[0], vi[0], v[2], vi[2]);
+    for (int l = 0; l < kBlock; ++l)
+      if (vi[0][l] >= 0 && better(v[0][l], vi[0][l], bd, bi)) bd = v[0][l], bi = vi[0][l];
+  };
+  float d1 = inf;
+  int i1 = -1;
+  best_of_slots(m, at, d1, i1);
+  for (int t = blocked_end; t < n; ++t)
+    if (better(d[t], t, d1, i1)) d1 = d[t], i1 = t;
   if (i1 < 0) {                   // every distance is NaN or infinite
     if (begin == 0) w.index = 0;  // over a whole map, keep a valid index
     return w;
   }
   w.index = i1;
   w.distance_sq = d1;
-  w.second = argmin_except(d, begin, n, i1).second;
+  float d2 = inf;
+  int i2 = -1;
+  auto consider = [&](float v, int vi) {
+    if (vi != i1 && better(v, vi, d2, i2)) d2 = v, i2 = vi;
+  };
+  if (i1 < blocked_end) {  // the winner's slot kept only its best: rescan the others it saw
+    const int rel = i1 - begin, l = rel % kBlock;
+    const int g = i1 < grouped_end ? (rel / kBlock) % kGroups : 0;
+    m[g][l] = inf;
+    at[g][l] = -1;
+    for (int t = begin + g * kBlock + l; t < grouped_end; t += kGroups * kBlock) consider(d[t], t);
+    if (g == 0)
+      for (int t = grouped_end + l; t < blocked_end; t += kBlock) consider(d[t], t);
+  }
+  best_of_slots(m, at, d2, i2);
+  for (int t = blocked_end; t < n; ++t) consider(d[t], t);
+  w.second = i2;
   return w;
 }
 

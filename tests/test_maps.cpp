@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "hgg/growing_grid.h"
 #include "hgg/random.h"
@@ -99,6 +100,48 @@ TEST(NeuronGrid, ManyInputKernelsAreBitIdenticalToTheReference) {
                     reference(j, neurons[c]));
     }
   }
+}
+
+// winner_of against the plainest possible reference, on values drawn from a small set so that
+// ties are common, with +inf and NaN among them, over every length and offset that exercises
+// the grouped, blocked and scalar parts of its scan.
+TEST(NeuronGrid, WinnerOfIsTheLexicographicArgminAndRunnerUp) {
+  const float inf = std::numeric_limits<float>::infinity(), nan = std::nanf("");
+  const float values[] = {0.5f, 1.0f, 1.0f, 2.0f, 3.0f, inf, nan};
+  hgg::Random rng(7);
+  auto reference = [inf](const std::vector<float>& d, int begin, int n, int skip) {
+    int best = -1;
+    for (int i = begin; i < n; ++i)
+      if (i != skip && d[i] < inf && (best < 0 || d[i] < d[best])) best = i;
+    return best;  // strict comparison in index order: ties keep the lowest index
+  };
+  int trials = 0, with_second = 0;
+  for (int n = 1; n <= 230; ++n)
+    for (int begin : {0, 1, 16, 37}) {
+      if (begin >= n) continue;
+      for (int rep = 0; rep < 6; ++rep) {
+        std::vector<float> d(static_cast<std::size_t>(n));
+        // Some trials draw only from the large values, so that the minimum is often unique,
+        // others only +inf and NaN.
+        const int lo = rep == 4 ? 3 : (rep == 5 ? 5 : 0);
+        for (auto& v : d) v = values[lo + static_cast<int>(rng.uniform() * (7 - lo)) % (7 - lo)];
+        const Winner w = NeuronGrid::winner_of(d.data(), begin, n);
+        const int first = reference(d, begin, n, -1);
+        ++trials;
+        if (first < 0) {
+          EXPECT_EQ(w.index, begin == 0 ? 0 : -1) << n << " " << begin;
+          EXPECT_EQ(w.distance_sq, inf);
+          EXPECT_EQ(w.second, -1);
+          continue;
+        }
+        ASSERT_EQ(w.index, first) << n << " " << begin << " " << rep;
+        EXPECT_EQ(w.distance_sq, d[first]);
+        const int second = reference(d, begin, n, first);
+        with_second += second >= 0;
+        ASSERT_EQ(w.second, second) << n << " " << begin << " " << rep;
+      }
+    }
+  EXPECT_GT(with_second, trials / 2);  // the runner-up path was exercised, not only the winner
 }
 
 TEST(NeuronGrid, TiesGoToTheLowestIndex) {
