@@ -109,7 +109,7 @@ void BM_WinnerSearchLookahead(benchmark::State& state) {
   for (auto& v : x) v = static_cast<float>(rng.uniform());
   const float* xs[kInputs];
   for (int j = 0; j < kInputs; ++j) xs[j] = &x[static_cast<std::size_t>(j) * dim];
-  std::vector<float> d(static_cast<std::size_t>(kInputs) * grid.padded_size());
+  hgg::AlignedFloats d(static_cast<std::size_t>(kInputs) * grid.padded_size());
   long n = 0;
   for (auto _ : state) {
     grid.distances_sq_many(xs, kInputs, d.data(), 1);
@@ -127,6 +127,24 @@ void BM_WinnerSearchLookahead(benchmark::State& state) {
 BENCHMARK(BM_WinnerSearchLookahead)
     ->ArgsProduct({{4, 36, 100, 400, 900, 1600, 2500}, {12, 60, 180}})
     ->ArgNames({"neurons", "dim"});
+
+// The scan alone: winner and runner-up of one row of distances (what the look-ahead kernel's
+// time includes after its pass over the weights), in nanoseconds per row.
+void BM_WinnerOf(benchmark::State& state) {
+  const int neurons = static_cast<int>(state.range(0));
+  hgg::Random rng(1);
+  constexpr int kRows = 16;
+  hgg::AlignedFloats d(static_cast<std::size_t>(kRows) * neurons);
+  for (auto& v : d) v = static_cast<float>(rng.uniform());
+  long n = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(hgg::NeuronGrid::winner_of(
+        d.data() + static_cast<std::size_t>(n % kRows) * neurons, neurons));
+    ++n;
+  }
+  state.counters["neurons"] = neurons;
+}
+BENCHMARK(BM_WinnerOf)->Arg(100)->Arg(900)->Arg(1600)->Arg(2500)->ArgName("neurons");
 
 }  // namespace
 

@@ -67,8 +67,10 @@ bool GrowingGrid::grow(std::vector<long>& lc) {
 
 namespace {
 
-// One thread's best two neurons for one input, on a cache line of its own.
+// One thread's best two neurons for one input, with the number of the round (input) they are
+// for, on a cache line of their own.
 struct alignas(64) Top2Slot {
+  std::atomic<long> round{-1};
   Winner best;
   float second_distance = 0;  // of best.second
 };
@@ -102,6 +104,67 @@ Winner merge_top2(const Top2Slot* slots, int count) {
   return w;
 }
 
+inline void spin_pause() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+
+// How the threads that share a map agree on each input's winner. Each thread publishes its best
+// two with the round number in the same cache line, and reads the others' lines as soon as their
+// round numbers show the same round: one cache-line transfer each way per input. (A barrier
+// followed by reading the slots took three: the arrival counter, the generation, the slots.)
+// A thread that has spun for a while (another process has the core) sleeps on the slot it awaits
+// (C++20 atomic wait), so an oversubscribed machine is not wasted.
+class WinnerExchange {
+ public:
+  explicit WinnerExchange(int team)
+      : team_(team), slots_(2 * static_cast<std::size_t>(team)), next_(team) {}
+  int team() const { return team_; }
+  // Called by every thread of the team once per shared input, in the same order: publish()
+  // this thread's best two, then collect() the overall winner. Between the two the thread may
+  // prepare the next input while the others' slots are on their way. Two sets of slots
+  // alternate: a thread that is ahead writes the next round's set while the others still read
+  // this one, and it cannot get two rounds ahead, since that needs their next slots.
+  void publish(int tid, const Winner& best, float second_distance) {
+    const long round = next_[tid].value;
+    Top2Slot& slot = slots_[static_cast<std::size_t>(round & 1) * team_ + tid];
+    slot.best = best;
+    slot.second_distance = second_distance;
+    slot.round.store(round, std::memory_order_seq_cst);
+    // Wake sleepers only if there are any: a wake-up is a system call. Both sides use
+    // sequentially consistent operations, so either the sleeper sees the new round or this
+    // thread sees the sleeper.
+    if (sleepers_.load(std::memory_order_seq_cst) > 0) slot.round.notify_all();
+  }
+  Winner collect(int tid) {
+    const long round = next_[tid].value++;
+    Top2Slot* set = slots_.data() + static_cast<std::size_t>(round & 1) * team_;
+    for (int t = 0; t < team_; ++t)
+      if (t != tid) await(set[t].round, round);
+    return merge_top2(set, team_);
+  }
+
+ private:
+  void await(std::atomic<long>& slot_round, long round) {
+    for (int spins = 0; spins < 8000; ++spins) {
+      if (slot_round.load(std::memory_order_acquire) == round) return;
+      spin_pause();
+    }
+    sleepers_.fetch_add(1, std::memory_order_seq_cst);
+    for (long seen; (seen = slot_round.load(std::memory_order_seq_cst)) != round;)
+      slot_round.wait(seen, std::memory_order_seq_cst);
+    sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+  }
+  struct alignas(64) Counter {
+    long value = 0;
+  };
+  const int team_;
+  std::vector<Top2Slot> slots_;
+  std::vector<Counter> next_;  // each thread's next round
+  alignas(64) std::atomic<int> sleepers_{0};
+};
+
 // A barrier for the threads of one team that spins before it sleeps: the growing grid meets one
 // per input, a few microseconds apart, where OpenMP's own barrier costs more than the work it
 // separates. A thread that has spun for a while (another process has the core) sleeps on the
@@ -122,9 +185,7 @@ class SpinBarrier {
     }
     for (int spins = 0; spins < 4000; ++spins) {
       if (generation_.load(std::memory_order_acquire) != generation) return;
-#if defined(__x86_64__) || defined(__i386__)
-      __builtin_ia32_pause();
-#endif
+      spin_pause();
     }
     sleepers_.fetch_add(1, std::memory_order_seq_cst);
     while (generation_.load(std::memory_order_seq_cst) == generation)
@@ -174,10 +235,10 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   // more than max_neurons neurons, so this never reallocates.
   const std::size_t max_padded =
       static_cast<std::size_t>((params_.max_neurons + kBlock - 1) / kBlock * kBlock);
-  std::vector<float> distances(static_cast<std::size_t>(lookahead) * max_padded);
-  std::vector<Top2Slot> slots(2 * static_cast<std::size_t>(nthreads));
+  AlignedFloats distances(static_cast<std::size_t>(lookahead) * max_padded);
   bool grew_shared = false;  // thread 0's growth result, read by all after a barrier
   std::unique_ptr<SpinBarrier> barrier;
+  std::unique_ptr<WinnerExchange> exchange;  // lives across epochs: its round numbers go on
 
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
@@ -199,14 +260,16 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
     {
       const int tid = omp_get_thread_num(), team = omp_get_num_threads();
 #pragma omp single
-      barrier = std::make_unique<SpinBarrier>(team);  // the single's end is a barrier
+      if (!exchange || exchange->team() != team) {  // the single's end is a barrier
+        barrier = std::make_unique<SpinBarrier>(team);
+        exchange = std::make_unique<WinnerExchange>(team);
+      }
       bool my_growing = growing;
       double my_alpha = alpha;
       long my_since = since_insertion;
       const float* inputs[kBlock];
       InputLanes lanes;
       int mine[5];
-      long rounds = 0;
       float rescored[5 * kBlock];
       for (std::size_t p = 0; p < sequence.size();) {
         // Score the next inputs against the current weights in one pass. An update changes
@@ -236,13 +299,12 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
           const float* d = distances.data() + static_cast<std::size_t>(j) * stride;
           Winner w;
           if (shared) {
-            // Two sets of slots, alternating: a thread may write the next input's slot while
-            // another still reads this one, never the one after.
-            Top2Slot* round = slots.data() + static_cast<std::size_t>(rounds++ & 1) * team;
-            round[tid].best = NeuronGrid::winner_of(d, n0, n1);
-            if (round[tid].best.second >= 0) round[tid].second_distance = d[round[tid].best.second];
-            barrier->wait();
-            w = merge_top2(round, team);
+            const Winner mine_best = NeuronGrid::winner_of(d, n0, n1);
+            exchange->publish(tid, mine_best, mine_best.second >= 0 ? d[mine_best.second] : 0.0f);
+            // While the other slots travel, bring the next input's distances in from L2.
+            if (j + 1 < count)
+              for (int i = n0; i < n1; i += kBlock) __builtin_prefetch(d + stride + i);
+            w = exchange->collect(tid);
           } else if (tid == 0) {
             w = NeuronGrid::winner_of(d, n);
           }
@@ -259,9 +321,10 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
             const auto a = static_cast<float>(my_alpha);
             const auto an = static_cast<float>(my_alpha * params_.neighbour_factor);
             int changed = 0;
+            float rates[5];
             auto update = [&](int i, float rate) {
               if (i < n0 || i >= n1) return;  // another thread's neuron
-              grid_.pull(i, x, rate);
+              rates[changed] = rate;
               mine[changed++] = i;
             };
             update(w.index, a);
@@ -269,6 +332,7 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
             if (cr + 1 < grid_.rows()) update(w.index + cols, an);
             if (cc > 0) update(w.index - 1, an);
             if (cc + 1 < cols) update(w.index + 1, an);
+            grid_.pull_some(mine, rates, changed, x);
             // The inputs ahead see the changed neurons as they are now.
             if (j < count && changed > 0) {
               grid_.distances_to_lanes(mine, changed, lanes, rescored);

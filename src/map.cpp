@@ -13,6 +13,10 @@
 
 #include "hgg/random.h"
 
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
+
 namespace hgg {
 
 void validate(const TrainingSet& set) {
@@ -73,6 +77,33 @@ inline Lanes load(const float* p) {
   return v;
 }
 inline void store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
+inline Lanes broadcast(float x) {
+#if defined(__AVX512F__)
+  return static_cast<Lanes>(_mm512_set1_ps(x));
+#else
+  Lanes v;
+  for (int l = 0; l < NeuronGrid::kBlock; ++l) v[l] = x;
+  return v;
+#endif
+}
+
+// x - w, bit for bit, computed either by a subtraction (on the FP-add pipes) or as the fused
+// -(w * 1) + x (on the FMA pipes): w * 1 is exact and the fused operation rounds x - w once, as
+// the subtraction does. The distance kernels issue a subtract, a multiply and an add per
+// neuron-dimension; with every subtract on the add pipes those pipes carry two thirds of the
+// work, so the kernels alternate the two forms and keep all four pipes busy.
+template <bool kOnFmaPipe>
+inline Lanes minus(Lanes x, Lanes w) {
+#if defined(__AVX512F__)
+  if constexpr (kOnFmaPipe) {
+    __m512 one = _mm512_set1_ps(1.0f);
+    asm("" : "+v"(one));  // keep the compiler from folding the fused form back to a subtract
+    return static_cast<Lanes>(
+        _mm512_fnmadd_ps(static_cast<__m512>(w), one, static_cast<__m512>(x)));
+  }
+#endif
+  return x - w;
+}
 
 // Squared distances of x to the kBlock * G neurons of G consecutive blocks starting at w, into
 // acc (one Lanes per block). Every neuron's sum runs over k in order, as the reference does.
@@ -132,6 +163,40 @@ void NeuronGrid::pull(int index, const float* x, float rate) {
   for (int k = 0; k < dim_; ++k) {
     float& v = w[static_cast<std::size_t>(k) * kBlock];
     v += rate * (x[k] - v);
+  }
+}
+
+void NeuronGrid::pull_some(const int* neurons, const float* rates, int count, const float* x) {
+  typedef std::int32_t Mask __attribute__((vector_size(64)));
+  constexpr int kMaxBlocks = 8;
+  for (int first = 0; first < count;) {
+    // The distinct blocks of the next neurons, each with its lanes' rates and which lanes move.
+    int block[kMaxBlocks], blocks = 0, c = first;
+    Lanes rate[kMaxBlocks];
+    Mask moves[kMaxBlocks];
+    for (; c < count; ++c) {
+      const int b = neurons[c] / kBlock, lane = neurons[c] % kBlock;
+      int q = 0;
+      while (q < blocks && block[q] != b) ++q;
+      if (q == blocks) {
+        if (blocks == kMaxBlocks) break;
+        block[blocks] = b;
+        rate[blocks] = Lanes{};
+        moves[blocks] = Mask{};
+        ++blocks;
+      }
+      rate[q][lane] = rates[c];
+      moves[q][lane] = -1;
+    }
+    for (int q = 0; q < blocks; ++q) {
+      float* w = data_.data() + static_cast<std::size_t>(block[q]) * dim_ * kBlock;
+      for (int k = 0; k < dim_; ++k) {
+        const Lanes v = load(w + static_cast<std::size_t>(k) * kBlock);
+        const Lanes pulled = v + rate[q] * (x[k] - v);  // pull()'s arithmetic, lane by lane
+        store(w + static_cast<std::size_t>(k) * kBlock, moves[q] ? pulled : v);
+      }
+    }
+    first = c;
   }
 }
 
@@ -292,9 +357,9 @@ inline void accumulate_many(const float* const* xs, const float* w, int dim, Lan
     for (int g = 0; g < G; ++g)
       wv[g] = load(w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
     for (int j = 0; j < B; ++j) {
-      const float xk = xs[j][k];
+      const Lanes xk = broadcast(xs[j][k]);
       for (int g = 0; g < G; ++g) {
-        const Lanes d = xk - wv[g];
+        const Lanes d = (j + g) % 2 ? minus<true>(xk, wv[g]) : minus<false>(xk, wv[g]);
         acc[g][j] += d * d;
       }
     }
@@ -404,92 +469,91 @@ void NeuronGrid::distances_to_lanes(const int* neurons, int count, const InputLa
   }
 }
 
+namespace {
+
+// The smallest value in d[begin, end), NaN not counting; +inf if there is none.
+inline float min_value(const float* d, int begin, int end) {
+  const float inf = std::numeric_limits<float>::infinity();
+#if defined(__AVX512F__)
+  // _mm512_min_ps(v, m) is v < m ? v : m, so a NaN in v leaves m as it was. Four accumulators,
+  // so that the minima do not wait on each other.
+  const __m512 infs = _mm512_set1_ps(inf);
+  __m512 m0 = infs, m1 = infs, m2 = infs, m3 = infs;
+  int i = begin;
+  for (; i + 64 <= end; i += 64) {
+    m0 = _mm512_min_ps(_mm512_loadu_ps(d + i), m0);
+    m1 = _mm512_min_ps(_mm512_loadu_ps(d + i + 16), m1);
+    m2 = _mm512_min_ps(_mm512_loadu_ps(d + i + 32), m2);
+    m3 = _mm512_min_ps(_mm512_loadu_ps(d + i + 48), m3);
+  }
+  for (; i + 16 <= end; i += 16) m0 = _mm512_min_ps(_mm512_loadu_ps(d + i), m0);
+  if (i < end) {
+    const auto tail = static_cast<__mmask16>((1u << (end - i)) - 1);
+    m1 = _mm512_min_ps(_mm512_mask_loadu_ps(infs, tail, d + i), m1);
+  }
+  return _mm512_reduce_min_ps(_mm512_min_ps(_mm512_min_ps(m0, m1), _mm512_min_ps(m2, m3)));
+#else
+  float m = inf;
+  for (int i = begin; i < end; ++i)
+    if (d[i] < m) m = d[i];
+  return m;
+#endif
+}
+
+// The first index in [begin, end) whose value equals `value`, or -1.
+inline int find_first(const float* d, int begin, int end, float value) {
+#if defined(__AVX512F__)
+  const __m512 v = _mm512_set1_ps(value);
+  int i = begin;
+  for (; i + 64 <= end; i += 64) {  // one branch per four vectors
+    const __mmask16 k0 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i), v);
+    const __mmask16 k1 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i + 16), v);
+    const __mmask16 k2 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i + 32), v);
+    const __mmask16 k3 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i + 48), v);
+    if ((k0 | k1 | k2 | k3) == 0) continue;
+    if (k0) return i + __builtin_ctz(k0);
+    if (k1) return i + 16 + __builtin_ctz(k1);
+    if (k2) return i + 32 + __builtin_ctz(k2);
+    return i + 48 + __builtin_ctz(k3);
+  }
+  for (; i + 16 <= end; i += 16)
+    if (const __mmask16 k = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i), v))
+      return i + __builtin_ctz(k);
+  if (i < end) {
+    const auto tail = static_cast<__mmask16>((1u << (end - i)) - 1);
+    if (const __mmask16 k = _mm512_mask_cmpeq_ps_mask(tail, _mm512_maskz_loadu_ps(tail, d + i), v))
+      return i + __builtin_ctz(k);
+  }
+  return -1;
+#else
+  for (int i = begin; i < end; ++i)
+    if (d[i] == value) return i;
+  return -1;
+#endif
+}
+
+}  // namespace
+
 Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
-  // One pass keeps the (minimum, index) of each of 64 slots: four independent groups of 16
-  // lanes, so the comparisons do not wait on each other. The winner is the best slot (or the
-  // scalar tail); the runner-up is the best of the other slots and of the few elements that
-  // shared the winner's slot, rescanned. The same winner and runner-up as winner()'s scan: ties
-  // to the lowest index, NaN and +inf never counting.
-  constexpr int kBlock = NeuronGrid::kBlock, kGroups = 4;
+  // Values first, then where they are: the smallest value, the first index holding it (ties go
+  // to the lowest index), then the smallest value elsewhere and the first other index holding
+  // it. Four short passes of one vector operation per 16 distances, with no index bookkeeping:
+  // the same winner and runner-up as a scan in index order with strict comparisons, NaN and
+  // +inf never counting.
   const float inf = std::numeric_limits<float>::infinity();
   Winner w;
   w.distance_sq = inf;
   if (n <= begin) return w;
-  const Lanes infs = Lanes{} + inf;
-  Lanes m[kGroups];
-  IndexLanes at[kGroups], index;
-  for (int g = 0; g < kGroups; ++g) {
-    m[g] = infs;
-    at[g] = IndexLanes{} - 1;
-  }
-  for (int l = 0; l < kBlock; ++l) index[l] = begin + l;
-  auto take = [](Lanes& acc, IndexLanes& acc_at, Lanes v, IndexLanes v_at) {
-    const IndexLanes below = v < acc;
-    acc = below ? v : acc;
-    acc_at = below ? v_at : acc_at;
-  };
-  int i = begin;
-  for (; i + kGroups * kBlock <= n; i += kGroups * kBlock)
-    for (int g = 0; g < kGroups; ++g) {
-      take(m[g], at[g], load(d + i + g * kBlock), index);
-      index += kBlock;
-    }
-  const int grouped_end = i;  // slot (g, l) holds begin + 64t + 16g + l below this
-  for (; i + kBlock <= n; i += kBlock) {
-    take(m[0], at[0], load(d + i), index);
-    index += kBlock;
-  }
-  const int blocked_end = i;  // and slot (0, l) also grouped_end + 16u + l below this
-  // (value, index) order: smaller value, then lower index; nothing beats a real candidate with
-  // +inf or NaN, and an empty best (index -1) takes only a finite value.
-  auto better = [](float v, int vi, float best, int best_i) {
-    return v < best || (v == best && best_i >= 0 && vi < best_i);
-  };
-  // The best of the 64 slots: merged lane-wise (smaller value, on ties the lower index, -1
-  // marking an empty slot), then across the 16 lanes.
-  auto best_of_slots = [&](const Lanes(&sm)[kGroups], const IndexLanes(&sa)[kGroups], float& bd,
-                           int& bi) {
-    Lanes v[kGroups] = {sm[0], sm[1], sm[2], sm[3]};
-    IndexLanes vi[kGroups] = {sa[0], sa[1], sa[2], sa[3]};
-    auto merge = [](Lanes& x, IndexLanes& x_at, Lanes y, IndexLanes y_at) {
-      const IndexLanes use_y = (y_at >= 0) & ((x_at < 0) | (y < x) | ((y == x) & (y_at < x_at)));
-      x = use_y ? y : x;
-      x_at = use_y ? y_at : x_at;
-    };
-    merge(v[0], vi[0], v[1], vi[1]);
-    merge(v[2], vi[2], v[3], vi[3]);
-    merge(v[0], vi[0], v[2], vi[2]);
-    for (int l = 0; l < kBlock; ++l)
-      if (vi[0][l] >= 0 && better(v[0][l], vi[0][l], bd, bi)) bd = v[0][l], bi = vi[0][l];
-  };
-  float d1 = inf;
-  int i1 = -1;
-  best_of_slots(m, at, d1, i1);
-  for (int t = blocked_end; t < n; ++t)
-    if (better(d[t], t, d1, i1)) d1 = d[t], i1 = t;
-  if (i1 < 0) {                   // every distance is NaN or infinite
+  const float d1 = min_value(d, begin, n);
+  if (!(d1 < inf)) {              // every distance is NaN or infinite
     if (begin == 0) w.index = 0;  // over a whole map, keep a valid index
     return w;
   }
-  w.index = i1;
-  w.distance_sq = d1;
-  float d2 = inf;
-  int i2 = -1;
-  auto consider = [&](float v, int vi) {
-    if (vi != i1 && better(v, vi, d2, i2)) d2 = v, i2 = vi;
-  };
-  if (i1 < blocked_end) {  // the winner's slot kept only its best: rescan the others it saw
-    const int rel = i1 - begin, l = rel % kBlock;
-    const int g = i1 < grouped_end ? (rel / kBlock) % kGroups : 0;
-    m[g][l] = inf;
-    at[g][l] = -1;
-    for (int t = begin + g * kBlock + l; t < grouped_end; t += kGroups * kBlock) consider(d[t], t);
-    if (g == 0)
-      for (int t = grouped_end + l; t < blocked_end; t += kBlock) consider(d[t], t);
-  }
-  best_of_slots(m, at, d2, i2);
-  for (int t = blocked_end; t < n; ++t) consider(d[t], t);
-  w.second = i2;
+  w.index = find_first(d, begin, n, d1);
+  w.distance_sq = d[w.index];
+  const float d2 = std::min(min_value(d, begin, w.index), min_value(d, w.index + 1, n));
+  // Below the winner no value equals d1, so a runner-up tied with it lies above the winner.
+  if (d2 < inf) w.second = find_first(d, d2 == d1 ? w.index + 1 : begin, n, d2);
   return w;
 }
 
@@ -521,8 +585,8 @@ Winner finish(const LaneTop2& top) {
       d1 = top.best[l], best.index = i;
   }
   for (int l = 0; l < kBlock; ++l)
-    for (const auto [v, i] : {std::pair<float, int>{top.best[l], top.best_index[l]},
-                              std::pair<float, int>{top.second[l], top.second_index[l]}})
+    for (const auto& [v, i] : {std::pair<float, int>{top.best[l], top.best_index[l]},
+                               std::pair<float, int>{top.second[l], top.second_index[l]}})
       if (i >= 0 && i != best.index && (best.second < 0 || better(v, i, d2, best.second)))
         d2 = v, best.second = i;
   if (best.index < 0) best.index = 0;  // only if every distance is NaN: keep a valid index

@@ -1,6 +1,7 @@
 // Growing grid and SOM: winner search, insertion, growth limit, counters, schedules.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -105,6 +106,35 @@ TEST(NeuronGrid, ManyInputKernelsAreBitIdenticalToTheReference) {
 // winner_of against the plainest possible reference, on values drawn from a small set so that
 // ties are common, with +inf and NaN among them, over every length and offset that exercises
 // the grouped, blocked and scalar parts of its scan.
+TEST(NeuronGrid, PullSomeIsPullNeuronByNeuron) {
+  // Sets of neurons sharing blocks and not, more blocks than one pass takes (8), and the
+  // growing grid's neighbourhoods: the weights must match pull() bit for bit.
+  for (int dim : {1, 12, 61}) {
+    const int rows = 9, cols = 23;  // 207 neurons: 13 blocks, the last one partial
+    NeuronGrid a(rows, cols, dim), b(rows, cols, dim);
+    const auto w = random_data(static_cast<std::size_t>(rows) * cols, dim, 5 + dim);
+    a.set_weights(w);
+    b.set_weights(w);
+    Random rng(11 + dim);
+    const auto xs = random_data(60, dim, 17 + dim, 3.0);
+    for (int t = 0; t < 60; ++t) {
+      std::vector<int> neurons;
+      std::vector<float> rates;
+      const int count = 1 + static_cast<int>(rng.below(14));
+      while (static_cast<int>(neurons.size()) < count) {
+        const int i = static_cast<int>(rng.below(static_cast<std::uint64_t>(rows) * cols));
+        if (std::find(neurons.begin(), neurons.end(), i) != neurons.end()) continue;
+        neurons.push_back(i);
+        rates.push_back(static_cast<float>(rng.uniform()));
+      }
+      const float* x = &xs[static_cast<std::size_t>(t) * dim];
+      a.pull_some(neurons.data(), rates.data(), count, x);
+      for (int c = 0; c < count; ++c) b.pull(neurons[static_cast<std::size_t>(c)], x, rates[c]);
+      ASSERT_EQ(a.weights(), b.weights()) << "dim " << dim << " trial " << t;
+    }
+  }
+}
+
 TEST(NeuronGrid, WinnerOfIsTheLexicographicArgminAndRunnerUp) {
   const float inf = std::numeric_limits<float>::infinity(), nan = std::nanf("");
   const float values[] = {0.5f, 1.0f, 1.0f, 2.0f, 3.0f, inf, nan};

@@ -4,11 +4,30 @@
 
 #include <cstdint>
 #include <functional>
+#include <new>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace hgg {
+
+// Allocates on 64-byte boundaries, so that a weight block, a row of distances and a cache line
+// coincide and no vector load or store is split across two lines (the default allocator gives 16).
+template <class T>
+struct CacheLineAllocator {
+  using value_type = T;
+  static constexpr std::align_val_t kAlignment{64};
+  CacheLineAllocator() = default;
+  template <class U>
+  CacheLineAllocator(const CacheLineAllocator<U>&) {}
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), kAlignment)); }
+  void deallocate(T* p, std::size_t) { ::operator delete(p, kAlignment); }
+  template <class U>
+  bool operator==(const CacheLineAllocator<U>&) const {
+    return true;
+  }
+};
+using AlignedFloats = std::vector<float, CacheLineAllocator<float>>;
 
 // Training inputs: `rows` vectors of `dim` floats, row-major. An epoch presents the blocks in a
 // seeded random order and the rows of each block in order (a block is one sequence's frames for
@@ -94,6 +113,11 @@ class NeuronGrid {
 
   // w_index += rate * (x - w_index), lane by lane as written (no fused multiply-add).
   void pull(int index, const float* x, float rate);
+  // pull(neurons[c], x, rates[c]) for c in [0, count), with the same values: the neurons that
+  // share a block (a growing-grid winner and its row neighbours, mostly) are updated in one
+  // vector pass over it, lane by lane, instead of one strided pass each. Requires: the neurons
+  // distinct and valid.
+  void pull_some(const int* neurons, const float* rates, int count, const float* x);
   // The same for every neuron, neuron i at rates[i]. Requires rates of padded_size() values
   // (the padding's are ignored).
   void pull_all(const float* x, const float* rates);
@@ -148,14 +172,14 @@ class NeuronGrid {
     return (static_cast<std::size_t>(index / kBlock) * dim_ + k) * kBlock + index % kBlock;
   }
   int rows_ = 0, cols_ = 0, dim_ = 0;
-  std::vector<float> data_;  // padded_size() * dim_ floats
+  AlignedFloats data_;  // padded_size() * dim_ floats
 };
 
 // Up to NeuronGrid::kBlock inputs stored dimension-major (data[k * kBlock + j] is input j's k-th
 // value): the layout in which one neuron is scored against all of them in one vector sum.
 struct InputLanes {
   int dim = 0, count = 0;
-  std::vector<float> data;
+  AlignedFloats data;
   // Requires: 0 < count <= kBlock, each xs[j] holds dim floats. Unused lanes are zero.
   void assign(const float* const* xs, int count, int dim);
 };
