@@ -17,9 +17,9 @@ namespace {
 
 double g_peak_flops = 0;  // FP32 flop/s of one core, measured at start-up
 
-// Independent FMA chains in registers: the machine's FP32 peak for one thread.
-double measure_peak() {
-  constexpr long kIterations = 20'000'000;
+// Independent FMA chains in registers: the machine's FP32 peak for one thread, the best of five
+// runs of kIterations x 12 FMAs.
+double measure_peak(long kIterations = 20'000'000) {
 #if defined(__AVX512F__)
   __m512 acc[12];
   for (int i = 0; i < 12; ++i) acc[i] = _mm512_set1_ps(1.0f + i * 1e-3f);
@@ -65,6 +65,23 @@ void BM_Peak(benchmark::State& state) {
 }
 BENCHMARK(BM_Peak)->Iterations(1);
 
+// The shared machine's speed drifts, by a quarter at times, from one minute to the next (the
+// FMA loop drifts with it), so each benchmark's fraction of peak is taken against the peak
+// measured just before and just after it: the mean of the two, each the best of five 10 ms runs.
+class AdjacentPeak {
+ public:
+  AdjacentPeak() : before_(measure_peak(1'000'000)) {}
+  void report(benchmark::State& state, double flops) const {
+    const double peak = 0.5 * (before_ + measure_peak(1'000'000));
+    state.counters["GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
+    state.counters["peak_fraction"] = benchmark::Counter(flops / peak, benchmark::Counter::kIsRate);
+    state.counters["peak_GFLOPs"] = peak / 1e9;
+  }
+
+ private:
+  double before_;
+};
+
 // A near-square grid of about `neurons` neurons with U[0,1] weights.
 hgg::NeuronGrid random_grid(int neurons, int dim, hgg::Random& rng) {
   int rows = 1;
@@ -84,14 +101,13 @@ void BM_WinnerSearch(benchmark::State& state) {
   std::vector<float> x(static_cast<std::size_t>(kInputs) * dim);
   for (auto& v : x) v = static_cast<float>(rng.uniform());
   long n = 0;
+  const AdjacentPeak peak;
   for (auto _ : state) {
     benchmark::DoNotOptimize(grid.winner(&x[static_cast<std::size_t>(n % kInputs) * dim]));
     ++n;
   }
   const double flops = 3.0 * grid.size() * dim * static_cast<double>(n);
-  state.counters["GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
-  state.counters["peak_fraction"] =
-      benchmark::Counter(flops / g_peak_flops, benchmark::Counter::kIsRate);
+  peak.report(state, flops);
   state.counters["neurons"] = grid.size();
 }
 BENCHMARK(BM_WinnerSearch)
@@ -111,6 +127,7 @@ void BM_WinnerSearchLookahead(benchmark::State& state) {
   for (int j = 0; j < kInputs; ++j) xs[j] = &x[static_cast<std::size_t>(j) * dim];
   hgg::AlignedFloats d(static_cast<std::size_t>(kInputs) * grid.padded_size());
   long n = 0;
+  const AdjacentPeak peak;
   for (auto _ : state) {
     grid.distances_sq_many(xs, kInputs, d.data(), 1);
     for (int j = 0; j < kInputs; ++j)
@@ -119,9 +136,7 @@ void BM_WinnerSearchLookahead(benchmark::State& state) {
     n += kInputs;
   }
   const double flops = 3.0 * grid.size() * dim * static_cast<double>(n);
-  state.counters["GFLOPs"] = benchmark::Counter(flops / 1e9, benchmark::Counter::kIsRate);
-  state.counters["peak_fraction"] =
-      benchmark::Counter(flops / g_peak_flops, benchmark::Counter::kIsRate);
+  peak.report(state, flops);
   state.counters["neurons"] = grid.size();
 }
 BENCHMARK(BM_WinnerSearchLookahead)

@@ -535,23 +535,59 @@ inline int find_first(const float* d, int begin, int end, float value) {
 }  // namespace
 
 Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
-  // Values first, then where they are: the smallest value, the first index holding it (ties go
-  // to the lowest index), then the smallest value elsewhere and the first other index holding
-  // it. Four short passes of one vector operation per 16 distances, with no index bookkeeping:
-  // the same winner and runner-up as a scan in index order with strict comparisons, NaN and
-  // +inf never counting.
+  // Values first, then where they are. One pass keeps, in each lane l, the two smallest values
+  // at positions p = l (mod 16) from begin (four pairs of vectors, so that the minima do not
+  // wait on each other; NaN never enters: min(v, m) keeps m, and max(m, v) gives the NaN, which
+  // min(.., second) drops). The winner is the first position holding the smallest; the
+  // runner-up's value is the smallest of the other lanes' firsts and its own lane's second, and
+  // its position the first other one holding that value. The same winner and runner-up as a
+  // scan in index order with strict comparisons, NaN and +inf never counting.
   const float inf = std::numeric_limits<float>::infinity();
   Winner w;
   w.distance_sq = inf;
   if (n <= begin) return w;
-  const float d1 = min_value(d, begin, n);
+#if defined(__AVX512F__)
+  const __m512 infs = _mm512_set1_ps(inf);
+  __m512 a[4] = {infs, infs, infs, infs}, b[4] = {infs, infs, infs, infs};
+  auto fold = [](__m512 v, __m512& m1, __m512& m2) {
+    const __m512 larger = _mm512_max_ps(m1, v);
+    m1 = _mm512_min_ps(v, m1);
+    m2 = _mm512_min_ps(larger, m2);
+  };
+  int i = begin;
+  for (; i + 64 <= n; i += 64)
+    for (int g = 0; g < 4; ++g) fold(_mm512_loadu_ps(d + i + 16 * g), a[g], b[g]);
+  for (int g = 0; i < n; ++g, i += 16) {
+    const auto valid = static_cast<__mmask16>(n - i >= 16 ? 0xffff : (1u << (n - i)) - 1);
+    fold(_mm512_mask_loadu_ps(infs, valid, d + i), a[g], b[g]);
+  }
+  auto merge = [](__m512& x1, __m512& x2, __m512 y1, __m512 y2) {
+    const __m512 larger = _mm512_max_ps(x1, y1);
+    x1 = _mm512_min_ps(x1, y1);
+    x2 = _mm512_min_ps(larger, _mm512_min_ps(x2, y2));
+  };
+  merge(a[0], b[0], a[1], b[1]);
+  merge(a[2], b[2], a[3], b[3]);
+  merge(a[0], b[0], a[2], b[2]);
+  const float d1 = _mm512_reduce_min_ps(a[0]);
+#else
+  float d1 = inf;
+  for (int i = begin; i < n; ++i)
+    if (d[i] < d1) d1 = d[i];
+#endif
   if (!(d1 < inf)) {              // every distance is NaN or infinite
     if (begin == 0) w.index = 0;  // over a whole map, keep a valid index
     return w;
   }
   w.index = find_first(d, begin, n, d1);
   w.distance_sq = d[w.index];
+#if defined(__AVX512F__)
+  const int lane = (w.index - begin) % 16;
+  const auto bit = static_cast<__mmask16>(1u << lane);
+  const float d2 = _mm512_reduce_min_ps(_mm512_mask_mov_ps(a[0], bit, b[0]));
+#else
   const float d2 = std::min(min_value(d, begin, w.index), min_value(d, w.index + 1, n));
+#endif
   // Below the winner no value equals d1, so a runner-up tied with it lies above the winner.
   if (d2 < inf) w.second = find_first(d, d2 == d1 ? w.index + 1 : begin, n, d2);
   return w;
