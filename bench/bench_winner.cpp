@@ -1,6 +1,6 @@
 // Winner-search kernel: GFLOP/s and fraction of this machine's FP32 peak, the peak measured by a
-// register-resident FMA loop in the same run. Counts 3 flops per weight (subtract, multiply, add)
-// for the direct ||x - w||^2 search.
+// register-resident FMA loop in the same run, just before and after each benchmark. Counts 3
+// flops per weight (subtract, multiply, add) for the direct ||x - w||^2 search.
 //
 //   build/bench/bench_winner --benchmark_min_time=0.2
 #include <benchmark/benchmark.h>

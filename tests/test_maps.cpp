@@ -103,9 +103,6 @@ TEST(NeuronGrid, ManyInputKernelsAreBitIdenticalToTheReference) {
   }
 }
 
-// winner_of against the plainest possible reference, on values drawn from a small set so that
-// ties are common, with +inf and NaN among them, over every length and offset that exercises
-// the grouped, blocked and scalar parts of its scan.
 TEST(NeuronGrid, PullSomeIsPullNeuronByNeuron) {
   // Sets of neurons sharing blocks and not, more blocks than one pass takes (8), and the
   // growing grid's neighbourhoods: the weights must match pull() bit for bit.
@@ -135,6 +132,9 @@ TEST(NeuronGrid, PullSomeIsPullNeuronByNeuron) {
   }
 }
 
+// winner_of against the plainest possible reference, on values drawn from a small set so that
+// ties are common, with +inf and NaN among them, over every length and offset that exercises
+// the unrolled, single-vector and masked-tail parts of its passes.
 TEST(NeuronGrid, WinnerOfIsTheLexicographicArgminAndRunnerUp) {
   const float inf = std::numeric_limits<float>::infinity(), nan = std::nanf("");
   const float values[] = {0.5f, 1.0f, 1.0f, 2.0f, 3.0f, inf, nan};
