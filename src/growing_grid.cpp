@@ -121,6 +121,10 @@ class WinnerExchange {
   explicit WinnerExchange(int team)
       : team_(team), slots_(2 * static_cast<std::size_t>(team)), next_(team) {}
   int team() const { return team_; }
+  // Rounds exchanged so far (thread 0's count), and how many times a thread gave up spinning
+  // and slept: read between parallel regions.
+  long rounds() const { return next_[0].value; }
+  long sleeps() const { return sleeps_.load(std::memory_order_relaxed); }
   // Called by every thread of the team once per shared input, in the same order: publish()
   // this thread's best two, then collect() the overall winner. Between the two the thread may
   // prepare the next input while the others' slots are on their way. Two sets of slots
@@ -147,10 +151,11 @@ class WinnerExchange {
 
  private:
   void await(std::atomic<long>& slot_round, long round) {
-    for (int spins = 0; spins < 8000; ++spins) {
+    for (int spins = 0; spins < 1000; ++spins) {  // a pause is about 20 ns here: 20 us
       if (slot_round.load(std::memory_order_acquire) == round) return;
       spin_pause();
     }
+    sleeps_.fetch_add(1, std::memory_order_relaxed);
     sleepers_.fetch_add(1, std::memory_order_seq_cst);
     for (long seen; (seen = slot_round.load(std::memory_order_seq_cst)) != round;)
       slot_round.wait(seen, std::memory_order_seq_cst);
@@ -163,6 +168,7 @@ class WinnerExchange {
   std::vector<Top2Slot> slots_;
   std::vector<Counter> next_;  // each thread's next round
   alignas(64) std::atomic<int> sleepers_{0};
+  std::atomic<long> sleeps_{0};
 };
 
 // A barrier for the threads of one team that spins before it sleeps: the growing grid meets one
@@ -204,6 +210,18 @@ class SpinBarrier {
 // per input costs more than the half of the distances it saves.
 constexpr double kSharedWork = 32768;
 
+// When another process has one of the cores, each exchange can wait for the scheduler, and two
+// threads end up far slower than one (MSR-P2 with two trainings at once: 53 s each, against 7 s
+// alone). So the exchanges are counted in windows of at least kWindow inputs: if in more than
+// one in kSleepyShare a thread gave up spinning and slept, the next epochs (eight windows'
+// worth, at least kSoloEpochs) run on one thread (the result is the same on any number), and
+// then two are tried again. Alone, about one exchange in 300 sleeps (the hypervisor takes a core
+// now and then), in bursts that now and again cross the threshold: that costs a few epochs at
+// one thread's speed.
+constexpr long kWindow = 16384;
+constexpr long kSleepyShare = 100;
+constexpr int kSoloEpochs = 8;
+
 }  // namespace
 
 void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
@@ -238,7 +256,10 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   AlignedFloats distances(static_cast<std::size_t>(lookahead) * max_padded);
   bool grew_shared = false;  // thread 0's growth result, read by all after a barrier
   std::unique_ptr<SpinBarrier> barrier;
-  std::unique_ptr<WinnerExchange> exchange;  // lives across epochs: its round numbers go on
+  std::unique_ptr<WinnerExchange> exchange;   // lives across epochs: its round numbers go on
+  long base_rounds = 0, base_sleeps = 0;      // the exchange's counts at the epoch's start
+  long window_rounds = 0, window_sleeps = 0;  // since the last decision
+  int solo_until = 0;                         // epochs before this one run on one thread
 
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
@@ -251,18 +272,23 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
       for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r)
         sequence.push_back(r);
 
-        // Each thread owns a range of neuron blocks: it scores the inputs ahead against them, finds
-        // its best two for each input, and updates and rescores its own neurons; one barrier per
-        // input lets every thread merge the bests into the same winner. Thread 0 alone keeps the
-        // counters and grows the grid, between barriers. The learning-rate schedule runs on every
-        // thread alike. Small maps run on thread 0 alone.
-#pragma omp parallel num_threads(nthreads) if (nthreads > 1)
+    // Each thread owns a range of neuron blocks: it scores the inputs ahead against them, finds
+    // its best two for each input, and updates and rescores its own neurons; one barrier per
+    // input lets every thread merge the bests into the same winner. Thread 0 alone keeps the
+    // counters and grows the grid, between barriers. The learning-rate schedule runs on every
+    // thread alike. Small maps run on thread 0 alone.
+    const int epoch_threads = epoch < solo_until ? 1 : nthreads;
+#pragma omp parallel num_threads(epoch_threads) if (epoch_threads > 1)
     {
       const int tid = omp_get_thread_num(), team = omp_get_num_threads();
 #pragma omp single
-      if (!exchange || exchange->team() != team) {  // the single's end is a barrier
-        barrier = std::make_unique<SpinBarrier>(team);
-        exchange = std::make_unique<WinnerExchange>(team);
+      {  // the single's end is a barrier
+        if (!exchange || exchange->team() != team) {
+          barrier = std::make_unique<SpinBarrier>(team);
+          exchange = std::make_unique<WinnerExchange>(team);
+        }
+        base_rounds = exchange->rounds();
+        base_sleeps = exchange->sleeps();
       }
       bool my_growing = growing;
       double my_alpha = alpha;
@@ -366,6 +392,20 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
         growing = my_growing;
         alpha = my_alpha;
         since_insertion = my_since;
+      }
+    }
+
+    if (exchange->team() > 1) {
+      window_rounds += exchange->rounds() - base_rounds;
+      window_sleeps += exchange->sleeps() - base_sleeps;
+      if (window_rounds >= kWindow) {
+        // Solo for eight windows' worth of inputs (at least kSoloEpochs epochs), so that the
+        // windows spent trying two threads again are one in nine.
+        const long solo_epochs =
+            std::max<long>(kSoloEpochs, 8 * kWindow / static_cast<long>(set.rows));
+        if (window_sleeps * kSleepyShare > window_rounds)
+          solo_until = epoch + 1 + static_cast<int>(std::min<long>(solo_epochs, params_.epochs));
+        window_rounds = window_sleeps = 0;
       }
     }
 
