@@ -110,6 +110,25 @@ inline void spin_pause() {
 #endif
 }
 
+// Waits until `a` no longer holds what `still_waiting` rejects: spins `spins` pauses (about 20 ns
+// each here), then sleeps on `a` (C++20 atomic wait), counted in `sleepers` so that the writer
+// knows to wake it. The writer stores with sequentially consistent order and then reads
+// `sleepers`, so either the sleeper sees the new value or the writer sees the sleeper. Returns
+// true if it slept.
+template <class T, class StillWaiting>
+bool spin_then_sleep(std::atomic<T>& a, StillWaiting still_waiting, int spins,
+                     std::atomic<int>& sleepers) {
+  for (int i = 0; i < spins; ++i) {
+    if (!still_waiting(a.load(std::memory_order_acquire))) return false;
+    spin_pause();
+  }
+  sleepers.fetch_add(1, std::memory_order_seq_cst);
+  for (T seen; still_waiting(seen = a.load(std::memory_order_seq_cst));)
+    a.wait(seen, std::memory_order_seq_cst);
+  sleepers.fetch_sub(1, std::memory_order_seq_cst);
+  return true;
+}
+
 // How the threads that share a map agree on each input's winner. Each thread publishes its best
 // two with the round number in the same cache line, and reads the others' lines as soon as their
 // round numbers show the same round: one cache-line transfer each way per input. (A barrier
@@ -151,15 +170,10 @@ class WinnerExchange {
 
  private:
   void await(std::atomic<long>& slot_round, long round) {
-    for (int spins = 0; spins < 1000; ++spins) {  // a pause is about 20 ns here: 20 us
-      if (slot_round.load(std::memory_order_acquire) == round) return;
-      spin_pause();
-    }
-    sleeps_.fetch_add(1, std::memory_order_relaxed);
-    sleepers_.fetch_add(1, std::memory_order_seq_cst);
-    for (long seen; (seen = slot_round.load(std::memory_order_seq_cst)) != round;)
-      slot_round.wait(seen, std::memory_order_seq_cst);
-    sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+    // 1000 pauses: 20 us, far longer than an exchange takes when both threads have a core.
+    if (spin_then_sleep(
+            slot_round, [round](long seen) { return seen != round; }, 1000, sleepers_))
+      sleeps_.fetch_add(1, std::memory_order_relaxed);
   }
   struct alignas(64) Counter {
     long value = 0;
@@ -171,10 +185,9 @@ class WinnerExchange {
   std::atomic<long> sleeps_{0};
 };
 
-// A barrier for the threads of one team that spins before it sleeps: the growing grid meets one
-// per input, a few microseconds apart, where OpenMP's own barrier costs more than the work it
-// separates. A thread that has spun for a while (another process has the core) sleeps on the
-// generation counter instead (C++20 atomic wait), so an oversubscribed machine is not wasted.
+// A barrier for the threads of one team that spins before it sleeps on the generation counter:
+// the growing grid's threads meet at two of them around each insertion, while thread 0 grows the
+// grid.
 class SpinBarrier {
  public:
   explicit SpinBarrier(int team) : team_(team) {}
@@ -189,14 +202,8 @@ class SpinBarrier {
       if (sleepers_.load(std::memory_order_seq_cst) > 0) generation_.notify_all();
       return;
     }
-    for (int spins = 0; spins < 4000; ++spins) {
-      if (generation_.load(std::memory_order_acquire) != generation) return;
-      spin_pause();
-    }
-    sleepers_.fetch_add(1, std::memory_order_seq_cst);
-    while (generation_.load(std::memory_order_seq_cst) == generation)
-      generation_.wait(generation, std::memory_order_seq_cst);
-    sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+    spin_then_sleep(
+        generation_, [generation](unsigned seen) { return seen == generation; }, 4000, sleepers_);
   }
 
  private:
@@ -206,7 +213,7 @@ class SpinBarrier {
   std::atomic<int> sleepers_{0};
 };
 
-// Maps smaller than this (neurons x dimension) are trained on one thread: below it a barrier
+// Maps smaller than this (neurons x dimension) are trained on one thread: below it an exchange
 // per input costs more than the half of the distances it saves.
 constexpr double kSharedWork = 32768;
 
@@ -273,7 +280,7 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
         sequence.push_back(r);
 
     // Each thread owns a range of neuron blocks: it scores the inputs ahead against them, finds
-    // its best two for each input, and updates and rescores its own neurons; one barrier per
+    // its best two for each input, and updates and rescores its own neurons; one exchange per
     // input lets every thread merge the bests into the same winner. Thread 0 alone keeps the
     // counters and grows the grid, between barriers. The learning-rate schedule runs on every
     // thread alike. Small maps run on thread 0 alone.

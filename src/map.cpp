@@ -471,33 +471,13 @@ void NeuronGrid::distances_to_lanes(const int* neurons, int count, const InputLa
 
 namespace {
 
-// The smallest value in d[begin, end), NaN not counting; +inf if there is none.
+// The smallest value in d[begin, end), NaN not counting; +inf if there is none (the scalar
+// path of winner_of, where AVX-512 is not available).
 inline float min_value(const float* d, int begin, int end) {
-  const float inf = std::numeric_limits<float>::infinity();
-#if defined(__AVX512F__)
-  // _mm512_min_ps(v, m) is v < m ? v : m, so a NaN in v leaves m as it was. Four accumulators,
-  // so that the minima do not wait on each other.
-  const __m512 infs = _mm512_set1_ps(inf);
-  __m512 m0 = infs, m1 = infs, m2 = infs, m3 = infs;
-  int i = begin;
-  for (; i + 64 <= end; i += 64) {
-    m0 = _mm512_min_ps(_mm512_loadu_ps(d + i), m0);
-    m1 = _mm512_min_ps(_mm512_loadu_ps(d + i + 16), m1);
-    m2 = _mm512_min_ps(_mm512_loadu_ps(d + i + 32), m2);
-    m3 = _mm512_min_ps(_mm512_loadu_ps(d + i + 48), m3);
-  }
-  for (; i + 16 <= end; i += 16) m0 = _mm512_min_ps(_mm512_loadu_ps(d + i), m0);
-  if (i < end) {
-    const auto tail = static_cast<__mmask16>((1u << (end - i)) - 1);
-    m1 = _mm512_min_ps(_mm512_mask_loadu_ps(infs, tail, d + i), m1);
-  }
-  return _mm512_reduce_min_ps(_mm512_min_ps(_mm512_min_ps(m0, m1), _mm512_min_ps(m2, m3)));
-#else
-  float m = inf;
+  float m = std::numeric_limits<float>::infinity();
   for (int i = begin; i < end; ++i)
     if (d[i] < m) m = d[i];
   return m;
-#endif
 }
 
 // The first index in [begin, end) whose value equals `value`, or -1.
@@ -571,9 +551,7 @@ Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
   merge(a[0], b[0], a[2], b[2]);
   const float d1 = _mm512_reduce_min_ps(a[0]);
 #else
-  float d1 = inf;
-  for (int i = begin; i < n; ++i)
-    if (d[i] < d1) d1 = d[i];
+  const float d1 = min_value(d, begin, n);
 #endif
   if (!(d1 < inf)) {              // every distance is NaN or infinite
     if (begin == 0) w.index = 0;  // over a whole map, keep a valid index
