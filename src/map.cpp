@@ -344,15 +344,30 @@ namespace {
 
 constexpr int kManyInputs = 8;  // inputs per pass over a group of weights
 
-// Distances of B inputs to the kBlock * G neurons of G consecutive blocks starting at w. The G
-// blocks' weights for one dimension are loaded once and used for all B inputs; each sum still
-// runs over k in order, as the reference does.
+// Distances of B inputs to the kBlock * G neurons of G consecutive blocks starting at w, input j's
+// stored at rows[j]. The G blocks' weights for one dimension are loaded once and used for all B
+// inputs; each sum still runs over k in order, as the reference does. The stores take every
+// row from a table, with no branch: when they skipped the rows past the last input, GCC kept
+// the sums in stack slots at the join and copied them out through memory, which cost a quarter
+// of the time at dimension 12.
 template <int G, int B>
-inline void accumulate_many(const float* const* xs, const float* w, int dim, Lanes (&acc)[G][B]) {
-  for (int g = 0; g < G; ++g)
-    for (int j = 0; j < B; ++j) acc[g][j] = Lanes{};
+inline void many_to_out(const float* const* xs, const float* w, int dim, float* const* rows) {
+  Lanes acc[G][B];
   const std::size_t stride = static_cast<std::size_t>(dim) * NeuronGrid::kBlock;
-  for (int k = 0; k < dim; ++k) {
+  // The reference's first step, 0 + d * d, is d * d bit for bit (a square is never -0), so the
+  // sums start from the first dimension's squares, not from zero.
+  {
+    Lanes wv[G];
+    for (int g = 0; g < G; ++g) wv[g] = load(w + g * stride);
+    for (int j = 0; j < B; ++j) {
+      const Lanes xk = broadcast(xs[j][0]);
+      for (int g = 0; g < G; ++g) {
+        const Lanes d = (j + g) % 2 ? minus<true>(xk, wv[g]) : minus<false>(xk, wv[g]);
+        acc[g][j] = d * d;
+      }
+    }
+  }
+  for (int k = 1; k < dim; ++k) {
     Lanes wv[G];
     for (int g = 0; g < G; ++g)
       wv[g] = load(w + g * stride + static_cast<std::size_t>(k) * NeuronGrid::kBlock);
@@ -364,22 +379,26 @@ inline void accumulate_many(const float* const* xs, const float* w, int dim, Lan
       }
     }
   }
+  for (int j = 0; j < B; ++j)
+    for (int g = 0; g < G; ++g) store(rows[j] + g * NeuronGrid::kBlock, acc[g][j]);
 }
 
 // All inputs against the G blocks starting at block b: the weights stay in L1 across the chunks.
 template <int G>
 inline void group_distances_many(const float* const* xs, int count, const float* w, int dim,
                                  float* out, std::size_t out_stride, int b) {
+  alignas(64) float unused[G * NeuronGrid::kBlock];  // where the rows past the last input go
   for (int j0 = 0; j0 < count; j0 += kManyInputs) {
     const int c = std::min(kManyInputs, count - j0);
     const float* chunk[kManyInputs];
-    for (int j = 0; j < kManyInputs; ++j) chunk[j] = xs[j0 + std::min(j, c - 1)];
-    Lanes acc[G][kManyInputs];
-    accumulate_many<G, kManyInputs>(chunk, w, dim, acc);
-    for (int j = 0; j < c; ++j)
-      for (int g = 0; g < G; ++g)
-        store(out + (j0 + j) * out_stride + static_cast<std::size_t>(b + g) * NeuronGrid::kBlock,
-              acc[g][j]);
+    float* rows[kManyInputs];
+    for (int j = 0; j < kManyInputs; ++j) {
+      chunk[j] = xs[j0 + std::min(j, c - 1)];
+      rows[j] = j < c
+                    ? out + (j0 + j) * out_stride + static_cast<std::size_t>(b) * NeuronGrid::kBlock
+                    : unused;
+    }
+    many_to_out<G, kManyInputs>(chunk, w, dim, rows);
   }
 }
 
