@@ -249,6 +249,13 @@ namespace {
 
 typedef std::int32_t IndexLanes __attribute__((vector_size(64)));
 
+// The indices first .. first + kBlock - 1, one per lane: one broadcast and one add (a loop of
+// lane stores compiles to sixteen masked broadcasts per block).
+inline IndexLanes lane_indices(int first) {
+  constexpr IndexLanes kIota = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+  return kIota + first;
+}
+
 // Per lane, the best and second-best (distance, index) seen so far; ties keep the earlier index,
 // exactly as a scalar scan in index order would.
 struct LaneTop2 {
@@ -277,8 +284,7 @@ inline void scan_blocks(const float* x, const float* w, int dim, int first_index
                         LaneTop2& top) {
   Lanes acc[G];
   accumulate_distances<G>(x, w, dim, acc);
-  IndexLanes index;
-  for (int l = 0; l < NeuronGrid::kBlock; ++l) index[l] = first_index + l;
+  IndexLanes index = lane_indices(first_index);
   const Lanes inf = Lanes{} + std::numeric_limits<float>::infinity();
   for (int g = 0; g < G; ++g) {
     // Padding lanes past the last neuron never win.
@@ -313,8 +319,7 @@ inline void pull_and_scan_blocks(const float* x, const float* rates, const float
       acc[g] += d * d;
     }
   }
-  IndexLanes index;
-  for (int l = 0; l < NeuronGrid::kBlock; ++l) index[l] = first_index + l;
+  IndexLanes index = lane_indices(first_index);
   const Lanes inf = Lanes{} + std::numeric_limits<float>::infinity();
   for (int g = 0; g < G; ++g) {
     top.add(index < size ? acc[g] : inf, index);
