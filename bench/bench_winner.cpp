@@ -114,6 +114,55 @@ BENCHMARK(BM_WinnerSearch)
     ->ArgsProduct({{4, 36, 100, 400, 900, 1600, 2500}, {12, 60, 180}})
     ->ArgNames({"neurons", "dim"});
 
+// The ceiling of the one-input search for maps beyond L1: the weights read in its order (four
+// blocks side by side, one 64-byte vector of each per dimension) with one add per vector and no
+// other work (dimensions taken in pairs: an even dimension is assumed). Reports the bandwidth, and
+// the fraction of peak a kernel doing 3 flops per 4-byte weight would reach at that bandwidth.
+void BM_WeightStream(benchmark::State& state) {
+  const int neurons = static_cast<int>(state.range(0)), dim = static_cast<int>(state.range(1));
+  constexpr int kBlock = hgg::NeuronGrid::kBlock, G = 4;
+  const int blocks = (neurons + kBlock - 1) / kBlock / G * G;  // whole groups only
+  const std::size_t stride = static_cast<std::size_t>(dim) * kBlock;
+  hgg::AlignedFloats w(blocks * stride);
+  hgg::Random rng(1);
+  for (auto& v : w) v = static_cast<float>(rng.uniform());
+  long passes = 0;
+  const AdjacentPeak peak;
+  for (auto _ : state) {
+#if defined(__AVX512F__)
+    __m512 a0 = _mm512_setzero_ps(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;
+    for (int b = 0; b < blocks; b += G) {
+      const float* p = w.data() + b * stride;
+      for (int k = 0; k + 1 < dim; k += 2, p += 2 * kBlock) {  // two sums per block: no latency
+        a0 = _mm512_add_ps(a0, _mm512_load_ps(p));
+        a1 = _mm512_add_ps(a1, _mm512_load_ps(p + stride));
+        a2 = _mm512_add_ps(a2, _mm512_load_ps(p + 2 * stride));
+        a3 = _mm512_add_ps(a3, _mm512_load_ps(p + 3 * stride));
+        a4 = _mm512_add_ps(a4, _mm512_load_ps(p + kBlock));
+        a5 = _mm512_add_ps(a5, _mm512_load_ps(p + stride + kBlock));
+        a6 = _mm512_add_ps(a6, _mm512_load_ps(p + 2 * stride + kBlock));
+        a7 = _mm512_add_ps(a7, _mm512_load_ps(p + 3 * stride + kBlock));
+      }
+    }
+    const __m512 sum = _mm512_add_ps(_mm512_add_ps(_mm512_add_ps(a0, a1), _mm512_add_ps(a2, a3)),
+                                     _mm512_add_ps(_mm512_add_ps(a4, a5), _mm512_add_ps(a6, a7)));
+    benchmark::DoNotOptimize(sum);
+#else
+    float sum = 0;
+    for (float v : w) sum += v;
+    benchmark::DoNotOptimize(sum);
+#endif
+    ++passes;
+  }
+  const double bytes = 4.0 * static_cast<double>(w.size()) * static_cast<double>(passes);
+  state.counters["GBps"] = benchmark::Counter(bytes / 1e9, benchmark::Counter::kIsRate);
+  peak.report(state, 3.0 * bytes / 4.0);  // as if each weight carried the search's 3 flops
+  state.counters["neurons"] = blocks * kBlock;
+}
+BENCHMARK(BM_WeightStream)
+    ->ArgsProduct({{900, 1600, 2500}, {12, 60, 180}})
+    ->ArgNames({"neurons", "dim"});
+
 // What growing-grid training runs: the winners of 16 inputs from one pass over the weights
 // (distances_sq_many, one thread) and a scan of each input's distances (winner_of).
 void BM_WinnerSearchLookahead(benchmark::State& state) {

@@ -600,9 +600,8 @@ Winner NeuronGrid::winner(const float* x) const {
   const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
   LaneTop2 top;
   int b = 0;
-  // Eight independent sums per step hide the latency of the additions.
-  for (; b + 8 <= blocks; b += 8)
-    scan_blocks<8>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
+  // Four blocks per step: their sums hide the additions' latency, and four streams of weights
+  // come from L2 faster than eight (bench_winner's BM_WeightStream).
   for (; b + 4 <= blocks; b += 4)
     scan_blocks<4>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
   for (; b < blocks; ++b) scan_blocks<1>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
