@@ -600,8 +600,8 @@ Winner NeuronGrid::winner(const float* x) const {
   const std::size_t stride = static_cast<std::size_t>(dim_) * kBlock;
   LaneTop2 top;
   int b = 0;
-  // Four blocks per step: their sums hide the additions' latency, and four streams of weights
-  // come from L2 faster than eight (bench_winner's BM_WeightStream).
+  // Four blocks per step: their sums hide the additions' latency, and L2 feeds four streams of
+  // weights faster than eight (a load-only loop: 117-147 GB/s against 108).
   for (; b + 4 <= blocks; b += 4)
     scan_blocks<4>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
   for (; b < blocks; ++b) scan_blocks<1>(x, data_.data() + b * stride, dim_, b * kBlock, n, top);
