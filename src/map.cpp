@@ -608,6 +608,23 @@ Winner NeuronGrid::winner(const float* x) const {
   return finish(top);
 }
 
+void NeuronGrid::winners(const float* x, std::size_t count, Winner* out) const {
+  // One scratch row set per thread, kept between calls: evaluation calls this once per sequence.
+  thread_local AlignedFloats rows;
+  const auto stride = static_cast<std::size_t>(padded_size());
+  if (rows.size() < kBlock * stride) rows.resize(kBlock * stride);
+  const int blocks = padded_size() / kBlock;
+  const float* xs[kBlock];
+  for (std::size_t r0 = 0; r0 < count; r0 += kBlock) {
+    const int c = static_cast<int>(std::min<std::size_t>(kBlock, count - r0));
+    for (int j = 0; j < c; ++j) xs[j] = x + (r0 + static_cast<std::size_t>(j)) * dim_;
+    distances_sq_many_blocks(xs, c, rows.data(), 0, blocks);
+    for (int j = 0; j < c; ++j)
+      out[r0 + static_cast<std::size_t>(j)] =
+          winner_of(rows.data() + static_cast<std::size_t>(j) * stride, size());
+  }
+}
+
 namespace {
 Winner finish(const LaneTop2& top) {
   constexpr int kBlock = NeuronGrid::kBlock;

@@ -85,13 +85,12 @@ std::vector<float> to_float(const Frames& f) {
 }
 
 std::vector<Activation> winners_of(const NeuronGrid& grid, const std::vector<float>& x, int dim) {
-  std::vector<Activation> out;
   const std::size_t n = x.size() / dim;
+  std::vector<Winner> w(n);
+  grid.winners(x.data(), n, w.data());
+  std::vector<Activation> out;
   out.reserve(n);
-  for (std::size_t r = 0; r < n; ++r) {
-    const int w = grid.winner(x.data() + r * dim).index;
-    out.emplace_back(w / grid.cols(), w % grid.cols());
-  }
+  for (const Winner& a : w) out.emplace_back(a.index / grid.cols(), a.index % grid.cols());
   return out;
 }
 

@@ -156,13 +156,20 @@ void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
     const double radius = radius_at(params_, epoch - 1, params_.epochs);
-    // 1. Winners, independent per input.
+    // 1. Winners, independent per input: sixteen at a time share a pass over the weights.
+    const std::ptrdiff_t chunks = (inputs + NeuronGrid::kBlock - 1) / NeuronGrid::kBlock;
 #pragma omp parallel for schedule(static) num_threads(threads)
-    for (std::ptrdiff_t i = 0; i < inputs; ++i) {
-      const Winner w = grid_.winner(set.row(static_cast<std::size_t>(i)));
-      winner[i] = w.index;
-      second[i] = w.second;
-      distance[i] = w.distance_sq;
+    for (std::ptrdiff_t c = 0; c < chunks; ++c) {
+      const std::ptrdiff_t i0 = c * NeuronGrid::kBlock;
+      const auto count =
+          static_cast<std::size_t>(std::min<std::ptrdiff_t>(NeuronGrid::kBlock, inputs - i0));
+      Winner w[NeuronGrid::kBlock];
+      grid_.winners(set.row(static_cast<std::size_t>(i0)), count, w);
+      for (std::size_t j = 0; j < count; ++j) {
+        winner[i0 + j] = w[j].index;
+        second[i0 + j] = w[j].second;
+        distance[i0 + j] = w[j].distance_sq;
+      }
     }
     // 2. Per winner: the sum and count of its inputs, in input order.
     std::fill(sums.begin(), sums.end(), 0.0);

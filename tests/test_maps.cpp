@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "hgg/growing_grid.h"
 #include "hgg/random.h"
@@ -61,6 +62,35 @@ TEST(NeuronGrid, WinnerIsTheBruteForceArgmin) {
       }
       EXPECT_EQ(w.index, exact);
       EXPECT_EQ(w.distance_sq, exact_d);
+    }
+  }
+}
+
+TEST(NeuronGrid, WinnersAreWinnerInputByInput) {
+  // Coarse values make exact ties common (lowest index wins, and the runner-up's rule matters);
+  // some inputs are NaN or infinite in one coordinate. Counts cross the 16-input passes.
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  for (int dim : {1, 12, 60}) {
+    for (const auto& [rows, cols] : {std::pair{7, 9}, std::pair{30, 31}}) {
+      NeuronGrid g(rows, cols, dim);
+      auto w = random_data(static_cast<std::size_t>(rows) * cols, dim, 7 + dim);
+      for (auto& v : w) v = std::round(2 * v) / 2;
+      g.set_weights(w);
+      auto xs = random_data(40, dim, 300 + dim);
+      for (auto& v : xs) v = std::round(2 * v) / 2;
+      xs[static_cast<std::size_t>(3) * dim] = nan;
+      xs[static_cast<std::size_t>(20) * dim + dim - 1] = inf;
+      for (std::size_t count : {1, 15, 16, 17, 40}) {
+        std::vector<Winner> out(count);
+        g.winners(xs.data(), count, out.data());
+        for (std::size_t r = 0; r < count; ++r) {
+          const Winner one = g.winner(&xs[r * dim]);
+          EXPECT_EQ(out[r].index, one.index) << dim << " " << rows << " " << r;
+          EXPECT_EQ(out[r].second, one.second) << dim << " " << rows << " " << r;
+          EXPECT_EQ(out[r].distance_sq, one.distance_sq) << dim << " " << rows << " " << r;
+        }
+      }
     }
   }
 }

@@ -130,6 +130,12 @@ class NeuronGrid {
   // (ties: lowest index), and the runner-up. Every distance is bit-identical to
   // squared_distance(x, w, dim) on the neuron's weights.
   Winner winner(const float* x) const;
+  // The winners of `count` inputs stored row after row (input r at x + r * dim()): out[r] is
+  // exactly what winner(x + r * dim()) returns. Sixteen inputs at a time share one pass over the
+  // weights (the many-input kernel, then winner_of on each row of distances), which at 900
+  // neurons or more takes about half the time of as many winner() calls. For inputs that do not
+  // depend on each other: batch training, evaluation. Runs on the calling thread.
+  void winners(const float* x, std::size_t count, Winner* out) const;
   float distance_sq(const float* x, int index) const;
   // ||x - w_i||^2 for every neuron into out[0 .. size()).
   void distances_sq(const float* x, float* out) const;
