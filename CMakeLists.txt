@@ -15,6 +15,7 @@ option(HGG_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
 option(HGG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(HGG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HGG_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
+option(HGG_BUILD_PYTHON "Build the Python module (python/, pybind11)" ON)
 
 if(HGG_NATIVE)
   add_compile_options(-march=native)
@@ -82,6 +83,20 @@ target_link_libraries(hgg_tool PRIVATE hgg_cli)
 
 if(HGG_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+
+if(HGG_BUILD_PYTHON)
+  # The module goes into a shared object: the library must be position-independent.
+  set_target_properties(hgg PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  # Debian's interpreter, where install-deps.sh puts numpy, unless the caller names another (a
+  # pyenv or venv python found first on PATH would lack the apt-installed packages).
+  if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(PYTHON_EXECUTABLE /usr/bin/python3)
+  endif()
+  if(HGG_BUILD_TESTS)
+    enable_testing()
+  endif()
+  add_subdirectory(python)
 endif()
 
 if(HGG_BUILD_TESTS)

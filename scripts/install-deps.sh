@@ -7,6 +7,7 @@ packages=(
   cmake ninja-build g++ pkg-config
   libeigen3-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  pybind11-dev python3-dev python3-numpy  # the Python module and its tests
   chromium  # the report test renders report.html headless
 )
 

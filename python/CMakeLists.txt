@@ -1,0 +1,25 @@
+# The Python module: the compiled core hgg/_core next to hgg/__init__.py in <build>/python, so
+# that PYTHONPATH=<build>/python imports the package straight from the build tree.
+find_package(pybind11 2.6 CONFIG)
+if(NOT pybind11_FOUND)
+  message(FATAL_ERROR "pybind11 not found: run scripts/install-deps.sh (Debian: pybind11-dev "
+                      "python3-dev python3-numpy), or configure with -DHGG_BUILD_PYTHON=OFF")
+endif()
+pybind11_add_module(hgg_python MODULE NO_EXTRAS module.cpp)  # NO_EXTRAS: no LTO pass on glue
+set_target_properties(hgg_python PROPERTIES OUTPUT_NAME _core
+                                            LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/hgg)
+target_link_libraries(hgg_python PRIVATE hgg)
+# Bindings are glue; the library they call keeps its own -O3.
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  target_compile_options(hgg_python PRIVATE -O1)
+endif()
+configure_file(hgg/__init__.py ${CMAKE_BINARY_DIR}/python/hgg/__init__.py COPYONLY)
+
+if(HGG_BUILD_TESTS)
+  foreach(script tests/test_module.py examples/train_and_predict.py)
+    get_filename_component(name ${script} NAME_WE)
+    add_test(NAME python.${name} COMMAND ${PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${script})
+    set_tests_properties(python.${name} PROPERTIES
+                         ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;HGG_CLI=$<TARGET_FILE:hgg_tool>;HGG_EXAMPLE_QUICK=1")
+  endforeach()
+endif()

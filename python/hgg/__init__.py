@@ -1,0 +1,119 @@
+"""hgg: hierarchical growing grid networks for skeleton-based action recognition.
+
+The C++ library's datasets, splits and hierarchical model (Gharaee 2020), with numpy arrays:
+
+    import hgg
+    data = hgg.load_dataset("msr", subset="P1")          # $HGG_DATA or ../shared/datasets
+    split = hgg.make_split(data, "cs")                    # cross-subject: 1,3,5,7,9 train
+    model, report = hgg.fit(data, split.folds[0].train, params={"layer1_gg": {"epochs": 50}})
+    test = [s for s in data.sequences if s.id in set(split.folds[0].test)]
+    accuracy = sum(model.predict(s.frames).label == s.label for s in test) / len(test)
+    model.save("p1.hgg")                                  # hgg eval / hgg predict read it too
+
+Parameters are dicts with the sections of `hgg train --dry-run`; `default_params` gives the
+paper's for a dataset, and any dict given to `fit` changes only the keys it names. Bad input
+(an unknown key, a wrong shape, a broken file) raises ValueError (hgg.DataError for files)
+with the file, the key or the shape in its message. Training releases the GIL.
+"""
+
+import json as _json
+import os as _os
+
+from . import _core
+from ._core import (  # noqa: F401  (re-exported)
+    DataError,
+    Dataset,
+    Fold,
+    Model,
+    Prediction,
+    Sequence,
+    Split,
+    Topology,
+    builtin_topology,
+    dataset_names,
+    load_model,
+    make_split,
+    protocol_names,
+    read_split,
+    read_topology,
+)
+
+__all__ = [
+    "DataError", "Dataset", "Fold", "Model", "Prediction", "Sequence", "Split", "Topology",
+    "builtin_topology", "data_root", "dataset_names", "default_params", "fit", "fit_arrays",
+    "load_dataset", "load_model", "make_split", "protocol_names", "read_split", "read_topology",
+]
+
+
+def data_root(data=None):
+    """The data directory: `data`, else $HGG_DATA, else ../shared/datasets (as the CLI looks)."""
+    if data:
+        if not _os.path.isdir(data):
+            raise ValueError(f"data directory {data}: no such directory")
+        return str(data)
+    env = _os.environ.get("HGG_DATA")
+    if env:
+        if not _os.path.isdir(env):
+            raise ValueError(f"HGG_DATA={env}: no such directory")
+        return env
+    default = _os.path.join("..", "shared", "datasets")
+    if _os.path.isdir(default):
+        return _os.path.abspath(default)
+    raise ValueError("no data directory: pass data=DIR or set HGG_DATA "
+                     f"(looked at {_os.path.abspath(default)})")
+
+
+def load_dataset(name, subset="all", data=None, labels=""):
+    """A dataset by name (see dataset_names()), cut to `subset` (MSR: P1, P2, AS1-AS3, cvpr12,
+    all, or action ids such as "1,3,5-7"). `labels` is UTKinect's label file."""
+    return _core.load_dataset(name, data_root(data), subset, labels)
+
+
+def default_params(dataset, subset="all", arch="gg"):
+    """The paper's parameters for a dataset name (or a Dataset) and architecture ("gg" or
+    "som"), as a dict of sections: what `hgg train` starts from."""
+    if isinstance(dataset, Dataset):
+        dataset, subset = dataset.name, dataset.subset
+    return _json.loads(_core.paper_params_json(dataset, subset, arch))
+
+
+def _resolve(params, dataset, subset, arch):
+    params = dict(params or {})
+    arch = arch or params.get("architecture", "gg")
+    base = _core.paper_params_json(dataset, subset, arch)
+    return _core.apply_params_json(base, _json.dumps(params))
+
+
+def fit(dataset, train_ids=None, params=None, arch=None, seed=None):
+    """Fits the hierarchical model on the sequences of `dataset` whose ids are `train_ids` (all
+    of them if None). `params` changes the dataset's default parameters key by key; `arch` and
+    `seed` are shorthands for its "architecture" and "seed". Returns (model, report): the report
+    holds per-epoch statistics of both layers and the training accuracy."""
+    params = dict(params or {})
+    if seed is not None:
+        params["seed"] = int(seed)
+    if arch is not None:
+        params["architecture"] = arch
+    full = _resolve(params, dataset.name, dataset.subset, arch)
+    return _core.fit_sequences(full, dataset, list(train_ids or []))
+
+
+def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None, seed=None):
+    """Fits the model on your own arrays: `sequences` a list of (T, 3J) or (T, J, 3) float
+    arrays in metres, `labels` their class indices into `class_names`, `topology` a Topology
+    (builtin_topology or read_topology). Defaults are the paper's for a non-MSR dataset."""
+    params = dict(params or {})
+    if seed is not None:
+        params["seed"] = int(seed)
+    if arch is not None:
+        params["architecture"] = arch
+    full = _resolve(params, "generic", "all", arch)
+    return _core.fit_arrays(full, topology, list(sequences), [int(x) for x in labels],
+                            list(class_names))
+
+
+def _params(model):
+    return _json.loads(model.params_json)
+
+
+Model.params = property(_params, doc="The model's parameters, as a dict of sections.")

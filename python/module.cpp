@@ -1,0 +1,399 @@
+// The Python module's compiled core (hgg._core): datasets, splits, the hierarchical model, its
+// parameters as JSON text, and one growing grid on its own. Arrays cross as numpy arrays; the
+// package's __init__.py turns the JSON into dicts and adds the defaults a user expects.
+#include <fmt/format.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "hgg/config.h"
+#include "hgg/dataset.h"
+#include "hgg/eval.h"
+#include "hgg/growing_grid.h"
+#include "hgg/io.h"
+#include "hgg/model_io.h"
+#include "hgg/pipeline.h"
+
+namespace py = pybind11;
+namespace fs = std::filesystem;
+
+namespace {
+
+// A dataset as loaded, with the subset it was cut to: the model's default parameters depend on
+// it (the paper's gamma is 2500 for MSR's 20 classes and 900/1600 otherwise).
+struct PyDataset {
+  hgg::Dataset data;
+  std::string subset = "all";
+};
+
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+
+// A read-only (rows x cols) view of `data`, kept alive by `owner`.
+template <typename T>
+py::array_t<T> view(const T* data, std::size_t rows, std::size_t cols, py::handle owner) {
+  py::array_t<T> a({rows, cols}, {cols * sizeof(T), sizeof(T)}, data, owner);
+  a.attr("setflags")(py::arg("write") = false);
+  return a;
+}
+
+// Frames from a (T, 3J) array, or a (T, J, 3) one. Requires finite values: the library's
+// readers clean their files, and an array from Python has had no such cleaning.
+hgg::Frames frames_from(const DoubleArray& a, int joints, const char* what) {
+  const auto cols = static_cast<py::ssize_t>(3 * joints);
+  py::ssize_t rows = 0;
+  if (a.ndim() == 2 && a.shape(1) == cols) {
+    rows = a.shape(0);
+  } else if (a.ndim() == 3 && a.shape(1) == joints && a.shape(2) == 3) {
+    rows = a.shape(0);
+  } else {
+    std::string shape;
+    for (py::ssize_t d = 0; d < a.ndim(); ++d)
+      shape += (d ? ", " : "") + std::to_string(a.shape(d));
+    throw std::invalid_argument(fmt::format(
+        "{}: expected frames of shape (T, {}) or (T, {}, 3) for a topology of {} joints, got ({})",
+        what, cols, joints, joints, shape));
+  }
+  if (rows < 1) throw std::invalid_argument(fmt::format("{}: no frames", what));
+  hgg::Frames f(rows, cols);
+  const double* p = a.data();
+  for (py::ssize_t i = 0; i < rows * cols; ++i) {
+    if (!std::isfinite(p[i]))
+      throw std::invalid_argument(
+          fmt::format("{}: frame {} has a non-finite value (column {})", what, i / cols, i % cols));
+    f.data()[i] = p[i];
+  }
+  return f;
+}
+
+hgg::PipelineParams params_from(const std::string& json_text) {
+  const auto j = nlohmann::json::parse(json_text, nullptr, false);
+  if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+  hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, j);
+  hgg::validate(p);
+  return p;
+}
+
+const hgg::NeuronGrid& layer_of(const hgg::Model& model, int layer) {
+  if (layer != 1 && layer != 2)
+    throw std::invalid_argument(fmt::format("layer {}: the model has layers 1 and 2", layer));
+  return layer == 1 ? model.layer1 : model.layer2;
+}
+
+py::dict report_dict(const hgg::TrainingReport& r) {
+  auto layer = [](const hgg::LayerReport& l) {
+    py::list epochs;
+    for (const auto& e : l.epochs) {
+      py::dict d;
+      d["epoch"] = e.epoch;
+      d["neurons"] = e.rows * e.cols;
+      d["rows"] = e.rows;
+      d["cols"] = e.cols;
+      d["quantisation_error"] = e.quantisation_error;
+      d["topographic_error"] = e.topographic_error;
+      d["seconds"] = e.seconds;
+      epochs.append(d);
+    }
+    py::dict d;
+    d["epochs"] = epochs;
+    d["growth_epochs"] = l.growth_epochs;
+    d["seconds"] = l.seconds;
+    return d;
+  };
+  py::dict d;
+  d["layer1"] = layer(r.layer1);
+  d["layer2"] = layer(r.layer2);
+  d["labeller_accuracy"] = r.labeller_accuracy;
+  d["k_max"] = r.k_max;
+  d["training_frames"] = r.training_frames;
+  d["training_sequences"] = r.training_sequences;
+  d["training_correct"] = r.training_correct;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "hgg's compiled core; use the hgg package, which wraps it.";
+  py::register_exception<hgg::DataError>(m, "DataError", PyExc_ValueError);
+
+  py::class_<hgg::Topology>(m, "Topology", "A skeleton: joints, bones and body parts.")
+      .def_readonly("name", &hgg::Topology::name)
+      .def_readonly("joint_names", &hgg::Topology::joint_names)
+      .def_readonly("bones", &hgg::Topology::bones)
+      .def_property_readonly("joint_count", &hgg::Topology::joint_count)
+      .def_property_readonly("parts",
+                             [](const hgg::Topology& t) {
+                               py::dict d;
+                               for (int p = 0; p < hgg::kBodyPartCount; ++p)
+                                 d[hgg::body_part_name(static_cast<hgg::BodyPart>(p))] = t.parts[p];
+                               return d;
+                             })
+      .def_property_readonly("json", [](const hgg::Topology& t) { return hgg::topology_json(t); })
+      .def("__repr__", [](const hgg::Topology& t) {
+        return fmt::format("<hgg.Topology {} ({} joints)>", t.name, t.joint_count());
+      });
+  m.def("read_topology", &hgg::read_topology, py::arg("path"),
+        "A topology from its JSON file (the generic format's topology.json).");
+  m.def(
+      "builtin_topology",
+      [](const std::string& name) {
+        if (name == "msr") return hgg::msr_topology();
+        if (name == "msr-screen") return hgg::msr_screen_topology();
+        if (name == "utkinect") return hgg::utkinect_topology();
+        if (name == "florence") return hgg::florence_topology();
+        throw std::invalid_argument(
+            fmt::format("no built-in topology '{}': msr, msr-screen, utkinect or florence", name));
+      },
+      py::arg("name"), "The topology of a supported dataset.");
+
+  py::class_<hgg::Sequence>(m, "Sequence", "One recorded action.")
+      .def_readonly("id", &hgg::Sequence::id)
+      .def_readonly("label", &hgg::Sequence::label)
+      .def_readonly("subject", &hgg::Sequence::subject)
+      .def_readonly("repetition", &hgg::Sequence::repetition)
+      .def_readonly("source", &hgg::Sequence::source)
+      .def_property_readonly(
+          "frames",
+          [](py::object self) {
+            const auto& s = self.cast<const hgg::Sequence&>();
+            return view<double>(s.frames.data(), s.frames.rows(), s.frames.cols(), self);
+          },
+          "(T, 3J) float64, metres, read-only (copy it to change it)")
+      .def("__repr__", [](const hgg::Sequence& s) {
+        return fmt::format("<hgg.Sequence {} label {} subject {}, {} frames>", s.id, s.label,
+                           s.subject, s.frames.rows());
+      });
+
+  py::class_<PyDataset>(m, "Dataset", "A dataset in memory, cut to a subset.")
+      .def_property_readonly("name", [](const PyDataset& d) { return d.data.name; })
+      .def_readonly("subset", &PyDataset::subset)
+      .def_property_readonly("class_names", [](const PyDataset& d) { return d.data.class_names; })
+      .def_property_readonly("topology", [](const PyDataset& d) { return d.data.topology; })
+      .def_property_readonly("files_read", [](const PyDataset& d) { return d.data.files_read; })
+      .def_property_readonly(
+          "sequences",
+          [](py::object self) {
+            auto& d = self.cast<PyDataset&>();
+            py::list out;
+            for (auto& s : d.data.sequences)
+              out.append(py::cast(&s, py::return_value_policy::reference_internal, self));
+            return out;
+          })
+      .def_property_readonly(
+          "drops",
+          [](const PyDataset& d) {
+            py::list out;
+            for (const auto& r : d.data.drops) {
+              py::dict x;
+              x["kind"] = hgg::drop_kind_name(r.kind);
+              x["sequence_id"] = r.sequence_id;
+              x["file"] = r.file;
+              x["reason"] = r.reason;
+              x["frames"] = r.frames;
+              x["detail"] = r.detail;
+              out.append(x);
+            }
+            return out;
+          },
+          "What loading dropped or found unusual, one dict per record.")
+      .def("__len__", [](const PyDataset& d) { return d.data.sequences.size(); })
+      .def("__repr__", [](const PyDataset& d) {
+        return fmt::format("<hgg.Dataset {} subset {}: {} sequences, {} classes>", d.data.name,
+                           d.subset, d.data.sequences.size(), d.data.class_names.size());
+      });
+
+  m.def(
+      "load_dataset",
+      [](const std::string& name, const fs::path& root, const std::string& subset,
+         const std::string& option) {
+        PyDataset d;
+        {
+          py::gil_scoped_release unlocked;
+          d.data = hgg::load_dataset(name, root, option);
+          if (!subset.empty() && subset != "all") {
+            std::vector<std::string> cvpr12;
+            if (subset == "cvpr12")
+              cvpr12 = hgg::read_msr_cvpr12_list(hgg::dataset_directory(name, root));
+            d.data = hgg::select_subset(std::move(d.data), subset, cvpr12);
+          }
+        }
+        d.subset = subset.empty() ? "all" : subset;
+        return d;
+      },
+      py::arg("name"), py::arg("root"), py::arg("subset") = "all", py::arg("option") = "");
+  m.def("dataset_names", &hgg::dataset_names);
+
+  py::class_<hgg::Fold>(m, "Fold")
+      .def_readonly("train", &hgg::Fold::train)
+      .def_readonly("test", &hgg::Fold::test)
+      .def_readonly("validation", &hgg::Fold::validation);
+  py::class_<hgg::Split>(m, "Split", "Sequence ids per fold: a run's data selection.")
+      .def_readonly("dataset", &hgg::Split::dataset)
+      .def_readonly("subset", &hgg::Split::subset)
+      .def_readonly("protocol", &hgg::Split::protocol)
+      .def_readonly("seed", &hgg::Split::seed)
+      .def_readonly("folds", &hgg::Split::folds)
+      .def(
+          "write", [](const hgg::Split& s, const fs::path& p) { hgg::write_split(s, p); },
+          py::arg("path"));
+  m.def(
+      "make_split",
+      [](const PyDataset& d, const std::string& protocol, std::uint64_t seed) {
+        return hgg::make_split(d.data, d.subset, protocol, seed);
+      },
+      py::arg("dataset"), py::arg("protocol"), py::arg("seed") = 0,
+      "The folds of a protocol (protocol_names(): rand25, rand25-cv10, cs, loso, cs-all) on the "
+      "dataset's sequences, seeded. Each fold lists train and test sequence ids.");
+  m.def("read_split", &hgg::read_split, py::arg("path"),
+        "A split written by `hgg split` or Split.write.");
+  m.def("protocol_names", &hgg::protocol_names);
+
+  m.def(
+      "paper_params_json",
+      [](const std::string& dataset, const std::string& subset, const std::string& arch) {
+        return hgg::to_json(hgg::paper_params(dataset, subset, hgg::parse_architecture(arch)))
+            .dump();
+      },
+      py::arg("dataset"), py::arg("subset"), py::arg("arch"));
+  m.def(
+      "apply_params_json",
+      [](const std::string& base, const std::string& changes) {
+        const auto j = nlohmann::json::parse(changes, nullptr, false);
+        if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+        hgg::PipelineParams p = hgg::apply_config(params_from(base), j);
+        hgg::validate(p);
+        return hgg::to_json(p).dump();
+      },
+      py::arg("base"), py::arg("changes"));
+
+  py::class_<hgg::Prediction>(m, "Prediction")
+      .def_readonly("label", &hgg::Prediction::label)
+      .def_readonly("name", &hgg::Prediction::name)
+      .def_property_readonly("scores",
+                             [](const hgg::Prediction& p) {
+                               return py::array_t<double>(p.scores.size(), p.scores.data());
+                             })
+      .def_readonly("frames_used", &hgg::Prediction::frames_used)
+      .def("__repr__", [](const hgg::Prediction& p) {
+        return fmt::format("<hgg.Prediction {} ({}), {} frames used>", p.label, p.name,
+                           p.frames_used);
+      });
+
+  py::class_<hgg::Model>(m, "Model", "A trained hierarchical model.")
+      .def_property_readonly("params_json",
+                             [](const hgg::Model& mo) { return hgg::to_json(mo.params).dump(); })
+      .def_readonly("topology", &hgg::Model::topology)
+      .def_readonly("class_labels", &hgg::Model::class_labels)
+      .def_readonly("class_names", &hgg::Model::class_names)
+      .def_readonly("k_max", &hgg::Model::k_max)
+      .def_property_readonly("architecture",
+                             [](const hgg::Model& mo) {
+                               return std::string(hgg::architecture_name(mo.params.architecture));
+                             })
+      .def(
+          "predict",
+          [](const hgg::Model& mo, const DoubleArray& frames) {
+            hgg::Frames f = frames_from(frames, mo.topology.joint_count(), "predict");
+            py::gil_scoped_release unlocked;
+            return mo.predict(f);
+          },
+          py::arg("frames"),
+          "The class of one sequence: frames of shape (T, 3J) or (T, J, 3), metres, in the "
+          "model's topology. Raises ValueError if no frame survives preprocessing.")
+      .def(
+          "layer_weights",
+          [](const hgg::Model& mo, int layer) {
+            const hgg::NeuronGrid& g = layer_of(mo, layer);
+            const std::vector<float> w = g.weights();
+            py::array_t<float> out(
+                {static_cast<py::ssize_t>(g.size()), static_cast<py::ssize_t>(g.dim())});
+            std::copy(w.begin(), w.end(), out.mutable_data());
+            return out;
+          },
+          py::arg("layer"),
+          "Layer 1's or 2's weights, (neurons, features) float32, neuron i at row i of the "
+          "grid's row-major order.")
+      .def(
+          "layer_shape",
+          [](const hgg::Model& mo, int layer) {
+            const hgg::NeuronGrid& g = layer_of(mo, layer);
+            return py::make_tuple(g.rows(), g.cols(), g.dim());
+          },
+          py::arg("layer"), "(rows, cols, features) of layer 1 or 2.")
+      .def(
+          "save", [](const hgg::Model& mo, const fs::path& p) { hgg::save_model(mo, p); },
+          py::arg("path"),
+          "Writes the model file (atomically), readable by load_model, hgg eval and hgg predict.")
+      .def("__repr__", [](const hgg::Model& mo) {
+        return fmt::format("<hgg.Model {}: layer 1 {}x{}, layer 2 {}x{}, {} classes>",
+                           hgg::architecture_name(mo.params.architecture), mo.layer1.rows(),
+                           mo.layer1.cols(), mo.layer2.rows(), mo.layer2.cols(),
+                           mo.class_names.size());
+      });
+  m.def(
+      "load_model", [](const fs::path& p) { return hgg::load_model(p); }, py::arg("path"),
+      "A model file from Model.save or hgg train. Raises DataError naming the file if it is not "
+      "one, or is truncated or corrupted.");
+
+  m.def(
+      "fit_sequences",
+      [](const std::string& params_json, const PyDataset& d, const std::vector<std::string>& ids) {
+        const hgg::PipelineParams params = params_from(params_json);
+        std::vector<const hgg::Sequence*> chosen;
+        if (ids.empty()) {
+          for (const auto& s : d.data.sequences) chosen.push_back(&s);
+        } else {
+          chosen = hgg::select(d.data, ids);
+        }
+        std::vector<hgg::LabelledFrames> training;
+        for (const auto* s : chosen) training.push_back({&s->frames, s->label});
+        hgg::TrainingReport report;
+        hgg::Model model;
+        {
+          py::gil_scoped_release unlocked;
+          model =
+              hgg::fit_model(params, d.data.topology, training, d.data.class_names, {}, &report);
+        }
+        return py::make_tuple(std::move(model), report_dict(report));
+      },
+      py::arg("params_json"), py::arg("dataset"), py::arg("ids"));
+  m.def(
+      "fit_arrays",
+      [](const std::string& params_json, const hgg::Topology& topology,
+         const std::vector<DoubleArray>& sequences, const std::vector<int>& labels,
+         const std::vector<std::string>& class_names) {
+        const hgg::PipelineParams params = params_from(params_json);
+        hgg::validate_topology(topology);
+        if (sequences.size() != labels.size())
+          throw std::invalid_argument(
+              fmt::format("fit: {} sequences but {} labels", sequences.size(), labels.size()));
+        if (sequences.empty()) throw std::invalid_argument("fit: no training sequences");
+        std::vector<hgg::Frames> frames;
+        frames.reserve(sequences.size());
+        for (std::size_t i = 0; i < sequences.size(); ++i) {
+          if (labels[i] < 0 || labels[i] >= static_cast<int>(class_names.size()))
+            throw std::invalid_argument(
+                fmt::format("fit: sequence {} has label {}, outside the {} class names", i,
+                            labels[i], class_names.size()));
+          frames.push_back(frames_from(sequences[i], topology.joint_count(),
+                                       fmt::format("fit: sequence {}", i).c_str()));
+        }
+        std::vector<hgg::LabelledFrames> training;
+        for (std::size_t i = 0; i < frames.size(); ++i) training.push_back({&frames[i], labels[i]});
+        hgg::TrainingReport report;
+        hgg::Model model;
+        {
+          py::gil_scoped_release unlocked;
+          model = hgg::fit_model(params, topology, training, class_names, {}, &report);
+        }
+        return py::make_tuple(std::move(model), report_dict(report));
+      },
+      py::arg("params_json"), py::arg("topology"), py::arg("sequences"), py::arg("labels"),
+      py::arg("class_names"));
+}

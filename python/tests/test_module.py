@@ -1,0 +1,166 @@
+"""Tests of the hgg Python module (run by ctest with PYTHONPATH=<build>/python).
+
+Real-data tests read MSRAction3D from $HGG_DATA (else ../shared/datasets); without it they skip,
+unless HGG_REQUIRE_DATA=1 (CI), where a skip is a failure.
+"""
+
+import os
+import subprocess
+import tempfile
+import unittest
+
+import numpy as np
+
+import hgg
+
+# Small enough to train in about a second, large enough to learn something.
+QUICK = {"layer1_gg": {"epochs": 20}, "layer2_gg": {"epochs": 40}, "labeller": {"epochs": 50}}
+
+
+def _msr():
+    try:
+        root = hgg.data_root()
+    except ValueError:
+        if os.environ.get("HGG_REQUIRE_DATA") == "1":
+            raise
+        raise unittest.SkipTest("no data directory (set HGG_DATA)")
+    return hgg.load_dataset("msr", subset="AS1", data=root)
+
+
+class BadInput(unittest.TestCase):
+    def test_unknown_parameter_is_named(self):
+        topo = hgg.builtin_topology("msr")
+        with self.assertRaisesRegex(ValueError, "no_such_key"):
+            hgg.fit_arrays([np.zeros((5, 60))], [0], ["a"], topo,
+                           params={"layer1_gg": {"no_such_key": 1}})
+        with self.assertRaisesRegex(ValueError, "epochs"):
+            hgg.fit_arrays([np.zeros((5, 60))], [0], ["a"], topo,
+                           params={"layer1_gg": {"epochs": "many"}})
+
+    def test_unknown_dataset(self):
+        with self.assertRaisesRegex(ValueError, "nope"):
+            hgg.load_dataset("nope", data=tempfile.gettempdir())
+        with self.assertRaisesRegex(ValueError, "no such directory"):
+            hgg.load_dataset("msr", data="/no/such/dir")
+
+    def test_broken_model_file_names_the_file(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "broken.hgg")
+            with open(path, "wb") as f:
+                f.write(b"HGGMODEL" + b"\0" * 40)
+            with self.assertRaisesRegex(hgg.DataError, "broken.hgg"):
+                hgg.load_model(path)
+            with self.assertRaises(ValueError):  # DataError is a ValueError
+                hgg.load_model(path)
+
+    def test_arrays_of_the_wrong_shape_or_values(self):
+        topo = hgg.builtin_topology("msr")
+        good = np.zeros((5, 60))
+        with self.assertRaisesRegex(ValueError, r"\(T, 60\).*got \(5, 59\)"):
+            hgg.fit_arrays([np.zeros((5, 59))], [0], ["a"], topo)
+        with self.assertRaisesRegex(ValueError, "non-finite"):
+            bad = good.copy()
+            bad[2, 7] = np.nan
+            hgg.fit_arrays([bad], [0], ["a"], topo)
+        with self.assertRaisesRegex(ValueError, "label 3"):
+            hgg.fit_arrays([good], [3], ["a"], topo)
+        with self.assertRaisesRegex(ValueError, "2 sequences but 1 labels"):
+            hgg.fit_arrays([good, good], [0], ["a"], topo)
+
+
+class RealData(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.data = _msr()
+        cls.split = hgg.make_split(cls.data, "cs", 0)
+        fold = cls.split.folds[0]
+        cls.model, cls.report = hgg.fit(cls.data, fold.train, params=QUICK, seed=0)
+        test = set(fold.test)
+        cls.test = [s for s in cls.data.sequences if s.id in test]
+
+    def test_dataset(self):
+        self.assertEqual(self.data.name, "msr")
+        self.assertEqual(self.data.subset, "AS1")
+        self.assertEqual(len(self.data.class_names), 20)
+        labels = {s.label for s in self.data.sequences}
+        self.assertEqual(len(labels), 8)  # AS1: eight actions
+        s = self.data.sequences[0]
+        self.assertEqual(s.frames.shape[1], 60)
+        self.assertFalse(s.frames.flags.writeable)
+        with self.assertRaises(ValueError):
+            s.frames[0, 0] = 1.0
+        # Cross-subject: odd subjects train, even ones test, and nothing is on both sides.
+        fold = self.split.folds[0]
+        by_id = {s.id: s for s in self.data.sequences}
+        self.assertTrue(all(by_id[i].subject % 2 == 1 for i in fold.train))
+        self.assertTrue(all(by_id[i].subject % 2 == 0 for i in fold.test))
+
+    def test_unknown_subset(self):
+        with self.assertRaisesRegex(ValueError, "P9"):
+            hgg.load_dataset("msr", subset="P9", data=hgg.data_root())
+
+    def test_report_and_params(self):
+        self.assertEqual(len(self.report["layer1"]["epochs"]), 20)
+        self.assertEqual(len(self.report["layer2"]["epochs"]), 40)
+        self.assertEqual(self.report["training_sequences"], len(self.split.folds[0].train))
+        p = self.model.params
+        self.assertEqual(p["layer1_gg"]["epochs"], 20)
+        self.assertEqual(p["layer2_gg"]["epochs"], 40)
+        # Keys not given keep the paper's values.
+        paper = hgg.default_params(self.data)
+        self.assertEqual(p["layer1_gg"]["max_neurons"], paper["layer1_gg"]["max_neurons"])
+
+    def test_accuracy_floor_on_unseen_subjects(self):
+        # Eight classes: chance is 12.5 %. Measured with these settings at seed 0: 47.2 % (50 of
+        # 106); seeds 1-3 gave 43.4, 42.5 and 34.0 %. A broken pipeline falls to chance.
+        correct = sum(self.model.predict(s.frames).label == s.label for s in self.test)
+        self.assertGreaterEqual(correct / len(self.test), 0.30)
+
+    def test_save_load_predicts_the_same(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "m.hgg")
+            self.model.save(path)
+            again = hgg.load_model(path)
+        for s in self.test[:10]:
+            a, b = self.model.predict(s.frames), again.predict(s.frames)
+            self.assertEqual(a.label, b.label)
+            np.testing.assert_array_equal(a.scores, b.scores)
+        np.testing.assert_array_equal(self.model.layer_weights(1), again.layer_weights(1))
+
+    def test_joint_major_frames_predict_the_same(self):
+        s = self.test[0]
+        a = self.model.predict(s.frames)
+        b = self.model.predict(np.asarray(s.frames).reshape(-1, 20, 3))
+        np.testing.assert_array_equal(a.scores, b.scores)
+
+    def test_arrays_give_the_datasets_model(self):
+        # The same sequences as arrays, with the same parameters: the same model, bit for bit.
+        fold = self.split.folds[0]
+        by_id = {s.id: s for s in self.data.sequences}
+        seqs = [np.array(by_id[i].frames) for i in fold.train]
+        labels = [by_id[i].label for i in fold.train]
+        m, _ = hgg.fit_arrays(seqs, labels, self.data.class_names, self.data.topology,
+                              params=QUICK, seed=0)
+        np.testing.assert_array_equal(m.layer_weights(1), self.model.layer_weights(1))
+        np.testing.assert_array_equal(m.layer_weights(2), self.model.layer_weights(2))
+
+    def test_the_cli_trains_the_same_model(self):
+        cli = os.environ.get("HGG_CLI")
+        if not cli:
+            self.skipTest("HGG_CLI not set")
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "cli.hgg")
+            sets = []
+            for section, keys in QUICK.items():
+                sets += [f"--set={section}.{k}={v}" for k, v in keys.items()]
+            subprocess.run([cli, "train", "--dataset", "msr", "--subset", "AS1", "--protocol",
+                            "cs", "--seed", "0", "--data", hgg.data_root(), "-q", "-o", path]
+                           + sets, check=True, stdout=subprocess.DEVNULL)
+            cli_model = hgg.load_model(path)
+        np.testing.assert_array_equal(cli_model.layer_weights(1), self.model.layer_weights(1))
+        np.testing.assert_array_equal(cli_model.layer_weights(2), self.model.layer_weights(2))
+        self.assertEqual(cli_model.params, self.model.params)
+
+
+if __name__ == "__main__":
+    unittest.main()
