@@ -85,20 +85,65 @@ const hgg::NeuronGrid& layer_of(const hgg::Model& model, int layer) {
   return layer == 1 ? model.layer1 : model.layer2;
 }
 
+py::list epochs_list(const std::vector<hgg::EpochStats>& stats) {
+  py::list epochs;
+  for (const auto& e : stats) {
+    py::dict d;
+    d["epoch"] = e.epoch;
+    d["neurons"] = e.rows * e.cols;
+    d["rows"] = e.rows;
+    d["cols"] = e.cols;
+    d["growing"] = e.growing;
+    d["quantisation_error"] = e.quantisation_error;
+    d["topographic_error"] = e.topographic_error;
+    d["learning_rate"] = e.learning_rate;
+    d["seconds"] = e.seconds;
+    epochs.append(d);
+  }
+  return epochs;
+}
+
+// One growing grid on its own, over the rows of a matrix: the algorithm of layers 1 and 2
+// without the rest of the model.
+class PyGrowingGrid {
+ public:
+  // `params_json`: keys of the layer1_gg section (hgg train --dry-run), checked as hgg train
+  // checks them; the seed of the initial weights and the presentation order apart.
+  PyGrowingGrid(const std::string& params_json, std::uint64_t seed) {
+    const auto j = nlohmann::json::parse(params_json, nullptr, false);
+    if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+    hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, {{"layer1_gg", j}});
+    p.layer1_gg.seed = seed;
+    hgg::validate(p.layer1_gg);
+    grid_ = hgg::GrowingGrid(p.layer1_gg);
+  }
+  void fit(const FloatArray& x) {
+    if (x.ndim() != 2 || x.shape(0) < 1 || x.shape(1) < 1)
+      throw std::invalid_argument("GrowingGrid.fit: expected a non-empty (rows, features) array");
+    for (py::ssize_t i = 0; i < x.size(); ++i)
+      if (!std::isfinite(x.data()[i]))
+        throw std::invalid_argument(
+            fmt::format("GrowingGrid.fit: row {} has a non-finite value", i / x.shape(1)));
+    const hgg::TrainingSet set = hgg::rows_as_blocks(x.data(), static_cast<std::size_t>(x.shape(0)),
+                                                     static_cast<int>(x.shape(1)));
+    py::gil_scoped_release unlocked;
+    grid_.fit(set);
+    fitted_ = true;
+  }
+  const hgg::NeuronGrid& grid() const {
+    if (!fitted_) throw std::invalid_argument("GrowingGrid: call fit first");
+    return grid_.grid();
+  }
+  const hgg::GrowingGrid& model() const { return grid_; }
+
+ private:
+  hgg::GrowingGrid grid_;
+  bool fitted_ = false;
+};
+
 py::dict report_dict(const hgg::TrainingReport& r) {
   auto layer = [](const hgg::LayerReport& l) {
-    py::list epochs;
-    for (const auto& e : l.epochs) {
-      py::dict d;
-      d["epoch"] = e.epoch;
-      d["neurons"] = e.rows * e.cols;
-      d["rows"] = e.rows;
-      d["cols"] = e.cols;
-      d["quantisation_error"] = e.quantisation_error;
-      d["topographic_error"] = e.topographic_error;
-      d["seconds"] = e.seconds;
-      epochs.append(d);
-    }
+    py::list epochs = epochs_list(l.epochs);
     py::dict d;
     d["epochs"] = epochs;
     d["growth_epochs"] = l.growth_epochs;
@@ -340,6 +385,54 @@ PYBIND11_MODULE(_core, m) {
       "load_model", [](const fs::path& p) { return hgg::load_model(p); }, py::arg("path"),
       "A model file from Model.save or hgg train. Raises DataError naming the file if it is not "
       "one, or is truncated or corrupted.");
+
+  py::class_<PyGrowingGrid>(m, "GrowingGrid",
+                            "One growing grid (Fritzke) over the rows of a matrix: layers 1 and 2 "
+                            "of the model, on their own.")
+      .def(py::init<const std::string&, std::uint64_t>(), py::arg("params_json"),
+           py::arg("seed") = 0)
+      .def("fit", &PyGrowingGrid::fit, py::arg("x"),
+           "Trains from a fresh 2x2 grid on the rows of x, (rows, features); float32 inside.")
+      .def_property_readonly(
+          "shape",
+          [](const PyGrowingGrid& g) { return py::make_tuple(g.grid().rows(), g.grid().cols()); })
+      .def_property_readonly(
+          "weights",
+          [](const PyGrowingGrid& g) {
+            const hgg::NeuronGrid& n = g.grid();
+            const std::vector<float> w = n.weights();
+            py::array_t<float> out({static_cast<py::ssize_t>(n.rows()),
+                                    static_cast<py::ssize_t>(n.cols()),
+                                    static_cast<py::ssize_t>(n.dim())});
+            std::copy(w.begin(), w.end(), out.mutable_data());
+            return out;
+          },
+          "(rows, cols, features) float32")
+      .def_property_readonly("stats",
+                             [](const PyGrowingGrid& g) {
+                               g.grid();
+                               return epochs_list(g.model().stats());
+                             })
+      .def_property_readonly("growth_epochs",
+                             [](const PyGrowingGrid& g) { return g.model().growth_epochs(); })
+      .def(
+          "winners",
+          [](const PyGrowingGrid& g, const FloatArray& x) {
+            const hgg::NeuronGrid& n = g.grid();
+            if (x.ndim() != 2 || x.shape(1) != n.dim())
+              throw std::invalid_argument(
+                  fmt::format("GrowingGrid.winners: expected (rows, {}) inputs", n.dim()));
+            const auto rows = static_cast<std::size_t>(x.shape(0));
+            std::vector<hgg::Winner> w(rows);
+            {
+              py::gil_scoped_release unlocked;
+              n.winners(x.data(), rows, w.data());
+            }
+            py::array_t<std::int64_t> out(static_cast<py::ssize_t>(rows));
+            for (std::size_t r = 0; r < rows; ++r) out.mutable_data()[r] = w[r].index;
+            return out;
+          },
+          py::arg("x"), "The winning neuron of each row (index into the row-major grid).");
 
   m.def(
       "fit_sequences",

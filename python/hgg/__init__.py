@@ -39,7 +39,7 @@ from ._core import (  # noqa: F401  (re-exported)
 )
 
 __all__ = [
-    "DataError", "Dataset", "Fold", "Model", "Prediction", "Sequence", "Split", "Topology",
+    "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Prediction", "Sequence", "Split", "Topology",
     "builtin_topology", "data_root", "dataset_names", "default_params", "fit", "fit_arrays",
     "load_dataset", "load_model", "make_split", "protocol_names", "read_split", "read_topology",
 ]
@@ -110,6 +110,20 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
     full = _resolve(params, "generic", "all", arch)
     return _core.fit_arrays(full, topology, list(sequences), [int(x) for x in labels],
                             list(class_names))
+
+
+class GrowingGrid(_core.GrowingGrid):
+    """One growing grid over the rows of a matrix, with the keys of the layer1_gg section
+    (max_neurons, epochs, learning_rate, ...; hgg train --dry-run lists them) and a seed for the
+    initial weights and the order of presentation:
+
+        g = hgg.GrowingGrid(max_neurons=100, epochs=30, seed=0)
+        g.fit(x)                  # x: (rows, features)
+        g.weights, g.shape, g.stats, g.winners(x)
+    """
+
+    def __init__(self, seed=0, **params):
+        super().__init__(_json.dumps(params), int(seed))
 
 
 def _params(model):

@@ -68,6 +68,54 @@ class BadInput(unittest.TestCase):
             hgg.fit_arrays([good, good], [0], ["a"], topo)
 
 
+class OneGrowingGrid(unittest.TestCase):
+    def setUp(self):
+        rng = np.random.default_rng(0)
+        centres = np.array([[0.1, 0.1, 0.1], [0.9, 0.1, 0.5], [0.5, 0.9, 0.9]])
+        self.x = np.concatenate([c + 0.02 * rng.standard_normal((200, 3)) for c in centres])
+        self.centres = centres
+
+    def test_grows_within_gamma_and_separates_clusters(self):
+        g = hgg.GrowingGrid(max_neurons=40, epochs=20, seed=1)
+        g.fit(self.x)
+        rows, cols = g.shape
+        self.assertLessEqual(rows * cols, 40)
+        self.assertGreater(rows * cols, 4)  # it grew from 2x2
+        self.assertEqual(g.weights.shape, (rows, cols, 3))
+        self.assertEqual(len(g.stats), 20)
+        # Three well-separated clusters have three different winners, each near its centre.
+        w = g.winners(self.centres)
+        self.assertEqual(len(set(w.tolist())), 3)
+        flat = g.weights.reshape(-1, 3)
+        self.assertLess(np.abs(flat[w] - self.centres).max(), 0.1)
+        self.assertLess(g.stats[-1]["quantisation_error"], g.stats[0]["quantisation_error"])
+        # Every winner is the nearest neuron (float32 distances, as the library computes them).
+        x = self.x[::7].astype(np.float32)
+        d = ((x[:, None, :] - flat[None, :, :]) ** 2).sum(axis=2)
+        np.testing.assert_array_equal(g.winners(x), d.argmin(axis=1))
+
+    def test_same_seed_same_grid(self):
+        a, b, c = (hgg.GrowingGrid(max_neurons=30, epochs=5, seed=s) for s in (3, 3, 4))
+        for g in (a, b, c):
+            g.fit(self.x)
+        np.testing.assert_array_equal(a.weights, b.weights)
+        self.assertFalse(np.array_equal(a.weights, c.weights) and a.shape == c.shape)
+
+    def test_bad_parameters_and_inputs(self):
+        with self.assertRaisesRegex(ValueError, "no_such_key"):
+            hgg.GrowingGrid(no_such_key=1)
+        with self.assertRaisesRegex(ValueError, "max_neurons"):
+            hgg.GrowingGrid(max_neurons=-3)
+        g = hgg.GrowingGrid(epochs=2)
+        with self.assertRaisesRegex(ValueError, "fit first"):
+            g.weights
+        with self.assertRaisesRegex(ValueError, "non-finite"):
+            g.fit(np.array([[0.0, np.inf]]))
+        g.fit(self.x)
+        with self.assertRaisesRegex(ValueError, r"\(rows, 3\)"):
+            g.winners(np.zeros((2, 4)))
+
+
 class RealData(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
