@@ -18,8 +18,10 @@ configure_file(hgg/__init__.py ${CMAKE_BINARY_DIR}/python/hgg/__init__.py COPYON
 if(HGG_BUILD_TESTS)
   foreach(script tests/test_module.py examples/train_and_predict.py)
     get_filename_component(name ${script} NAME_WE)
-    add_test(NAME python.${name} COMMAND ${PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${script})
-    set_tests_properties(python.${name} PROPERTIES
+    # From the project's root, where the default data directory ../shared/datasets is found.
+    add_test(NAME python.${name} COMMAND ${PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/${script}
+             WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(python.${name} PROPERTIES SKIP_RETURN_CODE 77
                          ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;HGG_CLI=$<TARGET_FILE:hgg_tool>;HGG_EXAMPLE_QUICK=1")
   endforeach()
 endif()

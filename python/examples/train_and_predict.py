@@ -12,7 +12,13 @@ import hgg
 
 
 def main():
-    data = hgg.load_dataset("florence", data=sys.argv[1] if len(sys.argv) > 1 else None)
+    try:
+        root = hgg.data_root(sys.argv[1] if len(sys.argv) > 1 else None)
+    except ValueError as e:
+        print(f"train_and_predict: {e}", file=sys.stderr)
+        # 77: "skipped" to ctest, unless the data must be there (CI).
+        sys.exit(1 if os.environ.get("HGG_REQUIRE_DATA") == "1" else 77)
+    data = hgg.load_dataset("florence", data=root)
     split = hgg.make_split(data, "cs")  # subjects 1,3,5,7,9 train; 2,4,6,8,10 test
     fold = split.folds[0]
     params = {"preprocess": {"attention": "part"}}
