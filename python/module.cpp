@@ -8,6 +8,7 @@
 #include <pybind11/stl/filesystem.h>
 
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -436,14 +437,16 @@ PYBIND11_MODULE(_core, m) {
 
   m.def(
       "fit_sequences",
-      [](const std::string& params_json, const PyDataset& d, const std::vector<std::string>& ids) {
+      [](const std::string& params_json, const PyDataset& d,
+         const std::optional<std::vector<std::string>>& ids) {
         const hgg::PipelineParams params = params_from(params_json);
         std::vector<const hgg::Sequence*> chosen;
-        if (ids.empty()) {
+        if (!ids) {  // None: every sequence
           for (const auto& s : d.data.sequences) chosen.push_back(&s);
         } else {
-          chosen = hgg::select(d.data, ids);
+          chosen = hgg::select(d.data, *ids);
         }
+        if (chosen.empty()) throw std::invalid_argument("fit: no training sequences");
         std::vector<hgg::LabelledFrames> training;
         for (const auto* s : chosen) training.push_back({&s->frames, s->label});
         hgg::TrainingReport report;

@@ -95,7 +95,8 @@ def fit(dataset, train_ids=None, params=None, arch=None, seed=None):
     if arch is not None:
         params["architecture"] = arch
     full = _resolve(params, dataset.name, dataset.subset, arch)
-    return _core.fit_sequences(full, dataset, list(train_ids or []))
+    ids = None if train_ids is None else [str(i) for i in train_ids]
+    return _core.fit_sequences(full, dataset, ids)
 
 
 def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None, seed=None):

@@ -147,6 +147,12 @@ class RealData(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "P9"):
             hgg.load_dataset("msr", subset="P9", data=hgg.data_root())
 
+    def test_training_ids_are_checked(self):
+        with self.assertRaisesRegex(ValueError, "no training sequences"):
+            hgg.fit(self.data, [], params=QUICK)
+        with self.assertRaisesRegex(ValueError, "a99_s99_e99"):
+            hgg.fit(self.data, ["a99_s99_e99"], params=QUICK)
+
     def test_report_and_params(self):
         self.assertEqual(len(self.report["layer1"]["epochs"]), 20)
         self.assertEqual(len(self.report["layer2"]["epochs"]), 40)
