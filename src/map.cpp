@@ -495,6 +495,7 @@ void NeuronGrid::distances_to_lanes(const int* neurons, int count, const InputLa
 
 namespace {
 
+#if !defined(__AVX512F__)
 // The smallest value in d[begin, end), NaN not counting; +inf if there is none (the scalar
 // path of winner_of, where AVX-512 is not available).
 inline float min_value(const float* d, int begin, int end) {
@@ -503,6 +504,7 @@ inline float min_value(const float* d, int begin, int end) {
     if (d[i] < m) m = d[i];
   return m;
 }
+#endif
 
 // The first index in [begin, end) whose value equals `value`, or -1.
 inline int find_first(const float* d, int begin, int end, float value) {
