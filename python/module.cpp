@@ -86,22 +86,38 @@ const hgg::NeuronGrid& layer_of(const hgg::Model& model, int layer) {
   return layer == 1 ? model.layer1 : model.layer2;
 }
 
+py::dict epoch_dict(const hgg::EpochStats& e) {
+  py::dict d;
+  d["epoch"] = e.epoch;
+  d["neurons"] = e.rows * e.cols;
+  d["rows"] = e.rows;
+  d["cols"] = e.cols;
+  d["growing"] = e.growing;
+  d["quantisation_error"] = e.quantisation_error;
+  d["topographic_error"] = e.topographic_error;
+  d["learning_rate"] = e.learning_rate;
+  d["seconds"] = e.seconds;
+  return d;
+}
+
 py::list epochs_list(const std::vector<hgg::EpochStats>& stats) {
   py::list epochs;
-  for (const auto& e : stats) {
-    py::dict d;
-    d["epoch"] = e.epoch;
-    d["neurons"] = e.rows * e.cols;
-    d["rows"] = e.rows;
-    d["cols"] = e.cols;
-    d["growing"] = e.growing;
-    d["quantisation_error"] = e.quantisation_error;
-    d["topographic_error"] = e.topographic_error;
-    d["learning_rate"] = e.learning_rate;
-    d["seconds"] = e.seconds;
-    epochs.append(d);
-  }
+  for (const auto& e : stats) epochs.append(epoch_dict(e));
   return epochs;
+}
+
+// Called after every epoch of a fit that runs without the GIL (the library calls it on the
+// fitting thread, outside its parallel regions). Takes the GIL, lets Ctrl-C through (a
+// KeyboardInterrupt stops the fit), then calls `callback(layer, stats, total_epochs)` unless it
+// is None; what the callback raises stops the fit too. The callback is a borrowed handle: the
+// caller's argument keeps it alive, and copies of this function touch no reference count
+// without the GIL.
+hgg::ProgressCallback python_progress(py::handle callback) {
+  return [callback](const std::string& layer, const hgg::EpochStats& s, int total) {
+    py::gil_scoped_acquire locked;
+    if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+    if (!callback.is_none()) callback(layer, epoch_dict(s), total);
+  };
 }
 
 // One growing grid on its own, over the rows of a matrix: the algorithm of layers 1 and 2
@@ -118,7 +134,7 @@ class PyGrowingGrid {
     hgg::validate(p.layer1_gg);
     grid_ = hgg::GrowingGrid(p.layer1_gg);
   }
-  void fit(const FloatArray& x) {
+  void fit(const FloatArray& x, py::object progress) {
     if (x.ndim() != 2 || x.shape(0) < 1 || x.shape(1) < 1)
       throw std::invalid_argument("GrowingGrid.fit: expected a non-empty (rows, features) array");
     for (py::ssize_t i = 0; i < x.size(); ++i)
@@ -127,8 +143,10 @@ class PyGrowingGrid {
             fmt::format("GrowingGrid.fit: row {} has a non-finite value", i / x.shape(1)));
     const hgg::TrainingSet set = hgg::rows_as_blocks(x.data(), static_cast<std::size_t>(x.shape(0)),
                                                      static_cast<int>(x.shape(1)));
+    const hgg::ProgressCallback report = python_progress(progress);
+    const int epochs = grid_.params().epochs;
     py::gil_scoped_release unlocked;
-    grid_.fit(set);
+    grid_.fit(set, [&](const hgg::EpochStats& s) { report("grid", s, epochs); });
     fitted_ = true;
   }
   const hgg::NeuronGrid& grid() const {
@@ -392,7 +410,7 @@ PYBIND11_MODULE(_core, m) {
                             "of the model, on their own.")
       .def(py::init<const std::string&, std::uint64_t>(), py::arg("params_json"),
            py::arg("seed") = 0)
-      .def("fit", &PyGrowingGrid::fit, py::arg("x"),
+      .def("fit", &PyGrowingGrid::fit, py::arg("x"), py::arg("progress") = py::none(),
            "Trains from a fresh 2x2 grid on the rows of x, (rows, features); float32 inside.")
       .def_property_readonly(
           "shape",
@@ -438,7 +456,7 @@ PYBIND11_MODULE(_core, m) {
   m.def(
       "fit_sequences",
       [](const std::string& params_json, const PyDataset& d,
-         const std::optional<std::vector<std::string>>& ids) {
+         const std::optional<std::vector<std::string>>& ids, py::object progress) {
         const hgg::PipelineParams params = params_from(params_json);
         std::vector<const hgg::Sequence*> chosen;
         if (!ids) {  // None: every sequence
@@ -453,17 +471,17 @@ PYBIND11_MODULE(_core, m) {
         hgg::Model model;
         {
           py::gil_scoped_release unlocked;
-          model =
-              hgg::fit_model(params, d.data.topology, training, d.data.class_names, {}, &report);
+          model = hgg::fit_model(params, d.data.topology, training, d.data.class_names,
+                                 python_progress(progress), &report);
         }
         return py::make_tuple(std::move(model), report_dict(report));
       },
-      py::arg("params_json"), py::arg("dataset"), py::arg("ids"));
+      py::arg("params_json"), py::arg("dataset"), py::arg("ids"), py::arg("progress") = py::none());
   m.def(
       "fit_arrays",
       [](const std::string& params_json, const hgg::Topology& topology,
          const std::vector<DoubleArray>& sequences, const std::vector<int>& labels,
-         const std::vector<std::string>& class_names) {
+         const std::vector<std::string>& class_names, py::object progress) {
         const hgg::PipelineParams params = params_from(params_json);
         hgg::validate_topology(topology);
         if (sequences.size() != labels.size())
@@ -486,10 +504,11 @@ PYBIND11_MODULE(_core, m) {
         hgg::Model model;
         {
           py::gil_scoped_release unlocked;
-          model = hgg::fit_model(params, topology, training, class_names, {}, &report);
+          model = hgg::fit_model(params, topology, training, class_names, python_progress(progress),
+                                 &report);
         }
         return py::make_tuple(std::move(model), report_dict(report));
       },
       py::arg("params_json"), py::arg("topology"), py::arg("sequences"), py::arg("labels"),
-      py::arg("class_names"));
+      py::arg("class_names"), py::arg("progress") = py::none());
 }

@@ -84,11 +84,15 @@ def _resolve(params, dataset, subset, arch):
     return _core.apply_params_json(base, _json.dumps(params))
 
 
-def fit(dataset, train_ids=None, params=None, arch=None, seed=None):
+def fit(dataset, train_ids=None, params=None, arch=None, seed=None, progress=None):
     """Fits the hierarchical model on the sequences of `dataset` whose ids are `train_ids` (all
     of them if None). `params` changes the dataset's default parameters key by key; `arch` and
     `seed` are shorthands for its "architecture" and "seed". Returns (model, report): the report
-    holds per-epoch statistics of both layers and the training accuracy."""
+    holds per-epoch statistics of both layers and the training accuracy.
+
+    `progress(layer, stats, total_epochs)`, if given, is called after every epoch of each layer
+    ("layer1", "layer2") with that epoch's statistics as a dict; whatever it raises stops the
+    fit, and so does Ctrl-C."""
     params = dict(params or {})
     if seed is not None:
         params["seed"] = int(seed)
@@ -96,13 +100,15 @@ def fit(dataset, train_ids=None, params=None, arch=None, seed=None):
         params["architecture"] = arch
     full = _resolve(params, dataset.name, dataset.subset, arch)
     ids = None if train_ids is None else [str(i) for i in train_ids]
-    return _core.fit_sequences(full, dataset, ids)
+    return _core.fit_sequences(full, dataset, ids, progress)
 
 
-def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None, seed=None):
+def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None, seed=None,
+               progress=None):
     """Fits the model on your own arrays: `sequences` a list of (T, 3J) or (T, J, 3) float
     arrays in metres, `labels` their class indices into `class_names`, `topology` a Topology
-    (builtin_topology or read_topology). Defaults are the paper's for a non-MSR dataset."""
+    (builtin_topology or read_topology). Defaults are the paper's for a non-MSR dataset;
+    `progress` is as for fit."""
     params = dict(params or {})
     if seed is not None:
         params["seed"] = int(seed)
@@ -110,7 +116,7 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
         params["architecture"] = arch
     full = _resolve(params, "generic", "all", arch)
     return _core.fit_arrays(full, topology, list(sequences), [int(x) for x in labels],
-                            list(class_names))
+                            list(class_names), progress)
 
 
 class GrowingGrid(_core.GrowingGrid):
@@ -119,7 +125,8 @@ class GrowingGrid(_core.GrowingGrid):
     initial weights and the order of presentation:
 
         g = hgg.GrowingGrid(max_neurons=100, epochs=30, seed=0)
-        g.fit(x)                  # x: (rows, features)
+        g.fit(x)                  # x: (rows, features); fit(x, progress=f) calls
+                                  # f("grid", stats, epochs) after every epoch
         g.weights, g.shape, g.stats, g.winners(x)
     """
 

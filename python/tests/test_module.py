@@ -5,8 +5,11 @@ unless HGG_REQUIRE_DATA=1 (CI), where a skip is a failure.
 """
 
 import os
+import signal
 import subprocess
 import tempfile
+import threading
+import time
 import unittest
 
 import numpy as np
@@ -94,6 +97,12 @@ class OneGrowingGrid(unittest.TestCase):
         d = ((x[:, None, :] - flat[None, :, :]) ** 2).sum(axis=2)
         np.testing.assert_array_equal(g.winners(x), d.argmin(axis=1))
 
+    def test_progress(self):
+        g = hgg.GrowingGrid(max_neurons=20, epochs=4)
+        seen = []
+        g.fit(self.x, progress=lambda name, stats, total: seen.append((name, stats["epoch"], total)))
+        self.assertEqual(seen, [("grid", e, 4) for e in range(1, 5)])
+
     def test_same_seed_same_grid(self):
         a, b, c = (hgg.GrowingGrid(max_neurons=30, epochs=5, seed=s) for s in (3, 3, 4))
         for g in (a, b, c):
@@ -146,6 +155,37 @@ class RealData(unittest.TestCase):
     def test_unknown_subset(self):
         with self.assertRaisesRegex(ValueError, "P9"):
             hgg.load_dataset("msr", subset="P9", data=hgg.data_root())
+
+    def test_progress_and_stopping(self):
+        seen = []
+        hgg.fit(self.data, self.split.folds[0].train[:20], params=QUICK,
+                progress=lambda layer, stats, total: seen.append((layer, stats["epoch"], total)))
+        self.assertEqual(seen, [("layer1", e, 20) for e in range(1, 21)]
+                         + [("layer2", e, 40) for e in range(1, 41)])
+
+        class Stop(Exception):
+            pass
+
+        def stop_at_three(layer, stats, total):
+            if stats["epoch"] == 3:
+                raise Stop()
+        with self.assertRaises(Stop):
+            hgg.fit(self.data, self.split.folds[0].train, params=QUICK, progress=stop_at_three)
+
+    def test_ctrl_c_stops_a_fit(self):
+        # A fit of several seconds, interrupted after half a second: KeyboardInterrupt, soon.
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+        start = time.monotonic()
+        try:
+            timer.start()
+            with self.assertRaises(KeyboardInterrupt):
+                hgg.fit(self.data, self.split.folds[0].train, arch="som",
+                        params={"layer1_som": {"epochs": 400}})
+        finally:
+            timer.cancel()
+            signal.signal(signal.SIGINT, previous)
+        self.assertLess(time.monotonic() - start, 3.0)
 
     def test_training_ids_are_checked(self):
         with self.assertRaisesRegex(ValueError, "no training sequences"):
