@@ -20,6 +20,7 @@
 #include "hgg/io.h"
 #include "hgg/model_io.h"
 #include "hgg/pipeline.h"
+#include "hgg/preprocess.h"
 
 namespace py = pybind11;
 namespace fs = std::filesystem;
@@ -159,6 +160,65 @@ class PyGrowingGrid {
  private:
   hgg::GrowingGrid grid_;
   bool fitted_ = false;
+};
+
+// A copy of a double matrix as a (rows, cols) array.
+py::array_t<double> matrix(const hgg::Frames& f) {
+  py::array_t<double> out({static_cast<py::ssize_t>(f.rows()), static_cast<py::ssize_t>(f.cols())});
+  std::copy(f.data(), f.data() + f.size(), out.mutable_data());
+  return out;
+}
+
+py::dict preprocessed_dict(const hgg::Preprocessed& p, hgg::AttentionMode mode) {
+  py::dict d;
+  d["features"] = matrix(p.features);
+  d["kept_rows"] = py::array_t<int>(p.kept_rows.size(), p.kept_rows.data());
+  d["attended"] = mode == hgg::AttentionMode::none ? py::object(py::none())
+                                                   : py::str(hgg::body_part_name(p.attended));
+  return d;
+}
+
+// The label-free preprocessing chain on its own: statistics learned by fit from training
+// sequences, then applied to any sequence by transform.
+class PyPreprocessor {
+ public:
+  // `params_json`: keys of the preprocess section (hgg train --dry-run).
+  PyPreprocessor(const hgg::Topology& topology, const std::string& params_json) {
+    const auto j = nlohmann::json::parse(params_json, nullptr, false);
+    if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+    const hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, {{"preprocess", j}});
+    hgg::validate(p.preprocess);
+    hgg::validate_topology(topology);
+    pre_.emplace(topology, p.preprocess);
+  }
+  void fit(const std::vector<DoubleArray>& sequences) {
+    if (sequences.empty()) throw std::invalid_argument("Preprocessor.fit: no sequences");
+    std::vector<hgg::Frames> frames;
+    for (std::size_t i = 0; i < sequences.size(); ++i)
+      frames.push_back(frames_from(sequences[i], pre_->topology().joint_count(),
+                                   fmt::format("Preprocessor.fit: sequence {}", i).c_str()));
+    std::vector<const hgg::Frames*> ptrs;
+    for (const auto& f : frames) ptrs.push_back(&f);
+    py::gil_scoped_release unlocked;
+    pre_->fit(ptrs);
+  }
+  py::dict transform(const DoubleArray& sequence) const {
+    if (!pre_->fitted()) throw std::invalid_argument("Preprocessor: call fit first");
+    const hgg::Frames f = frames_from(sequence, pre_->topology().joint_count(), "transform");
+    return preprocessed_dict(pre_->transform(f), pre_->params().attention);
+  }
+  int feature_count() const { return pre_->feature_count(); }
+  py::dict stats() const {
+    if (!pre_->fitted()) throw std::invalid_argument("Preprocessor: call fit first");
+    py::dict d;
+    d["bone_lengths"] = pre_->stats().bone_lengths;
+    d["feature_mean"] = pre_->stats().feature_mean;
+    d["feature_scale"] = pre_->stats().feature_scale;
+    return d;
+  }
+
+ private:
+  std::optional<hgg::Preprocessor> pre_;  // a Preprocessor has no empty state
 };
 
 py::dict report_dict(const hgg::TrainingReport& r) {
@@ -392,6 +452,52 @@ PYBIND11_MODULE(_core, m) {
           },
           py::arg("layer"), "(rows, cols, features) of layer 1 or 2.")
       .def(
+          "features",
+          [](const hgg::Model& mo, const DoubleArray& frames) {
+            const hgg::Frames f = frames_from(frames, mo.topology.joint_count(), "features");
+            const hgg::Preprocessor pre(mo.topology, mo.params.preprocess, mo.preprocess_stats);
+            return preprocessed_dict(pre.transform(f), mo.params.preprocess.attention);
+          },
+          py::arg("frames"),
+          "The model's preprocessing of one sequence, with its training statistics: a dict of "
+          "features (kept frames x features), kept_rows (each row's frame in the input) and "
+          "attended (the body part, or None without attention).")
+      .def(
+          "layer1_winners",
+          [](const hgg::Model& mo, const DoubleArray& frames) {
+            const hgg::Frames f = frames_from(frames, mo.topology.joint_count(), "layer1_winners");
+            const std::vector<hgg::Activation> w = mo.layer1_winners(f);
+            py::array_t<int> out({static_cast<py::ssize_t>(w.size()), py::ssize_t{2}});
+            for (std::size_t i = 0; i < w.size(); ++i) {
+              out.mutable_at(i, 0) = w[i].first;
+              out.mutable_at(i, 1) = w[i].second;
+            }
+            return out;
+          },
+          py::arg("frames"),
+          "The trajectory on layer 1: the (row, col) of each kept frame's winning neuron.")
+      .def(
+          "pattern",
+          [](const hgg::Model& mo, const DoubleArray& frames) {
+            const hgg::Frames f = frames_from(frames, mo.topology.joint_count(), "pattern");
+            const std::vector<float> p = mo.pattern(f);
+            return py::array_t<float>(p.size(), p.data());
+          },
+          py::arg("frames"),
+          "The ordered vector of one sequence (2 K_max values): layer 2's input.")
+      .def(
+          "layer2_activity",
+          [](const hgg::Model& mo, const FloatArray& pattern) {
+            if (pattern.ndim() != 1)
+              throw std::invalid_argument("layer2_activity: expected a 1-D pattern");
+            const std::vector<float> p(pattern.data(), pattern.data() + pattern.size());
+            const std::vector<double> a = mo.layer2_activity(p);
+            return py::array_t<double>(a.size(), a.data());
+          },
+          py::arg("pattern"),
+          "Layer 2's activity map for a pattern, one value in (0, 1] per neuron (max 1): the "
+          "labeller's input.")
+      .def(
           "save", [](const hgg::Model& mo, const fs::path& p) { hgg::save_model(mo, p); },
           py::arg("path"),
           "Writes the model file (atomically), readable by load_model, hgg eval and hgg predict.")
@@ -405,6 +511,18 @@ PYBIND11_MODULE(_core, m) {
       "load_model", [](const fs::path& p) { return hgg::load_model(p); }, py::arg("path"),
       "A model file from Model.save or hgg train. Raises DataError naming the file if it is not "
       "one, or is truncated or corrupted.");
+
+  py::class_<PyPreprocessor>(m, "Preprocessor",
+                             "The label-free preprocessing chain: ego frame, link scaling, "
+                             "attention, dynamics, standardisation.")
+      .def(py::init<const hgg::Topology&, const std::string&>(), py::arg("topology"),
+           py::arg("params_json"))
+      .def("fit", &PyPreprocessor::fit, py::arg("sequences"),
+           "Learns bone lengths (and standardisation statistics) from training sequences only.")
+      .def("transform", &PyPreprocessor::transform, py::arg("frames"),
+           "One sequence preprocessed: a dict of features, kept_rows and attended.")
+      .def_property_readonly("feature_count", &PyPreprocessor::feature_count)
+      .def_property_readonly("stats", &PyPreprocessor::stats);
 
   py::class_<PyGrowingGrid>(m, "GrowingGrid",
                             "One growing grid (Fritzke) over the rows of a matrix: layers 1 and 2 "

@@ -39,7 +39,7 @@ from ._core import (  # noqa: F401  (re-exported)
 )
 
 __all__ = [
-    "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Prediction", "Sequence", "Split", "Topology",
+    "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "Topology",
     "builtin_topology", "data_root", "dataset_names", "default_params", "fit", "fit_arrays",
     "load_dataset", "load_model", "make_split", "protocol_names", "read_split", "read_topology",
 ]
@@ -117,6 +117,20 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
     full = _resolve(params, "generic", "all", arch)
     return _core.fit_arrays(full, topology, list(sequences), [int(x) for x in labels],
                             list(class_names), progress)
+
+
+class Preprocessor(_core.Preprocessor):
+    """The label-free preprocessing chain with the keys of the preprocess section (ego,
+    ego_epsilon, scale, attention, dynamics_order, velocity_gain, acceleration_gain,
+    standardise):
+
+        pre = hgg.Preprocessor(data.topology, attention="part", dynamics_order=1)
+        pre.fit([s.frames for s in training])     # bone lengths from training sequences only
+        out = pre.transform(frames)               # dict: features, kept_rows, attended
+    """
+
+    def __init__(self, topology, **params):
+        super().__init__(topology, _json.dumps(params))
 
 
 class GrowingGrid(_core.GrowingGrid):

@@ -187,6 +187,49 @@ class RealData(unittest.TestCase):
             signal.signal(signal.SIGINT, previous)
         self.assertLess(time.monotonic() - start, 3.0)
 
+    def test_the_models_stages(self):
+        s = self.test[0]
+        feats = self.model.features(s.frames)
+        self.assertEqual(feats["features"].shape[1], 60)  # no attention: 20 joints x 3
+        self.assertEqual(len(feats["kept_rows"]), feats["features"].shape[0])
+        self.assertIsNone(feats["attended"])
+        w = self.model.layer1_winners(s.frames)
+        self.assertEqual(w.shape, (feats["features"].shape[0], 2))
+        rows, cols, _ = self.model.layer_shape(1)
+        self.assertTrue(((w[:, 0] >= 0) & (w[:, 0] < rows) & (w[:, 1] >= 0) & (w[:, 1] < cols)).all())
+        p = self.model.pattern(s.frames)
+        self.assertEqual(p.shape, (2 * self.model.k_max,))
+        a = self.model.layer2_activity(p)
+        self.assertEqual(a.shape, (self.model.layer_shape(2)[0] * self.model.layer_shape(2)[1],))
+        self.assertEqual(a.max(), 1.0)
+        self.assertTrue((a > 0).all())
+        # Layer 1's winners are the nearest neurons to the features (float32, as the library).
+        f = feats["features"].astype(np.float32)
+        w1 = self.model.layer_weights(1)
+        d = ((f[:, None, :] - w1[None, :, :]) ** 2).sum(axis=2)
+        np.testing.assert_array_equal(w[:, 0] * cols + w[:, 1], d.argmin(axis=1))
+
+    def test_preprocessor_is_the_models(self):
+        # Fitted on the same training sequences with the same parameters, the chain on its own
+        # gives the model's features bit for bit.
+        fold = set(self.split.folds[0].train)
+        pre = hgg.Preprocessor(self.data.topology, **self.model.params["preprocess"])
+        with self.assertRaisesRegex(ValueError, "fit first"):
+            pre.transform(self.test[0].frames)
+        pre.fit([s.frames for s in self.data.sequences if s.id in fold])
+        self.assertEqual(len(pre.stats["bone_lengths"]), 20)
+        for s in self.test[:5]:
+            np.testing.assert_array_equal(pre.transform(s.frames)["features"],
+                                          self.model.features(s.frames)["features"])
+        part = hgg.Preprocessor(self.data.topology, attention="part", dynamics_order=1)
+        part.fit([s.frames for s in self.data.sequences if s.id in fold])
+        out = part.transform(self.test[0].frames)
+        self.assertEqual(part.feature_count, 24)  # 4 joints x 3, positions and velocities
+        self.assertEqual(out["features"].shape[1], 24)
+        self.assertIn(out["attended"], ("left_arm", "right_arm", "left_leg", "right_leg"))
+        with self.assertRaisesRegex(ValueError, "no_such_key"):
+            hgg.Preprocessor(self.data.topology, no_such_key=1)
+
     def test_training_ids_are_checked(self):
         with self.assertRaisesRegex(ValueError, "no training sequences"):
             hgg.fit(self.data, [], params=QUICK)
