@@ -151,11 +151,13 @@ class PyGrowingGrid {
     grid_.fit(set, [&](const hgg::EpochStats& s) { report("grid", s, epochs); });
     fitted_ = true;
   }
-  const hgg::NeuronGrid& grid() const {
+  // The trained grid and its record; both refuse before a fit.
+  const hgg::GrowingGrid& model() const {
     if (!fitted_) throw std::invalid_argument("GrowingGrid: call fit first");
-    return grid_.grid();
+    return grid_;
   }
-  const hgg::GrowingGrid& model() const { return grid_; }
+  const hgg::NeuronGrid& grid() const { return model().grid(); }
+  int growth_epochs() const { return grid_.growth_epochs(); }  // 0 before a fit
 
  private:
   hgg::GrowingGrid grid_;
@@ -340,13 +342,7 @@ PYBIND11_MODULE(_core, m) {
         PyDataset d;
         {
           py::gil_scoped_release unlocked;
-          d.data = hgg::load_dataset(name, root, option);
-          if (!subset.empty() && subset != "all") {
-            std::vector<std::string> cvpr12;
-            if (subset == "cvpr12")
-              cvpr12 = hgg::read_msr_cvpr12_list(hgg::dataset_directory(name, root));
-            d.data = hgg::select_subset(std::move(d.data), subset, cvpr12);
-          }
+          d.data = hgg::load_dataset(name, root, subset, option);
         }
         d.subset = subset.empty() ? "all" : subset;
         return d;
@@ -547,12 +543,8 @@ PYBIND11_MODULE(_core, m) {
           },
           "(rows, cols, features) float32")
       .def_property_readonly("stats",
-                             [](const PyGrowingGrid& g) {
-                               g.grid();
-                               return epochs_list(g.model().stats());
-                             })
-      .def_property_readonly("growth_epochs",
-                             [](const PyGrowingGrid& g) { return g.model().growth_epochs(); })
+                             [](const PyGrowingGrid& g) { return epochs_list(g.model().stats()); })
+      .def_property_readonly("growth_epochs", &PyGrowingGrid::growth_epochs)
       .def(
           "winners",
           [](const PyGrowingGrid& g, const FloatArray& x) {

@@ -68,11 +68,7 @@ bool is_seeded(const std::string& protocol) {
 }
 
 Dataset load_condition_data(const ExperimentCondition& c, const fs::path& root) {
-  Dataset d = load_dataset(c.dataset, root, c.labels);
-  if (c.subset.empty() || c.subset == "all") return d;
-  std::vector<std::string> cvpr12;
-  if (c.subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(c.dataset, root));
-  return select_subset(std::move(d), c.subset, cvpr12);
+  return load_dataset(c.dataset, root, c.subset, c.labels);
 }
 
 // The folds of a fold-based protocol that an experiment runs: all, or a seeded choice.

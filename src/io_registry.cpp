@@ -66,4 +66,13 @@ Dataset load_dataset(const std::string& name, const fs::path& root, const std::s
   return read_generic(dir);
 }
 
+Dataset load_dataset(const std::string& name, const fs::path& root, const std::string& subset,
+                     const std::string& option) {
+  Dataset d = load_dataset(name, root, option);
+  if (subset.empty() || subset == "all") return d;
+  std::vector<std::string> cvpr12;
+  if (subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(name, root));
+  return select_subset(std::move(d), subset, cvpr12);
+}
+
 }  // namespace hgg

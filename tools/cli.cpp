@@ -62,13 +62,9 @@ Dataset DatasetOptions::load() const {
   const fs::path root = resolve_data_root(data);
   if (!labels.empty() && dataset != "utkinect")
     throw UsageError("--labels applies to --dataset utkinect only");
-  Dataset d = load_dataset(dataset, root, labels);
-  if (subset.empty() || subset == "all") return d;
-  std::vector<std::string> cvpr12;
-  if (subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(dataset, root));
   try {
-    return select_subset(std::move(d), subset, cvpr12);
-  } catch (const std::invalid_argument& e) {
+    return load_dataset(dataset, root, subset, labels);
+  } catch (const std::invalid_argument& e) {  // an unknown subset: the user's mistake
     throw UsageError(e.what());
   }
 }
@@ -88,7 +84,8 @@ bool err_is_terminal() { return g_err_is_terminal; }
 void SplitOptions::add_to(CLI::App& app, bool with_protocol) {
   app.add_option("--split", file, "Split file written by `hgg split` (sequence ids per fold)");
   if (with_protocol) {
-    app.add_option("--protocol", protocol, "Make the split here: rand25 | rand25-cv10 | cs | cs-all | loso (PROTOCOLS.md)")
+    app.add_option("--protocol", protocol,
+                   "Make the split here: rand25 | rand25-cv10 | cs | cs-all | loso (PROTOCOLS.md)")
         ->check(CLI::IsMember(protocol_names()));
     app.add_option("--seed", seed, "Seed of the split (and, for train, of the model)")
         ->capture_default_str();

@@ -71,6 +71,10 @@ void write_generic(const Dataset& dataset, const std::filesystem::path& dir);
 // (msr_action3d, utkinect, florence3d). `option` is the UTKinect label file (else ignored).
 Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
                      const std::string& option = "");
+// The same, cut to `subset` by select_subset ("" or "all": everything; "cvpr12" reads the list
+// from the MSR directory). Throws std::invalid_argument for an unknown subset.
+Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
+                     const std::string& subset, const std::string& option);
 // The directory load_dataset will read for `name` under `root`.
 std::filesystem::path dataset_directory(const std::string& name, const std::filesystem::path& root);
 std::vector<std::string> dataset_names();
