@@ -216,6 +216,7 @@ class PyPreprocessor {
     d["bone_lengths"] = pre_->stats().bone_lengths;
     d["feature_mean"] = pre_->stats().feature_mean;
     d["feature_scale"] = pre_->stats().feature_scale;
+    d["vertical"] = pre_->stats().vertical;
     return d;
   }
 
@@ -254,6 +255,21 @@ PYBIND11_MODULE(_core, m) {
       .def_readonly("joint_names", &hgg::Topology::joint_names)
       .def_readonly("bones", &hgg::Topology::bones)
       .def_property_readonly("joint_count", &hgg::Topology::joint_count)
+      .def_readonly("stomach", &hgg::Topology::stomach,
+                    "The ego origin and bone-tree root (0-based)")
+      .def_readonly("left_hip", &hgg::Topology::left_hip, "0-based")
+      .def_readonly("right_hip", &hgg::Topology::right_hip, "0-based")
+      .def_property_readonly("neck", &hgg::upper_reference,
+                             "The heading frame's upper torso joint (0-based): the topology's "
+                             "'neck', else its ego up joint, else the torso joint farthest up")
+      .def_property_readonly(
+          "vertical",
+          [](const hgg::Topology& t) -> py::object {
+            if (!t.has_vertical()) return py::none();
+            return py::cast(std::vector<double>(t.vertical.begin(), t.vertical.end()));
+          },
+          "The world's up direction the topology gives, or None (the heading frame then "
+          "estimates it from training frames)")
       .def_property_readonly("parts",
                              [](const hgg::Topology& t) {
                                py::dict d;
@@ -508,9 +524,10 @@ PYBIND11_MODULE(_core, m) {
       "A model file from Model.save or hgg train. Raises DataError naming the file if it is not "
       "one, or is truncated or corrupted.");
 
-  py::class_<PyPreprocessor>(m, "Preprocessor",
-                             "The label-free preprocessing chain: ego frame, link scaling, "
-                             "attention, dynamics, standardisation.")
+  py::class_<PyPreprocessor>(
+      m, "Preprocessor",
+      "The label-free preprocessing chain: body frame (ego, heading or camera), scaling, "
+      "attention, dynamics, standardisation.")
       .def(py::init<const hgg::Topology&, const std::string&>(), py::arg("topology"),
            py::arg("params_json"))
       .def("fit", &PyPreprocessor::fit, py::arg("sequences"),

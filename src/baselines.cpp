@@ -4,57 +4,451 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <cstring>
 #include <limits>
+#include <map>
+#include <mutex>
+#include <numeric>
 #include <stdexcept>
+#include <thread>
+
+#include "hgg/random.h"
 
 namespace hgg {
 
-double dtw_distance(const Frames& a, const Frames& b, int band) {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+// Bounds are compared with this much room, so that a candidate is skipped only when its true
+// distance is certainly above the best one: rounding can then never change the neighbour.
+constexpr double kSafety = 1e-9;
+
+int resolve_threads(int threads) {
+  if (threads > 0) return threads;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+// Runs body(i) for i in [0, n) on `threads` threads; results must not depend on the order.
+template <class F>
+void parallel_for(std::size_t n, int threads, F&& body) {
+  threads = std::min<int>(resolve_threads(threads), static_cast<int>(std::max<std::size_t>(n, 1)));
+  if (threads <= 1) {
+    for (std::size_t i = 0; i < n; ++i) body(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::mutex mutex;
+  auto worker = [&] {
+    for (std::size_t i; (i = next++) < n;) {
+      try {
+        body(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+void check_pair(const Frames& a, const Frames& b) {
   if (a.rows() == 0 || b.rows() == 0) throw std::invalid_argument("dtw: empty sequence");
   if (a.cols() != b.cols())
     throw std::invalid_argument(
         fmt::format("dtw: sequences of {} and {} features", a.cols(), b.cols()));
-  const Eigen::Index n = a.rows(), m = b.rows();
-  const double inf = std::numeric_limits<double>::infinity();
-  // Two rows of the cost table suffice: row i depends on row i - 1 only.
-  std::vector<double> prev(static_cast<std::size_t>(m + 1), inf), cur(prev.size(), inf);
-  prev[0] = 0;
-  const double slope = static_cast<double>(m) / static_cast<double>(n);
-  const Eigen::Index width =
-      band < 0 ? m : std::max<Eigen::Index>(band, static_cast<Eigen::Index>(std::ceil(slope)));
-  for (Eigen::Index i = 1; i <= n; ++i) {
-    std::fill(cur.begin(), cur.end(), inf);
-    const auto centre = static_cast<Eigen::Index>(std::llround(static_cast<double>(i) * slope));
-    const Eigen::Index lo = band < 0 ? 1 : std::max<Eigen::Index>(1, centre - width);
-    const Eigen::Index hi = band < 0 ? m : std::min<Eigen::Index>(m, centre + width);
-    for (Eigen::Index j = lo; j <= hi; ++j) {
-      const double cost = (a.row(i - 1) - b.row(j - 1)).norm();
-      const double best =
-          std::min({prev[static_cast<std::size_t>(j - 1)], prev[static_cast<std::size_t>(j)],
-                    cur[static_cast<std::size_t>(j - 1)]});
-      cur[static_cast<std::size_t>(j)] = cost + best;
-    }
-    std::swap(prev, cur);
-  }
-  return prev[static_cast<std::size_t>(m)];
 }
 
-void DtwNearestNeighbour::fit(const std::vector<Frames>& training, const std::vector<int>& labels) {
+// A sequence laid out for the search: rows as given, the same values transposed (one run per
+// feature, padded to whole blocks of kLanes frames, so that a row's costs against all frames
+// vectorise across frames), and the box that holds all its rows.
+constexpr int kLanes = 8;
+constexpr std::ptrdiff_t kLaneStride = kLanes;
+struct Prepared {
+  const Frames* rows = nullptr;
+  std::vector<double> columns;  // feature k of frame j at k * stride + j
+  std::vector<double> lower, upper;
+  int n = 0, d = 0, stride = 0;
+};
+
+Prepared prepare(const Frames& f) {
+  Prepared p;
+  p.rows = &f;
+  p.n = static_cast<int>(f.rows());
+  p.d = static_cast<int>(f.cols());
+  p.stride = (p.n + kLanes - 1) / kLanes * kLanes;
+  p.columns.assign(static_cast<std::size_t>(p.stride) * static_cast<std::size_t>(p.d), 0.0);
+  p.lower.assign(static_cast<std::size_t>(p.d), kInf);
+  p.upper.assign(static_cast<std::size_t>(p.d), -kInf);
+  for (int j = 0; j < p.n; ++j)
+    for (int k = 0; k < p.d; ++k) {
+      const double v = f(j, k);
+      p.columns[static_cast<std::size_t>(k) * p.stride + j] = v;
+      p.lower[static_cast<std::size_t>(k)] = std::min(p.lower[static_cast<std::size_t>(k)], v);
+      p.upper[static_cast<std::size_t>(k)] = std::max(p.upper[static_cast<std::size_t>(k)], v);
+    }
+  return p;
+}
+
+// Scratch space of one search, reused from pair to pair.
+struct Scratch {
+  std::vector<double> prev, cur, cost, suffix;
+};
+
+// Eight doubles in one value, for GCC and Clang to keep in vector registers (split into
+// narrower registers, or scalars, where the target has none this wide).
+typedef double Lanes __attribute__((vector_size(kLanes * sizeof(double))));
+
+Lanes load_lanes(const double* p) {
+  Lanes v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+// The Euclidean costs of row i of a against rows lo..hi of b, into cost[lo..hi] (cost must
+// hold whole blocks of kLanes past hi). Each cost sums the features in order, the same whatever
+// the window, so every search computes the same numbers. Four blocks at a time give four
+// independent chains of additions.
+void row_costs(const Prepared& a, int i, const Prepared& b, int lo, int hi, double* cost) {
+  const double* x = a.rows->row(i).data();
+  const int first = lo / kLanes * kLanes, end = (hi / kLanes + 1) * kLanes;
+  const auto stride = static_cast<std::size_t>(b.stride);
+  auto finish = [&](const Lanes& acc, int j0) {
+    for (int l = 0; l < kLanes; ++l) cost[j0 + l] = std::sqrt(acc[l]);
+  };
+  int j0 = first;
+  for (; j0 + 4 * kLanes <= end; j0 += 4 * kLanes) {
+    Lanes a0 = {}, a1 = {}, a2 = {}, a3 = {};
+    const double* col = &b.columns[static_cast<std::size_t>(j0)];
+    for (int k = 0; k < a.d; ++k, col += stride) {
+      const double v = x[k];
+      const Lanes e0 = v - load_lanes(col), e1 = v - load_lanes(col + kLaneStride);
+      const Lanes e2 = v - load_lanes(col + 2 * kLaneStride);
+      const Lanes e3 = v - load_lanes(col + 3 * kLaneStride);
+      a0 += e0 * e0;
+      a1 += e1 * e1;
+      a2 += e2 * e2;
+      a3 += e3 * e3;
+    }
+    finish(a0, j0);
+    finish(a1, j0 + kLanes);
+    finish(a2, j0 + 2 * kLanes);
+    finish(a3, j0 + 3 * kLanes);
+  }
+  for (; j0 < end; j0 += kLanes) {
+    Lanes acc = {};
+    const double* col = &b.columns[static_cast<std::size_t>(j0)];
+    for (int k = 0; k < a.d; ++k, col += stride) {
+      const Lanes e = x[k] - load_lanes(col);
+      acc += e * e;
+    }
+    finish(acc, j0);
+  }
+}
+
+// The DTW recursion, stopped as soon as every cell of a row, plus `suffix[i]` (a lower bound
+// of what the rows after row i must still add; null: none), exceeds `threshold`. Returns the
+// unnormalised cost, or infinity when stopped. The arithmetic of a completed run does not
+// depend on the threshold, so the exhaustive and the pruned search compute the same sums.
+double dtw_core(const Prepared& a, const Prepared& b, double band, double threshold,
+                const double* suffix, bool* abandoned, Scratch& s) {
+  const int n = a.n, m = b.n;
+  // Two rows of the cost table suffice: row i depends on row i - 1 only. Index 0 is the
+  // virtual column before the first frame.
+  s.prev.assign(static_cast<std::size_t>(m) + 1, kInf);
+  s.cur.assign(static_cast<std::size_t>(m) + 1, kInf);
+  s.cost.resize(static_cast<std::size_t>(b.stride));
+  s.prev[0] = 0;
+  for (int i = 0; i < n; ++i) {
+    const DtwWindow w = dtw_window(n, m, band, i);
+    row_costs(a, i, b, w.lo, w.hi, s.cost.data());
+    std::fill(s.cur.begin(), s.cur.end(), kInf);
+    double row_min = kInf;
+    for (int j = w.lo + 1; j <= w.hi + 1; ++j) {
+      const auto u = static_cast<std::size_t>(j);
+      const double c = s.cost[u - 1] + std::min({s.prev[u - 1], s.prev[u], s.cur[u - 1]});
+      s.cur[u] = c;
+      row_min = std::min(row_min, c);
+    }
+    if (threshold < kInf && row_min + (suffix ? suffix[i] : 0.0) > threshold) {
+      if (abandoned) *abandoned = true;
+      return kInf;
+    }
+    std::swap(s.prev, s.cur);
+  }
+  return s.prev[static_cast<std::size_t>(m)];
+}
+
+// Distance between row i of a and row j of b.
+double frame_distance(const Prepared& a, int i, const Prepared& b, int j) {
+  return std::sqrt((a.rows->row(i) - b.rows->row(j)).squaredNorm());
+}
+
+// Distance from x to the box [lower, upper], feature by feature.
+double box_distance(const double* x, const double* lower, const double* upper, int d) {
+  double sum = 0;
+  for (int k = 0; k < d; ++k) {
+    const double e = std::max({x[k] - upper[k], lower[k] - x[k], 0.0});
+    sum += e * e;
+  }
+  return std::sqrt(sum);
+}
+
+// The lower bound of a pair, unnormalised, whatever the band (a band only removes alignments):
+// per row of a (into `rows`, for early abandoning) and in total, the larger of the two
+// directions' sums. Every alignment holds the first and the last pair of frames, so those rows
+// cost at least their corner; every other row is aligned with some row of the other sequence,
+// so it costs at least its distance to the box that holds all of them (LB_Keogh with the whole
+// sequence as its window, taken both ways, for sequences of any lengths). A window per row
+// would give a tighter box for banded searches, but computing it cost ten times the alignment
+// it might save at these lengths (measured; docs/PERFORMANCE.md).
+double pair_bound(const Prepared& a, const Prepared& b, std::vector<double>& rows) {
+  rows.resize(static_cast<std::size_t>(a.n));
+  const double start = frame_distance(a, 0, b, 0), end = frame_distance(a, a.n - 1, b, b.n - 1);
+  double forward = 0, backward = 0;
+  for (int i = 0; i < a.n; ++i)
+    forward += rows[static_cast<std::size_t>(i)] =
+        i == 0         ? start
+        : i == a.n - 1 ? end
+                       : box_distance(a.rows->row(i).data(), b.lower.data(), b.upper.data(), a.d);
+  for (int j = 0; j < b.n; ++j)
+    backward += j == 0 ? start
+                : j == b.n - 1
+                    ? end
+                    : box_distance(b.rows->row(j).data(), a.lower.data(), a.upper.data(), a.d);
+  return std::max(forward, backward);
+}
+
+}  // namespace
+
+std::vector<int> grouped_folds(const std::vector<int>& groups, int folds) {
+  if (folds < 2) throw std::invalid_argument("grouped folds: at least 2 folds");
+  std::map<int, int> size;
+  for (int g : groups) ++size[g];
+  std::vector<std::pair<int, int>> order(size.begin(), size.end());  // (group, count)
+  std::stable_sort(order.begin(), order.end(),
+                   [](const auto& x, const auto& y) { return x.second > y.second; });
+  const int k = std::min<int>(folds, static_cast<int>(order.size()));
+  std::vector<long> load(static_cast<std::size_t>(std::max(k, 1)), 0);
+  std::map<int, int> fold_of;
+  for (const auto& [g, count] : order) {
+    const auto at = std::min_element(load.begin(), load.end()) - load.begin();
+    fold_of[g] = static_cast<int>(at);
+    load[static_cast<std::size_t>(at)] += count;
+  }
+  std::vector<int> out;
+  out.reserve(groups.size());
+  for (int g : groups) out.push_back(fold_of.at(g));
+  return out;
+}
+
+DtwWindow dtw_window(int n, int m, double band, int i) {
+  if (band < 0) return {0, m - 1};
+  const double slope = static_cast<double>(m) / static_cast<double>(n);
+  const int width = std::max(static_cast<int>(std::ceil(band * std::max(n, m))),
+                             static_cast<int>(std::ceil(slope)));
+  const int centre = static_cast<int>(std::llround(static_cast<double>(i + 1) * slope)) - 1;
+  return {std::max(0, centre - width), std::min(m - 1, centre + width)};
+}
+
+double dtw_distance(const Frames& a, const Frames& b, double band, bool normalise) {
+  check_pair(a, b);
+  Scratch s;
+  const double raw = dtw_core(prepare(a), prepare(b), band, kInf, nullptr, nullptr, s);
+  return normalise ? raw / static_cast<double>(a.rows() + b.rows()) : raw;
+}
+
+double dtw_lower_bound(const Frames& a, const Frames& b, bool normalise) {
+  check_pair(a, b);
+  std::vector<double> rows;
+  const double total = pair_bound(prepare(a), prepare(b), rows);
+  return normalise ? total / static_cast<double>(a.rows() + b.rows()) : total;
+}
+
+const std::vector<double>& dtw_band_candidates() {
+  static const std::vector<double> bands{-1, 0.05, 0.1, 0.2, 0.3};
+  return bands;
+}
+
+struct DtwNearestNeighbour::Index {
+  std::vector<Frames> frames;
+  std::vector<Prepared> prepared;  // point into frames
+  std::vector<int> labels, subjects;
+};
+
+DtwNearestNeighbour::DtwNearestNeighbour(DtwParams params) : params_(params) {
+  if (!std::isfinite(params_.band))
+    throw std::invalid_argument("dtw: band must be a number (negative: none)");
+  if (params_.threads < 0) throw std::invalid_argument("dtw: threads must be >= 0");
+}
+
+void DtwNearestNeighbour::fit(const std::vector<Frames>& training, const std::vector<int>& labels,
+                              const std::vector<int>& subjects) {
   if (training.empty() || training.size() != labels.size())
     throw std::invalid_argument("dtw 1-nn: needs as many labels as training sequences");
-  training_ = training;
-  labels_ = labels;
+  if (!subjects.empty() && subjects.size() != training.size())
+    throw std::invalid_argument("dtw 1-nn: needs one subject per training sequence");
+  for (const auto& f : training) {
+    if (f.rows() == 0) throw std::invalid_argument("dtw 1-nn: an empty training sequence");
+    if (f.cols() != training[0].cols())
+      throw std::invalid_argument("dtw 1-nn: training sequences of different feature counts");
+  }
+  auto index = std::make_shared<Index>();
+  index->frames = training;
+  for (const auto& f : index->frames) index->prepared.push_back(prepare(f));
+  index->labels = labels;
+  index->subjects = subjects;
+  index_ = index;
+  band_ = params_.band;
+  band_accuracy_.clear();
+  if (!params_.choose_band) return;
+  std::vector<int> distinct = subjects;
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  if (distinct.size() < 2)
+    throw std::invalid_argument(
+        "dtw 1-nn: choosing the band needs training sequences of at least two subjects");
+  // Leave one subject out: each training sequence's neighbour among the other subjects'.
+  const auto& bands = dtw_band_candidates();
+  const std::size_t n = training.size();
+  std::vector<char> correct(bands.size() * n, 0);
+  parallel_for(bands.size() * n, params_.threads, [&](std::size_t k) {
+    const std::size_t b = k / n, i = k % n;
+    const Neighbour nn = nearest(index->frames[i], bands[b], subjects[i]);
+    correct[k] = nn.index >= 0 && labels[static_cast<std::size_t>(nn.index)] == labels[i];
+  });
+  double best = -1;
+  for (std::size_t b = 0; b < bands.size(); ++b) {
+    const auto first = correct.begin() + static_cast<std::ptrdiff_t>(b * n);
+    const double acc =
+        static_cast<double>(std::count(first, first + static_cast<std::ptrdiff_t>(n), 1)) /
+        static_cast<double>(n);
+    band_accuracy_.push_back(acc);
+    if (acc > best) best = acc, band_ = bands[b];
+  }
+}
+
+DtwNearestNeighbour::Neighbour DtwNearestNeighbour::nearest(const Frames& query, double band,
+                                                            int exclude_subject,
+                                                            DtwSearchStats* stats) const {
+  if (!index_) throw std::logic_error("dtw 1-nn: predict before fit");
+  const Index& ix = *index_;
+  if (query.rows() == 0) throw std::invalid_argument("dtw 1-nn: an empty sequence");
+  if (query.cols() != ix.frames[0].cols())
+    throw std::invalid_argument(fmt::format("dtw 1-nn: a sequence of {} features, training had {}",
+                                            query.cols(), ix.frames[0].cols()));
+  const Prepared q = prepare(query);
+  auto excluded = [&](std::size_t k) {
+    return exclude_subject >= 0 && !ix.subjects.empty() && ix.subjects[k] == exclude_subject;
+  };
+  auto scale = [&](std::size_t k) {
+    return params_.normalise ? static_cast<double>(query.rows() + ix.frames[k].rows()) : 1.0;
+  };
+  Neighbour best{-1, kInf};
+  DtwSearchStats local;
+  Scratch scratch;
+  if (!params_.lower_bounds) {
+    for (std::size_t k = 0; k < ix.frames.size(); ++k) {
+      if (excluded(k)) continue;
+      ++local.pairs;
+      const double d =
+          dtw_core(q, ix.prepared[k], band, kInf, nullptr, nullptr, scratch) / scale(k);
+      if (d < best.distance) best = {static_cast<int>(k), d};
+    }
+  } else {
+    // Candidates in order of their lower bound, so that a near neighbour is found early and
+    // the threshold that prunes and abandons the others is tight.
+    std::vector<std::pair<double, std::size_t>> order;
+    std::vector<std::vector<double>> rows(ix.frames.size());
+    for (std::size_t k = 0; k < ix.frames.size(); ++k) {
+      if (excluded(k)) continue;
+      order.emplace_back(pair_bound(q, ix.prepared[k], rows[k]) / scale(k), k);
+    }
+    std::sort(order.begin(), order.end());
+    local.pairs = order.size();
+    for (std::size_t at = 0; at < order.size(); ++at) {
+      const auto [lb, k] = order[at];
+      if (lb > best.distance * (1 + kSafety)) {
+        local.pruned += order.size() - at;  // every later candidate's bound is at least this
+        break;
+      }
+      // What the rows after each row must still add, at least.
+      const auto& r = rows[k];
+      scratch.suffix.assign(r.size(), 0.0);
+      for (std::size_t i = r.size() - 1; i > 0; --i)
+        scratch.suffix[i - 1] = scratch.suffix[i] + r[i];
+      bool abandoned = false;
+      const double threshold =
+          best.distance < kInf ? best.distance * scale(k) * (1 + kSafety) : kInf;
+      const std::vector<double> suffix = scratch.suffix;
+      const double raw =
+          dtw_core(q, ix.prepared[k], band, threshold, suffix.data(), &abandoned, scratch);
+      if (abandoned) {
+        ++local.abandoned;
+        continue;
+      }
+      const double d = raw / scale(k);
+      if (d < best.distance || (d == best.distance && static_cast<int>(k) < best.index))
+        best = {static_cast<int>(k), d};
+    }
+  }
+  if (stats) {
+    stats->pairs += local.pairs;
+    stats->pruned += local.pruned;
+    stats->abandoned += local.abandoned;
+  }
+  return best;
 }
 
 int DtwNearestNeighbour::predict(const Frames& sequence) const {
-  double best = std::numeric_limits<double>::infinity();
-  int label = labels_.empty() ? -1 : labels_[0];
-  for (std::size_t i = 0; i < training_.size(); ++i) {
-    const double d = dtw_distance(sequence, training_[i], params_.band);
-    if (d < best) best = d, label = labels_[i];
+  const Neighbour nn = nearest(sequence, band_);
+  return index_->labels[static_cast<std::size_t>(nn.index)];
+}
+
+std::vector<int> DtwNearestNeighbour::predict(const std::vector<Frames>& sequences) const {
+  std::vector<int> out(sequences.size(), -1);
+  std::vector<DtwSearchStats> stats(sequences.size());
+  parallel_for(sequences.size(), params_.threads, [&](std::size_t i) {
+    const Neighbour nn = nearest(sequences[i], band_, -1, &stats[i]);
+    out[i] = index_->labels[static_cast<std::size_t>(nn.index)];
+  });
+  stats_ = {};
+  for (const auto& s : stats) {
+    stats_.pairs += s.pairs;
+    stats_.pruned += s.pruned;
+    stats_.abandoned += s.abandoned;
   }
-  return label;
+  return out;
+}
+
+// ---- Linear / RBF SVM ---------------------------------------------------------------------------
+
+const char* linear_loss_name(LinearLoss loss) {
+  return loss == LinearLoss::ridge ? "ridge" : "squared_hinge";
+}
+LinearLoss parse_linear_loss(const std::string& text) {
+  if (text == "squared_hinge") return LinearLoss::squared_hinge;
+  if (text == "ridge") return LinearLoss::ridge;
+  throw std::invalid_argument(fmt::format("loss '{}' is not one of squared_hinge, ridge", text));
+}
+const char* linear_kernel_name(LinearKernel kernel) {
+  return kernel == LinearKernel::rbf ? "rbf" : "linear";
+}
+LinearKernel parse_linear_kernel(const std::string& text) {
+  if (text == "linear") return LinearKernel::linear;
+  if (text == "rbf") return LinearKernel::rbf;
+  throw std::invalid_argument(fmt::format("kernel '{}' is not one of linear, rbf", text));
+}
+
+const std::vector<double>& penalty_candidates() {
+  static const std::vector<double> c{1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1e0, 1e1};
+  return c;
 }
 
 std::vector<double> resample_flat(const Frames& s, int length) {
@@ -74,91 +468,267 @@ std::vector<double> resample_flat(const Frames& s, int length) {
   return out;
 }
 
-void LinearClassifier::fit(const std::vector<Frames>& training, const std::vector<int>& labels) {
+std::vector<double> sequence_features(const Frames& s, const LinearParams& p) {
+  std::vector<double> out = resample_flat(s, p.length);
+  if (!p.differences) return out;
+  const auto d = static_cast<std::size_t>(s.cols());
+  for (std::size_t t = 1; t < static_cast<std::size_t>(p.length); ++t)
+    for (std::size_t k = 0; k < d; ++k) out.push_back(out[t * d + k] - out[(t - 1) * d + k]);
+  return out;
+}
+
+namespace {
+
+using Matrix = Eigen::MatrixXd;
+
+// A solved one-against-the-rest model over some rows of the kernel: dual coefficients
+// (rows x classes, alpha_i y_i) and biases.
+struct DualModel {
+  Matrix coef;
+  Eigen::RowVectorXd bias;
+};
+
+// The kernel between the rows of x and of y (standardised features).
+Matrix kernel_matrix(const Matrix& x, const Matrix& y, LinearKernel kernel) {
+  Matrix k = x * y.transpose();
+  if (kernel == LinearKernel::rbf) {
+    const double gamma = 1.0 / static_cast<double>(x.cols());
+    const Eigen::VectorXd xn = x.rowwise().squaredNorm(), yn = y.rowwise().squaredNorm();
+    for (Eigen::Index i = 0; i < k.rows(); ++i)
+      for (Eigen::Index j = 0; j < k.cols(); ++j)
+        k(i, j) = std::exp(-gamma * std::max(0.0, xn(i) + yn(j) - 2 * k(i, j)));
+  }
+  return k;
+}
+
+// Targets: +1 for the class, -1 for the others (rows x classes).
+Matrix targets(const std::vector<int>& y_index, Eigen::Index classes) {
+  Matrix y = Matrix::Constant(static_cast<Eigen::Index>(y_index.size()), classes, -1.0);
+  for (std::size_t i = 0; i < y_index.size(); ++i) y(static_cast<Eigen::Index>(i), y_index[i]) = 1;
+  return y;
+}
+
+// L2-regularised squared-hinge SVM in the dual (Hsieh et al. 2008, liblinear's solver 1),
+// over a kernel with the bias folded in as K + 1 (liblinear's bias term with scaling 1):
+// min_a 1/2 a^T (Q + I / 2C) a - sum a, a >= 0, Q_ij = y_i y_j (K_ij + 1).
+DualModel solve_svm(const Matrix& kernel, const Matrix& y, double c, const LinearParams& p) {
+  const Eigen::Index n = kernel.rows(), classes = y.cols();
+  DualModel m{Matrix::Zero(n, classes), Eigen::RowVectorXd::Zero(classes)};
+  const double diag = 1.0 / (2.0 * c);
+  Random rng(derive_seed(p.seed, 300));
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(n));
+  for (Eigen::Index c_ = 0; c_ < classes; ++c_) {
+    Eigen::VectorXd alpha = Eigen::VectorXd::Zero(n);
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(n);  // sum_j alpha_j y_j (K_ij + 1)
+    std::iota(order.begin(), order.end(), Eigen::Index{0});
+    for (int epoch = 0; epoch < p.max_epochs; ++epoch) {
+      rng.shuffle(order);
+      double pg_max = -kInf, pg_min = kInf;
+      for (Eigen::Index i : order) {
+        const double yi = y(i, c_);
+        const double g = yi * f(i) - 1 + diag * alpha(i);
+        const double pg = alpha(i) == 0 ? std::min(g, 0.0) : g;
+        pg_max = std::max(pg_max, pg);
+        pg_min = std::min(pg_min, pg);
+        if (std::abs(pg) < 1e-12) continue;
+        const double next = std::max(alpha(i) - g / (kernel(i, i) + 1 + diag), 0.0);
+        const double delta = (next - alpha(i)) * yi;
+        alpha(i) = next;
+        f.noalias() += delta * (kernel.col(i).array() + 1.0).matrix();
+      }
+      if (pg_max - pg_min < p.tolerance) break;
+    }
+    for (Eigen::Index i = 0; i < n; ++i) m.coef(i, c_) = alpha(i) * y(i, c_);
+    m.bias(c_) = m.coef.col(c_).sum();
+  }
+  return m;
+}
+
+// Ridge regression on the targets in the dual: coef = (K + I / C)^-1 (Y - mean), bias = mean.
+DualModel solve_ridge(const Matrix& kernel, const Matrix& y, double c) {
+  const Eigen::RowVectorXd ybar = y.colwise().mean();
+  Matrix g = kernel;
+  g.diagonal().array() += 1.0 / c;
+  DualModel m;
+  m.coef = g.ldlt().solve(y.rowwise() - ybar);
+  m.bias = ybar;
+  return m;
+}
+
+DualModel solve(const Matrix& kernel, const Matrix& y, double c, const LinearParams& p) {
+  return p.loss == LinearLoss::ridge ? solve_ridge(kernel, y, c) : solve_svm(kernel, y, c, p);
+}
+
+// Index of the largest output in each row (ties: the lowest).
+std::vector<int> argmax_rows(const Matrix& scores) {
+  std::vector<int> out(static_cast<std::size_t>(scores.rows()));
+  for (Eigen::Index i = 0; i < scores.rows(); ++i) {
+    Eigen::Index best = 0;
+    for (Eigen::Index j = 1; j < scores.cols(); ++j)
+      if (scores(i, j) > scores(i, best)) best = j;
+    out[static_cast<std::size_t>(i)] = static_cast<int>(best);
+  }
+  return out;
+}
+
+// Per-feature mean and 1/std of some rows (a constant feature keeps scale 1).
+void standardisation(const Matrix& x, Eigen::RowVectorXd& mean, Eigen::RowVectorXd& inv_scale) {
+  mean = x.colwise().mean();
+  inv_scale.resize(x.cols());
+  for (Eigen::Index k = 0; k < x.cols(); ++k) {
+    const double sd = std::sqrt((x.col(k).array() - mean(k)).square().mean());
+    inv_scale(k) = sd > 1e-12 ? 1.0 / sd : 1.0;
+  }
+}
+Matrix standardised(const Matrix& x, const Eigen::RowVectorXd& mean,
+                    const Eigen::RowVectorXd& inv_scale) {
+  return (x.rowwise() - mean).array().rowwise() * inv_scale.array();
+}
+
+Matrix select_rows(const Matrix& x, const std::vector<Eigen::Index>& rows) {
+  Matrix out(static_cast<Eigen::Index>(rows.size()), x.cols());
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    out.row(static_cast<Eigen::Index>(i)) = x.row(rows[i]);
+  return out;
+}
+
+}  // namespace
+
+void LinearClassifier::fit(const std::vector<Frames>& training, const std::vector<int>& labels,
+                           const std::vector<int>& subjects) {
   if (training.empty() || training.size() != labels.size())
     throw std::invalid_argument("linear: needs as many labels as training sequences");
-  if (params_.length < 1 || !(params_.ridge >= 0))
-    throw std::invalid_argument("linear: length must be >= 1 and ridge >= 0");
+  if (!subjects.empty() && subjects.size() != training.size())
+    throw std::invalid_argument("linear: needs one subject per training sequence");
+  if (params_.length < 1 || !(params_.c >= 0) || !std::isfinite(params_.c) || params_.folds < 2 ||
+      !(params_.tolerance > 0) || params_.max_epochs < 1)
+    throw std::invalid_argument(
+        "linear: length must be >= 1, c >= 0, folds >= 2, tolerance > 0, max_epochs >= 1");
   const auto n = static_cast<Eigen::Index>(training.size());
   std::vector<std::vector<double>> rows;
-  for (const auto& s : training) rows.push_back(resample_flat(s, params_.length));
+  for (const auto& s : training) rows.push_back(sequence_features(s, params_));
   features_ = static_cast<int>(rows[0].size());
-  Eigen::MatrixXd x(n, features_);
-  for (Eigen::Index i = 0; i < n; ++i)
+  Matrix x(n, features_);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (static_cast<int>(rows[static_cast<std::size_t>(i)].size()) != features_)
+      throw std::invalid_argument("linear: training sequences of different feature counts");
     for (int k = 0; k < features_; ++k) x(i, k) = rows[static_cast<std::size_t>(i)][k];
-  mean_.assign(static_cast<std::size_t>(features_), 0.0);
-  scale_.assign(static_cast<std::size_t>(features_), 1.0);
-  for (int k = 0; k < features_; ++k) {
-    const double mu = x.col(k).mean();
-    const double sd = std::sqrt((x.col(k).array() - mu).square().mean());
-    mean_[k] = mu;
-    scale_[k] = sd > 1e-12 ? sd : 1.0;
-    x.col(k) = (x.col(k).array() - mu) / scale_[k];
   }
   classes_ = labels;
   std::sort(classes_.begin(), classes_.end());
   classes_.erase(std::unique(classes_.begin(), classes_.end()), classes_.end());
   const auto c = static_cast<Eigen::Index>(classes_.size());
-  Eigen::MatrixXd y = Eigen::MatrixXd::Constant(n, c, -1.0);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const auto at =
-        std::lower_bound(classes_.begin(), classes_.end(), labels[i]) - classes_.begin();
-    y(i, at) = 1.0;
-  }
-  // Centre the targets so that the bias is their mean; solve in the dual (n is far below the
-  // number of features): W = X^T (X X^T + ridge I)^-1 Y.
-  const Eigen::RowVectorXd ybar = y.colwise().mean();
-  y.rowwise() -= ybar;
-  const Eigen::MatrixXd kernel = x * x.transpose();
-  ridge_ = params_.ridge;
-  if (ridge_ == 0) {
-    // Leave-one-out in closed form: with H = K (K + r I)^-1 the held-out output of sample i is
-    // (yhat_i - H_ii y_i) / (1 - H_ii). The most accurate penalty wins; ties go to the larger.
-    long best_correct = -1;
-    for (double r : {1e5, 1e4, 1e3, 1e2, 1e1, 1e0, 1e-1}) {
-      Eigen::MatrixXd g = kernel;
-      g.diagonal().array() += r;
-      const Eigen::MatrixXd h = kernel * g.ldlt().solve(Eigen::MatrixXd::Identity(n, n));
-      const Eigen::MatrixXd fitted = h * y;
-      long correct = 0;
-      for (Eigen::Index i = 0; i < n; ++i) {
-        Eigen::Index best = 0;
-        double best_score = -std::numeric_limits<double>::infinity();
-        for (Eigen::Index j = 0; j < c; ++j) {
-          const double loo = (fitted(i, j) - h(i, i) * y(i, j)) / (1 - h(i, i)) + ybar(j);
-          if (loo > best_score) best_score = loo, best = j;
+  std::vector<int> y_index;
+  for (int l : labels)
+    y_index.push_back(
+        static_cast<int>(std::lower_bound(classes_.begin(), classes_.end(), l) - classes_.begin()));
+
+  c_ = params_.c;
+  c_accuracy_.clear();
+  if (c_ == 0) {
+    std::vector<int> distinct = subjects;
+    std::sort(distinct.begin(), distinct.end());
+    distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+    if (distinct.size() < 2) {
+      c_ = 1;  // nothing to validate on without a second subject
+    } else {
+      // Subject-grouped folds: standardisation and the model are refitted on each fold's
+      // training part, so that nothing of a held-out subject reaches its own scores.
+      const std::vector<int> fold = grouped_folds(subjects, params_.folds);
+      const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
+      const auto& grid = penalty_candidates();
+      std::vector<long> correct(grid.size(), 0);
+      for (int f = 0; f < folds; ++f) {
+        std::vector<Eigen::Index> in, out;
+        for (Eigen::Index i = 0; i < n; ++i)
+          (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
+        Eigen::RowVectorXd mu, inv;
+        const Matrix xin_raw = select_rows(x, in);
+        standardisation(xin_raw, mu, inv);
+        const Matrix xin = standardised(xin_raw, mu, inv);
+        const Matrix xout = standardised(select_rows(x, out), mu, inv);
+        const Matrix kin = kernel_matrix(xin, xin, params_.kernel);
+        const Matrix kout = kernel_matrix(xout, xin, params_.kernel);
+        std::vector<int> yin;
+        for (auto i : in) yin.push_back(y_index[static_cast<std::size_t>(i)]);
+        const Matrix y = targets(yin, c);
+        for (std::size_t g = 0; g < grid.size(); ++g) {
+          const DualModel m = solve(kin, y, grid[g], params_);
+          const Matrix scores = params_.loss == LinearLoss::ridge
+                                    ? Matrix((kout * m.coef).rowwise() + m.bias)
+                                    : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
+          const auto pred = argmax_rows(scores);
+          for (std::size_t i = 0; i < out.size(); ++i)
+            correct[g] += pred[i] == y_index[static_cast<std::size_t>(out[i])];
         }
-        correct += y(i, best) + ybar(best) > 0;  // the true class has target +1
       }
-      if (correct > best_correct) best_correct = correct, ridge_ = r;
+      long best = -1;
+      for (std::size_t g = 0; g < grid.size(); ++g) {
+        c_accuracy_.push_back(static_cast<double>(correct[g]) / static_cast<double>(n));
+        if (correct[g] > best) best = correct[g], c_ = grid[g];
+      }
     }
   }
-  Eigen::MatrixXd gram = kernel;
-  gram.diagonal().array() += ridge_;
-  const Eigen::MatrixXd alpha = gram.ldlt().solve(y);
-  const Eigen::MatrixXd w = x.transpose() * alpha;  // features x classes
-  weights_.assign(static_cast<std::size_t>(c) * features_, 0.0);
-  bias_.assign(static_cast<std::size_t>(c), 0.0);
-  for (Eigen::Index j = 0; j < c; ++j) {
-    bias_[j] = ybar(j);
-    for (int k = 0; k < features_; ++k) weights_[j * features_ + k] = w(k, j);
+  Eigen::RowVectorXd mu, inv;
+  standardisation(x, mu, inv);
+  mean_.assign(mu.data(), mu.data() + features_);
+  scale_.assign(inv.data(), inv.data() + features_);
+  const Matrix xs = standardised(x, mu, inv);
+  const DualModel m =
+      solve(kernel_matrix(xs, xs, params_.kernel), targets(y_index, c), c_, params_);
+  // The SVM's bias is folded into its kernel (K + 1): sum_i coef_i is its bias term.
+  bias_.assign(m.bias.data(), m.bias.data() + c);
+  if (params_.kernel == LinearKernel::linear) {
+    const Matrix w = xs.transpose() * m.coef;  // features x classes
+    weights_.assign(static_cast<std::size_t>(c) * features_, 0.0);
+    for (Eigen::Index j = 0; j < c; ++j)
+      for (int k = 0; k < features_; ++k)
+        weights_[static_cast<std::size_t>(j * features_ + k)] = w(k, j);
+    support_.clear();
+    support_count_ = 0;
+  } else {
+    support_count_ = static_cast<int>(n);
+    support_.assign(xs.data(), xs.data() + xs.size());              // column-major n x features
+    weights_.assign(m.coef.data(), m.coef.data() + m.coef.size());  // column-major n x classes
   }
 }
 
 int LinearClassifier::predict(const Frames& sequence) const {
   if (classes_.empty()) throw std::logic_error("linear: predict before fit");
-  const std::vector<double> v = resample_flat(sequence, params_.length);
+  const std::vector<double> v = sequence_features(sequence, params_);
   if (static_cast<int>(v.size()) != features_)
     throw std::invalid_argument("linear: sequence features differ from training");
-  int best = 0;
-  double best_score = -std::numeric_limits<double>::infinity();
-  for (std::size_t j = 0; j < classes_.size(); ++j) {
-    double s = bias_[j];
-    for (int k = 0; k < features_; ++k)
-      s += weights_[j * features_ + k] * (v[k] - mean_[k]) / scale_[k];
-    if (s > best_score) best_score = s, best = static_cast<int>(j);
+  Eigen::RowVectorXd xs(features_);
+  for (int k = 0; k < features_; ++k) xs(k) = (v[k] - mean_[k]) * scale_[k];
+  const auto c = static_cast<Eigen::Index>(classes_.size());
+  Eigen::RowVectorXd scores(c);
+  if (params_.kernel == LinearKernel::linear) {
+    for (Eigen::Index j = 0; j < c; ++j) {
+      double s = bias_[static_cast<std::size_t>(j)];
+      for (int k = 0; k < features_; ++k)
+        s += weights_[static_cast<std::size_t>(j * features_ + k)] * xs(k);
+      scores(j) = s;
+    }
+  } else {
+    const Eigen::Map<const Matrix> train(support_.data(), support_count_, features_);
+    const Eigen::Map<const Matrix> coef(weights_.data(), support_count_, c);
+    Matrix k = kernel_matrix(Matrix(xs), Matrix(train), params_.kernel);
+    if (params_.loss == LinearLoss::squared_hinge) k.array() += 1.0;
+    scores = k * coef;
+    if (params_.loss == LinearLoss::ridge)
+      for (Eigen::Index j = 0; j < c; ++j) scores(j) += bias_[static_cast<std::size_t>(j)];
   }
+  Eigen::Index best = 0;
+  for (Eigen::Index j = 1; j < c; ++j)
+    if (scores(j) > scores(best)) best = j;
   return classes_[static_cast<std::size_t>(best)];
+}
+
+BaselineParams default_baseline_params() {
+  BaselineParams p;
+  p.preprocess.frame = BodyFrame::heading;
+  p.preprocess.scale = ScaleMode::body;
+  return p;
 }
 
 }  // namespace hgg

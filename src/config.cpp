@@ -13,8 +13,9 @@ namespace {
 // A field visitor per parameter struct: one list of (name, member) serves both directions.
 template <class F>
 void fields(PreprocessParams& p, F&& f) {
-  f("ego", p.ego);
+  f("frame", p.frame);
   f("ego_epsilon", p.ego_params.epsilon);
+  f("vertical_snap_deg", p.vertical_snap_deg);
   f("scale", p.scale);
   f("attention", p.attention);
   f("dynamics_order", p.dynamics_order);
@@ -63,6 +64,32 @@ void fields(LabellerParams& p, F&& f) {
   f("threads", p.threads);
 }
 template <class F>
+void fields(DtwParams& p, F&& f) {
+  f("band", p.band);
+  f("choose_band", p.choose_band);
+  f("normalise", p.normalise);
+  f("lower_bounds", p.lower_bounds);
+  f("threads", p.threads);
+}
+template <class F>
+void fields(LinearParams& p, F&& f) {
+  f("length", p.length);
+  f("differences", p.differences);
+  f("loss", p.loss);
+  f("kernel", p.kernel);
+  f("c", p.c);
+  f("folds", p.folds);
+  f("tolerance", p.tolerance);
+  f("max_epochs", p.max_epochs);
+  f("seed", p.seed);
+}
+template <class F>
+void sections(BaselineParams& p, F&& f) {
+  f("preprocess", p.preprocess);
+  f("dtw", p.dtw);
+  f("linear", p.linear);
+}
+template <class F>
 void sections(PipelineParams& p, F&& f) {
   f("preprocess", p.preprocess);
   f("layer1_gg", p.layer1_gg);
@@ -74,6 +101,10 @@ void sections(PipelineParams& p, F&& f) {
 }
 
 json value_json(const AttentionMode& v) { return attention_mode_name(v); }
+json value_json(const BodyFrame& v) { return body_frame_name(v); }
+json value_json(const ScaleMode& v) { return scale_mode_name(v); }
+json value_json(const LinearLoss& v) { return linear_loss_name(v); }
+json value_json(const LinearKernel& v) { return linear_kernel_name(v); }
 json value_json(const InitMode& v) { return init_mode_name(v); }
 json value_json(const SomSchedule& v) { return som_schedule_name(v); }
 json value_json(const SomMode& v) { return som_mode_name(v); }
@@ -83,6 +114,27 @@ json value_json(const T& v) {
 }
 
 void read_value(const json& j, AttentionMode& v) { v = parse_attention_mode(j.get<std::string>()); }
+void read_value(const json& j, BodyFrame& v) {
+  if (!j.is_string()) throw std::invalid_argument("expected ego, heading or camera");
+  v = parse_body_frame(j.get<std::string>());
+}
+void read_value(const json& j, LinearLoss& v) {
+  if (!j.is_string()) throw std::invalid_argument("expected squared_hinge or ridge");
+  v = parse_linear_loss(j.get<std::string>());
+}
+void read_value(const json& j, LinearKernel& v) {
+  if (!j.is_string()) throw std::invalid_argument("expected linear or rbf");
+  v = parse_linear_kernel(j.get<std::string>());
+}
+// true and false are the names of links and none before scaling had a third mode.
+void read_value(const json& j, ScaleMode& v) {
+  if (j.is_boolean())
+    v = j.get<bool>() ? ScaleMode::links : ScaleMode::none;
+  else if (j.is_string())
+    v = parse_scale_mode(j.get<std::string>());
+  else
+    throw std::invalid_argument("expected links, body or none");
+}
 void read_value(const json& j, InitMode& v) { v = parse_init_mode(j.get<std::string>()); }
 void read_value(const json& j, SomSchedule& v) { v = parse_som_schedule(j.get<std::string>()); }
 void read_value(const json& j, SomMode& v) { v = parse_som_mode(j.get<std::string>()); }
@@ -131,6 +183,23 @@ void read_section(const std::string& section, const json& j, S& s) {
   });
 }
 
+// Keys of earlier versions, still read (model files and experiment files hold them):
+// preprocess.ego = true/false is preprocess.frame = ego/camera.
+json legacy_keys(const std::string& section, const json& j) {
+  if (section != "preprocess" || !j.is_object() || !j.contains("ego")) return j;
+  if (j.contains("frame"))
+    throw std::invalid_argument(
+        "config: 'preprocess.ego' is the old name of 'preprocess.frame': give one of them");
+  if (!j["ego"].is_boolean())
+    throw std::invalid_argument(fmt::format(
+        "config 'preprocess.ego' = {}: expected true or false (or use preprocess.frame)",
+        j["ego"].dump()));
+  json out = j;
+  out["frame"] = j["ego"].get<bool>() ? "ego" : "camera";
+  out.erase("ego");
+  return out;
+}
+
 }  // namespace
 
 json to_json(const PipelineParams& params) {
@@ -165,12 +234,14 @@ PipelineParams apply_config(const PipelineParams& base, const json& config) {
     p.seed = config["seed"].get<std::uint64_t>();
   }
   sections(p, [&](const char* name, auto& s) {
-    if (config.contains(name)) read_section(name, config[name], s);
+    if (config.contains(name)) read_section(name, legacy_keys(name, config[name]), s);
   });
   return p;
 }
 
-PipelineParams apply_override(const PipelineParams& base, const std::string& assignment) {
+namespace {
+
+json assignment_json(const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
     throw std::invalid_argument(fmt::format("--set '{}': expected section.key=value", assignment));
@@ -183,7 +254,55 @@ PipelineParams apply_override(const PipelineParams& base, const std::string& ass
     config[path] = value;
   else
     config[path.substr(0, dot)][path.substr(dot + 1)] = value;
-  return apply_config(base, config);
+  return config;
+}
+
+}  // namespace
+
+PipelineParams apply_override(const PipelineParams& base, const std::string& assignment) {
+  return apply_config(base, assignment_json(assignment));
+}
+
+std::string override_section(const std::string& assignment) {
+  const auto end = assignment.find_first_of(".=");
+  return assignment.substr(0, end);
+}
+
+json to_json(const BaselineParams& params) {
+  BaselineParams p = params;
+  json out;
+  sections(p, [&](const char* name, auto& s) { out[name] = section_json(s); });
+  return out;
+}
+
+BaselineParams apply_config(const BaselineParams& base, const json& config) {
+  if (!config.is_object()) throw std::invalid_argument("config: expected a JSON object");
+  BaselineParams p = base;
+  std::set<std::string> known;
+  sections(p, [&](const char* name, auto&) { known.insert(name); });
+  for (const auto& [key, value] : config.items())
+    if (!known.count(key)) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      throw std::invalid_argument(
+          fmt::format("baseline config: unknown section '{}' (known: {})", key, list));
+    }
+  sections(p, [&](const char* name, auto& s) {
+    if (config.contains(name)) read_section(name, legacy_keys(name, config[name]), s);
+  });
+  validate(p.preprocess);
+  DtwNearestNeighbour check_dtw(p.dtw);  // the constructors validate
+  (void)check_dtw;
+  if (p.linear.length < 1 || !(p.linear.c >= 0) || p.linear.folds < 2 ||
+      !(p.linear.tolerance > 0) || p.linear.max_epochs < 1)
+    throw std::invalid_argument(
+        "baseline config: linear.length >= 1, c >= 0 (0: chosen), folds >= 2, tolerance > 0 and "
+        "max_epochs >= 1");
+  return p;
+}
+
+BaselineParams apply_override(const BaselineParams& base, const std::string& assignment) {
+  return apply_config(base, assignment_json(assignment));
 }
 
 PipelineParams paper_params(const std::string& dataset, const std::string& subset,

@@ -123,6 +123,15 @@ json score_json(const std::vector<int>& truth, const std::vector<int>& predicted
           {"confusion", confusion}};
 }
 
+bool is_baseline(const std::string& method) { return method == "dtw-1nn" || method == "linear"; }
+
+// A condition's overrides reach every method whose parameters have the section they name:
+// preprocess.* all of them, layer and labeller keys the models, dtw.* and linear.* the baselines.
+bool model_section(const std::string& section) { return section != "dtw" && section != "linear"; }
+bool baseline_section(const std::string& section) {
+  return section == "preprocess" || section == "dtw" || section == "linear";
+}
+
 PipelineParams method_params(const ExperimentSpec& spec, const ExperimentCondition& c,
                              const std::string& method, std::uint64_t seed, int threads) {
   const Architecture arch = method == "som" ? Architecture::som : Architecture::gg;
@@ -133,12 +142,35 @@ PipelineParams method_params(const ExperimentSpec& spec, const ExperimentConditi
   };
   if (auto it = spec.method_sets.find("all"); it != spec.method_sets.end()) apply(it->second);
   if (auto it = spec.method_sets.find(method); it != spec.method_sets.end()) apply(it->second);
-  apply(c.sets);
+  for (const auto& s : c.sets)
+    if (model_section(override_section(s))) p = apply_override(p, s);
   p.layer1_gg.threads = p.layer2_gg.threads = threads;
   p.layer1_som.threads = p.layer2_som.threads = threads;
   p.labeller.threads = threads;
   validate(p);
   return p;
+}
+
+BaselineParams baseline_params(const ExperimentSpec& spec, const ExperimentCondition& c,
+                               const std::string& method, int threads) {
+  BaselineParams p = default_baseline_params();
+  if (auto it = spec.method_sets.find(method); it != spec.method_sets.end())
+    for (const auto& s : it->second) p = apply_override(p, s);
+  for (const auto& s : c.sets)
+    if (baseline_section(override_section(s))) p = apply_override(p, s);
+  p.dtw.threads = threads;
+  return p;
+}
+
+// What a method's input was, in a few words, for the tables: frame, scaling, features.
+std::string input_summary(const PreprocessParams& p) {
+  std::string s = body_frame_name(p.frame);
+  s += p.scale == ScaleMode::links ? ", links" : p.scale == ScaleMode::body ? ", body size" : "";
+  if (p.attention != AttentionMode::none)
+    s += fmt::format(", {} attention", attention_mode_name(p.attention));
+  s += p.dynamics_order == 0 ? ", p" : p.dynamics_order == 1 ? ", p+v" : ", p+v+a";
+  if (p.standardise) s += ", standardised";
+  return s;
 }
 
 // Mean distance of each neuron's weights to its grid neighbours' (the U-matrix), row-major.
@@ -305,6 +337,7 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   result["train"] = score_json(truth_of(train), predict_model(best, train), data.labels);
   if (!validation.empty())
     result["validation"] = {{"accuracy", validation}, {"selected_fold", best_fold}};
+  result["input"] = input_summary(params.preprocess);
   const bool gg = params.architecture == Architecture::gg;
   result["epochs"] = {{"layer1", gg ? params.layer1_gg.epochs : params.layer1_som.epochs},
                       {"layer2", gg ? params.layer2_gg.epochs : params.layer2_som.epochs},
@@ -333,10 +366,11 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
 }
 
 json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
-                      const ConditionData& data, const ExperimentJob& job) {
-  // The same preprocessing as the model's for this condition, fitted on the training side.
-  const PipelineParams params = method_params(spec, c, "gg", job.split_seed, 1);
-  // Under rand25-cv10 a baseline has nothing to select, so it trains on all non-test sequences.
+                      const ConditionData& data, const ExperimentJob& job, int threads) {
+  // The baseline's own preprocessing (default_baseline_params), fitted on the training side.
+  const BaselineParams params = baseline_params(spec, c, job.method, threads);
+  // Under rand25-cv10 a baseline selects on the training subjects itself (the DTW band, the
+  // SVM's C), so it trains on all non-test sequences.
   const Fold& first = data.split.folds[static_cast<std::size_t>(std::max(job.fold, 0))];
   std::vector<std::string> train_ids = first.train;
   if (job.fold < 0)
@@ -356,38 +390,65 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   };
   const std::vector<Frames> train_features = features(train), test_features = features(test);
   std::vector<Frames> fit_x;
-  std::vector<int> fit_y;
+  std::vector<int> fit_y, fit_subject;
   for (std::size_t i = 0; i < train.size(); ++i)
     if (train_features[i].rows() > 0) {
       fit_x.push_back(train_features[i]);
       fit_y.push_back(train[i]->label);
+      fit_subject.push_back(train[i]->subject);
     }
   if (fit_x.empty())
     throw std::invalid_argument("baseline: no training sequence survived preprocessing");
-  std::function<int(const Frames&)> predict;
-  DtwNearestNeighbour dtw;
-  LinearClassifier linear;
-  if (job.method == "dtw-1nn") {
-    dtw.fit(fit_x, fit_y);
-    predict = [&](const Frames& f) { return dtw.predict(f); };
-  } else {
-    linear.fit(fit_x, fit_y);
-    predict = [&](const Frames& f) { return linear.predict(f); };
-  }
-  const double fit_seconds = since(t0);
-  auto predictions = [&](const std::vector<Frames>& fs_) {
+  json result;
+  // Predictions for the sequences that kept frames; -1 (wrong) for the others.
+  auto predictions = [&](const std::vector<Frames>& xs,
+                         const std::function<std::vector<int>(const std::vector<Frames>&)>& f) {
+    std::vector<Frames> kept;
+    for (const auto& x : xs)
+      if (x.rows() > 0) kept.push_back(x);
+    const std::vector<int> got = f(kept);
     std::vector<int> out;
-    for (const auto& f : fs_) out.push_back(f.rows() > 0 ? predict(f) : -1);
+    std::size_t k = 0;
+    for (const auto& x : xs) out.push_back(x.rows() > 0 ? got[k++] : -1);
     return out;
   };
-  json result;
-  result["test"] = score_json(truth_of(test), predictions(test_features), data.labels);
-  // 1-NN recalls every training sequence by construction; its training accuracy says nothing,
-  // and costs as much as a second test run: it is left out.
+  if (job.method == "dtw-1nn") {
+    DtwNearestNeighbour dtw(params.dtw);
+    dtw.fit(fit_x, fit_y, fit_subject);
+    const double fit_seconds = since(t0);
+    result["test"] = score_json(
+        truth_of(test),
+        predictions(test_features, [&](const std::vector<Frames>& x) { return dtw.predict(x); }),
+        data.labels);
+    // 1-NN recalls every training sequence by construction; its training accuracy says
+    // nothing, and costs as much as a second test run: it is left out.
+    result["seconds"] = {{"total", since(t0)}, {"fit", fit_seconds}};
+    result["band"] = dtw.band() < 0 ? json(nullptr) : json(dtw.band());
+    if (params.dtw.choose_band) result["band_accuracy"] = dtw.band_accuracy();
+  } else {
+    LinearClassifier linear(params.linear);
+    linear.fit(fit_x, fit_y, fit_subject);
+    const double fit_seconds = since(t0);
+    auto run = [&](const std::vector<Frames>& xs) {
+      std::vector<int> out;
+      for (const auto& x : xs) out.push_back(linear.predict(x));
+      return out;
+    };
+    result["test"] = score_json(truth_of(test), predictions(test_features, run), data.labels);
+    result["train"] = score_json(truth_of(train), predictions(train_features, run), data.labels);
+    result["seconds"] = {{"total", since(t0)}, {"fit", fit_seconds}};
+    result["c"] = linear.c();
+    if (params.linear.c == 0) result["c_accuracy"] = linear.c_accuracy();
+  }
+  json recorded = to_json(params);
+  recorded["dtw"].erase("threads");  // how it ran, not what it computed
+  result["params"] = recorded;
+  std::string input = input_summary(params.preprocess);
   if (job.method == "linear")
-    result["train"] = score_json(truth_of(train), predictions(train_features), data.labels);
-  result["seconds"] = {{"total", since(t0)}, {"fit", fit_seconds}};
-  if (job.method == "linear") result["ridge"] = linear.ridge();
+    input += fmt::format(", {} frames{}{}", params.linear.length,
+                         params.linear.differences ? " + differences" : "",
+                         params.linear.kernel == LinearKernel::rbf ? ", RBF" : "");
+  result["input"] = input;
   return result;
 }
 
@@ -395,7 +456,9 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
 
 ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   if (!doc.is_object()) bad_spec(source, "expected a JSON object");
-  check_keys(doc, {"name", "description", "methods", "seeds", "conditions", "set", "reference"},
+  check_keys(doc,
+             {"name", "description", "methods", "seeds", "conditions", "set", "reference",
+              "baseline_reference"},
              source, "");
   ExperimentSpec s;
   s.source = doc;
@@ -409,12 +472,13 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       for (const auto& [method, list] : doc.at("set").items())
         s.method_sets[method] = string_list(list, source, "set." + method);
     s.reference = doc.value("reference", json::object());
+    s.baseline_reference = doc.value("baseline_reference", json::object());
     if (!doc.contains("conditions") || !doc.at("conditions").is_array() ||
         doc.at("conditions").empty())
       bad_spec(source, "'conditions' must be a non-empty list");
     for (const auto& c : doc.at("conditions")) {
-      check_keys(c, {"label", "dataset", "subset", "labels", "protocol", "folds", "set"}, source,
-                 " in a condition");
+      check_keys(c, {"label", "dataset", "subset", "labels", "protocol", "folds", "set", "methods"},
+                 source, " in a condition");
       ExperimentCondition x;
       x.label = c.at("label").get<std::string>();
       x.dataset = c.at("dataset").get<std::string>();
@@ -423,6 +487,11 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       x.protocol = c.at("protocol").get<std::string>();
       x.max_folds = c.value("folds", 0);
       if (c.contains("set")) x.sets = string_list(c.at("set"), source, "set");
+      if (c.contains("methods")) {
+        x.methods = string_list(c.at("methods"), source, "methods");
+        if (x.methods.empty())
+          bad_spec(source, fmt::format("condition '{}': 'methods' is empty", x.label));
+      }
       s.conditions.push_back(std::move(x));
     }
   } catch (const json::exception& e) {
@@ -431,12 +500,37 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   if (s.name.empty()) bad_spec(source, "'name' is empty");
   if (s.seeds < 1) bad_spec(source, "'seeds' must be at least 1");
   const auto known = experiment_method_names();
-  for (const auto& m : s.methods)
+  auto check_method = [&](const std::string& m) {
     if (std::find(known.begin(), known.end(), m) == known.end())
       bad_spec(source, fmt::format("unknown method '{}' (known: gg, som, dtw-1nn, linear)", m));
+  };
+  for (const auto& m : s.methods) check_method(m);
+  for (const auto& c : s.conditions)
+    for (const auto& m : c.methods) check_method(m);
+  if (!s.baseline_reference.is_object())
+    bad_spec(source, "'baseline_reference' must map condition labels to {method: accuracy}");
+  for (const auto& [label, methods] : s.baseline_reference.items()) {
+    if (std::none_of(s.conditions.begin(), s.conditions.end(),
+                     [&](const ExperimentCondition& c) { return c.label == label; }))
+      bad_spec(source, fmt::format("baseline_reference names no condition '{}'", label));
+    if (!methods.is_object())
+      bad_spec(source, fmt::format("baseline_reference.{} must map methods to accuracies", label));
+    for (const auto& [m, v] : methods.items())
+      if (!is_baseline(m) || !v.is_number())
+        bad_spec(source, fmt::format("baseline_reference.{}.{}: expected dtw-1nn or linear with "
+                                     "an accuracy in %",
+                                     label, m));
+  }
   for (const auto& [m, sets] : s.method_sets)
-    if (m != "all" && m != "gg" && m != "som")
-      bad_spec(source, fmt::format("'set' applies to gg, som or all, not '{}'", m));
+    if (m != "all" && m != "gg" && m != "som" && !is_baseline(m))
+      bad_spec(source,
+               fmt::format("'set' applies to gg, som, all (both), dtw-1nn or linear, not '{}'", m));
+  for (const auto& m : {"dtw-1nn", "linear"})
+    if (auto it = s.method_sets.find(m); it != s.method_sets.end()) try {
+        (void)baseline_params(s, ExperimentCondition{}, m, 1);
+      } catch (const std::invalid_argument& e) {
+        bad_spec(source, fmt::format("set.{}: {}", m, e.what()));
+      }
   std::set<std::string> labels;
   const auto protocols = protocol_names();
   const auto datasets = dataset_names();
@@ -454,9 +548,12 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
     if (c.max_folds < 0)
       bad_spec(source, fmt::format("condition '{}': folds must be >= 0", c.label));
     // Every override must parse for every method it reaches.
-    for (const auto& m : s.methods) {
+    for (const auto& m : c.methods.empty() ? s.methods : c.methods) {
       try {
-        (void)method_params(s, c, m == "som" ? "som" : "gg", 0, 1);
+        if (is_baseline(m))
+          (void)baseline_params(s, c, m, 1);
+        else
+          (void)method_params(s, c, m, 0, 1);
       } catch (const std::invalid_argument& e) {
         bad_spec(source, fmt::format("condition '{}': {}", c.label, e.what()));
       }
@@ -511,7 +608,7 @@ std::vector<ExperimentJob> plan_jobs(const ExperimentSpec& spec, int seeds_overr
       if (prepared) prepared->emplace(std::pair{ci, std::uint64_t{0}}, std::move(d));
     }
     for (const auto& [run, fold] : runs)
-      for (const auto& m : spec.methods)
+      for (const auto& m : c.methods.empty() ? spec.methods : c.methods)
         jobs.push_back({ci, run, m, is_seeded(c.protocol) ? static_cast<std::uint64_t>(run) : 0,
                         fold, run == runs.front().first});
   }
@@ -617,7 +714,7 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         if (job.method == "gg" || job.method == "som")
           r = run_model_job(spec, c, data, job, threads_per_job, model_file);
         else
-          r = run_baseline_job(spec, c, data, job);
+          r = run_baseline_job(spec, c, data, job, threads_per_job);
         r["condition"] = c.label;
         r["dataset"] = c.dataset;
         r["subset"] = c.subset;

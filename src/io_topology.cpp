@@ -47,8 +47,9 @@ Topology read_topology(const fs::path& file) {
 Topology topology_from_json(const json& doc, const std::string& name) {
   auto fail = [&](const std::string& why) { throw DataError(name, 0, why); };
   if (!doc.is_object()) fail("a topology file holds a JSON object");
-  static const std::set<std::string> known{"format", "version", "name",  "joints",         "bones",
-                                           "parts",  "ego",     "units", "metres_per_unit"};
+  static const std::set<std::string> known{"format", "version",         "name",    "joints",
+                                           "bones",  "parts",           "ego",     "neck",
+                                           "units",  "metres_per_unit", "vertical"};
   for (const auto& [key, value] : doc.items())
     if (!known.count(key)) fail(fmt::format("unknown key '{}'", key));
   for (const char* key : {"joints", "bones", "parts", "ego"})
@@ -97,6 +98,15 @@ Topology topology_from_json(const json& doc, const std::string& name) {
     t.left_hip = joint(ego["left_hip"], "ego.left_hip");
     t.right_hip = joint(ego["right_hip"], "ego.right_hip");
     if (ego.contains("up")) t.ego_up = joint(ego["up"], "ego.up");
+    if (doc.contains("neck")) t.neck = joint(doc["neck"], "neck");
+    if (doc.contains("vertical")) {
+      const json& v = doc["vertical"];
+      if (!v.is_array() || v.size() != 3 ||
+          !std::all_of(v.begin(), v.end(), [](const json& x) { return x.is_number(); }))
+        fail("'vertical' must be a list of three numbers (the world's up direction)");
+      for (int k = 0; k < 3; ++k) t.vertical[static_cast<std::size_t>(k)] = v[k].get<double>();
+      if (!t.has_vertical()) fail("'vertical' must not be [0, 0, 0]");
+    }
     t.units = doc.value("units", std::string("m"));
     t.metres_per_unit = doc.contains("metres_per_unit") ? doc["metres_per_unit"].get<double>()
                                                         : metres_per_unit_for(t.units);
@@ -134,6 +144,8 @@ json topology_to_json(const Topology& t) {
            {"right_hip", t.joint_names[t.right_hip]}};
   if (t.ego_up >= 0) ego["up"] = t.joint_names[t.ego_up];
   doc["ego"] = ego;
+  if (t.neck >= 0) doc["neck"] = t.joint_names[t.neck];
+  if (t.has_vertical()) doc["vertical"] = t.vertical;
   doc["units"] = t.units;
   doc["metres_per_unit"] = t.metres_per_unit;
   return doc;

@@ -80,6 +80,8 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
     doc["preprocess_stats"] = {{"bone_lengths", blob(m.preprocess_stats.bone_lengths)},
                                {"feature_mean", blob(m.preprocess_stats.feature_mean)},
                                {"feature_scale", blob(m.preprocess_stats.feature_scale)}};
+    if (!m.preprocess_stats.vertical.empty())
+      doc["preprocess_stats"]["vertical"] = blob(m.preprocess_stats.vertical);
     doc["k_max"] = m.k_max;
     doc["layer1"] = grid_json(m.layer1);
     doc["layer2"] = grid_json(m.layer2);
@@ -144,6 +146,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     m.preprocess_stats.bone_lengths = doubles(ps.at("bone_lengths"));
     m.preprocess_stats.feature_mean = doubles(ps.at("feature_mean"));
     m.preprocess_stats.feature_scale = doubles(ps.at("feature_scale"));
+    if (ps.contains("vertical")) m.preprocess_stats.vertical = doubles(ps.at("vertical"));
     m.k_max = doc.at("k_max").get<int>();
     m.layer1 = grid_from(doc.at("layer1"), "layer1");
     m.layer2 = grid_from(doc.at("layer2"), "layer2");

@@ -133,6 +133,142 @@ EgoDiagnostics ego_diagnostics(const std::vector<const Frames*>& sequences, cons
 
 namespace {
 
+Vec3 hip_midpoint(const Frames& f, Eigen::Index r, const Topology& t) {
+  return 0.5 * (joint(f, r, t.left_hip) + joint(f, r, t.right_hip));
+}
+
+int require_upper_reference(const Topology& t) {
+  const int up = upper_reference(t);
+  if (up < 0)
+    throw std::invalid_argument(fmt::format(
+        "heading frame: topology '{}' has no upper torso joint; give it a 'neck'", t.name));
+  return up;
+}
+
+// The unit vertical, or an error naming what is wrong with it.
+Vec3 unit_vertical(const Vec3& v) {
+  const double n = v.norm();
+  if (!std::isfinite(n) || !(n > 0))
+    throw std::invalid_argument("heading frame: the vertical must be finite and non-zero");
+  return v / n;
+}
+
+// The heading axis of one frame (the hip vector's horizontal part, normalised); false if the
+// hip vector is within eps of the vertical.
+bool heading_axis(const Frames& f, Eigen::Index r, const Topology& t, const Vec3& up, double eps,
+                  Vec3& x, double& horizontal) {
+  const Vec3 hip = joint(f, r, t.right_hip) - joint(f, r, t.left_hip);
+  const Vec3 flat = hip - hip.dot(up) * up;
+  horizontal = flat.norm();
+  if (!(horizontal >= eps)) return false;
+  x = flat / horizontal;
+  return true;
+}
+
+}  // namespace
+
+EgoResult to_heading_frame(const Frames& frames, const Topology& t, const Vec3& vertical,
+                           double epsilon) {
+  require_skeleton(frames, t, "heading frame");
+  const Vec3 up = unit_vertical(vertical);
+  EgoResult out;
+  out.frames.resize(frames.rows(), frames.cols());
+  Eigen::Index w = 0;
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) {
+    Vec3 x;
+    double horizontal = 0;
+    if (!heading_axis(frames, r, t, up, epsilon, x, horizontal)) {
+      ++out.dropped;
+      continue;
+    }
+    const Vec3 z = x.cross(up);  // unit: x is orthogonal to up by construction
+    const Vec3 origin = hip_midpoint(frames, r, t);
+    for (int j = 0; j < t.joint_count(); ++j) {
+      const Vec3 d = joint(frames, r, j) - origin;
+      set_joint(out.frames, w, j, Vec3(d.dot(x), d.dot(up), d.dot(z)));
+    }
+    out.kept_rows.push_back(static_cast<int>(r));
+    ++w;
+  }
+  out.frames.conservativeResize(w, Eigen::NoChange);
+  return out;
+}
+
+Vec3 estimate_vertical(const std::vector<const Frames*>& sequences, const Topology& t) {
+  const int top = require_upper_reference(t);
+  Vec3 sum = Vec3::Zero();
+  std::size_t used = 0;
+  for (const Frames* f : sequences) {
+    require_skeleton(*f, t, "vertical estimate");
+    for (Eigen::Index r = 0; r < f->rows(); ++r) {
+      const Vec3 rise = joint(*f, r, top) - hip_midpoint(*f, r, t);
+      const double n = rise.norm();
+      if (n > 0 && std::isfinite(n)) sum += rise / n, ++used;
+    }
+  }
+  if (used == 0 || !(sum.norm() > 0))
+    throw std::invalid_argument("vertical estimate: no frame with a torso to measure");
+  return sum / sum.norm();
+}
+
+Vec3 snap_vertical(const Vec3& estimate, double snap_deg) {
+  if (!(snap_deg > 0)) return estimate;
+  Eigen::Index axis = 0;
+  estimate.cwiseAbs().maxCoeff(&axis);
+  Vec3 nearest = Vec3::Zero();
+  nearest[axis] = estimate[axis] < 0 ? -1.0 : 1.0;
+  const double angle = std::acos(std::clamp(estimate.dot(nearest), -1.0, 1.0)) * 180.0 / M_PI;
+  return angle <= snap_deg ? nearest : estimate;
+}
+
+double body_size(const Frames& frames, const Topology& t) {
+  const int top = require_upper_reference(t);
+  require_skeleton(frames, t, "body size");
+  double sum = 0;
+  for (Eigen::Index r = 0; r < frames.rows(); ++r)
+    sum += (joint(frames, r, top) - hip_midpoint(frames, r, t)).norm();
+  return frames.rows() > 0 ? sum / static_cast<double>(frames.rows()) : 0.0;
+}
+
+HeadingDiagnostics heading_diagnostics(const std::vector<const Frames*>& sequences,
+                                       const Topology& t, double epsilon, double snap_deg) {
+  HeadingDiagnostics d;
+  d.estimated = !t.has_vertical();
+  if (d.estimated) {
+    d.estimate = estimate_vertical(sequences, t);
+    d.vertical = snap_vertical(d.estimate, snap_deg);
+    d.snapped = d.vertical != d.estimate;
+  } else {
+    d.vertical = unit_vertical(Vec3(t.vertical[0], t.vertical[1], t.vertical[2]));
+  }
+  const Vec3& seen = d.estimated ? d.estimate : d.vertical;
+  d.vertical_tilt_deg = std::acos(std::clamp(seen.y(), -1.0, 1.0)) * 180.0 / M_PI;
+  const int top = require_upper_reference(t);
+  std::vector<double> tilt, horizontal, sizes;
+  for (const Frames* f : sequences) {
+    require_skeleton(*f, t, "heading diagnostics");
+    for (Eigen::Index r = 0; r < f->rows(); ++r) {
+      ++d.frames;
+      Vec3 x;
+      double h = 0;
+      if (!heading_axis(*f, r, t, d.vertical, epsilon, x, h)) ++d.degenerate;
+      horizontal.push_back(h);
+      const Vec3 rise = joint(*f, r, top) - hip_midpoint(*f, r, t);
+      if (rise.norm() > 0)
+        tilt.push_back(std::acos(std::clamp(rise.normalized().dot(d.vertical), -1.0, 1.0)) * 180.0 /
+                       M_PI);
+    }
+    if (f->rows() > 0) sizes.push_back(body_size(*f, t));
+  }
+  d.median_trunk_tilt_deg = percentile(tilt, 0.5);
+  d.p95_trunk_tilt_deg = percentile(tilt, 0.95);
+  d.median_hip_horizontal = percentile(horizontal, 0.5);
+  d.median_body_size = percentile(sizes, 0.5);
+  return d;
+}
+
+namespace {
+
 // Sums of every bone's length over frames, one sequence at a time, so that a caller need not
 // hold every transformed sequence at once. The sums run in the order the frames are added.
 class BoneLengthSums {
@@ -213,6 +349,44 @@ AttentionMode parse_attention_mode(const std::string& text) {
   throw std::invalid_argument(fmt::format("attention '{}' is not one of none, part, mask", text));
 }
 
+const char* body_frame_name(BodyFrame frame) {
+  switch (frame) {
+    case BodyFrame::ego:
+      return "ego";
+    case BodyFrame::heading:
+      return "heading";
+    case BodyFrame::camera:
+      return "camera";
+  }
+  return "?";
+}
+
+BodyFrame parse_body_frame(const std::string& text) {
+  if (text == "ego") return BodyFrame::ego;
+  if (text == "heading") return BodyFrame::heading;
+  if (text == "camera") return BodyFrame::camera;
+  throw std::invalid_argument(fmt::format("frame '{}' is not one of ego, heading, camera", text));
+}
+
+const char* scale_mode_name(ScaleMode mode) {
+  switch (mode) {
+    case ScaleMode::none:
+      return "none";
+    case ScaleMode::links:
+      return "links";
+    case ScaleMode::body:
+      return "body";
+  }
+  return "?";
+}
+
+ScaleMode parse_scale_mode(const std::string& text) {
+  if (text == "none") return ScaleMode::none;
+  if (text == "links") return ScaleMode::links;
+  if (text == "body") return ScaleMode::body;
+  throw std::invalid_argument(fmt::format("scale '{}' is not one of links, body, none", text));
+}
+
 std::array<double, kBodyPartCount> part_movement(const Frames& frames, const Topology& t) {
   require_skeleton(frames, t, "part movement");
   std::array<double, kBodyPartCount> movement{};
@@ -278,6 +452,8 @@ void validate(const PreprocessParams& p) {
         fmt::format("dynamics_order {} is not 0, 1 or 2", p.dynamics_order));
   if (!(p.ego_params.epsilon >= 0))
     throw std::invalid_argument("ego_epsilon must be a non-negative number");
+  if (!(p.vertical_snap_deg >= 0 && p.vertical_snap_deg <= 90))
+    throw std::invalid_argument("vertical_snap_deg must be between 0 and 90 degrees");
   if (!std::isfinite(p.velocity_gain) || !std::isfinite(p.acceleration_gain))
     throw std::invalid_argument("velocity_gain and acceleration_gain must be finite");
 }
@@ -290,8 +466,14 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params)
 
 Preprocessor::Preprocessor(Topology topology, PreprocessParams params, PreprocessStats stats)
     : Preprocessor(std::move(topology), params) {
-  if (params_.scale && static_cast<int>(stats.bone_lengths.size()) != topology_.joint_count())
+  if (params_.scale == ScaleMode::links &&
+      static_cast<int>(stats.bone_lengths.size()) != topology_.joint_count())
     throw std::invalid_argument("preprocessing statistics: bone lengths do not match the topology");
+  if (params_.frame == BodyFrame::heading) {
+    if (stats.vertical.size() != 3)
+      throw std::invalid_argument("preprocessing statistics: the heading frame has no vertical");
+    (void)unit_vertical(Vec3(stats.vertical[0], stats.vertical[1], stats.vertical[2]));
+  }
   if (params_.standardise && (static_cast<int>(stats.feature_mean.size()) != feature_count() ||
                               stats.feature_scale.size() != stats.feature_mean.size()))
     throw std::invalid_argument(
@@ -307,21 +489,46 @@ int Preprocessor::feature_count() const {
   return 3 * joints * (params_.dynamics_order + 1);
 }
 
+EgoResult Preprocessor::in_frame(const Frames& frames) const {
+  switch (params_.frame) {
+    case BodyFrame::ego:
+      return to_ego_frame(frames, topology_, params_.ego_params);
+    case BodyFrame::heading:
+      return to_heading_frame(frames, topology_, vertical(), params_.ego_params.epsilon);
+    case BodyFrame::camera:
+      break;
+  }
+  require_skeleton(frames, topology_, "preprocessing");
+  EgoResult out;
+  out.frames = frames;
+  out.kept_rows.resize(static_cast<std::size_t>(frames.rows()));
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) out.kept_rows[r] = static_cast<int>(r);
+  return out;
+}
+
+Vec3 Preprocessor::vertical() const {
+  if (stats_.vertical.size() != 3)
+    throw std::logic_error("Preprocessor: the heading frame's vertical is not known before fit");
+  return Vec3(stats_.vertical[0], stats_.vertical[1], stats_.vertical[2]);
+}
+
 Preprocessed Preprocessor::geometric(const Frames& frames) const {
   Preprocessed out;
-  Frames positions;
-  if (params_.ego) {
-    EgoResult ego = to_ego_frame(frames, topology_, params_.ego_params);
-    positions = std::move(ego.frames);
-    out.kept_rows = std::move(ego.kept_rows);
-  } else {
-    require_skeleton(frames, topology_, "preprocessing");
-    positions = frames;
-    out.kept_rows.resize(frames.rows());
-    for (Eigen::Index r = 0; r < frames.rows(); ++r) out.kept_rows[r] = static_cast<int>(r);
-  }
-  if (params_.scale && !stats_.bone_lengths.empty())
+  EgoResult framed = in_frame(frames);
+  Frames positions = std::move(framed.frames);
+  out.kept_rows = std::move(framed.kept_rows);
+  if (params_.scale == ScaleMode::links && !stats_.bone_lengths.empty())
     positions = scale_links(positions, topology_, stats_.bone_lengths);
+  if (params_.scale == ScaleMode::body && positions.rows() > 0) {
+    const double size = body_size(positions, topology_);
+    // A skeleton of no size has no scale to take: nothing of it is kept.
+    if (!(size >= params_.ego_params.epsilon) || !std::isfinite(size)) {
+      positions.resize(0, positions.cols());
+      out.kept_rows.clear();
+    } else {
+      positions /= size;
+    }
+  }
   if (positions.rows() > 0)
     positions = apply_attention(positions, topology_, params_.attention, &out.attended);
   else if (params_.attention == AttentionMode::part)
@@ -334,13 +541,20 @@ Preprocessed Preprocessor::geometric(const Frames& frames) const {
 void Preprocessor::fit(const std::vector<const Frames*>& training) {
   if (training.empty()) throw std::invalid_argument("preprocessing fit: no training sequences");
   stats_ = PreprocessStats{};
-  if (params_.scale) {
-    // Lengths are measured after the ego step only so that the same frames are used as in
+  if (params_.frame == BodyFrame::heading) {
+    const Vec3 v =
+        topology_.has_vertical()
+            ? unit_vertical(
+                  Vec3(topology_.vertical[0], topology_.vertical[1], topology_.vertical[2]))
+            : snap_vertical(estimate_vertical(training, topology_), params_.vertical_snap_deg);
+    stats_.vertical = {v.x(), v.y(), v.z()};
+  }
+  if (params_.scale == ScaleMode::links) {
+    // Lengths are measured after the frame step only so that the same frames are used as in
     // transform; rotation does not change lengths.
     // One sequence at a time: the transformed copies are never all held at once.
     BoneLengthSums sums(topology_);
-    for (const Frames* f : training)
-      sums.add(params_.ego ? to_ego_frame(*f, topology_, params_.ego_params).frames : *f);
+    for (const Frames* f : training) sums.add(in_frame(*f).frames);
     stats_.bone_lengths = sums.means();
   }
   if (params_.standardise) {

@@ -283,10 +283,13 @@ json aggregate_results(const fs::path& dir) {
                                                         b["method"].get<std::string>(),
                                                         b["run"].get<int>());
   });
-  json out{
-      {"experiment", spec.at("name")},       {"description", spec.value("description", "")},
-      {"seeds", manifest.value("seeds", 0)}, {"reference", spec.value("reference", json::object())},
-      {"conditions", json::array()},         {"runs", json::array()}};
+  json out{{"experiment", spec.at("name")},
+           {"description", spec.value("description", "")},
+           {"seeds", manifest.value("seeds", 0)},
+           {"reference", spec.value("reference", json::object())},
+           {"baseline_reference", spec.value("baseline_reference", json::object())},
+           {"conditions", json::array()},
+           {"runs", json::array()}};
   if (fs::exists(dir / "timing.json")) out["timing"] = read_json(dir / "timing.json");
   for (const auto& c : spec.at("conditions")) {
     const std::string label = c.at("label");
@@ -341,6 +344,7 @@ json aggregate_results(const fs::path& dir) {
              {"layer1_seconds", mean_std(l1)},
              {"layer2_seconds", mean_std(l2)}};
       if (first.contains("epochs")) m["epochs"] = first["epochs"];
+      if (first.contains("input")) m["input"] = first["input"];
       cond["methods"][method] = m;
     }
     // The paper's relative time: each architecture's share of GG + SOM training time.
@@ -379,9 +383,9 @@ std::vector<std::string> methods_present(const json& cond) {
 
 std::string table4_md(const json& agg) {
   std::string s =
-      "| condition | protocol | runs | method | test accuracy % | train accuracy % | epochs (layer "
-      "1 / 2) | "
-      "training s (mean) | RT |\n|---|---|---|---|---|---|---|---|---|\n";
+      "| condition | protocol | runs | method | input | test accuracy % | train accuracy % | "
+      "epochs (layer 1 / 2) | training s (mean) | RT "
+      "|\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& c : agg["conditions"])
     for (const auto& m : methods_present(c)) {
       const json& x = c["methods"][m];
@@ -392,10 +396,12 @@ std::string table4_md(const json& agg) {
       const std::string rt = x.contains("relative_time")
                                  ? fmt::format("{:.2f}", x["relative_time"].get<double>())
                                  : "–";
-      s += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {:.2f} | {} |\n",
+      s += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {:.2f} | {} |\n",
                        c["label"].get<std::string>(), c["protocol"].get<std::string>(),
-                       x["runs"].get<int>(), method_title(m), pct(x["test_accuracy"]),
-                       pct(x["train_accuracy"]), epochs, x["seconds"]["mean"].get<double>(), rt);
+                       x["runs"].get<int>(), method_title(m),
+                       x.contains("input") ? x["input"].get<std::string>() : std::string("–"),
+                       pct(x["test_accuracy"]), pct(x["train_accuracy"]), epochs,
+                       x["seconds"]["mean"].get<double>(), rt);
     }
   return s;
 }
@@ -647,6 +653,35 @@ std::string md_to_html_table(const std::string& md) {
   return html;
 }
 
+// The baselines beside the accuracies they must reach (the experiment's baseline_reference).
+std::string baseline_reference_rows(const json& agg) {
+  std::string s;
+  const json& ref = agg.value("baseline_reference", json::object());
+  for (const auto& c : agg["conditions"]) {
+    const std::string label = c["label"];
+    if (!ref.contains(label)) continue;
+    std::string row = fmt::format("| {} | {} |", label, c["protocol"].get<std::string>());
+    for (const char* m : {"dtw-1nn", "linear"}) {
+      const bool ours = c["methods"].contains(m), theirs = ref[label].contains(m);
+      const double a = ours ? 100 * c["methods"][m]["test_accuracy"]["mean"].get<double>() : 0;
+      const double r = theirs ? ref[label][m].get<double>() : 0;
+      row += fmt::format(" {} | {} | {} |",
+                         ours ? fmt::format("{} ({} runs)", pct(c["methods"][m]["test_accuracy"]),
+                                            c["methods"][m]["runs"].get<int>())
+                              : std::string("–"),
+                         theirs ? fmt::format("{:.1f}", r) : std::string("–"),
+                         ours && theirs
+                             ? fmt::format("{:+.1f}{}", a - r, a - r >= -1.5 ? "" : " **below**")
+                             : std::string("–"));
+    }
+    s += row + "\n";
+  }
+  return s;
+}
+const char* const kBaselineReferenceHeader =
+    "| condition | protocol | DTW 1-NN % | reference | difference | linear % | reference | "
+    "difference |\n|---|---|---|---|---|---|---|---|\n";
+
 std::string reference_md(const json& agg) {
   const json& ref = agg["reference"];
   if (!ref.is_object() || ref.empty()) return "";
@@ -699,12 +734,15 @@ json write_report(const fs::path& dir) {
   html +=
       "<p class=\"note\">RT is each architecture's share of GG + SOM training time, as in the "
       "paper's Table 4. "
-      "Baselines (DTW 1-NN, linear classifier on resampled sequences) run on the same splits and "
-      "the same "
-      "preprocessed frames.</p>\n";
+      "Baselines (DTW 1-NN, a linear SVM on resampled sequences) run on the same splits, each on "
+      "the preprocessing that serves it best; the input column says what every method saw.</p>\n";
   html += "<h2>Accuracy</h2>\n" + accuracy_chart(agg) + md_to_html_table(t4);
   const std::string ref = reference_md(agg);
   if (!ref.empty()) html += "<h3>Published numbers for comparison</h3>\n" + md_to_html_table(ref);
+  const std::string bar = baseline_reference_rows(agg);
+  if (!bar.empty())
+    html += "<h3>The baselines against the accuracies they must reach</h3>\n" +
+            md_to_html_table(kBaselineReferenceHeader + bar);
   for (const auto& c : agg["conditions"]) {
     const std::string label = c["label"];
     html += "<h2>" + html_escape(label) + " (" + html_escape(c["dataset"].get<std::string>()) +
@@ -756,8 +794,19 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
       "is on both sides (*subject-leaking*). `cs`, `cs-all` and `loso` keep each subject on one "
       "side "
       "(*honest*). See [EXPERIMENTS.md](EXPERIMENTS.md).\n";
-  for (const auto& d : dirs) {
-    const json agg = aggregate_results(d);
+  std::vector<json> aggs;
+  for (const auto& d : dirs) aggs.push_back(aggregate_results(d));
+  std::string bar;
+  for (const auto& agg : aggs) bar += baseline_reference_rows(agg);
+  if (!bar.empty())
+    s += "\n## The bar: the baselines against the reference\n\n"
+         "The strongest simple recipes, measured outside hgg on the same data and protocols "
+         "(issue 12: DTW 1-NN on the heading frame, normalised by n + m, no band; a linear SVM on "
+         "16 resampled frames, C by inner cross-validation), beside hgg's own baselines on the "
+         "same runs. Each must be within 1.5 points of its reference or above it. Every "
+         "baseline's input is in the tables below.\n\n" +
+         std::string(kBaselineReferenceHeader) + bar;
+  for (const auto& agg : aggs) {
     s += "\n## " + agg["experiment"].get<std::string>() + "\n\n" +
          agg["description"].get<std::string>() + "\n\n";
     std::set<std::string> protocols;
@@ -792,9 +841,10 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
 - **Other departures** (the MSR ego frame, the layer-2 activity width, when the labeller trains) are
   listed with their reasons in [DEVIATIONS.md](DEVIATIONS.md); each can be switched back with
   `--set` to measure what it is worth.
-- **The baselines say where the architecture stands.** DTW 1-NN and a linear classifier run on the
-  same splits and the same preprocessed frames; where they beat GG, the gap is the architecture's,
-  not the data's.
+- **The baselines say where the architecture stands.** DTW 1-NN and a linear SVM run on the same
+  splits at full strength, on the heading-aligned frame that serves them best (the input column);
+  the rows where GG and SOM run on that frame too say what the frame is worth to them, and the
+  rest of the gap is the architecture's.
 )";
   return s;
 }

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <queue>
 #include <set>
 #include <stdexcept>
@@ -46,6 +47,13 @@ void validate_topology(const Topology& t) {
   check_joint(t.left_hip, "left hip");
   check_joint(t.right_hip, "right hip");
   if (t.ego_up != -1) check_joint(t.ego_up, "ego up");
+  if (t.neck != -1) {
+    check_joint(t.neck, "neck");
+    if (t.neck == t.left_hip || t.neck == t.right_hip)
+      fail(t, "the neck reference must not be a hip");
+  }
+  for (double v : t.vertical)
+    if (!std::isfinite(v)) fail(t, "the vertical must be three finite numbers");
   if (t.stomach == t.left_hip || t.stomach == t.right_hip || t.left_hip == t.right_hip)
     fail(t, "the stomach and the two hips must be three different joints");
   if (!(t.metres_per_unit > 0)) fail(t, "metres_per_unit must be positive");
@@ -126,6 +134,21 @@ BoneTree bone_tree(const Topology& t) {
       }
   }
   return tree;
+}
+
+int upper_reference(const Topology& t) {
+  if (t.neck >= 0) return t.neck;
+  if (t.ego_up >= 0 && t.ego_up != t.stomach) return t.ego_up;
+  const BoneTree tree = bone_tree(t);
+  std::vector<int> depth(static_cast<std::size_t>(t.joint_count()), 0);
+  for (int j : tree.order)
+    if (tree.parent[j] >= 0) depth[j] = depth[tree.parent[j]] + 1;
+  int best = -1;
+  for (int j : t.parts[static_cast<int>(BodyPart::torso)])
+    if (j != t.stomach && j != t.left_hip && j != t.right_hip &&
+        (best < 0 || depth[j] > depth[best] || (depth[j] == depth[best] && j < best)))
+      best = j;
+  return best;
 }
 
 }  // namespace hgg

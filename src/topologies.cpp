@@ -118,18 +118,31 @@ const OneBased kFlorence{{"head", "neck", "spine", "left_shoulder", "left_elbow"
 // all frames; `hgg inspect --dataset msr --ego`). The spine gives an upright z_E (6.3 deg), so
 // it is MSR's ego up reference (docs/PREPROCESSING.md).
 constexpr int kMsrSpine = 4 - 1;
+// The heading frame's upper reference: the joint where the shoulders meet. No built-in topology
+// gives a vertical: the heading frame estimates it from training frames (docs/PREPROCESSING.md).
+constexpr int kMsrNeck = 3 - 1, kUtkinectShoulderCentre = 3 - 1, kFlorenceNeck = 2 - 1;
 Topology msr_topology() {
   Topology t = build("msr_action3d", kMsr, "m", 1.0);
   t.ego_up = kMsrSpine;
+  t.neck = kMsrNeck;
   return t;
 }
 // Screen files hold pixel u, v and a depth value; nothing is converted, so no metric claim.
 Topology msr_screen_topology() {
   Topology t = build("msr_action3d_screen", kMsr, "screen", 1.0);
   t.ego_up = kMsrSpine;
+  t.neck = kMsrNeck;
   return t;
 }
-Topology utkinect_topology() { return build("utkinect", kUtkinect, "m", 1.0); }
-Topology florence_topology() { return build("florence3d", kFlorence, "mm", 0.001); }
+Topology utkinect_topology() {
+  Topology t = build("utkinect", kUtkinect, "m", 1.0);
+  t.neck = kUtkinectShoulderCentre;
+  return t;
+}
+Topology florence_topology() {
+  Topology t = build("florence3d", kFlorence, "mm", 0.001);
+  t.neck = kFlorenceNeck;
+  return t;
+}
 
 }  // namespace hgg

@@ -58,6 +58,13 @@ TEST(Cli, InspectCountsOnRealData) {
   EXPECT_EQ(f["sequences"], 215);
   EXPECT_EQ(f["frames"]["median"], 17);
   EXPECT_EQ(f["ego"]["degenerate_frames"], 0);
+  // The heading frame's vertical, estimated without labels and snapped to the sensor's +y.
+  EXPECT_EQ(f["heading"]["vertical_estimated"], true);
+  EXPECT_EQ(f["heading"]["vertical_snapped"], true);
+  EXPECT_EQ(f["heading"]["vertical"], nlohmann::json::parse("[0.0, 1.0, 0.0]"));
+  EXPECT_GT(f["heading"]["vertical_tilt_deg"].get<double>(), 5.0);
+  EXPECT_EQ(f["heading"]["degenerate_frames"], 0);
+  EXPECT_EQ(f["heading"]["upper_reference"], "neck");
   r = hgg_run({"inspect", "--dataset", "msr", "--data", data(), "--subset", "AS9"});
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("unknown subset 'AS9'"), std::string::npos) << r.err;
@@ -106,6 +113,31 @@ TEST(Cli, PreprocessWritesCsvAndNpyAndNeverOverwrites) {
                      (dir / "f.txt").string()})
                 .status,
             2);
+
+  // The heading frame with body size: hips' midpoint at the origin, size 1, nothing dropped.
+  const std::string heading = (dir / "h.npy").string();
+  r = hgg_run({"preprocess", "--dataset", "florence", "--data", data(), "--frame", "heading",
+               "--scale", "body", "-o", heading});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("vertical (0.0000, 1.0000, 0.0000)"), std::string::npos) << r.err;
+  const NpyArray h = read_npy(heading);
+  ASSERT_EQ(h.rows, 3802u);
+  ASSERT_EQ(h.cols, 45u);
+  const Topology t = florence_topology();
+  for (std::size_t row = 0; row < h.rows; row += 97)
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(h.data[row * 45 + 3 * t.left_hip + k] + h.data[row * 45 + 3 * t.right_hip + k],
+                  0.0, 1e-9);
+  for (const char* bad : {"--frame=torso", "--scale=bones"}) {
+    r = hgg_run({"preprocess", "--dataset", "florence", "--data", data(), bad, "-o",
+                 (dir / "x.csv").string()});
+    EXPECT_EQ(r.status, 2) << bad;
+  }
+  r = hgg_run({"preprocess", "--dataset", "florence", "--data", data(), "--no-ego", "--frame",
+               "heading", "-o", (dir / "x.csv").string()});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("contradicts"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.csv"));
 }
 
 TEST(Cli, ConvertRoundTripsAndRefusesNonEmptyOutput) {

@@ -4,9 +4,13 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <random>
+#include <set>
 
 #include "hgg/baselines.h"
 #include "hgg/experiment.h"
@@ -30,28 +34,173 @@ Frames column(std::initializer_list<double> v) {
 
 TEST(Baselines, DtwMatchesAHandComputedTable) {
   // |a_i - b_j| for a = 0 1 2, b = 0 2: the best alignment (0-0, 1-0 or 1-2, 2-2) costs 1.
-  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 2})), 1.0);
+  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 2}), -1, false), 1.0);
+  // Normalised by n + m: 1 / (3 + 2).
+  EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 2})), 0.2);
   EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 1, 2})), 0.0);
   // Repeating frames costs nothing: DTW absorbs a change of speed.
   EXPECT_DOUBLE_EQ(dtw_distance(column({0, 0, 1, 1, 2}), column({0, 1, 2})), 0.0);
-  EXPECT_DOUBLE_EQ(dtw_distance(column({5}), column({1, 2})), 7.0);
+  EXPECT_DOUBLE_EQ(dtw_distance(column({5}), column({1, 2}), -1, false), 7.0);
+  EXPECT_DOUBLE_EQ(dtw_distance(column({5}), column({1, 2})), 7.0 / 3);
   // A band that allows the diagonal only still reaches the end.
   EXPECT_DOUBLE_EQ(dtw_distance(column({0, 1, 2}), column({0, 1, 2}), 0), 0.0);
+  // A narrow band forbids the cheap alignment of a shifted sequence.
+  const Frames early = column({0, 5, 0, 0, 0, 0, 0, 0, 0, 0});
+  const Frames late = column({0, 0, 0, 0, 0, 0, 0, 0, 5, 0});
+  EXPECT_DOUBLE_EQ(dtw_distance(early, late, -1, false), 0.0);
+  EXPECT_GT(dtw_distance(early, late, 0.1, false), 0.0);
   EXPECT_THROW(dtw_distance(Frames(0, 1), column({1})), std::invalid_argument);
   EXPECT_THROW(dtw_distance(column({1}), Frames::Zero(2, 2)), std::invalid_argument);
+}
+
+TEST(Baselines, DtwWindowsFollowTheDiagonalAndReachTheEnds) {
+  for (auto [n, m] : {std::pair{5, 17}, {17, 5}, {9, 9}, {1, 4}, {4, 1}})
+    for (double band : {-1.0, 0.0, 0.1, 0.3}) {
+      EXPECT_EQ(dtw_window(n, m, band, 0).lo, 0);
+      EXPECT_EQ(dtw_window(n, m, band, n - 1).hi, m - 1);
+      for (int i = 1; i < n; ++i) {
+        const DtwWindow a = dtw_window(n, m, band, i - 1), b = dtw_window(n, m, band, i);
+        EXPECT_LE(a.lo, b.lo);
+        EXPECT_LE(a.hi, b.hi);
+        EXPECT_GE(a.hi + 1, b.lo) << "row " << i << " cannot be reached";
+      }
+    }
+}
+
+// Random walks of random lengths, some of them near copies of others (so that neighbours are
+// close and the bounds have something to prune), with exact ties among them.
+std::vector<Frames> random_walks(unsigned seed, int count, int dims) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> step(0, 1);
+  std::uniform_int_distribution<int> length(3, 30);
+  std::vector<Frames> out;
+  for (int k = 0; k < count; ++k) {
+    if (k > 4 && k % 5 == 0) {
+      out.push_back(out[static_cast<std::size_t>(k / 2)]);  // an exact duplicate: a tie
+      continue;
+    }
+    Frames f(length(rng), dims);
+    Eigen::RowVectorXd x = Eigen::RowVectorXd::Zero(dims);
+    for (Eigen::Index t = 0; t < f.rows(); ++t) {
+      for (int d = 0; d < dims; ++d) x(d) += step(rng);
+      f.row(t) = x;
+    }
+    if (k > 4 && k % 3 == 0)  // a noisy copy of an earlier one
+      f = out[static_cast<std::size_t>(k - 3)] + 0.05 * Frames::Random(out[k - 3].rows(), dims);
+    out.push_back(f);
+  }
+  return out;
+}
+
+TEST(Baselines, DtwLowerBoundsNeverExceedTheDistance) {
+  const auto seqs = random_walks(11, 40, 3);
+  for (double band : {-1.0, 0.05, 0.2})
+    for (bool normalise : {true, false})
+      for (std::size_t i = 0; i < seqs.size(); ++i)
+        for (std::size_t j = 0; j < seqs.size(); j += 3) {
+          const double d = dtw_distance(seqs[i], seqs[j], band, normalise);
+          const double lb = dtw_lower_bound(seqs[i], seqs[j], normalise);
+          EXPECT_LE(lb, d * (1 + 1e-12) + 1e-12) << i << " " << j << " band " << band;
+          EXPECT_GE(lb, 0.0);
+        }
+}
+
+TEST(Baselines, DtwWithLowerBoundsFindsTheExhaustiveSearchsNeighbour) {
+  for (unsigned seed : {1u, 2u, 3u}) {
+    const auto train = random_walks(seed, 60, 4), queries = random_walks(seed + 100, 25, 4);
+    std::vector<int> labels(train.size()), subjects(train.size());
+    for (std::size_t i = 0; i < train.size(); ++i)
+      labels[i] = static_cast<int>(i % 7), subjects[i] = static_cast<int>(i % 4);
+    std::vector<Frames> all = queries;
+    all.insert(all.end(), train.begin(), train.end());  // exact copies: distance 0, ties
+    for (double band : {-1.0, 0.1}) {
+      DtwParams exhaustive, pruned;
+      exhaustive.lower_bounds = false;
+      exhaustive.band = pruned.band = band;
+      pruned.threads = 2;
+      DtwNearestNeighbour a(exhaustive), b(pruned);
+      a.fit(train, labels, subjects);
+      b.fit(train, labels, subjects);
+      std::uint64_t skipped = 0;
+      for (const auto& q : all)
+        for (int exclude : {-1, 2}) {
+          DtwSearchStats stats;
+          const auto x = a.nearest(q, band, exclude), y = b.nearest(q, band, exclude, &stats);
+          EXPECT_EQ(x.index, y.index) << "seed " << seed << " band " << band;
+          EXPECT_EQ(x.distance, y.distance);
+          skipped += stats.pruned + stats.abandoned;
+        }
+      EXPECT_EQ(a.predict(all), b.predict(all));
+      EXPECT_GT(skipped, 0u);  // the bounds did prune: the test compared two different searches
+    }
+  }
+}
+
+TEST(Baselines, DtwChoosesItsBandOnTheTrainingSubjectsOnly) {
+  const auto train = random_walks(5, 40, 2);
+  std::vector<int> labels(train.size()), subjects(train.size());
+  for (std::size_t i = 0; i < train.size(); ++i)
+    labels[i] = static_cast<int>(i % 3), subjects[i] = 1 + static_cast<int>(i % 5);
+  DtwParams p;
+  p.choose_band = true;
+  DtwNearestNeighbour nn(p);
+  nn.fit(train, labels, subjects);
+  ASSERT_EQ(nn.band_accuracy().size(), dtw_band_candidates().size());
+  const auto best = std::max_element(nn.band_accuracy().begin(), nn.band_accuracy().end());
+  EXPECT_EQ(nn.band(), dtw_band_candidates()[best - nn.band_accuracy().begin()]);
+  // Leave one subject out: a sequence's own copy (the same subject) never counts.
+  std::vector<Frames> twice = train;
+  twice.insert(twice.end(), train.begin(), train.end());
+  std::vector<int> l2 = labels, s2 = subjects;
+  l2.insert(l2.end(), labels.begin(), labels.end());
+  s2.insert(s2.end(), subjects.begin(), subjects.end());
+  DtwNearestNeighbour dup(p);
+  dup.fit(twice, l2, s2);
+  EXPECT_LT(*std::max_element(dup.band_accuracy().begin(), dup.band_accuracy().end()), 1.0);
+  EXPECT_THROW(DtwNearestNeighbour(p).fit(train, labels, std::vector<int>(train.size(), 1)),
+               std::invalid_argument);
+}
+
+TEST(Baselines, GroupedFoldsNeverPutOneSubjectOnBothSides) {
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n = 1 + static_cast<int>(rng() % 80), groups = 1 + static_cast<int>(rng() % 12);
+    const int folds = 2 + static_cast<int>(rng() % 6);
+    std::vector<int> g(static_cast<std::size_t>(n));
+    for (auto& v : g) v = static_cast<int>(rng() % groups) * 7 - 3;  // any ids, negative too
+    const std::vector<int> f = grouped_folds(g, folds);
+    ASSERT_EQ(f.size(), g.size());
+    std::map<int, int> fold_of;
+    std::set<int> used;
+    for (std::size_t i = 0; i < g.size(); ++i) {
+      auto [it, fresh] = fold_of.emplace(g[i], f[i]);
+      EXPECT_EQ(it->second, f[i]) << "subject " << g[i] << " on both sides of a split";
+      used.insert(f[i]);
+    }
+    const int expected = std::min<int>(folds, static_cast<int>(fold_of.size()));
+    EXPECT_EQ(static_cast<int>(used.size()), expected);
+    for (int v : f) EXPECT_TRUE(v >= 0 && v < expected);
+  }
+  EXPECT_THROW(grouped_folds({1, 2}, 1), std::invalid_argument);
 }
 
 TEST(Baselines, ResamplingKeepsTheEndsAndInterpolates) {
   const auto v = resample_flat(column({0, 10}), 5);
   EXPECT_EQ(v, (std::vector<double>{0, 2.5, 5, 7.5, 10}));
   EXPECT_EQ(resample_flat(column({3}), 3), (std::vector<double>{3, 3, 3}));
+  LinearParams p;
+  p.length = 3;
+  p.differences = true;
+  EXPECT_EQ(sequence_features(column({0, 10}), p), (std::vector<double>{0, 5, 10, 5, 5}));
+  p.differences = false;
+  EXPECT_EQ(sequence_features(column({0, 10}), p), (std::vector<double>{0, 5, 10}));
 }
 
-TEST(Baselines, BothClassifySeparableSequences) {
+TEST(Baselines, AllClassifySeparableSequences) {
   // Class 0 rises, class 1 falls, at different speeds and lengths.
   std::vector<Frames> train, test;
-  std::vector<int> labels, truth;
-  for (int i = 0; i < 12; ++i) {
+  std::vector<int> labels, truth, subjects;
+  for (int i = 0; i < 24; ++i) {
     const int len = 6 + i % 5, label = i % 2;
     Frames f(len, 2);
     for (int t = 0; t < len; ++t) {
@@ -59,20 +208,51 @@ TEST(Baselines, BothClassifySeparableSequences) {
       f(t, 0) = label ? 1 - u : u;
       f(t, 1) = 0.1 * std::sin(i + t);
     }
-    (i < 8 ? train : test).push_back(f);
-    (i < 8 ? labels : truth).push_back(label + 3);  // labels need not start at 0
+    (i < 16 ? train : test).push_back(f);
+    (i < 16 ? labels : truth).push_back(label + 3);  // labels need not start at 0
+    if (i < 16) subjects.push_back(i / 4);
   }
   DtwNearestNeighbour nn;
   nn.fit(train, labels);
-  LinearClassifier lin;
-  lin.fit(train, labels);
+  std::vector<LinearClassifier> linear;
+  for (LinearLoss loss : {LinearLoss::squared_hinge, LinearLoss::ridge})
+    for (LinearKernel kernel : {LinearKernel::linear, LinearKernel::rbf}) {
+      LinearParams p;
+      p.loss = loss;
+      p.kernel = kernel;
+      linear.emplace_back(p);
+      linear.back().fit(train, labels, subjects);
+      EXPECT_GT(linear.back().c(), 0);
+      EXPECT_EQ(linear.back().c_accuracy().size(), penalty_candidates().size());
+    }
   for (std::size_t i = 0; i < test.size(); ++i) {
     EXPECT_EQ(nn.predict(test[i]), truth[i]);
-    EXPECT_EQ(lin.predict(test[i]), truth[i]);
+    for (const auto& l : linear) EXPECT_EQ(l.predict(test[i]), truth[i]);
   }
-  EXPECT_GT(lin.ridge(), 0);
+  // Without subjects there is nothing to validate on: C = 1.
+  LinearClassifier plain;
+  plain.fit(train, labels);
+  EXPECT_EQ(plain.c(), 1.0);
   EXPECT_THROW(nn.fit({}, {}), std::invalid_argument);
-  EXPECT_THROW(lin.fit(train, {1}), std::invalid_argument);
+  EXPECT_THROW(plain.fit(train, {1}), std::invalid_argument);
+  EXPECT_THROW(plain.fit(train, labels, {1, 2}), std::invalid_argument);
+}
+
+TEST(Baselines, SvmMatchesAHandSolvedProblem) {
+  // Two points, +1 at x = 1 and -1 at x = -1, one feature standardised to +-1. With the bias
+  // folded in (K + 1) the dual's solution is alpha = 2C / (1 + 4C) each, so the decision at
+  // x is 4C x / (1 + 4C): positive on the right, negative on the left, at any C.
+  std::vector<Frames> train{column({1}), column({-1})};
+  LinearParams p;
+  p.length = 1;
+  p.differences = false;
+  p.c = 0.25;
+  p.tolerance = 1e-9;
+  LinearClassifier svm(p);
+  svm.fit(train, {1, 0});
+  EXPECT_EQ(svm.predict(column({0.3})), 1);
+  EXPECT_EQ(svm.predict(column({-0.3})), 0);
+  EXPECT_EQ(svm.c(), 0.25);
 }
 
 // Three actions by four subjects, twice each: a hand or a foot moves, each in its own way.
@@ -213,6 +393,48 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   EXPECT_NE(md.find("| synth-rand25 | rand25 | 2 | GG |"), std::string::npos);
 }
 
+TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["conditions"] = json::parse(R"([
+    {"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 2},
+    {"label": "synth-loso-heading", "dataset": "generic", "protocol": "loso", "folds": 2,
+     "set": ["preprocess.frame=heading", "preprocess.scale=body"], "methods": ["gg"]}])");
+  doc["set"]["linear"] = {"linear.c=0.01"};
+  doc["baseline_reference"] = {{"synth-loso", {{"dtw-1nn", 50.0}, {"linear", 101.0}}}};
+  const ExperimentSpec spec = parse_experiment(doc, "unit.json");
+  const auto jobs = plan_experiment(spec, 0, data);
+  EXPECT_EQ(jobs.size(), 2u * 4 + 2u * 1);  // the heading condition runs GG alone
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "out";
+  o.jobs = 2;
+  run_experiment(spec, o);
+  auto run = [&](const std::string& cond, const std::string& stem) {
+    return json::parse(test::read_text(tmp / "out" / "runs" / cond / (stem + ".json")));
+  };
+  // Every run says what its method saw; the baselines their own frame, the models theirs.
+  EXPECT_EQ(run("synth-loso", "gg-run000")["input"], "ego, links, p");
+  EXPECT_EQ(run("synth-loso-heading", "gg-run000")["input"], "heading, body size, p");
+  const json dtw = run("synth-loso", "dtw-1nn-run000");
+  EXPECT_EQ(dtw["input"], "heading, body size, p");
+  EXPECT_EQ(dtw["params"]["preprocess"]["frame"], "heading");
+  EXPECT_TRUE(dtw["band"].is_null());
+  const json linear = run("synth-loso", "linear-run000");
+  EXPECT_EQ(linear["c"], 0.01);  // the experiment's override
+  EXPECT_EQ(linear["input"], "heading, body size, p, 16 frames");
+  EXPECT_FALSE(fs::exists(tmp / "out" / "runs" / "synth-loso-heading" / "som-run000.json"));
+  // The bar: ours beside the reference, and a shortfall flagged.
+  const std::string md = results_markdown({tmp / "out"});
+  EXPECT_NE(md.find("## The bar"), std::string::npos);
+  EXPECT_NE(md.find("| 101.0 |"), std::string::npos);
+  EXPECT_NE(md.find("**below**"), std::string::npos);
+  EXPECT_NE(md.find("| synth-loso | loso | 2 | DTW 1-NN | heading, body size, p |"),
+            std::string::npos)
+      << md;
+}
+
 TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   auto bad = [](const std::string& patch_key, const json& value, const std::string& expect) {
     json doc = small_experiment();
@@ -236,6 +458,14 @@ TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   bad("condition.set", json::array({"layer1_gg.epochs=many"}), "synth-rand25");
   bad("condition.label", "a b", "label");
   bad("conditions", json::array(), "conditions");
+  bad("condition.methods", json::array({"gg", "kmeans"}), "kmeans");
+  bad("condition.methods", json::array(), "'methods' is empty");
+  bad("condition.set", json::array({"dtw.band=wide"}), "synth-rand25");
+  bad("set", json{{"dtw-1nn", {"dtw.bands=0.1"}}}, "bands");
+  bad("set", json{{"knn", {"dtw.band=0.1"}}}, "knn");
+  bad("baseline_reference", json{{"nowhere", {{"dtw-1nn", 90}}}}, "nowhere");
+  bad("baseline_reference", json{{"synth-rand25", {{"gg", 90}}}}, "gg");
+  bad("baseline_reference", json{{"synth-rand25", {{"linear", "high"}}}}, "linear");
   json twice = small_experiment();
   twice["conditions"][1]["label"] = "synth-rand25";
   EXPECT_THROW(parse_experiment(twice, "x.json"), std::invalid_argument);

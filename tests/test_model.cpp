@@ -299,6 +299,36 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=1.5"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "preprocess.attention=all"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "noequals"), std::invalid_argument);
+  // The body frame and the scaling, with the names of earlier versions still read.
+  EXPECT_EQ(apply_override(p, "preprocess.frame=heading").preprocess.frame, BodyFrame::heading);
+  EXPECT_EQ(apply_override(p, "preprocess.ego=false").preprocess.frame, BodyFrame::camera);
+  EXPECT_EQ(apply_override(p, "preprocess.ego=true").preprocess.frame, BodyFrame::ego);
+  EXPECT_EQ(apply_override(p, "preprocess.scale=body").preprocess.scale, ScaleMode::body);
+  EXPECT_EQ(apply_override(p, "preprocess.scale=false").preprocess.scale, ScaleMode::none);
+  EXPECT_EQ(apply_override(p, "preprocess.scale=true").preprocess.scale, ScaleMode::links);
+  EXPECT_THROW(apply_override(p, "preprocess.frame=torso"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "preprocess.ego=heading"), std::invalid_argument);
+  EXPECT_THROW(
+      apply_config(p, nlohmann::json::parse(R"({"preprocess": {"ego": true, "frame": "ego"}})")),
+      std::invalid_argument);
+  EXPECT_THROW(validate(apply_override(p, "preprocess.vertical_snap_deg=120")),
+               std::invalid_argument);
+  EXPECT_EQ(to_json(p)["preprocess"]["frame"], "ego");
+  EXPECT_FALSE(to_json(p)["preprocess"].contains("ego"));
+  // The baselines' parameters, the same way.
+  const BaselineParams b = default_baseline_params();
+  EXPECT_EQ(b.preprocess.frame, BodyFrame::heading);
+  EXPECT_EQ(b.preprocess.scale, ScaleMode::body);
+  EXPECT_EQ(to_json(apply_config(BaselineParams{}, to_json(b))), to_json(b));
+  EXPECT_EQ(apply_override(b, "dtw.band=0.1").dtw.band, 0.1);
+  EXPECT_EQ(apply_override(b, "linear.kernel=rbf").linear.kernel, LinearKernel::rbf);
+  EXPECT_EQ(apply_override(b, "preprocess.frame=camera").preprocess.frame, BodyFrame::camera);
+  EXPECT_THROW(apply_override(b, "layer1_gg.epochs=3"), std::invalid_argument);
+  EXPECT_THROW(apply_override(b, "dtw.bandwidth=3"), std::invalid_argument);
+  EXPECT_THROW(apply_override(b, "linear.c=-1"), std::invalid_argument);
+  EXPECT_THROW(apply_override(b, "dtw.threads=-2"), std::invalid_argument);
+  EXPECT_THROW(apply_override(b, "linear.loss=hinge"), std::invalid_argument);
+  EXPECT_EQ(override_section("dtw.band=0.1"), "dtw");
   const PipelineParams paper = paper_params("msr", "P2", Architecture::gg);
   EXPECT_EQ(paper.layer1_gg.max_neurons, 2500);
   EXPECT_EQ(paper.layer1_som.rows * paper.layer1_som.cols, 2500);

@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <random>
 
 #include "hgg/io.h"
 #include "hgg/preprocess.h"
@@ -105,6 +107,145 @@ TEST(EgoFrame, DegenerateFramesAreDropped) {
   const EgoResult e = to_ego_frame(f, t);
   EXPECT_EQ(e.dropped, 1);
   EXPECT_EQ(e.kept_rows, (std::vector<int>{0, 1, 3, 4}));
+}
+
+// A rotation of the scene about the world's vertical `up` by `angle`, about the point `pivot`.
+Frames turned_about_vertical(const Frames& f, const Eigen::Vector3d& up, double angle,
+                             const Eigen::Vector3d& shift) {
+  return rigidly_moved(f, Eigen::AngleAxisd(angle, up.normalized()).toRotationMatrix(), shift);
+}
+
+TEST(HeadingFrame, KeepsTheVerticalCoordinateAndPutsTheHipsOnPlusX) {
+  const Topology t = msr_topology();
+  // A vertical that is not a sensor axis, as with a tilted camera.
+  const Eigen::Vector3d up = Eigen::Vector3d(0.1, 1, -0.2).normalized();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> angle(-M_PI, M_PI);
+  for (int trial = 0; trial < 20; ++trial) {
+    const Frames f = turned_about_vertical(test::msr_pose_sequence(12, 50 + trial, 0.03), up,
+                                           angle(rng), Eigen::Vector3d(0.3 * trial, -1, 2));
+    const EgoResult h = to_heading_frame(f, t, up);
+    ASSERT_EQ(h.frames.rows(), 12);
+    EXPECT_EQ(h.dropped, 0);
+    for (Eigen::Index r = 0; r < f.rows(); ++r) {
+      const Eigen::Vector3d origin = 0.5 * (at(f, r, t.left_hip) + at(f, r, t.right_hip));
+      for (int j = 0; j < t.joint_count(); ++j) {
+        // The vertical coordinate is the height above the hips' midpoint, untouched.
+        EXPECT_NEAR(at(h.frames, r, j).y(), (at(f, r, j) - origin).dot(up), 1e-12);
+        // Distances from the origin are kept (a rotation, no scaling).
+        EXPECT_NEAR(at(h.frames, r, j).norm(), (at(f, r, j) - origin).norm(), 1e-12);
+      }
+      const Eigen::Vector3d hip = at(h.frames, r, t.right_hip) - at(h.frames, r, t.left_hip);
+      EXPECT_GT(hip.x(), 0);           // left -> right along +x
+      EXPECT_NEAR(hip.z(), 0, 1e-12);  // with nothing along the third axis
+      EXPECT_NEAR((at(h.frames, r, t.left_hip) + at(h.frames, r, t.right_hip)).norm(), 0, 1e-12);
+    }
+  }
+}
+
+TEST(HeadingFrame, InvariantToARotationOfTheSceneAboutTheVertical) {
+  const Topology t = utkinect_topology();
+  const Eigen::Vector3d up = Eigen::Vector3d(-0.05, 1, 0.15).normalized();
+  // A UTKinect-shaped skeleton: the MSR pose's joints in another order are still a skeleton
+  // with hips and a neck; only the transform's invariance matters here.
+  const Frames base = test::msr_pose_sequence(15, 3, 0.03);
+  const EgoResult reference = to_heading_frame(base, t, up);
+  ASSERT_EQ(reference.frames.rows(), 15);
+  for (double angle : {0.3, -2.0, 3.1}) {
+    const Frames moved = turned_about_vertical(base, up, angle, Eigen::Vector3d(1.5, 0.2, -0.7));
+    const EgoResult h = to_heading_frame(moved, t, up);
+    ASSERT_EQ(h.frames.rows(), reference.frames.rows());
+    EXPECT_LT((h.frames - reference.frames).cwiseAbs().maxCoeff(), 1e-12) << angle;
+  }
+  // A tilt of the scene is not removed (unlike the ego frame): bending stays in the data.
+  const Frames tilted =
+      rigidly_moved(base, Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitX()).toRotationMatrix(),
+                    Eigen::Vector3d::Zero());
+  EXPECT_GT((to_heading_frame(tilted, t, up).frames - reference.frames).cwiseAbs().maxCoeff(),
+            0.05);
+}
+
+TEST(HeadingFrame, HipsOnTheVerticalAreDroppedAndCounted) {
+  const Topology t = msr_topology();
+  Frames f = test::msr_pose_sequence(6, 9, 0.0);
+  // Frames 2 and 4: the right hip straight above the left one.
+  for (int r : {2, 4}) {
+    f(r, 3 * t.right_hip) = f(r, 3 * t.left_hip);
+    f(r, 3 * t.right_hip + 2) = f(r, 3 * t.left_hip + 2);
+  }
+  const EgoResult h = to_heading_frame(f, t, Eigen::Vector3d::UnitY());
+  EXPECT_EQ(h.dropped, 2);
+  EXPECT_EQ(h.kept_rows, (std::vector<int>{0, 1, 3, 5}));
+  std::vector<const Frames*> seqs{&f};
+  EXPECT_EQ(heading_diagnostics(seqs, t).degenerate, 2u);
+  EXPECT_THROW(to_heading_frame(f, t, Eigen::Vector3d::Zero()), std::invalid_argument);
+}
+
+TEST(HeadingFrame, VerticalIsEstimatedFromTrainingFramesWhenTheTopologyGivesNone) {
+  Topology t = msr_topology();
+  const Eigen::Vector3d up = Eigen::Vector3d(0.2, 1, -0.1).normalized();
+  // Upright skeletons (y up) seen by a camera tilted so that the world's up is `up`.
+  const Eigen::Matrix3d tilt =
+      Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitY(), up).toRotationMatrix();
+  std::vector<Frames> train;
+  for (unsigned k = 0; k < 4; ++k)
+    train.push_back(
+        rigidly_moved(test::msr_pose_sequence(20, 70 + k, 0.01), tilt, Eigen::Vector3d::Zero()));
+  std::vector<const Frames*> ptrs;
+  for (const auto& f : train) ptrs.push_back(&f);
+  const Eigen::Vector3d estimate = estimate_vertical(ptrs, t);
+  // The pose's neck is 0.50 m above and 0.05 m in front of the hips' midpoint: 5.7 deg off.
+  EXPECT_LT(std::acos(std::clamp(estimate.dot(up), -1.0, 1.0)) * 180 / M_PI, 7.0);
+  PreprocessParams params;
+  params.frame = BodyFrame::heading;
+  params.scale = ScaleMode::body;
+  params.vertical_snap_deg = 5;  // the camera is 13 deg off level: no axis is near enough
+  Preprocessor pre(t, params);
+  pre.fit(ptrs);
+  ASSERT_EQ(pre.stats().vertical.size(), 3u);
+  EXPECT_NEAR(
+      Eigen::Vector3d(pre.stats().vertical[0], pre.stats().vertical[1], pre.stats().vertical[2])
+          .dot(estimate),
+      1.0, 1e-12);
+  // Body scale: every sequence has size 1 afterwards, whatever its size before.
+  const Frames larger = train[0] * 1.7;
+  EXPECT_NEAR(body_size(pre.transform(larger).features, t), 1.0, 1e-12);
+  EXPECT_NEAR(body_size(pre.transform(train[1]).features, t), 1.0, 1e-12);
+  // With the default 20 deg the estimate snaps to the sensor's +y.
+  params.vertical_snap_deg = 20;
+  Preprocessor snapped(t, params);
+  snapped.fit(ptrs);
+  EXPECT_EQ(snapped.stats().vertical, (std::vector<double>{0, 1, 0}));
+  EXPECT_EQ(snap_vertical(Eigen::Vector3d(0, -0.1, 0.995).normalized(), 20),
+            Eigen::Vector3d::UnitZ());
+  EXPECT_EQ(snap_vertical(Eigen::Vector3d(0, -1, 0), 0), Eigen::Vector3d(0, -1, 0));
+  const Eigen::Vector3d diagonal = Eigen::Vector3d(1, 1, 0).normalized();
+  EXPECT_EQ(snap_vertical(diagonal, 20), diagonal);
+  // A vertical the topology gives is used as it is.
+  t.vertical = {0, 2, 0};
+  Preprocessor given(t, params);
+  given.fit(ptrs);
+  EXPECT_EQ(given.stats().vertical, (std::vector<double>{0, 1, 0}));
+  // The stored statistics rebuild the same preprocessor; without the vertical, none.
+  Preprocessor again(msr_topology(), params, pre.stats());
+  EXPECT_EQ(again.transform(train[2]).features, pre.transform(train[2]).features);
+  PreprocessStats missing = pre.stats();
+  missing.vertical.clear();
+  EXPECT_THROW(Preprocessor(msr_topology(), params, missing), std::invalid_argument);
+}
+
+TEST(HeadingFrame, CameraFrameKeepsTheSensorsCoordinates) {
+  PreprocessParams params;
+  params.frame = BodyFrame::camera;
+  params.scale = ScaleMode::none;
+  Preprocessor pre(msr_topology(), params);
+  const Frames f = test::msr_pose_sequence(5, 2, 0.02);
+  pre.fit({&f});
+  EXPECT_EQ(pre.transform(f).features, f);
+  EXPECT_EQ(parse_body_frame("heading"), BodyFrame::heading);
+  EXPECT_THROW(parse_body_frame("torso"), std::invalid_argument);
+  EXPECT_EQ(parse_scale_mode("body"), ScaleMode::body);
+  EXPECT_THROW(parse_scale_mode("bones"), std::invalid_argument);
 }
 
 TEST(LinkScaling, EveryBoneGetsItsReferenceLengthAndKeepsItsDirection) {
@@ -287,6 +428,27 @@ TEST(EgoDiagnosticsOnRealData, MsrStomachAxisPointsAlongDepthSpineAxisIsUpright)
   EXPECT_LT(spine.median_tilt_deg, 15.0);
   EXPECT_LT(spine.median_axis_jitter_deg, paper.median_axis_jitter_deg);
   EXPECT_EQ(spine.frames, 22365u);
+}
+
+TEST(HeadingDiagnosticsOnRealData, EstimatedVerticalIsNearTheSensorsUpAxis) {
+  HGG_REQUIRE_REAL_DATA();
+  // Measured (docs/PREPROCESSING.md): estimates 7.6-10.5 deg from +y, snapped to +y; no
+  // degenerate frame.
+  for (const char* name : {"msr", "utkinect", "florence"}) {
+    const Dataset d = load_dataset(name, test::data_root());
+    std::vector<const Frames*> frames;
+    for (const auto& s : d.sequences) frames.push_back(&s.frames);
+    const HeadingDiagnostics h = heading_diagnostics(frames, d.topology);
+    EXPECT_TRUE(h.estimated) << name;
+    EXPECT_GT(h.vertical_tilt_deg, 5.0) << name;  // the mean trunk leans
+    EXPECT_LT(h.vertical_tilt_deg, 15.0) << name;
+    EXPECT_GT(h.estimate.y(), 0.95) << name;
+    EXPECT_TRUE(h.snapped) << name;
+    EXPECT_EQ(h.vertical, Eigen::Vector3d::UnitY()) << name;
+    EXPECT_EQ(h.degenerate, 0u) << name;
+    EXPECT_GT(h.median_body_size, 0.3) << name;
+    EXPECT_LT(h.median_body_size, 0.6) << name;
+  }
 }
 
 }  // namespace

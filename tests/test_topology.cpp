@@ -76,8 +76,20 @@ TEST(TopologyFile, RoundTripsThroughJson) {
     EXPECT_EQ(back.left_hip, t.left_hip);
     EXPECT_EQ(back.right_hip, t.right_hip);
     EXPECT_EQ(back.ego_up, t.ego_up);
+    EXPECT_EQ(back.neck, t.neck);
+    EXPECT_EQ(back.vertical, t.vertical);
     EXPECT_EQ(back.metres_per_unit, t.metres_per_unit);
   }
+  // The heading frame's keys: an upper reference and a vertical.
+  Topology t = tiny();
+  t.neck = 3;
+  t.vertical = {0, 0, 1};
+  write_topology(t, dir / "heading.json");
+  const Topology back = read_topology(dir / "heading.json");
+  EXPECT_EQ(back.neck, 3);
+  EXPECT_EQ(back.vertical, (std::array<double, 3>{0, 0, 1}));
+  EXPECT_EQ(upper_reference(back), 3);
+  EXPECT_EQ(upper_reference(tiny()), 3);  // without a neck: the torso joint farthest up the tree
 }
 
 std::string topology_text(const std::string& bones) {
@@ -109,6 +121,26 @@ void expect_data_error(const std::filesystem::path& file, const std::string& nee
     EXPECT_NE(std::string(e.what()).find(file.string()), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
   }
+}
+
+TEST(TopologyFile, BadHeadingKeysAreErrorsNamingTheFile) {
+  TempDir dir;
+  const std::string bones =
+      R"([["root","lhip"],["root","rhip"],["root","head"],["head","larm"],["head","rarm"]])";
+  auto with = [&](const std::string& extra) {
+    std::string text = topology_text(bones);
+    return text.substr(0, text.size() - 1) + ", " + extra + "}";
+  };
+  test::write_text(dir / "v2.json", with(R"("vertical": [0, 1])"));
+  expect_data_error(dir / "v2.json", "three numbers");
+  test::write_text(dir / "v0.json", with(R"("vertical": [0, 0, 0])"));
+  expect_data_error(dir / "v0.json", "[0, 0, 0]");
+  test::write_text(dir / "vs.json", with(R"("vertical": ["up", 0, 0])"));
+  expect_data_error(dir / "vs.json", "three numbers");
+  test::write_text(dir / "neck.json", with(R"("neck": "collar")"));
+  expect_data_error(dir / "neck.json", "'collar'");
+  test::write_text(dir / "hip.json", with(R"("neck": "lhip")"));
+  expect_data_error(dir / "hip.json", "must not be a hip");
 }
 
 TEST(TopologyFile, NotATreeIsAnErrorNamingTheFile) {

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -57,6 +58,12 @@ std::vector<DropGroup> group_drops(const Dataset& d) {
     it->frames += r.frames;
   }
   return groups;
+}
+
+HeadingDiagnostics heading(const Dataset& d) {
+  std::vector<const Frames*> frames;
+  for (const auto& s : d.sequences) frames.push_back(&s.frames);
+  return heading_diagnostics(frames, d.topology);
 }
 
 EgoDiagnostics diagnostics(const Dataset& d, const std::string& up) {
@@ -138,6 +145,29 @@ void print_text(const InspectOptions& o, const Dataset& d, std::ostream& out) {
     fmt::print(out, "  z_E angle from vertical  median {:.2f} deg, 95th pct {:.2f} deg\n",
                e.median_tilt_deg, e.p95_tilt_deg);
     fmt::print(out, "  degenerate frames        {}\n", e.degenerate);
+    const auto h = heading(d);
+    const int top = upper_reference(t);
+    fmt::print(out, "heading frame  over {} frames (upper reference: {})\n", h.frames,
+               t.joint_names[top]);
+    if (h.estimated)
+      fmt::print(out,
+                 "  vertical estimate        ({:.4f}, {:.4f}, {:.4f}), {:.2f} deg from +y (mean "
+                 "hips -> {} over all sequences, no labels)\n",
+                 h.estimate.x(), h.estimate.y(), h.estimate.z(), h.vertical_tilt_deg,
+                 t.joint_names[top]);
+    fmt::print(out, "  vertical used            ({:.4f}, {:.4f}, {:.4f}) {}\n", h.vertical.x(),
+               h.vertical.y(), h.vertical.z(),
+               !h.estimated ? "given by the topology"
+               : h.snapped  ? fmt::format("the sensor axis nearest the estimate (within {} deg)",
+                                          PreprocessParams{}.vertical_snap_deg)
+                            : fmt::format("the estimate (no sensor axis within {} deg)",
+                                          PreprocessParams{}.vertical_snap_deg));
+    fmt::print(out, "  trunk angle from it      median {:.2f} deg, 95th pct {:.2f} deg\n",
+               h.median_trunk_tilt_deg, h.p95_trunk_tilt_deg);
+    fmt::print(out, "  hip vector, horizontal   median {:.4f} m\n", h.median_hip_horizontal);
+    fmt::print(out, "  body size (hips-neck)    median {:.4f} m over sequences\n",
+               h.median_body_size);
+    fmt::print(out, "  degenerate frames        {} (hip vector on the vertical)\n", h.degenerate);
   }
 }
 
@@ -195,6 +225,19 @@ void print_json(const InspectOptions& o, const Dataset& d, std::ostream& out) {
         {"median_tilt_deg", e.median_tilt_deg},
         {"p95_tilt_deg", e.p95_tilt_deg},
         {"degenerate_frames", e.degenerate}};
+    const auto h = heading(d);
+    j["heading"] = {{"upper_reference", t.joint_names[upper_reference(t)]},
+                    {"frames", h.frames},
+                    {"vertical", {h.vertical.x(), h.vertical.y(), h.vertical.z()}},
+                    {"vertical_estimated", h.estimated},
+                    {"vertical_estimate", {h.estimate.x(), h.estimate.y(), h.estimate.z()}},
+                    {"vertical_snapped", h.snapped},
+                    {"vertical_tilt_deg", h.vertical_tilt_deg},
+                    {"median_trunk_tilt_deg", h.median_trunk_tilt_deg},
+                    {"p95_trunk_tilt_deg", h.p95_trunk_tilt_deg},
+                    {"median_hip_horizontal_m", h.median_hip_horizontal},
+                    {"median_body_size_m", h.median_body_size},
+                    {"degenerate_frames", h.degenerate}};
   }
   out << j.dump(2) << "\n";
 }
@@ -209,7 +252,9 @@ void add_inspect(CLI::App& app, std::ostream& out, std::ostream&) {
   o->data.add_to(*sub);
   sub->add_flag("--json", o->json, "Machine-readable output");
   sub->add_flag("--details", o->details, "List every dropped or noted record with its frames");
-  sub->add_flag("--ego", o->ego, "Measure how well-defined the ego-centred frame is on this data");
+  sub->add_flag("--ego", o->ego,
+                "Measure how well-defined the ego-centred frame is on this data, and the heading "
+                "frame's vertical (estimated from every sequence, as training would)");
   sub->add_option("--ego-up", o->ego_up,
                   "With --ego: measure with this ego up reference joint instead of the topology's "
                   "(name the stomach joint for the paper's construction)");

@@ -45,6 +45,7 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
     std::string output;
     bool force = false;
     bool no_ego = false, no_scale = false;
+    std::string frame = "ego", scale = "links";
     std::string attention = "none";
     std::string ego_up;
     PreprocessParams params;
@@ -52,7 +53,7 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
   auto o = std::make_shared<Options>();
   auto* sub = app.add_subcommand(
       "preprocess",
-      "Run the label-free preprocessing (clean, ego frame, link scaling, attention, dynamics, "
+      "Run the label-free preprocessing (clean, body frame, scaling, attention, dynamics, "
       "standardisation) and write the feature frames as CSV or .npy. Statistics (bone lengths, "
       "standardisation) are learned from the sequences selected here.");
   o->data.add_to(*sub);
@@ -61,16 +62,28 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
                   ".npy (float64 frames x features, plus FILE.index.csv locating each sequence)")
       ->required();
   sub->add_flag("--force", o->force, "Replace an existing output file");
-  sub->add_flag("--no-ego", o->no_ego, "Skip the ego-centred frame (eqs 1-5)");
+  sub->add_option("--frame", o->frame,
+                  "ego: the paper's torso-fixed frame (eqs 1-5); heading: origin at the hips, "
+                  "turned about the vertical so the hips lie along +x (leaning and bending "
+                  "stay); camera: the sensor's coordinates")
+      ->check(CLI::IsMember({"ego", "heading", "camera"}))
+      ->capture_default_str();
+  sub->add_flag("--no-ego", o->no_ego, "The same as --frame camera");
   sub->add_option(
       "--ego-up", o->ego_up,
       "Ego up reference joint: z_E follows stomach -> this joint, orthogonal to the hip "
       "line (default: the topology's: spine for MSR, else the paper's hip line -> "
       "stomach; name the stomach joint to force the paper's construction)");
   sub->add_option("--ego-epsilon", o->params.ego_params.epsilon,
-                  "Frames with hip width or up offset below this (m) are dropped")
+                  "Frames with hip width or up offset (ego), or a hip vector this near the "
+                  "vertical (heading), below this (m) are dropped")
       ->capture_default_str();
-  sub->add_flag("--no-scale", o->no_scale, "Skip link scaling (eq 6)");
+  sub->add_option("--scale", o->scale,
+                  "links: every bone to its mean training length (eq 6); body: each sequence "
+                  "divided by its mean hips-to-neck distance; none")
+      ->check(CLI::IsMember({"links", "body", "none"}))
+      ->capture_default_str();
+  sub->add_flag("--no-scale", o->no_scale, "The same as --scale none");
   sub->add_option("--attention", o->attention, "none | part | mask")
       ->check(CLI::IsMember({"none", "part", "mask"}))
       ->capture_default_str();
@@ -97,8 +110,12 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
     const Dataset d = o->data.load();
     if (d.sequences.empty()) throw UsageError("no sequences to preprocess");
     PreprocessParams params = o->params;
-    params.ego = !o->no_ego;
-    params.scale = !o->no_scale;
+    if (o->no_ego && o->frame != "ego" && o->frame != "camera")
+      throw UsageError("--no-ego contradicts --frame " + o->frame);
+    if (o->no_scale && o->scale != "links" && o->scale != "none")
+      throw UsageError("--no-scale contradicts --scale " + o->scale);
+    params.frame = o->no_ego ? BodyFrame::camera : parse_body_frame(o->frame);
+    params.scale = o->no_scale ? ScaleMode::none : parse_scale_mode(o->scale);
     params.attention = parse_attention_mode(o->attention);
     Topology topology = d.topology;
     if (!o->ego_up.empty()) {
@@ -159,8 +176,14 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
                pre.feature_count(), d.sequences.size(), output.string(),
                ext == ".npy" ? fmt::format(" (index: {})", index.string()) : "");
     if (dropped)
-      fmt::print(err, "note: the ego step dropped {} degenerate frames ({} sequences left empty)\n",
-                 dropped, empty);
+      fmt::print(err, "note: the {} frame dropped {} degenerate frames ({} sequences left empty)\n",
+                 body_frame_name(params.frame), dropped, empty);
+    if (params.frame == BodyFrame::heading) {
+      const auto& v = pre.stats().vertical;
+      fmt::print(err, "note: vertical ({:.4f}, {:.4f}, {:.4f}), {}\n", v[0], v[1], v[2],
+                 topology.has_vertical() ? "given by the topology"
+                                         : "estimated from the selected sequences");
+    }
   });
 }
 

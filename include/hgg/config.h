@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "hgg/baselines.h"
 #include "hgg/pipeline.h"
 
 namespace hgg {
@@ -21,6 +22,14 @@ PipelineParams apply_config(const PipelineParams& base, const nlohmann::json& co
 // Applies one "section.key=value" override. The value is read as JSON when it parses as JSON
 // (numbers, true/false), else as a string (gg, part, uniform, ...).
 PipelineParams apply_override(const PipelineParams& base, const std::string& assignment);
+
+// The section an override names ("preprocess" for "preprocess.frame=heading").
+std::string override_section(const std::string& assignment);
+
+// The baselines' parameters (baselines.h) the same way: sections preprocess, dtw, linear.
+nlohmann::json to_json(const BaselineParams& params);
+BaselineParams apply_config(const BaselineParams& base, const nlohmann::json& config);
+BaselineParams apply_override(const BaselineParams& base, const std::string& assignment);
 
 // The paper's parameters for a dataset and architecture (PROTOCOLS.md, Table 1 and 4): gamma
 // 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4 for the SOM.

@@ -22,10 +22,11 @@ struct ExperimentCondition {
   std::string label;    // unique within the experiment, used in file names and tables
   std::string dataset;  // msr, msr-screen, utkinect, florence
   std::string subset = "all";
-  std::string labels;             // UTKinect label file ("" = default)
-  std::string protocol;           // rand25, rand25-cv10, cs, cs-all, loso
-  int max_folds = 0;              // cs-all / loso: a seeded choice of this many folds (0: all)
-  std::vector<std::string> sets;  // section.key=value for every method (preprocess.* etc.)
+  std::string labels;                // UTKinect label file ("" = default)
+  std::string protocol;              // rand25, rand25-cv10, cs, cs-all, loso
+  int max_folds = 0;                 // cs-all / loso: a seeded choice of this many folds (0: all)
+  std::vector<std::string> sets;     // section.key=value for every method (preprocess.* etc.)
+  std::vector<std::string> methods;  // the methods of this condition (empty: the experiment's)
 };
 
 struct ExperimentSpec {
@@ -36,7 +37,10 @@ struct ExperimentSpec {
   // Overrides by method ("gg", "som"; "all" for both), after the paper's parameters.
   std::map<std::string, std::vector<std::string>> method_sets;
   nlohmann::json reference;  // published numbers to show beside ours (free-form, by condition)
-  nlohmann::json source;     // the file's JSON, kept in the results for --resume checks
+  // Accuracies (%) the baselines must reach, by condition and method (dtw-1nn, linear):
+  // the report sets ours beside them.
+  nlohmann::json baseline_reference;
+  nlohmann::json source;  // the file's JSON, kept in the results for --resume checks
 };
 
 // Parses and validates an experiment file's JSON. Throws std::invalid_argument naming `source`

@@ -2,6 +2,7 @@
 // chains them and holds the statistics learned from training data.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <string>
 #include <vector>
@@ -48,6 +49,59 @@ struct EgoDiagnostics {
 EgoDiagnostics ego_diagnostics(const std::vector<const Frames*>& sequences,
                                const Topology& topology, const EgoParams& params = {});
 
+// ---- Heading-aligned body frame ---------------------------------------------------------------
+//
+// Not the paper's: a frame that removes where the subject stood and which way it faced, and
+// keeps everything else, leaning and bending included (the ego frame turns those into the
+// torso's own axes, where they vanish). Origin at the hips' midpoint; a rotation about the
+// world's vertical only, so that the left -> right hip vector points along +x; y is the
+// vertical, z = x cross y.
+
+// Requires: frames.cols() == topology.feature_count(); `vertical` finite and non-zero.
+// Ensures: each kept frame is p -> R^T (p - o) with o the hips' midpoint and R = [x v z], v the
+// unit vertical, x the left -> right hip vector with its vertical part removed, normalised,
+// z = x cross v; the output's y coordinate is (p - o) . v, unchanged by any rotation of the
+// scene about the vertical. A frame whose hip vector lies within `epsilon` (metres) of the
+// vertical has no heading: it is dropped and counted.
+EgoResult to_heading_frame(const Frames& frames, const Topology& topology,
+                           const Eigen::Vector3d& vertical, double epsilon = 1e-3);
+
+// The world's vertical estimated from frames without labels: the normalised mean of the unit
+// vectors from the hips' midpoint to upper_reference(topology), over every frame where that
+// vector is not zero. Requires: upper_reference(topology) >= 0 and at least one such frame.
+Eigen::Vector3d estimate_vertical(const std::vector<const Frames*>& sequences,
+                                  const Topology& topology);
+
+// The vertical the heading frame uses when the topology gives none: the sensor axis (+-x,
+// +-y, +-z) nearest to `estimate` when it lies within `snap_deg` degrees of it, else the
+// estimate itself (snap_deg 0: always the estimate). Cameras are mostly mounted level, and the
+// mean trunk direction leans with the actions: on the three shared datasets the estimate is
+// 7.6-10.5 deg from the sensor's +y, and +y serves DTW better (docs/PREPROCESSING.md).
+// Requires: estimate of unit length.
+Eigen::Vector3d snap_vertical(const Eigen::Vector3d& estimate, double snap_deg);
+
+// A sequence's size: the mean distance from the hips' midpoint to upper_reference(topology)
+// over its frames (0 for no frames). Rotation- and translation-invariant.
+double body_size(const Frames& frames, const Topology& topology);
+
+// Statistics of the heading frame over some frames (hgg inspect --ego).
+struct HeadingDiagnostics {
+  std::size_t frames = 0;
+  Eigen::Vector3d vertical = Eigen::Vector3d::Zero();  // the one used (given, or chosen)
+  Eigen::Vector3d estimate = Eigen::Vector3d::Zero();  // estimate_vertical (when not given)
+  bool estimated = false;                              // true: not given by the topology
+  bool snapped = false;                                // true: a sensor axis near the estimate
+  double vertical_tilt_deg = 0;      // angle of the estimate (or the given vertical) from +y
+  double median_trunk_tilt_deg = 0;  // angle of hips -> upper reference from the vertical
+  double p95_trunk_tilt_deg = 0;
+  double median_hip_horizontal = 0;  // horizontal length of the hip vector (metres)
+  double median_body_size = 0;       // body_size per sequence, median over sequences
+  std::size_t degenerate = 0;        // frames without a heading (hip vector on the vertical)
+};
+HeadingDiagnostics heading_diagnostics(const std::vector<const Frames*>& sequences,
+                                       const Topology& topology, double epsilon = 1e-3,
+                                       double snap_deg = 20);
+
 // ---- Link scaling (eq 6) ---------------------------------------------------------------------
 
 // Mean length of each bone over all frames of the given sequences, indexed by child joint
@@ -88,10 +142,29 @@ Frames add_dynamics(const Frames& positions, int order, double velocity_gain,
 
 // ---- The chain -------------------------------------------------------------------------------
 
+// The coordinate frame every joint is expressed in. ego: the paper's torso-fixed frame (eqs
+// 1-5). heading: the heading-aligned body frame above. camera: the sensor's coordinates as
+// loaded (absolute positions; the place where the action was done stays in the data).
+enum class BodyFrame { ego, heading, camera };
+const char* body_frame_name(BodyFrame frame);
+BodyFrame parse_body_frame(const std::string& text);  // throws std::invalid_argument
+
+// How a skeleton's size is normalised. links: every bone to its mean training length (eq 6).
+// body: each sequence divided by its own body_size() (one factor; the result is unitless, a
+// body size is 1). none: metres as loaded.
+enum class ScaleMode { none, links, body };
+const char* scale_mode_name(ScaleMode mode);
+ScaleMode parse_scale_mode(const std::string& text);  // throws std::invalid_argument
+
 struct PreprocessParams {
-  bool ego = true;  // ego-centred frame (eqs 1-5)
+  BodyFrame frame = BodyFrame::ego;  // the paper's ego-centred frame (eqs 1-5)
+  // Degeneracy threshold of both frames (metres): ego axes below it, or a hip vector within it
+  // of the vertical, leave a frame without a frame: it is dropped.
   EgoParams ego_params;
-  bool scale = true;  // link scaling (eq 6), lengths learned by fit
+  // Heading frame without a vertical in the topology: snap the estimate to a sensor axis
+  // within this many degrees (snap_vertical; 0: use the estimate as it is).
+  double vertical_snap_deg = 20;
+  ScaleMode scale = ScaleMode::links;  // link scaling (eq 6), lengths learned by fit
   AttentionMode attention = AttentionMode::none;
   int dynamics_order = 0;  // 0, 1 or 2
   // Gains bring v and a to the spread of the positions: over the ego-frame, scaled frames of
@@ -106,7 +179,8 @@ void validate(const PreprocessParams& params);
 
 // What fit learns from training data; stored in a model so prediction repeats it exactly.
 struct PreprocessStats {
-  std::vector<double> bone_lengths;   // per child joint, metres (empty when scaling is off)
+  std::vector<double> bone_lengths;   // per child joint, metres (empty unless scale == links)
+  std::vector<double> vertical;       // unit x, y, z of the heading frame (empty unless heading)
   std::vector<double> feature_mean;   // per output feature (empty when standardise is off)
   std::vector<double> feature_scale;  // 1/std per output feature
   bool operator==(const PreprocessStats&) const = default;
@@ -124,7 +198,8 @@ class Preprocessor {
   Preprocessor(Topology topology, PreprocessParams params);
   Preprocessor(Topology topology, PreprocessParams params, PreprocessStats stats);
 
-  // Learns bone lengths and standardisation statistics from training sequences only.
+  // Learns the vertical (heading frame, when the topology gives none), bone lengths and
+  // standardisation statistics from training sequences only.
   // Requires: at least one sequence with at least one frame that survives the ego step.
   void fit(const std::vector<const Frames*>& training);
   bool fitted() const { return fitted_; }
@@ -140,6 +215,8 @@ class Preprocessor {
 
  private:
   Preprocessed geometric(const Frames& frames) const;  // everything but standardisation
+  EgoResult in_frame(const Frames& frames) const;      // the frame step alone
+  Eigen::Vector3d vertical() const;                    // the heading frame's, from stats_
   Topology topology_;
   PreprocessParams params_;
   PreprocessStats stats_;

@@ -31,12 +31,26 @@ struct Topology {
   // The ego "up" reference. -1: z_E points from the hip line to the stomach, as in the paper
   // (eq 2). A joint j: z_E is the direction stomach -> j made orthogonal to the hip line.
   int ego_up = -1;
+  // The heading-aligned frame's upper torso reference (the neck or shoulder centre): its mean
+  // distance from the hips' midpoint is a sequence's size, and its mean direction from there is
+  // the vertical estimated from training frames. -1: none given (upper_reference() picks one).
+  int neck = -1;
+  // The world's up direction in the file's coordinates, when the recording set-up knows it.
+  // All zero: not given; the heading frame then estimates it from training frames.
+  std::array<double, 3> vertical{0.0, 0.0, 0.0};
   std::string units = "m";       // units of the coordinates in the dataset's files
   double metres_per_unit = 1.0;  // readers multiply coordinates by this on load
 
   int joint_count() const { return static_cast<int>(joint_names.size()); }
   int feature_count() const { return 3 * joint_count(); }
+  bool has_vertical() const { return vertical[0] != 0 || vertical[1] != 0 || vertical[2] != 0; }
 };
+
+// Requires: validate_topology(topology) passes. Ensures: the joint the heading frame measures
+// size and the vertical with: `neck` when given, else `ego_up` when given, else the torso
+// joint farthest from the stomach along the bones (ties: the lowest index); -1 when the torso
+// holds no joint but the stomach.
+int upper_reference(const Topology& topology);
 
 // The bone tree of a topology, rooted at the stomach: parent[j] is the joint one step nearer
 // the root (-1 for the root) and order lists the joints so that every parent precedes its
@@ -49,7 +63,8 @@ struct BoneTree {
 // Requires: nothing. Ensures: returns normally only if the topology is usable: at least 3
 // joints, unique non-empty names, bones within range and forming a spanning tree (J-1 links,
 // connected, no cycles), ego joints distinct and in range, parts disjoint and in range, a
-// positive metres_per_unit. Throws std::invalid_argument naming the first problem otherwise.
+// positive metres_per_unit, a neck (if given) in range and not a hip, a finite vertical. Throws
+// std::invalid_argument naming the first problem otherwise.
 void validate_topology(const Topology& topology);
 
 // Requires: validate_topology(topology) passes. Ensures: the tree rooted at topology.stomach.

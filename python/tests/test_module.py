@@ -230,6 +230,38 @@ class RealData(unittest.TestCase):
         with self.assertRaisesRegex(ValueError, "no_such_key"):
             hgg.Preprocessor(self.data.topology, no_such_key=1)
 
+    def test_the_heading_frame(self):
+        # The baselines' frame: hips' midpoint at the origin, turned about the vertical (learned
+        # without labels and snapped to the sensor's +y), one size per sequence.
+        fold = set(self.split.folds[0].train)
+        train = [s.frames for s in self.data.sequences if s.id in fold]
+        pre = hgg.Preprocessor(self.data.topology, frame="heading", scale="body")
+        pre.fit(train)
+        self.assertEqual(pre.stats["vertical"], [0.0, 1.0, 0.0])
+        self.assertEqual(pre.stats["bone_lengths"], [])
+        f = pre.transform(self.test[0].frames)["features"].reshape(-1, 20, 3)
+        topo = self.data.topology
+        self.assertIsNone(topo.vertical)
+        self.assertEqual(topo.joint_names[topo.neck], "neck")
+        hips = f[:, topo.left_hip, :] + f[:, topo.right_hip, :]
+        np.testing.assert_allclose(hips, 0, atol=1e-12)
+        right = f[:, topo.right_hip, :]
+        self.assertTrue((right[:, 0] > 0).all())
+        np.testing.assert_allclose(right[:, 2], 0, atol=1e-12)
+        with self.assertRaisesRegex(ValueError, "torso"):
+            hgg.Preprocessor(topo, frame="torso")
+        # A model on the heading frame keeps its vertical through save and load.
+        params = dict(QUICK, preprocess={"frame": "heading", "scale": "body"})
+        model, _ = hgg.fit(self.data, sorted(fold), params=params, seed=0)
+        self.assertEqual(model.params["preprocess"]["frame"], "heading")
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "h.hgg")
+            model.save(path)
+            again = hgg.load_model(path)
+        for s in self.test[:5]:
+            np.testing.assert_array_equal(model.predict(s.frames).scores,
+                                          again.predict(s.frames).scores)
+
     def test_training_ids_are_checked(self):
         with self.assertRaisesRegex(ValueError, "no training sequences"):
             hgg.fit(self.data, [], params=QUICK)
