@@ -11,6 +11,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "float_env.h"
 #include "hgg/random.h"
 
 namespace hgg {
@@ -287,6 +288,7 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
     const int epoch_threads = epoch < solo_until ? 1 : nthreads;
 #pragma omp parallel num_threads(epoch_threads) if (epoch_threads > 1)
     {
+      const detail::SubnormalsAsZero subnormals_as_zero;  // float_env.h: why, and why it is exact
       const int tid = omp_get_thread_num(), team = omp_get_num_threads();
 #pragma omp single
       {  // the single's end is a barrier

@@ -5,6 +5,8 @@
 #include <chrono>
 #ifdef _OPENMP
 #include <omp.h>
+
+#include "float_env.h"
 #endif
 #include <cmath>
 #include <stdexcept>
@@ -76,6 +78,7 @@ void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial,
     fit_batch(set, on_epoch);
     return;
   }
+  const detail::SubnormalsAsZero subnormals_as_zero;  // float_env.h: why, and why it is exact
   Random order_rng(derive_seed(params_.seed, 2));
   std::vector<std::size_t> order(set.blocks.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -158,19 +161,23 @@ void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
     const double radius = radius_at(params_, epoch - 1, params_.epochs);
     // 1. Winners, independent per input: sixteen at a time share a pass over the weights.
     const std::ptrdiff_t chunks = (inputs + NeuronGrid::kBlock - 1) / NeuronGrid::kBlock;
-#pragma omp parallel for schedule(static) num_threads(threads)
-    for (std::ptrdiff_t c = 0; c < chunks; ++c) {
-      const std::ptrdiff_t i0 = c * NeuronGrid::kBlock;
-      const auto count =
-          static_cast<std::size_t>(std::min<std::ptrdiff_t>(NeuronGrid::kBlock, inputs - i0));
-      Winner w[NeuronGrid::kBlock];
-      grid_.winners(set.row(static_cast<std::size_t>(i0)), count, w);
-      for (std::size_t j = 0; j < count; ++j) {
-        winner[i0 + j] = w[j].index;
-        second[i0 + j] = w[j].second;
-        distance[i0 + j] = w[j].distance_sq;
+#pragma omp parallel num_threads(threads)
+    {
+      const detail::SubnormalsAsZero subnormals_as_zero;  // on every thread of the team
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t c = 0; c < chunks; ++c) {
+        const std::ptrdiff_t i0 = c * NeuronGrid::kBlock;
+        const auto count =
+            static_cast<std::size_t>(std::min<std::ptrdiff_t>(NeuronGrid::kBlock, inputs - i0));
+        Winner w[NeuronGrid::kBlock];
+        grid_.winners(set.row(static_cast<std::size_t>(i0)), count, w);
+        for (std::size_t j = 0; j < count; ++j) {
+          winner[i0 + j] = w[j].index;
+          second[i0 + j] = w[j].second;
+          distance[i0 + j] = w[j].distance_sq;
+        }
       }
-    }
+    }  // the winners' team; step 3 below runs in double precision, without the guard
     // 2. Per winner: the sum and count of its inputs, in input order.
     std::fill(sums.begin(), sums.end(), 0.0);
     std::fill(counts.begin(), counts.end(), 0.0);

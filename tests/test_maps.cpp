@@ -320,6 +320,39 @@ TEST(GrowingGrid, SameSeedSameGrid) {
   EXPECT_NE(a.grid().weights(), c.grid().weights());
 }
 
+// A feature that is always 0 (the ego frame's origin joint) pulls its weights towards 0 by a
+// factor per update; without flushing they pass through the subnormal range, where every
+// operation on them takes a microcode assist on Intel cores (20x slower training). Trained
+// weights hold no subnormal value, and the other features' weights are what they would be.
+TEST(GrowingGrid, TrainingLeavesNoSubnormalWeights) {
+  auto data = random_data(300, 4, 21);
+  for (std::size_t r = 0; r < 300; ++r) data[r * 4 + 2] = 0.0f;  // feature 2: always 0
+  const TrainingSet set = rows_as_blocks(data.data(), 300, 4);
+  auto subnormal = [](float w) {
+    return w != 0 && std::abs(w) < std::numeric_limits<float>::min();
+  };
+  GrowingGridParams p;
+  p.max_neurons = 16;
+  p.epochs = 200;
+  GrowingGrid gg(p);
+  gg.fit(set);
+  const auto w = gg.grid().weights();
+  EXPECT_EQ(std::count_if(w.begin(), w.end(), subnormal), 0);
+  SomParams s;
+  s.rows = s.cols = 4;
+  s.epochs = 200;
+  Som som(s);
+  som.fit(set);
+  const auto v = som.grid().weights();
+  EXPECT_EQ(std::count_if(v.begin(), v.end(), subnormal), 0);
+  // The weights on feature 2 did decay: to the edge of the normal range, not beyond it.
+  for (int i = 0; i < som.grid().size(); ++i) {
+    float row[4];
+    som.grid().get(i, row);
+    EXPECT_LT(std::abs(row[2]), 1e-30f);
+  }
+}
+
 // The growing grid as ALGORITHM.md states it, written plainly: every input scored against every
 // neuron with the reference distance, then the updates. The same seeds, the same steps.
 GrowingGrid plain_growing_grid(const GrowingGridParams& p, const TrainingSet& set) {

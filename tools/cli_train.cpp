@@ -104,7 +104,8 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("--config", o->config, "JSON file of parameters (see --dry-run for every key)");
   sub->add_option("--set", o->sets,
                   "Override one parameter: section.key=value (repeatable), "
-                  "e.g. layer1_gg.epochs=50 preprocess.attention=part");
+                  "e.g. layer1_gg.epochs=50 preprocess.attention=part; preprocess.frame=heading "
+                  "preprocess.scale=body for the heading-aligned frame (docs/PREPROCESSING.md)");
   sub->add_flag("--dry-run", o->dry_run,
                 "Print the effective configuration and data, train nothing");
   sub->add_flag("-q,--quiet", o->quiet, "No progress on stderr");
