@@ -409,7 +409,7 @@ std::string table4_md(const json& agg) {
 std::string table4_csv(const json& agg) {
   std::string s =
       "condition,protocol,runs,method,test_mean,test_std,train_mean,train_std,epochs_layer1,epochs_"
-      "layer2,seconds_mean,relative_time\n";
+      "layer2,seconds_mean,relative_time,input\n";
   for (const auto& c : agg["conditions"])
     for (const auto& m : methods_present(c)) {
       const json& x = c["methods"][m];
@@ -417,13 +417,14 @@ std::string table4_csv(const json& agg) {
         return x[key].is_null() ? std::string() : fmt::format("{}", x[key][stat].get<double>());
       };
       s += fmt::format(
-          "{},{},{},{},{},{},{},{},{},{},{},{}\n", c["label"].get<std::string>(),
+          "{},{},{},{},{},{},{},{},{},{},{},{},{}\n", c["label"].get<std::string>(),
           c["protocol"].get<std::string>(), x["runs"].get<int>(), m, f("test_accuracy", "mean"),
           f("test_accuracy", "std"), f("train_accuracy", "mean"), f("train_accuracy", "std"),
           x.contains("epochs") ? std::to_string(x["epochs"]["layer1"].get<int>()) : "",
           x.contains("epochs") ? std::to_string(x["epochs"]["layer2"].get<int>()) : "",
           x["seconds"]["mean"].get<double>(),
-          x.contains("relative_time") ? fmt::format("{}", x["relative_time"].get<double>()) : "");
+          x.contains("relative_time") ? fmt::format("{}", x["relative_time"].get<double>()) : "",
+          x.contains("input") ? "\"" + x["input"].get<std::string>() + "\"" : std::string());
     }
   return s;
 }
