@@ -667,8 +667,9 @@ std::string baseline_reference_rows(const json& agg) {
       const double a = ours ? 100 * c["methods"][m]["test_accuracy"]["mean"].get<double>() : 0;
       const double r = theirs ? ref[label][m].get<double>() : 0;
       row += fmt::format(" {} | {} | {} |",
-                         ours ? fmt::format("{} ({} runs)", pct(c["methods"][m]["test_accuracy"]),
-                                            c["methods"][m]["runs"].get<int>())
+                         ours ? fmt::format("{} ({} run{})", pct(c["methods"][m]["test_accuracy"]),
+                                            c["methods"][m]["runs"].get<int>(),
+                                            c["methods"][m]["runs"].get<int>() == 1 ? "" : "s")
                               : std::string("–"),
                          theirs ? fmt::format("{:.1f}", r) : std::string("–"),
                          ours && theirs
