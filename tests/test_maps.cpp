@@ -509,6 +509,32 @@ TEST(Som, LinearScheduleAsInKohonen) {
   EXPECT_DOUBLE_EQ(Som::radius_at(p, 500, 1000), 3.0);  // 5 -> 1
 }
 
+TEST(Som, OneBatchEpochIsTheNeighbourhoodWeightedMeanByHand) {
+  // A 1 x 3 map at 0, 5, 10 on one feature; radius 1 throughout. Winners: 0.4 -> neuron 0,
+  // 4.6 -> 1, 9.9 and 10.2 -> 2. Each neuron's new weight is sum_c h(c) S_c / sum_c h(c) N_c over
+  // the winners c, with S_c, N_c the sum and count of c's inputs and h(c) = exp(-g^2 / 2r^2) of
+  // the grid distance g: h = 1, e^-1/2, e^-2 for g = 0, 1, 2.
+  SomParams p;
+  p.rows = 1;
+  p.cols = 3;
+  p.epochs = 1;
+  p.mode = SomMode::batch;
+  p.initial_radius = p.final_radius = 1.0;
+  p.threads = 1;
+  const std::vector<float> x{0.4f, 4.6f, 9.9f, 10.2f};
+  NeuronGrid initial(1, 3, 1);
+  initial.set_weights({0.0f, 5.0f, 10.0f});
+  Som som(p);
+  som.fit_from(rows_as_blocks(x.data(), 4, 1), initial);
+  const double h1 = std::exp(-0.5), h2 = std::exp(-2.0);
+  const double s0 = 0.4f, s1 = 4.6f, s2 = double(9.9f) + double(10.2f);
+  const double expected[3] = {(s0 + h1 * s1 + h2 * s2) / (1 + h1 + 2 * h2),
+                              (h1 * s0 + s1 + h1 * s2) / (h1 + 1 + 2 * h1),
+                              (h2 * s0 + h1 * s1 + s2) / (h2 + h1 + 2)};
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(som.grid().weight(i, 0), expected[i], 1e-5) << i;
+  EXPECT_DOUBLE_EQ(som.stats().front().radius, 1.0);
+}
+
 TEST(Som, BatchModeConvergesAndDoesNotDependOnThreads) {
   const auto data = random_data(500, 6, 21);
   const TrainingSet set = rows_as_blocks(data.data(), 500, 6);
