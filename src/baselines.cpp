@@ -14,6 +14,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "enum_names.h"
 #include "hgg/random.h"
 
 namespace hgg {
@@ -429,21 +430,20 @@ std::vector<int> DtwNearestNeighbour::predict(const std::vector<Frames>& sequenc
 
 // ---- Linear / RBF SVM ---------------------------------------------------------------------------
 
-const char* linear_loss_name(LinearLoss loss) {
-  return loss == LinearLoss::ridge ? "ridge" : "squared_hinge";
-}
+namespace {
+constexpr detail::NamedValue<LinearLoss> kLosses[] = {{LinearLoss::squared_hinge, "squared_hinge"},
+                                                      {LinearLoss::ridge, "ridge"}};
+constexpr detail::NamedValue<LinearKernel> kKernels[] = {{LinearKernel::linear, "linear"},
+                                                         {LinearKernel::rbf, "rbf"}};
+}  // namespace
+
+const char* linear_loss_name(LinearLoss loss) { return detail::name_of(kLosses, loss); }
 LinearLoss parse_linear_loss(const std::string& text) {
-  if (text == "squared_hinge") return LinearLoss::squared_hinge;
-  if (text == "ridge") return LinearLoss::ridge;
-  throw std::invalid_argument(fmt::format("loss '{}' is not one of squared_hinge, ridge", text));
+  return detail::value_named(kLosses, text, "loss");
 }
-const char* linear_kernel_name(LinearKernel kernel) {
-  return kernel == LinearKernel::rbf ? "rbf" : "linear";
-}
+const char* linear_kernel_name(LinearKernel kernel) { return detail::name_of(kKernels, kernel); }
 LinearKernel parse_linear_kernel(const std::string& text) {
-  if (text == "linear") return LinearKernel::linear;
-  if (text == "rbf") return LinearKernel::rbf;
-  throw std::invalid_argument(fmt::format("kernel '{}' is not one of linear, rbf", text));
+  return detail::value_named(kKernels, text, "kernel");
 }
 
 const std::vector<double>& penalty_candidates() {

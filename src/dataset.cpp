@@ -9,19 +9,18 @@
 #include <set>
 #include <stdexcept>
 
+#include "enum_names.h"
+
 namespace hgg {
 
-const char* drop_kind_name(DropRecord::Kind kind) {
-  switch (kind) {
-    case DropRecord::Kind::frames_dropped:
-      return "frames dropped";
-    case DropRecord::Kind::sequence_skipped:
-      return "sequence skipped";
-    case DropRecord::Kind::note:
-      return "note";
-  }
-  return "?";
-}
+namespace {
+constexpr detail::NamedValue<DropRecord::Kind> kDropKinds[] = {
+    {DropRecord::Kind::frames_dropped, "frames dropped"},
+    {DropRecord::Kind::sequence_skipped, "sequence skipped"},
+    {DropRecord::Kind::note, "note"}};
+}  // namespace
+
+const char* drop_kind_name(DropRecord::Kind kind) { return detail::name_of(kDropKinds, kind); }
 
 bool clean_sequence(Sequence& s, const CleanParams& params, std::vector<DropRecord>& drops) {
   const Eigen::Index rows = s.frames.rows();

@@ -15,6 +15,8 @@
 
 #if defined(__AVX512F__)
 #include <immintrin.h>
+
+#include "enum_names.h"
 #endif
 
 namespace hgg {
@@ -36,23 +38,14 @@ TrainingSet rows_as_blocks(const float* data, std::size_t rows, int dim) {
   return set;
 }
 
-const char* init_mode_name(InitMode mode) {
-  switch (mode) {
-    case InitMode::uniform:
-      return "uniform";
-    case InitMode::zeros:
-      return "zeros";
-    case InitMode::samples:
-      return "samples";
-  }
-  return "?";
-}
+namespace {
+constexpr detail::NamedValue<InitMode> kInitModes[] = {
+    {InitMode::uniform, "uniform"}, {InitMode::zeros, "zeros"}, {InitMode::samples, "samples"}};
+}  // namespace
 
+const char* init_mode_name(InitMode mode) { return detail::name_of(kInitModes, mode); }
 InitMode parse_init_mode(const std::string& text) {
-  if (text == "uniform") return InitMode::uniform;
-  if (text == "zeros") return InitMode::zeros;
-  if (text == "samples") return InitMode::samples;
-  throw std::invalid_argument(fmt::format("init '{}' is not one of uniform, zeros, samples", text));
+  return detail::value_named(kInitModes, text, "init");
 }
 
 float squared_distance(const float* x, const float* w, int dim) {

@@ -12,16 +12,20 @@
 
 #if defined(__GLIBC__)
 #include <malloc.h>
+
+#include "enum_names.h"
 #endif
 
 namespace hgg {
 
-const char* architecture_name(Architecture a) { return a == Architecture::gg ? "gg" : "som"; }
+namespace {
+constexpr detail::NamedValue<Architecture> kArchitectures[] = {{Architecture::gg, "gg"},
+                                                               {Architecture::som, "som"}};
+}  // namespace
 
+const char* architecture_name(Architecture a) { return detail::name_of(kArchitectures, a); }
 Architecture parse_architecture(const std::string& text) {
-  if (text == "gg") return Architecture::gg;
-  if (text == "som") return Architecture::som;
-  throw std::invalid_argument(fmt::format("architecture '{}' is not gg or som", text));
+  return detail::value_named(kArchitectures, text, "architecture");
 }
 
 void validate(const PipelineParams& p) {

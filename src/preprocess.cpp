@@ -7,6 +7,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "enum_names.h"
+
 namespace hgg {
 
 using Vec3 = Eigen::Vector3d;
@@ -330,61 +332,28 @@ Frames scale_links(const Frames& frames, const Topology& t, const std::vector<do
   return out;
 }
 
+namespace {
+constexpr detail::NamedValue<AttentionMode> kAttentionModes[] = {
+    {AttentionMode::none, "none"}, {AttentionMode::part, "part"}, {AttentionMode::mask, "mask"}};
+constexpr detail::NamedValue<BodyFrame> kBodyFrames[] = {
+    {BodyFrame::ego, "ego"}, {BodyFrame::heading, "heading"}, {BodyFrame::camera, "camera"}};
+constexpr detail::NamedValue<ScaleMode> kScaleModes[] = {
+    {ScaleMode::links, "links"}, {ScaleMode::body, "body"}, {ScaleMode::none, "none"}};
+}  // namespace
+
 const char* attention_mode_name(AttentionMode mode) {
-  switch (mode) {
-    case AttentionMode::none:
-      return "none";
-    case AttentionMode::part:
-      return "part";
-    case AttentionMode::mask:
-      return "mask";
-  }
-  return "?";
+  return detail::name_of(kAttentionModes, mode);
 }
-
 AttentionMode parse_attention_mode(const std::string& text) {
-  if (text == "none") return AttentionMode::none;
-  if (text == "part") return AttentionMode::part;
-  if (text == "mask") return AttentionMode::mask;
-  throw std::invalid_argument(fmt::format("attention '{}' is not one of none, part, mask", text));
+  return detail::value_named(kAttentionModes, text, "attention");
 }
-
-const char* body_frame_name(BodyFrame frame) {
-  switch (frame) {
-    case BodyFrame::ego:
-      return "ego";
-    case BodyFrame::heading:
-      return "heading";
-    case BodyFrame::camera:
-      return "camera";
-  }
-  return "?";
-}
-
+const char* body_frame_name(BodyFrame frame) { return detail::name_of(kBodyFrames, frame); }
 BodyFrame parse_body_frame(const std::string& text) {
-  if (text == "ego") return BodyFrame::ego;
-  if (text == "heading") return BodyFrame::heading;
-  if (text == "camera") return BodyFrame::camera;
-  throw std::invalid_argument(fmt::format("frame '{}' is not one of ego, heading, camera", text));
+  return detail::value_named(kBodyFrames, text, "frame");
 }
-
-const char* scale_mode_name(ScaleMode mode) {
-  switch (mode) {
-    case ScaleMode::none:
-      return "none";
-    case ScaleMode::links:
-      return "links";
-    case ScaleMode::body:
-      return "body";
-  }
-  return "?";
-}
-
+const char* scale_mode_name(ScaleMode mode) { return detail::name_of(kScaleModes, mode); }
 ScaleMode parse_scale_mode(const std::string& text) {
-  if (text == "none") return ScaleMode::none;
-  if (text == "links") return ScaleMode::links;
-  if (text == "body") return ScaleMode::body;
-  throw std::invalid_argument(fmt::format("scale '{}' is not one of links, body, none", text));
+  return detail::value_named(kScaleModes, text, "scale");
 }
 
 std::array<double, kBodyPartCount> part_movement(const Frames& frames, const Topology& t) {

@@ -7,23 +7,19 @@
 #include <set>
 #include <stdexcept>
 
+#include "enum_names.h"
+
 namespace hgg {
 
-const char* body_part_name(BodyPart part) {
-  switch (part) {
-    case BodyPart::torso:
-      return "torso";
-    case BodyPart::left_arm:
-      return "left_arm";
-    case BodyPart::right_arm:
-      return "right_arm";
-    case BodyPart::left_leg:
-      return "left_leg";
-    case BodyPart::right_leg:
-      return "right_leg";
-  }
-  return "?";
-}
+namespace {
+constexpr detail::NamedValue<BodyPart> kBodyParts[] = {{BodyPart::torso, "torso"},
+                                                       {BodyPart::left_arm, "left_arm"},
+                                                       {BodyPart::right_arm, "right_arm"},
+                                                       {BodyPart::left_leg, "left_leg"},
+                                                       {BodyPart::right_leg, "right_leg"}};
+}  // namespace
+
+const char* body_part_name(BodyPart part) { return detail::name_of(kBodyParts, part); }
 
 namespace {
 void fail(const Topology& t, const std::string& what) {

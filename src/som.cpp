@@ -11,23 +11,25 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "enum_names.h"
 #include "hgg/random.h"
 
 namespace hgg {
 
-const char* som_schedule_name(SomSchedule s) {
-  return s == SomSchedule::exponential ? "exponential" : "linear";
-}
+namespace {
+constexpr detail::NamedValue<SomSchedule> kSchedules[] = {{SomSchedule::exponential, "exponential"},
+                                                          {SomSchedule::linear, "linear"}};
+constexpr detail::NamedValue<SomMode> kModes[] = {{SomMode::online, "online"},
+                                                  {SomMode::batch, "batch"}};
+}  // namespace
+
+const char* som_schedule_name(SomSchedule s) { return detail::name_of(kSchedules, s); }
 SomSchedule parse_som_schedule(const std::string& text) {
-  if (text == "exponential") return SomSchedule::exponential;
-  if (text == "linear") return SomSchedule::linear;
-  throw std::invalid_argument(fmt::format("schedule '{}' is not exponential or linear", text));
+  return detail::value_named(kSchedules, text, "schedule");
 }
-const char* som_mode_name(SomMode m) { return m == SomMode::online ? "online" : "batch"; }
+const char* som_mode_name(SomMode m) { return detail::name_of(kModes, m); }
 SomMode parse_som_mode(const std::string& text) {
-  if (text == "online") return SomMode::online;
-  if (text == "batch") return SomMode::batch;
-  throw std::invalid_argument(fmt::format("mode '{}' is not online or batch", text));
+  return detail::value_named(kModes, text, "mode");
 }
 
 void validate(const SomParams& p) {
