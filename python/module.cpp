@@ -88,17 +88,15 @@ const hgg::NeuronGrid& layer_of(const hgg::Model& model, int layer) {
   return layer == 1 ? model.layer1 : model.layer2;
 }
 
+// A JSON value as the Python object json.loads would give.
+py::object from_json(const nlohmann::json& j) {
+  return py::module_::import("json").attr("loads")(j.dump());
+}
+
+// One epoch's statistics: the library's JSON (to_json), and the neuron count.
 py::dict epoch_dict(const hgg::EpochStats& e) {
-  py::dict d;
-  d["epoch"] = e.epoch;
+  py::dict d = from_json(hgg::to_json(e));
   d["neurons"] = e.rows * e.cols;
-  d["rows"] = e.rows;
-  d["cols"] = e.cols;
-  d["growing"] = e.growing;
-  d["quantisation_error"] = e.quantisation_error;
-  d["topographic_error"] = e.topographic_error;
-  d["learning_rate"] = e.learning_rate;
-  d["seconds"] = e.seconds;
   return d;
 }
 
@@ -224,23 +222,14 @@ class PyPreprocessor {
   std::optional<hgg::Preprocessor> pre_;  // a Preprocessor has no empty state
 };
 
+// A fit's report: the library's JSON (to_json), each epoch with its neuron count.
 py::dict report_dict(const hgg::TrainingReport& r) {
-  auto layer = [](const hgg::LayerReport& l) {
-    py::list epochs = epochs_list(l.epochs);
-    py::dict d;
-    d["epochs"] = epochs;
-    d["growth_epochs"] = l.growth_epochs;
-    d["seconds"] = l.seconds;
-    return d;
-  };
-  py::dict d;
-  d["layer1"] = layer(r.layer1);
-  d["layer2"] = layer(r.layer2);
-  d["labeller_accuracy"] = r.labeller_accuracy;
-  d["k_max"] = r.k_max;
-  d["training_frames"] = r.training_frames;
-  d["training_sequences"] = r.training_sequences;
-  d["training_correct"] = r.training_correct;
+  py::dict d = from_json(hgg::to_json(r));
+  for (const char* layer : {"layer1", "layer2"})
+    for (auto epoch : d[layer]["epochs"]) {
+      py::dict e = py::reinterpret_borrow<py::dict>(epoch);
+      e["neurons"] = e["rows"].cast<int>() * e["cols"].cast<int>();
+    }
   return d;
 }
 

@@ -263,6 +263,50 @@ PipelineParams apply_override(const PipelineParams& base, const std::string& ass
   return apply_config(base, assignment_json(assignment));
 }
 
+json to_json(const EpochStats& s) {
+  return {{"epoch", s.epoch},
+          {"rows", s.rows},
+          {"cols", s.cols},
+          {"growing", s.growing},
+          {"max_local_counter", s.max_local_counter},
+          {"quantisation_error", s.quantisation_error},
+          {"topographic_error", s.topographic_error},
+          {"learning_rate", s.learning_rate},
+          {"radius", s.radius},
+          {"seconds", s.seconds}};
+}
+
+json to_json(const InsertionEvent& e) {
+  return {{"step", e.step},
+          {"max_local_counter", e.max_local_counter},
+          {"inserted", e.row ? "row" : "column"},
+          {"rows", e.rows},
+          {"cols", e.cols}};
+}
+
+json to_json(const TrainingReport& r) {
+  auto layer = [](const LayerReport& l) {
+    json epochs = json::array(), insertions = json::array();
+    for (const auto& e : l.epochs) epochs.push_back(to_json(e));
+    for (const auto& e : l.insertions) insertions.push_back(to_json(e));
+    return json{{"epochs", epochs},
+                {"insertions", insertions},
+                {"growth_epochs", l.growth_epochs},
+                {"seconds", l.seconds}};
+  };
+  return {{"layer1", layer(r.layer1)},
+          {"layer2", layer(r.layer2)},
+          {"labeller_accuracy", r.labeller_accuracy},
+          {"seconds",
+           {{"preprocess", r.preprocess_seconds},
+            {"ordered_vector", r.ordered_vector_seconds},
+            {"labeller", r.labeller_seconds}}},
+          {"k_max", r.k_max},
+          {"training_frames", r.training_frames},
+          {"training_sequences", r.training_sequences},
+          {"training_correct", r.training_correct}};
+}
+
 std::string override_section(const std::string& assignment) {
   const auto end = assignment.find_first_of(".=");
   return assignment.substr(0, end);

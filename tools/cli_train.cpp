@@ -19,32 +19,6 @@ using nlohmann::json;
 
 namespace {
 
-json stats_json(const std::vector<EpochStats>& stats) {
-  json a = json::array();
-  for (const auto& s : stats)
-    a.push_back({{"epoch", s.epoch},
-                 {"rows", s.rows},
-                 {"cols", s.cols},
-                 {"growing", s.growing},
-                 {"max_local_counter", s.max_local_counter},
-                 {"quantisation_error", s.quantisation_error},
-                 {"topographic_error", s.topographic_error},
-                 {"learning_rate", s.learning_rate},
-                 {"radius", s.radius},
-                 {"seconds", s.seconds}});
-  return a;
-}
-json insertions_json(const std::vector<InsertionEvent>& ins) {
-  json a = json::array();
-  for (const auto& e : ins)
-    a.push_back({{"step", e.step},
-                 {"max_local_counter", e.max_local_counter},
-                 {"inserted", e.row ? "row" : "column"},
-                 {"rows", e.rows},
-                 {"cols", e.cols}});
-  return a;
-}
-
 std::string log_csv(const TrainingReport& r) {
   std::string s =
       "layer,epoch,rows,cols,growing,max_local_counter,quantisation_error,topographic_error,"
@@ -55,26 +29,6 @@ std::string log_csv(const TrainingReport& r) {
                        e.growing ? 1 : 0, e.max_local_counter, e.quantisation_error,
                        e.topographic_error, e.learning_rate, e.radius, e.seconds);
   return s;
-}
-
-json training_log_json(const TrainingReport& r) {
-  return {{"layer1",
-           {{"epochs", stats_json(r.layer1.epochs)},
-            {"insertions", insertions_json(r.layer1.insertions)},
-            {"growth_epochs", r.layer1.growth_epochs},
-            {"seconds", r.layer1.seconds}}},
-          {"layer2",
-           {{"epochs", stats_json(r.layer2.epochs)},
-            {"insertions", insertions_json(r.layer2.insertions)},
-            {"growth_epochs", r.layer2.growth_epochs},
-            {"seconds", r.layer2.seconds}}},
-          {"labeller_accuracy", r.labeller_accuracy},
-          {"seconds",
-           {{"preprocess", r.preprocess_seconds},
-            {"ordered_vector", r.ordered_vector_seconds},
-            {"labeller", r.labeller_seconds}}},
-          {"k_max", r.k_max},
-          {"training_frames", r.training_frames}};
 }
 
 }  // namespace
@@ -190,7 +144,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     save_model(m, o->output, info);
     if (!o->log.empty()) {
       if (fs::path(o->log).extension() == ".json")
-        write_file_atomically(o->log, training_log_json(report).dump(1) + "\n");
+        write_file_atomically(o->log, to_json(report).dump(1) + "\n");
       else
         write_file_atomically(o->log, log_csv(report));
     }

@@ -1,5 +1,6 @@
 // Pipeline parameters as JSON: the config files of `hgg train --config`, `--set key=value`
-// overrides, `--dry-run` output, and the parameters stored in a model file.
+// overrides, `--dry-run` output, and the parameters stored in a model file; and training
+// statistics as JSON, the one form that `hgg train --log`, the experiments and Python share.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -22,6 +23,16 @@ PipelineParams apply_config(const PipelineParams& base, const nlohmann::json& co
 // Applies one "section.key=value" override. The value is read as JSON when it parses as JSON
 // (numbers, true/false), else as a string (gg, part, uniform, ...).
 PipelineParams apply_override(const PipelineParams& base, const std::string& assignment);
+
+// One epoch's statistics: every field of EpochStats under its own name.
+nlohmann::json to_json(const EpochStats& stats);
+// One insertion of a growing grid: step, max_local_counter, inserted ("row" or "column"), rows,
+// cols.
+nlohmann::json to_json(const InsertionEvent& event);
+// A fit's report: per layer its epochs, insertions, growth epochs and seconds; the labeller's
+// accuracy per epoch; seconds of the other stages; K_max; training frames, sequences and the
+// training sequences the model itself classifies correctly.
+nlohmann::json to_json(const TrainingReport& report);
 
 // The section an override names ("preprocess" for "preprocess.frame=heading").
 std::string override_section(const std::string& assignment);

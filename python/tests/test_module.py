@@ -272,6 +272,15 @@ class RealData(unittest.TestCase):
         self.assertEqual(len(self.report["layer1"]["epochs"]), 20)
         self.assertEqual(len(self.report["layer2"]["epochs"]), 40)
         self.assertEqual(self.report["training_sequences"], len(self.split.folds[0].train))
+        # The statistics are the library's (the same keys as hgg train --log writes).
+        first = self.report["layer1"]["epochs"][0]
+        for key in ("epoch", "rows", "cols", "neurons", "growing", "max_local_counter",
+                    "quantisation_error", "topographic_error", "learning_rate", "radius",
+                    "seconds"):
+            self.assertIn(key, first)
+        self.assertEqual(first["neurons"], first["rows"] * first["cols"])
+        self.assertGreater(first["max_local_counter"], 0)
+        self.assertTrue(self.report["layer1"]["insertions"])
         p = self.model.params
         self.assertEqual(p["layer1_gg"]["epochs"], 20)
         self.assertEqual(p["layer2_gg"]["epochs"], 40)
