@@ -64,6 +64,9 @@ add_library(hgg
 )
 target_include_directories(hgg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+# find_data_root's last fallback: the datasets beside the source tree.
+set_source_files_properties(src/io_registry.cpp PROPERTIES
+  COMPILE_DEFINITIONS HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
 # The CLI is a library too, so tests can run every subcommand in-process.
 add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp tools/cli_preprocess.cpp
@@ -71,6 +74,7 @@ add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp to
   tools/cli_experiment.cpp)
 target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)
+# The shipped experiments/ beside the source tree, for `hgg experiment NAME`.
 target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 # Nothing in the CLI is hot (the library is): -O1 halves the compile time of its CLI11-heavy files.
 if(CMAKE_BUILD_TYPE STREQUAL "Release")

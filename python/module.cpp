@@ -354,6 +354,12 @@ PYBIND11_MODULE(_core, m) {
       },
       py::arg("name"), py::arg("root"), py::arg("subset") = "all", py::arg("option") = "");
   m.def("dataset_names", &hgg::dataset_names);
+  m.def(
+      "find_data_root",
+      [](const std::string& given) { return hgg::find_data_root(given, "data").string(); },
+      py::arg("given"),
+      "The data directory: `given`, else $HGG_DATA, else ../shared/datasets from the working "
+      "directory, then beside the source tree (the CLI's lookup).");
 
   py::class_<hgg::Fold>(m, "Fold")
       .def_readonly("train", &hgg::Fold::train)

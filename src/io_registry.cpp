@@ -1,10 +1,40 @@
 // Datasets by name, and where each lives under a data root.
 #include <fmt/format.h>
 
+#include <cstdlib>
+#include <stdexcept>
+
 #include "hgg/io.h"
 
 namespace hgg {
 namespace fs = std::filesystem;
+
+fs::path find_data_root(const std::string& given, const std::string& what) {
+  if (!given.empty()) {
+    if (!fs::is_directory(given))
+      throw std::invalid_argument(fmt::format("{} {}: no such directory", what, given));
+    return given;
+  }
+  if (const char* env = std::getenv("HGG_DATA"); env && *env) {
+    if (!fs::is_directory(env))
+      throw std::invalid_argument(fmt::format("HGG_DATA={}: no such directory", env));
+    return env;
+  }
+  std::vector<fs::path> candidates{fs::path("..") / "shared" / "datasets"};
+#ifdef HGG_SOURCE_DIR
+  candidates.push_back(fs::path(HGG_SOURCE_DIR) / ".." / "shared" / "datasets");
+#endif
+  std::string looked;
+  for (const auto& c : candidates) {
+    std::error_code ec;
+    if (fs::is_directory(c, ec)) return fs::weakly_canonical(c);
+    looked += fmt::format("\n  {} (from the default list: not found)", fs::absolute(c).string());
+  }
+  throw std::invalid_argument(fmt::format(
+      "no data directory. Looked at:\n  {} (not given)\n  $HGG_DATA (not set){}\nPoint hgg at "
+      "the datasets with {} DIR or HGG_DATA=DIR.",
+      what, looked, what));
+}
 
 std::vector<std::string> dataset_names() {
   return {"msr", "msr-screen", "utkinect", "florence", "generic"};

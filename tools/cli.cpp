@@ -15,28 +15,11 @@ namespace hgg::cli {
 namespace fs = std::filesystem;
 
 fs::path resolve_data_root(const std::string& flag) {
-  if (!flag.empty()) {
-    if (!fs::exists(flag)) throw UsageError(fmt::format("--data {}: no such directory", flag));
-    return flag;
+  try {
+    return find_data_root(flag, "--data");
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(e.what());
   }
-  if (const char* env = std::getenv("HGG_DATA"); env && *env) {
-    if (!fs::exists(env)) throw UsageError(fmt::format("HGG_DATA={}: no such directory", env));
-    return env;
-  }
-  std::vector<fs::path> candidates{fs::path("..") / "shared" / "datasets"};
-#ifdef HGG_SOURCE_DIR
-  candidates.push_back(fs::path(HGG_SOURCE_DIR) / ".." / "shared" / "datasets");
-#endif
-  std::string looked;
-  for (const auto& c : candidates) {
-    std::error_code ec;
-    if (fs::is_directory(c, ec)) return fs::weakly_canonical(c);
-    looked += fmt::format("\n  {} (from the default list: not found)", fs::absolute(c).string());
-  }
-  throw UsageError(
-      fmt::format("no data directory. Looked at:\n  --data (not given)\n  $HGG_DATA (not set){}\n"
-                  "Point hgg at the datasets with --data DIR or HGG_DATA=DIR.",
-                  looked));
 }
 
 void DatasetOptions::add_to(CLI::App& app, bool dataset_required) {

@@ -75,6 +75,12 @@ Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
 // from the MSR directory). Throws std::invalid_argument for an unknown subset.
 Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
                      const std::string& subset, const std::string& option);
+// Where the data is, in one place for the CLI, the experiments and the Python module: `given`
+// (the --data flag, or data=; named `what` in messages) when not empty, else $HGG_DATA when set,
+// else ../shared/datasets from the working directory, then beside the source tree. Throws
+// std::invalid_argument naming the directory that does not exist, or listing every place it
+// looked.
+std::filesystem::path find_data_root(const std::string& given, const std::string& what = "--data");
 // The directory load_dataset will read for `name` under `root`.
 std::filesystem::path dataset_directory(const std::string& name, const std::filesystem::path& root);
 std::vector<std::string> dataset_names();

@@ -17,7 +17,6 @@ with the file, the key or the shape in its message. Training releases the GIL.
 """
 
 import json as _json
-import os as _os
 
 from . import _core
 from ._core import (  # noqa: F401  (re-exported)
@@ -46,21 +45,10 @@ __all__ = [
 
 
 def data_root(data=None):
-    """The data directory: `data`, else $HGG_DATA, else ../shared/datasets (as the CLI looks)."""
-    if data:
-        if not _os.path.isdir(data):
-            raise ValueError(f"data directory {data}: no such directory")
-        return str(data)
-    env = _os.environ.get("HGG_DATA")
-    if env:
-        if not _os.path.isdir(env):
-            raise ValueError(f"HGG_DATA={env}: no such directory")
-        return env
-    default = _os.path.join("..", "shared", "datasets")
-    if _os.path.isdir(default):
-        return _os.path.abspath(default)
-    raise ValueError("no data directory: pass data=DIR or set HGG_DATA "
-                     f"(looked at {_os.path.abspath(default)})")
+    """The data directory: `data`, else $HGG_DATA, else ../shared/datasets from the working
+    directory, then beside hgg's source tree: the lookup of the CLI's --data, the same code.
+    Raises ValueError naming the directory that does not exist, or every place it looked."""
+    return _core.find_data_root(str(data) if data else "")
 
 
 def load_dataset(name, subset="all", data=None, labels=""):

@@ -40,6 +40,20 @@ class BadInput(unittest.TestCase):
             hgg.fit_arrays([np.zeros((5, 60))], [0], ["a"], topo,
                            params={"layer1_gg": {"epochs": "many"}})
 
+    def test_data_directory_is_looked_up_as_the_cli_does(self):
+        with self.assertRaisesRegex(ValueError, "/nonexistent/hgg-data: no such directory"):
+            hgg.data_root("/nonexistent/hgg-data")
+        old = os.environ.get("HGG_DATA")
+        os.environ["HGG_DATA"] = "/nonexistent/from-env"
+        try:
+            with self.assertRaisesRegex(ValueError, "HGG_DATA=/nonexistent/from-env"):
+                hgg.data_root()
+        finally:
+            if old is None:
+                del os.environ["HGG_DATA"]
+            else:
+                os.environ["HGG_DATA"] = old
+
     def test_unknown_dataset(self):
         with self.assertRaisesRegex(ValueError, "nope"):
             hgg.load_dataset("nope", data=tempfile.gettempdir())
