@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
   }
   if (data.empty()) data = std::getenv("HGG_DATA") ? std::getenv("HGG_DATA") : "../shared/datasets";
   const std::filesystem::path root = data;
-  const hgg::Dataset d = hgg::load_dataset(dataset, root, subset, std::string());
+  const hgg::Dataset d = hgg::load_dataset({dataset, root, subset, ""});
   const hgg::Split split = hgg::make_split(d, subset, protocol, 0);
   const hgg::Fold& fold = split.folds.front();
   const hgg::BaselineParams params = hgg::default_baseline_params();

@@ -347,7 +347,7 @@ PYBIND11_MODULE(_core, m) {
         PyDataset d;
         {
           py::gil_scoped_release unlocked;
-          d.data = hgg::load_dataset(name, root, subset, option);
+          d.data = hgg::load_dataset({name, root, subset, option});
         }
         d.subset = subset.empty() ? "all" : subset;
         return d;

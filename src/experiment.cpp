@@ -68,7 +68,7 @@ bool is_seeded(const std::string& protocol) {
 }
 
 Dataset load_condition_data(const ExperimentCondition& c, const fs::path& root) {
-  return load_dataset(c.dataset, root, c.subset, c.labels);
+  return load_dataset({c.dataset, root, c.subset, c.labels});
 }
 
 // The folds of a fold-based protocol that an experiment runs: all, or a seeded choice.

@@ -87,22 +87,23 @@ fs::path dataset_directory(const std::string& name, const fs::path& root) {
           : std::string("no manifest.csv here: not a generic-format dataset"));
 }
 
-Dataset load_dataset(const std::string& name, const fs::path& root, const std::string& option) {
-  const fs::path dir = dataset_directory(name, root);
-  if (name == "msr") return read_msr(dir, MsrVariant::real_world);
-  if (name == "msr-screen") return read_msr(dir, MsrVariant::screen);
-  if (name == "utkinect") return read_utkinect(dir, option.empty() ? "actionLabel.txt" : option);
-  if (name == "florence") return read_florence(dir);
-  return read_generic(dir);
-}
-
-Dataset load_dataset(const std::string& name, const fs::path& root, const std::string& subset,
-                     const std::string& option) {
-  Dataset d = load_dataset(name, root, option);
-  if (subset.empty() || subset == "all") return d;
+Dataset load_dataset(const DatasetQuery& q) {
+  const fs::path dir = dataset_directory(q.name, q.root);
+  Dataset d;
+  if (q.name == "msr")
+    d = read_msr(dir, MsrVariant::real_world);
+  else if (q.name == "msr-screen")
+    d = read_msr(dir, MsrVariant::screen);
+  else if (q.name == "utkinect")
+    d = read_utkinect(dir, q.labels.empty() ? "actionLabel.txt" : q.labels);
+  else if (q.name == "florence")
+    d = read_florence(dir);
+  else
+    d = read_generic(dir);
+  if (q.subset.empty() || q.subset == "all") return d;
   std::vector<std::string> cvpr12;
-  if (subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dataset_directory(name, root));
-  return select_subset(std::move(d), subset, cvpr12);
+  if (q.subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dir);
+  return select_subset(std::move(d), q.subset, cvpr12);
 }
 
 }  // namespace hgg

@@ -33,7 +33,7 @@ class RealRoundTrip : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(RealRoundTrip, ConvertThenReadGivesTheSameSequences) {
   HGG_REQUIRE_REAL_DATA();
-  const Dataset original = load_dataset(GetParam(), test::data_root());
+  const Dataset original = load_dataset({GetParam(), test::data_root()});
   TempDir dir;
   write_generic(original, dir / "out");
   const Dataset back = read_generic(dir / "out");

@@ -397,7 +397,7 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 // parameters are measured in the issue notes, not here).
 TEST(RealAccuracy, MsrP1Rand25Seed0) {
   HGG_REQUIRE_REAL_DATA();
-  const Dataset d = select_subset(load_dataset("msr", test::data_root()), "P1");
+  const Dataset d = select_subset(load_dataset({"msr", test::data_root()}), "P1");
   const Split split = make_split(d, "P1", "rand25", 0);
   PipelineParams p = paper_params("msr", "P1", Architecture::gg);
   p.layer1_gg.epochs = 30;

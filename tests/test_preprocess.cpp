@@ -418,7 +418,7 @@ TEST(Preprocessor, RejectsBadParameters) {
 
 TEST(EgoDiagnosticsOnRealData, MsrStomachAxisPointsAlongDepthSpineAxisIsUpright) {
   HGG_REQUIRE_REAL_DATA();
-  const Dataset d = load_dataset("msr", test::data_root());
+  const Dataset d = load_dataset({"msr", test::data_root()});
   std::vector<const Frames*> frames;
   for (const auto& s : d.sequences) frames.push_back(&s.frames);
   const EgoDiagnostics spine = ego_diagnostics(frames, d.topology);
@@ -435,7 +435,7 @@ TEST(HeadingDiagnosticsOnRealData, EstimatedVerticalIsNearTheSensorsUpAxis) {
   // Measured (docs/PREPROCESSING.md): estimates 7.6-10.5 deg from +y, snapped to +y; no
   // degenerate frame.
   for (const char* name : {"msr", "utkinect", "florence"}) {
-    const Dataset d = load_dataset(name, test::data_root());
+    const Dataset d = load_dataset({name, test::data_root()});
     std::vector<const Frames*> frames;
     for (const auto& s : d.sequences) frames.push_back(&s.frames);
     const HeadingDiagnostics h = heading_diagnostics(frames, d.topology);

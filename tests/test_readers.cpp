@@ -28,7 +28,7 @@ class RealData : public ::testing::Test {
 };
 
 TEST_F(RealData, MsrCountsAndDefects) {
-  const Dataset d = load_dataset("msr", test::data_root());
+  const Dataset d = load_dataset({"msr", test::data_root()});
   EXPECT_EQ(d.files_read, 567);
   EXPECT_EQ(d.sequences.size(), 566u);
   EXPECT_EQ(d.class_names.size(), 20u);
@@ -62,7 +62,7 @@ TEST_F(RealData, MsrCountsAndDefects) {
 }
 
 TEST_F(RealData, MsrSubsets) {
-  const Dataset d = load_dataset("msr", test::data_root());
+  const Dataset d = load_dataset({"msr", test::data_root()});
   const auto list = read_msr_cvpr12_list(dataset_directory("msr", test::data_root()));
   EXPECT_EQ(list.size(), 557u);
   const Dataset cvpr = select_subset(d, "cvpr12", list);
@@ -89,7 +89,7 @@ TEST_F(RealData, MsrSubsets) {
 }
 
 TEST_F(RealData, MsrScreenVariantDropsSentinels) {
-  const Dataset d = load_dataset("msr-screen", test::data_root());
+  const Dataset d = load_dataset({"msr-screen", test::data_root()});
   EXPECT_EQ(d.files_read, 567);
   EXPECT_EQ(d.sequences.size(), 566u);
   EXPECT_EQ(count_drops(d, DropRecord::Kind::frames_dropped, "sentinel value"), 20);
@@ -99,7 +99,7 @@ TEST_F(RealData, MsrScreenVariantDropsSentinels) {
 }
 
 TEST_F(RealData, UtkinectCountsAndDefects) {
-  const Dataset d = load_dataset("utkinect", test::data_root());
+  const Dataset d = load_dataset({"utkinect", test::data_root()});
   EXPECT_EQ(d.files_read, 200);
   EXPECT_EQ(d.sequences.size(), 199u);
   EXPECT_EQ(find(d, "s10_e02_carry"), nullptr);
@@ -123,7 +123,8 @@ TEST_F(RealData, UtkinectCountsAndDefects) {
 }
 
 TEST_F(RealData, UtkinectModifiedLabelFile) {
-  const Dataset d = load_dataset("utkinect", test::data_root(), "actionLabel_modified.txt");
+  const Dataset d =
+      load_dataset({"utkinect", test::data_root(), "all", "actionLabel_modified.txt"});
   EXPECT_EQ(d.sequences.size(), 199u);
   const Sequence* push = find(d, "s03_e01_push");
   ASSERT_NE(push, nullptr);
@@ -132,7 +133,7 @@ TEST_F(RealData, UtkinectModifiedLabelFile) {
 }
 
 TEST_F(RealData, FlorenceCountsAndUnits) {
-  const Dataset d = load_dataset("florence", test::data_root());
+  const Dataset d = load_dataset({"florence", test::data_root()});
   EXPECT_EQ(d.files_read, 215);
   EXPECT_EQ(d.sequences.size(), 215u);
   EXPECT_TRUE(d.drops.empty());

@@ -46,7 +46,7 @@ Dataset DatasetOptions::load() const {
   if (!labels.empty() && dataset != "utkinect")
     throw UsageError("--labels applies to --dataset utkinect only");
   try {
-    return load_dataset(dataset, root, subset, labels);
+    return load_dataset({dataset, root, subset, labels});
   } catch (const std::invalid_argument& e) {  // an unknown subset: the user's mistake
     throw UsageError(e.what());
   }

@@ -66,15 +66,19 @@ Dataset read_generic(const std::filesystem::path& dir, const CleanParams& clean 
 // same sequences. Writes into a temporary directory first: a failure leaves nothing behind.
 void write_generic(const Dataset& dataset, const std::filesystem::path& dir);
 
-// Loads a dataset by name: "msr", "msr-screen", "utkinect", "florence" or "generic".
-// `root` is either the dataset's own directory or a directory holding the standard sub-folders
-// (msr_action3d, utkinect, florence3d). `option` is the UTKinect label file (else ignored).
-Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
-                     const std::string& option = "");
-// The same, cut to `subset` by select_subset ("" or "all": everything; "cvpr12" reads the list
-// from the MSR directory). Throws std::invalid_argument for an unknown subset.
-Dataset load_dataset(const std::string& name, const std::filesystem::path& root,
-                     const std::string& subset, const std::string& option);
+// What to load: a dataset by name, from where, which part of it.
+struct DatasetQuery {
+  std::string name;            // "msr", "msr-screen", "utkinect", "florence" or "generic"
+  std::filesystem::path root;  // the dataset's own directory, or one holding msr_action3d/,
+                               // utkinect/ and florence3d/
+  std::string subset = "all";  // as select_subset ("" or "all": everything; "cvpr12" reads the
+                               // list from the MSR directory)
+  std::string labels;          // UTKinect's label file ("": actionLabel.txt); ignored elsewhere
+};
+// Loads what `query` names. One struct rather than positional strings: a subset can never be
+// taken for a label file. Throws DataError for bad files, std::invalid_argument for an unknown
+// name or subset.
+Dataset load_dataset(const DatasetQuery& query);
 // Where the data is, in one place for the CLI, the experiments and the Python module: `given`
 // (the --data flag, or data=; named `what` in messages) when not empty, else $HGG_DATA when set,
 // else ../shared/datasets from the working directory, then beside the source tree. Throws
