@@ -11,7 +11,6 @@
 #include "hgg/random.h"
 
 #if defined(__GLIBC__)
-#include <malloc.h>
 
 #include "enum_names.h"
 #endif
@@ -102,24 +101,15 @@ std::vector<Activation> winners_of(const NeuronGrid& grid, const std::vector<flo
 
 namespace {
 
-// glibc keeps freed heap pages resident until asked, and the phases of a fit free and allocate
-// buffers of very different sizes: released frames, layer 1's buffers as the grid grows, then
-// the layer-2 activities. Trimming between phases makes the process's peak the largest phase's
-// rather than the sum of what each left behind (MSR-P2: 31 MB of RSS down to about 22 MB).
-// It changes no result, and elsewhere it does nothing.
-void return_free_memory() {
-#if defined(__GLIBC__)
-  malloc_trim(0);
-#endif
-}
-
 // Both overloads of fit_model. `release(i)` is called once training[i].frames is no longer
-// needed; nothing reads those frames afterwards.
+// needed; nothing reads those frames afterwards. `between_phases` (may be empty) is called where
+// the fit has just freed large buffers and is about to allocate others.
 Model fit_model_releasing(const PipelineParams& params, const Topology& topology,
                           const std::vector<LabelledFrames>& training,
                           const std::vector<std::string>& class_names,
                           const ProgressCallback& progress, TrainingReport* report_out,
-                          const std::function<void(std::size_t)>& release) {
+                          const std::function<void(std::size_t)>& release,
+                          const PhaseCallback& between_phases) {
   validate(params);
   if (training.empty()) throw std::invalid_argument("fit: no training sequences");
   TrainingReport report;
@@ -168,7 +158,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));
   }
   if (blocks.empty()) throw std::invalid_argument("fit: no training frame survived preprocessing");
-  return_free_memory();
+  if (between_phases) between_phases();
   report.preprocess_seconds = since(t0);
   report.training_frames = all.size() / dim;
 
@@ -206,7 +196,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
 
   // 5. Labelling layer on the layer-2 activities of the training patterns.
   t0 = Clock::now();
-  return_free_memory();  // the activities are the fit's largest buffer: not on top of layer 1's
+  if (between_phases) between_phases();  // the activities are the fit's largest buffer
   const int n2 = m.layer2.size();
   std::vector<double> activity(winners.size() * static_cast<std::size_t>(n2));
   for (std::size_t i = 0; i < winners.size(); ++i)
@@ -237,18 +227,19 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
                 const std::vector<LabelledFrames>& training,
                 const std::vector<std::string>& class_names, const ProgressCallback& progress,
                 TrainingReport* report) {
-  return fit_model_releasing(params, topology, training, class_names, progress, report, {});
+  return fit_model_releasing(params, topology, training, class_names, progress, report, {}, {});
 }
 
 Model fit_model(const PipelineParams& params, const Topology& topology,
                 std::vector<OwnedLabelledFrames>&& training,
                 const std::vector<std::string>& class_names, const ProgressCallback& progress,
-                TrainingReport* report) {
+                TrainingReport* report, const PhaseCallback& between_phases) {
   std::vector<LabelledFrames> borrowed;
   borrowed.reserve(training.size());
   for (const auto& t : training) borrowed.push_back({&t.frames, t.label});
-  return fit_model_releasing(params, topology, borrowed, class_names, progress, report,
-                             [&training](std::size_t i) { Frames().swap(training[i].frames); });
+  return fit_model_releasing(
+      params, topology, borrowed, class_names, progress, report,
+      [&training](std::size_t i) { Frames().swap(training[i].frames); }, between_phases);
 }
 
 std::vector<Activation> Model::layer1_winners(const Frames& frames) const {

@@ -111,6 +111,12 @@ struct OwnedLabelledFrames {
   int label;  // dataset label
 };
 
+// Called between a fit's phases, where it has just freed large buffers and will allocate others
+// (after preprocessing; before the layer-2 activities): a process that watches its resident
+// memory can return freed pages to the system there (hgg train calls malloc_trim). The library
+// never does so itself: it would trim a host's whole heap (a Python interpreter's, say).
+using PhaseCallback = std::function<void()>;
+
 // The same fit, for a caller that no longer needs the raw frames (hgg train). Requires and
 // ensures what the overload above does, and gives a model identical to it, bit for bit; in
 // addition each sequence's frames are released (left empty) as soon as its features exist, so
@@ -119,6 +125,6 @@ struct OwnedLabelledFrames {
 Model fit_model(const PipelineParams& params, const Topology& topology,
                 std::vector<OwnedLabelledFrames>&& training,
                 const std::vector<std::string>& class_names, const ProgressCallback& progress = {},
-                TrainingReport* report = nullptr);
+                TrainingReport* report = nullptr, const PhaseCallback& between_phases = {});
 
 }  // namespace hgg
