@@ -58,6 +58,7 @@ add_library(hgg
   src/eval.cpp
   src/config.cpp
   src/model_io.cpp
+  src/io_json.cpp
   src/baselines.cpp
   src/experiment.cpp
   src/report.cpp

@@ -5,6 +5,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "hgg/io.h"
+
 namespace hgg {
 using nlohmann::json;
 
@@ -246,8 +248,15 @@ json assignment_json(const std::string& assignment) {
   if (eq == std::string::npos || eq == 0)
     throw std::invalid_argument(fmt::format("--set '{}': expected section.key=value", assignment));
   const std::string path = assignment.substr(0, eq), text = assignment.substr(eq + 1);
-  json value = json::parse(text, nullptr, false);
-  if (value.is_discarded()) value = text;
+  // A value that is not JSON is a string (gg, part, uniform, ...); one nested too deeply for the
+  // JSON library is refused.
+  json value = text;
+  try {
+    value = parse_json_text(text, "--set " + path);
+  } catch (const DataError& e) {
+    if (std::string(e.what()).find("nested more than") != std::string::npos)
+      throw std::invalid_argument(e.what());
+  }
   json config;
   const auto dot = path.find('.');
   if (dot == std::string::npos)

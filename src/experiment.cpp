@@ -563,12 +563,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
 }
 
 ExperimentSpec read_experiment(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw std::invalid_argument(fmt::format("experiment {}: cannot be read", file.string()));
-  json doc = json::parse(in, nullptr, false);
-  if (doc.is_discarded())
-    throw std::invalid_argument(fmt::format("experiment {}: not valid JSON", file.string()));
-  return parse_experiment(doc, file.string());
+  return parse_experiment(read_json_file(file), file.string());
 }
 
 namespace {
@@ -636,9 +631,13 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   json recorded{{"spec", spec.source}, {"seeds", o.seeds > 0 ? o.seeds : spec.seeds}};
   if (!empty) {
     if (o.resume) {
-      std::ifstream in(manifest);
-      json old = in ? json::parse(in, nullptr, false) : json();
-      if (old.is_discarded() || old != recorded)
+      json old;
+      try {
+        old = read_json_file(manifest);
+      } catch (const DataError&) {
+        old = nullptr;  // missing or unreadable: not the same experiment
+      }
+      if (old != recorded)
         throw std::invalid_argument(fmt::format(
             "{} holds a different experiment (or other files): --resume continues only the same "
             "experiment with the same seeds",
@@ -681,8 +680,12 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     const fs::path file = out / "runs" / c.label / (run_stem(jobs[i]) + ".json");
     bool done = false;
     if (fs::exists(file)) {
-      std::ifstream in(file);
-      done = !json::parse(in, nullptr, false).is_discarded();
+      try {
+        (void)read_json_file(file);
+        done = true;
+      } catch (const DataError&) {
+        done = false;  // unreadable: run it again
+      }
     }
     if (done)
       ++summary.skipped;

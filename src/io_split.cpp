@@ -27,9 +27,7 @@ void write_split(const Split& split, const std::filesystem::path& file) {
 
 Split read_split(const std::filesystem::path& file) {
   const std::string name = file.string();
-  const std::string text = detail::read_text_file(file);
-  json doc = json::parse(text, nullptr, false);
-  if (doc.is_discarded()) throw DataError(name, 0, "not valid JSON: not a split file");
+  const json doc = read_json_file(file);
   try {
     if (doc.at("format") != "hgg-split")
       throw DataError(name, 0, "not a split file (format is not hgg-split)");

@@ -18,11 +18,6 @@ namespace {
 const char* const kPartKeys[kBodyPartCount] = {"torso", "left_arm", "right_arm", "left_leg",
                                                "right_leg"};
 
-int line_of_offset(const std::string& text, std::size_t offset) {
-  offset = std::min(offset, text.size());
-  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + offset, '\n'));
-}
-
 double metres_per_unit_for(const std::string& units) {
   if (units == "m") return 1.0;
   if (units == "cm") return 0.01;
@@ -33,15 +28,7 @@ double metres_per_unit_for(const std::string& units) {
 }  // namespace
 
 Topology read_topology(const fs::path& file) {
-  const std::string name = file.string();
-  const std::string text = detail::read_text_file(file);
-  json doc;
-  try {
-    doc = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw DataError(name, line_of_offset(text, e.byte), fmt::format("invalid JSON: {}", e.what()));
-  }
-  return topology_from_json(doc, name);
+  return topology_from_json(read_json_file(file), file.string());
 }
 
 Topology topology_from_json(const json& doc, const std::string& name) {

@@ -17,14 +17,7 @@ using nlohmann::json;
 
 namespace {
 
-json read_json(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw std::invalid_argument(fmt::format("{}: cannot be read", file.string()));
-  json j = json::parse(in, nullptr, false);
-  if (j.is_discarded())
-    throw std::invalid_argument(fmt::format("{}: not valid JSON", file.string()));
-  return j;
-}
+json read_json(const fs::path& file) { return read_json_file(file); }
 
 json mean_std(const std::vector<double>& v) {
   if (v.empty()) return nullptr;

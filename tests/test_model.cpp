@@ -299,6 +299,8 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=1.5"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "preprocess.attention=all"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "noequals"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "layer1_gg.epochs=" + std::string(100000, '[')),
+               std::invalid_argument);
   // The body frame and the scaling, with the names of earlier versions still read.
   EXPECT_EQ(apply_override(p, "preprocess.frame=heading").preprocess.frame, BodyFrame::heading);
   EXPECT_EQ(apply_override(p, "preprocess.ego=false").preprocess.frame, BodyFrame::camera);

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include "hgg/io.h"
 #include "test_support.h"
 
@@ -141,6 +143,33 @@ TEST(TopologyFile, BadHeadingKeysAreErrorsNamingTheFile) {
   expect_data_error(dir / "neck.json", "'collar'");
   test::write_text(dir / "hip.json", with(R"("neck": "lhip")"));
   expect_data_error(dir / "hip.json", "must not be a hip");
+}
+
+TEST(JsonFiles, DeepNestingAndBadSyntaxAreErrorsNamingTheFileAndLine) {
+  TempDir dir;
+  // Tens of thousands of '[' once overflowed the stack while the JSON library built its error.
+  test::write_text(dir / "deep.json", "{\"joints\":\n" + std::string(50000, '[') + "\n");
+  expect_data_error(dir / "deep.json", "nested more than 256 levels deep");
+  try {
+    read_json_file(dir / "deep.json");
+  } catch (const DataError& e) {
+    EXPECT_EQ(e.line(), 2);
+  }
+  // Brackets inside strings do not count.
+  test::write_text(dir / "strings.json", "[\"" + std::string(1000, '[') + "\"]");
+  EXPECT_EQ(read_json_file(dir / "strings.json").size(), 1u);
+  test::write_text(dir / "syntax.json", "{\n  \"a\": 1,\n  \"b\": ]\n}");
+  try {
+    read_json_file(dir / "syntax.json");
+    ADD_FAILURE() << "accepted";
+  } catch (const DataError& e) {
+    EXPECT_EQ(e.line(), 3) << e.what();
+    EXPECT_NE(std::string(e.what()).find("syntax.json:3"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(read_json_file(dir / "missing.json"), DataError);
+  EXPECT_THROW(parse_json_text(std::string(300, '[') + std::string(300, ']'), "--set x"),
+               DataError);
+  EXPECT_EQ(parse_json_text(std::string(200, '[') + std::string(200, ']'), "--set x").size(), 1u);
 }
 
 TEST(TopologyFile, NotATreeIsAnErrorNamingTheFile) {

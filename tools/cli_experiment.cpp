@@ -125,6 +125,12 @@ void add_report(CLI::App& app, std::ostream& out, std::ostream&) {
   sub->add_option("--markdown", o->markdown, "Write the combined Markdown here instead");
   sub->add_flag("--force", o->force, "Replace an existing --markdown file");
   sub->callback([o, &out] {
+    for (const auto& d : o->dirs)
+      if (!fs::is_regular_file(fs::path(d) / "experiment.json"))
+        throw UsageError(fmt::format(
+            "{} is not a results directory (no experiment.json): give one that hgg experiment "
+            "wrote",
+            d));
     if (!o->markdown.empty()) {
       check_output_free(o->markdown, o->force);
       std::vector<fs::path> dirs(o->dirs.begin(), o->dirs.end());

@@ -82,11 +82,12 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     params.seed = o->split.seed;
     try {
       if (!o->config.empty()) {
-        std::ifstream in(o->config);
-        if (!in) throw UsageError(fmt::format("--config {}: cannot be read", o->config));
-        json c = json::parse(in, nullptr, false);
-        if (c.is_discarded())
-          throw UsageError(fmt::format("--config {}: not valid JSON", o->config));
+        json c;
+        try {
+          c = read_json_file(o->config);
+        } catch (const DataError& e) {
+          throw UsageError(fmt::format("--config {}", e.what()));
+        }
         params = apply_config(params, c);
       }
       for (const auto& s : o->sets) params = apply_override(params, s);

@@ -26,6 +26,15 @@ class DataError : public std::runtime_error {
   int line_;
 };
 
+// JSON files, read one way everywhere (topologies, splits, experiments, configs, results).
+// Throws DataError naming `file` when it cannot be read, holds no valid JSON (with the line of
+// the error), or nests arrays and objects deeper than kMaxJsonDepth (no hgg file comes near it;
+// a deeper document would exhaust the stack of the JSON library).
+inline constexpr int kMaxJsonDepth = 256;
+nlohmann::json read_json_file(const std::filesystem::path& file);
+// The same for JSON text from elsewhere (a --set value, a string argument); `source` names it.
+nlohmann::json parse_json_text(const std::string& text, const std::string& source);
+
 // Built-in topologies of the supported datasets (PROTOCOLS.md §4).
 Topology msr_topology();         // real-world coordinates, metres
 Topology msr_screen_topology();  // screen variant: pixels and depth units, not metric
