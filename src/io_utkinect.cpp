@@ -170,7 +170,8 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
         if (fn < seg.start || fn > seg.end) continue;
         if (!rows.empty() && std::any_of(rows.begin(), rows.end(),
                                          [&](std::size_t q) { return frame_numbers[q] == fn; })) {
-          ++repeated;  // keep the first row of a repeated frame number (ALGORITHM.md §2.1)
+          ++repeated;  // keep the first row of a repeated frame number (docs/ALGORITHM.md §2, step
+                       // 1)
           repeated_numbers.push_back(fn);
           continue;
         }

@@ -821,7 +821,8 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
                            : "");
     s += fmt::format("\n{}", table4_md(agg));
     const std::string ref = reference_md(agg);
-    if (!ref.empty()) s += "\nPublished numbers for comparison (from PROTOCOLS.md §3):\n\n" + ref;
+    if (!ref.empty())
+      s += "\nPublished numbers for comparison (from [PROTOCOLS.md](PROTOCOLS.md) §3):\n\n" + ref;
   }
   s += R"(
 ## Why our numbers differ from the paper's

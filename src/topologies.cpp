@@ -1,4 +1,4 @@
-// Built-in topologies (PROTOCOLS.md §4). Lists are written 1-based, as in the datasets' docs.
+// Built-in topologies (docs/PROTOCOLS.md §4). Lists are written 1-based, as in the datasets' docs.
 #include <initializer_list>
 #include <stdexcept>
 

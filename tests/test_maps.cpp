@@ -353,8 +353,8 @@ TEST(GrowingGrid, TrainingLeavesNoSubnormalWeights) {
   }
 }
 
-// The growing grid as ALGORITHM.md states it, written plainly: every input scored against every
-// neuron with the reference distance, then the updates. The same seeds, the same steps.
+// The growing grid as docs/ALGORITHM.md states it, written plainly: every input scored against
+// every neuron with the reference distance, then the updates. The same seeds, the same steps.
 GrowingGrid plain_growing_grid(const GrowingGridParams& p, const TrainingSet& set) {
   GrowingGrid gg(p);
   NeuronGrid& g = gg.grid();

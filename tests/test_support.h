@@ -67,7 +67,7 @@ inline std::string read_text(const fs::path& file) {
 
 // A plausible standing MSR-topology pose (metres, y up, z depth) with per-joint jitter.
 inline Frames msr_pose_sequence(int frames, unsigned seed, double jitter = 0.01) {
-  // x, y, z of the 20 MSR joints (see PROTOCOLS.md §4 for the order).
+  // x, y, z of the 20 MSR joints (see docs/PROTOCOLS.md §4 for the order).
   static const double base[20][3] = {
       {-0.18, 0.45, 2.5},  {0.18, 0.45, 2.5},    {0.0, 0.50, 2.5},    {0.0, 0.25, 2.5},
       {-0.12, 0.0, 2.45},  {0.12, 0.0, 2.45},    {0.0, 0.02, 2.55},   {-0.25, 0.2, 2.5},

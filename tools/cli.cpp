@@ -67,8 +67,9 @@ bool err_is_terminal() { return g_err_is_terminal; }
 void SplitOptions::add_to(CLI::App& app, bool with_protocol) {
   app.add_option("--split", file, "Split file written by `hgg split` (sequence ids per fold)");
   if (with_protocol) {
-    app.add_option("--protocol", protocol,
-                   "Make the split here: rand25 | rand25-cv10 | cs | cs-all | loso (PROTOCOLS.md)")
+    app.add_option(
+           "--protocol", protocol,
+           "Make the split here: rand25 | rand25-cv10 | cs | cs-all | loso (docs/PROTOCOLS.md)")
         ->check(CLI::IsMember(protocol_names()));
     app.add_option("--seed", seed, "Seed of the split (and, for train, of the model)")
         ->capture_default_str();

@@ -25,7 +25,8 @@ void add_split(CLI::App& app, std::ostream& out, std::ostream&) {
       "rand25: class-stratified random 25% test (subjects on both sides, as in the paper); cs: "
       "subjects 1,3,5,7,9 train, 2,4,6,8,10 test; loso: one fold per subject.");
   o->data.add_to(*sub);
-  sub->add_option("--protocol", o->protocol, "rand25 | rand25-cv10 | cs | cs-all | loso (PROTOCOLS.md)")
+  sub->add_option("--protocol", o->protocol,
+                  "rand25 | rand25-cv10 | cs | cs-all | loso (docs/PROTOCOLS.md)")
       ->required()
       ->check(CLI::IsMember(protocol_names()));
   sub->add_option("--seed", o->seed, "Seed (rand25)")->capture_default_str();

@@ -115,7 +115,7 @@ const char* linear_kernel_name(LinearKernel kernel);
 LinearKernel parse_linear_kernel(const std::string& text);  // throws std::invalid_argument
 
 struct LinearParams {
-  int length = 16;          // frames every sequence is resampled to (linear interpolation)
+  int length = 16;  // frames every sequence is resampled to (linear interpolation)
   // Append the length - 1 differences of consecutive resampled frames. Off by default: on all
   // six honest conditions positions alone scored higher (docs/EXPERIMENTS.md).
   bool differences = false;

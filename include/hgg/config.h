@@ -42,8 +42,9 @@ nlohmann::json to_json(const BaselineParams& params);
 BaselineParams apply_config(const BaselineParams& base, const nlohmann::json& config);
 BaselineParams apply_override(const BaselineParams& base, const std::string& assignment);
 
-// The paper's parameters for a dataset and architecture (PROTOCOLS.md, Table 1 and 4): gamma
-// 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4 for the SOM.
+// The paper's parameters for a dataset and architecture (the paper's Tables 1 and 4;
+// docs/PROTOCOLS.md §3): gamma 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4
+// for the SOM.
 PipelineParams paper_params(const std::string& dataset, const std::string& subset,
                             Architecture arch);
 

@@ -1,5 +1,5 @@
-// Evaluation protocols (PROTOCOLS.md §2) and scores: splits as lists of sequence ids, accuracy,
-// per-class accuracy and confusion matrices.
+// Evaluation protocols (docs/PROTOCOLS.md §2) and scores: splits as lists of sequence ids,
+// accuracy, per-class accuracy and confusion matrices.
 #pragma once
 
 #include <cstdint>

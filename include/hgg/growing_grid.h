@@ -1,4 +1,4 @@
-// The growing grid (Fritzke; ALGORITHM.md §3): layers 1 and 2 of the hierarchical model.
+// The growing grid (Fritzke; docs/ALGORITHM.md §3): layers 1 and 2 of the hierarchical model.
 #pragma once
 
 #include <cstdint>

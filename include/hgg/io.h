@@ -35,7 +35,7 @@ nlohmann::json read_json_file(const std::filesystem::path& file);
 // The same for JSON text from elsewhere (a --set value, a string argument); `source` names it.
 nlohmann::json parse_json_text(const std::string& text, const std::string& source);
 
-// Built-in topologies of the supported datasets (PROTOCOLS.md §4).
+// Built-in topologies of the supported datasets (docs/PROTOCOLS.md §4).
 Topology msr_topology();         // real-world coordinates, metres
 Topology msr_screen_topology();  // screen variant: pixels and depth units, not metric
 Topology utkinect_topology();

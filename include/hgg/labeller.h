@@ -1,4 +1,5 @@
-// The supervised labelling layer (ALGORITHM.md §6): one neuron per class on the layer-2 activity.
+// The supervised labelling layer (docs/ALGORITHM.md §6): one neuron per class on the layer-2
+// activity.
 #pragma once
 
 #include <cstdint>

@@ -48,7 +48,7 @@ enum class InitMode { uniform, zeros, samples };
 const char* init_mode_name(InitMode mode);
 InitMode parse_init_mode(const std::string& text);
 
-// How the activity map is computed from distances (ALGORITHM.md §3).
+// How the activity map is computed from distances (docs/ALGORITHM.md §3).
 struct ActivityParams {
   double sigma = 1e6;             // y = exp(-d / sigma)
   double exponent = 10.0;         // y is raised to this power ("Soft-Max Exp")

@@ -1,5 +1,5 @@
-// Ordered vector representation (ALGORITHM.md §5, eqs 15-20): a sequence's trajectory of layer-1
-// winners as a fixed-length pattern vector for layer 2.
+// Ordered vector representation (docs/ALGORITHM.md §5, eqs 15-20): a sequence's trajectory of
+// layer-1 winners as a fixed-length pattern vector for layer 2.
 #pragma once
 
 #include <utility>

@@ -1,5 +1,5 @@
-// The hierarchical model (ALGORITHM.md §7): preprocessing statistics, layer 1, ordered vectors,
-// layer 2 and the labelling layer, fitted on training sequences only.
+// The hierarchical model (docs/ALGORITHM.md §7): preprocessing statistics, layer 1, ordered
+// vectors, layer 2 and the labelling layer, fitted on training sequences only.
 #pragma once
 
 #include <cstdint>

@@ -1,5 +1,5 @@
-// Label-free preprocessing (ALGORITHM.md §2). Each step is a function on arrays; `Preprocessor`
-// chains them and holds the statistics learned from training data.
+// Label-free preprocessing (docs/ALGORITHM.md §2). Each step is a function on arrays;
+// `Preprocessor` chains them and holds the statistics learned from training data.
 #pragma once
 
 #include <Eigen/Core>

@@ -1,4 +1,4 @@
-// The fixed-size self-organising map of the paper's comparison architecture (ALGORITHM.md §4).
+// The fixed-size self-organising map of the paper's comparison architecture (docs/ALGORITHM.md §4).
 #pragma once
 
 #include <cstdint>
