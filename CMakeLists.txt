@@ -35,38 +35,37 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
 
-add_library(hgg
-  src/skeleton.cpp
-  src/topologies.cpp
-  src/text_parsing.cpp
-  src/io_topology.cpp
-  src/io_msr.cpp
-  src/io_utkinect.cpp
-  src/io_florence.cpp
-  src/io_generic.cpp
-  src/io_arrays.cpp
-  src/io_registry.cpp
-  src/io_split.cpp
-  src/dataset.cpp
-  src/preprocess.cpp
-  src/map.cpp
-  src/growing_grid.cpp
-  src/som.cpp
-  src/ordered_vector.cpp
-  src/labeller.cpp
-  src/pipeline.cpp
-  src/eval.cpp
-  src/config.cpp
-  src/model_io.cpp
-  src/io_json.cpp
-  src/baselines.cpp
-  src/experiment.cpp
-  src/report.cpp
-)
-target_include_directories(hgg PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(hgg PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
+# The library in three layers. Each uses only the layers before it in this file, and only the
+# IO and experiment layers touch files: the algorithms take and return arrays. The check_layers
+# test enforces both rules on the sources and headers named here.
+set(HGG_CORE_SOURCES  # algorithms: no file access, no IO, no experiments
+  src/skeleton.cpp src/dataset.cpp src/preprocess.cpp src/map.cpp src/growing_grid.cpp src/som.cpp
+  src/ordered_vector.cpp src/labeller.cpp src/pipeline.cpp src/eval.cpp src/baselines.cpp)
+set(HGG_CORE_HEADERS
+  include/hgg/skeleton.h include/hgg/dataset.h include/hgg/preprocess.h include/hgg/map.h
+  include/hgg/growing_grid.h include/hgg/som.h include/hgg/ordered_vector.h include/hgg/labeller.h
+  include/hgg/pipeline.h include/hgg/eval.h include/hgg/baselines.h include/hgg/random.h
+  src/float_env.h src/enum_names.h)
+set(HGG_IO_SOURCES  # files and formats: datasets, topologies, splits, models, parameters, JSON
+  src/io_text.cpp src/io_topologies.cpp src/io_topology.cpp src/io_msr.cpp src/io_utkinect.cpp
+  src/io_florence.cpp src/io_generic.cpp src/io_arrays.cpp src/io_registry.cpp src/io_split.cpp
+  src/io_json.cpp src/io_config.cpp src/io_model.cpp)
+set(HGG_IO_HEADERS include/hgg/io.h include/hgg/model_io.h include/hgg/config.h src/io_text.h)
+set(HGG_EXPERIMENT_SOURCES src/experiment.cpp src/report.cpp)  # experiments and their reports
+
+add_library(hgg_core ${HGG_CORE_SOURCES})
+target_include_directories(hgg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(hgg_core PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json
+  OpenMP::OpenMP_CXX)
+add_library(hgg_io ${HGG_IO_SOURCES})
+target_link_libraries(hgg_io PUBLIC hgg_core)
+add_library(hgg_experiment ${HGG_EXPERIMENT_SOURCES})
+target_link_libraries(hgg_experiment PUBLIC hgg_io)
+# `hgg`: the whole library, for the CLI, the Python module, the tests and the benchmarks.
+add_library(hgg INTERFACE)
+target_link_libraries(hgg INTERFACE hgg_experiment)
 # find_data_root's last fallback: the datasets beside the source tree.
-set_source_files_properties(src/io_registry.cpp PROPERTIES
+set_source_files_properties(src/io_registry.cpp TARGET_DIRECTORY hgg_io PROPERTIES
   COMPILE_DEFINITIONS HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 
 # The CLI is a library too, so tests can run every subcommand in-process.
@@ -92,7 +91,7 @@ endif()
 
 if(HGG_BUILD_PYTHON)
   # The module goes into a shared object: the library must be position-independent.
-  set_target_properties(hgg PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set_target_properties(hgg_core hgg_io hgg_experiment PROPERTIES POSITION_INDEPENDENT_CODE ON)
   # Debian's interpreter, where install-deps.sh puts numpy, unless the caller names another (a
   # pyenv or venv python found first on PATH would lack the apt-installed packages).
   if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
@@ -107,4 +106,9 @@ endif()
 if(HGG_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # The layers' rules, on the very files the targets above are built from.
+  add_test(NAME check_layers
+    COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}
+      "-DCORE=${HGG_CORE_SOURCES};${HGG_CORE_HEADERS}" "-DIO=${HGG_IO_SOURCES};${HGG_IO_HEADERS}"
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/check_layers.cmake)
 endif()

@@ -5,7 +5,7 @@
 #include <random>
 
 #include "hgg/io.h"
-#include "text_parsing.h"
+#include "io_text.h"
 
 namespace hgg {
 namespace fs = std::filesystem;

@@ -4,7 +4,7 @@
 #include <map>
 
 #include "hgg/io.h"
-#include "text_parsing.h"
+#include "io_text.h"
 
 namespace hgg {
 namespace fs = std::filesystem;

@@ -5,7 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "hgg/io.h"
-#include "text_parsing.h"
+#include "io_text.h"
 
 namespace hgg {
 using nlohmann::json;

@@ -7,7 +7,7 @@
 #include <regex>
 
 #include "hgg/io.h"
-#include "text_parsing.h"
+#include "io_text.h"
 
 namespace hgg {
 namespace fs = std::filesystem;

@@ -1,5 +1,6 @@
-// Reading and writing datasets, topologies and arrays. The only part of the library that touches
-// files; algorithms take and return arrays.
+// Reading and writing datasets, topologies, splits, arrays and JSON: the IO layer (hgg_io, with
+// model_io.h and config.h). The algorithms (hgg_core) never touch files; only this layer and the
+// experiments above it do (the check_layers test enforces it).
 #pragma once
 
 #include <filesystem>

@@ -1,4 +1,4 @@
-#include "text_parsing.h"
+#include "io_text.h"
 
 #include <fmt/format.h>
 

@@ -7,7 +7,7 @@
 
 #include "hgg/config.h"
 #include "hgg/io.h"
-#include "text_parsing.h"
+#include "io_text.h"
 
 namespace hgg {
 using nlohmann::json;
