@@ -11,6 +11,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "detail/team.h"
 #include "float_env.h"
 #include "hgg/random.h"
 
@@ -36,6 +37,109 @@ void validate(const GrowingGridParams& p) {
 }
 
 GrowingGrid::GrowingGrid(GrowingGridParams params) : params_(params) { validate(params_); }
+
+long insertion_interval(const GrowingGridParams& p, std::size_t inputs_per_epoch) {
+  return p.insertion_interval > 0
+             ? p.insertion_interval
+             : std::max<long>(
+                   1, std::lround(p.insertion_fraction * static_cast<double>(inputs_per_epoch)));
+}
+
+int neighbourhood(const NeuronGrid& grid, int winner, double alpha, double neighbour_factor,
+                  int* neurons, float* rates) {
+  const int cols = grid.cols(), row = winner / cols, col = winner % cols;
+  const auto a = static_cast<float>(alpha);
+  const auto an = static_cast<float>(alpha * neighbour_factor);
+  int n = 0;
+  auto add = [&](int i, float rate) {
+    neurons[n] = i;
+    rates[n++] = rate;
+  };
+  add(winner, a);
+  if (row > 0) add(winner - cols, an);
+  if (row + 1 < grid.rows()) add(winner + cols, an);
+  if (col > 0) add(winner - 1, an);
+  if (col + 1 < cols) add(winner + 1, an);
+  return n;
+}
+
+double fine_tuned_rate(double alpha, const GrowingGridParams& p) {
+  return std::max(p.min_learning_rate, p.fine_tune_decay * alpha);
+}
+
+void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_epoch) {
+  validate(set);
+  const detail::SubnormalsAsZero subnormals_as_zero;  // as fit's threads (float_env.h)
+  // 1. A 2 x 2 grid, every local counter 0.
+  grid_ = NeuronGrid(2, 2, set.dim);
+  initialise(grid_, params_.init, set, derive_seed(params_.seed, 1));
+  stats_.clear();
+  insertions_.clear();
+  growth_epochs_ = 0;
+  step_ = 0;
+  Random order_rng(derive_seed(params_.seed, 2));
+  const long lambda = insertion_interval(params_, set.rows);
+  std::vector<long> lc(4, 0);
+  bool growing = true;
+  double alpha = params_.learning_rate;
+  long since_insertion = 0;
+  std::vector<std::size_t> order(set.blocks.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::vector<float> distance, weights(static_cast<std::size_t>(set.dim));
+  for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
+    const auto start = std::chrono::steady_clock::now();
+    // 2. The sequences in a seeded random order, each one's frames in time order.
+    order_rng.shuffle(order);
+    double qe = 0;
+    long topo_errors = 0, max_lc = 0;
+    for (std::size_t b : order)
+      for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) {
+        const float* x = set.row(r);
+        // 3. The winner: the nearest neuron by the reference distance (ties: the lowest index).
+        distance.resize(static_cast<std::size_t>(grid_.size()));
+        for (int n = 0; n < grid_.size(); ++n) {
+          grid_.get(n, weights.data());
+          distance[static_cast<std::size_t>(n)] = squared_distance(x, weights.data(), set.dim);
+        }
+        const Winner w = NeuronGrid::winner_of(distance.data(), grid_.size());
+        qe += std::sqrt(static_cast<double>(w.distance_sq));
+        if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
+        max_lc = std::max(max_lc, ++lc[static_cast<std::size_t>(w.index)]);
+        ++step_;
+        // 4. The winner and its direct neighbours move towards the input (eq 11).
+        int neurons[5];
+        float rates[5];
+        const int moved =
+            neighbourhood(grid_, w.index, alpha, params_.neighbour_factor, neurons, rates);
+        for (int i = 0; i < moved; ++i) grid_.pull(neurons[i], x, rates[i]);
+        // 5. Every lambda inputs, growth; once it can go no further, fine-tuning.
+        if (growing) {
+          if (++since_insertion == lambda) {
+            since_insertion = 0;
+            if (!grow(lc)) {
+              growing = false;
+              growth_epochs_ = epoch;
+            }
+          }
+        } else {
+          alpha = fine_tuned_rate(alpha, params_);
+        }
+      }
+    // 6. The epoch's statistics.
+    EpochStats s;
+    s.epoch = epoch;
+    s.rows = grid_.rows();
+    s.cols = grid_.cols();
+    s.growing = growing;
+    s.max_local_counter = max_lc;
+    s.quantisation_error = qe / static_cast<double>(set.rows);
+    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
+    s.learning_rate = alpha;
+    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    stats_.push_back(s);
+    if (on_epoch) on_epoch(s);
+  }
+}
 
 bool GrowingGrid::grow(std::vector<long>& lc) {
   NeuronGrid& g = grid_;
@@ -66,172 +170,6 @@ bool GrowingGrid::grow(std::vector<long>& lc) {
   return true;
 }
 
-namespace {
-
-// One thread's best two neurons for one input, with the number of the round (input) they are
-// for, on a cache line of their own.
-struct alignas(64) Top2Slot {
-  std::atomic<long> round{-1};
-  Winner best;
-  float second_distance = 0;  // of best.second
-};
-
-// The overall winner and runner-up from each thread's best two of its own neurons, by
-// (distance, index): what one scan over every neuron finds.
-Winner merge_top2(const Top2Slot* slots, int count) {
-  auto better = [](float v, int i, float u, int k) { return k < 0 || v < u || (v == u && i < k); };
-  Winner w;
-  w.distance_sq = std::numeric_limits<float>::infinity();
-  for (int t = 0; t < count; ++t) {
-    const Winner& s = slots[t].best;
-    if (s.index >= 0 && better(s.distance_sq, s.index, w.distance_sq, w.index))
-      w.index = s.index, w.distance_sq = s.distance_sq;
-  }
-  if (w.index < 0) {  // every distance is NaN or infinite, as in NeuronGrid::winner_of
-    w.index = 0;
-    return w;
-  }
-  // The runner-up is another thread's best or the winner's own thread's second.
-  float d2 = std::numeric_limits<float>::infinity();
-  for (int t = 0; t < count; ++t) {
-    const Winner& s = slots[t].best;
-    if (s.index < 0) continue;
-    if (s.index != w.index) {
-      if (better(s.distance_sq, s.index, d2, w.second)) w.second = s.index, d2 = s.distance_sq;
-    } else if (s.second >= 0 && better(slots[t].second_distance, s.second, d2, w.second)) {
-      w.second = s.second, d2 = slots[t].second_distance;
-    }
-  }
-  return w;
-}
-
-inline void spin_pause() {
-#if defined(__x86_64__) || defined(__i386__)
-  __builtin_ia32_pause();
-#endif
-}
-
-// Waits until `a` no longer holds what `still_waiting` rejects: spins `spins` pauses (about 20 ns
-// each here), then sleeps on `a` (C++20 atomic wait), counted in `sleepers` so that the writer
-// knows to wake it. The writer stores with sequentially consistent order and then reads
-// `sleepers`, so either the sleeper sees the new value or the writer sees the sleeper. Returns
-// true if it slept.
-template <class T, class StillWaiting>
-bool spin_then_sleep(std::atomic<T>& a, StillWaiting still_waiting, int spins,
-                     std::atomic<int>& sleepers) {
-  for (int i = 0; i < spins; ++i) {
-    if (!still_waiting(a.load(std::memory_order_acquire))) return false;
-    spin_pause();
-  }
-  sleepers.fetch_add(1, std::memory_order_seq_cst);
-  for (T seen; still_waiting(seen = a.load(std::memory_order_seq_cst));)
-    a.wait(seen, std::memory_order_seq_cst);
-  sleepers.fetch_sub(1, std::memory_order_seq_cst);
-  return true;
-}
-
-// How the threads that share a map agree on each input's winner. Each thread publishes its best
-// two with the round number in the same cache line, and reads the others' lines as soon as their
-// round numbers show the same round: one cache-line transfer each way per input. (A barrier
-// followed by reading the slots took three: the arrival counter, the generation, the slots.)
-// A thread that has spun for a while (another process has the core) sleeps on the slot it awaits
-// (C++20 atomic wait), so an oversubscribed machine is not wasted.
-class WinnerExchange {
- public:
-  explicit WinnerExchange(int team)
-      : team_(team), slots_(2 * static_cast<std::size_t>(team)), next_(team) {}
-  int team() const { return team_; }
-  // Rounds exchanged so far (thread 0's count), and how many times a thread gave up spinning
-  // and slept: read between parallel regions.
-  long rounds() const { return next_[0].value; }
-  long sleeps() const { return sleeps_.load(std::memory_order_relaxed); }
-  // Called by every thread of the team once per shared input, in the same order: publish()
-  // this thread's best two, then collect() the overall winner. Between the two the thread may
-  // prepare the next input while the others' slots are on their way. Two sets of slots
-  // alternate: a thread that is ahead writes the next round's set while the others still read
-  // this one, and it cannot get two rounds ahead, since that needs their next slots.
-  void publish(int tid, const Winner& best, float second_distance) {
-    const long round = next_[tid].value;
-    Top2Slot& slot = slots_[static_cast<std::size_t>(round & 1) * team_ + tid];
-    slot.best = best;
-    slot.second_distance = second_distance;
-    slot.round.store(round, std::memory_order_seq_cst);
-    // Wake sleepers only if there are any: a wake-up is a system call. Both sides use
-    // sequentially consistent operations, so either the sleeper sees the new round or this
-    // thread sees the sleeper.
-    if (sleepers_.load(std::memory_order_seq_cst) > 0) slot.round.notify_all();
-  }
-  Winner collect(int tid) {
-    const long round = next_[tid].value++;
-    Top2Slot* set = slots_.data() + static_cast<std::size_t>(round & 1) * team_;
-    for (int t = 0; t < team_; ++t)
-      if (t != tid) await(set[t].round, round);
-    return merge_top2(set, team_);
-  }
-
- private:
-  void await(std::atomic<long>& slot_round, long round) {
-    // 1000 pauses: 20 us, far longer than an exchange takes when both threads have a core.
-    if (spin_then_sleep(
-            slot_round, [round](long seen) { return seen != round; }, 1000, sleepers_))
-      sleeps_.fetch_add(1, std::memory_order_relaxed);
-  }
-  struct alignas(64) Counter {
-    long value = 0;
-  };
-  const int team_;
-  std::vector<Top2Slot> slots_;
-  std::vector<Counter> next_;  // each thread's next round
-  alignas(64) std::atomic<int> sleepers_{0};
-  std::atomic<long> sleeps_{0};
-};
-
-// A barrier for the threads of one team that spins before it sleeps on the generation counter:
-// the growing grid's threads meet at two of them around each insertion, while thread 0 grows the
-// grid.
-class SpinBarrier {
- public:
-  explicit SpinBarrier(int team) : team_(team) {}
-  void wait() {
-    const unsigned generation = generation_.load(std::memory_order_acquire);
-    if (arrived_.fetch_add(1, std::memory_order_acq_rel) == team_ - 1) {
-      arrived_.store(0, std::memory_order_relaxed);
-      generation_.fetch_add(1, std::memory_order_seq_cst);
-      // Wake sleepers only if there are any: a wake-up is a system call. Both sides use
-      // sequentially consistent operations, so either the sleeper sees the new generation or
-      // this thread sees the sleeper.
-      if (sleepers_.load(std::memory_order_seq_cst) > 0) generation_.notify_all();
-      return;
-    }
-    spin_then_sleep(
-        generation_, [generation](unsigned seen) { return seen == generation; }, 4000, sleepers_);
-  }
-
- private:
-  const int team_;
-  alignas(64) std::atomic<int> arrived_{0};
-  alignas(64) std::atomic<unsigned> generation_{0};
-  std::atomic<int> sleepers_{0};
-};
-
-// Maps smaller than this (neurons x dimension) are trained on one thread: below it an exchange
-// per input costs more than the half of the distances it saves.
-constexpr double kSharedWork = 32768;
-
-// When another process has one of the cores, each exchange can wait for the scheduler, and two
-// threads end up far slower than one (MSR-P2 with two trainings at once: 53 s each, against 7 s
-// alone). So the exchanges are counted in windows of at least kWindow inputs: if in more than
-// one in kSleepyShare a thread gave up spinning and slept, the next epochs (eight windows'
-// worth, at least kSoloEpochs) run on one thread (the result is the same on any number), and
-// then two are tried again. Alone, about one exchange in 300 sleeps (the hypervisor takes a core
-// now and then), in bursts that now and again cross the threshold: that costs a few epochs at
-// one thread's speed.
-constexpr long kWindow = 16384;
-constexpr long kSleepyShare = 100;
-constexpr int kSoloEpochs = 8;
-
-}  // namespace
-
 void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   validate(set);
   grid_ = NeuronGrid(2, 2, set.dim);
@@ -242,10 +180,7 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   step_ = 0;
   Random order_rng(derive_seed(params_.seed, 2));
 
-  const long lambda = params_.insertion_interval > 0
-                          ? params_.insertion_interval
-                          : std::max<long>(1, std::lround(params_.insertion_fraction *
-                                                          static_cast<double>(set.rows)));
+  const long lambda = insertion_interval(params_, set.rows);
   constexpr int kBlock = NeuronGrid::kBlock;
   const int lookahead = params_.lookahead;
   const int nthreads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
@@ -263,11 +198,11 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
       static_cast<std::size_t>((params_.max_neurons + kBlock - 1) / kBlock * kBlock);
   AlignedFloats distances(static_cast<std::size_t>(lookahead) * max_padded);
   bool grew_shared = false;  // thread 0's growth result, read by all after a barrier
-  std::unique_ptr<SpinBarrier> barrier;
-  std::unique_ptr<WinnerExchange> exchange;   // lives across epochs: its round numbers go on
-  long base_rounds = 0, base_sleeps = 0;      // the exchange's counts at the epoch's start
-  long window_rounds = 0, window_sleeps = 0;  // since the last decision
-  int solo_until = 0;                         // epochs before this one run on one thread
+  std::unique_ptr<detail::SpinBarrier> barrier;
+  std::unique_ptr<detail::WinnerExchange> exchange;  // lives across epochs: its round numbers go on
+  long base_rounds = 0, base_sleeps = 0;             // the exchange's counts at the epoch's start
+  long window_rounds = 0, window_sleeps = 0;         // since the last decision
+  int solo_until = 0;                                // epochs before this one run on one thread
 
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
     const auto start = std::chrono::steady_clock::now();
@@ -293,8 +228,8 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
 #pragma omp single
       {  // the single's end is a barrier
         if (!exchange || exchange->team() != team) {
-          barrier = std::make_unique<SpinBarrier>(team);
-          exchange = std::make_unique<WinnerExchange>(team);
+          barrier = std::make_unique<detail::SpinBarrier>(team);
+          exchange = std::make_unique<detail::WinnerExchange>(team);
         }
         base_rounds = exchange->rounds();
         base_sleeps = exchange->sleeps();
@@ -315,8 +250,8 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
             std::min<std::size_t>(static_cast<std::size_t>(lookahead), sequence.size() - p));
         const int n = grid_.size(), blocks = grid_.padded_size() / kBlock;
         const auto stride = static_cast<std::size_t>(grid_.padded_size());
-        const bool shared =
-            team > 1 && static_cast<double>(n) * set.dim >= kSharedWork && blocks >= 2 * team;
+        const bool shared = team > 1 && static_cast<double>(n) * set.dim >= detail::kSharedWork &&
+                            blocks >= 2 * team;
         const int b0 = shared ? blocks * tid / team : 0;
         const int b1 = shared ? blocks * (tid + 1) / team : (tid == 0 ? blocks : 0);
         const int n0 = std::min(n, b0 * kBlock), n1 = std::min(n, b1 * kBlock);
@@ -352,21 +287,16 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
             ++step_;
           }
           if (owner) {
-            const int cols = grid_.cols(), cr = w.index / cols, cc = w.index % cols;
-            const auto a = static_cast<float>(my_alpha);
-            const auto an = static_cast<float>(my_alpha * params_.neighbour_factor);
-            int changed = 0;
-            float rates[5];
-            auto update = [&](int i, float rate) {
-              if (i < n0 || i >= n1) return;  // another thread's neuron
-              rates[changed] = rate;
-              mine[changed++] = i;
-            };
-            update(w.index, a);
-            if (cr > 0) update(w.index - cols, an);
-            if (cr + 1 < grid_.rows()) update(w.index + cols, an);
-            if (cc > 0) update(w.index - 1, an);
-            if (cc + 1 < cols) update(w.index + 1, an);
+            // The paper's step 4, on this thread's neurons only.
+            int all[5], changed = 0;
+            float all_rates[5], rates[5];
+            const int moved =
+                neighbourhood(grid_, w.index, my_alpha, params_.neighbour_factor, all, all_rates);
+            for (int i = 0; i < moved; ++i)
+              if (all[i] >= n0 && all[i] < n1) {  // else another thread's neuron
+                rates[changed] = all_rates[i];
+                mine[changed++] = all[i];
+              }
             grid_.pull_some(mine, rates, changed, x);
             // The inputs ahead see the changed neurons as they are now.
             if (j < count && changed > 0) {
@@ -392,7 +322,7 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
                 my_growing = false;  // the next insertion would exceed gamma: fine-tuning starts
             }
           } else {
-            my_alpha = std::max(params_.min_learning_rate, params_.fine_tune_decay * my_alpha);
+            my_alpha = fine_tuned_rate(my_alpha, params_);
           }
         }
         p += static_cast<std::size_t>(j);
@@ -407,12 +337,12 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
     if (exchange->team() > 1) {
       window_rounds += exchange->rounds() - base_rounds;
       window_sleeps += exchange->sleeps() - base_sleeps;
-      if (window_rounds >= kWindow) {
-        // Solo for eight windows' worth of inputs (at least kSoloEpochs epochs), so that the
-        // windows spent trying two threads again are one in nine.
+      if (window_rounds >= detail::kWindow) {
+        // Solo for eight windows' worth of inputs (at least detail::kSoloEpochs epochs), so that
+        // the windows spent trying two threads again are one in nine.
         const long solo_epochs =
-            std::max<long>(kSoloEpochs, 8 * kWindow / static_cast<long>(set.rows));
-        if (window_sleeps * kSleepyShare > window_rounds)
+            std::max<long>(detail::kSoloEpochs, 8 * detail::kWindow / static_cast<long>(set.rows));
+        if (window_sleeps * detail::kSleepyShare > window_rounds)
           solo_until = epoch + 1 + static_cast<int>(std::min<long>(solo_epochs, params_.epochs));
         window_rounds = window_sleeps = 0;
       }

@@ -416,6 +416,11 @@ TEST(GrowingGrid, LookaheadAndThreadsGiveThePlainAlgorithmsGridBitForBit) {
   p.seed = 3;
   const GrowingGrid plain = plain_growing_grid(p, set);
   ASSERT_GT(plain.grid().size(), 700);
+  // The library's reference implementation is this test's independent loop, bit for bit.
+  GrowingGrid reference(p);
+  reference.fit_reference(set);
+  EXPECT_EQ(reference.grid().weights(), plain.grid().weights());
+  ASSERT_EQ(reference.stats().size(), 7u);
   for (int lookahead : {1, 5, 16})
     for (int threads : {1, 2, 3}) {
       p.lookahead = lookahead;
@@ -426,20 +431,77 @@ TEST(GrowingGrid, LookaheadAndThreadsGiveThePlainAlgorithmsGridBitForBit) {
       EXPECT_EQ(gg.grid().cols(), plain.grid().cols());
       EXPECT_EQ(gg.grid().weights(), plain.grid().weights())
           << "lookahead " << lookahead << " threads " << threads;
-      // The statistics come from the same winners and runners-up.
+      // The statistics and the growth come from the same winners and runners-up as the
+      // reference's.
       ASSERT_EQ(gg.stats().size(), 7u);
-      if (lookahead == 1 && threads == 1) continue;
-      p.lookahead = 1;
-      p.threads = 1;
-      GrowingGrid serial(p);
-      serial.fit(set);
       for (std::size_t e = 0; e < 7; ++e) {
-        EXPECT_EQ(gg.stats()[e].quantisation_error, serial.stats()[e].quantisation_error);
-        EXPECT_EQ(gg.stats()[e].topographic_error, serial.stats()[e].topographic_error);
-        EXPECT_EQ(gg.stats()[e].max_local_counter, serial.stats()[e].max_local_counter);
+        const EpochStats &a = gg.stats()[e], &b = reference.stats()[e];
+        EXPECT_EQ(a.quantisation_error, b.quantisation_error) << e;
+        EXPECT_EQ(a.topographic_error, b.topographic_error) << e;
+        EXPECT_EQ(a.max_local_counter, b.max_local_counter) << e;
+        EXPECT_EQ(a.learning_rate, b.learning_rate) << e;
+        EXPECT_EQ(a.growing, b.growing) << e;
+        EXPECT_EQ(a.rows * a.cols, b.rows * b.cols) << e;
       }
-      EXPECT_EQ(gg.insertions().size(), serial.insertions().size());
+      ASSERT_EQ(gg.insertions().size(), reference.insertions().size());
+      for (std::size_t i = 0; i < gg.insertions().size(); ++i) {
+        EXPECT_EQ(gg.insertions()[i].step, reference.insertions()[i].step);
+        EXPECT_EQ(gg.insertions()[i].max_local_counter,
+                  reference.insertions()[i].max_local_counter);
+        EXPECT_EQ(gg.insertions()[i].row, reference.insertions()[i].row);
+      }
+      EXPECT_EQ(gg.growth_epochs(), reference.growth_epochs());
     }
+}
+
+TEST(GrowingGrid, ReferenceAndFitAgreeThroughFineTuning) {
+  // Growth ends early (a small gamma), so most of the run is fine-tuning with a decaying rate.
+  const int dim = 7;
+  const auto data = random_data(300, dim, 5);
+  TrainingSet set{data.data(), 300, dim, {}};
+  for (std::size_t b = 0; b < 300; b += 10) set.blocks.emplace_back(b, b + 10);
+  GrowingGridParams p;
+  p.max_neurons = 12;
+  p.epochs = 9;
+  p.seed = 8;
+  GrowingGrid fast(p), reference(p);
+  fast.fit(set);
+  reference.fit_reference(set);
+  ASSERT_GT(reference.growth_epochs(), 0);
+  ASSERT_LT(reference.stats().back().learning_rate, p.learning_rate);
+  EXPECT_EQ(fast.grid().weights(), reference.grid().weights());
+  EXPECT_EQ(fast.growth_epochs(), reference.growth_epochs());
+  EXPECT_EQ(fast.stats().back().learning_rate, reference.stats().back().learning_rate);
+  EXPECT_EQ(fast.stats().back().quantisation_error, reference.stats().back().quantisation_error);
+}
+
+TEST(GrowingGrid, NeighbourhoodIsTheWinnerAndItsDirectNeighbours) {
+  NeuronGrid g(3, 4, 2);
+  int neurons[5];
+  float rates[5];
+  // A corner: itself, below, right.
+  ASSERT_EQ(neighbourhood(g, 0, 0.5, 0.25, neurons, rates), 3);
+  EXPECT_EQ(neurons[0], 0);
+  EXPECT_EQ(rates[0], 0.5f);
+  EXPECT_EQ(neurons[1], 4);
+  EXPECT_EQ(neurons[2], 1);
+  EXPECT_EQ(rates[1], 0.125f);
+  // The middle of row 1: up, down, left, right.
+  ASSERT_EQ(neighbourhood(g, 5, 0.5, 0.25, neurons, rates), 5);
+  EXPECT_EQ((std::vector<int>(neurons, neurons + 5)), (std::vector<int>{5, 1, 9, 4, 6}));
+  // The end of a row does not wrap to the next row's start.
+  ASSERT_EQ(neighbourhood(g, 7, 0.5, 0.25, neurons, rates), 4);
+  EXPECT_EQ((std::vector<int>(neurons, neurons + 4)), (std::vector<int>{7, 3, 11, 6}));
+  GrowingGridParams p;
+  p.fine_tune_decay = 0.5;
+  p.min_learning_rate = 0.01;
+  EXPECT_DOUBLE_EQ(fine_tuned_rate(0.1, p), 0.05);
+  EXPECT_DOUBLE_EQ(fine_tuned_rate(0.015, p), 0.01);
+  p.insertion_interval = 0;
+  p.insertion_fraction = 0.25;
+  EXPECT_EQ(insertion_interval(p, 10), 3);  // 2.5 rounds away from zero
+  p.insertion_interval = 7;
+  EXPECT_EQ(insertion_interval(p, 10), 7);
 }
 
 TEST(GrowingGrid, RejectsBadParameters) {

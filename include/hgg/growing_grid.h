@@ -1,6 +1,7 @@
 // The growing grid (Fritzke; docs/ALGORITHM.md §3): layers 1 and 2 of the hierarchical model.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -29,13 +30,37 @@ struct GrowingGridParams {
 // Throws std::invalid_argument naming the offending field.
 void validate(const GrowingGridParams& params);
 
+// The paper's steps (docs/ALGORITHM.md §3), each on its own; fit_reference is made of them.
+
+// lambda: the inputs between two insertions (insertion_interval, else the fraction of an epoch).
+long insertion_interval(const GrowingGridParams& params, std::size_t inputs_per_epoch);
+// Step 4 (eq 11): the neurons one input moves and the rate of each, the winner at alpha and its
+// direct grid neighbours (up, down, left, right; no wrap-around) at alpha * neighbour_factor, in
+// that order. Requires: 0 <= winner < grid.size(); room for 5 in neurons and rates. Returns how
+// many (2 to 5; 1 only on a 1 x 1 grid).
+int neighbourhood(const NeuronGrid& grid, int winner, double alpha, double neighbour_factor,
+                  int* neurons, float* rates);
+// After growth, the learning rate after one more input: max(min_learning_rate, decay * alpha).
+double fine_tuned_rate(double alpha, const GrowingGridParams& params);
+
 class GrowingGrid {
  public:
   explicit GrowingGrid(GrowingGridParams params = {});
 
   // Requires: validate(set) passes. Trains from a fresh 2x2 grid. Ensures: the grid never has
   // more than max_neurons neurons; stats() holds one entry per epoch, insertions() every growth.
+  // The grid, the statistics and the insertions are fit_reference's, bit for bit, for any
+  // lookahead and thread count (tested): fit scores the inputs ahead in one pass, rescoring
+  // exactly the neurons each update changes, and splits the map between threads
+  // (src/detail/team.h).
   void fit(const TrainingSet& set, const EpochCallback& on_epoch = {});
+
+  // The growing grid as docs/ALGORITHM.md §3 states it, written plainly: one input at a time on
+  // the calling thread, every neuron scored with the reference distance, then the paper's steps
+  // (neighbourhood, grow, fine_tuned_rate). The specification that fit accelerates: read it
+  // beside the paper, or check fit against it (at many times fit's cost). Same requirements and
+  // guarantees as fit, timings aside.
+  void fit_reference(const TrainingSet& set, const EpochCallback& on_epoch = {});
 
   const NeuronGrid& grid() const { return grid_; }
   NeuronGrid& grid() { return grid_; }
