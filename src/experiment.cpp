@@ -438,7 +438,7 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
     result["train"] = score_json(truth_of(train), predictions(train_features, run), data.labels);
     result["seconds"] = {{"total", since(t0)}, {"fit", fit_seconds}};
     result["c"] = linear.c();
-    if (params.linear.c == 0) result["c_accuracy"] = linear.c_accuracy();
+    if (params.linear.readout.c == 0) result["c_accuracy"] = linear.c_accuracy();
   }
   json recorded = to_json(params);
   recorded["dtw"].erase("threads");  // how it ran, not what it computed
@@ -447,7 +447,7 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   if (job.method == "linear")
     input += fmt::format(", {} frames{}{}", params.linear.length,
                          params.linear.differences ? " + differences" : "",
-                         params.linear.kernel == LinearKernel::rbf ? ", RBF" : "");
+                         params.linear.readout.kernel == LinearKernel::rbf ? ", RBF" : "");
   result["input"] = input;
   return result;
 }

@@ -1,10 +1,9 @@
-#include "hgg/config.h"
-
 #include <fmt/format.h>
 
 #include <set>
 #include <stdexcept>
 
+#include "hgg/config.h"
 #include "hgg/io.h"
 
 namespace hgg {
@@ -77,13 +76,13 @@ template <class F>
 void fields(LinearParams& p, F&& f) {
   f("length", p.length);
   f("differences", p.differences);
-  f("loss", p.loss);
-  f("kernel", p.kernel);
-  f("c", p.c);
-  f("folds", p.folds);
-  f("tolerance", p.tolerance);
-  f("max_epochs", p.max_epochs);
-  f("seed", p.seed);
+  f("loss", p.readout.loss);
+  f("kernel", p.readout.kernel);
+  f("c", p.readout.c);
+  f("folds", p.readout.folds);
+  f("tolerance", p.readout.tolerance);
+  f("max_epochs", p.readout.max_epochs);
+  f("seed", p.readout.seed);
 }
 template <class F>
 void sections(BaselineParams& p, F&& f) {
@@ -346,11 +345,13 @@ BaselineParams apply_config(const BaselineParams& base, const json& config) {
   validate(p.preprocess);
   DtwNearestNeighbour check_dtw(p.dtw);  // the constructors validate
   (void)check_dtw;
-  if (p.linear.length < 1 || !(p.linear.c >= 0) || p.linear.folds < 2 ||
-      !(p.linear.tolerance > 0) || p.linear.max_epochs < 1)
-    throw std::invalid_argument(
-        "baseline config: linear.length >= 1, c >= 0 (0: chosen), folds >= 2, tolerance > 0 and "
-        "max_epochs >= 1");
+  if (p.linear.length < 1)
+    throw std::invalid_argument("baseline config: linear.length must be >= 1");
+  try {
+    validate(p.linear.readout);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("baseline config: linear ") + e.what());
+  }
   return p;
 }
 

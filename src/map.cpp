@@ -11,13 +11,9 @@
 #include <stdexcept>
 #include <utility>
 
-#include "hgg/random.h"
-
-#if defined(__AVX512F__)
-#include <immintrin.h>
-
 #include "enum_names.h"
-#endif
+#include "hgg/random.h"
+#include "simd/simd.h"
 
 namespace hgg {
 
@@ -59,44 +55,12 @@ float squared_distance(const float* x, const float* w, int dim) {
 
 namespace {
 
-// kBlock floats as one value: GCC and Clang map it to one AVX-512 register, two AVX2 registers or
-// four SSE registers, with the same lane-wise arithmetic on each.
-typedef float Lanes __attribute__((vector_size(64)));
-static_assert(NeuronGrid::kBlock * sizeof(float) == sizeof(Lanes));
-
-inline Lanes load(const float* p) {
-  Lanes v;
-  std::memcpy(&v, p, sizeof v);
-  return v;
-}
-inline void store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
-inline Lanes broadcast(float x) {
-#if defined(__AVX512F__)
-  return static_cast<Lanes>(_mm512_set1_ps(x));
-#else
-  Lanes v;
-  for (int l = 0; l < NeuronGrid::kBlock; ++l) v[l] = x;
-  return v;
-#endif
-}
-
-// x - w, bit for bit, computed either by a subtraction (on the FP-add pipes) or as the fused
-// -(w * 1) + x (on the FMA pipes): w * 1 is exact and the fused operation rounds x - w once, as
-// the subtraction does. The distance kernels issue a subtract, a multiply and an add per
-// neuron-dimension; with every subtract on the add pipes those pipes carry two thirds of the
-// work, so the kernels alternate the two forms and keep all four pipes busy.
-template <bool kOnFmaPipe>
-inline Lanes minus(Lanes x, Lanes w) {
-#if defined(__AVX512F__)
-  if constexpr (kOnFmaPipe) {
-    __m512 one = _mm512_set1_ps(1.0f);
-    asm("" : "+v"(one));  // keep the compiler from folding the fused form back to a subtract
-    return static_cast<Lanes>(
-        _mm512_fnmadd_ps(static_cast<__m512>(w), one, static_cast<__m512>(x)));
-  }
-#endif
-  return x - w;
-}
+using simd::broadcast;
+using simd::IndexLanes;
+using simd::Lanes;
+using simd::load;
+using simd::minus;
+using simd::store;
 
 // Squared distances of x to the kBlock * G neurons of G consecutive blocks starting at w, into
 // acc (one Lanes per block). Every neuron's sum runs over k in order, as the reference does.
@@ -239,8 +203,6 @@ float NeuronGrid::distance_sq_between(int a, int b) const {
 }
 
 namespace {
-
-typedef std::int32_t IndexLanes __attribute__((vector_size(64)));
 
 // The indices first .. first + kBlock - 1, one per lane: one broadcast and one add (a loop of
 // lane stores compiles to sixteen masked broadcasts per block).
@@ -486,107 +448,26 @@ void NeuronGrid::distances_to_lanes(const int* neurons, int count, const InputLa
   }
 }
 
-namespace {
-
-#if !defined(__AVX512F__)
-// The smallest value in d[begin, end), NaN not counting; +inf if there is none (the scalar
-// path of winner_of, where AVX-512 is not available).
-inline float min_value(const float* d, int begin, int end) {
-  float m = std::numeric_limits<float>::infinity();
-  for (int i = begin; i < end; ++i)
-    if (d[i] < m) m = d[i];
-  return m;
-}
-#endif
-
-// The first index in [begin, end) whose value equals `value`, or -1.
-inline int find_first(const float* d, int begin, int end, float value) {
-#if defined(__AVX512F__)
-  const __m512 v = _mm512_set1_ps(value);
-  int i = begin;
-  for (; i + 64 <= end; i += 64) {  // one branch per four vectors
-    const __mmask16 k0 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i), v);
-    const __mmask16 k1 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i + 16), v);
-    const __mmask16 k2 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i + 32), v);
-    const __mmask16 k3 = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i + 48), v);
-    if ((k0 | k1 | k2 | k3) == 0) continue;
-    if (k0) return i + __builtin_ctz(k0);
-    if (k1) return i + 16 + __builtin_ctz(k1);
-    if (k2) return i + 32 + __builtin_ctz(k2);
-    return i + 48 + __builtin_ctz(k3);
-  }
-  for (; i + 16 <= end; i += 16)
-    if (const __mmask16 k = _mm512_cmpeq_ps_mask(_mm512_loadu_ps(d + i), v))
-      return i + __builtin_ctz(k);
-  if (i < end) {
-    const auto tail = static_cast<__mmask16>((1u << (end - i)) - 1);
-    if (const __mmask16 k = _mm512_mask_cmpeq_ps_mask(tail, _mm512_maskz_loadu_ps(tail, d + i), v))
-      return i + __builtin_ctz(k);
-  }
-  return -1;
-#else
-  for (int i = begin; i < end; ++i)
-    if (d[i] == value) return i;
-  return -1;
-#endif
-}
-
-}  // namespace
-
 Winner NeuronGrid::winner_of(const float* d, int begin, int n) {
-  // Values first, then where they are. One pass keeps, in each lane l, the two smallest values
-  // at positions p = l (mod 16) from begin (four pairs of vectors, so that the minima do not
-  // wait on each other; NaN never enters: min(v, m) keeps m, and max(m, v) gives the NaN, which
-  // min(.., second) drops). The winner is the first position holding the smallest; the
-  // runner-up's value is the smallest of the other lanes' firsts and its own lane's second, and
-  // its position the first other one holding that value. The same winner and runner-up as a
-  // scan in index order with strict comparisons, NaN and +inf never counting.
+  // Values first, then where they are (simd::SmallestTwo). The winner is the first position
+  // holding the smallest value; the runner-up's position is the first other one holding the
+  // smallest of the rest. The same winner and runner-up as a scan in index order with strict
+  // comparisons, NaN and +inf never counting.
   const float inf = std::numeric_limits<float>::infinity();
   Winner w;
   w.distance_sq = inf;
   if (n <= begin) return w;
-#if defined(__AVX512F__)
-  const __m512 infs = _mm512_set1_ps(inf);
-  __m512 a[4] = {infs, infs, infs, infs}, b[4] = {infs, infs, infs, infs};
-  auto fold = [](__m512 v, __m512& m1, __m512& m2) {
-    const __m512 larger = _mm512_max_ps(m1, v);
-    m1 = _mm512_min_ps(v, m1);
-    m2 = _mm512_min_ps(larger, m2);
-  };
-  int i = begin;
-  for (; i + 64 <= n; i += 64)
-    for (int g = 0; g < 4; ++g) fold(_mm512_loadu_ps(d + i + 16 * g), a[g], b[g]);
-  for (int g = 0; i < n; ++g, i += 16) {
-    const auto valid = static_cast<__mmask16>(n - i >= 16 ? 0xffff : (1u << (n - i)) - 1);
-    fold(_mm512_mask_loadu_ps(infs, valid, d + i), a[g], b[g]);
-  }
-  auto merge = [](__m512& x1, __m512& x2, __m512 y1, __m512 y2) {
-    const __m512 larger = _mm512_max_ps(x1, y1);
-    x1 = _mm512_min_ps(x1, y1);
-    x2 = _mm512_min_ps(larger, _mm512_min_ps(x2, y2));
-  };
-  merge(a[0], b[0], a[1], b[1]);
-  merge(a[2], b[2], a[3], b[3]);
-  merge(a[0], b[0], a[2], b[2]);
-  const float d1 = _mm512_reduce_min_ps(a[0]);
-#else
-  const float d1 = min_value(d, begin, n);
-#endif
+  const simd::SmallestTwo values(d, begin, n);
+  const float d1 = values.smallest();
   if (!(d1 < inf)) {              // every distance is NaN or infinite
     if (begin == 0) w.index = 0;  // over a whole map, keep a valid index
     return w;
   }
-  w.index = find_first(d, begin, n, d1);
+  w.index = simd::find_first(d, begin, n, d1);
   w.distance_sq = d[w.index];
-#if defined(__AVX512F__)
-  const int lane = (w.index - begin) % 16;
-  const auto bit = static_cast<__mmask16>(1u << lane);
-  const float d2 = _mm512_reduce_min_ps(_mm512_mask_mov_ps(a[0], bit, b[0]));
-#else
-  const float d2 = std::min(min_value(d, begin, w.index), min_value(d, w.index + 1, n));
-#endif
+  const float d2 = values.smallest_without(w.index);
   // Below the winner no value equals d1, so a runner-up tied with it lies above the winner.
-  if (d2 < inf) w.second = find_first(d, d2 == d1 ? w.index + 1 : begin, n, d2);
+  if (d2 < inf) w.second = simd::find_first(d, d2 == d1 ? w.index + 1 : begin, n, d2);
   return w;
 }
 

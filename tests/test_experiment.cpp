@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -218,8 +219,8 @@ TEST(Baselines, AllClassifySeparableSequences) {
   for (LinearLoss loss : {LinearLoss::squared_hinge, LinearLoss::ridge})
     for (LinearKernel kernel : {LinearKernel::linear, LinearKernel::rbf}) {
       LinearParams p;
-      p.loss = loss;
-      p.kernel = kernel;
+      p.readout.loss = loss;
+      p.readout.kernel = kernel;
       linear.emplace_back(p);
       linear.back().fit(train, labels, subjects);
       EXPECT_GT(linear.back().c(), 0);
@@ -246,13 +247,57 @@ TEST(Baselines, SvmMatchesAHandSolvedProblem) {
   LinearParams p;
   p.length = 1;
   p.differences = false;
-  p.c = 0.25;
-  p.tolerance = 1e-9;
+  p.readout.c = 0.25;
+  p.readout.tolerance = 1e-9;
   LinearClassifier svm(p);
   svm.fit(train, {1, 0});
   EXPECT_EQ(svm.predict(column({0.3})), 1);
   EXPECT_EQ(svm.predict(column({-0.3})), 0);
   EXPECT_EQ(svm.c(), 0.25);
+}
+
+TEST(Readout, ScoresFromItsStateAloneAndRejectsBadInput) {
+  // Three classes on two features, four subjects: a fitted read-out, its state copied into a
+  // fresh one (as a model file does), scores the same.
+  FeatureRows x;
+  x.features = 2;
+  std::vector<int> labels, subjects;
+  for (int s = 0; s < 4; ++s)
+    for (int c = 0; c < 3; ++c) {
+      x.values.insert(x.values.end(), {c + 0.1 * s, (c == 2 ? 1.0 : -1.0) - 0.05 * s});
+      labels.push_back(10 + c);
+      subjects.push_back(s);
+    }
+  for (LinearKernel kernel : {LinearKernel::linear, LinearKernel::rbf}) {
+    ReadoutParams p;
+    p.kernel = kernel;
+    LinearReadout fitted(p);
+    fitted.fit(x, labels, subjects);
+    EXPECT_EQ(fitted.c_accuracy().size(), penalty_candidates().size());
+    EXPECT_EQ(fitted.state().classes, (std::vector<int>{10, 11, 12}));
+    LinearReadout copy(p);
+    EXPECT_FALSE(copy.fitted());
+    copy.set_state(fitted.state());
+    for (std::size_t i = 0; i < x.rows(); ++i) {
+      EXPECT_EQ(copy.scores(x.row(i)), fitted.scores(x.row(i)));
+      EXPECT_EQ(copy.predict(x.row(i)), fitted.predict(x.row(i)));
+    }
+    ReadoutState broken = fitted.state();
+    broken.mean.pop_back();
+    EXPECT_THROW(copy.set_state(broken), std::invalid_argument);
+  }
+  LinearReadout r;
+  EXPECT_THROW(r.scores(x.row(0)), std::logic_error);
+  EXPECT_THROW(r.fit(x, {1, 2}), std::invalid_argument);
+  FeatureRows bad = x;
+  bad.values[3] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(r.fit(bad, labels), std::invalid_argument);
+  ReadoutParams p;
+  p.folds = 1;
+  EXPECT_THROW(LinearReadout{p}, std::invalid_argument);
+  p = {};
+  p.c = -1;
+  EXPECT_THROW(LinearReadout{p}, std::invalid_argument);
 }
 
 // Three actions by four subjects, twice each: a hand or a foot moves, each in its own way.

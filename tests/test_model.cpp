@@ -323,7 +323,7 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_EQ(b.preprocess.scale, ScaleMode::body);
   EXPECT_EQ(to_json(apply_config(BaselineParams{}, to_json(b))), to_json(b));
   EXPECT_EQ(apply_override(b, "dtw.band=0.1").dtw.band, 0.1);
-  EXPECT_EQ(apply_override(b, "linear.kernel=rbf").linear.kernel, LinearKernel::rbf);
+  EXPECT_EQ(apply_override(b, "linear.kernel=rbf").linear.readout.kernel, LinearKernel::rbf);
   EXPECT_EQ(apply_override(b, "preprocess.frame=camera").preprocess.frame, BodyFrame::camera);
   EXPECT_THROW(apply_override(b, "layer1_gg.epochs=3"), std::invalid_argument);
   EXPECT_THROW(apply_override(b, "dtw.bandwidth=3"), std::invalid_argument);

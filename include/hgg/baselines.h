@@ -10,17 +10,10 @@
 #include <vector>
 
 #include "hgg/preprocess.h"
+#include "hgg/readout.h"
 #include "hgg/skeleton.h"
 
 namespace hgg {
-
-// ---- Subject-grouped folds ---------------------------------------------------------------------
-
-// Requires: folds >= 2. Ensures: one fold index per element, in [0, min(folds, distinct groups));
-// every element of one group has the same fold, so no group is ever on both sides of a split.
-// Groups are dealt largest first (ties: the smaller group id) to the fold holding the fewest
-// elements so far (ties: the lower fold). Deterministic; labels play no part.
-std::vector<int> grouped_folds(const std::vector<int>& groups, int folds);
 
 // ---- Dynamic time warping ----------------------------------------------------------------------
 
@@ -107,35 +100,16 @@ class DtwNearestNeighbour {
 
 // ---- A linear or RBF support vector machine on resampled sequences ------------------------------
 
-enum class LinearLoss { squared_hinge, ridge };
-enum class LinearKernel { linear, rbf };
-const char* linear_loss_name(LinearLoss loss);
-LinearLoss parse_linear_loss(const std::string& text);  // throws std::invalid_argument
-const char* linear_kernel_name(LinearKernel kernel);
-LinearKernel parse_linear_kernel(const std::string& text);  // throws std::invalid_argument
-
 struct LinearParams {
   int length = 16;  // frames every sequence is resampled to (linear interpolation)
   // Append the length - 1 differences of consecutive resampled frames. Off by default: on all
   // six honest conditions positions alone scored higher (docs/EXPERIMENTS.md).
   bool differences = false;
-  // squared_hinge: an L2-regularised support vector machine, one class against the rest, solved
-  // in the dual by coordinate descent (the loss of liblinear's and scikit-learn's LinearSVC, the
-  // bias regularised as theirs). ridge: least squares on +1/-1 targets, in closed form.
-  LinearLoss loss = LinearLoss::squared_hinge;
-  // rbf: exp(-gamma |x - y|^2) with gamma = 1 / features on the standardised features.
-  LinearKernel kernel = LinearKernel::linear;
-  // The SVM's C (the ridge's penalty is 1 / C). 0: chosen among penalty_candidates() by
-  // accuracy over subject-grouped folds of the training sequences (ties: the smaller C).
-  double c = 0;
-  int folds = 5;            // folds of that choice (fewer when there are fewer subjects)
-  double tolerance = 1e-3;  // coordinate descent stops when the projected gradient spread is below
-  int max_epochs = 1000;    // ... or after this many passes over the training sequences
-  std::uint64_t seed = 0;   // order of the coordinate descent passes
+  // The read-out on the standardised features: the loss, the kernel, C (0: chosen on
+  // subject-grouped folds of the training sequences) and the solver's settings. Its fields are
+  // config keys of the linear section themselves (linear.c, linear.kernel, ...).
+  ReadoutParams readout;
 };
-
-// The values of C that c = 0 chooses among: 10^-4 .. 10^1.
-const std::vector<double>& penalty_candidates();
 
 // Resamples a sequence to `length` frames evenly spaced from its first to its last frame,
 // interpolating linearly, and flattens them row-major. Requires: a non-empty sequence.
@@ -155,20 +129,13 @@ class LinearClassifier {
   void fit(const std::vector<Frames>& training, const std::vector<int>& labels,
            const std::vector<int>& subjects = {});
   int predict(const Frames& sequence) const;
-  double c() const { return c_; }  // the C used (chosen, if params.c == 0)
-  // With c = 0: the grouped-fold accuracy of each candidate C.
-  const std::vector<double>& c_accuracy() const { return c_accuracy_; }
+  double c() const { return readout_.state().c; }  // the C used (chosen, if readout.c == 0)
+  // With readout.c = 0: the grouped-fold accuracy of each candidate C.
+  const std::vector<double>& c_accuracy() const { return readout_.c_accuracy(); }
 
  private:
   LinearParams params_;
-  double c_ = 0;
-  std::vector<double> c_accuracy_;
-  std::vector<int> classes_;          // labels, ascending
-  std::vector<double> mean_, scale_;  // feature standardisation from training
-  // Linear kernel: weights (classes x features) and biases. RBF: dual coefficients (classes x
-  // training sequences), the standardised training rows and the biases.
-  std::vector<double> weights_, bias_, support_;
-  int features_ = 0, support_count_ = 0;
+  LinearReadout readout_;  // on standardised sequence_features
 };
 
 // ---- What the experiments run -----------------------------------------------------------------

@@ -1,0 +1,98 @@
+// A supervised read-out on fixed-length feature vectors: one class against the rest, a linear
+// (or RBF) support vector machine or ridge regression on standardised features, its penalty
+// chosen on the training rows alone by subject-grouped folds. The linear baseline runs it on
+// resampled frames (baselines.h); the pyramid architecture on pooled growing-grid activity
+// (pipeline.h).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace hgg {
+
+// Subject-grouped folds. // Requires: folds >= 2. Ensures: one fold index per element, in [0,
+// min(folds, distinct groups)); every element of one group has the same fold, so no group is ever
+// on both sides of a split. Groups are dealt largest first (ties: the smaller group id) to the fold
+// holding the fewest elements so far (ties: the lower fold). Deterministic; labels play no part.
+std::vector<int> grouped_folds(const std::vector<int>& groups, int folds);
+
+enum class LinearLoss { squared_hinge, ridge };
+enum class LinearKernel { linear, rbf };
+const char* linear_loss_name(LinearLoss loss);
+LinearLoss parse_linear_loss(const std::string& text);  // throws std::invalid_argument
+const char* linear_kernel_name(LinearKernel kernel);
+LinearKernel parse_linear_kernel(const std::string& text);  // throws std::invalid_argument
+
+struct ReadoutParams {
+  // squared_hinge: an L2-regularised support vector machine, one class against the rest, solved
+  // in the dual by coordinate descent (the loss of liblinear's and scikit-learn's LinearSVC, the
+  // bias regularised as theirs). ridge: least squares on +1/-1 targets, in closed form.
+  LinearLoss loss = LinearLoss::squared_hinge;
+  // rbf: exp(-gamma |x - y|^2) with gamma = 1 / features on the standardised features.
+  LinearKernel kernel = LinearKernel::linear;
+  // The SVM's C (the ridge's penalty is 1 / C). 0: chosen among penalty_candidates() by
+  // accuracy over subject-grouped folds of the training rows (ties: the smaller C).
+  double c = 0;
+  int folds = 5;            // folds of that choice (fewer when there are fewer subjects)
+  double tolerance = 1e-3;  // coordinate descent stops when the projected gradient spread is below
+  int max_epochs = 1000;    // ... or after this many passes over the training rows
+  std::uint64_t seed = 0;   // order of the coordinate descent passes
+};
+// Throws std::invalid_argument naming the field: c >= 0 and finite, folds >= 2, tolerance > 0,
+// max_epochs >= 1.
+void validate(const ReadoutParams& params);
+
+// The values of C that c = 0 chooses among: 10^-6 .. 10^1.
+const std::vector<double>& penalty_candidates();
+
+// Rows of features, row-major: rows() x features doubles.
+struct FeatureRows {
+  std::vector<double> values;
+  int features = 0;
+  std::size_t rows() const {
+    return features > 0 ? values.size() / static_cast<std::size_t>(features) : 0;
+  }
+  const double* row(std::size_t i) const { return values.data() + i * features; }
+};
+
+// What a fitted read-out holds: enough to score new rows, and to save and load it.
+struct ReadoutState {
+  std::vector<int> classes;         // labels, ascending
+  std::vector<double> mean, scale;  // standardisation: (x - mean) * scale
+  double c = 0;                     // the C used
+  // Linear kernel: weights (classes x features, row-major) and biases; support empty.
+  // RBF: dual coefficients (support rows x classes, column-major), the standardised training
+  // rows (support rows x features, column-major) and, for ridge, the biases.
+  std::vector<double> weights, bias, support;
+  int features = 0, support_count = 0;
+};
+
+class LinearReadout {
+ public:
+  explicit LinearReadout(ReadoutParams params = {});
+  // Requires: labels.size() == x.rows() > 0, every value finite; subjects empty or one per row.
+  // c = 0 needs subjects of at least two distinct values; without them C = 1. Deterministic for
+  // a seed. Throws std::invalid_argument otherwise.
+  void fit(const FeatureRows& x, const std::vector<int>& labels,
+           const std::vector<int>& subjects = {});
+  // One score per class (state().classes order). Requires: fitted, `features` values.
+  std::vector<double> scores(const double* x) const;
+  // The class with the largest score (ties: the lowest label).
+  int predict(const double* x) const;
+  bool fitted() const { return !state_.classes.empty(); }
+  // With c = 0: the grouped-fold accuracy of each candidate C.
+  const std::vector<double>& c_accuracy() const { return c_accuracy_; }
+  const ReadoutParams& params() const { return params_; }
+  const ReadoutState& state() const { return state_; }
+  // For model files. Requires: a state that `fit` produced with these params (sizes checked:
+  // std::invalid_argument otherwise).
+  void set_state(ReadoutState state);
+
+ private:
+  ReadoutParams params_;
+  ReadoutState state_;
+  std::vector<double> c_accuracy_;
+};
+
+}  // namespace hgg
