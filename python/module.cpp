@@ -589,7 +589,7 @@ PYBIND11_MODULE(_core, m) {
         }
         if (chosen.empty()) throw std::invalid_argument("fit: no training sequences");
         std::vector<hgg::LabelledFrames> training;
-        for (const auto* s : chosen) training.push_back({&s->frames, s->label});
+        for (const auto* s : chosen) training.push_back({&s->frames, s->label, s->subject});
         hgg::TrainingReport report;
         hgg::Model model;
         {

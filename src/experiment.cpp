@@ -28,7 +28,9 @@ namespace hgg {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::vector<std::string> experiment_method_names() { return {"gg", "som", "dtw-1nn", "linear"}; }
+std::vector<std::string> experiment_method_names() {
+  return {"gg", "som", "pyramid", "dtw-1nn", "linear"};
+}
 
 namespace {
 
@@ -134,7 +136,7 @@ bool baseline_section(const std::string& section) {
 
 PipelineParams method_params(const ExperimentSpec& spec, const ExperimentCondition& c,
                              const std::string& method, std::uint64_t seed, int threads) {
-  const Architecture arch = method == "som" ? Architecture::som : Architecture::gg;
+  const Architecture arch = parse_architecture(method);
   PipelineParams p = paper_params(c.dataset, c.subset, arch);
   p.seed = seed;
   auto apply = [&](const std::vector<std::string>& sets) {
@@ -144,7 +146,7 @@ PipelineParams method_params(const ExperimentSpec& spec, const ExperimentConditi
   if (auto it = spec.method_sets.find(method); it != spec.method_sets.end()) apply(it->second);
   for (const auto& s : c.sets)
     if (model_section(override_section(s))) p = apply_override(p, s);
-  p.layer1_gg.threads = p.layer2_gg.threads = threads;
+  p.layer1_gg.threads = p.layer2_gg.threads = p.pyramid_map.threads = threads;
   p.layer1_som.threads = p.layer2_som.threads = threads;
   p.labeller.threads = threads;
   validate(p);
@@ -286,7 +288,7 @@ std::vector<int> truth_of(const std::vector<const Sequence*>& seqs) {
 
 std::vector<LabelledFrames> labelled(const std::vector<const Sequence*>& seqs) {
   std::vector<LabelledFrames> out;
-  for (const Sequence* s : seqs) out.push_back({&s->frames, s->label});
+  for (const Sequence* s : seqs) out.push_back({&s->frames, s->label, s->subject});
   return out;
 }
 
@@ -338,9 +340,16 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   if (!validation.empty())
     result["validation"] = {{"accuracy", validation}, {"selected_fold", best_fold}};
   result["input"] = input_summary(params.preprocess);
-  const bool gg = params.architecture == Architecture::gg;
-  result["epochs"] = {{"layer1", gg ? params.layer1_gg.epochs : params.layer1_som.epochs},
-                      {"layer2", gg ? params.layer2_gg.epochs : params.layer2_som.epochs},
+  const Architecture arch = params.architecture;
+  const bool pyramid = arch == Architecture::pyramid;
+  const int epochs1 = pyramid                    ? params.pyramid_map.epochs
+                      : arch == Architecture::gg ? params.layer1_gg.epochs
+                                                 : params.layer1_som.epochs;
+  const int epochs2 = pyramid                    ? 0
+                      : arch == Architecture::gg ? params.layer2_gg.epochs
+                                                 : params.layer2_som.epochs;
+  result["epochs"] = {{"layer1", epochs1},
+                      {"layer2", epochs2},
                       {"layer1_growth", best_report.layer1.growth_epochs},
                       {"layer2_growth", best_report.layer2.growth_epochs}};
   result["seconds"] = {{"total", seconds},
@@ -352,7 +361,8 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   result["maps"] = {{"layer1", {best.layer1.rows(), best.layer1.cols()}},
                     {"layer2", {best.layer2.rows(), best.layer2.cols()}},
                     {"k_max", best.k_max}};
-  if (job.figures) result["figures"] = model_figures(best, train, test, best_report);
+  if (pyramid) result["readout"] = {{"c", best.readout.state().c}};
+  if (job.figures && !pyramid) result["figures"] = model_figures(best, train, test, best_report);
   ModelInfo info;
   info.dataset = c.dataset;
   info.subset = c.subset;
@@ -502,7 +512,8 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   const auto known = experiment_method_names();
   auto check_method = [&](const std::string& m) {
     if (std::find(known.begin(), known.end(), m) == known.end())
-      bad_spec(source, fmt::format("unknown method '{}' (known: gg, som, dtw-1nn, linear)", m));
+      bad_spec(source,
+               fmt::format("unknown method '{}' (known: gg, som, pyramid, dtw-1nn, linear)", m));
   };
   for (const auto& m : s.methods) check_method(m);
   for (const auto& c : s.conditions)
@@ -522,7 +533,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
                                      label, m));
   }
   for (const auto& [m, sets] : s.method_sets)
-    if (m != "all" && m != "gg" && m != "som" && !is_baseline(m))
+    if (m != "all" && m != "gg" && m != "som" && m != "pyramid" && !is_baseline(m))
       bad_spec(source,
                fmt::format("'set' applies to gg, som, all (both), dtw-1nn or linear, not '{}'", m));
   for (const auto& m : {"dtw-1nn", "linear"})
@@ -696,7 +707,7 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   // for one long job; the order cannot change a result.
   auto cost = [&](std::size_t i) {
     const std::string& m = jobs[i].method;
-    return m == "som" ? 0 : m == "gg" ? 1 : 2;
+    return m == "som" ? 0 : m == "gg" ? 1 : m == "pyramid" ? 2 : 3;
   };
   std::stable_sort(todo.begin(), todo.end(),
                    [&](std::size_t a, std::size_t b) { return cost(a) < cost(b); });
@@ -714,7 +725,7 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
       try {
         json r;
         const fs::path model_file = out / "models" / c.label / (run_stem(job) + ".hgg");
-        if (job.method == "gg" || job.method == "som")
+        if (!is_baseline(job.method))
           r = run_model_job(spec, c, data, job, threads_per_job, model_file);
         else
           r = run_baseline_job(spec, c, data, job, threads_per_job);
@@ -731,7 +742,7 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         for (int l : data.labels)
           names.push_back(data.dataset.class_names[static_cast<std::size_t>(l)]);
         r["class_names"] = names;
-        if (job.method == "gg" || job.method == "som")
+        if (!is_baseline(job.method))
           r["model"] = (fs::path("models") / c.label / (run_stem(job) + ".hgg")).string();
         const fs::path file = out / "runs" / c.label / (run_stem(job) + ".json");
         fs::create_directories(file.parent_path());

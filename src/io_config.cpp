@@ -65,6 +65,20 @@ void fields(LabellerParams& p, F&& f) {
   f("threads", p.threads);
 }
 template <class F>
+void fields(PyramidParams& p, F&& f) {
+  f("levels", p.levels);
+  f("temperature", p.temperature);
+}
+template <class F>
+void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's
+  f("loss", p.loss);
+  f("kernel", p.kernel);
+  f("c", p.c);
+  f("folds", p.folds);
+  f("tolerance", p.tolerance);
+  f("max_epochs", p.max_epochs);
+}
+template <class F>
 void fields(DtwParams& p, F&& f) {
   f("band", p.band);
   f("choose_band", p.choose_band);
@@ -76,12 +90,7 @@ template <class F>
 void fields(LinearParams& p, F&& f) {
   f("length", p.length);
   f("differences", p.differences);
-  f("loss", p.readout.loss);
-  f("kernel", p.readout.kernel);
-  f("c", p.readout.c);
-  f("folds", p.readout.folds);
-  f("tolerance", p.readout.tolerance);
-  f("max_epochs", p.readout.max_epochs);
+  fields(p.readout, f);  // linear.c, linear.kernel, ...: the read-out's keys, flat
   f("seed", p.readout.seed);
 }
 template <class F>
@@ -99,6 +108,16 @@ void sections(PipelineParams& p, F&& f) {
   f("layer2_som", p.layer2_som);
   f("layer2_activity", p.layer2_activity);
   f("labeller", p.labeller);
+  f("pyramid_map", p.pyramid_map);
+  f("pyramid", p.pyramid);
+  f("readout", p.readout);
+}
+// The sections an architecture uses: what to_json writes (a model file, --dry-run). apply_config
+// reads every section for any architecture.
+bool section_used(Architecture a, const std::string& name) {
+  const bool pyramid_section = name == "pyramid_map" || name == "pyramid" || name == "readout";
+  if (name == "preprocess") return true;
+  return a == Architecture::pyramid ? pyramid_section : !pyramid_section;
 }
 
 json value_json(const AttentionMode& v) { return attention_mode_name(v); }
@@ -208,7 +227,9 @@ json to_json(const PipelineParams& params) {
   json out;
   out["architecture"] = architecture_name(p.architecture);
   out["seed"] = p.seed;
-  sections(p, [&](const char* name, auto& s) { out[name] = section_json(s); });
+  sections(p, [&](const char* name, auto& s) {
+    if (section_used(p.architecture, name)) out[name] = section_json(s);
+  });
   return out;
 }
 
@@ -226,7 +247,7 @@ PipelineParams apply_config(const PipelineParams& base, const json& config) {
     }
   if (config.contains("architecture")) {
     if (!config["architecture"].is_string())
-      throw std::invalid_argument("config 'architecture': expected \"gg\" or \"som\"");
+      throw std::invalid_argument("config 'architecture': expected \"gg\", \"som\" or \"pyramid\"");
     p.architecture = parse_architecture(config["architecture"].get<std::string>());
   }
   if (config.contains("seed")) {
@@ -363,6 +384,11 @@ PipelineParams paper_params(const std::string& dataset, const std::string& subse
                             Architecture arch) {
   PipelineParams p;
   p.architecture = arch;
+  if (arch == Architecture::pyramid) {  // the same for every dataset: nothing to look up
+    p.preprocess.frame = BodyFrame::heading;
+    p.preprocess.scale = ScaleMode::body;
+    return p;
+  }
   const bool msr = dataset == "msr" || dataset == "msr-screen";
   const bool msr_all = msr && (subset == "P2" || subset == "all" || subset == "cvpr12");
   if (msr_all) {  // P: 2500 / 2500 for MSR's 20 classes

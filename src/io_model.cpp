@@ -1,12 +1,12 @@
-#include "hgg/model_io.h"
-
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cstring>
 #include <nlohmann/json.hpp>
 
 #include "hgg/config.h"
 #include "hgg/io.h"
+#include "hgg/model_io.h"
 #include "io_text.h"
 
 namespace hgg {
@@ -82,14 +82,27 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                                {"feature_scale", blob(m.preprocess_stats.feature_scale)}};
     if (!m.preprocess_stats.vertical.empty())
       doc["preprocess_stats"]["vertical"] = blob(m.preprocess_stats.vertical);
-    doc["k_max"] = m.k_max;
     doc["layer1"] = grid_json(m.layer1);
-    doc["layer2"] = grid_json(m.layer2);
-    doc["labeller"] = {{"classes", m.labeller.classes()},
-                       {"dim", m.labeller.dim()},
-                       {"learning_rate", m.labeller.params().learning_rate},
-                       {"epochs", m.labeller.params().epochs},
-                       {"weights", blob(m.labeller.weights())}};
+    if (m.params.architecture == Architecture::pyramid) {
+      const ReadoutState& r = m.readout.state();
+      doc["readout"] = {{"classes", r.classes},
+                        {"features", r.features},
+                        {"c", r.c},
+                        {"support_count", r.support_count},
+                        {"mean", blob(r.mean)},
+                        {"scale", blob(r.scale)},
+                        {"weights", blob(r.weights)},
+                        {"bias", blob(r.bias)},
+                        {"support", blob(r.support)}};
+    } else {
+      doc["k_max"] = m.k_max;
+      doc["layer2"] = grid_json(m.layer2);
+      doc["labeller"] = {{"classes", m.labeller.classes()},
+                         {"dim", m.labeller.dim()},
+                         {"learning_rate", m.labeller.params().learning_rate},
+                         {"epochs", m.labeller.params().epochs},
+                         {"weights", blob(m.labeller.weights())}};
+    }
     doc["info"] = {{"dataset", info.dataset},       {"subset", info.subset},
                    {"protocol", info.protocol},     {"split_file", info.split_file},
                    {"split_seed", info.split_seed}, {"fold", info.fold},
@@ -147,17 +160,39 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     m.preprocess_stats.feature_mean = doubles(ps.at("feature_mean"));
     m.preprocess_stats.feature_scale = doubles(ps.at("feature_scale"));
     if (ps.contains("vertical")) m.preprocess_stats.vertical = doubles(ps.at("vertical"));
-    m.k_max = doc.at("k_max").get<int>();
     m.layer1 = grid_from(doc.at("layer1"), "layer1");
-    m.layer2 = grid_from(doc.at("layer2"), "layer2");
-    const auto& lj = doc.at("labeller");
-    const int classes = lj.at("classes").get<int>(), dim = lj.at("dim").get<int>();
-    LabellerParams lp;
-    lp.learning_rate = lj.at("learning_rate").get<double>();
-    lp.epochs = lj.at("epochs").get<int>();
-    m.labeller = Labeller(
-        lp, classes, dim,
-        unblob<double>(lj.at("weights"), static_cast<std::size_t>(classes) * dim, "labeller"));
+    if (m.params.architecture == Architecture::pyramid) {
+      const auto& rj = doc.at("readout");
+      ReadoutState r;
+      r.classes = rj.at("classes").get<std::vector<int>>();
+      r.features = rj.at("features").get<int>();
+      r.c = rj.at("c").get<double>();
+      r.support_count = rj.at("support_count").get<int>();
+      if (r.features < 1 || r.support_count < 0 || r.classes.empty()) fail("read-out: bad sizes");
+      const auto f = static_cast<std::size_t>(r.features);
+      const std::size_t classes = r.classes.size();
+      const auto support = static_cast<std::size_t>(r.support_count);
+      const bool linear = m.params.readout.kernel == LinearKernel::linear;
+      r.mean = unblob<double>(rj.at("mean"), f, "read-out mean");
+      r.scale = unblob<double>(rj.at("scale"), f, "read-out scale");
+      r.weights = unblob<double>(rj.at("weights"), linear ? classes * f : support * classes,
+                                 "read-out weights");
+      r.bias = unblob<double>(rj.at("bias"), classes, "read-out bias");
+      r.support = unblob<double>(rj.at("support"), linear ? 0 : support * f, "read-out support");
+      m.readout = LinearReadout(m.params.readout);
+      m.readout.set_state(std::move(r));
+    } else {
+      m.k_max = doc.at("k_max").get<int>();
+      m.layer2 = grid_from(doc.at("layer2"), "layer2");
+      const auto& lj = doc.at("labeller");
+      const int classes = lj.at("classes").get<int>(), dim = lj.at("dim").get<int>();
+      LabellerParams lp;
+      lp.learning_rate = lj.at("learning_rate").get<double>();
+      lp.epochs = lj.at("epochs").get<int>();
+      m.labeller = Labeller(
+          lp, classes, dim,
+          unblob<double>(lj.at("weights"), static_cast<std::size_t>(classes) * dim, "labeller"));
+    }
     if (info) {
       const auto& ij = doc.at("info");
       info->dataset = ij.at("dataset").get<std::string>();
@@ -174,11 +209,24 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     fail(fmt::format("malformed model contents: {}", e.what()));
   }
   // The parts must fit together.
-  if (m.class_labels.size() != m.class_names.size() ||
-      static_cast<int>(m.class_labels.size()) != m.labeller.classes())
-    fail("classes do not match the labeller");
-  if (m.labeller.dim() != m.layer2.size()) fail("labeller does not match layer 2");
-  if (m.layer2.dim() != 2 * m.k_max) fail("layer 2 does not match K_max");
+  if (m.class_labels.size() != m.class_names.size()) fail("class labels do not match their names");
+  if (!std::is_sorted(m.class_labels.begin(), m.class_labels.end()) ||
+      std::adjacent_find(m.class_labels.begin(), m.class_labels.end()) != m.class_labels.end())
+    fail("class labels are not ascending and distinct");
+  if (m.params.architecture == Architecture::pyramid) {
+    const auto& own = m.readout.state().classes;
+    for (int c : own)
+      if (!std::binary_search(m.class_labels.begin(), m.class_labels.end(), c))
+        fail("the read-out's classes are not the model's");
+    const auto expected =
+        static_cast<long>(pyramid_segments(m.params.pyramid)) * static_cast<long>(m.layer1.size());
+    if (m.readout.state().features != expected) fail("the read-out does not match layer 1");
+  } else {
+    if (static_cast<int>(m.class_labels.size()) != m.labeller.classes())
+      fail("classes do not match the labeller");
+    if (m.labeller.dim() != m.layer2.size()) fail("labeller does not match layer 2");
+    if (m.layer2.dim() != 2 * m.k_max) fail("layer 2 does not match K_max");
+  }
   try {
     Preprocessor check(m.topology, m.params.preprocess, m.preprocess_stats);
     if (check.feature_count() != m.layer1.dim()) fail("layer 1 does not match the preprocessing");

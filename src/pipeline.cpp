@@ -5,21 +5,18 @@
 #include <algorithm>
 #include <chrono>
 #include <functional>
+#include <limits>
 #include <map>
 #include <stdexcept>
 
-#include "hgg/random.h"
-
-#if defined(__GLIBC__)
-
 #include "enum_names.h"
-#endif
+#include "hgg/random.h"
 
 namespace hgg {
 
 namespace {
-constexpr detail::NamedValue<Architecture> kArchitectures[] = {{Architecture::gg, "gg"},
-                                                               {Architecture::som, "som"}};
+constexpr detail::NamedValue<Architecture> kArchitectures[] = {
+    {Architecture::gg, "gg"}, {Architecture::som, "som"}, {Architecture::pyramid, "pyramid"}};
 }  // namespace
 
 const char* architecture_name(Architecture a) { return detail::name_of(kArchitectures, a); }
@@ -29,6 +26,12 @@ Architecture parse_architecture(const std::string& text) {
 
 void validate(const PipelineParams& p) {
   validate(p.preprocess);
+  if (p.architecture == Architecture::pyramid) {
+    validate(p.pyramid_map);
+    validate(p.pyramid);
+    validate(p.readout);
+    return;  // the paper's layers and labeller play no part
+  }
   if (p.architecture == Architecture::gg) {
     validate(p.layer1_gg);
     validate(p.layer2_gg);
@@ -56,8 +59,10 @@ NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& se
   const std::string name = layer == 1 ? "layer1" : "layer2";
   const auto start = Clock::now();
   NeuronGrid grid;
-  if (p.architecture == Architecture::gg) {
-    GrowingGridParams gp = layer == 1 ? p.layer1_gg : p.layer2_gg;
+  if (p.architecture != Architecture::som) {
+    GrowingGridParams gp = p.architecture == Architecture::pyramid ? p.pyramid_map
+                           : layer == 1                            ? p.layer1_gg
+                                                                   : p.layer2_gg;
     gp.seed = derive_seed(p.seed, 10 + layer);
     GrowingGrid gg(gp);
     gg.fit(set, [&](const EpochStats& s) {
@@ -166,6 +171,37 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   TrainingSet set1{all.data(), all.size() / dim, dim, blocks};
   m.layer1 = train_layer(params, 1, set1, progress, report.layer1);
 
+  if (params.architecture == Architecture::pyramid) {
+    // 3p. Each sequence's activity pyramid over layer 1, then the read-out on them.
+    t0 = Clock::now();
+    FeatureRows x;
+    std::vector<int> labels, subjects;
+    bool subjects_known = true;
+    for (std::size_t i = 0; i < training.size(); ++i) {
+      if (block_of[i] == SIZE_MAX) continue;
+      const auto [b, e] = blocks[block_of[i]];
+      const auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid);
+      x.features = static_cast<int>(v.size());
+      x.values.insert(x.values.end(), v.begin(), v.end());
+      labels.push_back(training[i].label);
+      subjects.push_back(training[i].subject);
+      subjects_known = subjects_known && training[i].subject >= 0;
+    }
+    std::vector<float>().swap(all);
+    ReadoutParams rp = params.readout;
+    rp.seed = derive_seed(params.seed, 14);
+    m.readout = LinearReadout(rp);
+    m.readout.fit(x, labels, subjects_known ? subjects : std::vector<int>{});
+    report.labeller_seconds = since(t0);
+    if (report_out) {
+      report.training_sequences = training.size();
+      for (std::size_t i = 0; i < labels.size(); ++i)
+        report.training_correct += m.readout.predict(x.row(i)) == labels[i];
+      *report_out = std::move(report);
+    }
+    return m;
+  }
+
   // 3. Ordered vectors; K_max from the training sequences only.
   t0 = Clock::now();
   std::vector<std::vector<Activation>> winners;
@@ -265,7 +301,37 @@ std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) co
   return a;
 }
 
+std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* frames_used) const {
+  Preprocessor pre(topology, params.preprocess, preprocess_stats);
+  const Frames feats = pre.transform(frames).features;
+  if (feats.cols() != layer1.dim())
+    throw std::invalid_argument(fmt::format("model: features have {} columns, layer 1 expects {}",
+                                            feats.cols(), layer1.dim()));
+  if (feats.rows() == 0) throw std::invalid_argument("predict: no frame survived preprocessing");
+  if (frames_used) *frames_used = static_cast<std::size_t>(feats.rows());
+  const auto x = to_float(feats);
+  return activity_pyramid(layer1, x.data(), static_cast<std::size_t>(feats.rows()), params.pyramid);
+}
+
 Prediction Model::predict(const Frames& frames) const {
+  if (params.architecture == Architecture::pyramid) {
+    Prediction p;
+    const auto v = pyramid_pattern(frames, &p.frames_used);
+    // Scores in the model's class order: the read-out's classes are the labels of the training
+    // sequences that kept a frame, a subset of class_labels; a class without one scores -inf.
+    const std::vector<double> own = readout.scores(v.data());
+    const auto& own_classes = readout.state().classes;
+    p.scores.assign(class_labels.size(), -std::numeric_limits<double>::infinity());
+    for (std::size_t j = 0; j < own_classes.size(); ++j) {
+      const auto at = std::lower_bound(class_labels.begin(), class_labels.end(), own_classes[j]);
+      p.scores[static_cast<std::size_t>(at - class_labels.begin())] = own[j];
+    }
+    const auto c = static_cast<std::size_t>(std::max_element(p.scores.begin(), p.scores.end()) -
+                                            p.scores.begin());
+    p.label = class_labels[c];
+    p.name = class_names[c];
+    return p;
+  }
   const auto w = layer1_winners(frames);
   if (w.empty()) throw std::invalid_argument("predict: no frame survived preprocessing");
   const auto a = layer2_activity(OrderedVector(k_max).transform(w));

@@ -30,8 +30,9 @@ json mean_std(const std::vector<double>& v) {
   return {{"mean", m}, {"std", s}, {"n", v.size()}, {"values", v}};
 }
 
-const std::vector<std::string> kMethodOrder = {"gg", "som", "dtw-1nn", "linear"};
+const std::vector<std::string> kMethodOrder = {"pyramid", "gg", "som", "dtw-1nn", "linear"};
 std::string method_title(const std::string& m) {
+  if (m == "pyramid") return "pyramid";
   if (m == "gg") return "GG";
   if (m == "som") return "SOM";
   if (m == "dtw-1nn") return "DTW 1-NN";

@@ -372,14 +372,14 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   o.data_root = data;
   o.output = tmp / "serial";
   const ExperimentSummary serial = run_experiment(spec, o);
-  // 2 seeds + 2 folds + 2 seeds, four methods each.
-  EXPECT_EQ(serial.jobs, 24);
+  // 2 seeds + 2 folds + 2 seeds, five methods each (gg, som, pyramid and both baselines).
+  EXPECT_EQ(serial.jobs, 30);
   EXPECT_EQ(serial.skipped, 0);
   o.output = tmp / "parallel";
   o.jobs = 3;
   run_experiment(spec, o);
   const auto a = results_without_time(tmp / "serial"), b = results_without_time(tmp / "parallel");
-  ASSERT_EQ(a.size(), 24u);
+  ASSERT_EQ(a.size(), 30u);
   EXPECT_EQ(a, b);
 
   // An existing results directory is refused unless asked.
@@ -392,7 +392,7 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   fs::remove(removed);
   o.resume = true;
   const ExperimentSummary resumed = run_experiment(spec, o);
-  EXPECT_EQ(resumed.skipped, 23);
+  EXPECT_EQ(resumed.skipped, 29);
   EXPECT_EQ(results_without_time(tmp / "parallel"), a);
   // Resuming a different experiment into it is refused; --force starts afresh and keeps
   // files the experiment did not write.
@@ -450,7 +450,7 @@ TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {
   doc["baseline_reference"] = {{"synth-loso", {{"dtw-1nn", 50.0}, {"linear", 101.0}}}};
   const ExperimentSpec spec = parse_experiment(doc, "unit.json");
   const auto jobs = plan_experiment(spec, 0, data);
-  EXPECT_EQ(jobs.size(), 2u * 4 + 2u * 1);  // the heading condition runs GG alone
+  EXPECT_EQ(jobs.size(), 2u * 5 + 2u * 1);  // the heading condition runs GG alone
   ExperimentOptions o;
   o.data_root = data;
   o.output = tmp / "out";

@@ -239,6 +239,138 @@ TEST(Model, TwoSeededRunsGiveByteIdenticalModels) {
   }
 }
 
+// ---- The pyramid architecture ----------------------------------------------------------------
+
+TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
+  PyramidParams p;  // 3 levels: whole, halves, quarters
+  EXPECT_EQ(pyramid_segments(p), 7);
+  using Range = std::pair<std::size_t, std::size_t>;
+  EXPECT_EQ(pyramid_segment(10, 0, p), (Range{0, 10}));
+  EXPECT_EQ(pyramid_segment(10, 1, p), (Range{0, 5}));
+  EXPECT_EQ(pyramid_segment(10, 2, p), (Range{5, 10}));
+  EXPECT_EQ(pyramid_segment(10, 3, p), (Range{0, 2}));
+  EXPECT_EQ(pyramid_segment(10, 6, p), (Range{7, 10}));
+  // Shorter than a level's segment count: each empty segment is its middle frame.
+  EXPECT_EQ(pyramid_segment(2, 3, p), (Range{0, 1}));
+  EXPECT_EQ(pyramid_segment(2, 4, p), (Range{0, 1}));
+  EXPECT_EQ(pyramid_segment(2, 5, p), (Range{1, 2}));
+  EXPECT_EQ(pyramid_segment(1, 6, p), (Range{0, 1}));
+  EXPECT_THROW(pyramid_segment(10, 7, p), std::invalid_argument);
+  EXPECT_THROW(pyramid_segment(0, 0, p), std::invalid_argument);
+
+  // Two neurons at 0 and 1 on a line; frames at 0, 0, 1, 1: the first half holds the first
+  // neuron's posture, the second half the other's.
+  NeuronGrid g(1, 2, 1);
+  const float w0 = 0, w1 = 1;
+  g.set(0, &w0);
+  g.set(1, &w1);
+  const std::vector<float> x{0, 0, 1, 1};
+  p.levels = 2;
+  p.temperature = 0.1;
+  const auto v = activity_pyramid(g, x.data(), 4, p);
+  ASSERT_EQ(v.size(), 6u);
+  const double a = 1 / (1 + std::exp(-10.0));  // the near neuron's share at distance^2 1 / 0.1
+  EXPECT_NEAR(v[0], 0.5, 1e-12);               // the whole sequence: half each
+  EXPECT_NEAR(v[2], a, 1e-12);                 // first half: neuron 0
+  EXPECT_NEAR(v[5], a, 1e-12);                 // second half: neuron 1
+  for (int s = 0; s < 3; ++s) EXPECT_NEAR(v[2 * s] + v[2 * s + 1], 1.0, 1e-12);
+  p.levels = 0;
+  EXPECT_THROW(validate(p), std::invalid_argument);
+  p.levels = 3;
+  p.temperature = 0;
+  EXPECT_THROW(validate(p), std::invalid_argument);
+}
+
+PipelineParams small_pyramid_params() {
+  PipelineParams p = paper_params("toy", "all", Architecture::pyramid);
+  p.pyramid_map.max_neurons = 30;
+  p.pyramid_map.epochs = 10;
+  p.seed = 1;
+  return p;
+}
+// The toy set with six subjects, so that the read-out chooses C on grouped folds.
+std::vector<LabelledFrames> toy_with_subjects(const Toy& toy) {
+  std::vector<LabelledFrames> t = toy.training();
+  for (std::size_t i = 0; i < t.size(); ++i) t[i].subject = static_cast<int>(i / 3) + 1;
+  return t;
+}
+
+TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  TrainingReport report;
+  const Model m = fit_model(small_pyramid_params(), toy.topology, training, toy.names, {}, &report);
+  EXPECT_EQ(m.params.preprocess.frame, BodyFrame::heading);  // the pyramid's own defaults
+  EXPECT_LE(m.layer1.size(), 30);
+  EXPECT_EQ(m.layer2.size(), 0);
+  EXPECT_EQ(m.readout.state().features, 7 * m.layer1.size());
+  EXPECT_EQ(m.readout.c_accuracy().size(), penalty_candidates().size());  // C was chosen
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i)
+    correct += m.predict(toy.frames[i]).label == toy.labels[i];
+  EXPECT_GE(correct, 16u);
+  EXPECT_EQ(report.training_correct, correct);
+  EXPECT_EQ(report.training_sequences, toy.frames.size());
+
+  // Byte strings compared as booleans: a failure should not print two model files.
+  const std::string bytes = serialise_model(m);
+  EXPECT_TRUE(serialise_model(
+                  fit_model(small_pyramid_params(), toy.topology, training, toy.names)) == bytes);
+  for (int threads : {1, 2, 3}) {  // the thread count is a parameter too: compare the contents
+    PipelineParams p = small_pyramid_params();
+    p.pyramid_map.threads = threads;
+    const Model t = fit_model(p, toy.topology, training, toy.names);
+    EXPECT_EQ(t.layer1.weights(), m.layer1.weights()) << threads;
+    EXPECT_EQ(t.readout.state().weights, m.readout.state().weights) << threads;
+    EXPECT_EQ(t.readout.state().bias, m.readout.state().bias) << threads;
+  }
+  PipelineParams other = small_pyramid_params();
+  other.seed = 2;
+  EXPECT_NE(fit_model(other, toy.topology, training, toy.names).layer1.weights(),
+            m.layer1.weights());
+
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.params.architecture, Architecture::pyramid);
+  for (const auto& f : toy.frames) {
+    const Prediction a = m.predict(f), b = back.predict(f);
+    EXPECT_EQ(a.label, b.label);
+    EXPECT_EQ(a.scores, b.scores);
+    EXPECT_EQ(a.frames_used, 25u);
+  }
+  EXPECT_TRUE(serialise_model(back) == bytes);
+}
+
+TEST(PyramidModel, BadParametersAreRejectedByName) {
+  const Toy toy = make_toy();
+  auto rejects = [&](const std::string& set, const std::string& field) {
+    PipelineParams p = apply_override(small_pyramid_params(), set);
+    try {
+      (void)fit_model(p, toy.topology, toy.training(), toy.names);
+      ADD_FAILURE() << set << " was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  rejects("pyramid.levels=0", "levels");
+  rejects("pyramid.temperature=-1", "temperature");
+  rejects("readout.folds=1", "folds");
+  rejects("readout.c=-2", "c must");
+  rejects("pyramid_map.max_neurons=2", "max_neurons");
+  EXPECT_THROW(apply_override(small_pyramid_params(), "pyramid.depth=2"), std::invalid_argument);
+  // The paper's sections are not a pyramid model's: its parameters do not list them.
+  const auto j = to_json(small_pyramid_params());
+  EXPECT_TRUE(j.contains("pyramid_map"));
+  EXPECT_FALSE(j.contains("layer1_gg"));
+  EXPECT_FALSE(to_json(small_params(Architecture::gg)).contains("pyramid"));
+}
+
+TEST(PyramidModel, AModelFileWhoseReadoutDoesNotFitIsRejected) {
+  const Toy toy = make_toy();
+  Model m = fit_model(small_pyramid_params(), toy.topology, toy_with_subjects(toy), toy.names);
+  m.params.pyramid.levels = 2;  // the read-out was fitted on 3 levels' features
+  EXPECT_THROW(deserialise_model(serialise_model(m), "memory"), DataError);
+}
+
 TEST(ModelFile, CorruptedTruncatedAndWrongVersionAreRejected) {
   const Toy toy = make_toy();
   const std::string bytes = serialise_model(
@@ -397,6 +529,30 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 
 // The real pipeline on real data, with epochs cut to keep the suite fast (the full paper
 // parameters are measured in the issue notes, not here).
+// The pyramid architecture on Florence3D leave-one-subject-out, every fold: the paper's GG
+// scores 63.1 % here (docs/RESULTS.md), the pyramid 87.2 %; the floor is far above what the
+// paper's pipeline reaches, so it fails if the pooled activity or the read-out is switched off.
+TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
+  HGG_REQUIRE_REAL_DATA();
+  const Dataset d = load_dataset({"florence", test::data_root()});
+  const Split split = make_split(d, "all", "loso", 0);
+  long correct = 0, total = 0;
+  for (const Fold& fold : split.folds) {
+    std::vector<LabelledFrames> train;
+    for (const auto* s : select(d, fold.train)) train.push_back({&s->frames, s->label, s->subject});
+    const Model m = fit_model(paper_params("florence", "all", Architecture::pyramid), d.topology,
+                              train, d.class_names);
+    for (const auto* s : select(d, fold.test)) {
+      correct += m.predict(s->frames).label == s->label;
+      ++total;
+    }
+  }
+  const double accuracy = static_cast<double>(correct) / static_cast<double>(total);
+  RecordProperty("accuracy", std::to_string(accuracy));
+  std::printf("pyramid, Florence3D loso (all folds pooled): test accuracy %.4f\n", accuracy);
+  EXPECT_GE(accuracy, 0.80);  // chance is 0.11; the paper's GG: 0.63
+}
+
 TEST(RealAccuracy, MsrP1Rand25Seed0) {
   HGG_REQUIRE_REAL_DATA();
   const Dataset d = select_subset(load_dataset({"msr", test::data_root()}), "P1");

@@ -55,8 +55,11 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       "20 classes, else 900/1600; SOM epochs of Table 4), then --config, then --set.");
   o->data.add_to(*sub);
   o->split.add_to(*sub);
-  sub->add_option("--arch", o->arch, "gg (growing grids) or som (the paper's SOM baseline)")
-      ->check(CLI::IsMember({"gg", "som"}))
+  sub->add_option("--arch", o->arch,
+                  "gg (the paper's growing grids), som (the paper's SOM baseline) or pyramid (one "
+                  "growing grid over postures, its activity pooled over a temporal pyramid, a "
+                  "linear read-out: docs/MODEL.md)")
+      ->check(CLI::IsMember({"gg", "som", "pyramid"}))
       ->capture_default_str();
   sub->add_option("--config", o->config, "JSON file of parameters (see --dry-run for every key)");
   sub->add_option("--set", o->sets,
@@ -127,7 +130,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     owned.reserve(train.size());
     for (const auto* s : train) {
       Sequence& mine = d.sequences[static_cast<std::size_t>(s - d.sequences.data())];
-      owned.push_back({std::move(mine.frames), mine.label});
+      owned.push_back({std::move(mine.frames), mine.label, mine.subject});
     }
     const std::size_t train_count = train.size();
     train.clear();
@@ -167,10 +170,16 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     fmt::print(out, "  layer 1  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer1.rows(),
                m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs,
                report.layer1.seconds);
-    fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
-    fmt::print(out, "  layer 2  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer2.rows(),
-               m.layer2.cols(), report.layer2.epochs.size(), report.layer2.growth_epochs,
-               report.layer2.seconds);
+    if (params.architecture == Architecture::pyramid) {
+      fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
+                 pyramid_segments(params.pyramid), m.layer1.size(), m.readout.state().c,
+                 report.labeller_seconds);
+    } else {
+      fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
+      fmt::print(out, "  layer 2  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n",
+                 m.layer2.rows(), m.layer2.cols(), report.layer2.epochs.size(),
+                 report.layer2.growth_epochs, report.layer2.seconds);
+    }
     fmt::print(out, "  training accuracy {:.2f}%\n",
                100.0 * static_cast<double>(report.training_correct) /
                    static_cast<double>(report.training_sequences));

@@ -44,7 +44,9 @@ BaselineParams apply_override(const BaselineParams& base, const std::string& ass
 
 // The paper's parameters for a dataset and architecture (the paper's Tables 1 and 4;
 // docs/PROTOCOLS.md §3): gamma 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4
-// for the SOM.
+// for the SOM. For the pyramid architecture, which is not the paper's: its own defaults, one set
+// for every dataset (PipelineParams' pyramid sections), on the heading-aligned frame with body
+// size.
 PipelineParams paper_params(const std::string& dataset, const std::string& subset,
                             Architecture arch);
 

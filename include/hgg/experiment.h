@@ -15,7 +15,7 @@ namespace hgg {
 
 // Methods an experiment can run: the hierarchical model with growing grids or SOMs, and the
 // baselines (baselines.h).
-std::vector<std::string> experiment_method_names();  // gg, som, dtw-1nn, linear
+std::vector<std::string> experiment_method_names();  // gg, som, pyramid, dtw-1nn, linear
 
 // One dataset/subset/protocol, optionally with parameter overrides (an ablation variant).
 struct ExperimentCondition {

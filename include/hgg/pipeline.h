@@ -7,17 +7,22 @@
 #include <string>
 #include <vector>
 
+#include "hgg/activity_pyramid.h"
 #include "hgg/growing_grid.h"
 #include "hgg/labeller.h"
 #include "hgg/map.h"
 #include "hgg/ordered_vector.h"
 #include "hgg/preprocess.h"
+#include "hgg/readout.h"
 #include "hgg/skeleton.h"
 #include "hgg/som.h"
 
 namespace hgg {
 
-enum class Architecture { gg, som };
+// gg and som: the paper's hierarchy (layer 1, ordered vectors, layer 2, labeller), with growing
+// grids or fixed SOMs. pyramid: one growing grid over postures whose soft activity, pooled over a
+// temporal pyramid, feeds a linear read-out (docs/MODEL.md).
+enum class Architecture { gg, som, pyramid };
 const char* architecture_name(Architecture a);
 Architecture parse_architecture(const std::string& text);
 
@@ -36,6 +41,12 @@ struct PipelineParams {
   // sigma = 3 was chosen on a validation split inside MSR-P1's training set (docs/DEVIATIONS.md).
   ActivityParams layer2_activity = {3.0, 10.0, false};
   LabellerParams labeller;
+  // The pyramid architecture: its posture map (a growing grid; its seed field is ignored), the
+  // pooling and the read-out (C chosen on subject-grouped folds of the training sequences when
+  // their subjects are known, else 1). Unused by gg and som.
+  GrowingGridParams pyramid_map = {200, 0.5, 0, 0.1, 1.0, 0.9999, 0.01, 40, InitMode::uniform, 0};
+  PyramidParams pyramid;
+  ReadoutParams readout;
   std::uint64_t seed = 0;
 };
 void validate(const PipelineParams& params);
@@ -77,9 +88,10 @@ class Model {
   std::vector<int> class_labels;         // dataset label of each model class, ascending
   std::vector<std::string> class_names;  // their names
   PreprocessStats preprocess_stats;
-  NeuronGrid layer1, layer2;
-  int k_max = 0;
-  Labeller labeller;
+  NeuronGrid layer1, layer2;  // pyramid: layer1 is its posture map, layer2 empty
+  int k_max = 0;              // gg, som
+  Labeller labeller;          // gg, som
+  LinearReadout readout;      // pyramid
 
   // Requires: frames in the topology's layout (T x 3J, metres). Throws std::invalid_argument if
   // no frame survives preprocessing.
@@ -88,12 +100,17 @@ class Model {
   std::vector<Activation> layer1_winners(const Frames& frames) const;
   std::vector<float> pattern(const Frames& frames) const;
   std::vector<double> layer2_activity(const std::vector<float>& pattern) const;
+  // pyramid: the read-out's input (activity_pyramid over layer 1), and how many frames survived
+  // preprocessing. Throws std::invalid_argument if none does.
+  std::vector<double> pyramid_pattern(const Frames& frames,
+                                      std::size_t* frames_used = nullptr) const;
 };
 
 // One labelled training sequence.
 struct LabelledFrames {
   const Frames* frames;
-  int label;  // dataset label
+  int label;         // dataset label
+  int subject = -1;  // who performed it (-1: unknown); the pyramid's read-out validates by it
 };
 
 // Fits every stage on `training` only. `class_names` are the dataset's (indexed by label).
@@ -108,7 +125,8 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
 // One labelled training sequence that the fit may consume.
 struct OwnedLabelledFrames {
   Frames frames;
-  int label;  // dataset label
+  int label;         // dataset label
+  int subject = -1;  // as LabelledFrames::subject
 };
 
 // Called between a fit's phases, where it has just freed large buffers and will allocate others

@@ -1,0 +1,45 @@
+// Posture content pooled over time (the pyramid architecture, docs/MODEL.md): each frame's soft
+// activity over a map of postures, averaged over a temporal pyramid of segments, so that what a
+// sequence holds is compared rather than where its winners fall on a folded grid, and so that a
+// change of speed or of phase moves the pattern little.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "hgg/map.h"
+
+namespace hgg {
+
+struct PyramidParams {
+  // Levels of the temporal pyramid: level l splits the sequence into 2^l equal segments, so 3
+  // levels pool the whole sequence, its halves and its quarters (7 segments).
+  int levels = 3;
+  // tau of the soft activity a_k = exp(-(d_k^2 - min_j d_j^2) / tau) / sum, on squared distances
+  // in the preprocessed features' units (body-size scaled positions for the pyramid's defaults).
+  double temperature = 0.5;
+};
+// Throws std::invalid_argument naming the field: levels in [1, 8], temperature > 0 and finite.
+void validate(const PyramidParams& params);
+
+// Segments of the pyramid over all levels: 2^levels - 1.
+int pyramid_segments(const PyramidParams& params);
+
+// The frames [begin, end) of segment s (0-based, level by level: the whole sequence first, then
+// the halves, ...) of a sequence of `frames` frames: begin = floor(i T / 2^l), end = floor((i + 1)
+// T / 2^l) for the i-th segment of level l. A segment that would be empty (T < 2^l) is the one
+// frame at floor((i + 1/2) T / 2^l). Requires: frames >= 1, 0 <= s < pyramid_segments.
+std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
+                                                    const PyramidParams& params);
+
+// One frame's soft activity over the map's neurons (sums to 1), into out[0 .. map.size()).
+// Requires: x has map.dim() values, out room for map.size().
+void soft_activity(const NeuronGrid& map, const float* x, double temperature, double* out);
+
+// The pyramid pattern of a sequence: for each segment in pyramid_segment order, the mean soft
+// activity of its frames: pyramid_segments(params) * map.size() values, each segment's summing
+// to 1. Requires: frames >= 1; x holds frames * map.dim() values, row-major.
+std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
+                                     const PyramidParams& params);
+
+}  // namespace hgg

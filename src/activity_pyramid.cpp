@@ -1,0 +1,75 @@
+#include "hgg/activity_pyramid.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace hgg {
+
+void validate(const PyramidParams& p) {
+  if (p.levels < 1 || p.levels > 8)
+    throw std::invalid_argument("pyramid: levels must be in [1, 8]");
+  if (!(p.temperature > 0) || !std::isfinite(p.temperature))
+    throw std::invalid_argument("pyramid: temperature must be positive and finite");
+}
+
+int pyramid_segments(const PyramidParams& p) { return (1 << p.levels) - 1; }
+
+std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
+                                                    const PyramidParams& p) {
+  if (frames == 0 || s < 0 || s >= pyramid_segments(p))
+    throw std::invalid_argument("pyramid: no such segment, or an empty sequence");
+  int level = 0;
+  while (s >= (2 << level) - 1) ++level;
+  const auto parts = std::size_t{1} << level;
+  const auto i = static_cast<std::size_t>(s - ((1 << level) - 1));
+  const std::size_t begin = i * frames / parts, end = (i + 1) * frames / parts;
+  if (end > begin) return {begin, end};
+  const std::size_t at = std::min(frames - 1, (2 * i + 1) * frames / (2 * parts));
+  return {at, at + 1};
+}
+
+void soft_activity(const NeuronGrid& map, const float* x, double temperature, double* out) {
+  const int n = map.size();
+  thread_local std::vector<float> d2;
+  d2.resize(static_cast<std::size_t>(map.padded_size()));
+  map.distances_sq(x, d2.data());
+  float dmin = std::numeric_limits<float>::infinity();
+  for (int k = 0; k < n; ++k) dmin = std::min(dmin, d2[static_cast<std::size_t>(k)]);
+  double sum = 0;
+  for (int k = 0; k < n; ++k) {
+    out[k] = std::exp(-(static_cast<double>(d2[static_cast<std::size_t>(k)]) - dmin) / temperature);
+    sum += out[k];
+  }
+  if (!(sum > 0) || !std::isfinite(sum)) {  // a non-finite input: no neuron is nearer than another
+    for (int k = 0; k < n; ++k) out[k] = 1.0 / n;
+    return;
+  }
+  for (int k = 0; k < n; ++k) out[k] /= sum;
+}
+
+std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
+                                     const PyramidParams& p) {
+  validate(p);
+  if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
+  const auto n = static_cast<std::size_t>(map.size());
+  const auto dim = static_cast<std::size_t>(map.dim());
+  std::vector<double> activity(frames * n);
+  for (std::size_t t = 0; t < frames; ++t)
+    soft_activity(map, x + t * dim, p.temperature, &activity[t * n]);
+  const int segments = pyramid_segments(p);
+  std::vector<double> out(static_cast<std::size_t>(segments) * n, 0.0);
+  for (int s = 0; s < segments; ++s) {
+    const auto [b, e] = pyramid_segment(frames, s, p);
+    double* o = &out[static_cast<std::size_t>(s) * n];
+    for (std::size_t t = b; t < e; ++t)
+      for (std::size_t k = 0; k < n; ++k) o[k] += activity[t * n + k];
+    const double inv = 1.0 / static_cast<double>(e - b);
+    for (std::size_t k = 0; k < n; ++k) o[k] *= inv;
+  }
+  return out;
+}
+
+}  // namespace hgg
