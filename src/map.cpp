@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "enum_names.h"
+#include "hgg/map_layer.h"
 #include "hgg/random.h"
 #include "simd/simd.h"
 
@@ -25,6 +26,11 @@ void validate(const TrainingSet& set) {
     if (b >= e || e > set.rows)
       throw std::invalid_argument(
           fmt::format("training set: block [{}, {}) is empty or outside {} rows", b, e, set.rows));
+}
+
+const std::vector<InsertionEvent>& MapLayer::insertions() const {
+  static const std::vector<InsertionEvent> none;
+  return none;
 }
 
 TrainingSet rows_as_blocks(const float* data, std::size_t rows, int dim) {

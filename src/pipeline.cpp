@@ -7,9 +7,11 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <memory>
 #include <stdexcept>
 
 #include "enum_names.h"
+#include "hgg/map_layer.h"
 #include "hgg/random.h"
 
 namespace hgg {
@@ -53,37 +55,43 @@ double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-// Trains one layer with the configured architecture; returns its grid.
+// The map of a layer (1 or 2) under the configured architecture, its seed derived from the
+// pipeline's: the one place that knows which kind of map each architecture uses.
+std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
+  const std::uint64_t seed = derive_seed(p.seed, 10 + static_cast<std::uint64_t>(layer));
+  switch (p.architecture) {
+    case Architecture::som: {
+      SomParams sp = layer == 1 ? p.layer1_som : p.layer2_som;
+      sp.seed = seed;
+      return std::make_unique<Som>(sp);
+    }
+    case Architecture::pyramid:
+    case Architecture::gg: {
+      GrowingGridParams gp = p.architecture == Architecture::pyramid ? p.pyramid_map
+                             : layer == 1                            ? p.layer1_gg
+                                                                     : p.layer2_gg;
+      gp.seed = seed;
+      return std::make_unique<GrowingGrid>(gp);
+    }
+  }
+  throw std::logic_error("pipeline: unknown architecture");
+}
+
+// Trains one layer; returns its grid.
 NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& set,
                        const ProgressCallback& progress, LayerReport& report) {
   const std::string name = layer == 1 ? "layer1" : "layer2";
   const auto start = Clock::now();
-  NeuronGrid grid;
-  if (p.architecture != Architecture::som) {
-    GrowingGridParams gp = p.architecture == Architecture::pyramid ? p.pyramid_map
-                           : layer == 1                            ? p.layer1_gg
-                                                                   : p.layer2_gg;
-    gp.seed = derive_seed(p.seed, 10 + layer);
-    GrowingGrid gg(gp);
-    gg.fit(set, [&](const EpochStats& s) {
-      if (progress) progress(name, s, gp.epochs);
-    });
-    report.epochs = gg.stats();
-    report.insertions = gg.insertions();
-    report.growth_epochs = gg.growth_epochs();
-    grid = gg.grid();
-  } else {
-    SomParams sp = layer == 1 ? p.layer1_som : p.layer2_som;
-    sp.seed = derive_seed(p.seed, 10 + layer);
-    Som som(sp);
-    som.fit(set, [&](const EpochStats& s) {
-      if (progress) progress(name, s, sp.epochs);
-    });
-    report.epochs = som.stats();
-    grid = som.grid();
-  }
+  const std::unique_ptr<MapLayer> map = make_map_layer(p, layer);
+  const int total = map->planned_epochs();
+  map->fit(set, [&](const EpochStats& s) {
+    if (progress) progress(name, s, total);
+  });
+  report.epochs = map->stats();
+  report.insertions = map->insertions();
+  report.growth_epochs = map->growth_epochs();
   report.seconds = since(start);
-  return grid;
+  return map->grid();
 }
 
 std::vector<float> to_float(const Frames& f) {

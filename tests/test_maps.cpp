@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <utility>
 
 #include "hgg/growing_grid.h"
@@ -502,6 +503,36 @@ TEST(GrowingGrid, NeighbourhoodIsTheWinnerAndItsDirectNeighbours) {
   EXPECT_EQ(insertion_interval(p, 10), 3);  // 2.5 rounds away from zero
   p.insertion_interval = 7;
   EXPECT_EQ(insertion_interval(p, 10), 7);
+}
+
+TEST(MapLayer, GrowingGridAndSomTrainAndReportThroughOneInterface) {
+  const auto data = random_data(200, 5, 21);
+  const TrainingSet set = rows_as_blocks(data.data(), 200, 5);
+  GrowingGridParams gp;
+  gp.max_neurons = 20;
+  gp.epochs = 6;
+  SomParams sp;
+  sp.rows = sp.cols = 4;
+  sp.epochs = 5;
+  GrowingGrid direct(gp);
+  direct.fit(set);
+  std::vector<std::unique_ptr<MapLayer>> layers;
+  layers.push_back(std::make_unique<GrowingGrid>(gp));
+  layers.push_back(std::make_unique<Som>(sp));
+  for (const auto& layer : layers) {
+    int calls = 0;
+    layer->fit(set, [&](const EpochStats&) { ++calls; });
+    EXPECT_EQ(calls, layer->planned_epochs());
+    EXPECT_EQ(static_cast<int>(layer->stats().size()), layer->planned_epochs());
+  }
+  // Through the interface, the same grid as called directly; only the growing map grows.
+  EXPECT_EQ(layers[0]->grid().weights(), direct.grid().weights());
+  EXPECT_EQ(layers[0]->insertions().size(), direct.insertions().size());
+  EXPECT_FALSE(layers[0]->insertions().empty());
+  EXPECT_EQ(layers[0]->growth_epochs(), direct.growth_epochs());
+  EXPECT_TRUE(layers[1]->insertions().empty());
+  EXPECT_EQ(layers[1]->growth_epochs(), 0);
+  EXPECT_EQ(layers[1]->grid().size(), 16);
 }
 
 TEST(GrowingGrid, RejectsBadParameters) {

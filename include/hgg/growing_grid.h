@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "hgg/map.h"
+#include "hgg/map_layer.h"
 
 namespace hgg {
 
@@ -43,7 +44,7 @@ int neighbourhood(const NeuronGrid& grid, int winner, double alpha, double neigh
 // After growth, the learning rate after one more input: max(min_learning_rate, decay * alpha).
 double fine_tuned_rate(double alpha, const GrowingGridParams& params);
 
-class GrowingGrid {
+class GrowingGrid final : public MapLayer {
  public:
   explicit GrowingGrid(GrowingGridParams params = {});
 
@@ -53,7 +54,7 @@ class GrowingGrid {
   // lookahead and thread count (tested): fit scores the inputs ahead in one pass, rescoring
   // exactly the neurons each update changes, and splits the map between threads
   // (src/detail/team.h).
-  void fit(const TrainingSet& set, const EpochCallback& on_epoch = {});
+  void fit(const TrainingSet& set, const EpochCallback& on_epoch = {}) override;
 
   // The growing grid as docs/ALGORITHM.md §3 states it, written plainly: one input at a time on
   // the calling thread, every neuron scored with the reference distance, then the paper's steps
@@ -62,13 +63,14 @@ class GrowingGrid {
   // guarantees as fit, timings aside.
   void fit_reference(const TrainingSet& set, const EpochCallback& on_epoch = {});
 
-  const NeuronGrid& grid() const { return grid_; }
+  const NeuronGrid& grid() const override { return grid_; }
   NeuronGrid& grid() { return grid_; }
   const GrowingGridParams& params() const { return params_; }
-  const std::vector<EpochStats>& stats() const { return stats_; }
-  const std::vector<InsertionEvent>& insertions() const { return insertions_; }
+  const std::vector<EpochStats>& stats() const override { return stats_; }
+  int planned_epochs() const override { return params_.epochs; }
+  const std::vector<InsertionEvent>& insertions() const override { return insertions_; }
   // The epoch in which growth ended (0 if it never did).
-  int growth_epochs() const { return growth_epochs_; }
+  int growth_epochs() const override { return growth_epochs_; }
 
   // For tests and the fine-grained steps of the algorithm: the growth step on the current grid
   // and local counters. Returns false (and changes nothing) if the insertion would exceed

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "hgg/map.h"
+#include "hgg/map_layer.h"
 
 namespace hgg {
 
@@ -41,18 +42,19 @@ void validate(const SomParams& params);
 // (2 r(t)^2)) with g the grid distance to the winner. alpha and r decay (exponentially or
 // linearly) from their initial to their final values over all the inputs of all epochs.
 // Batch SOM: r decays over the epochs; each epoch sets w_n = sum_i h(c_i, n) x_i / sum_i h(c_i, n).
-class Som {
+class Som final : public MapLayer {
  public:
   explicit Som(SomParams params = {});
-  void fit(const TrainingSet& set, const EpochCallback& on_epoch = {});
+  void fit(const TrainingSet& set, const EpochCallback& on_epoch = {}) override;
   // The same from a given initial codebook (params.init is not used). Requires initial to be
   // rows x cols of the set's dimension.
   void fit_from(const TrainingSet& set, const NeuronGrid& initial,
                 const EpochCallback& on_epoch = {});
-  const NeuronGrid& grid() const { return grid_; }
+  const NeuronGrid& grid() const override { return grid_; }
   NeuronGrid& grid() { return grid_; }
   const SomParams& params() const { return params_; }
-  const std::vector<EpochStats>& stats() const { return stats_; }
+  const std::vector<EpochStats>& stats() const override { return stats_; }
+  int planned_epochs() const override { return params_.epochs; }
   // The schedules, exposed for tests: values after `step` of `total` inputs.
   static double learning_rate_at(const SomParams& p, double step, double total);
   static double radius_at(const SomParams& p, double step, double total);
