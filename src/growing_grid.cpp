@@ -87,11 +87,9 @@ void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::vector<float> distance, weights(static_cast<std::size_t>(set.dim));
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
-    const auto start = std::chrono::steady_clock::now();
+    EpochTally tally;
     // 2. The sequences in a seeded random order, each one's frames in time order.
     order_rng.shuffle(order);
-    double qe = 0;
-    long topo_errors = 0, max_lc = 0;
     for (std::size_t b : order)
       for (std::size_t r = set.blocks[b].first; r < set.blocks[b].second; ++r) {
         const float* x = set.row(r);
@@ -102,9 +100,8 @@ void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_
           distance[static_cast<std::size_t>(n)] = squared_distance(x, weights.data(), set.dim);
         }
         const Winner w = NeuronGrid::winner_of(distance.data(), grid_.size());
-        qe += std::sqrt(static_cast<double>(w.distance_sq));
-        if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
-        max_lc = std::max(max_lc, ++lc[static_cast<std::size_t>(w.index)]);
+        tally.add(grid_, w);
+        tally.local_counter(++lc[static_cast<std::size_t>(w.index)]);
         ++step_;
         // 4. The winner and its direct neighbours move towards the input (eq 11).
         int neurons[5];
@@ -126,16 +123,9 @@ void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_
         }
       }
     // 6. The epoch's statistics.
-    EpochStats s;
-    s.epoch = epoch;
-    s.rows = grid_.rows();
-    s.cols = grid_.cols();
+    EpochStats s = tally.finish(epoch, grid_, set.rows);
     s.growing = growing;
-    s.max_local_counter = max_lc;
-    s.quantisation_error = qe / static_cast<double>(set.rows);
-    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
     s.learning_rate = alpha;
-    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     stats_.push_back(s);
     if (on_epoch) on_epoch(s);
   }
@@ -205,10 +195,8 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
   int solo_until = 0;                                // epochs before this one run on one thread
 
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
-    const auto start = std::chrono::steady_clock::now();
+    EpochTally tally;
     order_rng.shuffle(order);
-    double qe = 0;
-    long topo_errors = 0, max_lc = 0;
     // The epoch's inputs in presentation order.
     sequence.clear();
     for (std::size_t b : order)
@@ -280,10 +268,8 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
           }
           ++j;
           if (tid == 0) {
-            qe += std::sqrt(static_cast<double>(w.distance_sq));
-            if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
-            const long c_lc = ++lc[static_cast<std::size_t>(w.index)];
-            max_lc = std::max(max_lc, c_lc);
+            tally.add(grid_, w);
+            tally.local_counter(++lc[static_cast<std::size_t>(w.index)]);
             ++step_;
           }
           if (owner) {
@@ -348,16 +334,9 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
       }
     }
 
-    EpochStats s;
-    s.epoch = epoch;
-    s.rows = grid_.rows();
-    s.cols = grid_.cols();
+    EpochStats s = tally.finish(epoch, grid_, set.rows);
     s.growing = growing;
-    s.max_local_counter = max_lc;
-    s.quantisation_error = qe / static_cast<double>(set.rows);
-    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
     s.learning_rate = alpha;
-    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     stats_.push_back(s);
     if (on_epoch) on_epoch(s);
   }

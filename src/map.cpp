@@ -33,6 +33,23 @@ const std::vector<InsertionEvent>& MapLayer::insertions() const {
   return none;
 }
 
+void EpochTally::add(const NeuronGrid& grid, int winner, float distance_sq, int second) {
+  distance_sum += std::sqrt(static_cast<double>(distance_sq));
+  if (second >= 0 && !grid.adjacent(winner, second)) ++topographic_errors;
+}
+
+EpochStats EpochTally::finish(int epoch, const NeuronGrid& grid, std::size_t inputs) const {
+  EpochStats s;
+  s.epoch = epoch;
+  s.rows = grid.rows();
+  s.cols = grid.cols();
+  s.max_local_counter = max_local_counter;
+  s.quantisation_error = distance_sum / static_cast<double>(inputs);
+  s.topographic_error = static_cast<double>(topographic_errors) / static_cast<double>(inputs);
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return s;
+}
+
 TrainingSet rows_as_blocks(const float* data, std::size_t rows, int dim) {
   TrainingSet set{data, rows, dim, {}};
   set.blocks.reserve(rows);

@@ -104,14 +104,11 @@ void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial,
   presentation(rows_now);
   Winner w = grid_.winner(set.row(rows_now.front()));
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
-    const auto start = std::chrono::steady_clock::now();
+    EpochTally tally;
     if (epoch < params_.epochs) presentation(rows_next);
-    double qe = 0;
-    long topo_errors = 0;
     for (std::size_t t = 0; t < rows_now.size(); ++t) {
       const float* x = set.row(rows_now[t]);
-      qe += std::sqrt(static_cast<double>(w.distance_sq));
-      if (w.second >= 0 && !grid_.adjacent(w.index, w.second)) ++topo_errors;
+      tally.add(grid_, w);
       alpha = learning_rate_at(params_, step, total);
       radius = radius_at(params_, step, total);
       const double inv = 1.0 / (2.0 * radius * radius);
@@ -133,15 +130,9 @@ void Som::fit_from(const TrainingSet& set, const NeuronGrid& initial,
       step += 1;
     }
     std::swap(rows_now, rows_next);
-    EpochStats s;
-    s.epoch = epoch;
-    s.rows = params_.rows;
-    s.cols = params_.cols;
-    s.quantisation_error = qe / static_cast<double>(set.rows);
-    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
+    EpochStats s = tally.finish(epoch, grid_, set.rows);
     s.learning_rate = alpha;
     s.radius = radius;
-    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     stats_.push_back(s);
     if (on_epoch) on_epoch(s);
   }
@@ -159,7 +150,7 @@ void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
   const int threads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
 #endif
   for (int epoch = 1; epoch <= params_.epochs; ++epoch) {
-    const auto start = std::chrono::steady_clock::now();
+    EpochTally tally;
     const double radius = radius_at(params_, epoch - 1, params_.epochs);
     // 1. Winners, independent per input: sixteen at a time share a pass over the weights.
     const std::ptrdiff_t chunks = (inputs + NeuronGrid::kBlock - 1) / NeuronGrid::kBlock;
@@ -183,15 +174,12 @@ void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
     // 2. Per winner: the sum and count of its inputs, in input order.
     std::fill(sums.begin(), sums.end(), 0.0);
     std::fill(counts.begin(), counts.end(), 0.0);
-    double qe = 0;
-    long topo_errors = 0;
     for (std::size_t i = 0; i < set.rows; ++i) {
       double* s = &sums[static_cast<std::size_t>(winner[i]) * dim];
       const float* x = set.row(i);
       for (int k = 0; k < dim; ++k) s[k] += x[k];
       counts[winner[i]] += 1;
-      qe += std::sqrt(static_cast<double>(distance[i]));
-      if (second[i] >= 0 && !grid_.adjacent(winner[i], second[i])) ++topo_errors;
+      tally.add(grid_, winner[i], distance[i], second[i]);
     }
     // 3. Every neuron: the neighbourhood-weighted mean over the winners (fixed order per neuron).
     const double inv = 1.0 / (2.0 * radius * radius);
@@ -218,14 +206,8 @@ void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
       }
     }
     grid_.set_weights(next);
-    EpochStats s;
-    s.epoch = epoch;
-    s.rows = rows;
-    s.cols = cols;
-    s.quantisation_error = qe / static_cast<double>(set.rows);
-    s.topographic_error = static_cast<double>(topo_errors) / static_cast<double>(set.rows);
+    EpochStats s = tally.finish(epoch, grid_, set.rows);
     s.radius = radius;
-    s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     stats_.push_back(s);
     if (on_epoch) on_epoch(s);
   }

@@ -2,6 +2,8 @@
 // vectors, the winner search, the activity map, the training data they see, and their statistics.
 #pragma once
 
+#include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <new>
@@ -72,6 +74,24 @@ struct EpochStats {
   double learning_rate = 0;       // at the end of the epoch
   double radius = 0;              // SOM neighbourhood radius at the end of the epoch (0 for GG)
   double seconds = 0;
+};
+
+class NeuronGrid;
+
+// What an epoch of any map accumulates, input by input, and the EpochStats it comes to: the one
+// place that says how the statistics are computed (growing grid, SOM online and batch).
+struct EpochTally {
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+  double distance_sum = 0;      // sum over inputs of ||x - w_winner||
+  long topographic_errors = 0;  // inputs whose best two neurons are not grid neighbours
+  long max_local_counter = 0;   // growing grid only
+  // One input's winner (neuron index), its squared distance and the runner-up (-1: none).
+  void add(const NeuronGrid& grid, int winner, float distance_sq, int second);
+  void add(const NeuronGrid& grid, const Winner& w) { add(grid, w.index, w.distance_sq, w.second); }
+  void local_counter(long value) { max_local_counter = std::max(max_local_counter, value); }
+  // Epoch number, the grid's shape now, the means over `inputs`, the seconds since start; the
+  // caller sets growing, learning_rate and radius.
+  EpochStats finish(int epoch, const NeuronGrid& grid, std::size_t inputs) const;
 };
 
 // One insertion of the growing grid: the paper's local-counter figure plots max_local_counter.
