@@ -67,16 +67,20 @@ double fine_tuned_rate(double alpha, const GrowingGridParams& p) {
   return std::max(p.min_learning_rate, p.fine_tune_decay * alpha);
 }
 
-void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_epoch) {
+void GrowingGrid::start(const TrainingSet& set) {
   validate(set);
-  const detail::SubnormalsAsZero subnormals_as_zero;  // as fit's threads (float_env.h)
-  // 1. A 2 x 2 grid, every local counter 0.
   grid_ = NeuronGrid(2, 2, set.dim);
   initialise(grid_, params_.init, set, derive_seed(params_.seed, 1));
   stats_.clear();
   insertions_.clear();
   growth_epochs_ = 0;
   step_ = 0;
+}
+
+void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_epoch) {
+  const detail::SubnormalsAsZero subnormals_as_zero;  // as fit's threads (float_env.h)
+  // 1. A 2 x 2 grid, every local counter 0.
+  start(set);
   Random order_rng(derive_seed(params_.seed, 2));
   const long lambda = insertion_interval(params_, set.rows);
   std::vector<long> lc(4, 0);
@@ -161,13 +165,7 @@ bool GrowingGrid::grow(std::vector<long>& lc) {
 }
 
 void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
-  validate(set);
-  grid_ = NeuronGrid(2, 2, set.dim);
-  initialise(grid_, params_.init, set, derive_seed(params_.seed, 1));
-  stats_.clear();
-  insertions_.clear();
-  growth_epochs_ = 0;
-  step_ = 0;
+  start(set);
   Random order_rng(derive_seed(params_.seed, 2));
 
   const long lambda = insertion_interval(params_, set.rows);

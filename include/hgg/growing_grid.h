@@ -78,6 +78,8 @@ class GrowingGrid final : public MapLayer {
   bool grow(std::vector<long>& local_counters);
 
  private:
+  // Both fits' start: validates the set, a fresh initialised 2 x 2 grid, no statistics yet.
+  void start(const TrainingSet& set);
   GrowingGridParams params_;
   NeuronGrid grid_;
   std::vector<EpochStats> stats_;
