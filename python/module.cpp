@@ -491,7 +491,17 @@ PYBIND11_MODULE(_core, m) {
             return py::array_t<float>(p.size(), p.data());
           },
           py::arg("frames"),
-          "The ordered vector of one sequence (2 K_max values): layer 2's input.")
+          "The ordered vector of one sequence (2 K_max values): layer 2's input (gg, som).")
+      .def(
+          "pyramid_pattern",
+          [](const hgg::Model& mo, const DoubleArray& frames) {
+            const hgg::Frames f = frames_from(frames, mo.topology.joint_count(), "pyramid_pattern");
+            const std::vector<double> p = mo.pyramid_pattern(f);
+            return py::array_t<double>(p.size(), p.data());
+          },
+          py::arg("frames"),
+          "The read-out's input of a pyramid model: each frame's soft activity over layer 1, "
+          "averaged over the temporal pyramid's segments (segments x neurons values).")
       .def(
           "layer2_activity",
           [](const hgg::Model& mo, const FloatArray& pattern) {

@@ -296,12 +296,18 @@ std::vector<Activation> Model::layer1_winners(const Frames& frames) const {
 }
 
 std::vector<float> Model::pattern(const Frames& frames) const {
+  if (params.architecture == Architecture::pyramid)
+    throw std::invalid_argument(
+        "pattern: a pyramid model has no ordered vectors (pyramid_pattern is its read-out's "
+        "input)");
   const auto w = layer1_winners(frames);
   if (w.empty()) throw std::invalid_argument("predict: no frame survived preprocessing");
   return OrderedVector(k_max).transform(w);
 }
 
 std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) const {
+  if (params.architecture == Architecture::pyramid)
+    throw std::invalid_argument("layer2_activity: a pyramid model has no layer 2");
   if (static_cast<int>(pattern.size()) != layer2.dim())
     throw std::invalid_argument("model: pattern does not match layer 2");
   std::vector<double> a(static_cast<std::size_t>(layer2.size()));
@@ -310,6 +316,8 @@ std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) co
 }
 
 std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* frames_used) const {
+  if (params.architecture != Architecture::pyramid)
+    throw std::invalid_argument("pyramid_pattern: only a pyramid model has one (see pattern)");
   Preprocessor pre(topology, params.preprocess, preprocess_stats);
   const Frames feats = pre.transform(frames).features;
   if (feats.cols() != layer1.dim())

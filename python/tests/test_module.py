@@ -308,6 +308,29 @@ class RealData(unittest.TestCase):
         correct = sum(self.model.predict(s.frames).label == s.label for s in self.test)
         self.assertGreaterEqual(correct / len(self.test), 0.30)
 
+    def test_the_pyramid_architecture(self):
+        # The same AS1 cross-subject fold. Measured at seed 0: 75.5 % (the paper's GG with the
+        # quick settings above: 47 %); the read-out chose its C on the training subjects.
+        fold = self.split.folds[0]
+        model, report = hgg.fit(self.data, fold.train, params={"architecture": "pyramid"}, seed=0)
+        self.assertEqual(model.architecture, "pyramid")
+        correct = sum(model.predict(s.frames).label == s.label for s in self.test)
+        self.assertGreaterEqual(correct / len(self.test), 0.65)
+        v = model.pyramid_pattern(self.test[0].frames)
+        self.assertEqual(v.shape, (7 * model.layer_weights(1).shape[0],))
+        np.testing.assert_allclose(v.reshape(7, -1).sum(axis=1), np.ones(7), rtol=1e-9)
+        with self.assertRaisesRegex(ValueError, "no ordered vectors"):
+            model.pattern(self.test[0].frames)
+        with self.assertRaisesRegex(ValueError, "only a pyramid model"):
+            self.model.pyramid_pattern(self.test[0].frames)
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "p.hgg")
+            model.save(path)
+            again = hgg.load_model(path)
+        for s in self.test[:10]:
+            np.testing.assert_array_equal(model.predict(s.frames).scores,
+                                          again.predict(s.frames).scores)
+
     def test_save_load_predicts_the_same(self):
         with tempfile.TemporaryDirectory() as d:
             path = os.path.join(d, "m.hgg")
