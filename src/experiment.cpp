@@ -292,10 +292,51 @@ std::vector<LabelledFrames> labelled(const std::vector<const Sequence*>& seqs) {
   return out;
 }
 
+// Nested selection (ExperimentSpec::selections) on one run's training sequences: each variant
+// trained on the inner folds' training subjects and scored on their held-out subjects. Returns
+// the chosen variant's parameters; `record` gets every variant's inner accuracy and the choice.
+PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::Selection& sel,
+                              const ConditionData& data, const ExperimentJob& job, json& record) {
+  const Fold& outer = data.split.folds[static_cast<std::size_t>(job.fold)];
+  const auto train = select(data.dataset, outer.train);
+  std::vector<int> subjects;
+  for (const Sequence* s : train) subjects.push_back(s->subject);
+  const std::vector<int> fold = grouped_folds(subjects, sel.folds);
+  const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
+  if (folds < 2)
+    throw std::invalid_argument("select: the training sequences have one subject only");
+  json names = json::array(), accuracy = json::array();
+  long best_correct = -1;
+  PipelineParams best = base;
+  std::string chosen;
+  for (const auto& v : sel.variants) {
+    PipelineParams p = base;
+    for (const auto& set : v.sets) p = apply_override(p, set);
+    p.seed = base.seed;
+    long correct = 0;
+    for (int f = 0; f < folds; ++f) {
+      std::vector<const Sequence*> in, out;
+      for (std::size_t i = 0; i < train.size(); ++i) (fold[i] == f ? out : in).push_back(train[i]);
+      const Model m = fit_model(p, data.dataset.topology, labelled(in), data.dataset.class_names);
+      const auto predicted = predict_model(m, out);
+      for (std::size_t i = 0; i < out.size(); ++i) correct += predicted[i] == out[i]->label;
+    }
+    names.push_back(v.name);
+    accuracy.push_back(static_cast<double>(correct) / static_cast<double>(train.size()));
+    if (correct > best_correct) best_correct = correct, best = p, chosen = v.name;
+  }
+  record = {
+      {"variants", names}, {"inner_accuracy", accuracy}, {"chosen", chosen}, {"folds", folds}};
+  return best;
+}
+
 json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
                    const ConditionData& data, const ExperimentJob& job, int threads,
                    const fs::path& model_file) {
-  const PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+  PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+  json selection;
+  if (auto it = spec.selections.find(job.method); it != spec.selections.end())
+    params = select_variant(params, it->second, data, job, selection);
   std::vector<int> fold_indices;
   if (job.fold >= 0)
     fold_indices.push_back(job.fold);
@@ -339,6 +380,7 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   result["train"] = score_json(truth_of(train), predict_model(best, train), data.labels);
   if (!validation.empty())
     result["validation"] = {{"accuracy", validation}, {"selected_fold", best_fold}};
+  if (!selection.is_null()) result["selection"] = selection;
   result["input"] = input_summary(params.preprocess);
   const Architecture arch = params.architecture;
   const bool pyramid = arch == Architecture::pyramid;
@@ -468,7 +510,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   if (!doc.is_object()) bad_spec(source, "expected a JSON object");
   check_keys(doc,
              {"name", "description", "methods", "seeds", "conditions", "set", "reference",
-              "baseline_reference"},
+              "baseline_reference", "select"},
              source, "");
   ExperimentSpec s;
   s.source = doc;
@@ -481,6 +523,34 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
     if (doc.contains("set"))
       for (const auto& [method, list] : doc.at("set").items())
         s.method_sets[method] = string_list(list, source, "set." + method);
+    if (doc.contains("select")) {
+      if (!doc.at("select").is_object())
+        bad_spec(source, "'select' must map model methods to {folds, variants}");
+      for (const auto& [method, sel] : doc.at("select").items()) {
+        if (method != "gg" && method != "som" && method != "pyramid")
+          bad_spec(source, fmt::format("select.{}: only gg, som and pyramid select", method));
+        check_keys(sel, {"folds", "variants"}, source, " in select." + method);
+        ExperimentSpec::Selection x;
+        x.folds = sel.value("folds", 5);
+        if (x.folds < 2) bad_spec(source, fmt::format("select.{}.folds must be >= 2", method));
+        if (!sel.contains("variants") || !sel.at("variants").is_array() ||
+            sel.at("variants").empty())
+          bad_spec(source, fmt::format("select.{}.variants must be a non-empty list", method));
+        std::set<std::string> names;
+        for (const auto& v : sel.at("variants")) {
+          check_keys(v, {"name", "set"}, source, " in a variant of select." + method);
+          ExperimentSpec::Variant var;
+          var.name = v.at("name").get<std::string>();
+          if (var.name.empty() || !names.insert(var.name).second)
+            bad_spec(source, fmt::format("select.{}: variant names must be non-empty and "
+                                         "distinct ('{}')",
+                                         method, var.name));
+          if (v.contains("set")) var.sets = string_list(v.at("set"), source, "set");
+          x.variants.push_back(std::move(var));
+        }
+        s.selections[method] = std::move(x);
+      }
+    }
     s.reference = doc.value("reference", json::object());
     s.baseline_reference = doc.value("baseline_reference", json::object());
     if (!doc.contains("conditions") || !doc.at("conditions").is_array() ||
@@ -542,6 +612,14 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       } catch (const std::invalid_argument& e) {
         bad_spec(source, fmt::format("set.{}: {}", m, e.what()));
       }
+  for (const auto& [m, sel] : s.selections)
+    for (const auto& v : sel.variants) try {
+        PipelineParams p = method_params(s, ExperimentCondition{}, m, 0, 1);
+        for (const auto& set : v.sets) p = apply_override(p, set);
+        validate(p);
+      } catch (const std::invalid_argument& e) {
+        bad_spec(source, fmt::format("select.{} variant '{}': {}", m, v.name, e.what()));
+      }
   std::set<std::string> labels;
   const auto protocols = protocol_names();
   const auto datasets = dataset_names();
@@ -558,6 +636,10 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       bad_spec(source, fmt::format("condition '{}': unknown dataset '{}'", c.label, c.dataset));
     if (c.max_folds < 0)
       bad_spec(source, fmt::format("condition '{}': folds must be >= 0", c.label));
+    if (c.protocol == "rand25-cv10" && !s.selections.empty())
+      bad_spec(source, fmt::format("condition '{}': rand25-cv10 already selects among its ten "
+                                   "folds; 'select' needs one training set per run",
+                                   c.label));
     // Every override must parse for every method it reaches.
     for (const auto& m : c.methods.empty() ? s.methods : c.methods) {
       try {

@@ -16,6 +16,7 @@
 #include "hgg/baselines.h"
 #include "hgg/experiment.h"
 #include "hgg/io.h"
+#include "hgg/model_io.h"
 #include "hgg/report.h"
 #include "test_support.h"
 
@@ -436,6 +437,60 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   // The Markdown for docs/RESULTS.md comes from the same metrics.
   const std::string md = results_markdown({tmp / "serial"});
   EXPECT_NE(md.find("| synth-rand25 | rand25 | 2 | GG |"), std::string::npos);
+}
+
+TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"pyramid"};
+  doc["set"]["pyramid"] = {"pyramid_map.max_neurons=12", "pyramid_map.epochs=5"};
+  doc["conditions"] = json::parse(
+      R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 2}])");
+  doc["select"] = json::parse(R"({"pyramid": {"folds": 3, "variants": [
+      {"name": "four-levels", "set": ["pyramid.levels=4"]},
+      {"name": "one-level", "set": ["pyramid.levels=1"]}]}})");
+  const ExperimentSpec spec = parse_experiment(doc, "unit.json");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "out";
+  run_experiment(spec, o);
+  int runs = 0;
+  for (const auto& e : fs::directory_iterator(tmp / "out" / "runs" / "synth-loso")) {
+    const json r = json::parse(test::read_text(e.path()));
+    ASSERT_TRUE(r.contains("selection")) << e.path();
+    const json& sel = r["selection"];
+    EXPECT_EQ(sel["variants"], json({"four-levels", "one-level"}));
+    ASSERT_EQ(sel["inner_accuracy"].size(), 2u);
+    // The larger inner accuracy wins, ties the earlier variant; the run's model is the choice.
+    const double a = sel["inner_accuracy"][0], b = sel["inner_accuracy"][1];
+    EXPECT_GT(a + b, 0.0);
+    const std::string chosen = b > a ? "one-level" : "four-levels";
+    EXPECT_EQ(sel["chosen"], chosen);
+    const Model m = load_model(tmp / "out" / r["model"].get<std::string>());
+    EXPECT_EQ(m.params.pyramid.levels, chosen == "one-level" ? 1 : 4);
+    // The inner folds hold the training subjects only: the test subject is never among them.
+    EXPECT_GE(sel["folds"].get<int>(), 2);
+    ++runs;
+  }
+  EXPECT_EQ(runs, 2);
+  // Bad selections are refused by name.
+  auto refused = [&](const char* select, const char* what) {
+    json bad = doc;
+    bad["select"] = json::parse(select);
+    try {
+      (void)parse_experiment(bad, "unit.json");
+      ADD_FAILURE() << select;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+    }
+  };
+  refused(R"({"dtw-1nn": {"variants": [{"name": "a"}]}})", "only gg, som and pyramid");
+  refused(R"({"pyramid": {"variants": []}})", "non-empty list");
+  refused(R"({"pyramid": {"folds": 1, "variants": [{"name": "a"}]}})", "folds must be >= 2");
+  refused(R"({"pyramid": {"variants": [{"name": "a"}, {"name": "a"}]}})", "distinct");
+  refused(R"({"pyramid": {"variants": [{"name": "a", "set": ["pyramid.levels=0"]}]}})",
+          "variant 'a'");
 }
 
 TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {

@@ -40,6 +40,21 @@ struct ExperimentSpec {
   // Accuracies (%) the baselines must reach, by condition and method (dtw-1nn, linear):
   // the report sets ours beside them.
   nlohmann::json baseline_reference;
+  // Nested selection, by model method ("gg", "som", "pyramid"): on each run's training
+  // sequences alone, every listed variant (a name and its --set overrides, applied after the
+  // method's own) is trained on `folds` subject-grouped inner folds and scored on the held-out
+  // subjects; the variant with the most inner-fold correct predictions (ties: the earlier listed)
+  // is then trained on all the training sequences and tested. The run records every variant's
+  // inner accuracy and the choice; the test sequences play no part in it.
+  struct Variant {
+    std::string name;
+    std::vector<std::string> sets;
+  };
+  struct Selection {
+    int folds = 5;
+    std::vector<Variant> variants;
+  };
+  std::map<std::string, Selection> selections;
   nlohmann::json source;  // the file's JSON, kept in the results for --resume checks
 };
 
