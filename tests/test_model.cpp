@@ -529,15 +529,18 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 
 // The real pipeline on real data, with epochs cut to keep the suite fast (the full paper
 // parameters are measured in the issue notes, not here).
-// The pyramid architecture on Florence3D leave-one-subject-out, every fold: the paper's GG
-// scores 63.1 % here (docs/RESULTS.md), the pyramid 87.2 %; the floor is far above what the
-// paper's pipeline reaches, so it fails if the pooled activity or the read-out is switched off.
+// The pyramid architecture on Florence3D leave-one-subject-out, every other fold (the even
+// ones: five subjects held out in turn; half the cost, under the sanitizers too): over all ten
+// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 87.2 %; the floor is far
+// above what the paper's pipeline reaches, so it fails if the pooled activity or the read-out
+// is switched off.
 TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
   HGG_REQUIRE_REAL_DATA();
   const Dataset d = load_dataset({"florence", test::data_root()});
   const Split split = make_split(d, "all", "loso", 0);
   long correct = 0, total = 0;
-  for (const Fold& fold : split.folds) {
+  for (std::size_t f = 0; f < split.folds.size(); f += 2) {
+    const Fold& fold = split.folds[f];
     std::vector<LabelledFrames> train;
     for (const auto* s : select(d, fold.train)) train.push_back({&s->frames, s->label, s->subject});
     const Model m = fit_model(paper_params("florence", "all", Architecture::pyramid), d.topology,
@@ -549,7 +552,7 @@ TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
   }
   const double accuracy = static_cast<double>(correct) / static_cast<double>(total);
   RecordProperty("accuracy", std::to_string(accuracy));
-  std::printf("pyramid, Florence3D loso (all folds pooled): test accuracy %.4f\n", accuracy);
+  std::printf("pyramid, Florence3D loso (even folds pooled): test accuracy %.4f\n", accuracy);
   EXPECT_GE(accuracy, 0.80);  // chance is 0.11; the paper's GG: 0.63
 }
 
