@@ -312,7 +312,6 @@ PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::
   for (const auto& v : sel.variants) {
     PipelineParams p = base;
     for (const auto& set : v.sets) p = apply_override(p, set);
-    p.seed = base.seed;
     long correct = 0;
     for (int f = 0; f < folds; ++f) {
       std::vector<const Sequence*> in, out;

@@ -286,12 +286,20 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
       [&training](std::size_t i) { Frames().swap(training[i].frames); }, between_phases);
 }
 
-std::vector<Activation> Model::layer1_winners(const Frames& frames) const {
-  Preprocessor pre(topology, params.preprocess, preprocess_stats);
-  const Frames feats = pre.transform(frames).features;
-  if (feats.cols() != layer1.dim())
+namespace {
+// A sequence preprocessed with the model's statistics, checked against layer 1's dimension.
+Frames layer1_features(const Model& m, const Frames& frames) {
+  Preprocessor pre(m.topology, m.params.preprocess, m.preprocess_stats);
+  Frames feats = pre.transform(frames).features;
+  if (feats.cols() != m.layer1.dim())
     throw std::invalid_argument(fmt::format("model: features have {} columns, layer 1 expects {}",
-                                            feats.cols(), layer1.dim()));
+                                            feats.cols(), m.layer1.dim()));
+  return feats;
+}
+}  // namespace
+
+std::vector<Activation> Model::layer1_winners(const Frames& frames) const {
+  const Frames feats = layer1_features(*this, frames);
   return winners_of(layer1, to_float(feats), layer1.dim());
 }
 
@@ -318,11 +326,7 @@ std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) co
 std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* frames_used) const {
   if (params.architecture != Architecture::pyramid)
     throw std::invalid_argument("pyramid_pattern: only a pyramid model has one (see pattern)");
-  Preprocessor pre(topology, params.preprocess, preprocess_stats);
-  const Frames feats = pre.transform(frames).features;
-  if (feats.cols() != layer1.dim())
-    throw std::invalid_argument(fmt::format("model: features have {} columns, layer 1 expects {}",
-                                            feats.cols(), layer1.dim()));
+  const Frames feats = layer1_features(*this, frames);
   if (feats.rows() == 0) throw std::invalid_argument("predict: no frame survived preprocessing");
   if (frames_used) *frames_used = static_cast<std::size_t>(feats.rows());
   const auto x = to_float(feats);
