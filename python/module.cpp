@@ -451,6 +451,20 @@ PYBIND11_MODULE(_core, m) {
           py::arg("layer"),
           "Layer 1's or 2's weights, (neurons, features) float32, neuron i at row i of the "
           "grid's row-major order.")
+      .def_property_readonly(
+          "motion_weights",
+          [](const hgg::Model& mo) {
+            const hgg::NeuronGrid& g = mo.motion_map;
+            const std::vector<float> w = g.weights();
+            py::array_t<float> out(
+                {static_cast<py::ssize_t>(g.size()), static_cast<py::ssize_t>(g.dim())});
+            std::copy(w.begin(), w.end(), out.mutable_data());
+            return out;
+          },
+          "A pyramid model's motion map, (neurons, features) float32 in row-major grid order; "
+          "no rows without one (gg, som, or pyramid.motion off).")
+      .def_readonly("motion_temperature", &hgg::Model::motion_temperature,
+                    "The motion map's absolute tau (0 without one).")
       .def(
           "layer_shape",
           [](const hgg::Model& mo, int layer) {

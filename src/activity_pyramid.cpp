@@ -13,6 +13,12 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: levels must be in [1, 8]");
   if (!(p.temperature > 0) || !std::isfinite(p.temperature))
     throw std::invalid_argument("pyramid: temperature must be positive and finite");
+  if (!(p.motion_temperature > 0) || !std::isfinite(p.motion_temperature))
+    throw std::invalid_argument("pyramid: motion_temperature must be positive and finite");
+  if (p.motion_lag < 1 || p.motion_lag > 100)
+    throw std::invalid_argument("pyramid: motion_lag must be in [1, 100]");
+  if (!(p.motion_gain > 0) || !std::isfinite(p.motion_gain))
+    throw std::invalid_argument("pyramid: motion_gain must be positive and finite");
 }
 
 int pyramid_segments(const PyramidParams& p) { return (1 << p.levels) - 1; }
@@ -51,14 +57,16 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
 }
 
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
-                                     const PyramidParams& p) {
+                                     const PyramidParams& p, double temperature) {
   validate(p);
+  if (temperature < 0 || !std::isfinite(temperature))
+    throw std::invalid_argument("pyramid: temperature must be positive and finite");
+  const double tau = temperature > 0 ? temperature : p.temperature;
   if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
   const auto n = static_cast<std::size_t>(map.size());
   const auto dim = static_cast<std::size_t>(map.dim());
   std::vector<double> activity(frames * n);
-  for (std::size_t t = 0; t < frames; ++t)
-    soft_activity(map, x + t * dim, p.temperature, &activity[t * n]);
+  for (std::size_t t = 0; t < frames; ++t) soft_activity(map, x + t * dim, tau, &activity[t * n]);
   const int segments = pyramid_segments(p);
   std::vector<double> out(static_cast<std::size_t>(segments) * n, 0.0);
   for (int s = 0; s < segments; ++s) {
@@ -70,6 +78,30 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
     for (std::size_t k = 0; k < n; ++k) o[k] *= inv;
   }
   return out;
+}
+
+std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, int lag,
+                                 double gain) {
+  if (frames == 0 || dim < 1 || lag < 1)
+    throw std::invalid_argument("motion: an empty sequence, or a bad dimension or lag");
+  const auto d = static_cast<std::size_t>(dim), l = static_cast<std::size_t>(lag);
+  std::vector<float> out(frames * d);
+  for (std::size_t t = 0; t < frames; ++t) {
+    const float* next = x + std::min(t + l, frames - 1) * d;
+    const float* prev = x + (t >= l ? t - l : 0) * d;
+    for (std::size_t k = 0; k < d; ++k)
+      out[t * d + k] = static_cast<float>((static_cast<double>(next[k]) - prev[k]) * gain);
+  }
+  return out;
+}
+
+double mean_quantisation_error(const NeuronGrid& map, const float* x, std::size_t rows) {
+  if (rows == 0) throw std::invalid_argument("quantisation error: no rows");
+  std::vector<Winner> w(rows);
+  map.winners(x, rows, w.data());
+  double sum = 0;
+  for (const Winner& a : w) sum += a.distance_sq;
+  return sum / static_cast<double>(rows);
 }
 
 }  // namespace hgg

@@ -386,7 +386,7 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   const int epochs1 = pyramid                    ? params.pyramid_map.epochs
                       : arch == Architecture::gg ? params.layer1_gg.epochs
                                                  : params.layer1_som.epochs;
-  const int epochs2 = pyramid                    ? 0
+  const int epochs2 = pyramid ? (params.pyramid.motion ? params.motion_map.epochs : 0)
                       : arch == Architecture::gg ? params.layer2_gg.epochs
                                                  : params.layer2_som.epochs;
   result["epochs"] = {{"layer1", epochs1},
@@ -402,7 +402,12 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   result["maps"] = {{"layer1", {best.layer1.rows(), best.layer1.cols()}},
                     {"layer2", {best.layer2.rows(), best.layer2.cols()}},
                     {"k_max", best.k_max}};
-  if (pyramid) result["readout"] = {{"c", best.readout.state().c}};
+  if (pyramid) {
+    result["readout"] = {{"c", best.readout.state().c}, {"levels", best.params.pyramid.levels}};
+    // The pyramid's second map runs beside layer 1, not above it: its shape under its own name.
+    if (params.pyramid.motion)
+      result["maps"]["motion"] = {best.motion_map.rows(), best.motion_map.cols()};
+  }
   if (job.figures && !pyramid) result["figures"] = model_figures(best, train, test, best_report);
   ModelInfo info;
   info.dataset = c.dataset;

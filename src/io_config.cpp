@@ -68,6 +68,11 @@ template <class F>
 void fields(PyramidParams& p, F&& f) {
   f("levels", p.levels);
   f("temperature", p.temperature);
+  f("motion", p.motion);
+  f("motion_lag", p.motion_lag);
+  f("motion_gain", p.motion_gain);
+  f("motion_temperature", p.motion_temperature);
+  f("choose_levels", p.choose_levels);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's
@@ -109,13 +114,15 @@ void sections(PipelineParams& p, F&& f) {
   f("layer2_activity", p.layer2_activity);
   f("labeller", p.labeller);
   f("pyramid_map", p.pyramid_map);
+  f("motion_map", p.motion_map);
   f("pyramid", p.pyramid);
   f("readout", p.readout);
 }
 // The sections an architecture uses: what to_json writes (a model file, --dry-run). apply_config
 // reads every section for any architecture.
 bool section_used(Architecture a, const std::string& name) {
-  const bool pyramid_section = name == "pyramid_map" || name == "pyramid" || name == "readout";
+  const bool pyramid_section =
+      name == "pyramid_map" || name == "motion_map" || name == "pyramid" || name == "readout";
   if (name == "preprocess") return true;
   return a == Architecture::pyramid ? pyramid_section : !pyramid_section;
 }

@@ -1,6 +1,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <nlohmann/json.hpp>
 
@@ -94,6 +95,10 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                         {"weights", blob(r.weights)},
                         {"bias", blob(r.bias)},
                         {"support", blob(r.support)}};
+      if (m.params.pyramid.motion) {
+        doc["motion_map"] = grid_json(m.motion_map);
+        doc["motion_temperature"] = m.motion_temperature;
+      }
     } else {
       doc["k_max"] = m.k_max;
       doc["layer2"] = grid_json(m.layer2);
@@ -108,7 +113,8 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                    {"split_seed", info.split_seed}, {"fold", info.fold},
                    {"test_ids", info.test_ids}};
     const std::size_t weights = static_cast<std::size_t>(m.layer1.size()) * m.layer1.dim() +
-                                static_cast<std::size_t>(m.layer2.size()) * m.layer2.dim();
+                                static_cast<std::size_t>(m.layer2.size()) * m.layer2.dim() +
+                                static_cast<std::size_t>(m.motion_map.size()) * m.motion_map.dim();
     cbor.reserve(weights * sizeof(float) + m.labeller.weights().size() * sizeof(double) +
                  (std::size_t{1} << 16));
     json::to_cbor(doc, cbor);
@@ -148,6 +154,10 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
                                      bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size));
     if (doc.at("format") != "hgg-model") fail("not an hgg model payload");
     m.params = apply_config(PipelineParams{}, doc.at("params"));
+    // Pyramid models written before the motion pathway have none (its default is on).
+    if (m.params.architecture == Architecture::pyramid &&
+        !doc.at("params").at("pyramid").contains("motion"))
+      m.params.pyramid.motion = false;
     m.topology = topology_from_json(doc.at("topology"), source + " (topology)");
     m.class_labels = doc.at("classes").at("labels").get<std::vector<int>>();
     m.class_names = doc.at("classes").at("names").get<std::vector<std::string>>();
@@ -181,6 +191,12 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
       r.support = unblob<double>(rj.at("support"), linear ? 0 : support * f, "read-out support");
       m.readout = LinearReadout(m.params.readout);
       m.readout.set_state(std::move(r));
+      if (m.params.pyramid.motion) {
+        m.motion_map = grid_from(doc.at("motion_map"), "motion_map");
+        m.motion_temperature = doc.at("motion_temperature").get<double>();
+        if (!(m.motion_temperature > 0) || !std::isfinite(m.motion_temperature))
+          fail("the motion map's temperature is not positive and finite");
+      }
     } else {
       m.k_max = doc.at("k_max").get<int>();
       m.layer2 = grid_from(doc.at("layer2"), "layer2");
@@ -218,9 +234,12 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     for (int c : own)
       if (!std::binary_search(m.class_labels.begin(), m.class_labels.end(), c))
         fail("the read-out's classes are not the model's");
-    const auto expected =
-        static_cast<long>(pyramid_segments(m.params.pyramid)) * static_cast<long>(m.layer1.size());
-    if (m.readout.state().features != expected) fail("the read-out does not match layer 1");
+    if (m.params.pyramid.motion && m.motion_map.dim() != m.layer1.dim())
+      fail("the motion map does not match layer 1");
+    const auto expected = static_cast<long>(pyramid_segments(m.params.pyramid)) *
+                          (static_cast<long>(m.layer1.size()) + m.motion_map.size());
+    if (m.readout.state().features != expected)
+      fail("the read-out does not match layer 1 and the motion map");
   } else {
     if (static_cast<int>(m.class_labels.size()) != m.labeller.classes())
       fail("classes do not match the labeller");

@@ -8,6 +8,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <set>
 #include <stdexcept>
 
 #include "enum_names.h"
@@ -30,6 +31,7 @@ void validate(const PipelineParams& p) {
   validate(p.preprocess);
   if (p.architecture == Architecture::pyramid) {
     validate(p.pyramid_map);
+    if (p.pyramid.motion) validate(p.motion_map);
     validate(p.pyramid);
     validate(p.readout);
     return;  // the paper's layers and labeller play no part
@@ -55,8 +57,9 @@ double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-// The map of a layer (1 or 2) under the configured architecture, its seed derived from the
-// pipeline's: the one place that knows which kind of map each architecture uses.
+// The map of a layer (1 or 2; the pyramid's 2 is its motion map) under the configured
+// architecture, its seed derived from the pipeline's: the one place that knows which kind of map
+// each architecture uses.
 std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
   const std::uint64_t seed = derive_seed(p.seed, 10 + static_cast<std::uint64_t>(layer));
   switch (p.architecture) {
@@ -67,9 +70,10 @@ std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
     }
     case Architecture::pyramid:
     case Architecture::gg: {
-      GrowingGridParams gp = p.architecture == Architecture::pyramid ? p.pyramid_map
-                             : layer == 1                            ? p.layer1_gg
-                                                                     : p.layer2_gg;
+      const bool pyramid = p.architecture == Architecture::pyramid;
+      GrowingGridParams gp = pyramid      ? (layer == 1 ? p.pyramid_map : p.motion_map)
+                             : layer == 1 ? p.layer1_gg
+                                          : p.layer2_gg;
       gp.seed = seed;
       return std::make_unique<GrowingGrid>(gp);
     }
@@ -80,7 +84,9 @@ std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
 // Trains one layer; returns its grid.
 NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& set,
                        const ProgressCallback& progress, LayerReport& report) {
-  const std::string name = layer == 1 ? "layer1" : "layer2";
+  const std::string name = layer == 1                                ? "layer1"
+                           : p.architecture == Architecture::pyramid ? "motion"
+                                                                     : "layer2";
   const auto start = Clock::now();
   const std::unique_ptr<MapLayer> map = make_map_layer(p, layer);
   const int total = map->planned_epochs();
@@ -180,7 +186,23 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   m.layer1 = train_layer(params, 1, set1, progress, report.layer1);
 
   if (params.architecture == Architecture::pyramid) {
-    // 3p. Each sequence's activity pyramid over layer 1, then the read-out on them.
+    // 2m. The motion map over every training frame's motion, its tau scaled by its own
+    // quantisation error.
+    std::vector<float> motion;
+    if (params.pyramid.motion) {
+      motion.reserve(all.size());
+      for (const auto& [b, e] : blocks) {
+        const auto v = motion_frames(all.data() + b * dim, e - b, dim, params.pyramid.motion_lag,
+                                     params.pyramid.motion_gain);
+        motion.insert(motion.end(), v.begin(), v.end());
+      }
+      TrainingSet set_m{motion.data(), motion.size() / dim, dim, blocks};
+      m.motion_map = train_layer(params, 2, set_m, progress, report.layer2);
+      const double q = mean_quantisation_error(m.motion_map, motion.data(), motion.size() / dim);
+      // A sequence set without motion (every sequence one frame) leaves q = 0: any tau will do.
+      m.motion_temperature = params.pyramid.motion_temperature * (q > 0 ? q : 1.0);
+    }
+    // 3p. Each sequence's activity pyramids, then the read-out on them.
     t0 = Clock::now();
     FeatureRows x;
     std::vector<int> labels, subjects;
@@ -188,18 +210,62 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     for (std::size_t i = 0; i < training.size(); ++i) {
       if (block_of[i] == SIZE_MAX) continue;
       const auto [b, e] = blocks[block_of[i]];
-      const auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid);
+      auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid);
+      if (params.pyramid.motion) {
+        const auto mv = activity_pyramid(m.motion_map, motion.data() + b * dim, e - b,
+                                         params.pyramid, m.motion_temperature);
+        v.insert(v.end(), mv.begin(), mv.end());
+      }
       x.features = static_cast<int>(v.size());
       x.values.insert(x.values.end(), v.begin(), v.end());
       labels.push_back(training[i].label);
       subjects.push_back(training[i].subject);
       subjects_known = subjects_known && training[i].subject >= 0;
     }
+    std::vector<float>().swap(motion);
     std::vector<float>().swap(all);
     ReadoutParams rp = params.readout;
     rp.seed = derive_seed(params.seed, 14);
     m.readout = LinearReadout(rp);
-    m.readout.fit(x, labels, subjects_known ? subjects : std::vector<int>{});
+    const std::vector<int> groups = subjects_known ? subjects : std::vector<int>{};
+    const bool choose = params.pyramid.choose_levels && params.pyramid.levels > 1 &&
+                        params.readout.c == 0 && subjects_known &&
+                        std::set<int>(subjects.begin(), subjects.end()).size() >= 2;
+    if (choose) {
+      // Each cut's columns: the first segments of the posture pyramid, then of the motion one.
+      const auto n1 = static_cast<std::size_t>(m.layer1.size());
+      const auto n2 = static_cast<std::size_t>(m.motion_map.size());
+      const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
+      double best_accuracy = -1;
+      FeatureRows chosen;
+      for (int levels = 1; levels <= params.pyramid.levels; ++levels) {
+        PyramidParams cut = params.pyramid;
+        cut.levels = levels;
+        const auto segments = static_cast<std::size_t>(pyramid_segments(cut));
+        FeatureRows xc;
+        xc.features = static_cast<int>(segments * (n1 + n2));
+        xc.values.reserve(x.rows() * static_cast<std::size_t>(xc.features));
+        for (std::size_t r = 0; r < x.rows(); ++r) {
+          const double* row = x.row(r);
+          xc.values.insert(xc.values.end(), row, row + segments * n1);
+          const double* mrow = row + all_segments * n1;
+          xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
+        }
+        LinearReadout candidate(rp);
+        candidate.fit(xc, labels, groups);
+        const auto& acc = candidate.c_accuracy();
+        const double a = acc.empty() ? 0 : *std::max_element(acc.begin(), acc.end());
+        if (a > best_accuracy) {
+          best_accuracy = a;
+          m.readout = std::move(candidate);
+          m.params.pyramid.levels = levels;
+          chosen = std::move(xc);
+        }
+      }
+      x = std::move(chosen);  // the training rows as the kept read-out sees them
+    } else {
+      m.readout.fit(x, labels, groups);
+    }
     report.labeller_seconds = since(t0);
     if (report_out) {
       report.training_sequences = training.size();
@@ -330,7 +396,18 @@ std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* fr
   if (feats.rows() == 0) throw std::invalid_argument("predict: no frame survived preprocessing");
   if (frames_used) *frames_used = static_cast<std::size_t>(feats.rows());
   const auto x = to_float(feats);
-  return activity_pyramid(layer1, x.data(), static_cast<std::size_t>(feats.rows()), params.pyramid);
+  const auto frames_kept = static_cast<std::size_t>(feats.rows());
+  auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid);
+  if (params.pyramid.motion) {
+    if (motion_map.dim() != layer1.dim())
+      throw std::invalid_argument("model: the motion map does not match layer 1");
+    const auto motion = motion_frames(x.data(), frames_kept, layer1.dim(),
+                                      params.pyramid.motion_lag, params.pyramid.motion_gain);
+    const auto mv = activity_pyramid(motion_map, motion.data(), frames_kept, params.pyramid,
+                                     motion_temperature);
+    v.insert(v.end(), mv.begin(), mv.end());
+  }
+  return v;
 }
 
 Prediction Model::predict(const Frames& frames) const {

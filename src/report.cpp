@@ -696,7 +696,104 @@ std::string reference_md(const json& agg) {
   return s.size() > header ? s : "";
 }
 
+// Per condition of every experiment that ran the pyramid beside a baseline: the pyramid against
+// the stronger of DTW 1-NN and linear there (by mean test accuracy), and which is ahead.
+struct Versus {
+  std::string rows;
+  int ahead = 0, total = 0, honest_ahead = 0, honest_total = 0;
+};
+Versus versus_baseline(const std::vector<json>& aggs) {
+  Versus v;
+  for (const auto& agg : aggs)
+    for (const auto& c : agg["conditions"]) {
+      const json& ms = c["methods"];
+      if (!ms.contains("pyramid")) continue;
+      std::string best;
+      for (const char* b : {"dtw-1nn", "linear"})
+        if (ms.contains(b) && (best.empty() || ms[b]["test_accuracy"]["mean"].get<double>() >
+                                                   ms[best]["test_accuracy"]["mean"].get<double>()))
+          best = b;
+      if (best.empty()) continue;
+      const double a = 100 * ms["pyramid"]["test_accuracy"]["mean"].get<double>();
+      const double b = 100 * ms[best]["test_accuracy"]["mean"].get<double>();
+      const std::string protocol = c["protocol"];
+      const bool honest = protocol.rfind("rand25", 0) != 0;
+      const bool ahead = a >= b;
+      ++v.total;
+      v.ahead += ahead;
+      v.honest_total += honest;
+      v.honest_ahead += honest && ahead;
+      v.rows += fmt::format("| {} | {} | {}{} | {} | {} | {} | {} | {:+.2f} | {} |\n",
+                            agg["experiment"].get<std::string>(), c["label"].get<std::string>(),
+                            protocol, honest ? "" : " (leaking)", ms["pyramid"]["runs"].get<int>(),
+                            pct(ms["pyramid"]["test_accuracy"]), method_title(best),
+                            pct(ms[best]["test_accuracy"]), a - b,
+                            ahead ? "**pyramid**" : method_title(best));
+    }
+  return v;
+}
+const char* const kVersusHeader =
+    "| experiment | condition | protocol | runs | pyramid % | strongest baseline | its % | "
+    "difference | ahead |\n|---|---|---|---|---|---|---|---|---|\n";
+
 }  // namespace
+
+std::string pyramid_architecture_svg() {
+  // Boxes left to right: what a sequence goes through in the pyramid architecture.
+  struct Box {
+    double x, y, w, h;
+    const char* line1;
+    const char* line2;
+    const char* fill;
+  };
+  const Box boxes[] = {
+      {10, 95, 120, 50, "skeleton frames", "T x 3J, metres", "#eeeeee"},
+      {160, 95, 130, 50, "heading frame,", "body size (no labels)", "#eeeeee"},
+      {320, 30, 150, 50, "posture map", "growing grid, <= 200", "#cfe3f7"},
+      {320, 160, 150, 50, "motion map", "grid over x(t+1) - x(t-1)", "#cfe3f7"},
+      {500, 30, 150, 50, "soft activity", "exp(-d^2 / tau) per frame", "#dcefd8"},
+      {500, 160, 150, 50, "soft activity", "tau x quantisation error", "#dcefd8"},
+      {680, 95, 160, 50, "temporal pyramid", "whole, halves, quarters", "#fbe7c6"},
+      {870, 95, 150, 50, "linear read-out", "C by subject-grouped folds", "#f6d2d2"},
+  };
+  std::string s =
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"260\" "
+      "font-family=\"sans-serif\" font-size=\"12\">\n"
+      "<text x=\"10\" y=\"18\" font-size=\"14\" font-weight=\"bold\">The pyramid architecture "
+      "(docs/MODEL.md): self-organising, growing maps, then one supervised read-out</text>\n";
+  for (const Box& b : boxes)
+    s += fmt::format(
+        "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" rx=\"6\" fill=\"{}\" "
+        "stroke=\"#666\"/><text x=\"{}\" y=\"{}\" text-anchor=\"middle\" "
+        "font-weight=\"bold\">{}</text><text x=\"{}\" y=\"{}\" text-anchor=\"middle\" "
+        "font-size=\"10\">{}</text>\n",
+        b.x, b.y, b.w, b.h, b.fill, b.x + b.w / 2, b.y + 21, html_escape(b.line1), b.x + b.w / 2,
+        b.y + 37, html_escape(b.line2));
+  // Arrowheads drawn as triangles (no marker: the report references nothing, not even itself).
+  auto arrow = [&](double x1, double y1, double x2, double y2) {
+    const double len = std::hypot(x2 - x1, y2 - y1), ux = (x2 - x1) / len, uy = (y2 - y1) / len;
+    const double bx = x2 - 8 * ux, by = y2 - 8 * uy;
+    s += fmt::format(
+        "<line x1=\"{}\" y1=\"{}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"#555\"/><polygon "
+        "points=\"{},{} {:.1f},{:.1f} {:.1f},{:.1f}\" fill=\"#555\"/>\n",
+        x1, y1, bx, by, x2, y2, bx - 4 * uy, by + 4 * ux, bx + 4 * uy, by - 4 * ux);
+  };
+  arrow(130, 120, 158, 120);
+  arrow(290, 110, 318, 60);
+  arrow(290, 130, 318, 180);
+  arrow(470, 55, 498, 55);
+  arrow(470, 185, 498, 185);
+  arrow(650, 55, 678, 110);
+  arrow(650, 185, 678, 130);
+  arrow(840, 120, 868, 120);
+  arrow(1020, 120, 1090, 120);
+  s += "<text x=\"1045\" y=\"110\" text-anchor=\"middle\">action</text>\n"
+       "<text x=\"320\" y=\"245\" font-size=\"10\" fill=\"#555\">trained on the training "
+       "frames alone, no label</text><text x=\"680\" y=\"245\" font-size=\"10\" "
+       "fill=\"#555\">7 segments x (posture + motion neurons) values per sequence</text>\n"
+       "</svg>\n";
+  return s;
+}
 
 json write_report(const fs::path& dir) {
   const json agg = aggregate_results(dir);
@@ -739,6 +836,13 @@ json write_report(const fs::path& dir) {
   if (!bar.empty())
     html += "<h3>The baselines against the accuracies they must reach</h3>\n" +
             md_to_html_table(kBaselineReferenceHeader + bar);
+  const Versus versus = versus_baseline({agg});
+  if (versus.total > 0)
+    html += fmt::format(
+                "<h3>The pyramid against the strongest baseline</h3>\n<p>Ahead on {} of "
+                "{} conditions.</p>\n",
+                versus.ahead, versus.total) +
+            md_to_html_table(kVersusHeader + versus.rows) + pyramid_architecture_svg();
   for (const auto& c : agg["conditions"]) {
     const std::string label = c["label"];
     html += "<h2>" + html_escape(label) + " (" + html_escape(c["dataset"].get<std::string>()) +
@@ -802,6 +906,21 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
          "same runs. Each must be within 1.5 points of its reference or above it. Every "
          "baseline's input is in the tables below.\n\n" +
          std::string(kBaselineReferenceHeader) + bar;
+  const Versus versus = versus_baseline(aggs);
+  if (versus.total > 0)
+    s += fmt::format(
+             "\n## The pyramid against the strongest baseline\n\n"
+             "Per condition, the pyramid architecture (docs/MODEL.md) against the stronger of "
+             "DTW 1-NN and linear in the same experiment, on the same splits (mean ± std of test "
+             "accuracy over the protocol's runs). Ahead on **{} of {}** honest conditions{}.\n\n"
+             "![The pyramid architecture](pyramid-architecture.svg)\n\n",
+             versus.honest_ahead, versus.honest_total,
+             versus.total > versus.honest_total
+                 ? fmt::format(", and on {} of {} subject-leaking ones",
+                               versus.ahead - versus.honest_ahead,
+                               versus.total - versus.honest_total)
+                 : "") +
+         kVersusHeader + versus.rows;
   for (const auto& agg : aggs) {
     s += "\n## " + agg["experiment"].get<std::string>() + "\n\n" +
          agg["description"].get<std::string>() + "\n\n";

@@ -443,8 +443,10 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
   json doc = small_experiment();
-  doc["methods"] = {"pyramid"};
-  doc["set"]["pyramid"] = {"pyramid_map.max_neurons=12", "pyramid_map.epochs=5"};
+  doc["methods"] = {"pyramid", "dtw-1nn"};
+  doc["set"]["pyramid"] = {"pyramid_map.max_neurons=12", "pyramid_map.epochs=5",
+                           "motion_map.max_neurons=12", "motion_map.epochs=5",
+                           "pyramid.choose_levels=false"};  // the levels are the variants here
   doc["conditions"] = json::parse(
       R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 2}])");
   doc["select"] = json::parse(R"({"pyramid": {"folds": 3, "variants": [
@@ -457,6 +459,7 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   run_experiment(spec, o);
   int runs = 0;
   for (const auto& e : fs::directory_iterator(tmp / "out" / "runs" / "synth-loso")) {
+    if (e.path().filename().string().rfind("pyramid-", 0) != 0) continue;
     const json r = json::parse(test::read_text(e.path()));
     ASSERT_TRUE(r.contains("selection")) << e.path();
     const json& sel = r["selection"];
@@ -474,6 +477,31 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
     ++runs;
   }
   EXPECT_EQ(runs, 2);
+  // The pyramid against the strongest baseline, in the report and in the Markdown, with the
+  // difference of the two means and which one is ahead.
+  const json agg = aggregate_results(tmp / "out");
+  const json& ms = agg["conditions"][0]["methods"];
+  const double diff = 100 * (ms["pyramid"]["test_accuracy"]["mean"].get<double>() -
+                             ms["dtw-1nn"]["test_accuracy"]["mean"].get<double>());
+  auto pct = [](const json& a) {  // two runs: mean ± std
+    return fmt::format("{:.2f} ± {:.2f}", 100 * a["mean"].get<double>(),
+                       100 * a["std"].get<double>());
+  };
+  const std::string md = results_markdown({tmp / "out"});
+  EXPECT_NE(md.find("## The pyramid against the strongest baseline"), std::string::npos);
+  EXPECT_NE(
+      md.find(fmt::format("| unit | synth-loso | loso | 2 | {} | DTW 1-NN | {} | {:+.2f} | {} |",
+                          pct(ms["pyramid"]["test_accuracy"]), pct(ms["dtw-1nn"]["test_accuracy"]),
+                          diff, diff >= 0 ? "**pyramid**" : "DTW 1-NN")),
+      std::string::npos)
+      << md;
+  EXPECT_NE(md.find(fmt::format("Ahead on **{} of 1** honest conditions", diff >= 0 ? 1 : 0)),
+            std::string::npos);
+  write_report(tmp / "out");
+  const std::string html = test::read_text(tmp / "out" / "report.html");
+  EXPECT_NE(html.find("The pyramid against the strongest baseline"), std::string::npos);
+  EXPECT_NE(html.find("posture map"), std::string::npos);  // the architecture's figure
+  EXPECT_EQ(html.find("url("), std::string::npos);
   // Bad selections are refused by name.
   auto refused = [&](const char* select, const char* what) {
     json bad = doc;

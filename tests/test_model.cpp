@@ -281,10 +281,51 @@ TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   EXPECT_THROW(validate(p), std::invalid_argument);
 }
 
+TEST(ActivityPyramid, MotionIsTheCentredDifferenceWithRepeatedEnds) {
+  // One feature: 0, 1, 3, 6. Lag 1, gain 2: (x[t+1] - x[t-1]) * 2 with the ends repeated.
+  const std::vector<float> x{0, 1, 3, 6};
+  EXPECT_EQ(motion_frames(x.data(), 4, 1, 1, 2.0), (std::vector<float>{2, 6, 10, 6}));
+  // Lag 2 reaches past both ends from the middle frames.
+  EXPECT_EQ(motion_frames(x.data(), 4, 1, 2, 1.0), (std::vector<float>{3, 6, 6, 5}));
+  // Two features per frame stay apart; one frame has no motion.
+  const std::vector<float> y{1, 10, 2, 30};
+  EXPECT_EQ(motion_frames(y.data(), 2, 2, 1, 1.0), (std::vector<float>{1, 20, 1, 20}));
+  EXPECT_EQ(motion_frames(y.data(), 1, 2, 1, 1.0), (std::vector<float>{0, 0}));
+  EXPECT_THROW(motion_frames(y.data(), 0, 2, 1, 1.0), std::invalid_argument);
+  EXPECT_THROW(motion_frames(y.data(), 2, 2, 0, 1.0), std::invalid_argument);
+
+  NeuronGrid g(1, 2, 1);
+  const float w0 = 0, w1 = 4;
+  g.set(0, &w0);
+  g.set(1, &w1);
+  EXPECT_DOUBLE_EQ(mean_quantisation_error(g, x.data(), 4), (0.0 + 1 + 1 + 4) / 4);
+  // An explicit temperature replaces the parameters' (the motion map's absolute tau).
+  PyramidParams p;
+  p.levels = 1;
+  p.temperature = 1e-6;
+  const std::vector<float> mid{2};
+  EXPECT_NEAR(activity_pyramid(g, mid.data(), 1, p, 5.0)[0], 0.5, 1e-12);
+  EXPECT_THROW(activity_pyramid(g, mid.data(), 1, p, -1.0), std::invalid_argument);
+  for (const char* bad : {"motion_lag", "motion_gain", "motion_temperature"}) {
+    PyramidParams q;
+    if (std::string(bad) == "motion_lag") q.motion_lag = 0;
+    if (std::string(bad) == "motion_gain") q.motion_gain = 0;
+    if (std::string(bad) == "motion_temperature") q.motion_temperature = -1;
+    try {
+      validate(q);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+  }
+}
+
 PipelineParams small_pyramid_params() {
   PipelineParams p = paper_params("toy", "all", Architecture::pyramid);
   p.pyramid_map.max_neurons = 30;
   p.pyramid_map.epochs = 10;
+  p.motion_map.max_neurons = 20;
+  p.motion_map.epochs = 10;
   p.seed = 1;
   return p;
 }
@@ -303,7 +344,19 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
   EXPECT_EQ(m.params.preprocess.frame, BodyFrame::heading);  // the pyramid's own defaults
   EXPECT_LE(m.layer1.size(), 30);
   EXPECT_EQ(m.layer2.size(), 0);
-  EXPECT_EQ(m.readout.state().features, 7 * m.layer1.size());
+  EXPECT_TRUE(m.params.pyramid.motion);  // the motion pathway is on by default
+  EXPECT_GE(m.motion_map.size(), 4);
+  EXPECT_LE(m.motion_map.size(), 20);
+  EXPECT_EQ(m.motion_map.dim(), m.layer1.dim());
+  EXPECT_GT(m.motion_temperature, 0);
+  EXPECT_EQ(report.layer2.epochs.size(), 10u);  // the motion map's epochs
+  // The read-out kept the cut of the pyramid (1 to 3 levels) that its grouped folds preferred.
+  EXPECT_GE(m.params.pyramid.levels, 1);
+  EXPECT_LE(m.params.pyramid.levels, 3);
+  EXPECT_EQ(m.readout.state().features,
+            pyramid_segments(m.params.pyramid) * (m.layer1.size() + m.motion_map.size()));
+  EXPECT_EQ(m.pyramid_pattern(toy.frames[0]).size(),
+            static_cast<std::size_t>(m.readout.state().features));
   EXPECT_EQ(m.readout.c_accuracy().size(), penalty_candidates().size());  // C was chosen
   std::size_t correct = 0;
   for (std::size_t i = 0; i < toy.frames.size(); ++i)
@@ -319,8 +372,11 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
   for (int threads : {1, 2, 3}) {  // the thread count is a parameter too: compare the contents
     PipelineParams p = small_pyramid_params();
     p.pyramid_map.threads = threads;
+    p.motion_map.threads = threads;
     const Model t = fit_model(p, toy.topology, training, toy.names);
     EXPECT_EQ(t.layer1.weights(), m.layer1.weights()) << threads;
+    EXPECT_EQ(t.motion_map.weights(), m.motion_map.weights()) << threads;
+    EXPECT_EQ(t.motion_temperature, m.motion_temperature) << threads;
     EXPECT_EQ(t.readout.state().weights, m.readout.state().weights) << threads;
     EXPECT_EQ(t.readout.state().bias, m.readout.state().bias) << threads;
   }
@@ -338,6 +394,64 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
     EXPECT_EQ(a.frames_used, 25u);
   }
   EXPECT_TRUE(serialise_model(back) == bytes);
+  EXPECT_EQ(back.motion_map.weights(), m.motion_map.weights());
+  EXPECT_EQ(back.motion_temperature, m.motion_temperature);
+}
+
+// Switched off, the motion pathway leaves the posture pyramid exactly as it was before it
+// existed, and a model file without the motion keys (one written before them) loads as such.
+TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
+  const Toy toy = make_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.motion = false;
+  p.pyramid.choose_levels = false;  // all three levels, as before the choice existed
+  const Model m = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
+  EXPECT_EQ(m.motion_map.size(), 0);
+  EXPECT_EQ(m.params.pyramid.levels, 3);
+  EXPECT_EQ(m.readout.state().features, 7 * m.layer1.size());
+  PipelineParams q = small_pyramid_params();
+  q.pyramid.choose_levels = false;
+  const Model with = fit_model(q, toy.topology, toy_with_subjects(toy), toy.names);
+  EXPECT_EQ(with.layer1.weights(), m.layer1.weights());  // the same posture map either way
+  const auto pattern = m.pyramid_pattern(toy.frames[0]);
+  EXPECT_EQ(pattern.size(), 7u * m.layer1.size());
+  EXPECT_EQ(with.pyramid_pattern(toy.frames[0]).size(),
+            7u * (with.layer1.size() + with.motion_map.size()));
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_FALSE(back.params.pyramid.motion);
+  EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
+}
+
+// The cut of the pyramid is chosen by the read-out's grouped folds: among the cuts 1..levels the
+// kept one scores highest (fewest levels on ties). Without subjects, or with C fixed, nothing
+// is chosen and every level is kept.
+TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  const Model m = fit_model(small_pyramid_params(), toy.topology, training, toy.names);
+  const auto& kept = m.readout.c_accuracy();
+  const double kept_best = *std::max_element(kept.begin(), kept.end());
+  for (int levels = 1; levels <= 3; ++levels) {
+    PipelineParams p = small_pyramid_params();
+    p.pyramid.choose_levels = false;
+    p.pyramid.levels = levels;
+    const Model fixed = fit_model(p, toy.topology, training, toy.names);
+    EXPECT_EQ(fixed.layer1.weights(), m.layer1.weights());
+    const auto& a = fixed.readout.c_accuracy();
+    const double best = *std::max_element(a.begin(), a.end());
+    if (levels < m.params.pyramid.levels) EXPECT_LT(best, kept_best) << levels;
+    if (levels > m.params.pyramid.levels) EXPECT_LE(best, kept_best) << levels;
+    if (levels == m.params.pyramid.levels) {
+      EXPECT_EQ(best, kept_best);
+      EXPECT_EQ(fixed.readout.state().weights, m.readout.state().weights);
+    }
+  }
+  EXPECT_EQ(fit_model(small_pyramid_params(), toy.topology, toy.training(), toy.names)
+                .params.pyramid.levels,
+            3);  // no subjects: no folds to choose on
+  PipelineParams c_fixed = small_pyramid_params();
+  c_fixed.readout.c = 1;
+  EXPECT_EQ(fit_model(c_fixed, toy.topology, training, toy.names).params.pyramid.levels, 3);
 }
 
 TEST(PyramidModel, BadParametersAreRejectedByName) {
@@ -356,6 +470,9 @@ TEST(PyramidModel, BadParametersAreRejectedByName) {
   rejects("readout.folds=1", "folds");
   rejects("readout.c=-2", "c must");
   rejects("pyramid_map.max_neurons=2", "max_neurons");
+  rejects("motion_map.epochs=0", "epochs");
+  rejects("pyramid.motion_lag=0", "motion_lag");
+  rejects("pyramid.motion_temperature=0", "motion_temperature");
   EXPECT_THROW(apply_override(small_pyramid_params(), "pyramid.depth=2"), std::invalid_argument);
   // The paper's sections are not a pyramid model's: its parameters do not list them.
   const auto j = to_json(small_pyramid_params());
@@ -367,7 +484,14 @@ TEST(PyramidModel, BadParametersAreRejectedByName) {
 TEST(PyramidModel, AModelFileWhoseReadoutDoesNotFitIsRejected) {
   const Toy toy = make_toy();
   Model m = fit_model(small_pyramid_params(), toy.topology, toy_with_subjects(toy), toy.names);
-  m.params.pyramid.levels = 2;  // the read-out was fitted on 3 levels' features
+  const int kept = m.params.pyramid.levels;
+  m.params.pyramid.levels = kept == 2 ? 3 : 2;  // the read-out was fitted on another cut
+  EXPECT_THROW(deserialise_model(serialise_model(m), "memory"), DataError);
+  m.params.pyramid.levels = kept;
+  EXPECT_NO_THROW(deserialise_model(serialise_model(m), "memory"));
+  m.motion_map = NeuronGrid(2, 2, m.layer1.dim());  // nor on this motion map's
+  EXPECT_THROW(deserialise_model(serialise_model(m), "memory"), DataError);
+  m.motion_map = NeuronGrid(2, 2, m.layer1.dim() + 1);
   EXPECT_THROW(deserialise_model(serialise_model(m), "memory"), DataError);
 }
 
@@ -531,9 +655,9 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 // parameters are measured in the issue notes, not here).
 // The pyramid architecture on Florence3D leave-one-subject-out, every other fold (the even
 // ones: five subjects held out in turn; half the cost, under the sanitizers too): over all ten
-// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 87.2 %; the floor is far
-// above what the paper's pipeline reaches, so it fails if the pooled activity or the read-out
-// is switched off.
+// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 89.0 % (docs/MODEL.md;
+// on these five folds pooled 89.9 %); the floor is far above what the paper's pipeline reaches,
+// so it fails if the pooled activity or the read-out is switched off.
 TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
   HGG_REQUIRE_REAL_DATA();
   const Dataset d = load_dataset({"florence", test::data_root()});

@@ -134,7 +134,11 @@ void add_report(CLI::App& app, std::ostream& out, std::ostream&) {
     if (!o->markdown.empty()) {
       check_output_free(o->markdown, o->force);
       std::vector<fs::path> dirs(o->dirs.begin(), o->dirs.end());
-      write_file_atomically(o->markdown, results_markdown(dirs));
+      const std::string md = results_markdown(dirs);
+      if (md.find("pyramid-architecture.svg") != std::string::npos)
+        write_file_atomically(fs::path(o->markdown).parent_path() / "pyramid-architecture.svg",
+                              pyramid_architecture_svg());
+      write_file_atomically(o->markdown, md);
       fmt::print(out, "wrote {}\n", o->markdown);
       return;
     }

@@ -26,6 +26,7 @@ std::string log_csv(const TrainingReport& r) {
   std::string s =
       "layer,epoch,rows,cols,growing,max_local_counter,quantisation_error,topographic_error,"
       "learning_rate,radius,seconds\n";
+  // A pyramid's layer2 rows are its motion map's.
   for (const auto& [name, layer] : {std::pair{"layer1", &r.layer1}, std::pair{"layer2", &r.layer2}})
     for (const auto& e : layer->epochs)
       s += fmt::format("{},{},{},{},{},{},{},{},{},{},{}\n", name, e.epoch, e.rows, e.cols,
@@ -171,9 +172,13 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs,
                report.layer1.seconds);
     if (params.architecture == Architecture::pyramid) {
+      if (params.pyramid.motion)
+        fmt::print(out, "  motion   {}x{} neurons, {} epochs ({} growing), tau {:.3g}, {:.1f} s\n",
+                   m.motion_map.rows(), m.motion_map.cols(), report.layer2.epochs.size(),
+                   report.layer2.growth_epochs, m.motion_temperature, report.layer2.seconds);
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
-                 pyramid_segments(params.pyramid), m.layer1.size(), m.readout.state().c,
-                 report.labeller_seconds);
+                 pyramid_segments(m.params.pyramid), m.layer1.size() + m.motion_map.size(),
+                 m.readout.state().c, report.labeller_seconds);
     } else {
       fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
       fmt::print(out, "  layer 2  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n",

@@ -18,8 +18,24 @@ struct PyramidParams {
   // tau of the soft activity a_k = exp(-(d_k^2 - min_j d_j^2) / tau) / sum, on squared distances
   // in the preprocessed features' units (body-size scaled positions for the pyramid's defaults).
   double temperature = 0.5;
+  // The motion pathway: a second growing grid (PipelineParams::motion_map) over each frame's
+  // motion, (x[t + lag] - x[t - lag]) * motion_gain on the same features (the ends repeat the
+  // first and last frames), whose activity pyramid is appended to the postures'. Chosen on
+  // MSRAction3D's cross-subject training subjects alone (docs/MODEL.md): +8 points there.
+  bool motion = true;
+  int motion_lag = 1;
+  double motion_gain = 3.0;
+  // tau of the motion map relative to its mean squared quantisation error over the training
+  // frames, so that it needs no units: the model stores the absolute value this gives.
+  double motion_temperature = 1.0;
+  // With the read-out's C chosen (readout.c = 0) on subject-grouped folds: the read-out is also
+  // fitted on the pyramid cut to 1, 2, ..., `levels` levels, and the cut whose best C scores
+  // highest on those folds is kept (ties: fewer levels); a trained model's `levels` is the cut
+  // kept. Whether order within the sequence helps differs between datasets (docs/MODEL.md).
+  bool choose_levels = true;
 };
-// Throws std::invalid_argument naming the field: levels in [1, 8], temperature > 0 and finite.
+// Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
+// motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
@@ -38,8 +54,16 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
 
 // The pyramid pattern of a sequence: for each segment in pyramid_segment order, the mean soft
 // activity of its frames: pyramid_segments(params) * map.size() values, each segment's summing
-// to 1. Requires: frames >= 1; x holds frames * map.dim() values, row-major.
+// to 1. `temperature` > 0 replaces params.temperature (the motion map's). Requires: frames >= 1;
+// x holds frames * map.dim() values, row-major.
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
-                                     const PyramidParams& params);
+                                     const PyramidParams& params, double temperature = 0);
+
+// The motion of each frame: out[t] = (x[min(t + lag, T - 1)] - x[max(t - lag, 0)]) * gain, for
+// T frames of dim values (row-major). Requires: frames >= 1, dim >= 1, lag >= 1.
+std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, int lag, double gain);
+
+// Mean over the rows of x of the squared distance to the nearest neuron. Requires: rows >= 1.
+double mean_quantisation_error(const NeuronGrid& map, const float* x, std::size_t rows);
 
 }  // namespace hgg

@@ -20,8 +20,8 @@
 namespace hgg {
 
 // gg and som: the paper's hierarchy (layer 1, ordered vectors, layer 2, labeller), with growing
-// grids or fixed SOMs. pyramid: one growing grid over postures whose soft activity, pooled over a
-// temporal pyramid, feeds a linear read-out (docs/MODEL.md).
+// grids or fixed SOMs. pyramid: a growing grid over postures and one over their motion, whose
+// soft activities, pooled over a temporal pyramid, feed a linear read-out (docs/MODEL.md).
 enum class Architecture { gg, som, pyramid };
 const char* architecture_name(Architecture a);
 Architecture parse_architecture(const std::string& text);
@@ -45,6 +45,8 @@ struct PipelineParams {
   // pooling and the read-out (C chosen on subject-grouped folds of the training sequences when
   // their subjects are known, else 1). Unused by gg and som.
   GrowingGridParams pyramid_map = {200, 0.5, 0, 0.1, 1.0, 0.9999, 0.01, 40, InitMode::uniform, 0};
+  // Its motion map (pyramid.motion), the same kind of grid over the frames' motion.
+  GrowingGridParams motion_map = {200, 0.5, 0, 0.1, 1.0, 0.9999, 0.01, 40, InitMode::uniform, 0};
   PyramidParams pyramid;
   ReadoutParams readout;
   std::uint64_t seed = 0;
@@ -59,7 +61,7 @@ struct LayerReport {
   double seconds = 0;
 };
 struct TrainingReport {
-  LayerReport layer1, layer2;
+  LayerReport layer1, layer2;             // pyramid: layer2 is the motion map (empty without one)
   std::vector<double> labeller_accuracy;  // training accuracy per labeller epoch
   double preprocess_seconds = 0, ordered_vector_seconds = 0, labeller_seconds = 0;
   int k_max = 0;
@@ -88,10 +90,12 @@ class Model {
   std::vector<int> class_labels;         // dataset label of each model class, ascending
   std::vector<std::string> class_names;  // their names
   PreprocessStats preprocess_stats;
-  NeuronGrid layer1, layer2;  // pyramid: layer1 is its posture map, layer2 empty
-  int k_max = 0;              // gg, som
-  Labeller labeller;          // gg, som
-  LinearReadout readout;      // pyramid
+  NeuronGrid layer1, layer2;      // pyramid: layer1 is its posture map, layer2 empty
+  NeuronGrid motion_map;          // pyramid with motion: the map over the frames' motion
+  double motion_temperature = 0;  // ... and its absolute tau (from pyramid.motion_temperature)
+  int k_max = 0;                  // gg, som
+  Labeller labeller;              // gg, som
+  LinearReadout readout;          // pyramid
 
   // Requires: frames in the topology's layout (T x 3J, metres). Throws std::invalid_argument if
   // no frame survives preprocessing.
@@ -100,8 +104,9 @@ class Model {
   std::vector<Activation> layer1_winners(const Frames& frames) const;
   std::vector<float> pattern(const Frames& frames) const;
   std::vector<double> layer2_activity(const std::vector<float>& pattern) const;
-  // pyramid: the read-out's input (activity_pyramid over layer 1), and how many frames survived
-  // preprocessing. Throws std::invalid_argument if none does.
+  // pyramid: the read-out's input (activity_pyramid over layer 1, then, with motion, over the
+  // motion map), and how many frames survived preprocessing. Throws std::invalid_argument if
+  // none does.
   std::vector<double> pyramid_pattern(const Frames& frames,
                                       std::size_t* frames_used = nullptr) const;
 };

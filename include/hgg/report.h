@@ -22,6 +22,12 @@ nlohmann::json write_report(const std::filesystem::path& dir);
 
 // docs/RESULTS.md: every experiment's Table 4 beside its references, the protocols, and the wall
 // time of each experiment, from the metrics of the given results directories.
+// With a section, when an experiment ran the pyramid beside a baseline, of the pyramid against
+// the strongest baseline per condition; it shows pyramid_architecture_svg() from a file of that
+// name beside the Markdown (pyramid-architecture.svg), which `hgg report --markdown` writes.
 std::string results_markdown(const std::vector<std::filesystem::path>& dirs);
+
+// A figure of the pyramid architecture's stages (SVG), for reports.
+std::string pyramid_architecture_svg();
 
 }  // namespace hgg

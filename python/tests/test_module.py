@@ -4,6 +4,7 @@ Real-data tests read MSRAction3D from $HGG_DATA (else ../shared/datasets); witho
 unless HGG_REQUIRE_DATA=1 (CI), where a skip is a failure.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -309,16 +310,29 @@ class RealData(unittest.TestCase):
         self.assertGreaterEqual(correct / len(self.test), 0.30)
 
     def test_the_pyramid_architecture(self):
-        # The same AS1 cross-subject fold. Measured at seed 0: 75.5 % (the paper's GG with the
-        # quick settings above: 47 %); the read-out chose its C on the training subjects.
+        # The same AS1 cross-subject fold. Measured at seed 0: 79.2 % (84 of 106; 75.5 % without
+        # the motion map, the paper's GG with the quick settings above 47 %); the read-out chose
+        # its C on the training subjects.
         fold = self.split.folds[0]
         model, report = hgg.fit(self.data, fold.train, params={"architecture": "pyramid"}, seed=0)
         self.assertEqual(model.architecture, "pyramid")
         correct = sum(model.predict(s.frames).label == s.label for s in self.test)
         self.assertGreaterEqual(correct / len(self.test), 0.65)
         v = model.pyramid_pattern(self.test[0].frames)
-        self.assertEqual(v.shape, (7 * model.layer_weights(1).shape[0],))
-        np.testing.assert_allclose(v.reshape(7, -1).sum(axis=1), np.ones(7), rtol=1e-9)
+        postures, motions = model.layer_weights(1).shape[0], model.motion_weights.shape[0]
+        self.assertGreater(motions, 0)  # the motion map is on by default
+        self.assertGreater(model.motion_temperature, 0)
+        self.assertEqual(model.motion_weights.shape[1], model.layer_weights(1).shape[1])
+        # The read-out kept 1, 2 or 3 levels of the pyramid (1, 3 or 7 segments).
+        levels = json.loads(model.params_json)["pyramid"]["levels"]
+        self.assertIn(levels, (1, 2, 3))
+        segments = 2 ** levels - 1
+        self.assertEqual(v.shape, (segments * (postures + motions),))
+        # Posture pyramid, then motion pyramid: each of their segments sums to 1.
+        np.testing.assert_allclose(v[:segments * postures].reshape(segments, -1).sum(axis=1),
+                                   np.ones(segments), rtol=1e-9)
+        np.testing.assert_allclose(v[segments * postures:].reshape(segments, -1).sum(axis=1),
+                                   np.ones(segments), rtol=1e-9)
         with self.assertRaisesRegex(ValueError, "no ordered vectors"):
             model.pattern(self.test[0].frames)
         with self.assertRaisesRegex(ValueError, "only a pyramid model"):

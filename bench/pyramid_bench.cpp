@@ -1,0 +1,137 @@
+// The pyramid architecture's cost on a real split, against the targets: one training
+// fold (median wall time over repeats, on the threads given), prediction per test sequence
+// (median over the test sequences of the median over repeats), and the process's peak resident
+// memory; with the paper's GG trained on the same fold for the ratio measured in the same run.
+//
+//   pyramid_bench [--data DIR] [--dataset msr] [--subset cvpr12] [--protocol cs] [--repeats 5]
+//                 [--threads 2]
+// Defaults: MSRAction3D's 20 classes on the 557-sequence list, cross-subject (the target
+// condition), the pyramid's defaults.
+#include <fmt/format.h>
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "hgg/config.h"
+#include "hgg/dataset.h"
+#include "hgg/eval.h"
+#include "hgg/io.h"
+#include "hgg/pipeline.h"
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+double peak_mb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string data, dataset = "msr", subset = "cvpr12", protocol = "cs";
+  int repeats = 5, threads = 2;
+  if (argc % 2 == 0) {
+    std::fprintf(stderr, "pyramid_bench: every option takes a value\n");
+    return 2;
+  }
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string k = argv[i], v = argv[i + 1];
+    if (k == "--data")
+      data = v;
+    else if (k == "--dataset")
+      dataset = v;
+    else if (k == "--subset")
+      subset = v;
+    else if (k == "--protocol")
+      protocol = v;
+    else if (k == "--repeats")
+      repeats = std::stoi(v);
+    else if (k == "--threads")
+      threads = std::stoi(v);
+    else {
+      std::fprintf(stderr, "pyramid_bench: unknown option %s\n", k.c_str());
+      return 2;
+    }
+  }
+  if (repeats < 1 || threads < 1) {
+    std::fprintf(stderr, "pyramid_bench: --repeats and --threads must be at least 1\n");
+    return 2;
+  }
+  if (data.empty()) data = std::getenv("HGG_DATA") ? std::getenv("HGG_DATA") : "../shared/datasets";
+  const hgg::Dataset d = hgg::load_dataset({dataset, data, subset, ""});
+  const hgg::Split split = hgg::make_split(d, subset, protocol, 0);
+  const hgg::Fold& fold = split.folds.front();
+  const auto train = hgg::select(d, fold.train), test = hgg::select(d, fold.test);
+  std::vector<hgg::LabelledFrames> training;
+  for (const auto* s : train) training.push_back({&s->frames, s->label, s->subject});
+  const double loaded_mb = peak_mb();
+  fmt::print("{} {} {}: {} training, {} test sequences; peak memory after loading {:.1f} MB\n",
+             dataset, subset, protocol, train.size(), test.size(), loaded_mb);
+
+  auto fit_seconds = [&](hgg::PipelineParams p, hgg::Model* out) {
+    std::vector<double> t;
+    for (int r = 0; r < repeats; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      hgg::Model m = hgg::fit_model(p, d.topology, training, d.class_names);
+      t.push_back(seconds_since(t0));
+      if (out && r == 0) *out = std::move(m);
+    }
+    return median(t);
+  };
+  hgg::PipelineParams pyramid = hgg::paper_params(dataset, subset, hgg::Architecture::pyramid);
+  pyramid.pyramid_map.threads = pyramid.motion_map.threads = threads;
+  hgg::Model model;
+  const double fit_pyramid = fit_seconds(pyramid, &model);
+  const double fit_peak_mb = peak_mb();
+
+  std::vector<double> per_sequence;
+  long correct = 0;
+  for (const auto* s : test) {
+    std::vector<double> t;
+    int label = -1;
+    for (int r = 0; r < repeats; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      label = model.predict(s->frames).label;
+      t.push_back(seconds_since(t0));
+    }
+    per_sequence.push_back(median(t));
+    correct += label == s->label;
+  }
+  hgg::PipelineParams gg = hgg::paper_params(dataset, subset, hgg::Architecture::gg);
+  gg.layer1_gg.threads = gg.layer2_gg.threads = threads;
+  const double fit_gg = fit_seconds(gg, nullptr);
+
+  fmt::print(
+      "pyramid: posture map {}x{}, motion map {}x{}, {} levels kept, C = {:g}; test "
+      "accuracy {:.2f} %\n",
+      model.layer1.rows(), model.layer1.cols(), model.motion_map.rows(), model.motion_map.cols(),
+      model.params.pyramid.levels, model.readout.state().c,
+      100.0 * static_cast<double>(correct) / static_cast<double>(test.size()));
+  fmt::print("| measure | value | target |\n|---|---|---|\n");
+  fmt::print("| one training fold, {} threads (median of {}) | {:.2f} s | <= 10 s |\n", threads,
+             repeats, fit_pyramid);
+  fmt::print("| prediction per sequence (median over {} sequences) | {:.3f} ms | <= 1 ms |\n",
+             test.size(), 1e3 * median(per_sequence));
+  fmt::print("| slowest sequence's prediction | {:.3f} ms | |\n",
+             1e3 * *std::max_element(per_sequence.begin(), per_sequence.end()));
+  fmt::print("| peak resident memory after training | {:.1f} MB | <= 100 MB |\n", fit_peak_mb);
+  fmt::print(
+      "| the paper's GG on the same fold (median of {}) | {:.2f} s | ratio pyramid / GG "
+      "{:.2f} |\n",
+      repeats, fit_gg, fit_pyramid / fit_gg);
+  return 0;
+}
