@@ -346,7 +346,7 @@ Model fit_model(const PipelineParams& params, const Topology& topology,
                 TrainingReport* report, const PhaseCallback& between_phases) {
   std::vector<LabelledFrames> borrowed;
   borrowed.reserve(training.size());
-  for (const auto& t : training) borrowed.push_back({&t.frames, t.label});
+  for (const auto& t : training) borrowed.push_back({&t.frames, t.label, t.subject});
   return fit_model_releasing(
       params, topology, borrowed, class_names, progress, report,
       [&training](std::size_t i) { Frames().swap(training[i].frames); }, between_phases);

@@ -454,6 +454,19 @@ TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
   EXPECT_EQ(fit_model(c_fixed, toy.topology, training, toy.names).params.pyramid.levels, 3);
 }
 
+// The overload that takes the frames over (hgg train's) passes the subjects on as well: the
+// read-out chooses on them, and the model is the one the borrowing overload gives.
+TEST(PyramidModel, OwnedFramesKeepTheirSubjects) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  std::vector<OwnedLabelledFrames> owned;
+  for (const auto& t : training) owned.push_back({*t.frames, t.label, t.subject});
+  const Model borrowed = fit_model(small_pyramid_params(), toy.topology, training, toy.names);
+  const Model taken = fit_model(small_pyramid_params(), toy.topology, std::move(owned), toy.names);
+  EXPECT_EQ(taken.readout.c_accuracy().size(), penalty_candidates().size());
+  EXPECT_TRUE(serialise_model(taken) == serialise_model(borrowed));
+}
+
 TEST(PyramidModel, BadParametersAreRejectedByName) {
   const Toy toy = make_toy();
   auto rejects = [&](const std::string& set, const std::string& field) {
