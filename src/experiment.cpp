@@ -146,7 +146,8 @@ PipelineParams method_params(const ExperimentSpec& spec, const ExperimentConditi
   if (auto it = spec.method_sets.find(method); it != spec.method_sets.end()) apply(it->second);
   for (const auto& s : c.sets)
     if (model_section(override_section(s))) p = apply_override(p, s);
-  p.layer1_gg.threads = p.layer2_gg.threads = p.pyramid_map.threads = threads;
+  p.layer1_gg.threads = p.layer2_gg.threads = threads;
+  p.pyramid_map.threads = p.motion_map.threads = p.readout.threads = threads;
   p.layer1_som.threads = p.layer2_som.threads = threads;
   p.labeller.threads = threads;
   validate(p);
@@ -160,7 +161,7 @@ BaselineParams baseline_params(const ExperimentSpec& spec, const ExperimentCondi
     for (const auto& s : it->second) p = apply_override(p, s);
   for (const auto& s : c.sets)
     if (baseline_section(override_section(s))) p = apply_override(p, s);
-  p.dtw.threads = threads;
+  p.dtw.threads = p.linear.readout.threads = threads;
   return p;
 }
 
@@ -498,6 +499,7 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   }
   json recorded = to_json(params);
   recorded["dtw"].erase("threads");  // how it ran, not what it computed
+  recorded["linear"].erase("threads");
   result["params"] = recorded;
   std::string input = input_summary(params.preprocess);
   if (job.method == "linear")

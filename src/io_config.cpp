@@ -82,6 +82,7 @@ void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's
   f("folds", p.folds);
   f("tolerance", p.tolerance);
   f("max_epochs", p.max_epochs);
+  f("threads", p.threads);
 }
 template <class F>
 void fields(DtwParams& p, F&& f) {

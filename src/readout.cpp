@@ -1,5 +1,7 @@
 #include "hgg/readout.h"
 
+#include <omp.h>
+
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
@@ -64,6 +66,7 @@ void validate(const ReadoutParams& p) {
   if (p.folds < 2) bad("folds must be >= 2");
   if (!(p.tolerance > 0)) bad("tolerance must be > 0");
   if (p.max_epochs < 1) bad("max_epochs must be >= 1");
+  if (p.threads < 0) bad("threads must be >= 0");
 }
 
 namespace {
@@ -243,14 +246,20 @@ void LinearReadout::fit(const FeatureRows& rows, const std::vector<int>& labels,
         std::vector<int> yin;
         for (auto i : in) yin.push_back(y_index[static_cast<std::size_t>(i)]);
         const Matrix y = targets(yin, c);
-        for (std::size_t g = 0; g < grid.size(); ++g) {
-          const DualModel m = solve(kin, y, grid[g], params_);
+        // The candidates are independent (each solve seeds its own order): one per thread,
+        // each adding to its own count.
+        const int candidates = static_cast<int>(grid.size());
+        const int threads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic) num_threads(std::min(threads, candidates))
+        for (int g = 0; g < candidates; ++g) {
+          const DualModel m = solve(kin, y, grid[static_cast<std::size_t>(g)], params_);
           const Matrix scores = params_.loss == LinearLoss::ridge
                                     ? Matrix((kout * m.coef).rowwise() + m.bias)
                                     : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
           const auto pred = argmax_rows(scores);
           for (std::size_t i = 0; i < out.size(); ++i)
-            correct[g] += pred[i] == y_index[static_cast<std::size_t>(out[i])];
+            correct[static_cast<std::size_t>(g)] +=
+                pred[i] == y_index[static_cast<std::size_t>(out[i])];
         }
       }
       long best = -1;

@@ -38,9 +38,12 @@ struct ReadoutParams {
   double tolerance = 1e-3;  // coordinate descent stops when the projected gradient spread is below
   int max_epochs = 1000;    // ... or after this many passes over the training rows
   std::uint64_t seed = 0;   // order of the coordinate descent passes
+  // OpenMP threads over the candidate Cs of the choice (0: all cores). Each candidate's solve
+  // is the same on any thread count, so the model does not depend on it.
+  int threads = 0;
 };
 // Throws std::invalid_argument naming the field: c >= 0 and finite, folds >= 2, tolerance > 0,
-// max_epochs >= 1.
+// max_epochs >= 1, threads >= 0.
 void validate(const ReadoutParams& params);
 
 // The values of C that c = 0 chooses among: 10^-6 .. 10^1.
