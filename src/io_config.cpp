@@ -80,8 +80,7 @@ void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's
   f("kernel", p.kernel);
   f("c", p.c);
   f("folds", p.folds);
-  f("tolerance", p.tolerance);
-  f("max_epochs", p.max_epochs);
+  f("max_steps", p.max_steps);
   f("threads", p.threads);
 }
 template <class F>
@@ -97,7 +96,6 @@ void fields(LinearParams& p, F&& f) {
   f("length", p.length);
   f("differences", p.differences);
   fields(p.readout, f);  // linear.c, linear.kernel, ...: the read-out's keys, flat
-  f("seed", p.readout.seed);
 }
 template <class F>
 void sections(BaselineParams& p, F&& f) {
@@ -212,9 +210,30 @@ void read_section(const std::string& section, const json& j, S& s) {
 }
 
 // Keys of earlier versions, still read (model files and experiment files hold them):
-// preprocess.ego = true/false is preprocess.frame = ego/camera.
+// - preprocess.ego = true/false is preprocess.frame = ego/camera;
+// - readout.tolerance, readout.max_epochs (and linear.*, linear.seed) configured the read-out's
+//   former coordinate-descent solver, which the exact Newton solver replaced: dropped when they
+//   hold that solver's defaults (as every file written with them does), an error otherwise,
+//   since the setting they asked for no longer exists. linear.seed is dropped whatever it is.
 json legacy_keys(const std::string& section, const json& j) {
-  if (section != "preprocess" || !j.is_object() || !j.contains("ego")) return j;
+  if (!j.is_object()) return j;
+  if (section == "readout" || section == "linear") {
+    json out = j;
+    const std::pair<const char*, double> solver_defaults[] = {{"tolerance", 1e-3},
+                                                              {"max_epochs", 1000}};
+    for (const auto& [key, value] : solver_defaults) {
+      if (!out.contains(key)) continue;
+      if (!out[key].is_number() || out[key].get<double>() != value)
+        throw std::invalid_argument(fmt::format(
+            "config '{}.{}' = {}: this setting of the former coordinate-descent solver no longer "
+            "exists (the read-out is solved exactly; see {}.max_steps)",
+            section, key, out[key].dump(), section));
+      out.erase(key);
+    }
+    if (section == "linear") out.erase("seed");
+    return out;
+  }
+  if (section != "preprocess" || !j.contains("ego")) return j;
   if (j.contains("frame"))
     throw std::invalid_argument(
         "config: 'preprocess.ego' is the old name of 'preprocess.frame': give one of them");

@@ -224,9 +224,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     }
     std::vector<float>().swap(motion);
     std::vector<float>().swap(all);
-    ReadoutParams rp = params.readout;
-    rp.seed = derive_seed(params.seed, 14);
-    m.readout = LinearReadout(rp);
+    m.readout = LinearReadout(params.readout);
     const std::vector<int> groups = subjects_known ? subjects : std::vector<int>{};
     const bool choose = params.pyramid.choose_levels && params.pyramid.levels > 1 &&
                         params.readout.c == 0 && subjects_known &&
@@ -236,8 +234,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       const auto n1 = static_cast<std::size_t>(m.layer1.size());
       const auto n2 = static_cast<std::size_t>(m.motion_map.size());
       const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
-      double best_accuracy = -1;
-      FeatureRows chosen;
+      std::vector<FeatureRows> cuts;
       for (int levels = 1; levels <= params.pyramid.levels; ++levels) {
         PyramidParams cut = params.pyramid;
         cut.levels = levels;
@@ -251,18 +248,11 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           const double* mrow = row + all_segments * n1;
           xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
         }
-        LinearReadout candidate(rp);
-        candidate.fit(xc, labels, groups);
-        const auto& acc = candidate.c_accuracy();
-        const double a = acc.empty() ? 0 : *std::max_element(acc.begin(), acc.end());
-        if (a > best_accuracy) {
-          best_accuracy = a;
-          m.readout = std::move(candidate);
-          m.params.pyramid.levels = levels;
-          chosen = std::move(xc);
-        }
+        cuts.push_back(std::move(xc));
       }
-      x = std::move(chosen);  // the training rows as the kept read-out sees them
+      const std::size_t kept = m.readout.fit_choosing(cuts, labels, groups);
+      m.params.pyramid.levels = static_cast<int>(kept) + 1;
+      x = std::move(cuts[kept]);  // the training rows as the kept read-out sees them
     } else {
       m.readout.fit(x, labels, groups);
     }

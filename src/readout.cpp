@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -64,8 +65,7 @@ void validate(const ReadoutParams& p) {
   if (!(p.c >= 0) || !std::isfinite(p.c))
     bad("c must be >= 0 and finite (0: chosen by validation)");
   if (p.folds < 2) bad("folds must be >= 2");
-  if (!(p.tolerance > 0)) bad("tolerance must be > 0");
-  if (p.max_epochs < 1) bad("max_epochs must be >= 1");
+  if (p.max_steps < 1) bad("max_steps must be >= 1");
   if (p.threads < 0) bad("threads must be >= 0");
 }
 
@@ -102,40 +102,99 @@ Matrix targets(const std::vector<int>& y_index, Eigen::Index classes) {
   return y;
 }
 
-// L2-regularised squared-hinge SVM in the dual (Hsieh et al. 2008, liblinear's solver 1),
-// over a kernel with the bias folded in as K + 1 (liblinear's bias term with scaling 1):
-// min_a 1/2 a^T (Q + I / 2C) a - sum a, a >= 0, Q_ij = y_i y_j (K_ij + 1).
-DualModel solve_svm(const Matrix& kernel, const Matrix& y, double c, const ReadoutParams& p) {
+// L2-regularised squared-hinge SVM, one class against the rest: the loss of liblinear's and
+// scikit-learn's LinearSVC, over a kernel with the bias folded in as K + 1 (their bias term with
+// scaling 1): min_w 1/2 |w|^2 + C sum_i max(0, 1 - y_i f_i)^2. Solved exactly by Newton's method
+// in the primal (Chapelle 2007, "Training a support vector machine in the primal"): with
+// f = K' beta and S the rows inside the margin (y_i f_i < 1), each step solves
+// (K'_SS + I / 2C) beta_S = y_S, beta = 0 off S, then moves by an exact line search; it stops
+// when a full step leaves S unchanged, which is the optimum (beta_i = 2C y_i (1 - y_i f_i) on
+// S). Every class of a C shares one factorisation per distinct S. Solved for each C of
+// `penalties` in turn, each class starting from the previous C's solution, which holds the
+// steps to a few. `emit(g, model)` receives the model of penalties[g].
+template <typename Emit>
+void solve_svm_path(const Matrix& kernel, const Matrix& y, const std::vector<double>& penalties,
+                    const ReadoutParams& p, Emit&& emit) {
   const Eigen::Index n = kernel.rows(), classes = y.cols();
-  DualModel m{Matrix::Zero(n, classes), Eigen::RowVectorXd::Zero(classes)};
-  const double diag = 1.0 / (2.0 * c);
-  Random rng(derive_seed(p.seed, 300));
-  std::vector<Eigen::Index> order(static_cast<std::size_t>(n));
-  for (Eigen::Index c_ = 0; c_ < classes; ++c_) {
-    Eigen::VectorXd alpha = Eigen::VectorXd::Zero(n);
-    Eigen::VectorXd f = Eigen::VectorXd::Zero(n);  // sum_j alpha_j y_j (K_ij + 1)
-    std::iota(order.begin(), order.end(), Eigen::Index{0});
-    for (int epoch = 0; epoch < p.max_epochs; ++epoch) {
-      rng.shuffle(order);
-      double pg_max = -kInf, pg_min = kInf;
-      for (Eigen::Index i : order) {
-        const double yi = y(i, c_);
-        const double g = yi * f(i) - 1 + diag * alpha(i);
-        const double pg = alpha(i) == 0 ? std::min(g, 0.0) : g;
-        pg_max = std::max(pg_max, pg);
-        pg_min = std::min(pg_min, pg);
-        if (std::abs(pg) < 1e-12) continue;
-        const double next = std::max(alpha(i) - g / (kernel(i, i) + 1 + diag), 0.0);
-        const double delta = (next - alpha(i)) * yi;
-        alpha(i) = next;
-        f.noalias() += delta * (kernel.col(i).array() + 1.0).matrix();
+  const Matrix k1 = (kernel.array() + 1.0).matrix();  // K' = K + 1
+  Matrix beta = Matrix::Zero(n, classes), f = Matrix::Zero(n, classes);
+  for (std::size_t g = 0; g < penalties.size(); ++g) {
+    const double c = penalties[g], diag = 1.0 / (2.0 * c);
+    // Primal objective along beta + t d (f and df = K' d given), and its exact minimiser in t:
+    // P'(t) is piecewise linear and increasing, so Newton's method on it ends in a few steps.
+    auto line_search = [&](const Eigen::VectorXd& fb, const Eigen::VectorXd& d,
+                           const Eigen::VectorXd& df, const Eigen::VectorXd& yc) {
+      const double slope = d.dot(fb), curve = d.dot(df);
+      double t = 1;
+      for (int it = 0; it < 50; ++it) {
+        double lin = slope, quad = curve;
+        for (Eigen::Index i = 0; i < n; ++i) {
+          const double r = 1 - yc(i) * fb(i), sl = yc(i) * df(i);
+          if (r - t * sl > 0) {
+            lin -= 2 * c * sl * r;
+            quad += 2 * c * sl * sl;
+          }
+        }
+        if (!(quad > 0)) break;
+        const double next = std::max(0.0, -lin / quad);
+        if (std::abs(next - t) <= 1e-12 * std::max(1.0, t)) break;
+        t = next;
       }
-      if (pg_max - pg_min < p.tolerance) break;
+      return t;
+    };
+    std::vector<std::vector<char>> inside(static_cast<std::size_t>(classes));
+    std::vector<char> open(static_cast<std::size_t>(classes), 1);
+    for (int step = 0; step < p.max_steps; ++step) {
+      // The margin set of each open class, then one Cholesky factorisation per distinct set.
+      std::map<std::vector<char>, std::vector<Eigen::Index>> by_set;
+      for (Eigen::Index cl = 0; cl < classes; ++cl) {
+        if (!open[static_cast<std::size_t>(cl)]) continue;
+        std::vector<char> in(static_cast<std::size_t>(n));
+        for (Eigen::Index i = 0; i < n; ++i)
+          in[static_cast<std::size_t>(i)] = y(i, cl) * f(i, cl) < 1;
+        inside[static_cast<std::size_t>(cl)] = in;
+        by_set[in].push_back(cl);
+      }
+      if (by_set.empty()) break;
+      for (const auto& [in, members] : by_set) {
+        std::vector<Eigen::Index> rows;
+        for (Eigen::Index i = 0; i < n; ++i)
+          if (in[static_cast<std::size_t>(i)]) rows.push_back(i);
+        const auto m = static_cast<Eigen::Index>(rows.size());
+        Matrix a(m, m), rhs(m, static_cast<Eigen::Index>(members.size()));
+        for (Eigen::Index u = 0; u < m; ++u) {
+          for (Eigen::Index v = 0; v < m; ++v) a(u, v) = k1(rows[u], rows[v]);
+          a(u, u) += diag;
+          for (std::size_t q = 0; q < members.size(); ++q)
+            rhs(u, static_cast<Eigen::Index>(q)) = y(rows[u], members[q]);
+        }
+        const Matrix sol = m > 0 ? Matrix(a.llt().solve(rhs)) : rhs;
+        for (std::size_t q = 0; q < members.size(); ++q) {
+          const Eigen::Index cl = members[q];
+          Eigen::VectorXd target = Eigen::VectorXd::Zero(n);
+          for (Eigen::Index u = 0; u < m; ++u)
+            target(rows[u]) = sol(u, static_cast<Eigen::Index>(q));
+          const Eigen::VectorXd d = target - beta.col(cl);
+          const Eigen::VectorXd df = k1 * d;
+          const Eigen::VectorXd yc = y.col(cl);
+          const double t = line_search(f.col(cl), d, df, yc);
+          beta.col(cl) += t * d;
+          f.col(cl) += t * df;
+          bool same = std::abs(t - 1) <= 1e-9;
+          for (Eigen::Index i = 0; i < n && same; ++i)
+            same = (y(i, cl) * f(i, cl) < 1) == (in[static_cast<std::size_t>(i)] != 0);
+          // A full step that leaves the margin set as it was is the optimum; so is a step that
+          // no longer moves anything (rounding).
+          if (same || t * d.lpNorm<Eigen::Infinity>() <=
+                          1e-12 * std::max(1.0, beta.col(cl).lpNorm<Eigen::Infinity>()))
+            open[static_cast<std::size_t>(cl)] = 0;
+        }
+      }
     }
-    for (Eigen::Index i = 0; i < n; ++i) m.coef(i, c_) = alpha(i) * y(i, c_);
-    m.bias(c_) = m.coef.col(c_).sum();
+    DualModel m{beta, Eigen::RowVectorXd()};
+    m.bias = m.coef.colwise().sum();
+    emit(g, m);
   }
-  return m;
 }
 
 // Ridge regression on the targets in the dual: coef = (K + I / C)^-1 (Y - mean), bias = mean.
@@ -149,8 +208,22 @@ DualModel solve_ridge(const Matrix& kernel, const Matrix& y, double c) {
   return m;
 }
 
+// The model of each of `penalties` (ascending), in order, to `emit(g, model)`.
+template <typename Emit>
+void solve_path(const Matrix& kernel, const Matrix& y, const std::vector<double>& penalties,
+                const ReadoutParams& p, Emit&& emit) {
+  if (p.loss == LinearLoss::ridge) {
+    for (std::size_t g = 0; g < penalties.size(); ++g)
+      emit(g, solve_ridge(kernel, y, penalties[g]));
+  } else {
+    solve_svm_path(kernel, y, penalties, p, emit);
+  }
+}
+
 DualModel solve(const Matrix& kernel, const Matrix& y, double c, const ReadoutParams& p) {
-  return p.loss == LinearLoss::ridge ? solve_ridge(kernel, y, c) : solve_svm(kernel, y, c, p);
+  DualModel out;
+  solve_path(kernel, y, {c}, p, [&](std::size_t, DualModel m) { out = std::move(m); });
+  return out;
 }
 
 // Index of the largest output in each row (ties: the lowest).
@@ -190,24 +263,73 @@ Matrix select_rows(const Matrix& x, const std::vector<Eigen::Index>& rows) {
 
 LinearReadout::LinearReadout(ReadoutParams params) : params_(params) { validate(params_); }
 
-void LinearReadout::fit(const FeatureRows& rows, const std::vector<int>& labels,
-                        const std::vector<int>& subjects) {
+namespace {
+
+// The rows as a matrix, after checking them against the labels and subjects.
+Matrix checked_matrix(const FeatureRows& rows, std::size_t labels, std::size_t subjects) {
   const auto n = static_cast<Eigen::Index>(rows.rows());
   if (n == 0 || rows.features <= 0 ||
       rows.values.size() != static_cast<std::size_t>(n) * static_cast<std::size_t>(rows.features))
     throw std::invalid_argument("read-out: no training rows, or a ragged feature matrix");
-  if (labels.size() != static_cast<std::size_t>(n))
+  if (labels != static_cast<std::size_t>(n))
     throw std::invalid_argument("read-out: needs one label per training row");
-  if (!subjects.empty() && subjects.size() != static_cast<std::size_t>(n))
+  if (subjects != 0 && subjects != static_cast<std::size_t>(n))
     throw std::invalid_argument("read-out: needs one subject per training row");
   for (double v : rows.values)
     if (!std::isfinite(v)) throw std::invalid_argument("read-out: a feature is not finite");
-  const int features = rows.features;
-  Matrix x(n, features);
+  Matrix x(n, rows.features);
   for (Eigen::Index i = 0; i < n; ++i)
-    for (int k = 0; k < features; ++k) x(i, k) = rows.row(static_cast<std::size_t>(i))[k];
+    for (int k = 0; k < rows.features; ++k) x(i, k) = rows.row(static_cast<std::size_t>(i))[k];
+  return x;
+}
+
+// Correct predictions of each candidate C on the held-out rows of one subject-grouped fold:
+// standardisation and the model are refitted on the fold's training part, so that nothing of a
+// held-out subject reaches its own scores.
+std::vector<long> fold_correct(const Matrix& x, const std::vector<int>& y_index,
+                               Eigen::Index classes, const std::vector<int>& fold, int f,
+                               const ReadoutParams& p) {
+  std::vector<Eigen::Index> in, out;
+  for (Eigen::Index i = 0; i < x.rows(); ++i)
+    (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
+  Eigen::RowVectorXd mu, inv;
+  const Matrix xin_raw = select_rows(x, in);
+  standardisation(xin_raw, mu, inv);
+  const Matrix xin = standardised(xin_raw, mu, inv);
+  const Matrix xout = standardised(select_rows(x, out), mu, inv);
+  const Matrix kin = kernel_matrix(xin, xin, p.kernel);
+  const Matrix kout = kernel_matrix(xout, xin, p.kernel);
+  std::vector<int> yin;
+  for (auto i : in) yin.push_back(y_index[static_cast<std::size_t>(i)]);
+  const auto& grid = penalty_candidates();
+  std::vector<long> correct(grid.size(), 0);
+  solve_path(kin, targets(yin, classes), grid, p, [&](std::size_t g, const DualModel& m) {
+    const Matrix scores = p.loss == LinearLoss::ridge
+                              ? Matrix((kout * m.coef).rowwise() + m.bias)
+                              : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
+    const auto pred = argmax_rows(scores);
+    for (std::size_t i = 0; i < out.size(); ++i)
+      correct[g] += pred[i] == y_index[static_cast<std::size_t>(out[i])];
+  });
+  return correct;
+}
+
+}  // namespace
+
+void LinearReadout::fit(const FeatureRows& rows, const std::vector<int>& labels,
+                        const std::vector<int>& subjects) {
+  fit_choosing({rows}, labels, subjects);
+}
+
+std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
+                                        const std::vector<int>& labels,
+                                        const std::vector<int>& subjects) {
+  if (views.empty()) throw std::invalid_argument("read-out: no feature view to fit on");
+  std::vector<Matrix> xs;
+  for (const FeatureRows& v : views)
+    xs.push_back(checked_matrix(v, labels.size(), subjects.size()));
+  const auto n = xs.front().rows();
   ReadoutState s;
-  s.features = features;
   s.classes = labels;
   std::sort(s.classes.begin(), s.classes.end());
   s.classes.erase(std::unique(s.classes.begin(), s.classes.end()), s.classes.end());
@@ -217,79 +339,80 @@ void LinearReadout::fit(const FeatureRows& rows, const std::vector<int>& labels,
     y_index.push_back(static_cast<int>(std::lower_bound(s.classes.begin(), s.classes.end(), l) -
                                        s.classes.begin()));
 
+  std::size_t kept = views.size() - 1;  // without a choice: the last view
   s.c = params_.c;
   c_accuracy_.clear();
+  std::vector<int> distinct = subjects;
+  std::sort(distinct.begin(), distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
+  if (s.c == 0 && distinct.size() < 2) s.c = 1;  // nothing to validate on without a second subject
   if (s.c == 0) {
-    std::vector<int> distinct = subjects;
-    std::sort(distinct.begin(), distinct.end());
-    distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
-    if (distinct.size() < 2) {
-      s.c = 1;  // nothing to validate on without a second subject
-    } else {
-      // Subject-grouped folds: standardisation and the model are refitted on each fold's
-      // training part, so that nothing of a held-out subject reaches its own scores.
-      const std::vector<int> fold = grouped_folds(subjects, params_.folds);
-      const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
-      const auto& grid = penalty_candidates();
-      std::vector<long> correct(grid.size(), 0);
-      for (int f = 0; f < folds; ++f) {
-        std::vector<Eigen::Index> in, out;
-        for (Eigen::Index i = 0; i < n; ++i)
-          (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
-        Eigen::RowVectorXd mu, inv;
-        const Matrix xin_raw = select_rows(x, in);
-        standardisation(xin_raw, mu, inv);
-        const Matrix xin = standardised(xin_raw, mu, inv);
-        const Matrix xout = standardised(select_rows(x, out), mu, inv);
-        const Matrix kin = kernel_matrix(xin, xin, params_.kernel);
-        const Matrix kout = kernel_matrix(xout, xin, params_.kernel);
-        std::vector<int> yin;
-        for (auto i : in) yin.push_back(y_index[static_cast<std::size_t>(i)]);
-        const Matrix y = targets(yin, c);
-        // The candidates are independent (each solve seeds its own order): one per thread,
-        // each adding to its own count.
-        const int candidates = static_cast<int>(grid.size());
-        const int threads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
-#pragma omp parallel for schedule(dynamic) num_threads(std::min(threads, candidates))
-        for (int g = 0; g < candidates; ++g) {
-          const DualModel m = solve(kin, y, grid[static_cast<std::size_t>(g)], params_);
-          const Matrix scores = params_.loss == LinearLoss::ridge
-                                    ? Matrix((kout * m.coef).rowwise() + m.bias)
-                                    : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
-          const auto pred = argmax_rows(scores);
-          for (std::size_t i = 0; i < out.size(); ++i)
-            correct[static_cast<std::size_t>(g)] +=
-                pred[i] == y_index[static_cast<std::size_t>(out[i])];
-        }
+    const std::vector<int> fold = grouped_folds(subjects, params_.folds);
+    const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
+    const auto& grid = penalty_candidates();
+    // One task per (view, fold), each its own path of Cs and its own counts: the result does
+    // not depend on the threads.
+    const int tasks = static_cast<int>(views.size()) * folds;
+    std::vector<std::vector<long>> correct(static_cast<std::size_t>(tasks));
+    const int threads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
+    std::exception_ptr failure;
+#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, std::min(threads, tasks)))
+    for (int t = 0; t < tasks; ++t) {
+      try {
+        correct[static_cast<std::size_t>(t)] = fold_correct(xs[static_cast<std::size_t>(t / folds)],
+                                                            y_index, c, fold, t % folds, params_);
+      } catch (...) {
+#pragma omp critical(hgg_readout_failure)
+        if (!failure) failure = std::current_exception();
       }
+    }
+    if (failure) std::rethrow_exception(failure);
+    double best_view = -1;
+    for (std::size_t v = 0; v < views.size(); ++v) {
+      std::vector<double> accuracy;
       long best = -1;
+      double best_c = grid.front();
       for (std::size_t g = 0; g < grid.size(); ++g) {
-        c_accuracy_.push_back(static_cast<double>(correct[g]) / static_cast<double>(n));
-        if (correct[g] > best) best = correct[g], s.c = grid[g];
+        long sum = 0;
+        for (int f = 0; f < folds; ++f)
+          sum += correct[v * static_cast<std::size_t>(folds) + static_cast<std::size_t>(f)][g];
+        accuracy.push_back(static_cast<double>(sum) / static_cast<double>(n));
+        if (sum > best) best = sum, best_c = grid[g];  // ties: the smaller C
+      }
+      const double a = static_cast<double>(best) / static_cast<double>(n);
+      if (a > best_view) {  // ties: the earlier view
+        best_view = a;
+        kept = v;
+        s.c = best_c;
+        c_accuracy_ = std::move(accuracy);
       }
     }
   }
+  const Matrix& x = xs[kept];
+  const int features = static_cast<int>(x.cols());
+  s.features = features;
   Eigen::RowVectorXd mu, inv;
   standardisation(x, mu, inv);
   s.mean.assign(mu.data(), mu.data() + features);
   s.scale.assign(inv.data(), inv.data() + features);
-  const Matrix xs = standardised(x, mu, inv);
+  const Matrix xstd = standardised(x, mu, inv);
   const DualModel m =
-      solve(kernel_matrix(xs, xs, params_.kernel), targets(y_index, c), s.c, params_);
+      solve(kernel_matrix(xstd, xstd, params_.kernel), targets(y_index, c), s.c, params_);
   // The SVM's bias is folded into its kernel (K + 1): sum_i coef_i is its bias term.
   s.bias.assign(m.bias.data(), m.bias.data() + c);
   if (params_.kernel == LinearKernel::linear) {
-    const Matrix w = xs.transpose() * m.coef;  // features x classes
+    const Matrix w = xstd.transpose() * m.coef;  // features x classes
     s.weights.assign(static_cast<std::size_t>(c) * features, 0.0);
     for (Eigen::Index j = 0; j < c; ++j)
       for (int k = 0; k < features; ++k)
         s.weights[static_cast<std::size_t>(j * features + k)] = w(k, j);
   } else {
     s.support_count = static_cast<int>(n);
-    s.support.assign(xs.data(), xs.data() + xs.size());              // column-major n x features
+    s.support.assign(xstd.data(), xstd.data() + xstd.size());        // column-major n x features
     s.weights.assign(m.coef.data(), m.coef.data() + m.coef.size());  // column-major n x classes
   }
   state_ = std::move(s);
+  return kept;
 }
 
 std::vector<double> LinearReadout::scores(const double* v) const {

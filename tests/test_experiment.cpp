@@ -249,12 +249,21 @@ TEST(Baselines, SvmMatchesAHandSolvedProblem) {
   p.length = 1;
   p.differences = false;
   p.readout.c = 0.25;
-  p.readout.tolerance = 1e-9;
   LinearClassifier svm(p);
   svm.fit(train, {1, 0});
   EXPECT_EQ(svm.predict(column({0.3})), 1);
   EXPECT_EQ(svm.predict(column({-0.3})), 0);
   EXPECT_EQ(svm.c(), 0.25);
+  // The solver is exact: the read-out's own decision is 4C x / (1 + 4C) = x / 2 to rounding.
+  ReadoutParams rp;
+  rp.c = 0.25;
+  LinearReadout readout(rp);
+  readout.fit(FeatureRows{{1.0, -1.0}, 1}, {1, 0});
+  for (double x : {0.3, -0.7, 2.0}) {
+    const auto scores = readout.scores(&x);  // classes 0 and 1
+    EXPECT_NEAR(scores[1], x / 2, 1e-12) << x;
+    EXPECT_NEAR(scores[0], -x / 2, 1e-12) << x;
+  }
 }
 
 TEST(Readout, ScoresFromItsStateAloneAndRejectsBadInput) {

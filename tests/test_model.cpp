@@ -598,6 +598,21 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_THROW(apply_override(b, "dtw.bandwidth=3"), std::invalid_argument);
   EXPECT_THROW(apply_override(b, "linear.c=-1"), std::invalid_argument);
   EXPECT_THROW(apply_override(b, "dtw.threads=-2"), std::invalid_argument);
+  // The former read-out solver's keys, as files written with it hold them, still load; asking
+  // that solver for anything else is an error, not a setting silently dropped.
+  const auto older =
+      nlohmann::json::parse(R"({"readout": {"tolerance": 0.001, "max_epochs": 1000, "c": 0.5}})");
+  EXPECT_EQ(apply_config(p, older).readout.c, 0.5);
+  EXPECT_EQ(apply_config(p, older).readout.max_steps, ReadoutParams{}.max_steps);
+  EXPECT_FALSE(
+      to_json(apply_config(small_pyramid_params(), older))["readout"].contains("tolerance"));
+  EXPECT_THROW(apply_override(p, "readout.tolerance=1e-9"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "readout.max_epochs=5"), std::invalid_argument);
+  EXPECT_THROW(LinearReadout{apply_override(p, "readout.max_steps=0").readout},
+               std::invalid_argument);
+  EXPECT_EQ(apply_override(b, "linear.seed=7").linear.readout.c, b.linear.readout.c);
+  EXPECT_EQ(apply_override(b, "linear.max_epochs=1000").linear.readout.c, b.linear.readout.c);
+  EXPECT_THROW(apply_override(b, "linear.tolerance=0.5"), std::invalid_argument);
   EXPECT_THROW(apply_override(b, "linear.loss=hinge"), std::invalid_argument);
   EXPECT_EQ(override_section("dtw.band=0.1"), "dtw");
   const PipelineParams paper = paper_params("msr", "P2", Architecture::gg);

@@ -25,7 +25,14 @@ class Random {
   // Fisher-Yates shuffle.
   template <class T>
   void shuffle(std::vector<T>& v) {
-    for (std::size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[below(i)]);
+    shuffle(v.begin(), v.end());
+  }
+  // ... of the range [first, last) of random-access iterators.
+  template <class It>
+  void shuffle(It first, It last) {
+    for (auto i = static_cast<std::uint64_t>(last - first); i > 1; --i)
+      std::swap(first[static_cast<std::ptrdiff_t>(i - 1)],
+                first[static_cast<std::ptrdiff_t>(below(i))]);
   }
   std::uint64_t next() { return engine_(); }
 

@@ -25,25 +25,28 @@ const char* linear_kernel_name(LinearKernel kernel);
 LinearKernel parse_linear_kernel(const std::string& text);  // throws std::invalid_argument
 
 struct ReadoutParams {
-  // squared_hinge: an L2-regularised support vector machine, one class against the rest, solved
-  // in the dual by coordinate descent (the loss of liblinear's and scikit-learn's LinearSVC, the
-  // bias regularised as theirs). ridge: least squares on +1/-1 targets, in closed form.
+  // squared_hinge: an L2-regularised support vector machine, one class against the rest (the
+  // loss of liblinear's and scikit-learn's LinearSVC, the bias regularised as theirs), solved
+  // exactly by Newton's method in the primal; the choice of C solves its candidates in
+  // ascending order, each from the previous one's solution. Nothing in it is random. ridge: least
+  // squares on +1/-1 targets, in closed form.
   LinearLoss loss = LinearLoss::squared_hinge;
   // rbf: exp(-gamma |x - y|^2) with gamma = 1 / features on the standardised features.
   LinearKernel kernel = LinearKernel::linear;
   // The SVM's C (the ridge's penalty is 1 / C). 0: chosen among penalty_candidates() by
   // accuracy over subject-grouped folds of the training rows (ties: the smaller C).
   double c = 0;
-  int folds = 5;            // folds of that choice (fewer when there are fewer subjects)
-  double tolerance = 1e-3;  // coordinate descent stops when the projected gradient spread is below
-  int max_epochs = 1000;    // ... or after this many passes over the training rows
-  std::uint64_t seed = 0;   // order of the coordinate descent passes
-  // OpenMP threads over the candidate Cs of the choice (0: all cores). Each candidate's solve
-  // is the same on any thread count, so the model does not depend on it.
+  int folds = 5;  // folds of that choice (fewer when there are fewer subjects)
+  // Newton steps per class and C at most; each step solves one linear system over the rows
+  // inside the margin, and the solution is exact once a step leaves that set unchanged (a few
+  // steps; the limit only guards against rounding cycling between two sets).
+  int max_steps = 100;
+  // OpenMP threads over the folds (and views) of the choice (0: all cores). Each fold solves
+  // its own path of Cs, the same on any thread count, so the model does not depend on it.
   int threads = 0;
 };
-// Throws std::invalid_argument naming the field: c >= 0 and finite, folds >= 2, tolerance > 0,
-// max_epochs >= 1, threads >= 0.
+// Throws std::invalid_argument naming the field: c >= 0 and finite, folds >= 2, max_steps >= 1,
+// threads >= 0.
 void validate(const ReadoutParams& params);
 
 // The values of C that c = 0 chooses among: 10^-6 .. 10^1.
@@ -75,10 +78,18 @@ class LinearReadout {
  public:
   explicit LinearReadout(ReadoutParams params = {});
   // Requires: labels.size() == x.rows() > 0, every value finite; subjects empty or one per row.
-  // c = 0 needs subjects of at least two distinct values; without them C = 1. Deterministic for
-  // a seed. Throws std::invalid_argument otherwise.
+  // c = 0 needs subjects of at least two distinct values; without them C = 1. Nothing in it is
+  // random: the same rows give the same read-out. Throws std::invalid_argument otherwise.
   void fit(const FeatureRows& x, const std::vector<int>& labels,
            const std::vector<int>& subjects = {});
+  // fit on one of several views of the same rows (the same labels and subjects; each view its
+  // own features): with C chosen (c = 0, two subjects or more), every view's candidate Cs are
+  // scored on the same subject-grouped folds and the view whose best C scores highest is kept
+  // (ties: the earlier view); otherwise the last view. Returns the kept view's index; the
+  // read-out is then what fit(views[kept], ...) gives, c_accuracy() that view's.
+  // Requires: views not empty, each as fit requires.
+  std::size_t fit_choosing(const std::vector<FeatureRows>& views, const std::vector<int>& labels,
+                           const std::vector<int>& subjects = {});
   // One score per class (state().classes order). Requires: fitted, `features` values.
   std::vector<double> scores(const double* x) const;
   // The class with the largest score (ties: the lowest label).
