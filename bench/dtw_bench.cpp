@@ -18,59 +18,36 @@
 #include <string>
 #include <vector>
 
+#include "bench_split.h"
 #include "hgg/baselines.h"
 #include "hgg/dataset.h"
 #include "hgg/eval.h"
 #include "hgg/io.h"
 
-namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-
-}  // namespace
+using bench::seconds_since;
 
 int main(int argc, char** argv) {
-  std::string data, dataset = "msr", subset = "cvpr12", protocol = "cs";
-  int repeats = 5, threads = 2;
+  bench::SplitOptions o;
   bool choose = false;
   double band = -1;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--data")
-      data = v;
-    else if (k == "--dataset")
-      dataset = v;
-    else if (k == "--subset")
-      subset = v;
-    else if (k == "--protocol")
-      protocol = v;
-    else if (k == "--repeats")
-      repeats = std::stoi(v);
-    else if (k == "--band")
-      band = std::stod(v);
-    else if (k == "--threads")
-      threads = std::stoi(v);
-    else if (k == "--choose-band")
-      choose = v == "1";
-    else {
-      std::fprintf(stderr, "dtw_bench: unknown option %s\n", k.c_str());
-      return 2;
-    }
-  }
-  if (argc % 2 == 0) {
-    std::fprintf(stderr, "dtw_bench: every option takes a value\n");
-    return 2;
-  }
-  if (data.empty()) data = std::getenv("HGG_DATA") ? std::getenv("HGG_DATA") : "../shared/datasets";
-  const std::filesystem::path root = data;
-  const hgg::Dataset d = hgg::load_dataset({dataset, root, subset, ""});
-  const hgg::Split split = hgg::make_split(d, subset, protocol, 0);
-  const hgg::Fold& fold = split.folds.front();
+  const bool ok =
+      bench::parse_options(argc, argv, "dtw_bench", o, [&](const auto& k, const auto& v) {
+        if (k == "--band")
+          band = std::stod(v);
+        else if (k == "--choose-band")
+          choose = v == "1";
+        else
+          return false;
+        return true;
+      });
+  if (!ok) return 2;
+  const int repeats = o.repeats, threads = o.threads;
+  const std::string &dataset = o.dataset, &subset = o.subset, &protocol = o.protocol;
+  const bench::LoadedSplit loaded = bench::load_split(o);
+  const hgg::Dataset& d = loaded.dataset;
+  const auto &train = loaded.train, &test = loaded.test;
   const hgg::BaselineParams params = hgg::default_baseline_params();
   hgg::Preprocessor pre(d.topology, params.preprocess);
-  const auto train = hgg::select(d, fold.train), test = hgg::select(d, fold.test);
   std::vector<const hgg::Frames*> raw;
   for (const auto* s : train) raw.push_back(&s->frames);
   pre.fit(raw);

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_split.h"
 #include "hgg/config.h"
 #include "hgg/dataset.h"
 #include "hgg/eval.h"
@@ -26,13 +27,6 @@
 
 namespace {
 
-double seconds_since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
-}
 double peak_mb() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -41,41 +35,17 @@ double peak_mb() {
 
 }  // namespace
 
+using bench::median;
+using bench::seconds_since;
+
 int main(int argc, char** argv) {
-  std::string data, dataset = "msr", subset = "cvpr12", protocol = "cs";
-  int repeats = 5, threads = 2;
-  if (argc % 2 == 0) {
-    std::fprintf(stderr, "pyramid_bench: every option takes a value\n");
-    return 2;
-  }
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
-    if (k == "--data")
-      data = v;
-    else if (k == "--dataset")
-      dataset = v;
-    else if (k == "--subset")
-      subset = v;
-    else if (k == "--protocol")
-      protocol = v;
-    else if (k == "--repeats")
-      repeats = std::stoi(v);
-    else if (k == "--threads")
-      threads = std::stoi(v);
-    else {
-      std::fprintf(stderr, "pyramid_bench: unknown option %s\n", k.c_str());
-      return 2;
-    }
-  }
-  if (repeats < 1 || threads < 1) {
-    std::fprintf(stderr, "pyramid_bench: --repeats and --threads must be at least 1\n");
-    return 2;
-  }
-  if (data.empty()) data = std::getenv("HGG_DATA") ? std::getenv("HGG_DATA") : "../shared/datasets";
-  const hgg::Dataset d = hgg::load_dataset({dataset, data, subset, ""});
-  const hgg::Split split = hgg::make_split(d, subset, protocol, 0);
-  const hgg::Fold& fold = split.folds.front();
-  const auto train = hgg::select(d, fold.train), test = hgg::select(d, fold.test);
+  bench::SplitOptions o;
+  if (!bench::parse_options(argc, argv, "pyramid_bench", o)) return 2;
+  const int repeats = o.repeats, threads = o.threads;
+  const std::string &dataset = o.dataset, &subset = o.subset, &protocol = o.protocol;
+  const bench::LoadedSplit loaded = bench::load_split(o);
+  const hgg::Dataset& d = loaded.dataset;
+  const auto &train = loaded.train, &test = loaded.test;
   std::vector<hgg::LabelledFrames> training;
   for (const auto* s : train) training.push_back({&s->frames, s->label, s->subject});
   const double loaded_mb = peak_mb();

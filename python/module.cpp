@@ -88,6 +88,15 @@ const hgg::NeuronGrid& layer_of(const hgg::Model& model, int layer) {
   return layer == 1 ? model.layer1 : model.layer2;
 }
 
+// A map's weights as a (neurons, features) float32 array, neuron i at row i of the grid's
+// row-major order.
+py::array_t<float> weights_array(const hgg::NeuronGrid& g) {
+  const std::vector<float> w = g.weights();
+  py::array_t<float> out({static_cast<py::ssize_t>(g.size()), static_cast<py::ssize_t>(g.dim())});
+  std::copy(w.begin(), w.end(), out.mutable_data());
+  return out;
+}
+
 // A JSON value as the Python object json.loads would give.
 py::object from_json(const nlohmann::json& j) {
   return py::module_::import("json").attr("loads")(j.dump());
@@ -440,27 +449,12 @@ PYBIND11_MODULE(_core, m) {
           "model's topology. Raises ValueError if no frame survives preprocessing.")
       .def(
           "layer_weights",
-          [](const hgg::Model& mo, int layer) {
-            const hgg::NeuronGrid& g = layer_of(mo, layer);
-            const std::vector<float> w = g.weights();
-            py::array_t<float> out(
-                {static_cast<py::ssize_t>(g.size()), static_cast<py::ssize_t>(g.dim())});
-            std::copy(w.begin(), w.end(), out.mutable_data());
-            return out;
-          },
+          [](const hgg::Model& mo, int layer) { return weights_array(layer_of(mo, layer)); },
           py::arg("layer"),
           "Layer 1's or 2's weights, (neurons, features) float32, neuron i at row i of the "
           "grid's row-major order.")
       .def_property_readonly(
-          "motion_weights",
-          [](const hgg::Model& mo) {
-            const hgg::NeuronGrid& g = mo.motion_map;
-            const std::vector<float> w = g.weights();
-            py::array_t<float> out(
-                {static_cast<py::ssize_t>(g.size()), static_cast<py::ssize_t>(g.dim())});
-            std::copy(w.begin(), w.end(), out.mutable_data());
-            return out;
-          },
+          "motion_weights", [](const hgg::Model& mo) { return weights_array(mo.motion_map); },
           "A pyramid model's motion map, (neurons, features) float32 in row-major grid order; "
           "no rows without one (gg, som, or pyramid.motion off).")
       .def_readonly("motion_temperature", &hgg::Model::motion_temperature,

@@ -19,6 +19,14 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: motion_lag must be in [1, 100]");
   if (!(p.motion_gain > 0) || !std::isfinite(p.motion_gain))
     throw std::invalid_argument("pyramid: motion_gain must be positive and finite");
+  if (!(p.level_weight > 0) || !(p.level_weight <= 1))
+    throw std::invalid_argument("pyramid: level_weight must be in (0, 1]");
+}
+
+int pyramid_level(int s) {
+  int level = 0;
+  while (s >= (2 << level) - 1) ++level;
+  return level;
 }
 
 int pyramid_segments(const PyramidParams& p) { return (1 << p.levels) - 1; }
@@ -27,8 +35,7 @@ std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
                                                     const PyramidParams& p) {
   if (frames == 0 || s < 0 || s >= pyramid_segments(p))
     throw std::invalid_argument("pyramid: no such segment, or an empty sequence");
-  int level = 0;
-  while (s >= (2 << level) - 1) ++level;
+  const int level = pyramid_level(s);
   const auto parts = std::size_t{1} << level;
   const auto i = static_cast<std::size_t>(s - ((1 << level) - 1));
   const std::size_t begin = i * frames / parts, end = (i + 1) * frames / parts;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <functional>
 #include <limits>
 #include <map>
@@ -229,10 +230,21 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     const bool choose = params.pyramid.choose_levels && params.pyramid.levels > 1 &&
                         params.readout.c == 0 && subjects_known &&
                         std::set<int>(subjects.begin(), subjects.end()).size() >= 2;
+    const auto n1 = static_cast<std::size_t>(m.layer1.size());
+    const auto n2 = params.pyramid.motion ? static_cast<std::size_t>(m.motion_map.size()) : 0;
+    // The read-out's weight of each column of a pyramid of `segments` segments: level_weight^l
+    // for the segments of level l, posture columns first, then motion ones. Empty when all 1.
+    auto level_weights = [&](std::size_t segments) {
+      std::vector<double> w;
+      if (params.pyramid.level_weight == 1.0) return w;
+      for (const std::size_t per_segment : {n1, n2})
+        for (std::size_t sg = 0; sg < segments; ++sg)
+          w.insert(w.end(), per_segment,
+                   std::pow(params.pyramid.level_weight, pyramid_level(static_cast<int>(sg))));
+      return w;
+    };
     if (choose) {
       // Each cut's columns: the first segments of the posture pyramid, then of the motion one.
-      const auto n1 = static_cast<std::size_t>(m.layer1.size());
-      const auto n2 = static_cast<std::size_t>(m.motion_map.size());
       const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
       std::vector<FeatureRows> cuts;
       for (int levels = 1; levels <= params.pyramid.levels; ++levels) {
@@ -248,12 +260,14 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           const double* mrow = row + all_segments * n1;
           xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
         }
+        xc.weights = level_weights(segments);
         cuts.push_back(std::move(xc));
       }
       const std::size_t kept = m.readout.fit_choosing(cuts, labels, groups);
       m.params.pyramid.levels = static_cast<int>(kept) + 1;
       x = std::move(cuts[kept]);  // the training rows as the kept read-out sees them
     } else {
+      x.weights = level_weights(static_cast<std::size_t>(pyramid_segments(params.pyramid)));
       m.readout.fit(x, labels, groups);
     }
     report.labeller_seconds = since(t0);

@@ -277,6 +277,11 @@ Matrix checked_matrix(const FeatureRows& rows, std::size_t labels, std::size_t s
     throw std::invalid_argument("read-out: needs one subject per training row");
   for (double v : rows.values)
     if (!std::isfinite(v)) throw std::invalid_argument("read-out: a feature is not finite");
+  if (!rows.weights.empty() && (rows.weights.size() != static_cast<std::size_t>(rows.features) ||
+                                std::any_of(rows.weights.begin(), rows.weights.end(), [](double w) {
+                                  return !(w > 0) || !std::isfinite(w);
+                                })))
+    throw std::invalid_argument("read-out: feature weights must be one per feature, positive");
   Matrix x(n, rows.features);
   for (Eigen::Index i = 0; i < n; ++i)
     for (int k = 0; k < rows.features; ++k) x(i, k) = rows.row(static_cast<std::size_t>(i))[k];
@@ -286,15 +291,16 @@ Matrix checked_matrix(const FeatureRows& rows, std::size_t labels, std::size_t s
 // Correct predictions of each candidate C on the held-out rows of one subject-grouped fold:
 // standardisation and the model are refitted on the fold's training part, so that nothing of a
 // held-out subject reaches its own scores.
-std::vector<long> fold_correct(const Matrix& x, const std::vector<int>& y_index,
-                               Eigen::Index classes, const std::vector<int>& fold, int f,
-                               const ReadoutParams& p) {
+std::vector<long> fold_correct(const Matrix& x, const Eigen::RowVectorXd& weights,
+                               const std::vector<int>& y_index, Eigen::Index classes,
+                               const std::vector<int>& fold, int f, const ReadoutParams& p) {
   std::vector<Eigen::Index> in, out;
   for (Eigen::Index i = 0; i < x.rows(); ++i)
     (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
   Eigen::RowVectorXd mu, inv;
   const Matrix xin_raw = select_rows(x, in);
   standardisation(xin_raw, mu, inv);
+  inv.array() *= weights.array();
   const Matrix xin = standardised(xin_raw, mu, inv);
   const Matrix xout = standardised(select_rows(x, out), mu, inv);
   const Matrix kin = kernel_matrix(xin, xin, p.kernel);
@@ -326,8 +332,13 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
                                         const std::vector<int>& subjects) {
   if (views.empty()) throw std::invalid_argument("read-out: no feature view to fit on");
   std::vector<Matrix> xs;
-  for (const FeatureRows& v : views)
+  std::vector<Eigen::RowVectorXd> weights;
+  for (const FeatureRows& v : views) {
     xs.push_back(checked_matrix(v, labels.size(), subjects.size()));
+    weights.push_back(v.weights.empty() ? Eigen::RowVectorXd::Ones(v.features)
+                                        : Eigen::RowVectorXd(Eigen::Map<const Eigen::RowVectorXd>(
+                                              v.weights.data(), v.features)));
+  }
   const auto n = xs.front().rows();
   ReadoutState s;
   s.classes = labels;
@@ -359,8 +370,9 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, std::min(threads, tasks)))
     for (int t = 0; t < tasks; ++t) {
       try {
-        correct[static_cast<std::size_t>(t)] = fold_correct(xs[static_cast<std::size_t>(t / folds)],
-                                                            y_index, c, fold, t % folds, params_);
+        const auto v = static_cast<std::size_t>(t / folds);
+        correct[static_cast<std::size_t>(t)] =
+            fold_correct(xs[v], weights[v], y_index, c, fold, t % folds, params_);
       } catch (...) {
 #pragma omp critical(hgg_readout_failure)
         if (!failure) failure = std::current_exception();
@@ -393,6 +405,7 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
   s.features = features;
   Eigen::RowVectorXd mu, inv;
   standardisation(x, mu, inv);
+  inv.array() *= weights[kept].array();
   s.mean.assign(mu.data(), mu.data() + features);
   s.scale.assign(inv.data(), inv.data() + features);
   const Matrix xstd = standardised(x, mu, inv);

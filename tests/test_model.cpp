@@ -454,6 +454,37 @@ TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
   EXPECT_EQ(fit_model(c_fixed, toy.topology, training, toy.names).params.pyramid.levels, 3);
 }
 
+// level_weight w scales the read-out's standardised columns of level l by w^l (the model's
+// scale holds it), in the posture and the motion pyramid alike; the maps are untouched, and a
+// saved model scores the same after loading.
+TEST(PyramidModel, FinerLevelsCountLessByTheLevelWeight) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.choose_levels = false;
+  p.readout.c = 1;
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.level_weight = 0.5;
+  const Model weighted = fit_model(p, toy.topology, training, toy.names);
+  EXPECT_EQ(weighted.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(weighted.motion_map.weights(), plain.motion_map.weights());
+  const auto n1 = static_cast<std::size_t>(plain.layer1.size());
+  const auto n2 = static_cast<std::size_t>(plain.motion_map.size());
+  const auto& a = plain.readout.state().scale;
+  const auto& b = weighted.readout.state().scale;
+  ASSERT_EQ(a.size(), 7 * (n1 + n2));
+  ASSERT_EQ(b.size(), a.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    const std::size_t segment = k < 7 * n1 ? k / n1 : (k - 7 * n1) / n2;
+    const double w = segment == 0 ? 1 : segment < 3 ? 0.5 : 0.25;
+    EXPECT_DOUBLE_EQ(b[k], a[k] * w) << k;
+  }
+  EXPECT_NE(weighted.readout.state().weights, plain.readout.state().weights);
+  const Model back = deserialise_model(serialise_model(weighted), "memory");
+  EXPECT_EQ(back.params.pyramid.level_weight, 0.5);
+  EXPECT_EQ(back.predict(toy.frames[0]).scores, weighted.predict(toy.frames[0]).scores);
+}
+
 // The overload that takes the frames over (hgg train's) passes the subjects on as well: the
 // read-out chooses on them, and the model is the one the borrowing overload gives.
 TEST(PyramidModel, OwnedFramesKeepTheirSubjects) {
@@ -486,6 +517,8 @@ TEST(PyramidModel, BadParametersAreRejectedByName) {
   rejects("motion_map.epochs=0", "epochs");
   rejects("pyramid.motion_lag=0", "motion_lag");
   rejects("pyramid.motion_temperature=0", "motion_temperature");
+  rejects("pyramid.level_weight=0", "level_weight");
+  rejects("pyramid.level_weight=1.5", "level_weight");
   EXPECT_THROW(apply_override(small_pyramid_params(), "pyramid.depth=2"), std::invalid_argument);
   // The paper's sections are not a pyramid model's: its parameters do not list them.
   const auto j = to_json(small_pyramid_params());

@@ -33,13 +33,23 @@ struct PyramidParams {
   // highest on those folds is kept (ties: fewer levels); a trained model's `levels` is the cut
   // kept. Whether order within the sequence helps differs between datasets (docs/MODEL.md).
   bool choose_levels = true;
+  // How much each finer level counts in the read-out: the standardised features of level l
+  // (0: the whole sequence) are multiplied by level_weight^l, so that with a weight below 1 the
+  // halves and quarters can add their order without outweighing the whole sequence by their
+  // number (the weighting of spatial pyramid matching). 1: every feature alike.
+  double level_weight = 1.0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
-// motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite.
+// motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
+// level_weight in (0, 1].
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
 int pyramid_segments(const PyramidParams& params);
+
+// The level of segment s (0-based, pyramid_segment order): 0 for the whole sequence, 1 for the
+// halves, ... Requires: 0 <= s < pyramid_segments.
+int pyramid_level(int s);
 
 // The frames [begin, end) of segment s (0-based, level by level: the whole sequence first, then
 // the halves, ...) of a sequence of `frames` frames: begin = floor(i T / 2^l), end = floor((i + 1)

@@ -56,6 +56,9 @@ const std::vector<double>& penalty_candidates();
 struct FeatureRows {
   std::vector<double> values;
   int features = 0;
+  // Optional, one per feature: multiplies the feature once standardised (the read-out's scale
+  // includes it), so that blocks of features can count for more or less. Empty: all 1.
+  std::vector<double> weights;
   std::size_t rows() const {
     return features > 0 ? values.size() / static_cast<std::size_t>(features) : 0;
   }
@@ -65,7 +68,7 @@ struct FeatureRows {
 // What a fitted read-out holds: enough to score new rows, and to save and load it.
 struct ReadoutState {
   std::vector<int> classes;         // labels, ascending
-  std::vector<double> mean, scale;  // standardisation: (x - mean) * scale
+  std::vector<double> mean, scale;  // standardisation: (x - mean) * scale (1 / sd x weight)
   double c = 0;                     // the C used
   // Linear kernel: weights (classes x features, row-major) and biases; support empty.
   // RBF: dual coefficients (support rows x classes, column-major), the standardised training
