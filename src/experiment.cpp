@@ -12,6 +12,7 @@
 #include <set>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 #include "hgg/baselines.h"
 #include "hgg/config.h"
@@ -512,6 +513,24 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
 
 }  // namespace
 
+namespace {
+// An integer field of an experiment file, `fallback` if absent: a whole number in [lo, hi], or
+// an error naming the field (the JSON library would wrap 4294967297 to 1 in an int).
+int integer_field(const json& object, const char* key, int fallback, int lo, int hi,
+                  const std::string& source, const std::string& where) {
+  if (!object.contains(key)) return fallback;
+  const json& v = object.at(key);
+  const bool fits = v.is_number_unsigned()  ? std::cmp_less_equal(v.get<std::uint64_t>(), hi)
+                    : v.is_number_integer() ? std::in_range<int>(v.get<std::int64_t>())
+                                            : false;
+  const int x = fits ? v.get<int>() : lo - 1;
+  if (x < lo || x > hi)
+    bad_spec(source,
+             fmt::format("{}{} = {}: expected an integer in {}..{}", where, key, v.dump(), lo, hi));
+  return x;
+}
+}  // namespace
+
 ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   if (!doc.is_object()) bad_spec(source, "expected a JSON object");
   check_keys(doc,
@@ -525,7 +544,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
     s.description = doc.value("description", "");
     s.methods = doc.contains("methods") ? string_list(doc.at("methods"), source, "methods")
                                         : experiment_method_names();
-    s.seeds = doc.value("seeds", 10);
+    s.seeds = integer_field(doc, "seeds", 10, 1, 100000, source, "");
     if (doc.contains("set"))
       for (const auto& [method, list] : doc.at("set").items())
         s.method_sets[method] = string_list(list, source, "set." + method);
@@ -537,8 +556,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
           bad_spec(source, fmt::format("select.{}: only gg, som and pyramid select", method));
         check_keys(sel, {"folds", "variants"}, source, " in select." + method);
         ExperimentSpec::Selection x;
-        x.folds = sel.value("folds", 5);
-        if (x.folds < 2) bad_spec(source, fmt::format("select.{}.folds must be >= 2", method));
+        x.folds = integer_field(sel, "folds", 5, 2, 1000, source, "select." + method + ".");
         if (!sel.contains("variants") || !sel.at("variants").is_array() ||
             sel.at("variants").empty())
           bad_spec(source, fmt::format("select.{}.variants must be a non-empty list", method));
@@ -571,7 +589,8 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       x.subset = c.value("subset", "all");
       x.labels = c.value("labels", "");
       x.protocol = c.at("protocol").get<std::string>();
-      x.max_folds = c.value("folds", 0);
+      x.max_folds =
+          integer_field(c, "folds", 0, 0, 1000000, source, "condition '" + x.label + "': ");
       if (c.contains("set")) x.sets = string_list(c.at("set"), source, "set");
       if (c.contains("methods")) {
         x.methods = string_list(c.at("methods"), source, "methods");

@@ -1,7 +1,9 @@
 #include <fmt/format.h>
 
+#include <limits>
 #include <set>
 #include <stdexcept>
+#include <utility>
 
 #include "hgg/config.h"
 #include "hgg/io.h"
@@ -174,6 +176,14 @@ void read_value(const json& j, T& v) {
   if (!j.is_number()) throw std::invalid_argument("expected a number");
   if constexpr (std::is_integral_v<T>) {
     if (!j.is_number_integer()) throw std::invalid_argument("expected an integer");
+    // In range first: the JSON library converts a number past T's range by wrapping it.
+    const bool fits = j.is_number_unsigned() ? std::cmp_less_equal(j.get<std::uint64_t>(),
+                                                                   std::numeric_limits<T>::max())
+                                             : std::in_range<T>(j.get<std::int64_t>());
+    if (!fits)
+      throw std::invalid_argument(fmt::format("expected an integer in {}..{}",
+                                              std::numeric_limits<T>::min(),
+                                              std::numeric_limits<T>::max()));
   }
   v = j.get<T>();
 }

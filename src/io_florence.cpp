@@ -1,6 +1,8 @@
 // Florence3D-Actions: one line per frame, "idvideo idactor idcategory" then 15 joints x y z (mm).
 #include <fmt/format.h>
 
+#include <cmath>
+#include <limits>
 #include <map>
 
 #include "hgg/io.h"
@@ -43,10 +45,12 @@ Dataset read_florence(const fs::path& dir, const CleanParams& clean) {
   auto table = detail::parse_numeric_table(text, name, cols,
                                            "idvideo idactor idcategory, then x y z of 15 joints");
   auto integer_at = [&](std::size_t r, int c, const char* what) {
-    double v = table.values[r * cols + c];
-    if (v != static_cast<double>(static_cast<long>(v)) || v < 1)
+    const double v = table.values[r * cols + c];
+    // Range first: converting a double past int's range to an integer is undefined.
+    constexpr double kLargest = std::numeric_limits<int>::max();
+    if (!(v >= 1 && v <= kLargest) || v != std::floor(v))
       throw DataError(name, table.line_of_row[r],
-                      fmt::format("{} {} is not a positive integer", what, v));
+                      fmt::format("{} {} is not an integer in 1..{}", what, v, kLargest));
     return static_cast<int>(v);
   };
   std::map<int, std::size_t> index_of_video;  // idvideo -> index in d.sequences (pre-clean)

@@ -3,9 +3,11 @@
 #include <fmt/format.h>
 
 #include <fstream>
+#include <limits>
 #include <map>
 #include <random>
 #include <set>
+#include <utility>
 
 #include "hgg/io.h"
 #include "io_text.h"
@@ -129,7 +131,13 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
                       fmt::format("{} fields, the header has {}", fields.size(), column.size()));
     auto get = [&](const char* key) { return fields[column.at(key)]; };
     auto integer = [&](const char* key) {
-      return static_cast<int>(detail::parse_integer(get(key), mname, ln));
+      const long v = detail::parse_integer(get(key), mname, ln);
+      if (!std::in_range<int>(v))  // not wrapped: 9999999999 was once subject 1410065407
+        throw DataError(
+            mname, ln,
+            fmt::format("{} {} is outside {}..{}", key, v, std::numeric_limits<int>::min(),
+                        std::numeric_limits<int>::max()));
+      return static_cast<int>(v);
     };
     Sequence s;
     s.id = get("id");

@@ -1,5 +1,6 @@
 #include <fmt/format.h>
 
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include "hgg/io.h"
@@ -38,6 +39,10 @@ Split read_split(const std::filesystem::path& file) {
     s.dataset = doc.at("dataset").get<std::string>();
     s.subset = doc.at("subset").get<std::string>();
     s.protocol = doc.at("protocol").get<std::string>();
+    if (!doc.at("seed").is_number_unsigned())  // -1 would otherwise become 2^64 - 1
+      throw DataError(name, 0,
+                      fmt::format("seed {}: expected an integer in 0..{}", doc["seed"].dump(),
+                                  std::numeric_limits<std::uint64_t>::max()));
     s.seed = doc.at("seed").get<std::uint64_t>();
     for (const auto& f : doc.at("folds"))
       s.folds.push_back({f.at("train").get<std::vector<std::string>>(),

@@ -155,6 +155,20 @@ TEST(BadInput, FlorenceWrongColumnsAndInconsistentVideo) {
   expect_error([&] { read_florence(dir.path()); }, file, 3, "appears again");
   write_text(file, line(1, 1, 12));
   expect_error([&] { read_florence(dir.path()); }, file, 1, "idcategory 12");
+  // Ids past int's range are refused, not wrapped (3e9 once became -2147483648).
+  auto raw = [](const std::string& ids) {
+    std::string s = ids;
+    for (int i = 0; i < 45; ++i) s += " 100.5";
+    return s + "\n";
+  };
+  write_text(file, line(1, 1, 1) + raw("3000000000 1 1"));
+  expect_error([&] { read_florence(dir.path()); }, file, 2, "idvideo 3000000000 is not an integer");
+  write_text(file, raw("1 1e300 1"));
+  expect_error([&] { read_florence(dir.path()); }, file, 1, "idactor 1e+300 is not an integer");
+  write_text(file, raw("1 2147483648 1"));
+  expect_error([&] { read_florence(dir.path()); }, file, 1, "idactor");
+  write_text(file, raw("1 1 1.5"));
+  expect_error([&] { read_florence(dir.path()); }, file, 1, "idcategory 1.5 is not an integer");
 }
 
 // A generic dataset with a 6-joint topology.
@@ -199,6 +213,15 @@ TEST(BadInput, GenericManifestProblems) {
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,one\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
                "'one' is not an integer");
+  // Not wrapped: subject 9999999999 was once 1410065407, start 4294967296 once 0.
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject\nfirst,seq/one.txt,wave,9999999999\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
+               "subject 9999999999 is outside");
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject,start,end\nfirst,seq/one.txt,wave,1,4294967296,4294967297\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
+               "start 4294967296 is outside");
   write_text(dir / "manifest.csv",
              "id,file,label,subject\nfirst,seq/one.txt,wave,1\nfirst,seq/one.txt,wave,1\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 3, "appears twice");
@@ -217,6 +240,23 @@ TEST(BadInput, GenericTopologyNotATree) {
   topo.replace(topo.find(R"(["head","rarm"])"), 15, R"(["larm","root"])");
   write_text(dir / "topology.json", topo);
   expect_error([&] { read_generic(dir.path()); }, dir / "topology.json", 0, "not a tree");
+}
+
+// A split file's seed is a non-negative integer: -1 was once read as 2^64 - 1.
+TEST(BadInput, SplitSeedOutOfRange) {
+  TempDir dir;
+  const auto file = dir / "split.json";
+  auto split_with_seed = [](const std::string& seed) {
+    return R"({"format": "hgg-split", "version": 1, "dataset": "florence", "subset": "all",
+      "protocol": "loso", "seed": )" +
+           seed + R"(, "folds": [{"train": ["a"], "test": ["b"]}]})";
+  };
+  write_text(file, split_with_seed("3"));
+  EXPECT_EQ(read_split(file).seed, 3u);
+  write_text(file, split_with_seed("-1"));
+  expect_error([&] { read_split(file); }, file, 0, "seed -1: expected an integer in 0..");
+  write_text(file, split_with_seed("1e300"));
+  expect_error([&] { read_split(file); }, file, 0, "seed 1e+300");
 }
 
 }  // namespace

@@ -524,7 +524,9 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   };
   refused(R"({"dtw-1nn": {"variants": [{"name": "a"}]}})", "only gg, som and pyramid");
   refused(R"({"pyramid": {"variants": []}})", "non-empty list");
-  refused(R"({"pyramid": {"folds": 1, "variants": [{"name": "a"}]}})", "folds must be >= 2");
+  refused(R"({"pyramid": {"folds": 1, "variants": [{"name": "a"}]}})", "folds = 1");
+  refused(R"({"pyramid": {"folds": 4294967298, "variants": [{"name": "a"}]}})",
+          "select.pyramid.folds = 4294967298");
   refused(R"({"pyramid": {"variants": [{"name": "a"}, {"name": "a"}]}})", "distinct");
   refused(R"({"pyramid": {"variants": [{"name": "a", "set": ["pyramid.levels=0"]}]}})",
           "variant 'a'");
@@ -589,6 +591,11 @@ TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   };
   bad("methods", json::array({"gg", "knn"}), "knn");
   bad("seeds", 0, "seeds");
+  // Not wrapped: 4294967297 seeds or folds were once 1.
+  bad("seeds", 4294967297LL, "seeds = 4294967297: expected an integer in 1..");
+  bad("seeds", -1, "seeds = -1");
+  bad("seeds", 2.5, "seeds = 2.5");
+  bad("condition.folds", 4294967297LL, "folds = 4294967297");
   bad("colour", "red", "colour");
   bad("condition.protocol", "kfold", "kfold");
   bad("condition.dataset", "kinetics", "kinetics");

@@ -599,6 +599,11 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_THROW(apply_override(p, "layer3.epochs=7"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=many"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=1.5"), std::invalid_argument);
+  // Integers past their field's range are refused, not wrapped (4294967297 was once 1).
+  EXPECT_THROW(apply_override(p, "layer1_gg.epochs=4294967297"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "readout.folds=-9999999999"), std::invalid_argument);
+  EXPECT_THROW(apply_override(p, "layer1_gg.epochs=18446744073709551616"), std::invalid_argument);
+  EXPECT_EQ(apply_override(p, "layer1_gg.epochs=2147483647").layer1_gg.epochs, 2147483647);
   EXPECT_THROW(apply_override(p, "preprocess.attention=all"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "noequals"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=" + std::string(100000, '[')),
