@@ -92,6 +92,17 @@ long parse_integer(std::string_view token, const std::string& file, int line) {
   return value;
 }
 
+int parse_int_in(std::string_view token, int lo, int hi, const std::string& file, int line,
+                 std::string_view what) {
+  long value = 0;
+  auto [ptr, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
+  if (ec == std::errc::result_out_of_range || (ec == std::errc() && (value < lo || value > hi)))
+    throw DataError(file, line, fmt::format("{} {} is outside {}..{}", what, token, lo, hi));
+  if (ec != std::errc() || ptr != token.data() + token.size() || token.empty())
+    throw DataError(file, line, fmt::format("{} '{}' is not an integer", what, token));
+  return static_cast<int>(value);
+}
+
 NumericTable parse_numeric_table(std::string_view text, const std::string& file, int cols,
                                  std::string_view layout, std::string_view extra_separators) {
   NumericTable table;

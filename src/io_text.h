@@ -35,6 +35,9 @@ bool is_blank(std::string_view s);
 // Accepts what strtod accepts in the C locale, including "nan" and "inf" (cleaning removes them).
 double parse_double(std::string_view token, const std::string& file, int line);
 long parse_integer(std::string_view token, const std::string& file, int line);
+// parse_integer, and in [lo, hi]: otherwise DataError(file, line) naming `what` and the range.
+int parse_int_in(std::string_view token, int lo, int hi, const std::string& file, int line,
+                 std::string_view what);
 
 // A table of numbers: every non-blank line holds exactly `cols` numbers.
 struct NumericTable {

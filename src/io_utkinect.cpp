@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <regex>
 
@@ -48,7 +49,14 @@ std::vector<Recording> parse_labels(const fs::path& file) {
     std::smatch m;
     std::string ts(t);
     if (std::regex_match(ts, m, header)) {
-      recordings.push_back({std::stoi(m[1]), std::stoi(m[2]), cursor.line_number(), {}});
+      const int at = cursor.line_number();
+      // Not std::stoi: s99999999999 once ended in "hgg: error: stoi".
+      recordings.push_back(
+          {detail::parse_int_in(m.str(1), 0, std::numeric_limits<int>::max(), name, at, "subject"),
+           detail::parse_int_in(m.str(2), 0, std::numeric_limits<int>::max(), name, at,
+                                "repetition"),
+           at,
+           {}});
       continue;
     }
     std::size_t colon = t.find(':');

@@ -127,6 +127,10 @@ TEST(BadInput, UtkinectMalformedLabelLine) {
   write_text(dir / "actionLabel.txt", "s01_e01\nfly: 1 3\n");
   expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2,
                "unknown action 'fly'");
+  // A recording number past int's range names itself (it once ended in "error: stoi").
+  write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 3\ns99999999999_e01\nwalk: 1 3\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
+               "subject 99999999999 is outside 0..2147483647");
 }
 
 TEST(BadInput, UtkinectMissingJointsFile) {
@@ -214,8 +218,7 @@ TEST(BadInput, GenericManifestProblems) {
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
                "'one' is not an integer");
   // Not wrapped: subject 9999999999 was once 1410065407, start 4294967296 once 0.
-  write_text(dir / "manifest.csv",
-             "id,file,label,subject\nfirst,seq/one.txt,wave,9999999999\n");
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,9999999999\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
                "subject 9999999999 is outside");
   write_text(dir / "manifest.csv",
