@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 
 #include <cstdlib>
+#include <set>
 #include <stdexcept>
 
 #include "hgg/io.h"
@@ -100,6 +101,12 @@ Dataset load_dataset(const DatasetQuery& q) {
     d = read_florence(dir);
   else
     d = read_generic(dir);
+  // Every reader gives distinct ids (each checks its own format); this is the guard that no
+  // reader can miss, since splits and models name sequences by id.
+  std::set<std::string> ids;
+  for (const Sequence& s : d.sequences)
+    if (!ids.insert(s.id).second)
+      throw DataError(dir.string(), 0, fmt::format("two sequences have the id '{}'", s.id));
   if (q.subset.empty() || q.subset == "all") return d;
   std::vector<std::string> cvpr12;
   if (q.subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dir);

@@ -57,6 +57,14 @@ std::vector<Recording> parse_labels(const fs::path& file) {
                                 "repetition"),
            at,
            {}});
+      // A recording listed twice would give its actions twice, under the same ids, and a
+      // random split could then put one copy on each side.
+      for (std::size_t r = 0; r + 1 < recordings.size(); ++r)
+        if (recordings[r].subject == recordings.back().subject &&
+            recordings[r].repetition == recordings.back().repetition)
+          throw DataError(
+              name, at,
+              fmt::format("recording {} appears again (first at line {})", ts, recordings[r].line));
       continue;
     }
     std::size_t colon = t.find(':');

@@ -128,6 +128,10 @@ TEST(BadInput, UtkinectMalformedLabelLine) {
   expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 2,
                "unknown action 'fly'");
   // A recording number past int's range names itself (it once ended in "error: stoi").
+  write_text(dir / "actionLabel.txt",
+             "s01_e01\nwalk: 1 3\ns02_e01\nwalk: 1 3\ns01_e01\nwalk: 1 3\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 5,
+               "recording s01_e01 appears again (first at line 1)");
   write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 3\ns99999999999_e01\nwalk: 1 3\n");
   expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
                "subject 99999999999 is outside 0..2147483647");
@@ -260,6 +264,31 @@ TEST(BadInput, SplitSeedOutOfRange) {
   expect_error([&] { read_split(file); }, file, 0, "seed -1: expected an integer in 0..");
   write_text(file, split_with_seed("1e300"));
   expect_error([&] { read_split(file); }, file, 0, "seed 1e+300");
+}
+
+// A split whose train and test share an id would score sequences it trained on (it was once
+// accepted, and scored 77.8 %); duplicate ids and unknown keys are refused as well.
+TEST(BadInput, SplitOverlapsDuplicatesAndUnknownKeys) {
+  TempDir dir;
+  const auto file = dir / "split.json";
+  auto split_with = [](const std::string& fold, const std::string& extra = "") {
+    return R"({"format": "hgg-split", "version": 1, "dataset": "florence", "subset": "all",
+      "protocol": "loso", "seed": 0, "folds": [)" +
+           fold + "]" + extra + "}";
+  };
+  write_text(file, split_with(R"({"train": ["a", "b"], "test": ["c"]})"));
+  EXPECT_EQ(read_split(file).folds.size(), 1u);
+  write_text(file, split_with(R"({"train": ["a", "b"], "test": ["c"]},
+                                 {"train": ["a", "c"], "test": ["b", "a"]})"));
+  expect_error([&] { read_split(file); }, file, 0, "fold 1: id 'a' is in both train and test");
+  write_text(file, split_with(R"({"train": ["a", "a"], "test": ["c"]})"));
+  expect_error([&] { read_split(file); }, file, 0, "fold 0: id 'a' appears twice in train");
+  write_text(file, split_with(R"({"train": ["a"], "test": ["c"], "validation": ["c"]})"));
+  expect_error([&] { read_split(file); }, file, 0, "in both test and validation");
+  write_text(file, split_with(R"({"train": ["a"], "test": ["c"]})", R"(, "comment": "x")"));
+  expect_error([&] { read_split(file); }, file, 0, "unknown key 'comment'");
+  write_text(file, split_with(R"({"train": ["a"], "tests": ["c"]})"));
+  expect_error([&] { read_split(file); }, file, 0, "unknown key 'tests' in a fold");
 }
 
 }  // namespace
