@@ -76,6 +76,23 @@ TEST_F(CliModel, SplitTrainEvalPredict) {
   EXPECT_NE(r.out.find("a01_s01_v001"), std::string::npos);
   EXPECT_NE(r.out.find("score"), std::string::npos);
 
+  // A run that predicts nothing fails after writing every result: a sequence whose every frame
+  // is degenerate (all joints at the origin) leaves nothing to predict from.
+  std::string zeros;
+  for (int i = 0; i < 45; ++i) zeros += i ? " 0" : "0";
+  test::write_text(dir / "zero.txt", zeros + "\n");
+  r = hgg_run({"predict", "--model", model, (dir / "zero.txt").string()});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.out.find("zero"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("none of the 1 sequence(s) could be predicted"), std::string::npos) << r.err;
+  r = hgg_run({"predict", "--model", model, one, (dir / "zero.txt").string()});
+  EXPECT_EQ(r.status, 0) << r.err;  // one of the two predicted: the other's error is in its line
+  std::filesystem::create_directories(dir / "empty");
+  test::write_text(dir / "empty" / "topology.json", test::read_text(dir / "g" / "topology.json"));
+  test::write_text(dir / "empty" / "manifest.csv", "id,file,label,subject\n");
+  r = hgg_run({"predict", "--model", model, (dir / "empty").string()});
+  EXPECT_NE(r.status, 0);
+
   // A model of another topology is refused, naming both.
   r = hgg_run({"predict", "--model", model, data + "/msr_action3d/a01_s01_e01_skeleton3D.txt"});
   EXPECT_EQ(r.status, 2);

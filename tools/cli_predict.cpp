@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <stdexcept>
 
 #include "cli.h"
 #include "hgg/io.h"
@@ -58,7 +59,9 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
             {in, p.stem().string(), read_frames_file(p, m.topology.joint_count(), factor), ""});
       }
     }
+    if (items.empty()) throw std::runtime_error("no sequence to predict: the inputs hold none");
     json results = json::array();
+    std::size_t failed = 0;
     for (const auto& it : items) {
       json r{{"input", it.input}, {"id", it.id}};
       try {
@@ -73,12 +76,21 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
         r["frames_used"] = pred.frames_used;
       } catch (const std::invalid_argument& e) {
         r["error"] = e.what();
+        ++failed;
       }
       if (!it.truth.empty()) r["true"] = it.truth;
       results.push_back(r);
     }
+    // Every result is written first; then a run that predicted nothing fails (exit 1), so that
+    // a script cannot take an empty answer for a good one.
+    auto check_some_predicted = [&] {
+      if (failed == items.size())
+        throw std::runtime_error(fmt::format(
+            "none of the {} sequence(s) could be predicted (each result says why)", failed));
+    };
     if (o->json) {
       out << results.dump(2) << "\n";
+      check_some_predicted();
       return;
     }
     for (const auto& r : results) {
@@ -92,6 +104,7 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
           r["predicted"].get<std::string>(), r["score"].get<double>(),
           r.contains("true") ? fmt::format("  (true: {})", r["true"].get<std::string>()) : "");
     }
+    check_some_predicted();
   });
 }
 
