@@ -54,6 +54,11 @@ std::vector<T> unblob(const json& j, std::size_t expected, const std::string& wh
         fmt::format("{}: {} bytes, expected {}", what, bytes.size(), expected * sizeof(T)));
   std::vector<T> v(expected);
   if (expected) std::memcpy(v.data(), bytes.data(), bytes.size());
+  // A checksum proves the bytes are the ones written, not that they are sound: NaN weights
+  // would predict nan for every sequence.
+  for (const T x : v)
+    if (!std::isfinite(x))
+      throw std::invalid_argument(fmt::format("{}: a value is not finite", what));
   return v;
 }
 
@@ -61,7 +66,23 @@ json grid_json(const NeuronGrid& g) {
   return {{"rows", g.rows()}, {"cols", g.cols()}, {"dim", g.dim()}, {"weights", blob(g.weights())}};
 }
 NeuronGrid grid_from(const json& j, const std::string& what) {
-  NeuronGrid g(j.at("rows").get<int>(), j.at("cols").get<int>(), j.at("dim").get<int>());
+  // The declared shape must match the weights the file holds before anything is allocated: a
+  // small file declaring a 5000 x 5000 grid once allocated gigabytes before being refused.
+  auto size_field = [&](const char* key) {
+    const json& v = j.at(key);
+    if (!v.is_number_unsigned() || v.get<std::uint64_t>() < 1 ||
+        v.get<std::uint64_t>() > (1u << 20))
+      throw std::invalid_argument(fmt::format("{}: {} = {} is not a size", what, key, v.dump()));
+    return v.get<std::uint64_t>();
+  };
+  const std::uint64_t rows = size_field("rows"), cols = size_field("cols"), dim = size_field("dim");
+  const auto bytes = static_cast<unsigned __int128>(j.at("weights").get_binary().size());
+  if (static_cast<unsigned __int128>(rows) * cols * dim * sizeof(float) != bytes)
+    throw std::invalid_argument(
+        fmt::format("{}: a {} x {} grid of {} features does not fit its "
+                    "{} bytes of weights",
+                    what, rows, cols, dim, static_cast<std::uint64_t>(bytes)));
+  NeuronGrid g(static_cast<int>(rows), static_cast<int>(cols), static_cast<int>(dim));
   g.set_weights(unblob<float>(j.at("weights"), static_cast<std::size_t>(g.size()) * g.dim(), what));
   return g;
 }
@@ -140,6 +161,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
   if (version != kModelFormatVersion)
     fail(fmt::format("model format version {}; this hgg reads version {}", version,
                      kModelFormatVersion));
+  if (get_u(bytes, 12, 4) != 0) fail("header bytes 12-15 are reserved and must be 0");
   const auto size = get_u(bytes, 16, 8);
   if (bytes.size() < kHeader + size + 8)
     fail(fmt::format("truncated model file: {} bytes, expected {}", bytes.size(),
@@ -154,6 +176,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
                                      bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size));
     if (doc.at("format") != "hgg-model") fail("not an hgg model payload");
     m.params = apply_config(PipelineParams{}, doc.at("params"));
+    validate(m.params);  // what training requires: a sigma <= 0 or NaN is no model
     // Pyramid models written before the motion pathway have none (its default is on).
     if (m.params.architecture == Architecture::pyramid &&
         !doc.at("params").at("pyramid").contains("motion"))

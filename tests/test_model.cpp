@@ -567,6 +567,67 @@ TEST(ModelFile, CorruptedTruncatedAndWrongVersionAreRejected) {
   EXPECT_NO_THROW(deserialise_model(bytes, "m.hgg"));
 }
 
+// A file whose checksum is valid but whose contents are not a sound model: the payload is
+// re-encoded with a fresh checksum (FNV-1a 64 over the CBOR payload, as the writer does).
+std::string with_payload(const std::string& file, const nlohmann::json& doc) {
+  std::vector<std::uint8_t> cbor;
+  nlohmann::json::to_cbor(doc, cbor);
+  std::string out = file.substr(0, 16);
+  for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((cbor.size() >> (8 * i)) & 0xff));
+  out.append(cbor.begin(), cbor.end());
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::uint8_t b : cbor) h = (h ^ b) * 0x100000001b3ull;
+  for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((h >> (8 * i)) & 0xff));
+  return out;
+}
+nlohmann::json payload(const std::string& file) {
+  return nlohmann::json::from_cbor(file.begin() + 24, file.end() - 8);
+}
+
+TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
+  const Toy toy = make_toy();
+  const Model m =
+      fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
+  const std::string bytes = serialise_model(m);
+  auto rejects = [&](const std::string& b, const std::string& needle) {
+    try {
+      deserialise_model(b, "m.hgg");
+      ADD_FAILURE() << "accepted; expected " << needle;
+    } catch (const DataError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("m.hgg"), std::string::npos) << e.what();
+    }
+  };
+  EXPECT_NO_THROW(deserialise_model(with_payload(bytes, payload(bytes)), "m.hgg"));
+  // NaN and infinite weights.
+  for (float bad :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    Model broken = m;
+    std::vector<float> w = broken.layer1.weights();
+    w[3] = bad;
+    broken.layer1.set_weights(w);
+    rejects(serialise_model(broken), "not finite");
+  }
+  // Parameters that training refuses.
+  Model sigma = m;
+  sigma.params.layer2_activity.sigma = -1;
+  rejects(serialise_model(sigma), "sigma");
+  sigma.params.layer2_activity.sigma = std::numeric_limits<double>::quiet_NaN();
+  rejects(serialise_model(sigma), "sigma");
+  // The reserved header bytes.
+  std::string reserved = bytes;
+  reserved[13] = 1;
+  rejects(reserved, "reserved");
+  // A declared grid larger than its weights is refused before it is allocated.
+  nlohmann::json doc = payload(bytes);
+  doc["layer1"]["rows"] = 5000;
+  doc["layer1"]["cols"] = 5000;
+  rejects(with_payload(bytes, doc), "does not fit its");
+  doc = payload(bytes);
+  doc["layer1"]["rows"] = 4294967297ull;
+  rejects(with_payload(bytes, doc), "is not a size");
+}
+
 TEST(ModelFile, ATopologyThatDoesNotFitIsRejected) {
   const Toy toy = make_toy();
   Model m = fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
