@@ -74,9 +74,14 @@ hgg::Frames frames_from(const DoubleArray& a, int joints, const char* what) {
   return f;
 }
 
+// Parameters given as JSON text, parsed as hgg parses its files (the depth checked first: a
+// deeply nested text once overflowed the stack); a bad one raises DataError, a ValueError.
+nlohmann::json parameters_json(const std::string& text) {
+  return hgg::parse_json_text(text, "parameters");
+}
+
 hgg::PipelineParams params_from(const std::string& json_text) {
-  const auto j = nlohmann::json::parse(json_text, nullptr, false);
-  if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+  const auto j = parameters_json(json_text);
   hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, j);
   hgg::validate(p);
   return p;
@@ -136,8 +141,7 @@ class PyGrowingGrid {
   // `params_json`: keys of the layer1_gg section (hgg train --dry-run), checked as hgg train
   // checks them; the seed of the initial weights and the presentation order apart.
   PyGrowingGrid(const std::string& params_json, std::uint64_t seed) {
-    const auto j = nlohmann::json::parse(params_json, nullptr, false);
-    if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+    const auto j = parameters_json(params_json);
     hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, {{"layer1_gg", j}});
     p.layer1_gg.seed = seed;
     hgg::validate(p.layer1_gg);
@@ -193,8 +197,7 @@ class PyPreprocessor {
  public:
   // `params_json`: keys of the preprocess section (hgg train --dry-run).
   PyPreprocessor(const hgg::Topology& topology, const std::string& params_json) {
-    const auto j = nlohmann::json::parse(params_json, nullptr, false);
-    if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+    const auto j = parameters_json(params_json);
     const hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, {{"preprocess", j}});
     hgg::validate(p.preprocess);
     hgg::validate_topology(topology);
@@ -405,8 +408,7 @@ PYBIND11_MODULE(_core, m) {
   m.def(
       "apply_params_json",
       [](const std::string& base, const std::string& changes) {
-        const auto j = nlohmann::json::parse(changes, nullptr, false);
-        if (j.is_discarded()) throw std::invalid_argument("parameters: not valid JSON");
+        const auto j = parameters_json(changes);
         hgg::PipelineParams p = hgg::apply_config(params_from(base), j);
         hgg::validate(p);
         return hgg::to_json(p).dump();

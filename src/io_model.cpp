@@ -87,6 +87,37 @@ NeuronGrid grid_from(const json& j, const std::string& what) {
   return g;
 }
 
+// Counts how deep arrays and objects nest, and stops the parse (returns false) past the limit.
+// nlohmann's CBOR reader recurses once per level, so a small payload nested a million deep
+// once overflowed the stack; this pass stops it at kMaxJsonDepth, before the document is built.
+struct DepthLimit : nlohmann::json_sax<json> {
+  int depth = 0;
+  bool too_deep = false;
+  bool open() {
+    too_deep = ++depth > kMaxJsonDepth;
+    return !too_deep;
+  }
+  bool close() {
+    --depth;
+    return true;
+  }
+  bool null() override { return true; }
+  bool boolean(bool) override { return true; }
+  bool number_integer(number_integer_t) override { return true; }
+  bool number_unsigned(number_unsigned_t) override { return true; }
+  bool number_float(number_float_t, const string_t&) override { return true; }
+  bool string(string_t&) override { return true; }
+  bool binary(binary_t&) override { return true; }
+  bool start_object(std::size_t) override { return open(); }
+  bool key(string_t&) override { return true; }
+  bool end_object() override { return close(); }
+  bool start_array(std::size_t) override { return open(); }
+  bool end_array() override { return close(); }
+  bool parse_error(std::size_t, const std::string&, const nlohmann::detail::exception&) override {
+    return false;
+  }
+};
+
 }  // namespace
 
 std::string serialise_model(const Model& m, const ModelInfo& info) {
@@ -171,6 +202,14 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
   if (fnv1a(bytes, kHeader, size) != get_u(bytes, kHeader + size, 8))
     fail("checksum mismatch: the model file is corrupted");
   Model m;
+  {
+    DepthLimit limit;
+    json::sax_parse(bytes.begin() + kHeader,
+                    bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size), &limit,
+                    json::input_format_t::cbor);
+    if (limit.too_deep)
+      fail(fmt::format("malformed model contents: nested more than {} levels deep", kMaxJsonDepth));
+  }
   try {
     const json doc = json::from_cbor(bytes.begin() + kHeader,
                                      bytes.begin() + static_cast<std::ptrdiff_t>(kHeader + size));

@@ -569,9 +569,7 @@ TEST(ModelFile, CorruptedTruncatedAndWrongVersionAreRejected) {
 
 // A file whose checksum is valid but whose contents are not a sound model: the payload is
 // re-encoded with a fresh checksum (FNV-1a 64 over the CBOR payload, as the writer does).
-std::string with_payload(const std::string& file, const nlohmann::json& doc) {
-  std::vector<std::uint8_t> cbor;
-  nlohmann::json::to_cbor(doc, cbor);
+std::string with_payload(const std::string& file, const std::vector<std::uint8_t>& cbor) {
   std::string out = file.substr(0, 16);
   for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((cbor.size() >> (8 * i)) & 0xff));
   out.append(cbor.begin(), cbor.end());
@@ -579,6 +577,11 @@ std::string with_payload(const std::string& file, const nlohmann::json& doc) {
   for (std::uint8_t b : cbor) h = (h ^ b) * 0x100000001b3ull;
   for (int i = 0; i < 8; ++i) out.push_back(static_cast<char>((h >> (8 * i)) & 0xff));
   return out;
+}
+std::string with_payload(const std::string& file, const nlohmann::json& doc) {
+  std::vector<std::uint8_t> cbor;
+  nlohmann::json::to_cbor(doc, cbor);
+  return with_payload(file, cbor);
 }
 nlohmann::json payload(const std::string& file) {
   return nlohmann::json::from_cbor(file.begin() + 24, file.end() - 8);
@@ -626,6 +629,11 @@ TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   doc = payload(bytes);
   doc["layer1"]["rows"] = 4294967297ull;
   rejects(with_payload(bytes, doc), "is not a size");
+  // A payload nested a million arrays deep (0x81: an array of one) is refused, not recursed
+  // into until the stack overflows.
+  std::vector<std::uint8_t> deep(1000000, 0x81);
+  deep.push_back(0xf6);
+  rejects(with_payload(bytes, deep), "nested more than");
 }
 
 TEST(ModelFile, ATopologyThatDoesNotFitIsRejected) {

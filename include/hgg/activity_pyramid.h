@@ -21,9 +21,11 @@ struct PyramidParams {
   // The motion pathway: a second growing grid (PipelineParams::motion_map) over each frame's
   // motion, (x[t + lag] - x[t - lag]) * motion_gain on the same features (the ends repeat the
   // first and last frames), whose activity pyramid is appended to the postures'. Chosen on
-  // MSRAction3D's cross-subject training subjects alone (docs/MODEL.md): +8 points there.
+  // MSRAction3D's cross-subject training subjects alone (docs/MODEL.md): +8 points there; the
+  // lag of 2 by nested selection on six honest conditions' training subjects (with the ridge
+  // read-out, experiments/pyramid-select-combined.json).
   bool motion = true;
-  int motion_lag = 1;
+  int motion_lag = 2;
   double motion_gain = 3.0;
   // tau of the motion map relative to its mean squared quantisation error over the training
   // frames, so that it needs no units: the model stores the absolute value this gives.

@@ -26,6 +26,13 @@ enum class Architecture { gg, som, pyramid };
 const char* architecture_name(Architecture a);
 Architecture parse_architecture(const std::string& text);
 
+// The pyramid's read-out: ReadoutParams' defaults with the ridge loss.
+inline ReadoutParams pyramid_readout_defaults() {
+  ReadoutParams r;
+  r.loss = LinearLoss::ridge;
+  return r;
+}
+
 struct PipelineParams {
   Architecture architecture = Architecture::gg;
   PreprocessParams preprocess;
@@ -48,7 +55,10 @@ struct PipelineParams {
   // Its motion map (pyramid.motion), the same kind of grid over the frames' motion.
   GrowingGridParams motion_map = {200, 0.5, 0, 0.1, 1.0, 0.9999, 0.01, 40, InitMode::uniform, 0};
   PyramidParams pyramid;
-  ReadoutParams readout;
+  // Ridge regression on +-1 targets (its penalty 1 / C chosen as the SVM's C would be): chosen
+  // over the squared-hinge SVM by nested selection on the training subjects of six honest
+  // conditions (experiments/pyramid-select-combined.json, docs/MODEL.md).
+  ReadoutParams readout = pyramid_readout_defaults();
   std::uint64_t seed = 0;
 };
 void validate(const PipelineParams& params);

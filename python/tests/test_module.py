@@ -41,6 +41,14 @@ class BadInput(unittest.TestCase):
             hgg.fit_arrays([np.zeros((5, 60))], [0], ["a"], topo,
                            params={"layer1_gg": {"epochs": "many"}})
 
+    def test_deeply_nested_parameters_are_refused(self):
+        # Parsed as hgg's files are, the depth first: this once overflowed the stack.
+        base = hgg._core.paper_params_json("msr", "AS1", "gg")
+        with self.assertRaisesRegex(ValueError, "nested more than"):
+            hgg._core.apply_params_json(base, "[" * 100000)
+        with self.assertRaisesRegex(ValueError, "invalid JSON"):
+            hgg._core.apply_params_json(base, "{")
+
     def test_data_directory_is_looked_up_as_the_cli_does(self):
         with self.assertRaisesRegex(ValueError, "/nonexistent/hgg-data: no such directory"):
             hgg.data_root("/nonexistent/hgg-data")
