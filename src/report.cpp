@@ -339,6 +339,28 @@ json aggregate_results(const fs::path& dir) {
              {"layer2_seconds", mean_std(l2)}};
       if (first.contains("epochs")) m["epochs"] = first["epochs"];
       if (first.contains("input")) m["input"] = first["input"];
+      // Nested selection: each variant's inner (training-subject) accuracy over the runs, and
+      // how often it was chosen. Runs of one condition list the same variants.
+      if (first.contains("selection")) {
+        const json& names = first["selection"]["variants"];
+        json variants = json::array();
+        for (std::size_t v = 0; v < names.size(); ++v) {
+          std::vector<double> inner;
+          int chosen = 0;
+          for (const json* r : rs) {
+            const json& sel = (*r)["selection"];
+            if (sel["variants"] != names)
+              throw std::invalid_argument(
+                  fmt::format("{}: runs of {} / {} selected among different variants", dir.string(),
+                              label, method));
+            inner.push_back(sel["inner_accuracy"][v].get<double>());
+            chosen += sel["chosen"] == names[v];
+          }
+          variants.push_back(
+              {{"name", names[v]}, {"inner_accuracy", mean_std(inner)}, {"chosen", chosen}});
+        }
+        m["selection"] = {{"folds", first["selection"]["folds"]}, {"variants", variants}};
+      }
       cond["methods"][method] = m;
     }
     // The paper's relative time: each architecture's share of GG + SOM training time.
@@ -602,6 +624,53 @@ std::string accuracy_chart(const json& agg) {
   return s + "</svg>\n";
 }
 
+// The nested selections of an experiment, one table per selecting method: per condition each
+// variant's inner accuracy (mean over runs, on the training subjects' folds: what a choice may
+// be made by) and how many runs chose it; then the mean over the conditions.
+std::string selection_md(const json& agg) {
+  std::map<std::string, std::vector<const json*>> by_method;  // method -> conditions
+  for (const auto& c : agg["conditions"])
+    for (const auto& [m, x] : c["methods"].items())
+      if (x.contains("selection")) by_method[m].push_back(&c);
+  std::string out;
+  for (const auto& [method, conds] : by_method) {
+    const json& first = (*conds.front())["methods"][method]["selection"];
+    std::vector<std::string> names;
+    for (const auto& v : first["variants"]) names.push_back(v["name"]);
+    out += fmt::format(
+        "\n{}: inner accuracy % of each variant ({} subject-grouped folds of each run's training "
+        "subjects, mean over the runs; in brackets, the runs that chose it):\n\n| condition |",
+        method_title(method), first["folds"].get<int>());
+    for (const auto& n : names) out += " " + n + " |";
+    out += "\n|---|";
+    for (std::size_t i = 0; i < names.size(); ++i) out += "---|";
+    out += "\n";
+    std::vector<double> sum(names.size(), 0);
+    int rows = 0;
+    for (const json* c : conds) {
+      const json& sel = (*c)["methods"][method]["selection"];
+      std::vector<std::string> got;
+      for (const auto& v : sel["variants"]) got.push_back(v["name"]);
+      if (got != names) continue;  // another list of variants: not comparable in one table
+      out += "| " + (*c)["label"].get<std::string>() + " |";
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        const json& v = sel["variants"][i];
+        const double a = v["inner_accuracy"]["mean"].get<double>();
+        sum[i] += a;
+        out += fmt::format(" {:.1f} ({}) |", 100 * a, v["chosen"].get<int>());
+      }
+      out += "\n";
+      ++rows;
+    }
+    if (rows > 1) {
+      out += "| mean of the conditions |";
+      for (double x : sum) out += fmt::format(" {:.1f} |", 100 * x / rows);
+      out += "\n";
+    }
+  }
+  return out;
+}
+
 std::string md_to_html_table(const std::string& md) {
   // The Markdown tables written here are simple: rows of cells between pipes.
   std::string html;
@@ -830,6 +899,8 @@ json write_report(const fs::path& dir) {
       "Baselines (DTW 1-NN, a linear SVM on resampled sequences) run on the same splits, each on "
       "the preprocessing that serves it best; the input column says what every method saw.</p>\n";
   html += "<h2>Accuracy</h2>\n" + accuracy_chart(agg) + md_to_html_table(t4);
+  const std::string selection = selection_md(agg);
+  if (!selection.empty()) html += "<h3>Nested selection</h3>\n" + md_to_html_table(selection);
   const std::string ref = reference_md(agg);
   if (!ref.empty()) html += "<h3>Published numbers for comparison</h3>\n" + md_to_html_table(ref);
   const std::string bar = baseline_reference_rows(agg);
@@ -940,6 +1011,7 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
                                          agg["timing"].value("skipped", 0))
                            : "");
     s += fmt::format("\n{}", table4_md(agg));
+    s += selection_md(agg);
     const std::string ref = reference_md(agg);
     if (!ref.empty())
       s += "\nPublished numbers for comparison (from [PROTOCOLS.md](PROTOCOLS.md) §3):\n\n" + ref;

@@ -486,6 +486,30 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
     ++runs;
   }
   EXPECT_EQ(runs, 2);
+  // The report aggregates the inner accuracies per variant and counts the choices.
+  {
+    const json agg = aggregate_results(tmp / "out");
+    const json& sel = agg["conditions"][0]["methods"]["pyramid"]["selection"];
+    ASSERT_EQ(sel["variants"].size(), 2u);
+    double inner = 0;
+    int chosen = 0;
+    for (const auto& e : fs::directory_iterator(tmp / "out" / "runs" / "synth-loso")) {
+      if (e.path().filename().string().rfind("pyramid-", 0) != 0) continue;
+      const json r = json::parse(test::read_text(e.path()));
+      inner += r["selection"]["inner_accuracy"][1].get<double>() / 2;
+      chosen += r["selection"]["chosen"] == "one-level";
+    }
+    EXPECT_DOUBLE_EQ(sel["variants"][1]["inner_accuracy"]["mean"].get<double>(), inner);
+    EXPECT_EQ(sel["variants"][1]["chosen"].get<int>(), chosen);
+    EXPECT_EQ(sel["variants"][0]["chosen"].get<int>() + chosen, 2);
+    const std::string md = results_markdown({tmp / "out"});
+    EXPECT_NE(md.find("| condition | four-levels | one-level |"), std::string::npos) << md;
+    EXPECT_NE(
+        md.find(fmt::format("| synth-loso | {:.1f} (",
+                            100 * sel["variants"][0]["inner_accuracy"]["mean"].get<double>())),
+        std::string::npos)
+        << md;
+  }
   // The pyramid against the strongest baseline, in the report and in the Markdown, with the
   // difference of the two means and which one is ahead.
   const json agg = aggregate_results(tmp / "out");
