@@ -101,9 +101,21 @@ NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& se
   return map->grid();
 }
 
-std::vector<float> to_float(const Frames& f) {
+// Preprocessed features as the maps' floats. Every value must be finite and small enough that
+// squared distances stay finite in float (an input coordinate of 1e300 once drove the growing
+// grid's insertion into an exception inside its parallel region, which ended the process).
+constexpr double kLargestFeature = 1e15;
+std::vector<float> to_float(const Frames& f, const char* what) {
   std::vector<float> out(static_cast<std::size_t>(f.size()));
-  for (Eigen::Index i = 0; i < f.size(); ++i) out[i] = static_cast<float>(f.data()[i]);
+  for (Eigen::Index i = 0; i < f.size(); ++i) {
+    const double v = f.data()[i];
+    if (!(std::abs(v) <= kLargestFeature))
+      throw std::invalid_argument(fmt::format(
+          "{}: feature {} of preprocessed frame {} is {}: not finite, or too large for the maps "
+          "(|x| > {:g}); check the input's units and values",
+          what, i % f.cols(), i / f.cols(), v, kLargestFeature));
+    out[static_cast<std::size_t>(i)] = static_cast<float>(v);
+  }
   return out;
 }
 
@@ -172,7 +184,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     if (release) release(i);
     if (feats.rows() == 0) continue;  // nothing survived the ego step: not a training input
     const std::size_t begin = all.size() / dim;
-    const auto f = to_float(feats);
+    const auto f = to_float(feats, fmt::format("fit: training sequence {}", i).c_str());
     all.insert(all.end(), f.begin(), f.end());
     block_of[i] = blocks.size();
     blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));
@@ -370,7 +382,7 @@ Frames layer1_features(const Model& m, const Frames& frames) {
 
 std::vector<Activation> Model::layer1_winners(const Frames& frames) const {
   const Frames feats = layer1_features(*this, frames);
-  return winners_of(layer1, to_float(feats), layer1.dim());
+  return winners_of(layer1, to_float(feats, "predict"), layer1.dim());
 }
 
 std::vector<float> Model::pattern(const Frames& frames) const {
@@ -399,7 +411,7 @@ std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* fr
   const Frames feats = layer1_features(*this, frames);
   if (feats.rows() == 0) throw std::invalid_argument("predict: no frame survived preprocessing");
   if (frames_used) *frames_used = static_cast<std::size_t>(feats.rows());
-  const auto x = to_float(feats);
+  const auto x = to_float(feats, "predict");
   const auto frames_kept = static_cast<std::size_t>(feats.rows());
   auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid);
   if (params.pyramid.motion) {

@@ -41,6 +41,18 @@ class BadInput(unittest.TestCase):
             hgg.fit_arrays([np.zeros((5, 60))], [0], ["a"], topo,
                            params={"layer1_gg": {"epochs": "many"}})
 
+    def test_huge_coordinates_are_refused_not_fatal(self):
+        # One coordinate of 1e300 once ended the interpreter (an exception inside a parallel
+        # region); now it is a ValueError naming the sequence.
+        topo = hgg.builtin_topology("msr")
+        rng = np.random.default_rng(0)
+        x = rng.random((20, 60))
+        x[3, 5] = 1e300
+        small = {"layer1_gg": {"epochs": 3, "max_neurons": 9},
+                 "layer2_gg": {"epochs": 3, "max_neurons": 9}, "labeller": {"epochs": 2}}
+        with self.assertRaisesRegex(ValueError, "training sequence 0.*too large"):
+            hgg.fit_arrays([x, rng.random((20, 60))], [0, 1], ["a", "b"], topo, params=small)
+
     def test_deeply_nested_parameters_are_refused(self):
         # Parsed as hgg's files are, the depth first: this once overflowed the stack.
         base = hgg._core.paper_params_json("msr", "AS1", "gg")
