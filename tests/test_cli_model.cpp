@@ -70,6 +70,17 @@ TEST_F(CliModel, SplitTrainEvalPredict) {
   EXPECT_EQ(p.size(), 24u + 29u);
   EXPECT_EQ(p[0]["scores"].size(), 9u);
   EXPECT_TRUE(p[0].contains("true"));
+  // eval matches classes by name: the converted data numbers its two classes 0 and 1, the
+  // model (all nine of Florence3D) 0 and 3; its accuracy is predict's, counted by name.
+  long by_name = 0;
+  for (const auto& e : p) by_name += e["predicted"] == e["true"];
+  r = hgg_run(
+      {"eval", "--model", model, "--dataset", "generic", "--data", (dir / "g").string(), "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto ev = nlohmann::json::parse(r.out);
+  EXPECT_EQ(ev["sequences"], 24 + 29);
+  EXPECT_EQ(ev["correct"].get<long>(), by_name);
+  EXPECT_EQ(ev["confusion"]["matrix"].size(), 9u);  // the model's nine classes
   const std::string one = (dir / "g" / "sequences" / "a01_s01_v001.txt").string();
   r = hgg_run({"predict", "--model", model, one});
   ASSERT_EQ(r.status, 0) << r.err;

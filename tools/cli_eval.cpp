@@ -3,8 +3,10 @@
 #include <fmt/ostream.h>
 
 #include <CLI/CLI.hpp>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "cli.h"
 #include "hgg/io.h"
@@ -67,14 +69,34 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
                  test.size());
     }
     if (test.empty()) throw UsageError("no sequences to evaluate");
+    // Classes are matched by name between the model and the data, never by number: a data set
+    // whose classes are listed in another order (or hold others) once scored 11.8 % for 67.6 %,
+    // and a model with more classes than the data read past the data's list. A model's class
+    // that the data lacks gets an id after the data's own.
+    std::vector<std::string> names = d.class_names;
+    std::map<std::string, int> id_of;
+    for (std::size_t i = 0; i < names.size(); ++i) id_of.emplace(names[i], static_cast<int>(i));
+    std::vector<int> labels;
+    for (const std::string& name : m.class_names) {
+      if (!id_of.count(name)) {
+        id_of.emplace(name, static_cast<int>(names.size()));
+        names.push_back(name);
+      }
+      labels.push_back(id_of.at(name));
+    }
+    std::set<std::string> unknown;
     std::vector<int> truth, predicted;
-    std::vector<int> labels = m.class_labels;
     for (const auto* s : test) {
       truth.push_back(s->label);
-      predicted.push_back(m.predict(s->frames).label);
-      if (std::find(labels.begin(), labels.end(), s->label) == labels.end())
+      predicted.push_back(id_of.at(m.predict(s->frames).name));
+      if (std::find(labels.begin(), labels.end(), s->label) == labels.end()) {
         labels.push_back(s->label);
+        unknown.insert(names[static_cast<std::size_t>(s->label)]);
+      }
     }
+    for (const auto& name : unknown)
+      fmt::print(err, "note: the model has no class '{}': its sequences cannot be recognised\n",
+                 name);
     std::sort(labels.begin(), labels.end());
     const Scores sc = score(truth, predicted, labels);
     const auto per_class = sc.per_class_accuracy();
@@ -90,17 +112,17 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
       long n = 0;
       for (long v : sc.confusion[i]) n += v;
       pc.push_back({{"id", labels[i] + 1},
-                    {"name", d.class_names[labels[i]]},
+                    {"name", names[static_cast<std::size_t>(labels[i])]},
                     {"sequences", n},
                     {"accuracy", per_class[i]}});
     }
     j["per_class"] = pc;
     j["confusion"] = {{"labels", labels}, {"matrix", sc.confusion}};
     std::string csv = "true\\predicted";
-    for (int l : labels) csv += "," + d.class_names[l];
+    for (int l : labels) csv += "," + names[static_cast<std::size_t>(l)];
     csv += "\n";
     for (std::size_t i = 0; i < labels.size(); ++i) {
-      csv += d.class_names[labels[i]];
+      csv += names[static_cast<std::size_t>(labels[i])];
       for (long v : sc.confusion[i]) csv += fmt::format(",{}", v);
       csv += "\n";
     }
