@@ -649,9 +649,13 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   const auto protocols = protocol_names();
   const auto datasets = dataset_names();
   for (const auto& c : s.conditions) {
-    if (c.label.empty() || c.label.find_first_of("/\\ ") != std::string::npos)
+    // A label names directories of the results: "." and ".." would name others (".." once
+    // ran every job and failed at the end).
+    if (c.label.empty() || c.label.find_first_of("/\\ ") != std::string::npos || c.label == "." ||
+        c.label == "..")
       bad_spec(source,
-               fmt::format("condition label '{}' must be non-empty, without spaces or slashes",
+               fmt::format("condition label '{}' must be non-empty, without spaces or slashes, "
+                           "and not . or ..",
                            c.label));
     if (!labels.insert(c.label).second)
       bad_spec(source, fmt::format("condition label '{}' appears twice", c.label));

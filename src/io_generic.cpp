@@ -145,6 +145,7 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
     if (!ids.insert(s.id).second)
       throw DataError(mname, ln, fmt::format("id '{}' appears twice", s.id));
     const std::string label = get("label");
+    if (detail::trim(label).empty()) throw DataError(mname, ln, "empty label");
     auto it = class_index.find(label);
     if (it == class_index.end()) {
       if (fixed_classes)

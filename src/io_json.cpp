@@ -55,6 +55,8 @@ json parse_json_text(const std::string& text, const std::string& source) {
   } catch (const json::parse_error& e) {
     throw DataError(source, line_of_offset(text, e.byte),
                     fmt::format("invalid JSON: {}", e.what()));
+  } catch (const json::exception& e) {  // e.g. a number past double's range (1e309)
+    throw DataError(source, 0, fmt::format("invalid JSON: {}", e.what()));
   }
 }
 

@@ -107,10 +107,20 @@ Dataset load_dataset(const DatasetQuery& q) {
   for (const Sequence& s : d.sequences)
     if (!ids.insert(s.id).second)
       throw DataError(dir.string(), 0, fmt::format("two sequences have the id '{}'", s.id));
-  if (q.subset.empty() || q.subset == "all") return d;
+  // Nothing loaded is an error, never an empty success (an empty manifest, or a subset whose
+  // list names only absent files, once gave 0 sequences and exit 0).
+  auto non_empty = [&](Dataset x) {
+    if (x.sequences.empty())
+      throw DataError(dir.string(), 0,
+                      fmt::format("no sequences{}", q.subset.empty() || q.subset == "all"
+                                                        ? std::string()
+                                                        : " in subset '" + q.subset + "'"));
+    return x;
+  };
+  if (q.subset.empty() || q.subset == "all") return non_empty(std::move(d));
   std::vector<std::string> cvpr12;
   if (q.subset == "cvpr12") cvpr12 = read_msr_cvpr12_list(dir);
-  return select_subset(std::move(d), q.subset, cvpr12);
+  return non_empty(select_subset(std::move(d), q.subset, cvpr12));
 }
 
 }  // namespace hgg

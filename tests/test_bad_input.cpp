@@ -221,6 +221,13 @@ TEST(BadInput, GenericManifestProblems) {
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,one\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
                "'one' is not an integer");
+  // A manifest with no rows loads nothing: an error, not an empty success.
+  write_text(dir / "manifest.csv", "id,file,label,subject\n");
+  expect_error([&] { load_dataset({"generic", dir.path(), "all", ""}); }, dir.path(), 0,
+               "no sequences");
+  // An empty label was once a class named "".
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt, ,1\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "empty label");
   // Not wrapped: subject 9999999999 was once 1410065407, start 4294967296 once 0.
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave,9999999999\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2,
@@ -247,6 +254,15 @@ TEST(BadInput, GenericTopologyNotATree) {
   topo.replace(topo.find(R"(["head","rarm"])"), 15, R"(["larm","root"])");
   write_text(dir / "topology.json", topo);
   expect_error([&] { read_generic(dir.path()); }, dir / "topology.json", 0, "not a tree");
+}
+
+// A number past double's range is the JSON library's out-of-range error, not a parse error: it
+// once reached the user without the file's name.
+TEST(BadInput, JsonNumberOutOfRangeNamesTheFile) {
+  TempDir dir;
+  const auto file = dir / "topology.json";
+  write_text(file, R"({"joints": ["a", "b"], "bones": [["a", "b"]], "scale": 1e309})");
+  expect_error([&] { read_topology(file); }, file, 0, "invalid JSON");
 }
 
 // A split file's seed is a non-negative integer: -1 was once read as 2^64 - 1.

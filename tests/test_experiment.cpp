@@ -625,6 +625,8 @@ TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   bad("condition.dataset", "kinetics", "kinetics");
   bad("condition.set", json::array({"layer1_gg.epochs=many"}), "synth-rand25");
   bad("condition.label", "a b", "label");
+  bad("condition.label", "..", "not . or ..");
+  bad("condition.label", ".", "not . or ..");
   bad("conditions", json::array(), "conditions");
   bad("condition.methods", json::array({"gg", "kmeans"}), "kmeans");
   bad("condition.methods", json::array(), "'methods' is empty");
