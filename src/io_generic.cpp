@@ -159,6 +159,16 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
     const fs::path file = dir / get("file");
     if (!fs::exists(file))
       throw DataError(mname, ln, fmt::format("file '{}' does not exist", file.string()));
+    // Inside the dataset's directory (symbolic links resolved): a manifest naming ../ or an
+    // absolute path elsewhere was once read without a word.
+    {
+      const fs::path inside = fs::weakly_canonical(file), root = fs::weakly_canonical(dir);
+      const auto rel = inside.lexically_relative(root);
+      if (rel.empty() || *rel.begin() == "..")
+        throw DataError(mname, ln,
+                        fmt::format("file '{}' is outside the dataset directory {}", get("file"),
+                                    dir.string()));
+    }
     auto table_it = tables.find(file);
     if (table_it == tables.end()) {
       const std::string data = detail::read_text_file(file);

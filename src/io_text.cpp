@@ -24,6 +24,9 @@ std::string read_text_file(const std::filesystem::path& file) {
   if (!std::filesystem::exists(file, ec)) throw DataError(file.string(), 0, "file does not exist");
   if (std::filesystem::is_directory(file, ec))
     throw DataError(file.string(), 0, "is a directory, expected a file");
+  // Regular files only: a FIFO once blocked for ever, /dev/zero grew until bad_alloc.
+  if (!std::filesystem::is_regular_file(file, ec))
+    throw DataError(file.string(), 0, "not a regular file (a device, FIFO or socket)");
   std::ifstream in(file, std::ios::binary);
   if (!in) throw DataError(file.string(), 0, "cannot be opened for reading");
   std::ostringstream buffer;

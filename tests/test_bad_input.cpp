@@ -1,6 +1,7 @@
 // Every kind of bad input gets a DataError naming the file (and line) and what is wrong.
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include "hgg/io.h"
 #include "test_support.h"
@@ -223,8 +224,25 @@ TEST(BadInput, GenericManifestProblems) {
                "'one' is not an integer");
   // A manifest with no rows loads nothing: an error, not an empty success.
   write_text(dir / "manifest.csv", "id,file,label,subject\n");
-  expect_error([&] { load_dataset({"generic", dir.path(), "all", ""}); }, dir.path(), 0,
-               "no sequences");
+  expect_error(
+      [&] {
+        load_dataset({"generic", dir.path(), "all", ""});
+      },
+      dir.path(), 0, "no sequences");
+  // Files outside the dataset's directory, and files that are not regular, are refused.
+  write_text(dir / "outside.txt", "0 0 0\n");
+  std::filesystem::create_directories(dir / "inner");
+  std::filesystem::copy(dir / "topology.json", dir / "inner" / "topology.json");
+  write_text(dir / "inner" / "manifest.csv", "id,file,label,subject\nx,../outside.txt,wave,1\n");
+  expect_error([&] { read_generic(dir / "inner"); }, dir / "inner" / "manifest.csv", 2,
+               "outside the dataset directory");
+  write_text(dir / "inner" / "manifest.csv", "id,file,label,subject\nx,/dev/zero,wave,1\n");
+  expect_error([&] { read_generic(dir / "inner"); }, dir / "inner" / "manifest.csv", 2,
+               "outside the dataset directory");
+  expect_error([&] { read_topology("/dev/zero"); }, "/dev/zero", 0, "not a regular file");
+  ASSERT_EQ(::mkfifo((dir / "fifo.json").c_str(), 0600), 0);
+  expect_error([&] { read_topology(dir / "fifo.json"); }, dir / "fifo.json", 0,
+               "not a regular file");
   // An empty label was once a class named "".
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt, ,1\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "empty label");
