@@ -1,5 +1,8 @@
 #include <fmt/format.h>
 
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -10,7 +13,7 @@
 namespace hgg {
 namespace fs = std::filesystem;
 
-void write_file_atomically(const fs::path& file, const std::string& content) {
+void write_file_atomically(const fs::path& file, const std::string& content, Replace replace) {
   const fs::path parent = file.has_parent_path() ? file.parent_path() : fs::path(".");
   if (!fs::is_directory(parent))
     throw DataError(file.string(), 0,
@@ -31,6 +34,17 @@ void write_file_atomically(const fs::path& file, const std::string& content) {
     }
   }
   std::error_code ec;
+  if (replace == Replace::no) {
+    // link(2) is the existence check and the creation in one step.
+    const int linked = ::link(tmp.c_str(), file.c_str());
+    const int error = errno;
+    fs::remove(tmp, ec);
+    if (linked != 0)
+      throw DataError(file.string(), 0,
+                      error == EEXIST ? std::string("exists; not replacing it (use --force)")
+                                      : fmt::format("cannot create: {}", std::strerror(error)));
+    return;
+  }
   fs::rename(tmp, file, ec);
   if (ec) {
     fs::remove(tmp, ec);

@@ -317,8 +317,9 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
   return m;
 }
 
-void save_model(const Model& model, const std::filesystem::path& file, const ModelInfo& info) {
-  write_file_atomically(file, serialise_model(model, info));
+void save_model(const Model& model, const std::filesystem::path& file, const ModelInfo& info,
+                Replace replace) {
+  write_file_atomically(file, serialise_model(model, info), replace);
 }
 
 Model load_model(const std::filesystem::path& file, ModelInfo* info) {

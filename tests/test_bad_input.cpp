@@ -325,5 +325,24 @@ TEST(BadInput, SplitOverlapsDuplicatesAndUnknownKeys) {
   expect_error([&] { read_split(file); }, file, 0, "unknown key 'tests' in a fold");
 }
 
+// Never replacing without --force is one step: of two writers of one new file, the second gets
+// "exists" and the first's content stays (two hgg train -o same.hgg once both succeeded, the
+// second replacing the first). Neither leaves a temporary file behind.
+TEST(BadInput, WritingANewFileNeverReplacesOne) {
+  TempDir dir;
+  const auto file = dir / "m.hgg";
+  write_file_atomically(file, "first", Replace::no);
+  expect_error([&] { write_file_atomically(file, "second", Replace::no); }, file, 0, "exists");
+  EXPECT_EQ(test::read_text(file), "first");
+  write_file_atomically(file, "third");  // Replace::yes, as --force
+  EXPECT_EQ(test::read_text(file), "third");
+  int entries = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) {
+    ++entries;
+    EXPECT_EQ(e.path().filename(), "m.hgg");
+  }
+  EXPECT_EQ(entries, 1);
+}
+
 }  // namespace
 }  // namespace hgg

@@ -158,12 +158,15 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                    split ? split->seed : 0,
                    o->split.fold,
                    split ? split->folds[o->split.fold].test : std::vector<std::string>{}};
-    save_model(m, o->output, info);
+    // Without --force the file is created, never replaced, even if another run made it since
+    // the check above.
+    save_model(m, o->output, info, o->force ? Replace::yes : Replace::no);
     if (!o->log.empty()) {
       if (fs::path(o->log).extension() == ".json")
-        write_file_atomically(o->log, to_json(report).dump(1) + "\n");
+        write_file_atomically(o->log, to_json(report).dump(1) + "\n",
+                              o->force ? Replace::yes : Replace::no);
       else
-        write_file_atomically(o->log, log_csv(report));
+        write_file_atomically(o->log, log_csv(report), o->force ? Replace::yes : Replace::no);
     }
     fmt::print(out, "trained {} on {} {} ({} sequences, {} frames, {} classes) in {:.1f} s\n",
                architecture_name(params.architecture), d.name, o->data.subset, train_count,

@@ -123,7 +123,12 @@ struct NpyArray {
 NpyArray read_npy(const std::filesystem::path& file);
 
 // Writes `content` to `file` through a temporary file in the same directory and a rename, so a
-// failed write never leaves a partial file or destroys an existing one.
-void write_file_atomically(const std::filesystem::path& file, const std::string& content);
+// failed write never leaves a partial file or destroys an existing one. With
+// replace = Replace::no the last step is a hard link that fails if `file` exists, so that of two
+// writers racing for one new file exactly one succeeds and nothing is replaced (DataError for
+// the other: "exists").
+enum class Replace { yes, no };
+void write_file_atomically(const std::filesystem::path& file, const std::string& content,
+                           Replace replace = Replace::yes);
 
 }  // namespace hgg

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "hgg/io.h"
 #include "hgg/pipeline.h"
 
 namespace hgg {
@@ -31,8 +32,10 @@ std::string serialise_model(const Model& model, const ModelInfo& info = {});
 Model deserialise_model(const std::string& bytes, const std::string& source,
                         ModelInfo* info = nullptr);
 
-// Atomic: a temporary file in the same directory, then a rename.
-void save_model(const Model& model, const std::filesystem::path& file, const ModelInfo& info = {});
+// Atomic: a temporary file in the same directory, then a rename (Replace::yes) or a link that
+// fails if `file` exists (Replace::no: write_file_atomically).
+void save_model(const Model& model, const std::filesystem::path& file, const ModelInfo& info = {},
+                Replace replace = Replace::yes);
 Model load_model(const std::filesystem::path& file, ModelInfo* info = nullptr);
 
 }  // namespace hgg
