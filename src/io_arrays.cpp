@@ -1,5 +1,5 @@
+#include <fcntl.h>
 #include <fmt/format.h>
-
 #include <unistd.h>
 
 #include <cerrno>
@@ -20,6 +20,43 @@ void write_file_atomically(const fs::path& file, const std::string& content, Rep
                     fmt::format("cannot write: directory {} does not exist", parent.string()));
   if (fs::is_directory(file)) throw DataError(file.string(), 0, "cannot write: is a directory");
   std::random_device rd;
+  // First choice: an unnamed file (O_TMPFILE) given its name only once complete, so that a
+  // process killed while writing leaves nothing behind (a named temporary file once stayed for
+  // ever). Filesystems without O_TMPFILE, or no /proc, take the named temporary file below.
+  if (const int fd = ::open(parent.c_str(), O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666); fd >= 0) {
+    std::size_t done = 0;
+    while (done < content.size()) {
+      const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        ::close(fd);
+        throw DataError(file.string(), 0, "write failed (disk full?); nothing was changed");
+      }
+      done += static_cast<std::size_t>(n);
+    }
+    const std::string self = fmt::format("/proc/self/fd/{}", fd);
+    const fs::path target =
+        replace == Replace::no
+            ? file
+            : parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
+    const int linked =
+        ::linkat(AT_FDCWD, self.c_str(), AT_FDCWD, target.c_str(), AT_SYMLINK_FOLLOW);
+    const int error = errno;
+    ::close(fd);
+    if (linked == 0) {
+      if (replace == Replace::no) return;
+      std::error_code ec;
+      fs::rename(target, file, ec);  // the temporary name lives for this call alone
+      if (ec) {
+        fs::remove(target, ec);
+        throw DataError(file.string(), 0, fmt::format("cannot replace: {}", ec.message()));
+      }
+      return;
+    }
+    if (error == EEXIST && replace == Replace::no)
+      throw DataError(file.string(), 0, "exists; not replacing it (use --force)");
+    // Any other failure to link (no /proc): the named temporary file below.
+  }
   const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -127,9 +127,17 @@ void add_eval(CLI::App& app, std::ostream& out, std::ostream& err) {
       csv += "\n";
     }
     if (!o->output.empty()) {
+      // A failed write (a full disk) leaves no directory this run made.
+      const bool made = !fs::exists(o->output);
       fs::create_directories(o->output);
-      write_file_atomically(fs::path(o->output) / "confusion.csv", csv);
-      write_file_atomically(fs::path(o->output) / "metrics.json", j.dump(2) + "\n");
+      try {
+        write_file_atomically(fs::path(o->output) / "confusion.csv", csv);
+        write_file_atomically(fs::path(o->output) / "metrics.json", j.dump(2) + "\n");
+      } catch (...) {
+        std::error_code ec;
+        if (made) fs::remove_all(o->output, ec);
+        throw;
+      }
     }
     if (o->json) {
       out << j.dump(2) << "\n";
