@@ -819,11 +819,11 @@ std::string pyramid_architecture_svg() {
       {10, 95, 120, 50, "skeleton frames", "T x 3J, metres", "#eeeeee"},
       {160, 95, 130, 50, "heading frame,", "body size (no labels)", "#eeeeee"},
       {320, 30, 150, 50, "posture map", "growing grid, <= 200", "#cfe3f7"},
-      {320, 160, 150, 50, "motion map", "grid over x(t+1) - x(t-1)", "#cfe3f7"},
+      {320, 160, 150, 50, "motion map", "grid over x(t+2) - x(t-2)", "#cfe3f7"},
       {500, 30, 150, 50, "soft activity", "exp(-d^2 / tau) per frame", "#dcefd8"},
       {500, 160, 150, 50, "soft activity", "tau x quantisation error", "#dcefd8"},
       {680, 95, 160, 50, "temporal pyramid", "whole, halves, quarters", "#fbe7c6"},
-      {870, 95, 150, 50, "linear read-out", "C by subject-grouped folds", "#f6d2d2"},
+      {870, 95, 150, 50, "ridge read-out", "C, cut: grouped folds", "#f6d2d2"},
   };
   std::string s =
       "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"260\" "
