@@ -6,13 +6,10 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
-#include <limits>
 #include <map>
-#include <numeric>
 #include <stdexcept>
 
 #include "enum_names.h"
-#include "hgg/random.h"
 
 namespace hgg {
 
@@ -71,12 +68,10 @@ void validate(const ReadoutParams& p) {
 
 namespace {
 
-constexpr double kInf = std::numeric_limits<double>::infinity();
-
 using Matrix = Eigen::MatrixXd;
 
-// A solved one-against-the-rest model over some rows of the kernel: dual coefficients
-// (rows x classes, alpha_i y_i) and biases.
+// A solved one-against-the-rest model over some rows of the kernel: coefficients over those
+// rows (rows x classes; the SVM's alpha_i y_i) and biases.
 struct DualModel {
   Matrix coef;
   Eigen::RowVectorXd bias;
