@@ -541,19 +541,21 @@ TEST(PyramidModel, AModelFileWhoseReadoutDoesNotFitIsRejected) {
   EXPECT_THROW(deserialise_model(serialise_model(m), "memory"), DataError);
 }
 
+// Loading `bytes` as "m.hgg" fails with a DataError that names the file and says `needle`.
+void rejects(const std::string& bytes, const std::string& needle) {
+  try {
+    deserialise_model(bytes, "m.hgg");
+    ADD_FAILURE() << "accepted; expected " << needle;
+  } catch (const DataError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("m.hgg"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ModelFile, CorruptedTruncatedAndWrongVersionAreRejected) {
   const Toy toy = make_toy();
   const std::string bytes = serialise_model(
       fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names));
-  auto rejects = [&](std::string b, const std::string& needle) {
-    try {
-      deserialise_model(b, "m.hgg");
-      ADD_FAILURE() << "accepted; expected " << needle;
-    } catch (const DataError& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find("m.hgg"), std::string::npos) << e.what();
-    }
-  };
   std::string flipped = bytes;
   flipped[bytes.size() / 2] ^= 0x10;
   rejects(flipped, "checksum");
@@ -592,15 +594,6 @@ TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   const Model m =
       fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
   const std::string bytes = serialise_model(m);
-  auto rejects = [&](const std::string& b, const std::string& needle) {
-    try {
-      deserialise_model(b, "m.hgg");
-      ADD_FAILURE() << "accepted; expected " << needle;
-    } catch (const DataError& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-      EXPECT_NE(std::string(e.what()).find("m.hgg"), std::string::npos) << e.what();
-    }
-  };
   EXPECT_NO_THROW(deserialise_model(with_payload(bytes, payload(bytes)), "m.hgg"));
   // NaN and infinite weights.
   for (float bad :
