@@ -20,6 +20,21 @@ void write_file_atomically(const fs::path& file, const std::string& content, Rep
                     fmt::format("cannot write: directory {} does not exist", parent.string()));
   if (fs::is_directory(file)) throw DataError(file.string(), 0, "cannot write: is a directory");
   std::random_device rd;
+  auto temporary_name = [&] {
+    return parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
+  };
+  auto exists = [&] {
+    return DataError(file.string(), 0, "exists; not replacing it (use --force)");
+  };
+  // Moves a complete temporary file over `file`; on failure removes it.
+  auto rename_into_place = [&](const fs::path& tmp) {
+    std::error_code ec;
+    fs::rename(tmp, file, ec);
+    if (ec) {
+      fs::remove(tmp, ec);
+      throw DataError(file.string(), 0, fmt::format("cannot replace: {}", ec.message()));
+    }
+  };
   // First choice: an unnamed file (O_TMPFILE) given its name only once complete, so that a
   // process killed while writing leaves nothing behind (a named temporary file once stayed for
   // ever). Filesystems without O_TMPFILE, or no /proc, take the named temporary file below.
@@ -35,29 +50,19 @@ void write_file_atomically(const fs::path& file, const std::string& content, Rep
       done += static_cast<std::size_t>(n);
     }
     const std::string self = fmt::format("/proc/self/fd/{}", fd);
-    const fs::path target =
-        replace == Replace::no
-            ? file
-            : parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
+    const fs::path target = replace == Replace::no ? file : temporary_name();
     const int linked =
         ::linkat(AT_FDCWD, self.c_str(), AT_FDCWD, target.c_str(), AT_SYMLINK_FOLLOW);
     const int error = errno;
     ::close(fd);
     if (linked == 0) {
-      if (replace == Replace::no) return;
-      std::error_code ec;
-      fs::rename(target, file, ec);  // the temporary name lives for this call alone
-      if (ec) {
-        fs::remove(target, ec);
-        throw DataError(file.string(), 0, fmt::format("cannot replace: {}", ec.message()));
-      }
+      if (replace == Replace::yes) rename_into_place(target);  // a name for this call alone
       return;
     }
-    if (error == EEXIST && replace == Replace::no)
-      throw DataError(file.string(), 0, "exists; not replacing it (use --force)");
+    if (error == EEXIST && replace == Replace::no) throw exists();
     // Any other failure to link (no /proc): the named temporary file below.
   }
-  const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
+  const fs::path tmp = temporary_name();
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw DataError(file.string(), 0, "cannot write: temporary file cannot be created");
@@ -70,23 +75,15 @@ void write_file_atomically(const fs::path& file, const std::string& content, Rep
       throw DataError(file.string(), 0, "write failed (disk full?); nothing was changed");
     }
   }
+  if (replace == Replace::yes) return rename_into_place(tmp);
+  // link(2) is the existence check and the creation in one step.
+  const int linked = ::link(tmp.c_str(), file.c_str());
+  const int error = errno;
   std::error_code ec;
-  if (replace == Replace::no) {
-    // link(2) is the existence check and the creation in one step.
-    const int linked = ::link(tmp.c_str(), file.c_str());
-    const int error = errno;
-    fs::remove(tmp, ec);
-    if (linked != 0)
-      throw DataError(file.string(), 0,
-                      error == EEXIST ? std::string("exists; not replacing it (use --force)")
-                                      : fmt::format("cannot create: {}", std::strerror(error)));
-    return;
-  }
-  fs::rename(tmp, file, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw DataError(file.string(), 0, fmt::format("cannot replace: {}", ec.message()));
-  }
+  fs::remove(tmp, ec);
+  if (linked == 0) return;
+  if (error == EEXIST) throw exists();
+  throw DataError(file.string(), 0, fmt::format("cannot create: {}", std::strerror(error)));
 }
 
 void write_npy(const fs::path& file, const double* data, std::size_t rows, std::size_t cols) {

@@ -7,7 +7,6 @@
 #include <map>
 #include <random>
 #include <set>
-#include <utility>
 
 #include "hgg/io.h"
 #include "io_text.h"
@@ -130,14 +129,9 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
       throw DataError(mname, ln,
                       fmt::format("{} fields, the header has {}", fields.size(), column.size()));
     auto get = [&](const char* key) { return fields[column.at(key)]; };
-    auto integer = [&](const char* key) {
-      const long v = detail::parse_integer(get(key), mname, ln);
-      if (!std::in_range<int>(v))  // not wrapped: 9999999999 was once subject 1410065407
-        throw DataError(
-            mname, ln,
-            fmt::format("{} {} is outside {}..{}", key, v, std::numeric_limits<int>::min(),
-                        std::numeric_limits<int>::max()));
-      return static_cast<int>(v);
+    auto integer = [&](const char* key) {  // not wrapped: 9999999999 was once 1410065407
+      return detail::parse_int_in(get(key), std::numeric_limits<int>::min(),
+                                  std::numeric_limits<int>::max(), mname, ln, key);
     };
     Sequence s;
     s.id = get("id");

@@ -105,15 +105,17 @@ NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& se
 // squared distances stay finite in float (an input coordinate of 1e300 once drove the growing
 // grid's insertion into an exception inside its parallel region, which ended the process).
 constexpr double kLargestFeature = 1e15;
-std::vector<float> to_float(const Frames& f, const char* what) {
+// `what` names the caller in the error; `sequence` >= 0 the training sequence.
+std::vector<float> to_float(const Frames& f, const char* what, long sequence = -1) {
   std::vector<float> out(static_cast<std::size_t>(f.size()));
   for (Eigen::Index i = 0; i < f.size(); ++i) {
     const double v = f.data()[i];
     if (!(std::abs(v) <= kLargestFeature))
       throw std::invalid_argument(fmt::format(
-          "{}: feature {} of preprocessed frame {} is {}: not finite, or too large for the maps "
-          "(|x| > {:g}); check the input's units and values",
-          what, i % f.cols(), i / f.cols(), v, kLargestFeature));
+          "{}{}: feature {} of preprocessed frame {} is {}: not finite, or too large for the "
+          "maps (|x| > {:g}); check the input's units and values",
+          what, sequence >= 0 ? fmt::format(": training sequence {}", sequence) : "", i % f.cols(),
+          i / f.cols(), v, kLargestFeature));
     out[static_cast<std::size_t>(i)] = static_cast<float>(v);
   }
   return out;
@@ -184,7 +186,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     if (release) release(i);
     if (feats.rows() == 0) continue;  // nothing survived the ego step: not a training input
     const std::size_t begin = all.size() / dim;
-    const auto f = to_float(feats, fmt::format("fit: training sequence {}", i).c_str());
+    const auto f = to_float(feats, "fit", static_cast<long>(i));
     all.insert(all.end(), f.begin(), f.end());
     block_of[i] = blocks.size();
     blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));

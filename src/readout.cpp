@@ -137,7 +137,6 @@ void solve_svm_path(const Matrix& kernel, const Matrix& y, const std::vector<dou
       }
       return t;
     };
-    std::vector<std::vector<char>> inside(static_cast<std::size_t>(classes));
     std::vector<char> open(static_cast<std::size_t>(classes), 1);
     for (int step = 0; step < p.max_steps; ++step) {
       // The margin set of each open class, then one Cholesky factorisation per distinct set.
@@ -147,8 +146,7 @@ void solve_svm_path(const Matrix& kernel, const Matrix& y, const std::vector<dou
         std::vector<char> in(static_cast<std::size_t>(n));
         for (Eigen::Index i = 0; i < n; ++i)
           in[static_cast<std::size_t>(i)] = y(i, cl) * f(i, cl) < 1;
-        inside[static_cast<std::size_t>(cl)] = in;
-        by_set[in].push_back(cl);
+        by_set[std::move(in)].push_back(cl);
       }
       if (by_set.empty()) break;
       for (const auto& [in, members] : by_set) {
