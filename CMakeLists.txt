@@ -16,15 +16,29 @@ option(HGG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer"
 option(HGG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HGG_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
 option(HGG_BUILD_PYTHON "Build the Python module (python/, pybind11)" ON)
+option(HGG_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies HGG_SANITIZE)" OFF)
 
 if(HGG_NATIVE)
   add_compile_options(-march=native)
+endif()
+if(HGG_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "HGG_FUZZ=ON needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  set(HGG_SANITIZE ON)
+  # Coverage for the fuzzer in every object; the fuzz targets alone link libFuzzer's main.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  add_link_options(-fsanitize=fuzzer-no-link)
 endif()
 if(HGG_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 add_compile_options(-Wall -Wextra -Wpedantic)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  # The portable kernels' 16-lane vector types cross only internal functions, never an ABI.
+  add_compile_options(-Wno-psabi)
+endif()
 # No fused multiply-add contraction: every float result is then fixed by the source, the same with
 # or without FMA hardware, and the vectorised kernels match their scalar references bit for bit.
 add_compile_options(-ffp-contract=off)
@@ -105,6 +119,10 @@ if(HGG_BUILD_PYTHON)
     enable_testing()
   endif()
   add_subdirectory(python)
+endif()
+
+if(HGG_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 if(HGG_BUILD_TESTS)

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs every build and test dependency of hgg from Debian packages. Idempotent: prints
-# nothing and changes nothing when all are present.
+# nothing and changes nothing when all are present. With --fuzz, also what the libFuzzer targets
+# need (scripts/fuzz.sh): clang 14 with its libFuzzer and sanitizer runtimes, and LLVM's OpenMP.
 set -euo pipefail
 
 packages=(
@@ -10,6 +11,12 @@ packages=(
   pybind11-dev python3-dev python3-numpy  # the Python module and its tests
   chromium  # the report test renders report.html headless
 )
+if [ "${1:-}" = --fuzz ]; then
+  packages+=(clang-14 libclang-rt-14-dev libomp-14-dev)
+elif [ $# -gt 0 ]; then
+  echo "install-deps: unknown option $1 (only --fuzz)" >&2
+  exit 2
+fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -615,7 +615,10 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
     for (const auto& m : c.methods) check_method(m);
   if (!s.baseline_reference.is_object())
     bad_spec(source, "'baseline_reference' must map condition labels to {method: accuracy}");
-  for (const auto& [label, methods] : s.baseline_reference.items()) {
+  for (const auto& item : s.baseline_reference.items()) {
+    // Not a structured binding: clang 14 (the fuzz build) cannot capture one in a lambda.
+    const std::string& label = item.key();
+    const nlohmann::json& methods = item.value();
     if (std::none_of(s.conditions.begin(), s.conditions.end(),
                      [&](const ExperimentCondition& c) { return c.label == label; }))
       bad_spec(source, fmt::format("baseline_reference names no condition '{}'", label));

@@ -7,6 +7,7 @@
 
 #include "hgg/config.h"
 #include "hgg/io.h"
+#include "io_text.h"
 
 namespace hgg {
 using nlohmann::json;
@@ -306,6 +307,9 @@ json assignment_json(const std::string& assignment) {
   if (eq == std::string::npos || eq == 0)
     throw std::invalid_argument(fmt::format("--set '{}': expected section.key=value", assignment));
   const std::string path = assignment.substr(0, eq), text = assignment.substr(eq + 1);
+  // Both go into JSON, which holds UTF-8 only (its writer throws on anything else).
+  if (detail::invalid_utf8_at(assignment) != std::string::npos)
+    throw std::invalid_argument(fmt::format("--set {}: not UTF-8 text", path));
   // A value that is not JSON is a string (gg, part, uniform, ...); one nested too deeply for the
   // JSON library is refused.
   json value = text;

@@ -79,6 +79,7 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
   const bool fixed_classes = fs::exists(classes_file);
   if (fixed_classes) {
     const std::string text = detail::read_text_file(classes_file);
+    detail::require_utf8(text, classes_file.string());  // class names go into JSON outputs
     detail::LineCursor cursor(text);
     std::string_view line;
     while (cursor.next(line)) {
@@ -95,6 +96,7 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
   const fs::path manifest = dir / "manifest.csv";
   const std::string mname = manifest.string();
   const std::string text = detail::read_text_file(manifest);
+  detail::require_utf8(text, mname);  // ids and labels go into JSON outputs
   detail::LineCursor cursor(text);
   std::string_view line;
   std::map<std::string, int> column;

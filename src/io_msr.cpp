@@ -62,8 +62,9 @@ Dataset read_msr(const fs::path& dir_in, MsrVariant variant, const CleanParams& 
   if (screen && fs::is_directory(dir / "screen_coordinates")) dir /= "screen_coordinates";
   if (!fs::is_directory(dir))
     throw DataError(dir.string(), 0, "MSRAction3D directory does not exist");
-  const std::regex pattern(screen ? R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton\.txt)"
-                                  : R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton3D\.txt)");
+  static const std::regex screen_pattern(R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton\.txt)");
+  static const std::regex world_pattern(R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton3D\.txt)");
+  const std::regex& pattern = screen ? screen_pattern : world_pattern;
   struct Entry {
     fs::path path;
     int action, subject, repetition;
@@ -100,7 +101,7 @@ Dataset read_msr(const fs::path& dir_in, MsrVariant variant, const CleanParams& 
 }
 
 Sequence read_msr_sequence(const fs::path& file, std::vector<DropRecord>* drops) {
-  const std::regex pattern(R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton3D\.txt)");
+  static const std::regex pattern(R"(a(\d\d)_s(\d\d)_e(\d\d)_skeleton3D\.txt)");
   std::smatch m;
   const std::string fname = file.filename().string();
   int action = 1, subject = 0, repetition = 0;
@@ -127,7 +128,7 @@ std::vector<std::string> read_msr_cvpr12_list(const fs::path& dir) {
   std::vector<std::string> names;
   detail::LineCursor cursor(text);
   std::string_view line;
-  const std::regex pattern(R"(a\d\d_s\d\d_e\d\d)");
+  static const std::regex pattern(R"(a\d\d_s\d\d_e\d\d)");
   while (cursor.next(line)) {
     auto t = detail::trim(line);
     if (t.empty()) continue;

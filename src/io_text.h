@@ -25,6 +25,13 @@ class LineCursor {
   int line_number_ = 0;
 };
 
+// Where `text` is not valid UTF-8 (overlong forms, surrogates and code points past U+10FFFF
+// included): the offset of the first bad byte, or npos. Text that goes into JSON must be UTF-8:
+// the JSON library refuses to write anything else.
+std::size_t invalid_utf8_at(std::string_view text);
+// Throws DataError(file, line of the bad byte) if `text` is not valid UTF-8.
+void require_utf8(std::string_view text, const std::string& file);
+
 // Splits on blanks (space, tab) and on the characters in `extra`.
 void split_fields(std::string_view line, std::vector<std::string_view>& out,
                   std::string_view extra = "");

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <limits>
 #include <map>
-#include <regex>
 
 #include "hgg/io.h"
 #include "io_text.h"
@@ -34,10 +33,25 @@ struct Recording {
   std::vector<Segment> segments;
 };
 
+// A recording's header "s<digits>_e<digits>": its two numbers' digits. Not std::regex, whose
+// matcher recurses once per character and overflowed the stack on a header line of 200,000
+// digits.
+bool recording_header(std::string_view t, std::string_view& subject, std::string_view& repetition) {
+  const auto digits = [](std::string_view d) {
+    return !d.empty() &&
+           std::all_of(d.begin(), d.end(), [](char c) { return c >= '0' && c <= '9'; });
+  };
+  if (t.size() < 5 || t[0] != 's') return false;
+  const std::size_t sep = t.find("_e");
+  if (sep == std::string_view::npos) return false;
+  subject = t.substr(1, sep - 1);
+  repetition = t.substr(sep + 2);
+  return digits(subject) && digits(repetition);
+}
+
 std::vector<Recording> parse_labels(const fs::path& file) {
   const std::string name = file.string();
   const std::string text = detail::read_text_file(file);
-  const std::regex header(R"(s(\d+)_e(\d+))");
   std::vector<Recording> recordings;
   detail::LineCursor cursor(text);
   std::string_view line;
@@ -46,14 +60,13 @@ std::vector<Recording> parse_labels(const fs::path& file) {
   while (cursor.next(line)) {
     auto t = detail::trim(line);
     if (t.empty()) continue;
-    std::smatch m;
-    std::string ts(t);
-    if (std::regex_match(ts, m, header)) {
+    std::string_view subject, repetition;
+    if (recording_header(t, subject, repetition)) {
       const int at = cursor.line_number();
       // Not std::stoi: s99999999999 once ended in "hgg: error: stoi".
       recordings.push_back(
-          {detail::parse_int_in(m.str(1), 0, std::numeric_limits<int>::max(), name, at, "subject"),
-           detail::parse_int_in(m.str(2), 0, std::numeric_limits<int>::max(), name, at,
+          {detail::parse_int_in(subject, 0, std::numeric_limits<int>::max(), name, at, "subject"),
+           detail::parse_int_in(repetition, 0, std::numeric_limits<int>::max(), name, at,
                                 "repetition"),
            at,
            {}});
@@ -64,7 +77,7 @@ std::vector<Recording> parse_labels(const fs::path& file) {
             recordings[r].repetition == recordings.back().repetition)
           throw DataError(
               name, at,
-              fmt::format("recording {} appears again (first at line {})", ts, recordings[r].line));
+              fmt::format("recording {} appears again (first at line {})", t, recordings[r].line));
       continue;
     }
     std::size_t colon = t.find(':');

@@ -136,6 +136,12 @@ TEST(BadInput, UtkinectMalformedLabelLine) {
   write_text(dir / "actionLabel.txt", "s01_e01\nwalk: 1 3\ns99999999999_e01\nwalk: 1 3\n");
   expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
                "subject 99999999999 is outside 0..2147483647");
+  // Found by fuzz_utkinect_labels' kind of input: std::regex matched the header by recursing
+  // once per digit and overflowed the stack (SIGSEGV) on a header of 200,000 digits.
+  write_text(dir / "actionLabel.txt",
+             "s01_e01\nwalk: 1 3\ns" + std::string(200000, '7') + "_e01\nwalk: 1 3\n");
+  expect_error([&] { read_utkinect(dir.path()); }, dir / "actionLabel.txt", 3,
+               "is outside 0..2147483647");
 }
 
 TEST(BadInput, UtkinectMissingJointsFile) {
@@ -243,6 +249,17 @@ TEST(BadInput, GenericManifestProblems) {
   ASSERT_EQ(::mkfifo((dir / "fifo.json").c_str(), 0600), 0);
   expect_error([&] { read_topology(dir / "fifo.json"); }, dir / "fifo.json", 0,
                "not a regular file");
+  // Ids and labels go into JSON outputs, which hold UTF-8 only: the JSON library's writer
+  // throws on anything else (found by fuzz_set, for a --set value).
+  write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave\x84,1\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "not UTF-8 text");
+  write_text(dir / "classes.txt", "wave\nclap\xc0\xaf\n");  // an overlong '/'
+  expect_error([&] { read_generic(dir.path()); }, dir / "classes.txt", 2, "not UTF-8 text");
+  std::filesystem::remove(dir / "classes.txt");
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject\nfirst,seq/one.txt,caf\xc3\xa9 \xe2\x9c\x8b,1\n");
+  EXPECT_EQ(read_generic(dir.path()).class_names.at(0),
+            "caf\xc3\xa9 \xe2\x9c\x8b");  // UTF-8 is fine
   // An empty label was once a class named "".
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt, ,1\n");
   expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 2, "empty label");

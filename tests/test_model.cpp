@@ -663,6 +663,20 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=1.5"), std::invalid_argument);
   // Integers past their field's range are refused, not wrapped (4294967297 was once 1).
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=4294967297"), std::invalid_argument);
+  // Found by fuzz_set: a value that is not UTF-8 became a JSON string, and the error message's
+  // dump of it threw the JSON library's type_error, which nothing caught (std::terminate).
+  for (const char* bad : {"layer1_gg.insertion_interval=\x84\x84\x84\x84\x84"
+                          "0",
+                          "preprocess.frame=heading\xed\xa0\x80", "layer\xff.epochs=3"}) {
+    try {
+      (void)apply_override(p, bad);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("not UTF-8 text"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(apply_override(p, "preprocess.frame=heading").preprocess.frame,
+            apply_override(p, "preprocess.frame=\"heading\"").preprocess.frame);
   EXPECT_THROW(apply_override(p, "readout.folds=-9999999999"), std::invalid_argument);
   EXPECT_THROW(apply_override(p, "layer1_gg.epochs=18446744073709551616"), std::invalid_argument);
   EXPECT_EQ(apply_override(p, "layer1_gg.epochs=2147483647").layer1_gg.epochs, 2147483647);
