@@ -61,7 +61,7 @@ set(HGG_CORE_HEADERS
   include/hgg/map_layer.h include/hgg/growing_grid.h include/hgg/som.h include/hgg/ordered_vector.h
   include/hgg/labeller.h
   include/hgg/pipeline.h include/hgg/eval.h include/hgg/readout.h include/hgg/activity_pyramid.h
-  include/hgg/baselines.h include/hgg/random.h
+  include/hgg/baselines.h include/hgg/random.h src/detail/fault_injection.h
   src/float_env.h src/enum_names.h src/detail/team.h src/simd/simd.h src/simd/portable.h
   src/simd/avx512.h)
 set(HGG_IO_SOURCES  # files and formats: datasets, topologies, splits, models, parameters, JSON

@@ -7,10 +7,12 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <memory>
 #include <stdexcept>
 
+#include "detail/fault_injection.h"
 #include "detail/team.h"
 #include "float_env.h"
 #include "hgg/random.h"
@@ -136,6 +138,7 @@ void GrowingGrid::fit_reference(const TrainingSet& set, const EpochCallback& on_
 }
 
 bool GrowingGrid::grow(std::vector<long>& lc) {
+  detail::maybe_fail_growth();
   NeuronGrid& g = grid_;
   const int q = static_cast<int>(std::max_element(lc.begin(), lc.end()) - lc.begin());
   const int qr = q / g.cols(), qc = q % g.cols();
@@ -186,6 +189,10 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
       static_cast<std::size_t>((params_.max_neurons + kBlock - 1) / kBlock * kBlock);
   AlignedFloats distances(static_cast<std::size_t>(lookahead) * max_padded);
   bool grew_shared = false;  // thread 0's growth result, read by all after a barrier
+  // A failure inside the parallel region (the team's set-up, an insertion's allocation): kept
+  // here and rethrown after it, once every thread has left it at the same barrier. An exception
+  // leaving an OpenMP region would end the process.
+  std::exception_ptr failure;
   std::unique_ptr<detail::SpinBarrier> barrier;
   std::unique_ptr<detail::WinnerExchange> exchange;  // lives across epochs: its round numbers go on
   long base_rounds = 0, base_sleeps = 0;             // the exchange's counts at the epoch's start
@@ -213,12 +220,16 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
       const int tid = omp_get_thread_num(), team = omp_get_num_threads();
 #pragma omp single
       {  // the single's end is a barrier
-        if (!exchange || exchange->team() != team) {
-          barrier = std::make_unique<detail::SpinBarrier>(team);
-          exchange = std::make_unique<detail::WinnerExchange>(team);
+        try {
+          if (!exchange || exchange->team() != team) {
+            barrier = std::make_unique<detail::SpinBarrier>(team);
+            exchange = std::make_unique<detail::WinnerExchange>(team);
+          }
+          base_rounds = exchange->rounds();
+          base_sleeps = exchange->sleeps();
+        } catch (...) {
+          failure = std::current_exception();
         }
-        base_rounds = exchange->rounds();
-        base_sleeps = exchange->sleeps();
       }
       bool my_growing = growing;
       double my_alpha = alpha;
@@ -227,7 +238,8 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
       InputLanes lanes;
       int mine[5];
       float rescored[5 * kBlock];
-      for (std::size_t p = 0; p < sequence.size();) {
+      bool failed = failure != nullptr;  // read by every thread after the single's barrier
+      for (std::size_t p = 0; p < sequence.size() && !failed;) {
         // Score the next inputs against the current weights in one pass. An update changes
         // only the winner and its neighbours, so after each update those neurons (and only
         // those) are rescored exactly against the inputs still ahead: the winners are those of
@@ -296,10 +308,18 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
               my_since = 0;
               barrier->wait();
               if (tid == 0) {
-                grew_shared = grow(lc);
-                if (!grew_shared) growth_epochs_ = epoch;
+                try {
+                  grew_shared = grow(lc);
+                  if (!grew_shared) growth_epochs_ = epoch;
+                } catch (...) {
+                  failure = std::current_exception();
+                }
               }
               barrier->wait();
+              if (failure) {  // every thread sees it after the same barrier, and leaves
+                failed = true;
+                break;
+              }
               if (grew_shared)
                 grew = true;  // every index moved: score the inputs ahead afresh
               else
@@ -311,12 +331,13 @@ void GrowingGrid::fit(const TrainingSet& set, const EpochCallback& on_epoch) {
         }
         p += static_cast<std::size_t>(j);
       }
-      if (tid == 0) {
+      if (tid == 0 && !failed) {
         growing = my_growing;
         alpha = my_alpha;
         since_insertion = my_since;
       }
     }
+    if (failure) std::rethrow_exception(failure);
 
     if (exchange->team() > 1) {
       window_rounds += exchange->rounds() - base_rounds;

@@ -1,8 +1,10 @@
 #include <fcntl.h>
 #include <fmt/format.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <charconv>
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -13,16 +15,50 @@
 namespace hgg {
 namespace fs = std::filesystem;
 
+namespace detail {
+
+namespace {
+std::string temporary_prefix(const fs::path& file) {
+  return fmt::format(".{}.tmp-", file.filename().string());
+}
+}  // namespace
+
+fs::path temporary_beside(const fs::path& file) {
+  static thread_local std::random_device rd;
+  const fs::path parent = file.has_parent_path() ? file.parent_path() : fs::path(".");
+  return parent / fmt::format("{}{}-{:08x}", temporary_prefix(file), ::getpid(), rd());
+}
+
+void remove_stale_temporaries(const fs::path& file) {
+  const fs::path parent = file.has_parent_path() ? file.parent_path() : fs::path(".");
+  const std::string prefix = temporary_prefix(file);
+  std::error_code ec;
+  for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.compare(0, prefix.size(), prefix) != 0) continue;
+    // PID-RANDOM after the prefix; anything else is not ours to remove.
+    const char* first = name.data() + prefix.size();
+    const char* last = name.data() + name.size();
+    long pid = 0;
+    const auto [dash, err] = std::from_chars(first, last, pid);
+    if (err != std::errc() || dash == first || dash == last || *dash != '-' || pid <= 0) continue;
+    if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;  // still running
+    std::error_code remove_ec;
+    fs::remove_all(it->path(), remove_ec);
+  }
+}
+
+}  // namespace detail
+
 void write_file_atomically(const fs::path& file, const std::string& content, Replace replace) {
   const fs::path parent = file.has_parent_path() ? file.parent_path() : fs::path(".");
   if (!fs::is_directory(parent))
     throw DataError(file.string(), 0,
                     fmt::format("cannot write: directory {} does not exist", parent.string()));
   if (fs::is_directory(file)) throw DataError(file.string(), 0, "cannot write: is a directory");
-  std::random_device rd;
-  auto temporary_name = [&] {
-    return parent / fmt::format(".{}.tmp-{:08x}", file.filename().string(), rd());
-  };
+  // What a killed writer left (a named temporary file, on filesystems without O_TMPFILE).
+  detail::remove_stale_temporaries(file);
+  auto temporary_name = [&] { return detail::temporary_beside(file); };
   auto exists = [&] {
     return DataError(file.string(), 0, "exists; not replacing it (use --force)");
   };

@@ -220,8 +220,9 @@ void write_generic(const Dataset& dataset, const fs::path& dir) {
   if (!fs::is_directory(parent))
     throw DataError(dir.string(), 0,
                     fmt::format("parent directory {} does not exist", parent.string()));
-  std::random_device rd;
-  const fs::path tmp = parent / fmt::format(".{}.tmp-{:08x}", dir.filename().string(), rd());
+  // A directory a killed run was writing goes now; the new one is written beside it.
+  detail::remove_stale_temporaries(dir);
+  const fs::path tmp = detail::temporary_beside(dir);
   try {
     fs::create_directories(tmp / "sequences");
     const Topology& t = dataset.topology;  // already in metres after loading

@@ -25,6 +25,15 @@ class LineCursor {
   int line_number_ = 0;
 };
 
+// Temporary files and directories beside a target `file`: ".NAME.tmp-PID-RANDOM" in the same
+// directory, so that the rename into place is atomic. The name carries the writer's process id,
+// so that a later write to the same target can tell a temporary that a killed process left
+// behind (its process is gone) from one that a running writer still fills.
+std::filesystem::path temporary_beside(const std::filesystem::path& file);
+// Removes every temporary beside `file` whose process no longer runs on this machine; what it
+// cannot remove it leaves. Never throws.
+void remove_stale_temporaries(const std::filesystem::path& file);
+
 // Where `text` is not valid UTF-8 (overlong forms, surrogates and code points past U+10FFFF
 // included): the offset of the first bad byte, or npos. Text that goes into JSON must be UTF-8:
 // the JSON library refuses to write anything else.

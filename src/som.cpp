@@ -186,10 +186,14 @@ void Som::fit_batch(const TrainingSet& set, const EpochCallback& on_epoch) {
     std::vector<int> used;
     for (int c = 0; c < n; ++c)
       if (counts[c] > 0) used.push_back(c);
+    // Each thread's numerator, allocated out here: nothing inside the region may throw (an
+    // exception leaving an OpenMP region would end the process).
+    std::vector<double> numerators(static_cast<std::size_t>(threads) * dim);
 #pragma omp parallel for schedule(static) num_threads(threads)
     for (int m = 0; m < n; ++m) {
       const int mr = m / cols, mc = m % cols;
-      std::vector<double> num(dim, 0.0);
+      double* num = &numerators[static_cast<std::size_t>(omp_get_thread_num()) * dim];
+      std::fill(num, num + dim, 0.0);
       double den = 0;
       for (int c : used) {
         const int dr = c / cols - mr, dc = c % cols - mc;

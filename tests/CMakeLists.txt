@@ -14,6 +14,8 @@ add_executable(hgg_tests
 )
 target_link_libraries(hgg_tests PRIVATE hgg hgg_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(hgg_tests PRIVATE HGG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# src/detail/fault_injection.h: the hooks the failure tests pull.
+target_include_directories(hgg_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 # The test code itself is not hot; the library it calls keeps its own -O3.
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(hgg_tests PRIVATE -O1)

@@ -2,6 +2,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "hgg/io.h"
 #include "test_support.h"
@@ -359,6 +361,33 @@ TEST(BadInput, WritingANewFileNeverReplacesOne) {
     EXPECT_EQ(e.path().filename(), "m.hgg");
   }
   EXPECT_EQ(entries, 1);
+}
+
+// A writer killed while it filled a named temporary file or directory left it for ever; the next
+// write to the same target now removes what a process that no longer runs left, and nothing else.
+TEST(BadInput, TheNextWriteRemovesWhatAKilledWriterLeft) {
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) ::_exit(0);
+  ASSERT_EQ(::waitpid(child, nullptr, 0), child);  // `child` is now a process id nobody runs
+  TempDir dir;
+  const auto stale_file = dir / fmt::format(".out.json.tmp-{}-deadbeef", child);
+  const auto live_file = dir / fmt::format(".out.json.tmp-{}-12345678", ::getpid());
+  const auto not_ours = dir / ".out.json.tmp-notes";
+  const auto stale_dir = dir / fmt::format(".converted.tmp-{}-0badf00d", child);
+  for (const auto& f : {stale_file, live_file, not_ours}) write_text(f, "partial");
+  write_text(stale_dir / "sequences" / "a.txt", "0 0 0\n");
+  write_file_atomically(dir / "out.json", "{}");
+  EXPECT_FALSE(std::filesystem::exists(stale_file));
+  EXPECT_TRUE(std::filesystem::exists(live_file));  // a running writer's
+  EXPECT_TRUE(std::filesystem::exists(not_ours));
+  EXPECT_TRUE(std::filesystem::exists(stale_dir));  // another target's
+  EXPECT_EQ(test::read_text(dir / "out.json"), "{}");
+  TempDir source;
+  write_tiny_generic(source.path());
+  write_generic(read_generic(source.path()), dir / "converted");
+  EXPECT_FALSE(std::filesystem::exists(stale_dir));
+  EXPECT_EQ(read_generic(dir / "converted").sequences.size(), 1u);
 }
 
 }  // namespace

@@ -1,6 +1,8 @@
 // train / eval / predict / split through the CLI, in-process, on real data with few epochs.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
+#include <csignal>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -59,6 +61,24 @@ TEST_F(CliModel, SplitTrainEvalPredict) {
                      (dir / "ev").string()})
                 .status,
             0);
+  {
+    // A full disk, as far as this process can tell: with the file size limit at 64 bytes (and
+    // SIGXFSZ ignored) every larger write fails with EFBIG, root or not. eval -o must fail,
+    // say why, and leave no directory behind (it once left an empty one).
+    rlimit before{};
+    ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &before), 0);
+    rlimit tiny = before;
+    tiny.rlim_cur = 64;
+    const auto handler = std::signal(SIGXFSZ, SIG_IGN);
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &tiny), 0);
+    r = hgg_run({"eval", "--model", model, "--dataset", "florence", "--data", data, "-o",
+                 (dir / "full").string()});
+    ::setrlimit(RLIMIT_FSIZE, &before);
+    std::signal(SIGXFSZ, handler);
+    EXPECT_EQ(r.status, 1) << r.err;
+    EXPECT_NE(r.err.find("disk full"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "full"));
+  }
 
   // predict: a generic-format dataset (true labels shown) and a single sequence file.
   r = hgg_run({"convert", "--dataset", "florence", "--data", data, "--subset", "1,4", "-o",

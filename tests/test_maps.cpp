@@ -7,6 +7,7 @@
 #include <memory>
 #include <utility>
 
+#include "detail/fault_injection.h"  // src/
 #include "hgg/growing_grid.h"
 #include "hgg/random.h"
 #include "hgg/som.h"
@@ -400,6 +401,39 @@ GrowingGrid plain_growing_grid(const GrowingGridParams& p, const TrainingSet& se
       }
   }
   return gg;
+}
+
+TEST(GrowingGrid, AFailureInsideTheParallelRegionLeavesItAsAnException) {
+  // Thread 0 grows the grid while the others wait at a barrier; an exception there once left
+  // the OpenMP region and ended the process. Now it is rethrown once every thread has left, and
+  // the next fit on the same thread pool works.
+  const int dim = 48;
+  const auto data = random_data(600, dim, 11);
+  TrainingSet set{data.data(), 600, dim, {}};
+  for (std::size_t b = 0; b < 600; b += 12) set.blocks.emplace_back(b, b + 12);
+  struct Disarm {  // whatever happens, the tests after this one get no injected failure
+    ~Disarm() { detail::fail_growth_after = 0; }
+  } disarm;
+  GrowingGridParams p;
+  p.max_neurons = 800;
+  p.epochs = 3;
+  p.insertion_interval = 30;
+  p.seed = 3;
+  for (int threads : {1, 2})
+    // The 3rd growth: a small grid, owned by thread 0; the 50th: about 27 x 27 neurons, past the
+    // size from which the threads share the map.
+    for (long failing : {3L, 50L}) {
+      p.threads = threads;
+      detail::fail_growth_after = failing;
+      GrowingGrid gg(p);
+      EXPECT_THROW(gg.fit(set), std::bad_alloc) << threads << " threads, growth " << failing;
+      EXPECT_EQ(detail::fail_growth_after.load(), 0);
+    }
+  GrowingGrid after(p);
+  after.fit(set);
+  GrowingGrid reference(p);
+  reference.fit_reference(set);
+  EXPECT_EQ(after.grid().weights(), reference.grid().weights());
 }
 
 TEST(GrowingGrid, LookaheadAndThreadsGiveThePlainAlgorithmsGridBitForBit) {
