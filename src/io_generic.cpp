@@ -115,7 +115,11 @@ Dataset read_generic(const fs::path& dir, const CleanParams& clean) {
                           fmt::format("unknown column '{}' (columns: id, file, label, subject, "
                                       "repetition, start, end)",
                                       fields[i]));
-        column[fields[i]] = static_cast<int>(i);
+        // A column named twice once left the rows' field count checked against the names
+        // alone, and a row then read past its fields (found by fuzz_generic_manifest).
+        if (!column.emplace(fields[i], static_cast<int>(i)).second)
+          throw DataError(mname, cursor.line_number(),
+                          fmt::format("column '{}' appears twice in the header", fields[i]));
       }
       for (const char* need : {"id", "file", "label", "subject"})
         if (!column.count(need))

@@ -251,6 +251,11 @@ TEST(BadInput, GenericManifestProblems) {
   ASSERT_EQ(::mkfifo((dir / "fifo.json").c_str(), 0600), 0);
   expect_error([&] { read_topology(dir / "fifo.json"); }, dir / "fifo.json", 0,
                "not a regular file");
+  // Found by fuzz_generic_manifest: a column named twice made a row read past its fields.
+  write_text(dir / "manifest.csv",
+             "id,file,label,subject,start,subject,end\nfirst,seq/one.txt,wave,1,0,1\n");
+  expect_error([&] { read_generic(dir.path()); }, dir / "manifest.csv", 1,
+               "column 'subject' appears twice in the header");
   // Ids and labels go into JSON outputs, which hold UTF-8 only: the JSON library's writer
   // throws on anything else (found by fuzz_set, for a --set value).
   write_text(dir / "manifest.csv", "id,file,label,subject\nfirst,seq/one.txt,wave\x84,1\n");
