@@ -31,6 +31,8 @@ int pyramid_level(int s) {
 
 int pyramid_segments(const PyramidParams& p) { return (1 << p.levels) - 1; }
 
+int pyramid_values_per_neuron(const PyramidParams& p) { return p.pool_max ? 2 : 1; }
+
 std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
                                                     const PyramidParams& p) {
   if (frames == 0 || s < 0 || s >= pyramid_segments(p))
@@ -75,14 +77,20 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
   std::vector<double> activity(frames * n);
   for (std::size_t t = 0; t < frames; ++t) soft_activity(map, x + t * dim, tau, &activity[t * n]);
   const int segments = pyramid_segments(p);
-  std::vector<double> out(static_cast<std::size_t>(segments) * n, 0.0);
+  const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(p)) * n;
+  std::vector<double> out(static_cast<std::size_t>(segments) * width, 0.0);
   for (int s = 0; s < segments; ++s) {
     const auto [b, e] = pyramid_segment(frames, s, p);
-    double* o = &out[static_cast<std::size_t>(s) * n];
+    double* o = &out[static_cast<std::size_t>(s) * width];
     for (std::size_t t = b; t < e; ++t)
       for (std::size_t k = 0; k < n; ++k) o[k] += activity[t * n + k];
     const double inv = 1.0 / static_cast<double>(e - b);
     for (std::size_t k = 0; k < n; ++k) o[k] *= inv;
+    if (p.pool_max) {
+      double* mx = o + n;  // activities are positive: 0 is below every one
+      for (std::size_t t = b; t < e; ++t)
+        for (std::size_t k = 0; k < n; ++k) mx[k] = std::max(mx[k], activity[t * n + k]);
+    }
   }
   return out;
 }

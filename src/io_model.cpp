@@ -299,6 +299,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     if (m.params.pyramid.motion && m.motion_map.dim() != m.layer1.dim())
       fail("the motion map does not match layer 1");
     const auto expected = static_cast<long>(pyramid_segments(m.params.pyramid)) *
+                          pyramid_values_per_neuron(m.params.pyramid) *
                           (static_cast<long>(m.layer1.size()) + m.motion_map.size());
     if (m.readout.state().features != expected)
       fail("the read-out does not match layer 1 and the motion map");

@@ -244,8 +244,11 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     const bool choose = params.pyramid.choose_levels && params.pyramid.levels > 1 &&
                         params.readout.c == 0 && subjects_known &&
                         std::set<int>(subjects.begin(), subjects.end()).size() >= 2;
-    const auto n1 = static_cast<std::size_t>(m.layer1.size());
-    const auto n2 = params.pyramid.motion ? static_cast<std::size_t>(m.motion_map.size()) : 0;
+    // Values per segment of each map's pyramid.
+    const auto per_neuron = static_cast<std::size_t>(pyramid_values_per_neuron(params.pyramid));
+    const auto n1 = per_neuron * static_cast<std::size_t>(m.layer1.size());
+    const auto n2 =
+        params.pyramid.motion ? per_neuron * static_cast<std::size_t>(m.motion_map.size()) : 0;
     // The read-out's weight of each column of a pyramid of `segments` segments: level_weight^l
     // for the segments of level l, posture columns first, then motion ones. Empty when all 1.
     auto level_weights = [&](std::size_t segments) {

@@ -274,6 +274,24 @@ TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   EXPECT_NEAR(v[2], a, 1e-12);                 // first half: neuron 0
   EXPECT_NEAR(v[5], a, 1e-12);                 // second half: neuron 1
   for (int s = 0; s < 3; ++s) EXPECT_NEAR(v[2 * s] + v[2 * s + 1], 1.0, 1e-12);
+  // pool_max: each segment's means, then its maxima over the frames, neuron by neuron.
+  p.pool_max = true;
+  EXPECT_EQ(pyramid_values_per_neuron(p), 2);
+  const std::vector<float> brief{0, 0, 0, 1};  // neuron 1's posture in one frame of four
+  const auto m = activity_pyramid(g, brief.data(), 4, p);
+  ASSERT_EQ(m.size(), 12u);
+  const auto mean = activity_pyramid(g, brief.data(), 4, [&] {
+    PyramidParams q = p;
+    q.pool_max = false;
+    return q;
+  }());
+  for (int seg = 0; seg < 3; ++seg)
+    for (int k = 0; k < 2; ++k) EXPECT_EQ(m[4 * seg + k], mean[2 * seg + k]) << seg << k;
+  EXPECT_NEAR(m[0 + 3], a, 1e-12);  // the whole sequence: neuron 1 won one frame outright
+  EXPECT_NEAR(m[0 + 1], 0.25 * a + 0.75 * (1 - a), 1e-12);  // ... which its mean dilutes
+  EXPECT_NEAR(m[4 + 3], 1 - a, 1e-12);  // first half: never nearer than neuron 0
+  EXPECT_NEAR(m[8 + 2], a, 1e-12);      // second half: neuron 0 at its best frame
+  p.pool_max = false;
   p.levels = 0;
   EXPECT_THROW(validate(p), std::invalid_argument);
   p.levels = 3;
@@ -483,6 +501,28 @@ TEST(PyramidModel, FinerLevelsCountLessByTheLevelWeight) {
   const Model back = deserialise_model(serialise_model(weighted), "memory");
   EXPECT_EQ(back.params.pyramid.level_weight, 0.5);
   EXPECT_EQ(back.predict(toy.frames[0]).scores, weighted.predict(toy.frames[0]).scores);
+}
+
+// pool_max doubles each segment's values in the read-out (means, then maxima, per map); the maps
+// are untouched, and a saved model keeps the setting and scores the same after loading.
+TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.choose_levels = false;
+  p.readout.c = 1;
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.pool_max = true;
+  const Model pooled = fit_model(p, toy.topology, training, toy.names);
+  EXPECT_EQ(pooled.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(pooled.motion_map.weights(), plain.motion_map.weights());
+  EXPECT_EQ(pooled.readout.state().features, 2 * plain.readout.state().features);
+  const auto v = pooled.pyramid_pattern(toy.frames[0]);
+  ASSERT_EQ(static_cast<long>(v.size()), pooled.readout.state().features);
+  const Model back = deserialise_model(serialise_model(pooled), "memory");
+  EXPECT_TRUE(back.params.pyramid.pool_max);
+  EXPECT_EQ(back.predict(toy.frames[0]).scores, pooled.predict(toy.frames[0]).scores);
+  EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.pool_max);
 }
 
 // The overload that takes the frames over (hgg train's) passes the subjects on as well: the

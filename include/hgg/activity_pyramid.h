@@ -40,6 +40,11 @@ struct PyramidParams {
   // halves and quarters can add their order without outweighing the whole sequence by their
   // number (the weighting of spatial pyramid matching). 1: every feature alike.
   double level_weight = 1.0;
+  // Beside each segment's mean activity, its maximum over the segment's frames, neuron by
+  // neuron: a posture held for two frames of forty (the stretch of a punch) counts as much as
+  // one held throughout, where the mean dilutes it. Each segment then gives 2 x neurons values,
+  // the means first.
+  bool pool_max = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -48,6 +53,8 @@ void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
 int pyramid_segments(const PyramidParams& params);
+// Values per segment and neuron: 2 with pool_max (mean, then maximum), else 1.
+int pyramid_values_per_neuron(const PyramidParams& params);
 
 // The level of segment s (0-based, pyramid_segment order): 0 for the whole sequence, 1 for the
 // halves, ... Requires: 0 <= s < pyramid_segments.
@@ -65,9 +72,10 @@ std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
 void soft_activity(const NeuronGrid& map, const float* x, double temperature, double* out);
 
 // The pyramid pattern of a sequence: for each segment in pyramid_segment order, the mean soft
-// activity of its frames: pyramid_segments(params) * map.size() values, each segment's summing
-// to 1. `temperature` > 0 replaces params.temperature (the motion map's). Requires: frames >= 1;
-// x holds frames * map.dim() values, row-major.
+// activity of its frames (map.size() values summing to 1), followed with pool_max by their
+// maximum: pyramid_segments(params) * pyramid_values_per_neuron(params) * map.size() values.
+// `temperature` > 0 replaces params.temperature (the motion map's). Requires: frames >= 1; x holds
+// frames * map.dim() values, row-major.
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
                                      const PyramidParams& params, double temperature = 0);
 
