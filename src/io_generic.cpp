@@ -215,15 +215,23 @@ Frames read_frames_file(const fs::path& file, int joints, double metres_per_unit
   return f;
 }
 
-void write_generic(const Dataset& dataset, const fs::path& dir) {
+void write_generic(const Dataset& dataset, const fs::path& dir_in) {
+  // "out/" is the directory "out": without this its name was empty, its parent "out" itself,
+  // and the temporary directory went inside the output (issue 16).
+  fs::path dir = dir_in.lexically_normal();
+  while (!dir.has_filename() && dir.has_relative_path()) dir = dir.parent_path();
+  if (dir.empty() || !dir.has_relative_path())
+    throw DataError(dir_in.string(), 0, "not a directory one can write a dataset into");
   std::error_code ec;
   if (fs::exists(dir, ec) && !(fs::is_directory(dir) && fs::is_empty(dir)))
     throw DataError(dir.string(), 0,
                     "output exists and is not an empty directory; not overwriting");
   const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
+  fs::create_directories(parent, ec);  // a missing parent is made, as mkdir -p would
   if (!fs::is_directory(parent))
     throw DataError(dir.string(), 0,
-                    fmt::format("parent directory {} does not exist", parent.string()));
+                    fmt::format("parent directory {} cannot be made{}", parent.string(),
+                                ec ? ": " + ec.message() : std::string()));
   // A directory a killed run was writing goes now; the new one is written beside it.
   detail::remove_stale_temporaries(dir);
   const fs::path tmp = detail::temporary_beside(dir);

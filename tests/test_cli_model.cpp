@@ -34,6 +34,40 @@ class CliModel : public ::testing::Test {
   TempDir dir;
 };
 
+// Output paths as a new user types them (issue 16): a trailing slash, an existing empty
+// directory, a missing parent. `convert -o out/` once refused "parent directory out does not
+// exist", `-o empty/` ended in a raw filesystem error, and `split -o new/x.json` did not make new/.
+TEST_F(CliModel, OutputPathsTakeATrailingSlashAnEmptyDirectoryAndAMissingParent) {
+  const std::vector<std::string> convert{"convert", "--dataset", "florence", "--data",
+                                         data,      "--subset",  "1",        "-o"};
+  Result r = hgg_run(convert + std::vector<std::string>{(dir / "slash").string() + "/"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir / "slash" / "manifest.csv"));
+  std::filesystem::create_directories(dir / "empty");
+  r = hgg_run(convert + std::vector<std::string>{(dir / "empty").string() + "//"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read_generic(dir / "empty").sequences.size(),
+            read_generic(dir / "slash").sequences.size());
+  r = hgg_run(convert + std::vector<std::string>{(dir / "new" / "deeper" / "g").string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir / "new" / "deeper" / "g" / "topology.json"));
+  r = hgg_run(convert + std::vector<std::string>{(dir / "slash").string()});  // not empty now
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("not an empty directory"), std::string::npos) << r.err;
+  // Files: a missing parent is made; a directory is not a file name.
+  const std::vector<std::string> split{"split", "--dataset",  "florence", "--data",
+                                       data,    "--protocol", "loso",     "-o"};
+  r = hgg_run(split + std::vector<std::string>{(dir / "splits" / "loso.json").string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(read_split(dir / "splits" / "loso.json").folds.size(), 10u);
+  r = hgg_run(split + std::vector<std::string>{(dir / "splits").string() + "/"});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("needs a name"), std::string::npos) << r.err;
+  r = hgg_run(split + std::vector<std::string>{(dir / "splits").string()});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("is a directory"), std::string::npos) << r.err;
+}
+
 TEST_F(CliModel, SplitTrainEvalPredict) {
   const std::string split = (dir / "split.json").string(), model = (dir / "m.hgg").string();
   Result r = hgg_run(

@@ -53,10 +53,21 @@ Dataset DatasetOptions::load() const {
 }
 
 void check_output_free(const fs::path& path, bool force) {
+  if (!path.has_filename())
+    throw UsageError(
+        fmt::format("{}: an output file needs a name, not a directory", path.string()));
   std::error_code ec;
+  if (fs::is_directory(path, ec))
+    throw UsageError(fmt::format("{} is a directory; an output file needs a name", path.string()));
   if (fs::exists(path, ec) && !force)
     throw UsageError(
         fmt::format("{} exists; not overwriting it (use --force to replace it)", path.string()));
+  if (path.has_parent_path() && !fs::is_directory(path.parent_path(), ec)) {
+    fs::create_directories(path.parent_path(), ec);  // as mkdir -p
+    if (ec)
+      throw UsageError(
+          fmt::format("{}: its directory cannot be made: {}", path.string(), ec.message()));
+  }
 }
 
 namespace {

@@ -64,7 +64,8 @@ bool err_is_terminal();
 // Throws UsageError when `topology` (of the data named by `what`) is not the model's.
 void check_topology(const Model& model, const Topology& topology, const std::string& what);
 
-// Refuses to replace an existing output unless `force` (nothing the user had is lost).
+// Refuses to replace an existing output file unless `force` (nothing the user had is lost),
+// refuses a path that names a directory, and makes the file's missing parent directories.
 void check_output_free(const std::filesystem::path& path, bool force);
 
 // Subcommands. Each adds itself to `app`; the callback runs it with the streams given.
