@@ -93,7 +93,8 @@ add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp to
 target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)
 # The shipped experiments/ beside the source tree, for `hgg experiment NAME`.
-target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+  HGG_VERSION="${PROJECT_VERSION}")
 # Nothing in the CLI is hot (the library is): -O1 halves the compile time of its CLI11-heavy files.
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(hgg_cli PRIVATE -O1)

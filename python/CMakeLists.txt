@@ -9,6 +9,7 @@ pybind11_add_module(hgg_python MODULE NO_EXTRAS module.cpp)  # NO_EXTRAS: no LTO
 set_target_properties(hgg_python PROPERTIES OUTPUT_NAME _core
                                             LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/hgg)
 target_link_libraries(hgg_python PRIVATE hgg)
+target_compile_definitions(hgg_python PRIVATE HGG_VERSION="${PROJECT_VERSION}")
 # Bindings are glue; the library they call keeps its own -O3.
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(hgg_python PRIVATE -O1)

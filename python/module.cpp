@@ -249,6 +249,7 @@ py::dict report_dict(const hgg::TrainingReport& r) {
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "hgg's compiled core; use the hgg package, which wraps it.";
+  m.attr("__version__") = HGG_VERSION;  // the CMake project's, as `hgg --version`
   py::register_exception<hgg::DataError>(m, "DataError", PyExc_ValueError);
 
   py::class_<hgg::Topology>(m, "Topology", "A skeleton: joints, bones and body parts.")

@@ -141,7 +141,7 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
       "(Gharaee 2020).\nData is read from --data DIR, else $HGG_DATA, else ../shared/datasets.",
       "hgg"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "hgg 0.1.0");
+  app.set_version_flag("--version", "hgg " HGG_VERSION);  // the CMake project's version
   add_inspect(app, out, err);
   add_convert(app, out, err);
   add_preprocess(app, out, err);

@@ -19,6 +19,7 @@ with the file, the key or the shape in its message. Training releases the GIL.
 import json as _json
 
 from . import _core
+from ._core import __version__  # noqa: F401  (the CMake project's version, as `hgg --version`)
 from ._core import (  # noqa: F401  (re-exported)
     DataError,
     Dataset,
@@ -38,7 +39,7 @@ from ._core import (  # noqa: F401  (re-exported)
 )
 
 __all__ = [
-    "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "Topology",
+    "__version__", "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "Topology",
     "builtin_topology", "data_root", "dataset_names", "default_params", "fit", "fit_arrays",
     "load_dataset", "load_model", "make_split", "protocol_names", "read_split", "read_topology",
 ]

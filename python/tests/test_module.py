@@ -410,6 +410,14 @@ class RealData(unittest.TestCase):
         np.testing.assert_array_equal(cli_model.layer_weights(2), self.model.layer_weights(2))
         self.assertEqual(cli_model.params, self.model.params)
 
+    def test_the_version_is_the_clis(self):
+        self.assertRegex(hgg.__version__, r"^\d+\.\d+\.\d+$")
+        cli = os.environ.get("HGG_CLI")
+        if not cli:
+            self.skipTest("HGG_CLI not set")
+        out = subprocess.run([cli, "--version"], check=True, capture_output=True, text=True)
+        self.assertEqual(out.stdout.strip(), "hgg " + hgg.__version__)
+
 
 if __name__ == "__main__":
     unittest.main()
