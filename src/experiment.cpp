@@ -742,6 +742,16 @@ std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds
   return plan_jobs(spec, seeds_override, root, nullptr);
 }
 
+namespace {
+// "42 s", "17 min", "2 h 05 min": for progress lines.
+std::string duration_text(double seconds) {
+  if (seconds < 90) return fmt::format("{:.0f} s", seconds);
+  if (seconds < 90 * 60) return fmt::format("{:.0f} min", seconds / 60);
+  const long minutes = std::lround(seconds / 60);
+  return fmt::format("{} h {:02} min", minutes / 60, minutes % 60);
+}
+}  // namespace
+
 ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOptions& o) {
   const auto start = Clock::now();
   if (o.jobs < 1) throw std::invalid_argument("experiment: jobs must be at least 1");
@@ -863,10 +873,17 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         write_file_atomically(file, r.dump() + "\n");
         std::lock_guard<std::mutex> lock(mutex);
         ++finished;
-        if (o.log)
-          o.log(fmt::format("[{}/{}] {} {} run {}: test {:.2f}% ({:.1f} s)",
-                            finished + summary.skipped, jobs.size(), c.label, job.method, job.run,
-                            100 * r["test"]["accuracy"].get<double>(), since(t0)));
+        if (o.log) {
+          // The time left at the pace so far: an over-estimate, since the longest jobs run first.
+          const double elapsed = since(start);
+          const auto left = static_cast<double>(todo.size() - static_cast<std::size_t>(finished));
+          o.log(fmt::format(
+              "[{}/{}] {} {} run {}: test {:.2f}% ({:.1f} s; {} elapsed, {})",
+              finished + summary.skipped, jobs.size(), c.label, job.method, job.run,
+              100 * r["test"]["accuracy"].get<double>(), since(t0), duration_text(elapsed),
+              left > 0 ? "at most about " + duration_text(elapsed / finished * left) + " left"
+                       : std::string("done")));
+        }
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(mutex);
         if (first_error.empty())

@@ -285,6 +285,9 @@ json aggregate_results(const fs::path& dir) {
            {"conditions", json::array()},
            {"runs", json::array()}};
   if (fs::exists(dir / "timing.json")) out["timing"] = read_json(dir / "timing.json");
+  // run_experiment writes timing.json once every job has finished, and never before.
+  out["finished"] = out.contains("timing");
+  out["run_files"] = runs.size();
   for (const auto& c : spec.at("conditions")) {
     const std::string label = c.at("label");
     json cond{{"label", label},
@@ -888,6 +891,13 @@ json write_report(const fs::path& dir) {
       "</head><body>\n";
   html += "<h1>" + html_escape(agg["experiment"].get<std::string>()) + "</h1>\n<p>" +
           html_escape(agg["description"].get<std::string>()) + "</p>\n";
+  if (!agg.value("finished", true))
+    html += fmt::format(
+        "<p style=\"background:#fff3cd;border:1px solid #e0c060;padding:0.5em\"><b>Unfinished "
+        "experiment.</b> This directory holds {} finished runs, and the experiment never "
+        "completed (interrupted, or a job failed): every number below is over those runs alone. "
+        "<code>hgg experiment {} -o DIR --resume</code> completes it.</p>\n",
+        agg.value("run_files", 0), html_escape(agg["experiment"].get<std::string>()));
   if (agg.contains("timing"))
     html += fmt::format(
         "<p class=\"note\">Wall time of the run that finished this experiment: {:.0f} s with {} "
@@ -995,6 +1005,11 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
   for (const auto& agg : aggs) {
     s += "\n## " + agg["experiment"].get<std::string>() + "\n\n" +
          agg["description"].get<std::string>() + "\n\n";
+    if (!agg.value("finished", true))
+      s += fmt::format(
+          "**Unfinished**: {} runs, and the experiment never completed; the numbers are over "
+          "those runs alone.\n\n",
+          agg.value("run_files", 0));
     std::set<std::string> protocols;
     for (const auto& c : agg["conditions"]) protocols.insert(c["protocol"].get<std::string>());
     for (const auto& p : protocols)

@@ -2,9 +2,14 @@
 // report (or docs/RESULTS.md) from results directories.
 #include <fmt/format.h>
 #include <fmt/ostream.h>
+#include <signal.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <atomic>
 #include <cstdlib>
+#include <cstring>
 #include <memory>
 
 #include "cli.h"
@@ -45,6 +50,59 @@ fs::path resolve_experiment(const std::string& name) {
   throw UsageError(fmt::format("experiment '{}' is neither a file nor a known name (known: {})",
                                name, list.empty() ? "none found" : list));
 }
+
+// Ctrl-C (or SIGTERM) during an experiment: every finished job's result is already on disk
+// (written atomically), so the handler only says what finished and how to go on, then ends the
+// process with 128 + the signal. Only async-signal-safe calls: write(2), _exit(2).
+std::atomic<int> g_finished_jobs{0};
+char g_resume_hint[4096];
+std::size_t g_resume_hint_size = 0;
+
+void write_all(const char* s, std::size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::write(2, s, n);
+    if (w <= 0) return;
+    s += w;
+    n -= static_cast<std::size_t>(w);
+  }
+}
+
+extern "C" void on_interrupt(int signal) {
+  char digits[24];
+  int n = 0;
+  for (int v = std::max(0, g_finished_jobs.load()); n == 0 || v > 0; v /= 10)
+    digits[n++] = static_cast<char>('0' + v % 10);
+  const char head[] = "\nhgg: interrupted after ";
+  write_all(head, sizeof head - 1);
+  for (int i = n - 1; i >= 0; --i) write_all(&digits[i], 1);
+  write_all(g_resume_hint, g_resume_hint_size);
+  ::_exit(128 + signal);
+}
+
+// Installs on_interrupt for the lifetime of one experiment, and puts back what was there.
+class InterruptMessage {
+ public:
+  explicit InterruptMessage(const std::string& hint) {
+    g_finished_jobs = 0;
+    g_resume_hint_size = std::min(hint.size(), sizeof g_resume_hint);
+    std::memcpy(g_resume_hint, hint.data(), g_resume_hint_size);
+    struct sigaction action {};
+    action.sa_handler = on_interrupt;
+    sigemptyset(&action.sa_mask);
+    ::sigaction(SIGINT, &action, &old_int_);
+    ::sigaction(SIGTERM, &action, &old_term_);
+  }
+  ~InterruptMessage() {
+    ::sigaction(SIGINT, &old_int_, nullptr);
+    ::sigaction(SIGTERM, &old_term_, nullptr);
+  }
+  InterruptMessage(const InterruptMessage&) = delete;
+  InterruptMessage& operator=(const InterruptMessage&) = delete;
+
+ private:
+  struct sigaction old_int_ {
+  }, old_term_{};
+};
 
 }  // namespace
 
@@ -102,15 +160,22 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     opts.seeds = o->seeds;
     opts.force = o->force;
     opts.resume = o->resume;
-    if (!o->quiet) opts.log = [&err](const std::string& line) { fmt::print(err, "{}\n", line); };
+    opts.log = [&err, quiet = o->quiet](const std::string& line) {
+      if (line.rfind("FAILED", 0) != 0) ++g_finished_jobs;
+      if (!quiet) fmt::print(err, "{}\n", line);
+    };
     const ExperimentSpec spec = read_experiment(resolve_experiment(o->name));
+    const InterruptMessage interrupt(fmt::format(
+        " finished jobs this run; every finished job is kept in {}.\nContinue with: hgg "
+        "experiment {} -o {} --resume --jobs {}\n",
+        o->output, o->name, o->output, o->jobs));
     const ExperimentSummary s = run_experiment(spec, opts);
     fmt::print(out, "{}: {} jobs ({} already done) in {:.1f} s; report: {}\n", spec.name, s.jobs,
                s.skipped, s.seconds, (fs::path(o->output) / "report.html").string());
   });
 }
 
-void add_report(CLI::App& app, std::ostream& out, std::ostream&) {
+void add_report(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
     std::vector<std::string> dirs;
     std::string markdown;
@@ -124,13 +189,21 @@ void add_report(CLI::App& app, std::ostream& out, std::ostream&) {
   sub->add_option("dirs", o->dirs, "Results directories written by hgg experiment")->required();
   sub->add_option("--markdown", o->markdown, "Write the combined Markdown here instead");
   sub->add_flag("--force", o->force, "Replace an existing --markdown file");
-  sub->callback([o, &out] {
-    for (const auto& d : o->dirs)
+  sub->callback([o, &out, &err] {
+    for (const auto& d : o->dirs) {
       if (!fs::is_regular_file(fs::path(d) / "experiment.json"))
         throw UsageError(fmt::format(
             "{} is not a results directory (no experiment.json): give one that hgg experiment "
             "wrote",
             d));
+      // run_experiment writes timing.json only once every job has finished.
+      if (!fs::exists(fs::path(d) / "timing.json"))
+        fmt::print(err,
+                   "hgg: warning: {} holds an unfinished experiment (interrupted, or a job "
+                   "failed): its report covers the finished runs alone, and says so; --resume "
+                   "completes it\n",
+                   d);
+    }
     if (!o->markdown.empty()) {
       check_output_free(o->markdown, o->force);
       std::vector<fs::path> dirs(o->dirs.begin(), o->dirs.end());

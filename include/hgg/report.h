@@ -13,7 +13,9 @@ namespace hgg {
 // Reads every run of the experiment in `dir` and aggregates them: per condition and method the
 // mean and standard deviation (n - 1) over runs of test and train accuracy, per-class accuracy,
 // the summed confusion matrix, epochs, seconds, and the relative time RT = t / (t_gg + t_som)
-// as in the paper's Table 4. Throws std::invalid_argument if `dir` holds no runs.
+// as in the paper's Table 4; "finished" is false, and "run_files" counts what there is, when the
+// experiment did not finish (no timing.json: it was interrupted or a job failed). Throws
+// std::invalid_argument if `dir` holds no runs.
 nlohmann::json aggregate_results(const std::filesystem::path& dir);
 
 // Writes metrics.json, table3.{md,csv}, table4.{md,csv}, confusion/, figures/ and report.html

@@ -419,5 +419,49 @@ class RealData(unittest.TestCase):
         self.assertEqual(out.stdout.strip(), "hgg " + hgg.__version__)
 
 
+class CliExperiment(unittest.TestCase):
+    """The CLI's experiment harness as a user meets it: Ctrl-C, the report of what was left,
+    --resume (issue 16, item 6)."""
+
+    def test_ctrl_c_says_what_finished_and_resume_completes(self):
+        cli = os.environ.get("HGG_CLI")
+        if not cli:
+            self.skipTest("HGG_CLI not set")
+        data = hgg.data_root()
+        spec = {"name": "interrupt", "description": "Ctrl-C during a run",
+                "methods": ["gg", "dtw-1nn"],
+                "set": {"gg": ["layer1_gg.epochs=40", "layer2_gg.epochs=40",
+                               "labeller.epochs=30"]},
+                "conditions": [{"label": "f", "dataset": "florence", "protocol": "loso",
+                                "folds": 3}]}
+        with tempfile.TemporaryDirectory() as d:
+            path, out = os.path.join(d, "interrupt.json"), os.path.join(d, "results")
+            with open(path, "w") as f:
+                json.dump(spec, f)
+            run = [cli, "experiment", path, "-o", out, "--jobs", "1", "--data", data]
+            p = subprocess.Popen(run, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            first = p.stderr.readline()  # the first GG job's line: the second is running
+            self.assertTrue(first.startswith("[1/6] f gg"), first)
+            self.assertIn("elapsed", first)
+            p.send_signal(signal.SIGINT)
+            _, rest = p.communicate(timeout=120)
+            self.assertEqual(p.returncode, 128 + signal.SIGINT, rest)
+            self.assertIn("interrupted after 1 finished jobs", rest)
+            self.assertIn(f"hgg experiment {path} -o {out} --resume --jobs 1", rest)
+            # The report of the finished run alone says so, on stderr and in the page.
+            r = subprocess.run([cli, "report", out], capture_output=True, text=True)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertIn("unfinished experiment", r.stderr)
+            with open(os.path.join(out, "report.html")) as f:
+                self.assertIn("Unfinished experiment", f.read())
+            r = subprocess.run(run + ["--resume"], capture_output=True, text=True)
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertIn("6 jobs (1 already done)", r.stdout)
+            r = subprocess.run([cli, "report", out], capture_output=True, text=True)
+            self.assertNotIn("unfinished", r.stderr)
+            with open(os.path.join(out, "report.html")) as f:
+                self.assertNotIn("Unfinished experiment", f.read())
+
+
 if __name__ == "__main__":
     unittest.main()
