@@ -139,7 +139,35 @@ TEST_F(CliModel, SplitTrainEvalPredict) {
   r = hgg_run({"predict", "--model", model, one});
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("a01_s01_v001"), std::string::npos);
-  EXPECT_NE(r.out.find("score"), std::string::npos);
+  EXPECT_NE(r.out.find(" p 0."), std::string::npos) << r.out;
+  // Scores' softmax: non-negative, summing to 1, the best the predicted class's; --top K.
+  r = hgg_run({"predict", "--model", model, one, "--top", "3", "--json"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto one_json = nlohmann::json::parse(r.out).at(0);
+  double total = 0;
+  for (const auto& [name, v] : one_json["probabilities"].items()) {
+    EXPECT_GE(v.get<double>(), 0) << name;
+    total += v.get<double>();
+  }
+  EXPECT_NEAR(total, 1.0, 1e-12);
+  ASSERT_EQ(one_json["top"].size(), 3u);
+  EXPECT_EQ(one_json["top"][0]["action"], one_json["predicted"]);
+  EXPECT_GE(one_json["top"][0]["probability"], one_json["top"][1]["probability"]);
+  EXPECT_GE(one_json["top"][1]["probability"], one_json["top"][2]["probability"]);
+  // A built-in dataset's own file: Florence3D's, every sequence with its true action.
+  r = hgg_run({"predict", "--model", model, "--json", "--top", "2",
+               data + "/florence3d/Florence_dataset_WorldCoordinates_reconstructed.txt"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto native = nlohmann::json::parse(r.out);
+  EXPECT_EQ(native.size(), 215u);
+  EXPECT_TRUE(native[0].contains("true"));
+  long native_correct = 0;
+  for (const auto& e : native) native_correct += e["predicted"] == e["true"];
+  EXPECT_GT(native_correct, 215 / 3);  // it trained on most of these; chance is 1 in 9
+  // A UTKinect joints file holds several actions: its directory is what predicts them.
+  r = hgg_run({"predict", "--model", model, data + "/utkinect/joints/joints_s01_e01.txt"});
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("give its directory"), std::string::npos) << r.err;
 
   // A run that predicts nothing fails after writing every result: a sequence whose every frame
   // is degenerate (all joints at the origin) leaves nothing to predict from.
