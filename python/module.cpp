@@ -8,6 +8,7 @@
 #include <pybind11/stl/filesystem.h>
 
 #include <cmath>
+#include <cstring>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -247,6 +248,34 @@ py::dict report_dict(const hgg::TrainingReport& r) {
 
 }  // namespace
 
+// Pickling (joblib, multiprocessing): every object through a tuple of plain values; a model
+// through its model file's bytes, the same bytes Model.save writes.
+py::tuple sequence_state(const hgg::Sequence& s) {
+  py::array_t<double> frames(
+      {static_cast<py::ssize_t>(s.frames.rows()), static_cast<py::ssize_t>(s.frames.cols())});
+  if (s.frames.size()) std::memcpy(frames.mutable_data(), s.frames.data(), s.frames.size() * 8);
+  return py::make_tuple(s.id, s.label, s.subject, s.repetition, frames, s.source, s.source_frames);
+}
+hgg::Sequence sequence_from(const py::tuple& t) {
+  if (t.size() != 7) throw std::invalid_argument("Sequence: not a pickled hgg.Sequence");
+  hgg::Sequence s;
+  s.id = t[0].cast<std::string>();
+  s.label = t[1].cast<int>();
+  s.subject = t[2].cast<int>();
+  s.repetition = t[3].cast<int>();
+  const auto frames = t[4].cast<py::array_t<double, py::array::c_style | py::array::forcecast>>();
+  if (frames.ndim() != 2) throw std::invalid_argument("Sequence: frames must be 2-D");
+  s.frames.resize(frames.shape(0), frames.shape(1));
+  if (s.frames.size()) std::memcpy(s.frames.data(), frames.data(), s.frames.size() * 8);
+  s.source = t[5].cast<std::string>();
+  s.source_frames = t[6].cast<std::vector<int>>();
+  return s;
+}
+hgg::Topology topology_from_text(const std::string& text) {
+  return hgg::topology_from_json(hgg::parse_json_text(text, "pickled topology"),
+                                 "pickled topology");
+}
+
 PYBIND11_MODULE(_core, m) {
   m.doc() = "hgg's compiled core; use the hgg package, which wraps it.";
   m.attr("__version__") = HGG_VERSION;  // the CMake project's, as `hgg --version`
@@ -280,6 +309,11 @@ PYBIND11_MODULE(_core, m) {
                                return d;
                              })
       .def_property_readonly("json", [](const hgg::Topology& t) { return hgg::topology_json(t); })
+      .def(py::pickle([](const hgg::Topology& t) { return py::make_tuple(hgg::topology_json(t)); },
+                      [](const py::tuple& t) {
+                        if (t.size() != 1) throw std::invalid_argument("not a pickled Topology");
+                        return topology_from_text(t[0].cast<std::string>());
+                      }))
       .def("__repr__", [](const hgg::Topology& t) {
         return fmt::format("<hgg.Topology {} ({} joints)>", t.name, t.joint_count());
       });
@@ -310,6 +344,7 @@ PYBIND11_MODULE(_core, m) {
             return view<double>(s.frames.data(), s.frames.rows(), s.frames.cols(), self);
           },
           "(T, 3J) float64, metres, read-only (copy it to change it)")
+      .def(py::pickle(&sequence_state, &sequence_from))
       .def("__repr__", [](const hgg::Sequence& s) {
         return fmt::format("<hgg.Sequence {} label {} subject {}, {} frames>", s.id, s.label,
                            s.subject, s.frames.rows());
@@ -347,6 +382,42 @@ PYBIND11_MODULE(_core, m) {
             return out;
           },
           "What loading dropped or found unusual, one dict per record.")
+      .def(py::pickle(
+          [](const PyDataset& d) {
+            py::list sequences, drops;
+            for (const auto& q : d.data.sequences) sequences.append(sequence_state(q));
+            for (const auto& r : d.data.drops)
+              drops.append(py::make_tuple(static_cast<int>(r.kind), r.sequence_id, r.file, r.reason,
+                                          r.frames, r.detail, r.label));
+            return py::make_tuple(d.data.name, hgg::topology_json(d.data.topology),
+                                  d.data.file_units, d.data.class_names, sequences, drops,
+                                  d.data.files_read, d.subset);
+          },
+          [](const py::tuple& t) {
+            if (t.size() != 8) throw std::invalid_argument("not a pickled hgg.Dataset");
+            PyDataset d;
+            d.data.name = t[0].cast<std::string>();
+            d.data.topology = topology_from_text(t[1].cast<std::string>());
+            d.data.file_units = t[2].cast<std::string>();
+            d.data.class_names = t[3].cast<std::vector<std::string>>();
+            for (const auto& q : t[4].cast<py::list>())
+              d.data.sequences.push_back(sequence_from(q.cast<py::tuple>()));
+            for (const auto& x : t[5].cast<py::list>()) {
+              const auto r = x.cast<py::tuple>();
+              hgg::DropRecord rec;
+              rec.kind = static_cast<hgg::DropRecord::Kind>(r[0].cast<int>());
+              rec.sequence_id = r[1].cast<std::string>();
+              rec.file = r[2].cast<std::string>();
+              rec.reason = r[3].cast<std::string>();
+              rec.frames = r[4].cast<int>();
+              rec.detail = r[5].cast<std::string>();
+              rec.label = r[6].cast<int>();
+              d.data.drops.push_back(std::move(rec));
+            }
+            d.data.files_read = t[6].cast<int>();
+            d.subset = t[7].cast<std::string>();
+            return d;
+          }))
       .def("__len__", [](const PyDataset& d) { return d.data.sequences.size(); })
       .def("__repr__", [](const PyDataset& d) {
         return fmt::format("<hgg.Dataset {} subset {}: {} sequences, {} classes>", d.data.name,
@@ -377,13 +448,31 @@ PYBIND11_MODULE(_core, m) {
   py::class_<hgg::Fold>(m, "Fold")
       .def_readonly("train", &hgg::Fold::train)
       .def_readonly("test", &hgg::Fold::test)
-      .def_readonly("validation", &hgg::Fold::validation);
+      .def_readonly("validation", &hgg::Fold::validation)
+      .def(py::pickle(
+          [](const hgg::Fold& f) { return py::make_tuple(f.train, f.test, f.validation); },
+          [](const py::tuple& t) {
+            if (t.size() != 3) throw std::invalid_argument("not a pickled hgg.Fold");
+            return hgg::Fold{t[0].cast<std::vector<std::string>>(),
+                             t[1].cast<std::vector<std::string>>(),
+                             t[2].cast<std::vector<std::string>>()};
+          }));
   py::class_<hgg::Split>(m, "Split", "Sequence ids per fold: a run's data selection.")
       .def_readonly("dataset", &hgg::Split::dataset)
       .def_readonly("subset", &hgg::Split::subset)
       .def_readonly("protocol", &hgg::Split::protocol)
       .def_readonly("seed", &hgg::Split::seed)
       .def_readonly("folds", &hgg::Split::folds)
+      .def(py::pickle(
+          [](const hgg::Split& x) {
+            return py::make_tuple(x.dataset, x.subset, x.protocol, x.seed, x.folds);
+          },
+          [](const py::tuple& t) {
+            if (t.size() != 5) throw std::invalid_argument("not a pickled hgg.Split");
+            return hgg::Split{t[0].cast<std::string>(), t[1].cast<std::string>(),
+                              t[2].cast<std::string>(), t[3].cast<std::uint64_t>(),
+                              t[4].cast<std::vector<hgg::Fold>>()};
+          }))
       .def(
           "write", [](const hgg::Split& s, const fs::path& p) { hgg::write_split(s, p); },
           py::arg("path"));
@@ -424,12 +513,27 @@ PYBIND11_MODULE(_core, m) {
                                return py::array_t<double>(p.scores.size(), p.scores.data());
                              })
       .def_readonly("frames_used", &hgg::Prediction::frames_used)
+      .def(py::pickle(
+          [](const hgg::Prediction& p) {
+            return py::make_tuple(p.label, p.name, p.scores, p.frames_used);
+          },
+          [](const py::tuple& t) {
+            if (t.size() != 4) throw std::invalid_argument("not a pickled hgg.Prediction");
+            return hgg::Prediction{t[0].cast<int>(), t[1].cast<std::string>(),
+                                   t[2].cast<std::vector<double>>(), t[3].cast<std::size_t>()};
+          }))
       .def("__repr__", [](const hgg::Prediction& p) {
         return fmt::format("<hgg.Prediction {} ({}), {} frames used>", p.label, p.name,
                            p.frames_used);
       });
 
   py::class_<hgg::Model>(m, "Model", "A trained hierarchical model.")
+      .def(py::pickle(
+          [](const hgg::Model& mo) { return py::make_tuple(py::bytes(hgg::serialise_model(mo))); },
+          [](const py::tuple& t) {
+            if (t.size() != 1) throw std::invalid_argument("not a pickled hgg.Model");
+            return hgg::deserialise_model(t[0].cast<std::string>(), "pickled model");
+          }))
       .def_property_readonly("params_json",
                              [](const hgg::Model& mo) { return hgg::to_json(mo.params).dump(); })
       .def_readonly("topology", &hgg::Model::topology)

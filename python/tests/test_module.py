@@ -31,6 +31,10 @@ def _msr():
     return hgg.load_dataset("msr", subset="AS1", data=root)
 
 
+def _predict_label(model, frames):  # at module level: a worker process must find it
+    return model.predict(frames).label
+
+
 class BadInput(unittest.TestCase):
     def test_unknown_parameter_is_named(self):
         topo = hgg.builtin_topology("msr")
@@ -392,6 +396,33 @@ class RealData(unittest.TestCase):
                               params=QUICK, seed=0)
         np.testing.assert_array_equal(m.layer_weights(1), self.model.layer_weights(1))
         np.testing.assert_array_equal(m.layer_weights(2), self.model.layer_weights(2))
+
+    def test_everything_pickles_and_a_model_predicts_in_another_process(self):
+        import pickle
+        from concurrent.futures import ProcessPoolExecutor
+        data = pickle.loads(pickle.dumps(self.data))
+        self.assertEqual((data.name, data.subset, data.class_names, len(data)),
+                         (self.data.name, self.data.subset, self.data.class_names, len(self.data)))
+        self.assertEqual(data.topology.json, self.data.topology.json)
+        self.assertEqual(len(data.drops), len(self.data.drops))
+        for a, b in zip(data.sequences, self.data.sequences):
+            self.assertEqual((a.id, a.label, a.subject, a.repetition), (b.id, b.label, b.subject,
+                                                                         b.repetition))
+            np.testing.assert_array_equal(a.frames, b.frames)
+        split = pickle.loads(pickle.dumps(self.split))
+        self.assertEqual([f.test for f in split.folds], [f.test for f in self.split.folds])
+        self.assertEqual((split.protocol, split.seed), (self.split.protocol, self.split.seed))
+        model = pickle.loads(pickle.dumps(self.model))
+        np.testing.assert_array_equal(model.layer_weights(2), self.model.layer_weights(2))
+        frames = [np.array(s.frames) for s in self.test[:4]]
+        here = [self.model.predict(f) for f in frames]
+        prediction = pickle.loads(pickle.dumps(here[0]))
+        self.assertEqual((prediction.label, prediction.name), (here[0].label, here[0].name))
+        np.testing.assert_array_equal(prediction.scores, here[0].scores)
+        # What joblib's n_jobs > 1 does: the model travels to worker processes by pickle.
+        with ProcessPoolExecutor(2) as pool:
+            there = list(pool.map(_predict_label, [self.model] * len(frames), frames))
+        self.assertEqual(there, [p.label for p in here])
 
     def test_the_cli_trains_the_same_model(self):
         cli = os.environ.get("HGG_CLI")
