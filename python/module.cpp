@@ -729,12 +729,16 @@ PYBIND11_MODULE(_core, m) {
       "fit_arrays",
       [](const std::string& params_json, const hgg::Topology& topology,
          const std::vector<DoubleArray>& sequences, const std::vector<int>& labels,
-         const std::vector<std::string>& class_names, py::object progress) {
+         const std::vector<std::string>& class_names, py::object progress,
+         const std::vector<int>& subjects) {
         const hgg::PipelineParams params = params_from(params_json);
         hgg::validate_topology(topology);
         if (sequences.size() != labels.size())
           throw std::invalid_argument(
               fmt::format("fit: {} sequences but {} labels", sequences.size(), labels.size()));
+        if (!subjects.empty() && subjects.size() != labels.size())
+          throw std::invalid_argument(
+              fmt::format("fit: {} sequences but {} subjects", sequences.size(), subjects.size()));
         if (sequences.empty()) throw std::invalid_argument("fit: no training sequences");
         std::vector<hgg::Frames> frames;
         frames.reserve(sequences.size());
@@ -747,7 +751,8 @@ PYBIND11_MODULE(_core, m) {
                                        fmt::format("fit: sequence {}", i).c_str()));
         }
         std::vector<hgg::LabelledFrames> training;
-        for (std::size_t i = 0; i < frames.size(); ++i) training.push_back({&frames[i], labels[i]});
+        for (std::size_t i = 0; i < frames.size(); ++i)
+          training.push_back({&frames[i], labels[i], subjects.empty() ? -1 : subjects[i]});
         hgg::TrainingReport report;
         hgg::Model model;
         {
@@ -758,5 +763,6 @@ PYBIND11_MODULE(_core, m) {
         return py::make_tuple(std::move(model), report_dict(report));
       },
       py::arg("params_json"), py::arg("topology"), py::arg("sequences"), py::arg("labels"),
-      py::arg("class_names"), py::arg("progress") = py::none());
+      py::arg("class_names"), py::arg("progress") = py::none(),
+      py::arg("subjects") = std::vector<int>{});
 }

@@ -39,7 +39,7 @@ from ._core import (  # noqa: F401  (re-exported)
 )
 
 __all__ = [
-    "__version__", "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "Topology",
+    "__version__", "ActionClassifier", "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "Topology",
     "builtin_topology", "data_root", "dataset_names", "default_params", "fit", "fit_arrays",
     "load_dataset", "load_model", "make_split", "protocol_names", "read_split", "read_topology",
 ]
@@ -93,11 +93,12 @@ def fit(dataset, train_ids=None, params=None, arch=None, seed=None, progress=Non
 
 
 def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None, seed=None,
-               progress=None):
+               progress=None, subjects=None):
     """Fits the model on your own arrays: `sequences` a list of (T, 3J) or (T, J, 3) float
     arrays in metres, `labels` their class indices into `class_names`, `topology` a Topology
     (builtin_topology or read_topology). Defaults are the paper's for a non-MSR dataset;
-    `progress` is as for fit."""
+    `progress` is as for fit. `subjects` (one int per sequence) lets the pyramid's read-out
+    choose its penalty and its cut on subject-grouped folds, as it does on a dataset."""
     params = dict(params or {})
     if seed is not None:
         params["seed"] = int(seed)
@@ -105,7 +106,8 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
         params["architecture"] = arch
     full = _resolve(params, "generic", "all", arch)
     return _core.fit_arrays(full, topology, list(sequences), [int(x) for x in labels],
-                            list(class_names), progress)
+                            list(class_names), progress,
+                            [] if subjects is None else [int(x) for x in subjects])
 
 
 class Preprocessor(_core.Preprocessor):
@@ -142,3 +144,103 @@ def _params(model):
 
 
 Model.params = property(_params, doc="The model's parameters, as a dict of sections.")
+
+
+try:  # scikit-learn is optional: hgg works without it, the estimator needs it
+    from sklearn.base import BaseEstimator as _BaseEstimator
+    from sklearn.base import ClassifierMixin as _ClassifierMixin
+except ImportError:  # pragma: no cover
+    _BaseEstimator, _ClassifierMixin = object, object
+
+
+class ActionClassifier(_ClassifierMixin, _BaseEstimator):
+    """A scikit-learn classifier of skeleton sequences (docs/PYTHON.md):
+
+        clf = hgg.ActionClassifier(topology="msr", arch="pyramid")
+        clf.fit(X, y, subjects=s)      # X: list of (T, J, 3) or (T, 3J) arrays, metres;
+        clf.predict(X), clf.predict_proba(X), clf.score(X, y), clf.classes_
+
+    `y` may hold any labels (strings too); `classes_` is their sorted set, and predictions are
+    labels from it. `topology` is a built-in name ("msr", "utkinect", "florence") or a
+    Topology. `params` is a dict of sections as `hgg train --dry-run` prints them; set_params
+    also takes one key as section__key (GridSearchCV: {"layer1_gg__epochs": [20, 40]}).
+    predict_proba is the softmax of the model's scores: it ranks as the scores do and is not
+    calibrated. Models are trained on one thread per fit when n_jobs parallelises the fits."""
+
+    def __init__(self, topology="msr", arch="gg", params=None, seed=0):
+        self.topology = topology
+        self.arch = arch
+        self.params = params
+        self.seed = seed
+
+    def set_params(self, **changes):
+        nested = {k: v for k, v in changes.items() if "__" in k}
+        plain = {k: v for k, v in changes.items() if "__" not in k}
+        if plain:
+            super().set_params(**plain)
+        if nested:
+            params = {s: dict(keys) for s, keys in (self.params or {}).items()}
+            for key, value in nested.items():
+                section, name = key.split("__", 1)
+                params.setdefault(section, {})[name] = value
+            self.params = params
+        return self
+
+    def _topology(self):
+        if isinstance(self.topology, str):
+            return builtin_topology(self.topology)
+        return self.topology
+
+    def fit(self, X, y, subjects=None):
+        import numpy as np
+        y = np.asarray(y)
+        if len(X) != len(y):
+            raise ValueError(f"fit: {len(X)} sequences but {len(y)} labels")
+        self.classes_ = np.unique(y)
+        index = {c: i for i, c in enumerate(self.classes_.tolist())}
+        labels = [index[c] for c in y.tolist()]
+        self.model_, self.report_ = fit_arrays(
+            [np.asarray(x, dtype=float) for x in X], labels,
+            [str(c) for c in self.classes_], self._topology(), params=self.params,
+            arch=self.arch, seed=self.seed, subjects=subjects)
+        self.n_features_in_ = self._topology().joint_count * 3
+        return self
+
+    def _check_fitted(self):
+        if not hasattr(self, "model_"):
+            try:
+                from sklearn.exceptions import NotFittedError as error  # a ValueError too
+            except ImportError:  # pragma: no cover
+                error = ValueError
+            raise error("ActionClassifier: call fit first")
+
+    def _scores(self, X):
+        import numpy as np
+        self._check_fitted()
+        out = np.full((len(X), len(self.classes_)), -np.inf)
+        for row, x in enumerate(X):
+            p = self.model_.predict(np.asarray(x, dtype=float))
+            out[row, list(self.model_.class_labels)] = p.scores
+        return out
+
+    def decision_function(self, X):
+        """The model's scores per class (columns in classes_ order)."""
+        return self._scores(X)
+
+    def predict_proba(self, X):
+        import numpy as np
+        s = self._scores(X)
+        s = np.exp(s - s.max(axis=1, keepdims=True))
+        return s / s.sum(axis=1, keepdims=True)
+
+    def predict(self, X):
+        scores = self._scores(X)
+        return self.classes_[scores.argmax(axis=1)]
+
+    def __sklearn_tags__(self):  # scikit-learn >= 1.6; older versions read _more_tags
+        tags = super().__sklearn_tags__()
+        tags.input_tags.two_d_array = False
+        return tags
+
+    def _more_tags(self):
+        return {"X_types": ["list"], "requires_y": True}

@@ -494,5 +494,59 @@ class CliExperiment(unittest.TestCase):
                 self.assertNotIn("Unfinished experiment", f.read())
 
 
+class Estimator(unittest.TestCase):
+    """hgg.ActionClassifier: scikit-learn's conventions, on real data (issue 16, item 4)."""
+
+    @classmethod
+    def setUpClass(cls):
+        try:
+            import sklearn  # noqa: F401
+        except ImportError:
+            if os.environ.get("HGG_REQUIRE_DATA") == "1":
+                raise
+            raise unittest.SkipTest("scikit-learn is not installed (python3-sklearn)")
+        _msr()  # skips without data
+
+    def test_the_estimator_example_in_python_md_runs(self):
+        here = os.path.dirname(os.path.abspath(__file__))
+        with open(os.path.join(here, "..", "..", "docs", "PYTHON.md")) as f:
+            doc = f.read()
+        block = doc.split("<!-- estimator example -->\n```python\n", 1)[1].split("```", 1)[0]
+        scope = {}
+        exec(compile(block, "docs/PYTHON.md", "exec"), scope)
+        self.assertGreater(scope["scores"].mean(), 0.5)  # chance is 1 in 9
+        self.assertIn(scope["search"].best_params_["pyramid_map__max_neurons"], (30, 60))
+
+    def test_conventions(self):
+        import pickle
+        from sklearn.base import clone
+        from sklearn.utils import estimator_checks as ec
+        clf = hgg.ActionClassifier(topology="florence", arch="pyramid", params=QUICK)
+        for check in (ec.check_parameters_default_constructible,
+                      ec.check_no_attributes_set_in_init, ec.check_get_params_invariance,
+                      ec.check_set_params):
+            check("ActionClassifier", clf)
+        self.assertEqual(clone(clf).get_params(), clf.get_params())
+        clf.set_params(layer1_gg__epochs=7, seed=3)
+        self.assertEqual(clf.params["layer1_gg"], {"epochs": 7})
+        self.assertEqual(clf.params["layer2_gg"], QUICK["layer2_gg"])
+        self.assertEqual(clf.seed, 3)
+        data = hgg.load_dataset("florence")
+        X = [np.array(s.frames) for s in data.sequences if s.subject <= 4]
+        y = [data.class_names[s.label] for s in data.sequences if s.subject <= 4]
+        clf = hgg.ActionClassifier(topology="florence", arch="gg", params=QUICK).fit(X, y)
+        self.assertEqual(list(clf.classes_), sorted(set(y)))
+        p = clf.predict_proba(X[:5])
+        self.assertEqual(p.shape, (5, len(clf.classes_)))
+        np.testing.assert_allclose(p.sum(axis=1), 1.0)
+        self.assertTrue((p >= 0).all())
+        self.assertEqual(list(clf.predict(X[:5])), list(clf.classes_[p.argmax(axis=1)]))
+        self.assertGreater(clf.score(X, y), 0.3)  # its own training sequences
+        again = pickle.loads(pickle.dumps(clf))
+        np.testing.assert_array_equal(again.predict_proba(X[:5]), p)
+        with self.assertRaises(ValueError):
+            hgg.ActionClassifier().predict(X[:1])  # not fitted
+
+
 if __name__ == "__main__":
     unittest.main()
