@@ -43,6 +43,7 @@ endif()
 # or without FMA hardware, and the vectorised kernels match their scalar references bit for bit.
 add_compile_options(-ffp-contract=off)
 
+include(GNUInstallDirs)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
@@ -72,7 +73,8 @@ set(HGG_IO_HEADERS include/hgg/io.h include/hgg/model_io.h include/hgg/config.h 
 set(HGG_EXPERIMENT_SOURCES src/experiment.cpp src/report.cpp)  # experiments and their reports
 
 add_library(hgg_core ${HGG_CORE_SOURCES})
-target_include_directories(hgg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(hgg_core PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(hgg_core PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json
   OpenMP::OpenMP_CXX)
 add_library(hgg_io ${HGG_IO_SOURCES})
@@ -104,6 +106,27 @@ add_executable(hgg_tool tools/main.cpp)
 set_target_properties(hgg_tool PROPERTIES OUTPUT_NAME hgg)
 target_link_libraries(hgg_tool PRIVATE hgg_cli)
 
+# Installation: the libraries, their headers, the CLI, and what another project needs to use
+# them: find_package(hgg) (hgg::hgg, or hgg::hgg_core / hgg_io / hgg_experiment alone) or
+# pkg-config (hgg.pc). tests/consumer is such a project; the install_and_consume test builds it.
+install(TARGETS hgg_core hgg_io hgg_experiment hgg EXPORT hggTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(TARGETS hgg_tool RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/hgg DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT hggTargets NAMESPACE hgg:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hgg)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/hggConfig.cmake.in ${CMAKE_BINARY_DIR}/hggConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hgg)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/hggConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/hggConfig.cmake ${CMAKE_BINARY_DIR}/hggConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/hgg)
+# hgg.pc finds its prefix from where it lies, so that `cmake --install --prefix` anywhere works.
+file(RELATIVE_PATH HGG_PC_TO_PREFIX "${CMAKE_INSTALL_FULL_LIBDIR}/pkgconfig"
+  "${CMAKE_INSTALL_PREFIX}")
+configure_file(cmake/hgg.pc.in ${CMAKE_BINARY_DIR}/hgg.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/hgg.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+
 if(HGG_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
@@ -129,6 +152,14 @@ endif()
 if(HGG_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # Install into a scratch prefix, then build tests/consumer against it with find_package and
+  # with pkg-config (not under the sanitizers: the consumer would need their runtime flags).
+  if(NOT HGG_SANITIZE)
+    add_test(NAME install_and_consume
+      COMMAND ${CMAKE_COMMAND} -DBUILD=${CMAKE_BINARY_DIR} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}
+        -DCXX=${CMAKE_CXX_COMPILER} -DVERSION=${PROJECT_VERSION}
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/tests/consumer/run.cmake)
+  endif()
   # The layers' rules, on the very files the targets above are built from.
   add_test(NAME check_layers
     COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_CURRENT_SOURCE_DIR}
