@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <map>
 
@@ -143,10 +144,14 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
                                              "frame number, then x y z of 20 joints");
     std::vector<long> frame_numbers(table.rows());
     for (std::size_t r = 0; r < table.rows(); ++r) {
-      double v = table.values[r * cols];
-      if (v != static_cast<double>(static_cast<long>(v)))
+      const double v = table.values[r * cols];
+      // Checked before any cast: 1e309 (inf) once went straight into a long (undefined
+      // behaviour, found by fuzz_utkinect_joints), and a number past int's range would wrap
+      // in the sequence's source_frames.
+      constexpr double lo = std::numeric_limits<int>::min(), hi = std::numeric_limits<int>::max();
+      if (!(v >= lo && v <= hi) || v != std::floor(v))
         throw DataError(file.string(), table.line_of_row[r],
-                        fmt::format("frame number {} is not an integer", v));
+                        fmt::format("frame number {} is not an integer in {}..{}", v, lo, hi));
       frame_numbers[r] = static_cast<long>(v);
     }
     auto present = [&](long fn) {

@@ -117,6 +117,16 @@ TEST(BadInput, UtkinectJointsWrongColumns) {
   write_text(dir / "joints" / "joints_s01_e01.txt", row + "\n" + "2 0.5 0.5\n");
   expect_error([&] { read_utkinect(dir.path()); }, dir / "joints" / "joints_s01_e01.txt", 2,
                "3 columns, expected 61");
+  // Found by fuzz_utkinect_joints: a frame number of 1e309 (inf) was cast to long (undefined
+  // behaviour); one past int's range would have wrapped. Both are refused with the line.
+  std::string coordinates;
+  for (int i = 0; i < 60; ++i) coordinates += " 0.5";
+  for (const char* bad : {"1e309", "-inf", "nan", "4294967297", "2.5"}) {
+    write_text(dir / "joints" / "joints_s01_e01.txt",
+               "1" + coordinates + "\n" + bad + coordinates + "\n");
+    expect_error([&] { read_utkinect(dir.path()); }, dir / "joints" / "joints_s01_e01.txt", 2,
+                 "is not an integer in -2147483648..2147483647");
+  }
 }
 
 TEST(BadInput, UtkinectMalformedLabelLine) {
