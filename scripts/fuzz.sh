@@ -46,8 +46,9 @@ done
 cmake --build "$build" --parallel "$(nproc)" --target make_seeds "${targets[@]/#/fuzz_}"
 
 out=$build/fuzz
-rm -rf "$out/seeds" "$out/logs"
+rm -rf "$out/seeds"
 mkdir -p "$out/corpus" "$out/crashes" "$out/logs"
+for t in "${targets[@]}"; do rm -f "$out/logs/$t.log"; done  # other targets' logs stay
 "$out/make_seeds" "$out/seeds" "$data" experiments
 
 # No allocation stacks unless the caller asks for them: recording one per malloc halves the
@@ -92,6 +93,7 @@ done
 echo
 { echo "commit $(git rev-parse --short HEAD 2>/dev/null || echo '?')$(git diff --quiet 2>/dev/null || echo ' (modified)'), runs ${runs}, seconds ${seconds}, ASAN_OPTIONS=$ASAN_OPTIONS"
   summary; } | tee "$out/logs/summary.txt"
+cp "$out/logs/summary.txt" "$out/logs/summary-$(date +%Y%m%d-%H%M%S).txt"  # one per run, kept
 if grep -q FAILED "$out/logs/summary.txt"; then
   echo "fuzz.sh: a target failed; its input is in $out/crashes/" >&2
   for t in "${targets[@]}"; do grep -qx "ok $t" "$out/logs/status" || tail -40 "$out/logs/$t.log" >&2; done
