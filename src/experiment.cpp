@@ -1,6 +1,7 @@
 #include "hgg/experiment.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <atomic>
@@ -752,11 +753,33 @@ std::string duration_text(double seconds) {
 }
 }  // namespace
 
+namespace {
+// --methods and --conditions name what the experiment has, or nothing runs by mistake.
+void check_filters(const ExperimentSpec& spec, const ExperimentOptions& o) {
+  std::vector<std::string> methods = spec.methods, labels;
+  for (const auto& c : spec.conditions) {
+    labels.push_back(c.label);
+    for (const auto& m : c.methods)
+      if (std::find(methods.begin(), methods.end(), m) == methods.end()) methods.push_back(m);
+  }
+  auto check = [](const std::vector<std::string>& only, const std::vector<std::string>& known,
+                  const char* what, const std::string& experiment) {
+    for (const auto& name : only)
+      if (std::find(known.begin(), known.end(), name) == known.end())
+        throw std::invalid_argument(fmt::format("experiment {} has no {} '{}' (it has: {})",
+                                                experiment, what, name, fmt::join(known, ", ")));
+  };
+  check(o.only_methods, methods, "method", spec.name);
+  check(o.only_conditions, labels, "condition", spec.name);
+}
+}  // namespace
+
 ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOptions& o) {
   const auto start = Clock::now();
   if (o.jobs < 1) throw std::invalid_argument("experiment: jobs must be at least 1");
   if (o.force && o.resume)
     throw std::invalid_argument("experiment: give --force or --resume, not both");
+  check_filters(spec, o);
   const fs::path out = o.output;
   const fs::path manifest = out / "experiment.json";
   const bool exists = fs::exists(out);
@@ -810,6 +833,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   ExperimentSummary summary;
   summary.jobs = static_cast<int>(jobs.size());
   std::vector<std::size_t> todo;
+  auto selected = [](const std::vector<std::string>& only, const std::string& name) {
+    return only.empty() || std::find(only.begin(), only.end(), name) != only.end();
+  };
   for (std::size_t i = 0; i < jobs.size(); ++i) {
     const auto& c = spec.conditions[static_cast<std::size_t>(jobs[i].condition)];
     const fs::path file = out / "runs" / c.label / (run_stem(jobs[i]) + ".json");
@@ -824,6 +850,8 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     }
     if (done)
       ++summary.skipped;
+    else if (!selected(o.only_methods, jobs[i].method) || !selected(o.only_conditions, c.label))
+      ++summary.left;
     else
       todo.push_back(i);
   }
@@ -900,6 +928,10 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   if (!first_error.empty())
     throw std::runtime_error(first_error + " (finished runs are kept: rerun with --resume)");
   summary.seconds = since(start);
+  if (summary.left > 0) {  // not every job has run: the experiment is unfinished
+    write_report(out);
+    return summary;
+  }
   write_file_atomically(out / "timing.json", json{{"wall_seconds", summary.seconds},
                                                   {"jobs", o.jobs},
                                                   {"job_count", summary.jobs},

@@ -216,10 +216,13 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     if (doc.at("format") != "hgg-model") fail("not an hgg model payload");
     m.params = apply_config(PipelineParams{}, doc.at("params"));
     validate(m.params);  // what training requires: a sigma <= 0 or NaN is no model
-    // Pyramid models written before the motion pathway have none (its default is on).
-    if (m.params.architecture == Architecture::pyramid &&
-        !doc.at("params").at("pyramid").contains("motion"))
-      m.params.pyramid.motion = false;
+    // Pyramid models written before the motion pathway have none, and those written before max
+    // pooling pooled means alone (both defaults are on now).
+    if (m.params.architecture == Architecture::pyramid) {
+      const json& written = doc.at("params").at("pyramid");
+      if (!written.contains("motion")) m.params.pyramid.motion = false;
+      if (!written.contains("pool_max")) m.params.pyramid.pool_max = false;
+    }
     m.topology = topology_from_json(doc.at("topology"), source + " (topology)");
     m.class_labels = doc.at("classes").at("labels").get<std::vector<int>>();
     m.class_names = doc.at("classes").at("names").get<std::vector<std::string>>();

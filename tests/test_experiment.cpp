@@ -448,6 +448,69 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   EXPECT_NE(md.find("| synth-rand25 | rand25 | 2 | GG |"), std::string::npos);
 }
 
+// --methods / --conditions run part of an experiment: the rest is left for --resume, the
+// directory holds the whole experiment (so the resume is accepted), nothing marks it finished
+// until then, and the results are those of one whole run. Unknown names are refused before
+// anything is written.
+TEST(Experiment, PartOfAnExperimentRunsFirstAndResumeRunsTheRest) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"gg", "dtw-1nn", "linear"};
+  const ExperimentSpec spec = parse_experiment(doc, "unit.json");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "whole";
+  o.jobs = 2;
+  run_experiment(spec, o);
+
+  o.output = tmp / "part";
+  o.only_methods = {"dtw-1nn", "gg"};
+  o.only_conditions = {"synth-loso"};
+  ExperimentSummary part = run_experiment(spec, o);
+  EXPECT_EQ(part.jobs, 18);  // 6 runs x 3 methods
+  EXPECT_EQ(part.left, 14);  // 2 folds x 2 methods ran
+  const auto first = results_without_time(tmp / "part");
+  ASSERT_EQ(first.size(), 4u);
+  for (const auto& [file, r] : first) {
+    EXPECT_EQ(r["condition"], "synth-loso") << file;
+    EXPECT_TRUE(r["method"] == "gg" || r["method"] == "dtw-1nn") << file;
+  }
+  EXPECT_FALSE(fs::exists(tmp / "part" / "timing.json"));
+  EXPECT_NE(results_markdown({tmp / "part"}).find("**Unfinished**: 4 runs"), std::string::npos);
+
+  o.only_methods = {"linear"};
+  o.only_conditions.clear();
+  o.resume = true;
+  part = run_experiment(spec, o);
+  EXPECT_EQ(part.skipped, 4);
+  EXPECT_EQ(part.left, 8);
+  o.only_methods.clear();
+  part = run_experiment(spec, o);
+  EXPECT_EQ(part.skipped, 10);
+  EXPECT_EQ(part.left, 0);
+  EXPECT_TRUE(fs::exists(tmp / "part" / "timing.json"));
+  EXPECT_EQ(results_without_time(tmp / "part"), results_without_time(tmp / "whole"));
+
+  for (const auto& [methods, conditions, says] :
+       {std::tuple<std::vector<std::string>, std::vector<std::string>, std::string>{
+            {"pyramid"}, {}, "no method 'pyramid'"},
+        {{}, {"synth-lso"}, "no condition 'synth-lso'"}}) {
+    ExperimentOptions bad;
+    bad.data_root = data;
+    bad.output = tmp / "refused";
+    bad.only_methods = methods;
+    bad.only_conditions = conditions;
+    try {
+      run_experiment(spec, bad);
+      ADD_FAILURE() << says;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(tmp / "refused"));
+  }
+}
+
 TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");

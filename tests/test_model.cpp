@@ -244,6 +244,7 @@ TEST(Model, TwoSeededRunsGiveByteIdenticalModels) {
 TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   PyramidParams p;  // 3 levels: whole, halves, quarters
   EXPECT_EQ(pyramid_segments(p), 7);
+  p.pool_max = false;  // the means alone here; the maxima below
   using Range = std::pair<std::size_t, std::size_t>;
   EXPECT_EQ(pyramid_segment(10, 0, p), (Range{0, 10}));
   EXPECT_EQ(pyramid_segment(10, 1, p), (Range{0, 5}));
@@ -371,8 +372,9 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
   // The read-out kept the cut of the pyramid (1 to 3 levels) that its grouped folds preferred.
   EXPECT_GE(m.params.pyramid.levels, 1);
   EXPECT_LE(m.params.pyramid.levels, 3);
-  EXPECT_EQ(m.readout.state().features,
-            pyramid_segments(m.params.pyramid) * (m.layer1.size() + m.motion_map.size()));
+  EXPECT_EQ(m.readout.state().features, pyramid_segments(m.params.pyramid) *
+                                            pyramid_values_per_neuron(m.params.pyramid) *
+                                            (m.layer1.size() + m.motion_map.size()));
   EXPECT_EQ(m.pyramid_pattern(toy.frames[0]).size(),
             static_cast<std::size_t>(m.readout.state().features));
   EXPECT_EQ(m.readout.c_accuracy().size(), penalty_candidates().size());  // C was chosen
@@ -423,12 +425,14 @@ TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
   PipelineParams p = small_pyramid_params();
   p.pyramid.motion = false;
   p.pyramid.choose_levels = false;  // all three levels, as before the choice existed
+  p.pyramid.pool_max = false;       // and means alone, as before max pooling
   const Model m = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
   EXPECT_EQ(m.motion_map.size(), 0);
   EXPECT_EQ(m.params.pyramid.levels, 3);
   EXPECT_EQ(m.readout.state().features, 7 * m.layer1.size());
   PipelineParams q = small_pyramid_params();
   q.pyramid.choose_levels = false;
+  q.pyramid.pool_max = false;
   const Model with = fit_model(q, toy.topology, toy_with_subjects(toy), toy.names);
   EXPECT_EQ(with.layer1.weights(), m.layer1.weights());  // the same posture map either way
   const auto pattern = m.pyramid_pattern(toy.frames[0]);
@@ -481,6 +485,7 @@ TEST(PyramidModel, FinerLevelsCountLessByTheLevelWeight) {
   PipelineParams p = small_pyramid_params();
   p.pyramid.choose_levels = false;
   p.readout.c = 1;
+  p.pyramid.pool_max = false;  // one value per segment and neuron: the layout read below
   const Model plain = fit_model(p, toy.topology, training, toy.names);
   p.pyramid.level_weight = 0.5;
   const Model weighted = fit_model(p, toy.topology, training, toy.names);
@@ -511,6 +516,7 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
   PipelineParams p = small_pyramid_params();
   p.pyramid.choose_levels = false;
   p.readout.c = 1;
+  p.pyramid.pool_max = false;
   const Model plain = fit_model(p, toy.topology, training, toy.names);
   p.pyramid.pool_max = true;
   const Model pooled = fit_model(p, toy.topology, training, toy.names);
@@ -523,6 +529,7 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
   EXPECT_TRUE(back.params.pyramid.pool_max);
   EXPECT_EQ(back.predict(toy.frames[0]).scores, pooled.predict(toy.frames[0]).scores);
   EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.pool_max);
+  EXPECT_TRUE(PipelineParams{}.pyramid.pool_max);  // the default since pyramid-select-maps
 }
 
 // The overload that takes the frames over (hgg train's) passes the subjects on as well: the
@@ -627,6 +634,29 @@ std::string with_payload(const std::string& file, const nlohmann::json& doc) {
 }
 nlohmann::json payload(const std::string& file) {
   return nlohmann::json::from_cbor(file.begin() + 24, file.end() - 8);
+}
+
+// A pyramid model file written before max pooling existed has no pyramid.pool_max key: it pooled
+// means alone, and loads so (the default is on now), predicting as it did; with the key
+// removed from a max-pooling model's file, the read-out no longer fits and the file is refused.
+TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
+  const Toy toy = make_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.pool_max = false;
+  const Model plain = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
+  const std::string bytes = serialise_model(plain);
+  nlohmann::json doc = payload(bytes);
+  ASSERT_TRUE(doc["params"]["pyramid"].contains("pool_max"));
+  doc["params"]["pyramid"].erase("pool_max");
+  const Model old = deserialise_model(with_payload(bytes, doc), "old.hgg");
+  EXPECT_FALSE(old.params.pyramid.pool_max);
+  EXPECT_EQ(old.predict(toy.frames[0]).scores, plain.predict(toy.frames[0]).scores);
+  p.pyramid.pool_max = true;
+  const std::string pooled =
+      serialise_model(fit_model(p, toy.topology, toy_with_subjects(toy), toy.names));
+  nlohmann::json pdoc = payload(pooled);
+  pdoc["params"]["pyramid"].erase("pool_max");
+  EXPECT_THROW(deserialise_model(with_payload(pooled, pdoc), "old.hgg"), DataError);
 }
 
 TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {

@@ -109,6 +109,7 @@ class InterruptMessage {
 void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
     std::string name, data, output;
+    std::vector<std::string> methods, conditions;
     int seeds = 0, jobs = 1;
     bool force = false, resume = false, quiet = false, list = false;
   };
@@ -131,6 +132,13 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("--jobs", o->jobs, "Jobs in parallel (each then trains on one thread)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  sub->add_option("--methods", o->methods,
+                  "Run only these methods' jobs (comma-separated, e.g. pyramid,dtw-1nn); the rest "
+                  "stay for a later --resume, and until then the report says it is unfinished")
+      ->delimiter(',');
+  sub->add_option("--conditions", o->conditions,
+                  "Run only these conditions (their labels, comma-separated), likewise")
+      ->delimiter(',');
   sub->add_flag("--resume", o->resume, "Continue an interrupted run of the same experiment");
   sub->add_flag("--force", o->force, "Start afresh in a non-empty results directory");
   sub->add_flag("--list", o->list, "List the named experiments and exit");
@@ -160,6 +168,8 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     opts.seeds = o->seeds;
     opts.force = o->force;
     opts.resume = o->resume;
+    opts.only_methods = o->methods;
+    opts.only_conditions = o->conditions;
     opts.log = [&err, quiet = o->quiet](const std::string& line) {
       if (line.rfind("FAILED", 0) != 0) ++g_finished_jobs;
       if (!quiet) fmt::print(err, "{}\n", line);
@@ -172,6 +182,11 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     const ExperimentSummary s = run_experiment(spec, opts);
     fmt::print(out, "{}: {} jobs ({} already done) in {:.1f} s; report: {}\n", spec.name, s.jobs,
                s.skipped, s.seconds, (fs::path(o->output) / "report.html").string());
+    if (s.left > 0)
+      fmt::print(out,
+                 "{} jobs outside --methods/--conditions are not run yet; the experiment is "
+                 "unfinished until: hgg experiment {} -o {} --resume --jobs {}\n",
+                 s.left, o->name, o->output, o->jobs);
   });
 }
 

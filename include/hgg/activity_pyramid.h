@@ -43,8 +43,9 @@ struct PyramidParams {
   // Beside each segment's mean activity, its maximum over the segment's frames, neuron by
   // neuron: a posture held for two frames of forty (the stretch of a punch) counts as much as
   // one held throughout, where the mean dilutes it. Each segment then gives 2 x neurons values,
-  // the means first.
-  bool pool_max = false;
+  // the means first. On by nested selection (docs/MODEL.md, pyramid-select-maps); model files
+  // written before the setting existed have no key for it and load with it off.
+  bool pool_max = true;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

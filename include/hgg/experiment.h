@@ -80,11 +80,17 @@ struct ExperimentOptions {
   int seeds = 0;        // > 0 overrides spec.seeds
   bool force = false;   // start afresh in an existing results directory
   bool resume = false;  // keep finished jobs of an earlier run of the same experiment
+  // Run only the jobs of these methods / condition labels (empty: all). The results directory
+  // still records the whole experiment, so that a later --resume without them runs the rest;
+  // until then it is unfinished (no timing.json) and its report says so. Names the experiment
+  // does not have are refused.
+  std::vector<std::string> only_methods, only_conditions;
   std::function<void(const std::string&)> log;  // one line per finished job (may be empty)
 };
 
 struct ExperimentSummary {
   int jobs = 0, skipped = 0;  // skipped: finished by an earlier run (--resume)
+  int left = 0;               // not run: outside only_methods / only_conditions
   double seconds = 0;
 };
 

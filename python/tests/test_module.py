@@ -351,12 +351,17 @@ class RealData(unittest.TestCase):
         levels = json.loads(model.params_json)["pyramid"]["levels"]
         self.assertIn(levels, (1, 2, 3))
         segments = 2 ** levels - 1
-        self.assertEqual(v.shape, (segments * (postures + motions),))
-        # Posture pyramid, then motion pyramid: each of their segments sums to 1.
-        np.testing.assert_allclose(v[:segments * postures].reshape(segments, -1).sum(axis=1),
-                                   np.ones(segments), rtol=1e-9)
-        np.testing.assert_allclose(v[segments * postures:].reshape(segments, -1).sum(axis=1),
-                                   np.ones(segments), rtol=1e-9)
+        # Max pooling is on by default: each segment gives its mean activities, then their maxima.
+        self.assertTrue(json.loads(model.params_json)["pyramid"]["pool_max"])
+        self.assertEqual(v.shape, (segments * 2 * (postures + motions),))
+        # Posture pyramid, then motion pyramid: each segment's means sum to 1, and no maximum is
+        # below its mean.
+        for part, n in ((v[:segments * 2 * postures], postures),
+                        (v[segments * 2 * postures:], motions)):
+            means, maxima = part.reshape(segments, 2, n)[:, 0], part.reshape(segments, 2, n)[:, 1]
+            np.testing.assert_allclose(means.sum(axis=1), np.ones(segments), rtol=1e-9)
+            self.assertTrue(np.all(maxima >= means - 1e-12))
+            self.assertTrue(np.all(maxima <= 1))
         with self.assertRaisesRegex(ValueError, "no ordered vectors"):
             model.pattern(self.test[0].frames)
         with self.assertRaisesRegex(ValueError, "only a pyramid model"):
