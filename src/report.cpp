@@ -1052,4 +1052,120 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
   return s;
 }
 
+namespace {
+
+// A page split at its "## " headings: the text before the first, then (title, text) in order,
+// each text starting at its heading.
+struct MarkdownSections {
+  std::string preamble;
+  std::vector<std::pair<std::string, std::string>> sections;
+};
+MarkdownSections split_sections(const std::string& md) {
+  MarkdownSections out;
+  std::size_t at = 0;
+  auto heading_at = [&](std::size_t from) {
+    for (std::size_t i = from; i < md.size(); i = md.find('\n', i) + 1) {
+      if (md.compare(i, 3, "## ") == 0) return i;
+      if (md.find('\n', i) == std::string::npos) break;
+    }
+    return std::string::npos;
+  };
+  std::size_t first = heading_at(0);
+  out.preamble = md.substr(0, first);
+  at = first;
+  while (at != std::string::npos) {
+    const std::size_t eol = md.find('\n', at);
+    const std::string title = md.substr(at + 3, eol == std::string::npos ? eol : eol - at - 3);
+    const std::size_t next = eol == std::string::npos ? eol : heading_at(eol + 1);
+    out.sections.emplace_back(title, md.substr(at, next == std::string::npos ? next : next - at));
+    at = next;
+  }
+  return out;
+}
+
+constexpr const char* kBarTitle = "The bar: the baselines against the reference";
+constexpr const char* kVersusTitle = "The pyramid against the strongest baseline";
+constexpr const char* kWhyTitle = "Why our numbers differ from the paper's";
+
+// The experiments a versus table's rows name (its first column).
+std::set<std::string> versus_sources(const std::string& section) {
+  std::set<std::string> out;
+  std::size_t i = 0;
+  bool past_rule = false;
+  while (i < section.size()) {
+    const std::size_t eol = std::min(section.find('\n', i), section.size());
+    const std::string line = section.substr(i, eol - i);
+    if (line.rfind("|---", 0) == 0)
+      past_rule = true;
+    else if (past_rule && line.rfind("| ", 0) == 0)
+      out.insert(line.substr(2, line.find(" |", 2) - 2));
+    else if (past_rule && line.empty() && !out.empty())
+      break;
+    i = eol + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string update_results_markdown(const std::string& existing, const std::string& source,
+                                    const std::vector<fs::path>& dirs) {
+  const MarkdownSections old = split_sections(existing);
+  if (old.sections.empty())
+    throw std::invalid_argument(fmt::format(
+        "{}: no '## ' sections to update (not a page hgg report --markdown wrote?)", source));
+  const MarkdownSections fresh = split_sections(results_markdown(dirs));
+  std::map<std::string, std::string> given;
+  std::set<std::string> given_experiments;
+  for (const auto& [title, text] : fresh.sections) {
+    given[title] = text;
+    if (title != kBarTitle && title != kVersusTitle && title != kWhyTitle)
+      given_experiments.insert(title);
+  }
+  std::set<std::string> versus_old;
+  for (const auto& [title, text] : old.sections)
+    if (title == kVersusTitle) versus_old = versus_sources(text);
+  bool versus_touched = given.count(kVersusTitle) > 0;
+  for (const auto& e : versus_old) versus_touched = versus_touched || given_experiments.count(e);
+  if (versus_touched)
+    for (const auto& e : versus_old)
+      if (!given_experiments.count(e))
+        throw std::invalid_argument(fmt::format(
+            "{}: its table of the pyramid against the strongest baseline has rows of "
+            "experiment '{}', which is not among the directories given: give its results "
+            "directory too, or regenerate the page without --update",
+            source, e));
+
+  std::string out = fresh.preamble;
+  std::set<std::string> placed;
+  auto place = [&](const std::string& title, const std::string& text) {
+    out += text;
+    placed.insert(title);
+  };
+  // The summaries first, as results_markdown orders them.
+  for (const char* summary : {kBarTitle, kVersusTitle}) {
+    const bool versus = std::string(summary) == kVersusTitle;
+    if (given.count(summary)) {
+      place(summary, given[summary]);
+      continue;
+    }
+    if (versus && versus_touched) continue;  // its experiments no longer have rows for it
+    for (const auto& [title, text] : old.sections)
+      if (title == summary) place(title, text);
+  }
+  // Experiments in the page's order, each given one in its old place, then the new ones.
+  for (const auto& [title, text] : old.sections) {
+    if (title == kBarTitle || title == kVersusTitle || title == kWhyTitle) continue;
+    if (given_experiments.count(title))
+      place(title, given[title]);
+    else if (!placed.count(title))
+      place(title, text);
+  }
+  for (const auto& [title, text] : fresh.sections)
+    if (given_experiments.count(title) && !placed.count(title)) place(title, text);
+  if (given.count(kWhyTitle)) place(kWhyTitle, given[kWhyTitle]);
+  // Every section ends with a blank line before the next heading.
+  return out;
+}
+
 }  // namespace hgg

@@ -194,6 +194,28 @@ TEST_F(CliModel, SplitTrainEvalPredict) {
   EXPECT_EQ(r.status, 2);
 }
 
+// A grid whose growth never ended says so, with what would let it settle (the summary once read
+// "5 epochs (0 growing)" although all five grew); one that reached its size says when.
+TEST_F(CliModel, TrainingSaysWhenGrowthNeverEnded) {
+  const std::vector<std::string> train{"train",  "--dataset", "florence", "--data",
+                                       data,     "--subset",  "1-3",      "--protocol",
+                                       "rand25", "-q",        "-o"};
+  Result r = hgg_run(
+      train + std::vector<std::string>{(dir / "a.hgg").string(), "--set", "layer1_gg.epochs=2",
+                                       "--set", "layer2_gg.epochs=3", "--set",
+                                       "layer2_gg.max_neurons=4", "--set", "labeller.epochs=5"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("2 epochs, all growing (no fine-tuning)"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("warning: layer1_gg was still growing after its 2 epochs (it stops at 900 "
+                       "neurons), so it was never fine-tuned; more epochs (layer1_gg.epochs)"),
+            std::string::npos)
+      << r.err;
+  // Layer 2 cannot grow past 2 x 2: its growth ends in the first epoch, and nothing warns of it.
+  EXPECT_NE(r.out.find("3 epochs, growth ended in epoch 1"), std::string::npos) << r.out;
+  EXPECT_EQ(r.err.find("layer2_gg was still growing"), std::string::npos) << r.err;
+  EXPECT_EQ(r.out.find("growing)"), std::string::npos) << r.out;
+}
+
 TEST_F(CliModel, BadParametersAreRejectedAndNothingIsWritten) {
   const std::string model = (dir / "m.hgg").string();
   auto train = [&](std::vector<std::string> extra) {

@@ -511,6 +511,63 @@ TEST(Experiment, PartOfAnExperimentRunsFirstAndResumeRunsTheRest) {
   }
 }
 
+// hgg report --markdown --update: the given experiment's section replaces its own in place,
+// the other sections stay word for word, the closing section is rewritten; a table of the
+// pyramid against the baselines that draws on an experiment not given is kept when untouched and
+// refused when the update would rebuild it without that experiment.
+TEST(Experiment, UpdatingAResultsPageReplacesOnlyTheGivenExperiments) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"dtw-1nn"};
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "unit";
+  run_experiment(parse_experiment(doc, "unit.json"), o);
+  const std::string fresh = results_markdown({tmp / "unit"});
+  const std::string unit_section =
+      fresh.substr(fresh.find("## unit\n"), fresh.find("\n## Why") + 1 - fresh.find("## unit\n"));
+  const std::string bar = "## The bar: the baselines against the reference\n\nold bar rows\n\n";
+  const std::string versus =
+      "## The pyramid against the strongest baseline\n\n| experiment | condition |\n|---|---|\n"
+      "| honest | x |\n\n";
+  const std::string before = "## first\n\nkept, word for word\n\n";
+  const std::string after = "## last\n\nalso kept\n\n";
+  const std::string page = "# Results\n\nold intro\n\n" + bar + versus + before +
+                           "## unit\n\nold numbers\n\n" + after +
+                           "## Why our numbers differ from the paper's\n\nold why\n";
+  const std::string updated = update_results_markdown(page, "RESULTS.md", {tmp / "unit"});
+  EXPECT_EQ(updated.find("old numbers"), std::string::npos);
+  EXPECT_EQ(updated.find("old why"), std::string::npos);
+  EXPECT_EQ(updated.find("old intro"), std::string::npos);  // the preamble is the current one
+  const std::size_t at = updated.find(bar + versus + before + unit_section + after);
+  EXPECT_NE(at, std::string::npos) << updated;
+  EXPECT_NE(updated.find("## Why our numbers differ"), std::string::npos);
+  // A new experiment goes after the last one; updating with the same data twice changes nothing.
+  const std::string without =
+      "# Results\n\n" + bar + before + "## Why our numbers differ from the paper's\n\nold why\n";
+  const std::string added = update_results_markdown(without, "RESULTS.md", {tmp / "unit"});
+  EXPECT_NE(added.find(before + unit_section + "## Why"), std::string::npos) << added;
+  EXPECT_EQ(update_results_markdown(added, "RESULTS.md", {tmp / "unit"}), added);
+  // The versus table drew on 'unit' as well as 'honest': rebuilding it from 'unit' alone would
+  // drop honest's rows.
+  const std::string both = "# Results\n\n" +
+                           std::string(
+                               "## The pyramid against the strongest baseline\n\n|---|\n| honest | "
+                               "x |\n| unit | y |\n\n") +
+                           "## unit\n\nold\n";
+  try {
+    update_results_markdown(both, "RESULTS.md", {tmp / "unit"});
+    ADD_FAILURE() << "a table without honest's rows";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("RESULTS.md: its table of the pyramid"),
+              std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("'honest'"), std::string::npos);
+  }
+  EXPECT_THROW(update_results_markdown("no sections\n", "RESULTS.md", {tmp / "unit"}),
+               std::invalid_argument);
+}
+
 TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");

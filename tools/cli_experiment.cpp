@@ -10,6 +10,8 @@
 #include <atomic>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <memory>
 
 #include "cli.h"
@@ -194,7 +196,7 @@ void add_report(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
     std::vector<std::string> dirs;
     std::string markdown;
-    bool force = false;
+    bool force = false, update = false;
   };
   auto o = std::make_shared<Options>();
   auto* sub = app.add_subcommand(
@@ -204,6 +206,10 @@ void add_report(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("dirs", o->dirs, "Results directories written by hgg experiment")->required();
   sub->add_option("--markdown", o->markdown, "Write the combined Markdown here instead");
   sub->add_flag("--force", o->force, "Replace an existing --markdown file");
+  sub->add_flag("--update", o->update,
+                "Merge into the existing --markdown page: the given experiments' sections replace "
+                "theirs, every other section stays as it is (the pyramid-against-baseline table "
+                "needs every experiment it draws on)");
   sub->callback([o, &out, &err] {
     for (const auto& d : o->dirs) {
       if (!fs::is_regular_file(fs::path(d) / "experiment.json"))
@@ -219,10 +225,24 @@ void add_report(CLI::App& app, std::ostream& out, std::ostream& err) {
                    "completes it\n",
                    d);
     }
+    if (o->update && o->markdown.empty()) throw UsageError("--update needs --markdown FILE");
     if (!o->markdown.empty()) {
-      check_output_free(o->markdown, o->force);
       std::vector<fs::path> dirs(o->dirs.begin(), o->dirs.end());
-      const std::string md = results_markdown(dirs);
+      std::string md;
+      if (o->update) {
+        if (!fs::is_regular_file(o->markdown))
+          throw UsageError(fmt::format(
+              "--update merges into an existing page, and {} is not one (without --update the "
+              "page is written afresh)",
+              o->markdown));
+        std::ifstream in(o->markdown, std::ios::binary);
+        std::string page((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        if (in.bad()) throw UsageError(fmt::format("cannot read {}", o->markdown));
+        md = update_results_markdown(page, o->markdown, dirs);
+      } else {
+        check_output_free(o->markdown, o->force);
+        md = results_markdown(dirs);
+      }
       if (md.find("pyramid-architecture.svg") != std::string::npos)
         write_file_atomically(fs::path(o->markdown).parent_path() / "pyramid-architecture.svg",
                               pyramid_architecture_svg());

@@ -35,6 +35,25 @@ std::string log_csv(const TrainingReport& r) {
   return s;
 }
 
+// A layer's epochs as the user can act on them. A growing grid's growth_epochs is the epoch in
+// which growth ended, 0 if it never did: then every epoch grew and fine-tuning never ran, which
+// once read "5 epochs (0 growing)".
+std::string epochs_text(const LayerReport& layer, bool grows) {
+  const std::size_t n = layer.epochs.size();
+  if (!grows) return fmt::format("{} epochs", n);
+  if (layer.growth_epochs == 0) return fmt::format("{} epochs, all growing (no fine-tuning)", n);
+  return fmt::format("{} epochs, growth ended in epoch {}", n, layer.growth_epochs);
+}
+void warn_unfinished_growth(std::ostream& err, const LayerReport& layer, const char* section,
+                            int max_neurons) {
+  if (layer.epochs.empty() || layer.growth_epochs != 0) return;
+  fmt::print(err,
+             "hgg: warning: {} was still growing after its {} epochs (it stops at {} neurons), so "
+             "it was never fine-tuned; more epochs ({}.epochs) or fewer neurons "
+             "({}.max_neurons) let it settle\n",
+             section, layer.epochs.size(), max_neurons, section, section);
+}
+
 }  // namespace
 
 void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
@@ -171,22 +190,30 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     fmt::print(out, "trained {} on {} {} ({} sequences, {} frames, {} classes) in {:.1f} s\n",
                architecture_name(params.architecture), d.name, o->data.subset, train_count,
                report.training_frames, m.class_labels.size(), seconds);
-    fmt::print(out, "  layer 1  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n", m.layer1.rows(),
-               m.layer1.cols(), report.layer1.epochs.size(), report.layer1.growth_epochs,
-               report.layer1.seconds);
+    const bool pyramid = params.architecture == Architecture::pyramid;
+    const bool grows = params.architecture != Architecture::som;
+    fmt::print(out, "  layer 1  {}x{} neurons, {}, {:.1f} s\n", m.layer1.rows(), m.layer1.cols(),
+               epochs_text(report.layer1, grows), report.layer1.seconds);
+    if (grows)
+      warn_unfinished_growth(
+          err, report.layer1, pyramid ? "pyramid_map" : "layer1_gg",
+          pyramid ? params.pyramid_map.max_neurons : params.layer1_gg.max_neurons);
+    if (pyramid && params.pyramid.motion)
+      warn_unfinished_growth(err, report.layer2, "motion_map", params.motion_map.max_neurons);
+    if (params.architecture == Architecture::gg)
+      warn_unfinished_growth(err, report.layer2, "layer2_gg", params.layer2_gg.max_neurons);
     if (params.architecture == Architecture::pyramid) {
       if (params.pyramid.motion)
-        fmt::print(out, "  motion   {}x{} neurons, {} epochs ({} growing), tau {:.3g}, {:.1f} s\n",
-                   m.motion_map.rows(), m.motion_map.cols(), report.layer2.epochs.size(),
-                   report.layer2.growth_epochs, m.motion_temperature, report.layer2.seconds);
+        fmt::print(out, "  motion   {}x{} neurons, {}, tau {:.3g}, {:.1f} s\n", m.motion_map.rows(),
+                   m.motion_map.cols(), epochs_text(report.layer2, true), m.motion_temperature,
+                   report.layer2.seconds);
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
                  pyramid_segments(m.params.pyramid), m.layer1.size() + m.motion_map.size(),
                  m.readout.state().c, report.labeller_seconds);
     } else {
       fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
-      fmt::print(out, "  layer 2  {}x{} neurons, {} epochs ({} growing), {:.1f} s\n",
-                 m.layer2.rows(), m.layer2.cols(), report.layer2.epochs.size(),
-                 report.layer2.growth_epochs, report.layer2.seconds);
+      fmt::print(out, "  layer 2  {}x{} neurons, {}, {:.1f} s\n", m.layer2.rows(), m.layer2.cols(),
+                 epochs_text(report.layer2, grows), report.layer2.seconds);
     }
     fmt::print(out, "  training accuracy {:.2f}%\n",
                100.0 * static_cast<double>(report.training_correct) /

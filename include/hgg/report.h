@@ -29,6 +29,17 @@ nlohmann::json write_report(const std::filesystem::path& dir);
 // name beside the Markdown (pyramid-architecture.svg), which `hgg report --markdown` writes.
 std::string results_markdown(const std::vector<std::filesystem::path>& dirs);
 
+// results_markdown for some experiments, merged into an existing page (`existing`, as
+// results_markdown wrote it, with the name `source` for errors): each given experiment's section
+// replaces the one of the same name where it stood (a new one goes after the last), the other
+// experiments' sections stay word for word, and so does "The bar" unless a given experiment
+// feeds it. The table of the pyramid against the strongest baseline is rebuilt from the given
+// experiments, so it requires that they include every experiment the existing table drew on.
+// Throws std::invalid_argument naming `source` if the page has no sections to merge into or the
+// given experiments do not cover that table.
+std::string update_results_markdown(const std::string& existing, const std::string& source,
+                                    const std::vector<std::filesystem::path>& dirs);
+
 // A figure of the pyramid architecture's stages (SVG), for reports.
 std::string pyramid_architecture_svg();
 
