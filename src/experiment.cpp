@@ -688,8 +688,41 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   return s;
 }
 
-ExperimentSpec read_experiment(const fs::path& file) {
-  return parse_experiment(read_json_file(file), file.string());
+json cut_experiment(json doc, const ExperimentCut& cut, const std::string& source) {
+  if (cut.folds < 0) bad_spec(source, fmt::format("--folds {}: must be at least 1", cut.folds));
+  if (!doc.is_object() || !doc.contains("conditions") || !doc["conditions"].is_array())
+    return doc;  // parse_experiment says what is wrong with it
+  const json methods = doc.value("methods", json::array());
+  for (auto& c : doc["conditions"]) {
+    if (!c.is_object()) continue;
+    const json& reach = c.contains("methods") ? c["methods"] : methods;
+    for (const auto& set : cut.sets) {
+      const auto dot = set.find('.');
+      if (dot == std::string::npos || dot == 0 || set.find('=') == std::string::npos ||
+          set.find('=') < dot)
+        bad_spec(source, fmt::format("--set '{}': expected section.key=value", set));
+      const std::string section = set.substr(0, dot);
+      bool taken = false;
+      for (const auto& m : reach)
+        if (m.is_string())
+          taken = taken || (is_baseline(m.get<std::string>()) ? baseline_section(section)
+                                                              : model_section(section));
+      if (!taken)
+        bad_spec(source,
+                 fmt::format("--set '{}': no method of condition '{}' ({}) has a '{}' section", set,
+                             c.value("label", "?"), reach.dump(), section));
+      c["set"].push_back(set);
+    }
+    const std::string protocol = c.value("protocol", "");
+    if (cut.folds > 0 && (protocol == "cs-all" || protocol == "loso")) c["folds"] = cut.folds;
+  }
+  return doc;
+}
+
+ExperimentSpec read_experiment(const fs::path& file, const ExperimentCut& cut) {
+  json doc = read_json_file(file);
+  if (!cut.empty()) doc = cut_experiment(std::move(doc), cut, file.string());
+  return parse_experiment(doc, file.string());
 }
 
 namespace {

@@ -515,6 +515,55 @@ TEST(Experiment, PartOfAnExperimentRunsFirstAndResumeRunsTheRest) {
 // the other sections stay word for word, the closing section is rewritten; a table of the
 // pyramid against the baselines that draws on an experiment not given is kept when untouched and
 // refused when the update would rebuild it without that experiment.
+// --set and --folds cut an experiment without a JSON file of its own: every condition takes the
+// sets (each method those of its sections), cs-all/loso conditions the fold count; the cut is
+// what the directory records, so resuming it uncut is refused. A set no method takes is refused.
+TEST(Experiment, CutFromTheCommandLineRecordsTheCut) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"dtw-1nn", "linear"};
+  const ExperimentCut cut{{"preprocess.dynamics_order=0", "dtw.band=0.2"}, 1};
+  const json cut_doc = cut_experiment(doc, cut, "unit.json");
+  for (const auto& c : cut_doc["conditions"]) {
+    const auto sets = c["set"].get<std::vector<std::string>>();
+    ASSERT_GE(sets.size(), 2u) << c.dump();
+    EXPECT_EQ(sets[sets.size() - 2], "preprocess.dynamics_order=0");
+    EXPECT_EQ(sets.back(), "dtw.band=0.2");
+    EXPECT_EQ(c.contains("folds"), c["protocol"] == "loso") << c.dump();
+  }
+  const ExperimentSpec spec = parse_experiment(cut_doc, "unit.json");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "cut";
+  const ExperimentSummary s = run_experiment(spec, o);
+  EXPECT_EQ(s.jobs, 10);  // 2 seeds + 1 fold + 2 seeds, two methods
+  int loso_runs = 0;
+  for (const auto& e : fs::directory_iterator(tmp / "cut" / "runs" / "synth-loso"))
+    loso_runs += e.path().extension() == ".json";
+  EXPECT_EQ(loso_runs, 2);
+  o.resume = true;
+  EXPECT_THROW(run_experiment(parse_experiment(doc, "unit.json"), o), std::invalid_argument);
+  EXPECT_EQ(run_experiment(spec, o).skipped, 10);
+
+  auto refused = [&](const json& d, const ExperimentCut& c, const std::string& says) {
+    try {
+      (void)cut_experiment(d, c, "unit.json");
+      ADD_FAILURE() << says;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  };
+  json models = small_experiment();
+  models["methods"] = {"gg"};
+  refused(models, {{"dtw.band=0.2"}, 0}, "no method of condition 'synth-rand25'");
+  refused(doc, {{"layer1_gg.epochs=3"}, 0}, "has a 'layer1_gg' section");
+  refused(doc, {{"epochs=3"}, 0}, "expected section.key=value");
+  refused(doc, {{}, -1}, "--folds -1");
+  EXPECT_NO_THROW((void)cut_experiment(
+      models, {{"layer1_gg.epochs=3", "preprocess.dynamics_order=1"}, 0}, "unit.json"));
+}
+
 TEST(Experiment, UpdatingAResultsPageReplacesOnlyTheGivenExperiments) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
@@ -775,6 +824,17 @@ TEST(Experiment, CliRunsTheShippedSmokeExperimentAndRejectsBadUse) {
   EXPECT_EQ(
       test::hgg_run({"experiment", "smoke", "-o", (tmp / "r").string(), "--jobs", "0"}).status, 2);
   EXPECT_EQ(test::hgg_run({"report", (tmp / "nothing").string()}).status, 2);
+  // Cutting flags: bad values are refused before anything is written.
+  for (const std::vector<std::string>& bad :
+       {std::vector<std::string>{"--folds", "0"}, {"--set", "epochs=3"}, {"--methods", "kohonen"},
+        {"--conditions", "no-such-condition"}}) {
+    std::vector<std::string> args{"experiment", "smoke", "-o", (tmp / "cut").string()};
+    args.insert(args.end(), bad.begin(), bad.end());
+    const auto r = test::hgg_run(args);
+    EXPECT_EQ(r.status, 2) << bad[0] << " " << bad[1] << ": " << r.err;
+    EXPECT_FALSE(fs::exists(tmp / "cut")) << bad[0];
+  }
+  EXPECT_EQ(test::hgg_run({"report", (tmp / "r").string(), "--update"}).status, 2);
 }
 
 // report.html opens in a real browser without errors: headless Chromium loads it, and the page

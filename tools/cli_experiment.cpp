@@ -111,8 +111,8 @@ class InterruptMessage {
 void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
     std::string name, data, output;
-    std::vector<std::string> methods, conditions;
-    int seeds = 0, jobs = 1;
+    std::vector<std::string> methods, conditions, sets;
+    int seeds = 0, jobs = 1, folds = 0;
     bool force = false, resume = false, quiet = false, list = false;
   };
   auto o = std::make_shared<Options>();
@@ -141,6 +141,13 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("--conditions", o->conditions,
                   "Run only these conditions (their labels, comma-separated), likewise")
       ->delimiter(',');
+  sub->add_option("--folds", o->folds,
+                  "Every cs-all and loso condition runs a seeded choice of this many folds")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--set", o->sets,
+                  "section.key=value for every condition (repeatable; each method takes those of "
+                  "its sections: preprocess.* all, dtw.*/linear.* the baselines, the rest the "
+                  "models). A run cut by --folds/--set resumes only with the same cut");
   sub->add_flag("--resume", o->resume, "Continue an interrupted run of the same experiment");
   sub->add_flag("--force", o->force, "Start afresh in a non-empty results directory");
   sub->add_flag("--list", o->list, "List the named experiments and exit");
@@ -176,7 +183,8 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
       if (line.rfind("FAILED", 0) != 0) ++g_finished_jobs;
       if (!quiet) fmt::print(err, "{}\n", line);
     };
-    const ExperimentSpec spec = read_experiment(resolve_experiment(o->name));
+    const ExperimentSpec spec =
+        read_experiment(resolve_experiment(o->name), ExperimentCut{o->sets, o->folds});
     const InterruptMessage interrupt(fmt::format(
         " finished jobs this run; every finished job is kept in {}.\nContinue with: hgg "
         "experiment {} -o {} --resume --jobs {}\n",

@@ -61,7 +61,25 @@ struct ExperimentSpec {
 // Parses and validates an experiment file's JSON. Throws std::invalid_argument naming `source`
 // and the offending key.
 ExperimentSpec parse_experiment(const nlohmann::json& doc, const std::string& source);
-ExperimentSpec read_experiment(const std::filesystem::path& file);
+
+// An experiment cut from the command line (hgg experiment --set, --folds), so that a smaller or
+// changed run needs no JSON file of its own.
+struct ExperimentCut {
+  // section.key=value, appended to every condition's own overrides: each method takes those of
+  // its sections, as it takes a condition's (preprocess.* reaches every method, dtw.* and
+  // linear.* the baselines, the rest the models).
+  std::vector<std::string> sets;
+  int folds = 0;  // > 0: every cs-all and loso condition runs a seeded choice of this many folds
+  bool empty() const { return sets.empty() && folds == 0; }
+};
+// The experiment file's JSON `doc` with the cut applied. What it returns is what a results
+// directory records, so --resume refuses a run cut differently. Throws std::invalid_argument
+// naming `source` for folds < 0 or a set that is not section.key=value or that no method of
+// some condition would take (a dtw.* set where only models run).
+nlohmann::json cut_experiment(nlohmann::json doc, const ExperimentCut& cut,
+                              const std::string& source);
+
+ExperimentSpec read_experiment(const std::filesystem::path& file, const ExperimentCut& cut = {});
 
 // One unit of work.
 struct ExperimentJob {
