@@ -21,6 +21,8 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: motion_gain must be positive and finite");
   if (!(p.level_weight > 0) || !(p.level_weight <= 1))
     throw std::invalid_argument("pyramid: level_weight must be in (0, 1]");
+  if (p.ensemble < 1 || p.ensemble > 64)
+    throw std::invalid_argument("pyramid: ensemble must be in [1, 64]");
 }
 
 int pyramid_level(int s) {

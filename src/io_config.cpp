@@ -78,6 +78,7 @@ void fields(PyramidParams& p, F&& f) {
   f("choose_levels", p.choose_levels);
   f("level_weight", p.level_weight);
   f("pool_max", p.pool_max);
+  f("ensemble", p.ensemble);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

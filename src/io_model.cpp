@@ -151,6 +151,16 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
         doc["motion_map"] = grid_json(m.motion_map);
         doc["motion_temperature"] = m.motion_temperature;
       }
+      // An ensemble's other members, each a whole model file of its own (checked on loading as
+      // any file is).
+      if (!m.members.empty()) {
+        doc["ensemble"] = json::array();
+        for (const Model& member : m.members) {
+          const std::string bytes = serialise_model(member);
+          doc["ensemble"].push_back(
+              json::binary(std::vector<std::uint8_t>(bytes.begin(), bytes.end())));
+        }
+      }
     } else {
       doc["k_max"] = m.k_max;
       doc["layer2"] = grid_json(m.layer2);
@@ -261,6 +271,27 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
         m.motion_temperature = doc.at("motion_temperature").get<double>();
         if (!(m.motion_temperature > 0) || !std::isfinite(m.motion_temperature))
           fail("the motion map's temperature is not positive and finite");
+      }
+      const int ensemble = m.params.pyramid.ensemble;
+      if (ensemble > 1) {
+        const auto& members = doc.at("ensemble");
+        if (!members.is_array() || members.size() != static_cast<std::size_t>(ensemble - 1))
+          fail(fmt::format("pyramid.ensemble is {}, and the file holds {} other members", ensemble,
+                           members.is_array() ? members.size() : 0));
+        for (std::size_t k = 0; k < members.size(); ++k) {
+          const auto& b = members[k].get_binary();
+          Model member = deserialise_model(std::string(b.begin(), b.end()),
+                                           fmt::format("{} (ensemble member {})", source, k + 2));
+          if (member.params.architecture != Architecture::pyramid ||
+              member.params.pyramid.ensemble != 1 || member.class_labels != m.class_labels ||
+              member.topology.joint_count() != m.topology.joint_count() ||
+              member.readout.state().classes != m.readout.state().classes)
+            fail(fmt::format("ensemble member {} is not a single pyramid model of the same classes",
+                             k + 2));
+          m.members.push_back(std::move(member));
+        }
+      } else if (doc.contains("ensemble")) {
+        fail("ensemble members in a model whose pyramid.ensemble is 1");
       }
     } else {
       m.k_max = doc.at("k_max").get<int>();

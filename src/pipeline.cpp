@@ -138,6 +138,12 @@ namespace {
 // Both overloads of fit_model. `release(i)` is called once training[i].frames is no longer
 // needed; nothing reads those frames afterwards. `between_phases` (may be empty) is called where
 // the fit has just freed large buffers and is about to allocate others.
+Model fit_ensemble(const PipelineParams& params, const Topology& topology,
+                   const std::vector<LabelledFrames>& training,
+                   const std::vector<std::string>& class_names, const ProgressCallback& progress,
+                   TrainingReport* report_out, const std::function<void(std::size_t)>& release,
+                   const PhaseCallback& between_phases);
+
 Model fit_model_releasing(const PipelineParams& params, const Topology& topology,
                           const std::vector<LabelledFrames>& training,
                           const std::vector<std::string>& class_names,
@@ -145,6 +151,9 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                           const std::function<void(std::size_t)>& release,
                           const PhaseCallback& between_phases) {
   validate(params);
+  if (params.architecture == Architecture::pyramid && params.pyramid.ensemble > 1)
+    return fit_ensemble(params, topology, training, class_names, progress, report_out, release,
+                        between_phases);
   if (training.empty()) throw std::invalid_argument("fit: no training sequences");
   TrainingReport report;
   Model m;
@@ -352,6 +361,42 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   return m;
 }
 
+// pyramid.ensemble = K > 1: K single models on the same sequences, the first with the pipeline's
+// seed, the others with seeds derived from it. Every member needs the frames, so they are
+// released only once the last has been fitted. The report is the first member's, its training
+// accuracy the ensemble's.
+Model fit_ensemble(const PipelineParams& params, const Topology& topology,
+                   const std::vector<LabelledFrames>& training,
+                   const std::vector<std::string>& class_names, const ProgressCallback& progress,
+                   TrainingReport* report_out, const std::function<void(std::size_t)>& release,
+                   const PhaseCallback& between_phases) {
+  PipelineParams one = params;
+  one.pyramid.ensemble = 1;
+  TrainingReport report;
+  Model m = fit_model_releasing(one, topology, training, class_names, progress, &report, {},
+                                between_phases);
+  for (int k = 1; k < params.pyramid.ensemble; ++k) {
+    one.seed = derive_seed(params.seed, 400 + static_cast<std::uint64_t>(k));
+    m.members.push_back(
+        fit_model_releasing(one, topology, training, class_names, progress, nullptr, {}, {}));
+  }
+  m.params.pyramid.ensemble = params.pyramid.ensemble;
+  if (report_out) {
+    report.training_correct = 0;
+    for (const auto& t : training) {
+      try {
+        report.training_correct += m.predict(*t.frames).label == t.label;
+      } catch (const std::invalid_argument&) {
+        // no frame survived preprocessing: no prediction, counted wrong (as a single model's)
+      }
+    }
+    *report_out = std::move(report);
+  }
+  if (release)
+    for (std::size_t i = 0; i < training.size(); ++i) release(i);
+  return m;
+}
+
 }  // namespace
 
 Model fit_model(const PipelineParams& params, const Topology& topology,
@@ -431,18 +476,31 @@ std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* fr
   return v;
 }
 
+std::vector<double> Model::own_pyramid_scores(const Frames& frames,
+                                              std::size_t* frames_used) const {
+  const auto v = pyramid_pattern(frames, frames_used);
+  // Scores in the model's class order: the read-out's classes are the labels of the training
+  // sequences that kept a frame, a subset of class_labels; a class without one scores -inf.
+  const std::vector<double> own = readout.scores(v.data());
+  const auto& own_classes = readout.state().classes;
+  std::vector<double> scores(class_labels.size(), -std::numeric_limits<double>::infinity());
+  for (std::size_t j = 0; j < own_classes.size(); ++j) {
+    const auto at = std::lower_bound(class_labels.begin(), class_labels.end(), own_classes[j]);
+    scores[static_cast<std::size_t>(at - class_labels.begin())] = own[j];
+  }
+  return scores;
+}
+
 Prediction Model::predict(const Frames& frames) const {
   if (params.architecture == Architecture::pyramid) {
     Prediction p;
-    const auto v = pyramid_pattern(frames, &p.frames_used);
-    // Scores in the model's class order: the read-out's classes are the labels of the training
-    // sequences that kept a frame, a subset of class_labels; a class without one scores -inf.
-    const std::vector<double> own = readout.scores(v.data());
-    const auto& own_classes = readout.state().classes;
-    p.scores.assign(class_labels.size(), -std::numeric_limits<double>::infinity());
-    for (std::size_t j = 0; j < own_classes.size(); ++j) {
-      const auto at = std::lower_bound(class_labels.begin(), class_labels.end(), own_classes[j]);
-      p.scores[static_cast<std::size_t>(at - class_labels.begin())] = own[j];
+    p.scores = own_pyramid_scores(frames, &p.frames_used);
+    if (!members.empty()) {  // the ensemble's mean score (members share the classes)
+      for (const Model& member : members) {
+        const auto s = member.own_pyramid_scores(frames, nullptr);
+        for (std::size_t j = 0; j < p.scores.size(); ++j) p.scores[j] += s[j];
+      }
+      for (double& s : p.scores) s /= static_cast<double>(members.size() + 1);
     }
     const auto c = static_cast<std::size_t>(std::max_element(p.scores.begin(), p.scores.end()) -
                                             p.scores.begin());

@@ -659,6 +659,74 @@ TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
   EXPECT_THROW(deserialise_model(with_payload(pooled, pdoc), "old.hgg"), DataError);
 }
 
+// pyramid.ensemble = K: K models on the same sequences, the first the single model of the
+// pipeline's seed, the others other seeds; predict gives the mean of their scores. The file
+// round-trips, the fit does not depend on the thread count, and a file whose members do not
+// match its ensemble size is refused.
+TEST(PyramidModel, AnEnsembleAveragesItsMembersScores) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  const Model single = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.ensemble = 3;
+  TrainingReport report;
+  const Model m = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  ASSERT_EQ(m.members.size(), 2u);
+  EXPECT_EQ(m.params.pyramid.ensemble, 3);
+  EXPECT_EQ(m.layer1.weights(), single.layer1.weights());  // the first member is the single model
+  EXPECT_EQ(m.readout.state().weights, single.readout.state().weights);
+  for (const Model& member : m.members) {
+    EXPECT_EQ(member.params.pyramid.ensemble, 1);
+    EXPECT_TRUE(member.members.empty());
+    EXPECT_NE(member.layer1.weights(), m.layer1.weights());  // another seed, another map
+    EXPECT_EQ(member.class_labels, m.class_labels);
+  }
+  EXPECT_NE(m.members[0].layer1.weights(), m.members[1].layer1.weights());
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    const Prediction e = m.predict(toy.frames[i]);
+    const auto a = single.predict(toy.frames[i]).scores;
+    const auto b = m.members[0].predict(toy.frames[i]).scores;
+    const auto c = m.members[1].predict(toy.frames[i]).scores;
+    ASSERT_EQ(e.scores.size(), a.size());
+    for (std::size_t j = 0; j < a.size(); ++j)
+      EXPECT_NEAR(e.scores[j], (a[j] + b[j] + c[j]) / 3, 1e-12) << i << " " << j;
+  }
+  EXPECT_EQ(report.training_sequences, training.size());
+  EXPECT_LE(report.training_correct, training.size());
+
+  const std::string bytes = serialise_model(m);
+  const Model back = deserialise_model(bytes, "memory");
+  ASSERT_EQ(back.members.size(), 2u);
+  EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
+  EXPECT_EQ(serialise_model(back), bytes);
+  PipelineParams two = p;
+  two.pyramid_map.threads = two.motion_map.threads = two.readout.threads = 2;
+  PipelineParams one_thread = p;
+  one_thread.pyramid_map.threads = one_thread.motion_map.threads = one_thread.readout.threads = 1;
+  const Model on_two = fit_model(two, toy.topology, training, toy.names);
+  const Model on_one = fit_model(one_thread, toy.topology, training, toy.names);
+  ASSERT_EQ(on_two.members.size(), on_one.members.size());
+  EXPECT_TRUE(on_two.layer1.weights() == on_one.layer1.weights());
+  for (std::size_t k = 0; k < on_one.members.size(); ++k) {
+    EXPECT_TRUE(on_two.members[k].layer1.weights() == on_one.members[k].layer1.weights()) << k;
+    EXPECT_TRUE(on_two.members[k].motion_map.weights() == on_one.members[k].motion_map.weights());
+    EXPECT_TRUE(on_two.members[k].readout.state().weights ==
+                on_one.members[k].readout.state().weights);
+  }
+
+  nlohmann::json doc = payload(bytes);
+  doc["ensemble"].erase(doc["ensemble"].begin());
+  EXPECT_THROW(deserialise_model(with_payload(bytes, doc), "m.hgg"), DataError);
+  nlohmann::json solo = payload(serialise_model(single));
+  solo["ensemble"] = payload(bytes)["ensemble"];
+  EXPECT_THROW(deserialise_model(with_payload(bytes, solo), "m.hgg"), DataError);
+  for (int bad : {0, 65}) {
+    PipelineParams q = small_pyramid_params();
+    q.pyramid.ensemble = bad;
+    EXPECT_THROW(validate(q), std::invalid_argument) << bad;
+  }
+}
+
 TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   const Toy toy = make_toy();
   const Model m =

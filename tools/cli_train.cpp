@@ -210,6 +210,9 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
                  pyramid_segments(m.params.pyramid), m.layer1.size() + m.motion_map.size(),
                  m.readout.state().c, report.labeller_seconds);
+      if (!m.members.empty())
+        fmt::print(out, "  ensemble {} models (seeds derived from {}), their scores averaged\n",
+                   m.members.size() + 1, m.params.seed);
     } else {
       fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
       fmt::print(out, "  layer 2  {}x{} neurons, {}, {:.1f} s\n", m.layer2.rows(), m.layer2.cols(),

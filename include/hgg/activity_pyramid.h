@@ -46,10 +46,14 @@ struct PyramidParams {
   // the means first. On by nested selection (docs/MODEL.md, pyramid-select-maps); model files
   // written before the setting existed have no key for it and load with it off.
   bool pool_max = true;
+  // Models in an ensemble: with K > 1 the architecture is fitted K times, with seeds derived from
+  // the pipeline's (the first member keeps it), and predicts by the mean of the members' read-out
+  // scores. Each member chooses its own C and cut. Training takes K times as long.
+  int ensemble = 1;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
-// level_weight in (0, 1].
+// level_weight in (0, 1], ensemble in [1, 64].
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.

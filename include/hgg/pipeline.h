@@ -106,6 +106,10 @@ class Model {
   int k_max = 0;                  // gg, som
   Labeller labeller;              // gg, som
   LinearReadout readout;          // pyramid
+  // pyramid.ensemble = K > 1: the other K - 1 members, each a pyramid model of its own
+  // (pyramid.ensemble = 1) fitted on the same sequences with another seed. predict averages
+  // their read-out scores with this model's; pyramid_pattern is this model's alone.
+  std::vector<Model> members;
 
   // Requires: frames in the topology's layout (T x 3J, metres). Throws std::invalid_argument if
   // no frame survives preprocessing.
@@ -119,6 +123,10 @@ class Model {
   // none does.
   std::vector<double> pyramid_pattern(const Frames& frames,
                                       std::size_t* frames_used = nullptr) const;
+
+ private:
+  // pyramid: this model's own read-out scores in class_labels order (no members).
+  std::vector<double> own_pyramid_scores(const Frames& frames, std::size_t* frames_used) const;
 };
 
 // One labelled training sequence.
