@@ -141,7 +141,8 @@ class PyGrowingGrid {
  public:
   // `params_json`: keys of the layer1_gg section (hgg train --dry-run), checked as hgg train
   // checks them; the seed of the initial weights and the presentation order apart.
-  PyGrowingGrid(const std::string& params_json, std::uint64_t seed) {
+  PyGrowingGrid(const std::string& params_json, std::uint64_t seed)
+      : params_json_(params_json), seed_(seed) {
     const auto j = parameters_json(params_json);
     hgg::PipelineParams p = hgg::apply_config(hgg::PipelineParams{}, {{"layer1_gg", j}});
     p.layer1_gg.seed = seed;
@@ -171,7 +172,62 @@ class PyGrowingGrid {
   const hgg::NeuronGrid& grid() const { return model().grid(); }
   int growth_epochs() const { return grid_.growth_epochs(); }  // 0 before a fit
 
+  // Pickling: the constructor's arguments and, once fitted, the grid and its record, so that
+  // the copy has the same weights, statistics and insertions and a later fit the same start.
+  py::tuple state() const {
+    if (!fitted_) return py::make_tuple(params_json_, seed_, false);
+    const hgg::NeuronGrid& n = grid_.grid();
+    const std::vector<float> w = n.weights();
+    py::list stats, insertions;
+    for (const auto& e : grid_.stats())
+      stats.append(py::make_tuple(e.epoch, e.rows, e.cols, e.growing, e.max_local_counter,
+                                  e.quantisation_error, e.topographic_error, e.learning_rate,
+                                  e.radius, e.seconds));
+    for (const auto& e : grid_.insertions())
+      insertions.append(py::make_tuple(e.step, e.max_local_counter, e.row, e.rows, e.cols));
+    return py::make_tuple(params_json_, seed_, true,
+                          py::make_tuple(n.rows(), n.cols(), n.dim(),
+                                         py::bytes(reinterpret_cast<const char*>(w.data()),
+                                                   w.size() * sizeof(float))),
+                          stats, insertions, grid_.growth_epochs());
+  }
+  static PyGrowingGrid from_state(const py::tuple& t) {
+    if (t.size() != 3 && t.size() != 7)
+      throw std::invalid_argument("not a pickled hgg.GrowingGrid");
+    PyGrowingGrid g(t[0].cast<std::string>(), t[1].cast<std::uint64_t>());
+    if (!t[2].cast<bool>()) return g;
+    if (t.size() != 7) throw std::invalid_argument("not a pickled hgg.GrowingGrid");
+    const auto shape = t[3].cast<py::tuple>();
+    const int rows = shape[0].cast<int>(), cols = shape[1].cast<int>(), dim = shape[2].cast<int>();
+    const std::string bytes = shape[3].cast<std::string>();
+    if (rows < 1 || cols < 1 || dim < 1 ||
+        bytes.size() != static_cast<std::size_t>(rows) * cols * dim * sizeof(float))
+      throw std::invalid_argument("a pickled hgg.GrowingGrid whose weights do not fit its shape");
+    std::vector<float> w(bytes.size() / sizeof(float));
+    std::memcpy(w.data(), bytes.data(), bytes.size());
+    hgg::NeuronGrid n(rows, cols, dim);
+    n.set_weights(w);
+    std::vector<hgg::EpochStats> stats;
+    for (const auto& item : t[4].cast<py::list>()) {
+      const auto e = item.cast<py::tuple>();
+      stats.push_back({e[0].cast<int>(), e[1].cast<int>(), e[2].cast<int>(), e[3].cast<bool>(),
+                       e[4].cast<long>(), e[5].cast<double>(), e[6].cast<double>(),
+                       e[7].cast<double>(), e[8].cast<double>(), e[9].cast<double>()});
+    }
+    std::vector<hgg::InsertionEvent> insertions;
+    for (const auto& item : t[5].cast<py::list>()) {
+      const auto e = item.cast<py::tuple>();
+      insertions.push_back({e[0].cast<long>(), e[1].cast<long>(), e[2].cast<bool>(),
+                            e[3].cast<int>(), e[4].cast<int>()});
+    }
+    g.grid_.restore(std::move(n), std::move(stats), std::move(insertions), t[6].cast<int>());
+    g.fitted_ = true;
+    return g;
+  }
+
  private:
+  std::string params_json_;
+  std::uint64_t seed_ = 0;
   hgg::GrowingGrid grid_;
   bool fitted_ = false;
 };
@@ -662,6 +718,8 @@ PYBIND11_MODULE(_core, m) {
                             "of the model, on their own.")
       .def(py::init<const std::string&, std::uint64_t>(), py::arg("params_json"),
            py::arg("seed") = 0)
+      .def(py::pickle([](const PyGrowingGrid& g) { return g.state(); },
+                      [](const py::tuple& t) { return PyGrowingGrid::from_state(t); }))
       .def("fit", &PyGrowingGrid::fit, py::arg("x"), py::arg("progress") = py::none(),
            "Trains from a fresh 2x2 grid on the rows of x, (rows, features); float32 inside.")
       .def_property_readonly(

@@ -69,6 +69,19 @@ double fine_tuned_rate(double alpha, const GrowingGridParams& p) {
   return std::max(p.min_learning_rate, p.fine_tune_decay * alpha);
 }
 
+void GrowingGrid::restore(NeuronGrid grid, std::vector<EpochStats> stats,
+                          std::vector<InsertionEvent> insertions, int growth_epochs) {
+  if (!stats.empty() && (stats.back().rows != grid.rows() || stats.back().cols != grid.cols()))
+    throw std::invalid_argument("GrowingGrid::restore: the grid is not the last epoch's shape");
+  if (growth_epochs < 0 || growth_epochs > static_cast<int>(stats.size()))
+    throw std::invalid_argument("GrowingGrid::restore: growth_epochs outside the epochs recorded");
+  grid_ = std::move(grid);
+  stats_ = std::move(stats);
+  insertions_ = std::move(insertions);
+  growth_epochs_ = growth_epochs;
+  step_ = insertions_.empty() ? 0 : insertions_.back().step;
+}
+
 void GrowingGrid::start(const TrainingSet& set) {
   validate(set);
   grid_ = NeuronGrid(2, 2, set.dim);

@@ -72,6 +72,13 @@ class GrowingGrid final : public MapLayer {
   // The epoch in which growth ended (0 if it never did).
   int growth_epochs() const override { return growth_epochs_; }
 
+  // A grid trained earlier, with its record, as fit would have left it (the Python binding's
+  // unpickling). Requires: grid's shape is the last epoch's (when there is one), and
+  // 0 <= growth_epochs <= stats.size(); throws std::invalid_argument otherwise. A later fit
+  // starts afresh, as always.
+  void restore(NeuronGrid grid, std::vector<EpochStats> stats,
+               std::vector<InsertionEvent> insertions, int growth_epochs);
+
   // For tests and the fine-grained steps of the algorithm: the growth step on the current grid
   // and local counters. Returns false (and changes nothing) if the insertion would exceed
   // max_neurons.

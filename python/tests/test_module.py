@@ -149,6 +149,27 @@ class OneGrowingGrid(unittest.TestCase):
         np.testing.assert_array_equal(a.weights, b.weights)
         self.assertFalse(np.array_equal(a.weights, c.weights) and a.shape == c.shape)
 
+    def test_pickles_before_and_after_a_fit(self):
+        import pickle
+        g = hgg.GrowingGrid(max_neurons=30, epochs=6, seed=5)
+        fresh = pickle.loads(pickle.dumps(g))
+        self.assertIsInstance(fresh, hgg.GrowingGrid)
+        with self.assertRaisesRegex(ValueError, "fit first"):
+            fresh.weights
+        g.fit(self.x)
+        copy = pickle.loads(pickle.dumps(g))
+        self.assertEqual(copy.shape, g.shape)
+        np.testing.assert_array_equal(copy.weights, g.weights)
+        self.assertEqual(copy.stats, g.stats)
+        self.assertEqual(copy.growth_epochs, g.growth_epochs)
+        np.testing.assert_array_equal(copy.winners(self.x), g.winners(self.x))
+        # The unfitted copy keeps its parameters and seed: its fit is the original's.
+        fresh.fit(self.x)
+        np.testing.assert_array_equal(fresh.weights, g.weights)
+        with self.assertRaisesRegex(ValueError, "pickled hgg.GrowingGrid"):
+            hgg.GrowingGrid.__new__(hgg.GrowingGrid).__setstate__(("{}", 0, True, (2, 2, 3, b"x"),
+                                                                 [], [], 0))
+
     def test_bad_parameters_and_inputs(self):
         with self.assertRaisesRegex(ValueError, "no_such_key"):
             hgg.GrowingGrid(no_such_key=1)
