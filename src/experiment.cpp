@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <fstream>
 #include <map>
 #include <mutex>
@@ -901,12 +902,23 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   std::mutex mutex;
   std::string first_error;
   int finished = 0;
+  // What is running (for the heartbeat): job index -> start, and when a line was last logged.
+  std::map<std::size_t, Clock::time_point> running;
+  auto last_line = Clock::now();
+  auto log = [&](const std::string& line) {  // with the mutex held
+    last_line = Clock::now();
+    if (o.log) o.log(line);
+  };
   auto worker = [&] {
     for (std::size_t k; (k = next++) < todo.size();) {
       const ExperimentJob& job = jobs[todo[k]];
       const auto& c = spec.conditions[static_cast<std::size_t>(job.condition)];
       const ConditionData& data = prepared.at({job.condition, job.split_seed});
       const auto t0 = Clock::now();
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        running[todo[k]] = t0;
+      }
       try {
         json r;
         const fs::path model_file = out / "models" / c.label / (run_stem(job) + ".hgg");
@@ -933,12 +945,13 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         fs::create_directories(file.parent_path());
         write_file_atomically(file, r.dump() + "\n");
         std::lock_guard<std::mutex> lock(mutex);
+        running.erase(todo[k]);
         ++finished;
         if (o.log) {
           // The time left at the pace so far: an over-estimate, since the longest jobs run first.
           const double elapsed = since(start);
           const auto left = static_cast<double>(todo.size() - static_cast<std::size_t>(finished));
-          o.log(fmt::format(
+          log(fmt::format(
               "[{}/{}] {} {} run {}: test {:.2f}% ({:.1f} s; {} elapsed, {})",
               finished + summary.skipped, jobs.size(), c.label, job.method, job.run,
               100 * r["test"]["accuracy"].get<double>(), since(t0), duration_text(elapsed),
@@ -947,17 +960,51 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         }
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(mutex);
+        running.erase(todo[k]);
         if (first_error.empty())
           first_error = fmt::format("{} {} run {}: {}", c.label, job.method, job.run, e.what());
-        if (o.log)
-          o.log(fmt::format("FAILED {} {} run {}: {}", c.label, job.method, job.run, e.what()));
+        log(fmt::format("FAILED {} {} run {}: {}", c.label, job.method, job.run, e.what()));
       }
     }
   };
+  // The heartbeat: a line whenever none has come for heartbeat_seconds.
+  std::condition_variable stop_heartbeat;
+  bool workers_done = false;
+  std::thread heartbeat;
+  if (o.heartbeat_seconds > 0 && o.log)
+    heartbeat = std::thread([&] {
+      const auto period = std::chrono::duration_cast<Clock::duration>(
+          std::chrono::duration<double>(o.heartbeat_seconds));
+      std::unique_lock<std::mutex> lock(mutex);
+      while (!workers_done) {
+        stop_heartbeat.wait_until(lock, last_line + period, [&] { return workers_done; });
+        if (workers_done || Clock::now() < last_line + period || running.empty()) {
+          if (Clock::now() >= last_line + period) last_line = Clock::now();  // idle: wait again
+          continue;
+        }
+        std::string jobs_text;
+        for (const auto& [i, started] : running) {
+          const auto& j = jobs[i];
+          jobs_text += fmt::format("{}{} {} run {} for {}", jobs_text.empty() ? "" : ", ",
+                                   spec.conditions[static_cast<std::size_t>(j.condition)].label,
+                                   j.method, j.run, duration_text(since(started)));
+        }
+        log(fmt::format("[{}/{}] still running: {} ({} elapsed)", finished + summary.skipped,
+                        jobs.size(), jobs_text, duration_text(since(start))));
+      }
+    });
   std::vector<std::thread> pool;
   for (int t = 1; t < o.jobs; ++t) pool.emplace_back(worker);
   worker();
   for (auto& t : pool) t.join();
+  if (heartbeat.joinable()) {
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      workers_done = true;
+    }
+    stop_heartbeat.notify_all();
+    heartbeat.join();
+  }
   if (!first_error.empty())
     throw std::runtime_error(first_error + " (finished runs are kept: rerun with --resume)");
   summary.seconds = since(start);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -511,6 +512,35 @@ TEST(Experiment, PartOfAnExperimentRunsFirstAndResumeRunsTheRest) {
   }
 }
 
+// A job that runs for longer than the heartbeat leaves a line saying what is running, so that a
+// long SOM does not look like a hang (the CLI's heartbeat is a minute).
+TEST(Experiment, AHeartbeatSaysWhatIsRunning) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"som"};
+  doc["set"]["som"] = {"layer1_som.epochs=20", "layer2_som.epochs=20", "labeller.epochs=20"};
+  doc["conditions"] = json::parse(
+      R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 1}])");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "out";
+  o.heartbeat_seconds = 0.005;
+  std::vector<std::string> lines;
+  o.log = [&](const std::string& line) { lines.push_back(line); };
+  const auto t0 = std::chrono::steady_clock::now();
+  run_experiment(parse_experiment(doc, "unit.json"), o);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::size_t beats = 0;
+  for (const auto& l : lines)
+    if (l.find("still running: synth-loso som run ") != std::string::npos) ++beats;
+  ASSERT_GT(seconds, 0.05) << "the job was too quick to test a heartbeat";
+  EXPECT_GE(beats, 1u);
+  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(lines.back().rfind("[1/1] synth-loso som run", 0), 0u) << lines.back();
+}
+
 // hgg report --markdown --update: the given experiment's section replaces its own in place,
 // the other sections stay word for word, the closing section is rewritten; a table of the
 // pyramid against the baselines that draws on an experiment not given is kept when untouched and
@@ -825,9 +855,10 @@ TEST(Experiment, CliRunsTheShippedSmokeExperimentAndRejectsBadUse) {
       test::hgg_run({"experiment", "smoke", "-o", (tmp / "r").string(), "--jobs", "0"}).status, 2);
   EXPECT_EQ(test::hgg_run({"report", (tmp / "nothing").string()}).status, 2);
   // Cutting flags: bad values are refused before anything is written.
-  for (const std::vector<std::string>& bad :
-       {std::vector<std::string>{"--folds", "0"}, {"--set", "epochs=3"}, {"--methods", "kohonen"},
-        {"--conditions", "no-such-condition"}}) {
+  for (const std::vector<std::string>& bad : {std::vector<std::string>{"--folds", "0"},
+                                              {"--set", "epochs=3"},
+                                              {"--methods", "kohonen"},
+                                              {"--conditions", "no-such-condition"}}) {
     std::vector<std::string> args{"experiment", "smoke", "-o", (tmp / "cut").string()};
     args.insert(args.end(), bad.begin(), bad.end());
     const auto r = test::hgg_run(args);

@@ -177,6 +177,7 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     opts.seeds = o->seeds;
     opts.force = o->force;
     opts.resume = o->resume;
+    opts.heartbeat_seconds = o->quiet ? 0 : 60;  // a line a minute at least, terminal or not
     opts.only_methods = o->methods;
     opts.only_conditions = o->conditions;
     opts.log = [&err, quiet = o->quiet](const std::string& line) {

@@ -104,6 +104,9 @@ struct ExperimentOptions {
   // does not have are refused.
   std::vector<std::string> only_methods, only_conditions;
   std::function<void(const std::string&)> log;  // one line per finished job (may be empty)
+  // > 0: when no line has been logged for this long, log one that says which jobs are running
+  // and for how long, so that a long job (a SOM's 15 minutes) does not look like a hang.
+  double heartbeat_seconds = 0;
 };
 
 struct ExperimentSummary {
