@@ -98,15 +98,58 @@ std::string svg_open(double w, double h) {
       w, h, w, h);
 }
 
-// A confusion matrix: rows true, columns predicted, shaded by row fraction, counts written in.
+// Axis ticks at round values (steps of 1, 2 or 5 times a power of ten) covering [lo, hi], about
+// `want` of them; with `integers`, never a fraction (grid coordinates, epochs).
+std::vector<double> nice_ticks(double lo, double hi, bool integers, int want = 5) {
+  if (!(hi > lo) || !std::isfinite(lo) || !std::isfinite(hi)) return {lo};
+  const double raw = (hi - lo) / std::max(1, want - 1);
+  const double power = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = power;
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * power >= raw) {
+      step = m * power;
+      break;
+    }
+  if (integers) step = std::max(1.0, std::round(step));
+  std::vector<double> out;
+  for (double t = std::ceil(lo / step - 1e-9) * step; t <= hi + 1e-9 * step; t += step)
+    out.push_back(std::abs(t) < 1e-12 * step ? 0.0 : t);
+  return out;
+}
+std::string tick_text(double v) { return fmt::format("{:.4g}", v); }
+
+// A vertical colour bar of the ramp at (x, y), `height` tall, from lo (bottom) to hi (top).
+std::string colour_bar(double x, double y, double height, double lo, double hi,
+                       const std::string& unit) {
+  std::string s;
+  const int steps = 16;
+  for (int i = 0; i < steps; ++i)
+    s +=
+        fmt::format("<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"{:.2f}\" fill=\"{}\"/>",
+                    x, y + height * i / steps, height / steps + 0.3, ramp(1.0 - (i + 0.5) / steps));
+  s += fmt::format(
+      "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"10\" height=\"{:.1f}\" fill=\"none\" "
+      "stroke=\"#999\"/>\n",
+      x, y, height);
+  s += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"9\">{}{}</text>\n", x + 13, y + 8,
+                   tick_text(hi), unit);
+  s += fmt::format("<text x=\"{:.1f}\" y=\"{:.1f}\" font-size=\"9\">{}{}</text>\n", x + 13,
+                   y + height, tick_text(lo), unit);
+  return s;
+}
+
+// A confusion matrix: rows true, columns predicted, shaded by the row's share (the fraction of
+// the true class predicted as each), that share written in as a percentage.
 std::string confusion_svg(const std::vector<std::vector<long>>& m,
                           const std::vector<std::string>& names, const std::string& title) {
   const int n = static_cast<int>(m.size());
   const double cell = n > 12 ? 18 : 26, left = 130, top = 40;
-  std::string s = svg_open(left + n * cell + 20, top + n * cell + 110);
+  std::string s = svg_open(left + n * cell + 70, top + n * cell + 110);
   s += fmt::format("<text x=\"{}\" y=\"16\" font-weight=\"bold\">{}</text>\n", left,
                    html_escape(title));
   s += fmt::format("<text x=\"{}\" y=\"32\">predicted →</text>\n", left);
+  s += fmt::format("<text x=\"{}\" y=\"32\" text-anchor=\"end\">true ↓</text>\n", left - 4);
+  s += colour_bar(left + n * cell + 8, top, std::min(120.0, n * cell), 0, 100, " %");
   for (int i = 0; i < n; ++i) {
     long row = 0;
     for (long v : m[i]) row += v;
@@ -119,9 +162,10 @@ std::string confusion_svg(const std::vector<std::vector<long>>& m,
           left + j * cell, top + i * cell, cell, cell, row ? ramp(f) : "#ffffff");
       if (m[i][j])
         s += fmt::format(
-            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"9\" fill=\"{}\">{}</text>",
-            left + j * cell + cell / 2, top + i * cell + cell * 0.65, f > 0.6 ? "#000" : "#fff",
-            m[i][j]);
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"{}\" "
+            "fill=\"{}\"><title>{} of {}</title>{:.0f}</text>",
+            left + j * cell + cell / 2, top + i * cell + cell * 0.65, n > 12 ? 7 : 9,
+            f > 0.6 ? "#000" : "#fff", m[i][j], row, 100 * f);
       s += "\n";
     }
   }
@@ -136,18 +180,32 @@ std::string grid_svg(int rows, int cols, const std::vector<double>& v, const std
   const double cell = std::max(3.0, std::min(12.0, 300.0 / std::max(rows, cols)));
   double lo = INFINITY, hi = -INFINITY;
   for (double x : v) lo = std::min(lo, x), hi = std::max(hi, x);
-  std::string s = svg_open(cols * cell + 20, rows * cell + 50);
+  if (v.empty()) lo = hi = 0;
+  // Column numbers above, row numbers to the left (0-based, as the model file's grid order).
+  const double left = 30, top = 36;
+  std::string s = svg_open(left + cols * cell + 70, top + rows * cell + 28);
   s += fmt::format("<text x=\"10\" y=\"14\" font-weight=\"bold\">{}</text>\n", html_escape(title));
+  for (double t : nice_ticks(0, cols - 1, true, 6))
+    s += fmt::format("<text x=\"{:.1f}\" y=\"{}\" text-anchor=\"middle\" font-size=\"8\">{}</text>",
+                     left + (t + 0.5) * cell, top - 3, tick_text(t));
+  for (double t : nice_ticks(0, rows - 1, true, 6))
+    s += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\" font-size=\"8\">{}</text>",
+                     left - 3, top + (t + 0.5) * cell + 3, tick_text(t));
+  s += fmt::format("<text x=\"{}\" y=\"{}\" font-size=\"9\">column →</text>", left, top - 13);
   s += fmt::format(
-      "<text x=\"10\" y=\"{}\" font-size=\"9\">{}×{}, {:.3g} (dark) to {:.3g} (light)</text>\n",
-      rows * cell + 44, rows, cols, lo, hi);
+      "<text transform=\"translate(9,{:.1f}) rotate(-90)\" text-anchor=\"middle\" "
+      "font-size=\"9\">row →</text>\n",
+      top + rows * cell / 2);
   for (int r = 0; r < rows; ++r)
     for (int c = 0; c < cols; ++c) {
       const double x = v[static_cast<std::size_t>(r * cols + c)];
       s += fmt::format(
           "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.1f}\" fill=\"{}\"/>",
-          10 + c * cell, 22 + r * cell, cell, cell, ramp(hi > lo ? (x - lo) / (hi - lo) : 0.5));
+          left + c * cell, top + r * cell, cell, cell, ramp(hi > lo ? (x - lo) / (hi - lo) : 0.5));
     }
+  s += colour_bar(left + cols * cell + 8, top, std::min(120.0, rows * cell), lo, hi, "");
+  s += fmt::format("<text x=\"{}\" y=\"{:.1f}\" font-size=\"9\">{} × {} neurons</text>", left,
+                   top + rows * cell + 16, rows, cols);
   return s + "\n</svg>\n";
 }
 
@@ -189,7 +247,8 @@ struct Series {
 
 // A line chart with axes from the data's ranges.
 std::string chart_svg(const std::vector<Series>& series, const std::string& title,
-                      const std::string& xlabel, const std::string& ylabel, bool flip_y = false) {
+                      const std::string& xlabel, const std::string& ylabel, bool flip_y = false,
+                      bool integer_x = false, bool integer_y = false) {
   const double w = 420, h = 260, left = 56, right = 110, top = 28, bottom = 40;
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
   for (const auto& s : series)
@@ -215,13 +274,16 @@ std::string chart_svg(const std::vector<Series>& series, const std::string& titl
   s += fmt::format(
       "<text transform=\"translate(14,{}) rotate(-90)\" text-anchor=\"middle\">{}</text>\n",
       (top + h - bottom) / 2, html_escape(ylabel));
-  for (double f : {0.0, 0.5, 1.0}) {
+  for (double t : nice_ticks(x0, x1, integer_x))
     s += fmt::format(
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\" font-size=\"9\">{:.4g}</text>\n",
-        px(x0 + f * (x1 - x0)), h - bottom + 12, x0 + f * (x1 - x0));
-    s += fmt::format("<text x=\"{}\" y=\"{}\" text-anchor=\"end\" font-size=\"9\">{:.4g}</text>\n",
-                     left - 4, py(y0 + f * (y1 - y0)) + 3, y0 + f * (y1 - y0));
-  }
+        "<line x1=\"{0:.1f}\" x2=\"{0:.1f}\" y1=\"{1}\" y2=\"{2}\" stroke=\"#999\"/><text "
+        "x=\"{0:.1f}\" y=\"{3}\" text-anchor=\"middle\" font-size=\"9\">{4}</text>\n",
+        px(t), h - bottom, h - bottom + 3, h - bottom + 12, tick_text(t));
+  for (double t : nice_ticks(y0, y1, integer_y))
+    s += fmt::format(
+        "<line x1=\"{0}\" x2=\"{1}\" y1=\"{2:.1f}\" y2=\"{2:.1f}\" stroke=\"#999\"/><text "
+        "x=\"{3}\" y=\"{4:.1f}\" text-anchor=\"end\" font-size=\"9\">{5}</text>\n",
+        left - 3, left, py(t), left - 4, py(t) + 3, tick_text(t));
   int k = 0;
   for (const auto& ser : series) {
     std::string pts;
@@ -229,7 +291,7 @@ std::string chart_svg(const std::vector<Series>& series, const std::string& titl
       pts += fmt::format("{:.1f},{:.1f} ", px(ser.x[i]), py(ser.y[i]));
     if (ser.points) {
       for (std::size_t i = 0; i < ser.x.size(); ++i)
-        s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2\" fill=\"{}\"/>", px(ser.x[i]),
+        s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2.5\" fill=\"{}\"/>", px(ser.x[i]),
                          py(ser.y[i]), ser.colour);
     } else {
       s += fmt::format(
@@ -569,20 +631,18 @@ std::vector<std::pair<std::string, std::string>> condition_figures(const fs::pat
     figs.emplace_back(
         fmt::format("{}-{}-patterns", label, m),
         chart_svg(pats, fmt::format("{} patterns of '{}' on layer 1", who, pattern_class),
-                  "layer-1 column", "layer-1 row", true));
-    if (m == "gg") {
-      std::vector<Series> growth;
+                  "layer-1 column", "layer-1 row", true, true, true));
+    if (m == "gg")  // one chart per layer: their steps differ by orders of magnitude
       for (const auto& [layer, colour] :
            {std::pair<std::string, std::string>{"layer1", "#1f77b4"}, {"layer2", "#ff7f0e"}}) {
         const json& g = f["growth"][layer];
         Series s{layer, colour, g["step"].get<std::vector<double>>(),
                  g["max_local_counter"].get<std::vector<double>>(), true};
-        growth.push_back(std::move(s));
+        figs.emplace_back(
+            fmt::format("{}-gg-growth{}", label, layer == "layer1" ? "" : "-layer2"),
+            chart_svg({s}, fmt::format("GG {}: max local counter at each insertion", layer),
+                      "adaptation step", "max local counter", false, true, true));
       }
-      figs.emplace_back(fmt::format("{}-gg-growth", label),
-                        chart_svg(growth, "GG: max local counter at each insertion",
-                                  "adaptation step", "max local counter"));
-    }
   }
   return figs;
 }
@@ -625,6 +685,90 @@ std::string accuracy_chart(const json& agg) {
     y += gap;
   }
   return s + "</svg>\n";
+}
+
+// Test accuracy per class, the condition's methods side by side (mean over runs).
+std::string per_class_chart(const json& c) {
+  const auto names = c["class_names"].get<std::vector<std::string>>();
+  const auto methods = methods_present(c);
+  const double bar = 5, gap = 6, left = 130, top = 44, scale = 300;
+  const double h = top + names.size() * (methods.size() * bar + gap) + 30;
+  std::string s = svg_open(left + scale + 110, h);
+  s += fmt::format(
+      "<text x=\"{}\" y=\"16\" font-weight=\"bold\">Test accuracy per class (mean over "
+      "runs)</text>\n",
+      left);
+  for (std::size_t k = 0; k < methods.size(); ++k)
+    s += fmt::format(
+        "<rect x=\"{}\" y=\"{}\" width=\"10\" height=\"6\" fill=\"{}\"/><text x=\"{}\" "
+        "y=\"{}\" font-size=\"9\">{}</text>",
+        left + 90 * k, 24, category_colour(static_cast<int>(k)), left + 90 * k + 13, 30,
+        method_title(methods[k]));
+  for (double f : {0.0, 0.25, 0.5, 0.75, 1.0})
+    s += fmt::format(
+        "<line x1=\"{0}\" x2=\"{0}\" y1=\"{1}\" y2=\"{2}\" stroke=\"#ddd\"/><text x=\"{0}\" "
+        "y=\"{3}\" text-anchor=\"middle\" font-size=\"9\">{4:.0f}%</text>\n",
+        left + f * scale, top - 4, h - 26, h - 14, 100 * f);
+  double y = top;
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    s += fmt::format("<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\" font-size=\"9\">{}</text>",
+                     left - 4, y + methods.size() * bar / 2 + 3, html_escape(names[i]));
+    for (std::size_t k = 0; k < methods.size(); ++k) {
+      const json& v = c["methods"][methods[k]]["per_class_test"][i];
+      if (!v.is_null() && v.contains("mean"))
+        s += fmt::format(
+            "<rect x=\"{}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{}\" fill=\"{}\"><title>{} "
+            "{}: {:.1f} %</title></rect>",
+            left, y, v["mean"].get<double>() * scale, bar - 0.5,
+            category_colour(static_cast<int>(k)), method_title(methods[k]), html_escape(names[i]),
+            100 * v["mean"].get<double>());
+      y += bar;
+    }
+    y += gap;
+    s += "\n";
+  }
+  return s + "</svg>\n";
+}
+
+// Each run's test accuracy (a loso fold is one held-out subject), method beside method: a table
+// and a plot. Empty for a condition of one run.
+std::pair<std::string, std::string> per_run_results(const json& agg, const json& c) {
+  const std::string label = c["label"];
+  const auto methods = methods_present(c);
+  std::map<int, std::map<std::string, double>> by_run;
+  std::map<int, int> fold_of;
+  for (const auto& r : agg["runs"])
+    if (r["condition"] == label) {
+      by_run[r["run"].get<int>()][r["method"].get<std::string>()] =
+          100 * r["test_accuracy"].get<double>();
+      fold_of[r["run"].get<int>()] = r["fold"].get<int>();
+    }
+  if (by_run.size() < 2) return {};
+  const bool folds = c["protocol"] != "rand25";
+  std::string md = std::string("| ") + (folds ? "fold" : "seed");
+  for (const auto& m : methods) md += " | " + method_title(m) + " %";
+  md += " |\n|---";
+  for (std::size_t k = 0; k < methods.size(); ++k) md += "|---";
+  md += "|\n";
+  std::vector<Series> series;
+  for (std::size_t k = 0; k < methods.size(); ++k)
+    series.push_back(
+        {method_title(methods[k]), category_colour(static_cast<int>(k)), {}, {}, true});
+  for (const auto& [run, accs] : by_run) {
+    md += fmt::format("| {}", folds && fold_of[run] >= 0 ? fold_of[run] : run);
+    for (std::size_t k = 0; k < methods.size(); ++k) {
+      const auto it = accs.find(methods[k]);
+      md += it == accs.end() ? " | –" : fmt::format(" | {:.2f}", it->second);
+      if (it != accs.end()) {
+        series[k].x.push_back(folds && fold_of[run] >= 0 ? fold_of[run] : run);
+        series[k].y.push_back(it->second);
+      }
+    }
+    md += " |\n";
+  }
+  return {md,
+          chart_svg(series, fmt::format("{}: test accuracy by {}", label, folds ? "fold" : "seed"),
+                    folds ? "fold" : "seed", "test accuracy %", false, true, false)};
 }
 
 // The nested selections of an experiment, one table per selecting method: per condition each
@@ -933,6 +1077,15 @@ json write_report(const fs::path& dir) {
       html += "<p class=\"note\">Overrides: " + html_escape(c["set"].dump()) + "</p>\n";
     json one{{"conditions", json::array({c})}};
     html += md_to_html_table(table3_md(one));
+    html += "<div class=\"figs\">\n" + per_class_chart(c);
+    const auto [per_run_md, per_run_svg] = per_run_results(agg, c);
+    if (!per_run_md.empty()) {
+      html += per_run_svg + "</div>\n<h3>Each run</h3>\n" + md_to_html_table(per_run_md);
+      write_text(dir / "figures" / fmt::format("{}-per-run.svg", label), per_run_svg);
+    } else {
+      html += "</div>\n";
+    }
+    write_text(dir / "figures" / fmt::format("{}-per-class.svg", label), per_class_chart(c));
     html += "<h3>Confusion matrices (test, summed over runs)</h3>\n<div class=\"figs\">\n";
     for (const auto& m : methods_present(c)) {
       const json& x = c["methods"][m];

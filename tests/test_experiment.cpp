@@ -12,6 +12,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <regex>
 #include <set>
 
 #include "hgg/baselines.h"
@@ -436,8 +437,27 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
        {"table3.md", "table3.csv", "table4.md", "table4.csv", "report.html",
         "confusion/synth-rand25-gg.csv", "confusion/synth-loso-linear.svg",
         "figures/synth-rand25-gg-growth.svg", "figures/synth-loso-som-layer2-umatrix.svg",
-        "splits/synth-rand25/seed001.json", "models/synth-rand25/gg-run001.hgg"})
+        "splits/synth-rand25/seed001.json", "models/synth-rand25/gg-run001.hgg",
+        "figures/synth-loso-per-class.svg", "figures/synth-loso-per-run.svg",
+        "figures/synth-rand25-gg-growth-layer2.svg"})
     EXPECT_TRUE(fs::exists(tmp / "serial" / f)) << f;
+  // Every figure has something drawn, and no coordinate or label is NaN or infinite.
+  const std::regex not_a_number(R"([^a-z](-?nan|-?inf)[^a-z])");
+  int figures = 0;
+  for (const char* sub : {"figures", "confusion"})
+    for (const auto& e : fs::directory_iterator(tmp / "serial" / sub)) {
+      if (e.path().extension() != ".svg") continue;
+      ++figures;
+      std::string svg = test::read_text(e.path());
+      EXPECT_TRUE(svg.find("<rect") != std::string::npos ||
+                  svg.find("<polyline") != std::string::npos ||
+                  svg.find("<circle") != std::string::npos)
+          << e.path();
+      std::transform(svg.begin(), svg.end(), svg.begin(),
+                     [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
+      EXPECT_FALSE(std::regex_search(svg, not_a_number)) << e.path();
+    }
+  EXPECT_GT(figures, 40);
   const std::string html = test::read_text(tmp / "serial" / "report.html");
   EXPECT_NE(html.find("<svg"), std::string::npos);
   EXPECT_EQ(html.find("<script"), std::string::npos);
