@@ -201,6 +201,17 @@ json grid_figure(const NeuronGrid& g, const std::vector<long>& hits) {
   return {{"rows", g.rows()}, {"cols", g.cols()}, {"u_matrix", u_matrix(g)}, {"hits", hits}};
 }
 
+// Each epoch's quantisation and topographic error, for the report's training curves.
+json epochs_figure(const std::vector<EpochStats>& epochs) {
+  json e = json::array(), q = json::array(), t = json::array();
+  for (const auto& s : epochs) {
+    e.push_back(s.epoch);
+    q.push_back(s.quantisation_error);
+    t.push_back(s.topographic_error);
+  }
+  return {{"epoch", e}, {"quantisation_error", q}, {"topographic_error", t}};
+}
+
 json insertions_figure(const std::vector<InsertionEvent>& events) {
   json steps = json::array(), lc = json::array();
   for (const auto& e : events) {
@@ -261,7 +272,10 @@ json model_figures(const Model& m, const std::vector<const Sequence*>& train,
       {"patterns", {{"label", pattern_class}, {"train", patterns_train}, {"test", patterns_test}}},
       {"growth",
        {{"layer1", insertions_figure(report.layer1.insertions)},
-        {"layer2", insertions_figure(report.layer2.insertions)}}}};
+        {"layer2", insertions_figure(report.layer2.insertions)}}},
+      {"training",
+       {{"layer1", epochs_figure(report.layer1.epochs)},
+        {"layer2", epochs_figure(report.layer2.epochs)}}}};
 }
 
 // Everything a job needs that is the same for every job of a condition.

@@ -183,7 +183,9 @@ std::string grid_svg(int rows, int cols, const std::vector<double>& v, const std
   if (v.empty()) lo = hi = 0;
   // Column numbers above, row numbers to the left (0-based, as the model file's grid order).
   const double left = 30, top = 36;
-  std::string s = svg_open(left + cols * cell + 70, top + rows * cell + 28);
+  // Wide enough for the title as well as the grid and its colour bar.
+  std::string s =
+      svg_open(std::max(left + cols * cell + 70, 20 + 6.2 * title.size()), top + rows * cell + 40);
   s += fmt::format("<text x=\"10\" y=\"14\" font-weight=\"bold\">{}</text>\n", html_escape(title));
   for (double t : nice_ticks(0, cols - 1, true, 6))
     s += fmt::format("<text x=\"{:.1f}\" y=\"{}\" text-anchor=\"middle\" font-size=\"8\">{}</text>",
@@ -207,6 +209,34 @@ std::string grid_svg(int rows, int cols, const std::vector<double>& v, const std
   s += fmt::format("<text x=\"{}\" y=\"{:.1f}\" font-size=\"9\">{} × {} neurons</text>", left,
                    top + rows * cell + 16, rows, cols);
   return s + "\n</svg>\n";
+}
+
+// Trajectories (ordered vectors: row, column, row, column, ...) drawn over a U-matrix, the
+// training one blue, the test one red, each starting at a dot.
+std::string trajectory_svg(int rows, int cols, const std::vector<double>& u, const json& train,
+                           const json& test, const std::string& title) {
+  std::string s = grid_svg(rows, cols, u, title);
+  s.erase(s.rfind("</svg>"));
+  const double cell = std::max(3.0, std::min(12.0, 300.0 / std::max(rows, cols)));
+  const double left = 30, top = 36;  // as grid_svg lays it out
+  for (const auto& [p, colour] : {std::pair<const json&, const char*>{train, "#1f77b4"},
+                                  std::pair<const json&, const char*>{test, "#d62728"}}) {
+    if (!p.is_array() || p.size() < 2) continue;
+    std::string pts;
+    for (std::size_t i = 0; i + 1 < p.size(); i += 2)
+      pts += fmt::format("{:.1f},{:.1f} ", left + (p[i + 1].get<double>() + 0.5) * cell,
+                         top + (p[i].get<double>() + 0.5) * cell);
+    s += fmt::format(
+        "<polyline points=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.6\"/><circle "
+        "cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"3\" fill=\"{}\"/>\n",
+        pts, colour, left + (p[1].get<double>() + 0.5) * cell,
+        top + (p[0].get<double>() + 0.5) * cell, colour);
+  }
+  s += fmt::format(
+      "<text x=\"{}\" y=\"{:.1f}\" font-size=\"9\"><tspan fill=\"#1f77b4\">train</tspan> "
+      "<tspan fill=\"#d62728\">test</tspan> (dot: first frame)</text>\n",
+      left, top + rows * cell + 30);
+  return s + "</svg>\n";
 }
 
 // Which class each neuron answers (white: none), with a legend.
@@ -249,7 +279,10 @@ struct Series {
 std::string chart_svg(const std::vector<Series>& series, const std::string& title,
                       const std::string& xlabel, const std::string& ylabel, bool flip_y = false,
                       bool integer_x = false, bool integer_y = false) {
-  const double w = 420, h = 260, left = 56, right = 110, top = 28, bottom = 40;
+  std::size_t longest = 0;  // the legend's widest name sets the right margin
+  for (const auto& ser : series) longest = std::max(longest, ser.name.size());
+  const double right = std::max(110.0, 26 + 5.6 * static_cast<double>(longest));
+  const double w = 310 + right, h = 260, left = 56, top = 28, bottom = 40;
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
   for (const auto& s : series)
     for (std::size_t i = 0; i < s.x.size(); ++i)
@@ -291,8 +324,8 @@ std::string chart_svg(const std::vector<Series>& series, const std::string& titl
       pts += fmt::format("{:.1f},{:.1f} ", px(ser.x[i]), py(ser.y[i]));
     if (ser.points) {
       for (std::size_t i = 0; i < ser.x.size(); ++i)
-        s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2.5\" fill=\"{}\"/>", px(ser.x[i]),
-                         py(ser.y[i]), ser.colour);
+        s += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"2.5\" fill=\"{}\"/>",
+                         px(ser.x[i]), py(ser.y[i]), ser.colour);
     } else {
       s += fmt::format(
           "<polyline points=\"{}\" fill=\"none\" stroke=\"{}\" stroke-width=\"1.2\" "
@@ -632,6 +665,47 @@ std::vector<std::pair<std::string, std::string>> condition_figures(const fs::pat
         fmt::format("{}-{}-patterns", label, m),
         chart_svg(pats, fmt::format("{} patterns of '{}' on layer 1", who, pattern_class),
                   "layer-1 column", "layer-1 row", true, true, true));
+    // Training curves: each layer's quantisation and topographic error per epoch (runs written
+    // before they were recorded have none).
+    if (f.contains("training"))
+      for (const std::string what : {"quantisation_error", "topographic_error"}) {
+        std::vector<Series> curves;
+        for (const auto& [layer, colour] :
+             {std::pair<std::string, std::string>{"layer1", "#1f77b4"}, {"layer2", "#ff7f0e"}}) {
+          const json& t = f["training"][layer];
+          std::vector<double> y = t[what].get<std::vector<double>>();
+          std::string name = layer;
+          // The layers' quantisation errors differ by orders of magnitude (frames against
+          // pattern vectors): each is drawn relative to its first epoch, its values named.
+          if (what == "quantisation_error" && !y.empty() && y.front() > 0) {
+            name = fmt::format("{} ({:.3g} → {:.3g})", layer, y.front(), y.back());
+            const double first = y.front();
+            for (double& v : y) v /= first;
+          }
+          curves.push_back({name, colour, t["epoch"].get<std::vector<double>>(), y});
+        }
+        figs.emplace_back(
+            fmt::format("{}-{}-{}", label, m, what == "quantisation_error" ? "qe" : "te"),
+            chart_svg(curves,
+                      fmt::format("{}: {} per epoch", who,
+                                  what == "quantisation_error" ? "quantisation error"
+                                                               : "topographic error"),
+                      "epoch",
+                      what == "quantisation_error" ? "relative to epoch 1" : "fraction of inputs",
+                      false, true, false));
+      }
+    // The class's first training and test trajectory drawn over layer 1's U-matrix.
+    {
+      const json& g = f["layer1"];
+      const json& train = f["patterns"]["train"];
+      const json& test = f["patterns"]["test"];
+      figs.emplace_back(
+          fmt::format("{}-{}-trajectory", label, m),
+          trajectory_svg(
+              g["rows"], g["cols"], g["u_matrix"].get<std::vector<double>>(),
+              train.empty() ? json::array() : train[0], test.empty() ? json::array() : test[0],
+              fmt::format("{}: a '{}' trajectory over the layer-1 U-matrix", who, pattern_class)));
+    }
     if (m == "gg")  // one chart per layer: their steps differ by orders of magnitude
       for (const auto& [layer, colour] :
            {std::pair<std::string, std::string>{"layer1", "#1f77b4"}, {"layer2", "#ff7f0e"}}) {
