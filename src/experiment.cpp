@@ -26,6 +26,7 @@
 #include "hgg/pipeline.h"
 #include "hgg/random.h"
 #include "hgg/report.h"
+#include "hgg/skeleton.h"
 
 namespace hgg {
 namespace fs = std::filesystem;
@@ -221,6 +222,56 @@ json insertions_figure(const std::vector<InsertionEvent>& events) {
   return {{"step", steps}, {"max_local_counter", lc}};
 }
 
+// A few frames of the first training sequence of each class, as the report's skeleton figure
+// draws them: each joint projected onto a frontal plane of the sequence's own (the hip line
+// across, the actor's left to the viewer's right as seen from the front; up, the mean direction
+// from the hips' midpoint to the upper torso), so that no dataset's axis convention matters.
+// Frames with a coordinate that is zero throughout or not finite (MSR's blank frames) are
+// skipped.
+json skeleton_figure(const Topology& t, const std::vector<const Sequence*>& train) {
+  json classes = json::array();
+  std::set<int> seen;
+  const int J = t.joint_count(), up_joint = upper_reference(t);
+  if (t.left_hip < 0 || t.right_hip < 0 || up_joint < 0) return nullptr;
+  for (const Sequence* s : train) {
+    if (!seen.insert(s->label).second) continue;
+    std::vector<Eigen::Index> usable;
+    for (Eigen::Index r = 0; r < s->frames.rows(); ++r)
+      if (s->frames.row(r).allFinite() && s->frames.row(r).squaredNorm() > 0) usable.push_back(r);
+    if (usable.empty()) continue;
+    auto joint = [&](Eigen::Index r, int j) {
+      return Eigen::Vector3d(s->frames(r, 3 * j), s->frames(r, 3 * j + 1), s->frames(r, 3 * j + 2));
+    };
+    Eigen::Vector3d across = Eigen::Vector3d::Zero(), up = Eigen::Vector3d::Zero();
+    for (Eigen::Index r : usable) {
+      const Eigen::Vector3d mid = (joint(r, t.left_hip) + joint(r, t.right_hip)) / 2;
+      across += joint(r, t.left_hip) - joint(r, t.right_hip);  // seen from the front
+      up += joint(r, up_joint) - mid;
+    }
+    if (up.norm() == 0) continue;
+    up.normalize();
+    across -= across.dot(up) * up;
+    if (across.norm() == 0) continue;
+    across.normalize();
+    json frames = json::array();
+    const std::size_t shown = std::min<std::size_t>(4, usable.size());
+    for (std::size_t k = 0; k < shown; ++k) {
+      const Eigen::Index r = usable[shown == 1 ? 0 : k * (usable.size() - 1) / (shown - 1)];
+      json xy = json::array();
+      for (int j = 0; j < J; ++j) {
+        const Eigen::Vector3d p = joint(r, j);
+        xy.push_back(std::round(p.dot(across) * 1000) / 1000);
+        xy.push_back(std::round(p.dot(up) * 1000) / 1000);
+      }
+      frames.push_back(xy);
+    }
+    classes.push_back({{"label", s->label}, {"sequence", s->id}, {"frames", frames}});
+  }
+  json bones = json::array();
+  for (const auto& [a, b] : t.bones) bones.push_back({a, b});
+  return {{"bones", bones}, {"classes", classes}};
+}
+
 // What the report draws for one run of the hierarchical model: both maps' U-matrix and hits,
 // layer 2's class map from training and from test patterns, one class's patterns, and the
 // growth of both layers.
@@ -275,7 +326,8 @@ json model_figures(const Model& m, const std::vector<const Sequence*>& train,
         {"layer2", insertions_figure(report.layer2.insertions)}}},
       {"training",
        {{"layer1", epochs_figure(report.layer1.epochs)},
-        {"layer2", epochs_figure(report.layer2.epochs)}}}};
+        {"layer2", epochs_figure(report.layer2.epochs)}}},
+      {"skeletons", skeleton_figure(m.topology, train)}};
 }
 
 // Everything a job needs that is the same for every job of a condition.

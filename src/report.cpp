@@ -239,6 +239,59 @@ std::string trajectory_svg(int rows, int cols, const std::vector<double>& u, con
   return s + "</svg>\n";
 }
 
+// Stick figures: a row per class of a few frames of one of its training sequences, in the
+// frontal plane skeleton_figure projected them onto (metres, up is up).
+std::string skeletons_svg(const json& sk, const std::vector<int>& labels,
+                          const std::vector<std::string>& names) {
+  const double cell = 70, left = 130, top = 30;
+  std::size_t columns = 1;
+  for (const auto& c : sk["classes"]) columns = std::max(columns, c["frames"].size());
+  const std::size_t rows = sk["classes"].size();
+  std::string s = svg_open(std::max(left + columns * cell + 10, 560.0), top + rows * cell + 10);
+  s += "<text x=\"10\" y=\"16\" font-weight=\"bold\">A training sequence of each class, frames "
+       "from its start to its end (frontal view)</text>\n";
+  double y = top;
+  for (const auto& c : sk["classes"]) {
+    std::string name = std::to_string(c["label"].get<int>());
+    for (std::size_t i = 0; i < labels.size(); ++i)
+      if (labels[i] == c["label"].get<int>()) name = names[i];
+    s += fmt::format(
+        "<text x=\"{}\" y=\"{:.1f}\" text-anchor=\"end\" "
+        "font-size=\"10\">{}<title>{}</title></text>\n",
+        left - 6, y + cell / 2, html_escape(name), html_escape(c["sequence"].get<std::string>()));
+    // One scale for the class's frames: its extent over all of them.
+    double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
+    for (const auto& f : c["frames"])
+      for (std::size_t j = 0; j + 1 < f.size(); j += 2) {
+        x0 = std::min(x0, f[j].get<double>()), x1 = std::max(x1, f[j].get<double>());
+        y0 = std::min(y0, f[j + 1].get<double>()), y1 = std::max(y1, f[j + 1].get<double>());
+      }
+    const double extent = std::max({x1 - x0, y1 - y0, 1e-6});
+    const double k = (cell - 10) / extent;
+    double x = left;
+    for (const auto& f : c["frames"]) {
+      const double cx = x + cell / 2 - k * (x0 + x1) / 2, cy = y + cell / 2 + k * (y0 + y1) / 2;
+      s += fmt::format(
+          "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{}\" height=\"{}\" fill=\"none\" "
+          "stroke=\"#eee\"/>",
+          x + 1, y + 1, cell - 2, cell - 2);
+      for (const auto& b : sk["bones"]) {
+        const auto a = b[0].get<std::size_t>(), e = b[1].get<std::size_t>();
+        if (2 * std::max(a, e) + 1 >= f.size()) continue;
+        s += fmt::format(
+            "<line x1=\"{:.1f}\" y1=\"{:.1f}\" x2=\"{:.1f}\" y2=\"{:.1f}\" stroke=\"#333\" "
+            "stroke-width=\"1.5\"/>",
+            cx + k * f[2 * a].get<double>(), cy - k * f[2 * a + 1].get<double>(),
+            cx + k * f[2 * e].get<double>(), cy - k * f[2 * e + 1].get<double>());
+      }
+      s += "\n";
+      x += cell;
+    }
+    y += cell;
+  }
+  return s + "</svg>\n";
+}
+
 // Which class each neuron answers (white: none), with a legend.
 std::string category_svg(int rows, int cols, const std::vector<int>& v,
                          const std::vector<int>& labels, const std::vector<std::string>& names,
@@ -665,6 +718,10 @@ std::vector<std::pair<std::string, std::string>> condition_figures(const fs::pat
         fmt::format("{}-{}-patterns", label, m),
         chart_svg(pats, fmt::format("{} patterns of '{}' on layer 1", who, pattern_class),
                   "layer-1 column", "layer-1 row", true, true, true));
+    if (f.contains("skeletons") && f["skeletons"].is_object() &&
+        std::none_of(figs.begin(), figs.end(),
+                     [&](const auto& fig) { return fig.first == label + "-skeletons"; }))
+      figs.emplace_back(label + "-skeletons", skeletons_svg(f["skeletons"], labels, names));
     // Training curves: each layer's quantisation and topographic error per epoch (runs written
     // before they were recorded have none).
     if (f.contains("training"))

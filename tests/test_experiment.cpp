@@ -440,7 +440,8 @@ TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
         "splits/synth-rand25/seed001.json", "models/synth-rand25/gg-run001.hgg",
         "figures/synth-loso-per-class.svg", "figures/synth-loso-per-run.svg",
         "figures/synth-rand25-gg-growth-layer2.svg", "figures/synth-loso-gg-qe.svg",
-        "figures/synth-loso-som-te.svg", "figures/synth-loso-som-trajectory.svg"})
+        "figures/synth-loso-som-te.svg", "figures/synth-loso-som-trajectory.svg",
+        "figures/synth-loso-skeletons.svg"})
     EXPECT_TRUE(fs::exists(tmp / "serial" / f)) << f;
   // Every figure has something drawn, and no coordinate or label is NaN or infinite.
   const std::regex not_a_number(R"([^a-z](-?nan|-?inf)[^a-z])");
