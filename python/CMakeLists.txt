@@ -25,4 +25,8 @@ if(HGG_BUILD_TESTS)
     set_tests_properties(python.${name} PROPERTIES SKIP_RETURN_CODE 77
                          ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;HGG_CLI=$<TARGET_FILE:hgg_tool>;HGG_EXAMPLE_QUICK=1")
   endforeach()
+  # pip install . (pyproject.toml, setup.py) into a scratch virtual environment, offline.
+  add_test(NAME python.pip_install
+           COMMAND ${PROJECT_SOURCE_DIR}/tests/pip_install.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+  set_tests_properties(python.pip_install PROPERTIES SKIP_RETURN_CODE 77 DEPENDS python.test_module)
 endif()

@@ -9,6 +9,7 @@ packages=(
   libeigen3-dev libfmt-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy  # the Python module and its tests
+  python3-venv python3-pip python3-setuptools  # pip install . (pyproject.toml), offline
   python3-sklearn  # hgg.ActionClassifier's tests (scikit-learn's conventions)
   chromium  # the report test renders report.html headless
 )
