@@ -890,6 +890,33 @@ TEST(Experiment, CliRunsTheShippedSmokeExperimentAndRejectsBadUse) {
   EXPECT_EQ(test::hgg_run({"report", (tmp / "r").string(), "--update"}).status, 2);
 }
 
+// Part of the shipped smoke experiment through the CLI: what ran, what is left, how to finish.
+TEST(Experiment, CliRunsPartOfAnExperimentAndSaysWhatIsLeft) {
+  HGG_REQUIRE_REAL_DATA();
+  TempDir tmp;
+  const std::string out = (tmp / "part").string();
+  const auto r = test::hgg_run({"experiment", "smoke", "--data", test::data_root().string(), "-o",
+                                out, "--methods", "dtw-1nn", "--folds", "1", "-q"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  // 2 rand25 seeds + 1 loso fold, four methods; dtw-1nn's three ran.
+  EXPECT_NE(r.out.find("smoke: 12 jobs (0 already done, 9 left)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("unfinished until: hgg experiment smoke -o " + out +
+                       " --resume --jobs 1 --folds 1\n"),
+            std::string::npos)
+      << r.out;  // the cut is part of the experiment: the resume must repeat it
+  EXPECT_FALSE(fs::exists(tmp / "part" / "timing.json"));
+  const std::vector<std::string> resume{
+      "experiment", "smoke", "--data", test::data_root().string(), "-o", out, "--resume", "-q"};
+  std::vector<std::string> uncut = resume;
+  EXPECT_EQ(test::hgg_run(uncut).status, 2);  // not the same experiment without --folds 1
+  std::vector<std::string> cut = resume;
+  cut.insert(cut.end(), {"--folds", "1"});
+  const auto done = test::hgg_run(cut);
+  ASSERT_EQ(done.status, 0) << done.err;
+  EXPECT_NE(done.out.find("smoke: 12 jobs (3 already done)"), std::string::npos) << done.out;
+  EXPECT_TRUE(fs::exists(tmp / "part" / "timing.json"));
+}
+
 // report.html opens in a real browser without errors: headless Chromium loads it, and the page
 // it renders holds every figure. Skips without Chromium, unless CI requires it.
 TEST(Experiment, ReportRendersInHeadlessChromium) {

@@ -181,23 +181,32 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     opts.only_methods = o->methods;
     opts.only_conditions = o->conditions;
     opts.log = [&err, quiet = o->quiet](const std::string& line) {
-      if (line.rfind("FAILED", 0) != 0) ++g_finished_jobs;
+      // A job's line, not a failure's nor the heartbeat's.
+      if (line.rfind("FAILED", 0) != 0 && line.find("] still running: ") == std::string::npos)
+        ++g_finished_jobs;
       if (!quiet) fmt::print(err, "{}\n", line);
     };
     const ExperimentSpec spec =
         read_experiment(resolve_experiment(o->name), ExperimentCut{o->sets, o->folds});
+    // What continues this run: the same experiment, cut the same way (the directory records
+    // the seeds, folds and sets, and refuses others).
+    std::string resume =
+        fmt::format("hgg experiment {} -o {} --resume --jobs {}", o->name, o->output, o->jobs);
+    if (o->seeds > 0) resume += fmt::format(" --seeds {}", o->seeds);
+    if (o->folds > 0) resume += fmt::format(" --folds {}", o->folds);
+    for (const auto& set : o->sets) resume += " --set " + set;
     const InterruptMessage interrupt(fmt::format(
-        " finished jobs this run; every finished job is kept in {}.\nContinue with: hgg "
-        "experiment {} -o {} --resume --jobs {}\n",
-        o->output, o->name, o->output, o->jobs));
+        " finished jobs this run; every finished job is kept in {}.\nContinue with: {}\n",
+        o->output, resume));
     const ExperimentSummary s = run_experiment(spec, opts);
-    fmt::print(out, "{}: {} jobs ({} already done) in {:.1f} s; report: {}\n", spec.name, s.jobs,
-               s.skipped, s.seconds, (fs::path(o->output) / "report.html").string());
+    fmt::print(out, "{}: {} jobs ({} already done{}) in {:.1f} s; report: {}\n", spec.name, s.jobs,
+               s.skipped, s.left > 0 ? fmt::format(", {} left", s.left) : "", s.seconds,
+               (fs::path(o->output) / "report.html").string());
     if (s.left > 0)
       fmt::print(out,
                  "{} jobs outside --methods/--conditions are not run yet; the experiment is "
-                 "unfinished until: hgg experiment {} -o {} --resume --jobs {}\n",
-                 s.left, o->name, o->output, o->jobs);
+                 "unfinished until: {}\n",
+                 s.left, resume);
   });
 }
 
