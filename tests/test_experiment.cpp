@@ -14,6 +14,7 @@
 #include <random>
 #include <regex>
 #include <set>
+#include <sstream>
 
 #include "hgg/baselines.h"
 #include "hgg/experiment.h"
@@ -956,6 +957,42 @@ TEST(Experiment, ReportRendersInHeadlessChromium) {
   const std::string messages = test::read_text(log);
   for (const char* error : {"CONSOLE", "Uncaught", "Failed to load", "ERR_FILE_NOT_FOUND"})
     EXPECT_EQ(messages.find(error), std::string::npos) << messages;
+
+  // Every figure as laid out: a page of the test's own (the report has no scripts) loads the
+  // report in a frame and measures each SVG's box and how many of its elements have a drawn box.
+  const fs::path probe = tmp / "probe.html", measured = tmp / "measured.html";
+  test::write_text(probe, R"(<html><body><iframe id="f" src="results/report.html" width="1600"
+height="1000"></iframe><pre id="out">NOT RUN</pre><script>
+document.getElementById('f').onload = function () {
+  const out = [];
+  this.contentDocument.querySelectorAll('svg').forEach(function (s) {
+    const b = s.getBoundingClientRect();
+    let drawn = 0;
+    s.querySelectorAll('rect,line,polyline,circle,text').forEach(function (e) {
+      const bb = e.getBBox();
+      if (bb.width > 0 || bb.height > 0) drawn++;
+    });
+    out.push(Math.round(b.width) + ' ' + Math.round(b.height) + ' ' + drawn);
+  });
+  document.getElementById('out').textContent = 'FIGURES\n' + out.join('\n') + '\nEND';
+};
+</script></body></html>)");
+  const std::string measure = fmt::format(
+      "'{}' --headless --no-sandbox --disable-gpu --allow-file-access-from-files "
+      "--user-data-dir='{}' --dump-dom 'file://{}' > '{}' 2> '{}'",
+      browser, (tmp / "profile2").string(), probe.string(), measured.string(), log.string());
+  ASSERT_EQ(std::system(measure.c_str()), 0) << test::read_text(log);
+  const std::string boxes = test::read_text(measured);
+  const auto begin = boxes.find("FIGURES\n"), end = boxes.find("\nEND");
+  ASSERT_TRUE(begin != std::string::npos && end != std::string::npos) << boxes.substr(0, 2000);
+  std::istringstream lines(boxes.substr(begin + 8, end - begin - 8));
+  std::size_t figures = 0;
+  for (double w, h, drawn; lines >> w >> h >> drawn; ++figures) {
+    EXPECT_GT(w, 50) << "figure " << figures;
+    EXPECT_GT(h, 50) << "figure " << figures;
+    EXPECT_GE(drawn, 3) << "figure " << figures;  // not a blank box
+  }
+  EXPECT_EQ(figures, count(source, "<svg"));
 }
 
 // The shipped smoke experiment on real Florence3D data, end to end, as CI runs it.
