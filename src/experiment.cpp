@@ -150,6 +150,7 @@ PipelineParams method_params(const ExperimentSpec& spec, const ExperimentConditi
   if (auto it = spec.method_sets.find(method); it != spec.method_sets.end()) apply(it->second);
   for (const auto& s : c.sets)
     if (model_section(override_section(s))) p = apply_override(p, s);
+  if (spec.epoch_divisor > 1) p = divide_epochs(p, spec.epoch_divisor);
   p.layer1_gg.threads = p.layer2_gg.threads = threads;
   p.pyramid_map.threads = p.motion_map.threads = p.readout.threads = threads;
   p.layer1_som.threads = p.layer2_som.threads = threads;
@@ -603,7 +604,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   if (!doc.is_object()) bad_spec(source, "expected a JSON object");
   check_keys(doc,
              {"name", "description", "methods", "seeds", "conditions", "set", "reference",
-              "baseline_reference", "select"},
+              "epoch_divisor", "baseline_reference", "select"},
              source, "");
   ExperimentSpec s;
   s.source = doc;
@@ -613,6 +614,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
     s.methods = doc.contains("methods") ? string_list(doc.at("methods"), source, "methods")
                                         : experiment_method_names();
     s.seeds = integer_field(doc, "seeds", 10, 1, 100000, source, "");
+    s.epoch_divisor = integer_field(doc, "epoch_divisor", 1, 1, 1000000, source, "");
     if (doc.contains("set"))
       for (const auto& [method, list] : doc.at("set").items())
         s.method_sets[method] = string_list(list, source, "set." + method);
@@ -757,6 +759,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
 
 json cut_experiment(json doc, const ExperimentCut& cut, const std::string& source) {
   if (cut.folds < 0) bad_spec(source, fmt::format("--folds {}: must be at least 1", cut.folds));
+  if (cut.epoch_divisor > 0 && doc.is_object()) doc["epoch_divisor"] = cut.epoch_divisor;
   if (!doc.is_object() || !doc.contains("conditions") || !doc["conditions"].is_array())
     return doc;  // parse_experiment says what is wrong with it
   const json methods = doc.value("methods", json::array());

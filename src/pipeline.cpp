@@ -28,6 +28,19 @@ Architecture parse_architecture(const std::string& text) {
   return detail::value_named(kArchitectures, text, "architecture");
 }
 
+PipelineParams divide_epochs(PipelineParams p, int divisor) {
+  if (divisor < 1) throw std::invalid_argument("divide_epochs: the divisor must be at least 1");
+  auto cut = [divisor](int& epochs) { epochs = std::max(1, (epochs + divisor - 1) / divisor); };
+  cut(p.layer1_gg.epochs);
+  cut(p.layer2_gg.epochs);
+  cut(p.layer1_som.epochs);
+  cut(p.layer2_som.epochs);
+  cut(p.pyramid_map.epochs);
+  cut(p.motion_map.epochs);
+  cut(p.labeller.epochs);
+  return p;
+}
+
 void validate(const PipelineParams& p) {
   validate(p.preprocess);
   if (p.architecture == Architecture::pyramid) {

@@ -3,6 +3,7 @@
 #include <sys/resource.h>
 
 #include <csignal>
+#include <cstdlib>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -214,6 +215,28 @@ TEST_F(CliModel, TrainingSaysWhenGrowthNeverEnded) {
   EXPECT_NE(r.out.find("3 epochs, growth ended in epoch 1"), std::string::npos) << r.out;
   EXPECT_EQ(r.err.find("layer2_gg was still growing"), std::string::npos) << r.err;
   EXPECT_EQ(r.out.find("growing)"), std::string::npos) << r.out;
+}
+
+// HGG_QUICK=N divides every epoch count by N, says so, and refuses what is not a positive integer.
+TEST_F(CliModel, QuickModeDividesTheEpochsAndSaysSo) {
+  const std::vector<std::string> train{"train",  "--dataset", "florence", "--data",
+                                       data,     "--subset",  "1-3",      "--protocol",
+                                       "rand25", "-q",        "-o"};
+  ::setenv("HGG_QUICK", "50", 1);
+  Result r = hgg_run(train + std::vector<std::string>{(dir / "q.hgg").string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("HGG_QUICK=50: every epoch count divided by 50"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.out.find("  layer 1  "), std::string::npos);
+  EXPECT_NE(r.out.find(" 3 epochs"), std::string::npos) << r.out;  // 150 / 50
+  for (const char* bad : {"0", "-2", "fast", "2x"}) {
+    ::setenv("HGG_QUICK", bad, 1);
+    r = hgg_run(train + std::vector<std::string>{(dir / "bad.hgg").string()});
+    EXPECT_EQ(r.status, 2) << bad;
+    EXPECT_NE(r.err.find("expected a positive integer"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "bad.hgg")) << bad;
+  }
+  ::unsetenv("HGG_QUICK");
 }
 
 TEST_F(CliModel, BadParametersAreRejectedAndNothingIsWritten) {

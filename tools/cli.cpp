@@ -4,6 +4,7 @@
 #include <fmt/ostream.h>
 
 #include <CLI/CLI.hpp>
+#include <cerrno>
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
@@ -74,6 +75,19 @@ namespace {
 bool g_err_is_terminal = false;
 }
 bool err_is_terminal() { return g_err_is_terminal; }
+
+int quick_divisor() {
+  const char* v = std::getenv("HGG_QUICK");
+  if (v == nullptr || *v == '\0') return 0;
+  char* end = nullptr;
+  errno = 0;
+  const long n = std::strtol(v, &end, 10);
+  if (*end != '\0' || errno != 0 || n < 1 || n > 1000000)
+    throw UsageError(fmt::format(
+        "HGG_QUICK='{}': expected a positive integer, the number every epoch count is divided by",
+        v));
+  return static_cast<int>(n);
+}
 
 void SplitOptions::add_to(CLI::App& app, bool with_protocol) {
   app.add_option("--split", file, "Split file written by `hgg split` (sequence ids per fold)");

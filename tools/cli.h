@@ -60,6 +60,10 @@ struct SplitOptions {
 // Progress lines for training: live on a terminal, silent otherwise.
 ProgressCallback progress_printer(std::ostream& err, bool enabled);
 bool err_is_terminal();
+// HGG_QUICK=N, for quick checks that the docs' commands run (tests/doc_commands.py): train and
+// experiment divide every epoch count by N (experiments also run one seed and two folds unless
+// told). 0 when unset or empty; a UsageError when it is not a positive integer.
+int quick_divisor();
 
 // Throws UsageError when `topology` (of the data named by `what`) is not the model's.
 void check_topology(const Model& model, const Topology& topology, const std::string& what);

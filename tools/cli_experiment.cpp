@@ -186,12 +186,25 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
         ++g_finished_jobs;
       if (!quiet) fmt::print(err, "{}\n", line);
     };
-    const ExperimentSpec spec =
-        read_experiment(resolve_experiment(o->name), ExperimentCut{o->sets, o->folds});
+    // HGG_QUICK=N (quick checks of the docs' commands): epochs divided by N, one seed and two
+    // folds unless given; recorded in the results, whose numbers then mean nothing.
+    const int quick = quick_divisor();
+    if (quick > 0) {
+      if (o->seeds == 0) o->seeds = opts.seeds = 1;
+      if (o->folds == 0) o->folds = 2;
+      fmt::print(err,
+                 "hgg: HGG_QUICK={}: epochs divided by {}, {} seed(s), {} fold(s): a quick check, "
+                 "not a result\n",
+                 quick, quick, o->seeds, o->folds);
+    }
+    ExperimentCut cut{o->sets, o->folds};
+    cut.epoch_divisor = quick;
+    const ExperimentSpec spec = read_experiment(resolve_experiment(o->name), cut);
     // What continues this run: the same experiment, cut the same way (the directory records
     // the seeds, folds and sets, and refuses others).
-    std::string resume =
-        fmt::format("hgg experiment {} -o {} --resume --jobs {}", o->name, o->output, o->jobs);
+    std::string resume = fmt::format("{}hgg experiment {} -o {} --resume --jobs {}",
+                                     quick > 0 ? fmt::format("HGG_QUICK={} ", quick) : "", o->name,
+                                     o->output, o->jobs);
     if (o->seeds > 0) resume += fmt::format(" --seeds {}", o->seeds);
     if (o->folds > 0) resume += fmt::format(" --folds {}", o->folds);
     for (const auto& set : o->sets) resume += " --set " + set;

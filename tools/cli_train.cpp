@@ -114,6 +114,13 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
         params = apply_config(params, c);
       }
       for (const auto& s : o->sets) params = apply_override(params, s);
+      if (const int quick = quick_divisor(); quick > 0) {
+        params = divide_epochs(params, quick);
+        fmt::print(err,
+                   "hgg: HGG_QUICK={}: every epoch count divided by {}: a quick check, not a "
+                   "result\n",
+                   quick, quick);
+      }
       validate(params);
     } catch (const std::invalid_argument& e) {
       throw UsageError(e.what());

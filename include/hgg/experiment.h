@@ -55,6 +55,9 @@ struct ExperimentSpec {
     std::vector<Variant> variants;
   };
   std::map<std::string, Selection> selections;
+  // > 1: every model method's epochs divided by it (divide_epochs; hgg experiment under
+  // HGG_QUICK), for checking that an experiment runs; recorded like any other key.
+  int epoch_divisor = 1;
   nlohmann::json source;  // the file's JSON, kept in the results for --resume checks
 };
 
@@ -70,7 +73,8 @@ struct ExperimentCut {
   // linear.* the baselines, the rest the models).
   std::vector<std::string> sets;
   int folds = 0;  // > 0: every cs-all and loso condition runs a seeded choice of this many folds
-  bool empty() const { return sets.empty() && folds == 0; }
+  int epoch_divisor = 0;  // > 0: the experiment's epoch_divisor (quick checks)
+  bool empty() const { return sets.empty() && folds == 0 && epoch_divisor == 0; }
 };
 // The experiment file's JSON `doc` with the cut applied. What it returns is what a results
 // directory records, so --resume refuses a run cut differently. Throws std::invalid_argument

@@ -63,6 +63,10 @@ struct PipelineParams {
 };
 void validate(const PipelineParams& params);
 
+// Every map's and the labeller's epoch count divided by `divisor` (rounded up, at least 1): for
+// quick checks that a command runs (HGG_QUICK), never for results. Requires divisor >= 1.
+PipelineParams divide_epochs(PipelineParams params, int divisor);
+
 // What training went through, for logs and reports.
 struct LayerReport {
   std::vector<EpochStats> epochs;

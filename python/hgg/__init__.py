@@ -17,6 +17,8 @@ with the file, the key or the shape in its message. Training releases the GIL.
 """
 
 import json as _json
+import os as _os
+import warnings as _warnings
 
 from . import _core
 from ._core import __version__  # noqa: F401  (the CMake project's version, as `hgg --version`)
@@ -66,11 +68,30 @@ def default_params(dataset, subset="all", arch="gg"):
     return _json.loads(_core.paper_params_json(dataset, subset, arch))
 
 
+def _quick(full_json):
+    """HGG_QUICK=N, as the CLI reads it: every epoch count divided by N (rounded up, at least 1),
+    for quick checks that the docs' examples run (tests/doc_commands.py); the numbers then mean
+    nothing, and a warning says so."""
+    value = _os.environ.get("HGG_QUICK", "")
+    if not value:
+        return full_json
+    if not value.isdigit() or int(value) < 1:
+        raise ValueError(f"HGG_QUICK={value!r}: expected a positive integer, the number every "
+                         "epoch count is divided by")
+    n = int(value)
+    full = _json.loads(full_json)
+    for section in full.values():
+        if isinstance(section, dict) and isinstance(section.get("epochs"), int):
+            section["epochs"] = max(1, -(-section["epochs"] // n))
+    _warnings.warn(f"HGG_QUICK={n}: every epoch count divided by {n}: a quick check, not a result")
+    return _json.dumps(full)
+
+
 def _resolve(params, dataset, subset, arch):
     params = dict(params or {})
     arch = arch or params.get("architecture", "gg")
     base = _core.paper_params_json(dataset, subset, arch)
-    return _core.apply_params_json(base, _json.dumps(params))
+    return _quick(_core.apply_params_json(base, _json.dumps(params)))
 
 
 def fit(dataset, train_ids=None, params=None, arch=None, seed=None, progress=None):

@@ -1,0 +1,115 @@
+"""Runs README.md's commands and code blocks as written (issue 16: a doc that drifts from the code
+fails the suite). Every line of a ```sh block is run by bash, in order, from a scratch working
+directory laid out as a user's checkout is (build/ is this build, ../shared/datasets the data);
+every ```python block by python3 from there. Long commands run quickly through the documented
+variable HGG_QUICK=200 (train and experiment divide every epoch count by it; experiments run one seed
+and two folds): the numbers mean nothing, the commands must simply work. Lines that set up a
+machine or open a window are not run; SKIPPED says which and why.
+
+    tests/doc_commands.py SOURCE_DIR BUILD_DIR [DATASETS_DIR]   (default: $HGG_DATA, else
+                                                            SOURCE_DIR/../shared/datasets)
+"""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+SKIPPED = [
+    (r"^scripts/run-(main|tests)\.sh", "the set-up commands themselves (CI runs run-tests.sh)"),
+    (r"^xdg-open ", "opens a window"),
+    (r"^python3 -m venv |^env/bin/pip ", "the python.pip_install test runs these"),
+]
+
+
+def blocks(text):
+    """(language, first line number, lines) of every fenced block."""
+    out, lang, start, body = [], None, 0, []
+    for number, line in enumerate(text.splitlines(), 1):
+        fence = re.match(r"^```(\w*)\s*$", line)
+        if fence and lang is None:
+            lang, start, body = fence.group(1) or "text", number + 1, []
+        elif line.startswith("```") and lang is not None:
+            out.append((lang, start, body))
+            lang = None
+        elif lang is not None:
+            body.append(line)
+    return out
+
+
+def shell_commands(lines, first):
+    """Commands with their line numbers: continuation lines joined, comments and blanks left out."""
+    out, pending, at = [], "", first
+    for offset, line in enumerate(lines):
+        if not pending:
+            at = first + offset
+        stripped = line.rstrip()
+        if stripped.endswith("\\"):
+            pending += stripped[:-1] + " "
+            continue
+        command = (pending + stripped).strip()
+        pending = ""
+        if command and not command.startswith("#"):
+            out.append((at, command))
+    return out
+
+
+def main():
+    source, build = (os.path.abspath(a) for a in sys.argv[1:3])
+    datasets = os.path.abspath(sys.argv[3] if len(sys.argv) > 3 else os.environ.get(
+        "HGG_DATA") or os.path.join(source, "..", "shared", "datasets"))
+    if not os.path.isdir(os.path.join(datasets, "msr_action3d")):
+        print(f"no datasets in {datasets}: the docs' commands need them")
+        return 1 if os.environ.get("HGG_REQUIRE_DATA") == "1" else 77
+    scratch = tempfile.mkdtemp(prefix="hgg-doc-")
+    work = os.path.join(scratch, "checkout")
+    os.makedirs(work)
+    os.symlink(build, os.path.join(work, "build"))
+    os.symlink(os.path.join(source, "experiments"), os.path.join(work, "experiments"))
+    os.symlink(os.path.dirname(datasets), os.path.join(scratch, "shared"))
+    env = dict(os.environ, HGG_QUICK="200", PYTHONPATH=os.path.join(build, "python"),
+               HGG_EXAMPLE_QUICK="1")
+    env.pop("HGG_DATA", None)  # the docs' default: ../shared/datasets
+    failures, ran = [], 0
+    for doc in ["README.md"]:
+        for lang, first, lines in blocks(open(os.path.join(source, doc), encoding="utf-8").read()):
+            if lang in ("sh", "bash"):
+                for number, command in shell_commands(lines, first):
+                    why = next((w for pattern, w in SKIPPED if re.search(pattern, command)), None)
+                    if why:
+                        print(f"SKIPPED {doc}:{number}: {command}  ({why})")
+                        continue
+                    t0 = time.time()
+                    r = subprocess.run(["bash", "-c", command], cwd=work, env=env,
+                                       capture_output=True, text=True)
+                    ran += 1
+                    status = "ok" if r.returncode == 0 else f"FAILED (exit {r.returncode})"
+                    print(f"{status:>6} {doc}:{number} ({time.time() - t0:.1f} s): {command}")
+                    if r.returncode != 0:
+                        failures.append(f"{doc}:{number}: {command}\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
+            elif lang == "python":
+                script = os.path.join(scratch, f"block-{first}.py")
+                with open(script, "w", encoding="utf-8") as f:
+                    f.write("\n".join(lines) + "\n")
+                t0 = time.time()
+                r = subprocess.run([sys.executable, script], cwd=work, env=env,
+                                   capture_output=True, text=True)
+                ran += 1
+                status = "ok" if r.returncode == 0 else f"FAILED (exit {r.returncode})"
+                print(f"{status:>6} {doc}:{first} ({time.time() - t0:.1f} s): python block")
+                if r.returncode != 0:
+                    failures.append(f"{doc}:{first}: python block\n{r.stderr[-3000:]}")
+    for f in failures:
+        print("\n" + f)
+    print(f"{ran} commands and blocks run, {len(failures)} failed")
+    if failures:
+        print(f"(their outputs are in {work})")
+        return 1
+    shutil.rmtree(scratch)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
