@@ -73,6 +73,18 @@ def main():
                HGG_EXAMPLE_QUICK="1")
     env.pop("HGG_DATA", None)  # the docs' default: ../shared/datasets
     failures, ran = [], 0
+
+    def run(argv, where, what):
+        """Runs one command or block from the scratch checkout; a failure keeps its output."""
+        nonlocal ran
+        t0 = time.time()
+        r = subprocess.run(argv, cwd=work, env=env, capture_output=True, text=True)
+        ran += 1
+        status = "ok" if r.returncode == 0 else f"FAILED (exit {r.returncode})"
+        print(f"{status:>6} {where} ({time.time() - t0:.1f} s): {what}")
+        if r.returncode != 0:
+            failures.append(f"{where}: {what}\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
+
     for doc in ["README.md"]:
         for lang, first, lines in blocks(open(os.path.join(source, doc), encoding="utf-8").read()):
             if lang in ("sh", "bash"):
@@ -81,26 +93,12 @@ def main():
                     if why:
                         print(f"SKIPPED {doc}:{number}: {command}  ({why})")
                         continue
-                    t0 = time.time()
-                    r = subprocess.run(["bash", "-c", command], cwd=work, env=env,
-                                       capture_output=True, text=True)
-                    ran += 1
-                    status = "ok" if r.returncode == 0 else f"FAILED (exit {r.returncode})"
-                    print(f"{status:>6} {doc}:{number} ({time.time() - t0:.1f} s): {command}")
-                    if r.returncode != 0:
-                        failures.append(f"{doc}:{number}: {command}\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
+                    run(["bash", "-c", command], f"{doc}:{number}", command)
             elif lang == "python":
                 script = os.path.join(scratch, f"block-{first}.py")
                 with open(script, "w", encoding="utf-8") as f:
                     f.write("\n".join(lines) + "\n")
-                t0 = time.time()
-                r = subprocess.run([sys.executable, script], cwd=work, env=env,
-                                   capture_output=True, text=True)
-                ran += 1
-                status = "ok" if r.returncode == 0 else f"FAILED (exit {r.returncode})"
-                print(f"{status:>6} {doc}:{first} ({time.time() - t0:.1f} s): python block")
-                if r.returncode != 0:
-                    failures.append(f"{doc}:{first}: python block\n{r.stderr[-3000:]}")
+                run([sys.executable, script], f"{doc}:{first}", "python block")
     for f in failures:
         print("\n" + f)
     print(f"{ran} commands and blocks run, {len(failures)} failed")
