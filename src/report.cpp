@@ -1208,7 +1208,8 @@ json write_report(const fs::path& dir) {
       html += "<p class=\"note\">Overrides: " + html_escape(c["set"].dump()) + "</p>\n";
     json one{{"conditions", json::array({c})}};
     html += md_to_html_table(table3_md(one));
-    html += "<div class=\"figs\">\n" + per_class_chart(c);
+    const std::string per_class = per_class_chart(c);
+    html += "<div class=\"figs\">\n" + per_class;
     const auto [per_run_md, per_run_svg] = per_run_results(agg, c);
     if (!per_run_md.empty()) {
       html += per_run_svg + "</div>\n<h3>Each run</h3>\n" + md_to_html_table(per_run_md);
@@ -1216,7 +1217,7 @@ json write_report(const fs::path& dir) {
     } else {
       html += "</div>\n";
     }
-    write_text(dir / "figures" / fmt::format("{}-per-class.svg", label), per_class_chart(c));
+    write_text(dir / "figures" / fmt::format("{}-per-class.svg", label), per_class);
     html += "<h3>Confusion matrices (test, summed over runs)</h3>\n<div class=\"figs\">\n";
     for (const auto& m : methods_present(c)) {
       const json& x = c["methods"][m];
