@@ -302,6 +302,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         xc.weights = level_weights(segments);
         cuts.push_back(std::move(xc));
       }
+      x = FeatureRows();  // every cut holds its copy: the whole pyramid is not needed again
       const std::size_t kept = m.readout.fit_choosing(cuts, labels, groups);
       m.params.pyramid.levels = static_cast<int>(kept) + 1;
       x = std::move(cuts[kept]);  // the training rows as the kept read-out sees them

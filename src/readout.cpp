@@ -245,6 +245,13 @@ Matrix standardised(const Matrix& x, const Eigen::RowVectorXd& mean,
   return (x.rowwise() - mean).array().rowwise() * inv_scale.array();
 }
 
+// The same values as standardised(x, ...), written over x: a pyramid's rows are the read-out's
+// largest buffer, and a second copy of them was most of the fit's peak memory.
+void standardise_in_place(Matrix& x, const Eigen::RowVectorXd& mean,
+                          const Eigen::RowVectorXd& inv_scale) {
+  x = (x.rowwise() - mean).array().rowwise() * inv_scale.array();  // coefficient-wise: no alias
+}
+
 Matrix select_rows(const Matrix& x, const std::vector<Eigen::Index>& rows) {
   Matrix out(static_cast<Eigen::Index>(rows.size()), x.cols());
   for (std::size_t i = 0; i < rows.size(); ++i)
@@ -291,11 +298,12 @@ std::vector<long> fold_correct(const Matrix& x, const Eigen::RowVectorXd& weight
   for (Eigen::Index i = 0; i < x.rows(); ++i)
     (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
   Eigen::RowVectorXd mu, inv;
-  const Matrix xin_raw = select_rows(x, in);
-  standardisation(xin_raw, mu, inv);
+  Matrix xin = select_rows(x, in);
+  standardisation(xin, mu, inv);
   inv.array() *= weights.array();
-  const Matrix xin = standardised(xin_raw, mu, inv);
-  const Matrix xout = standardised(select_rows(x, out), mu, inv);
+  standardise_in_place(xin, mu, inv);
+  Matrix xout = select_rows(x, out);
+  standardise_in_place(xout, mu, inv);
   const Matrix kin = kernel_matrix(xin, xin, p.kernel);
   const Matrix kout = kernel_matrix(xout, xin, p.kernel);
   std::vector<int> yin;
@@ -393,15 +401,16 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
       }
     }
   }
-  const Matrix& x = xs[kept];
-  const int features = static_cast<int>(x.cols());
+  Matrix xstd = std::move(xs[kept]);
+  std::vector<Matrix>().swap(xs);  // the views not kept
+  const int features = static_cast<int>(xstd.cols());
   s.features = features;
   Eigen::RowVectorXd mu, inv;
-  standardisation(x, mu, inv);
+  standardisation(xstd, mu, inv);
   inv.array() *= weights[kept].array();
   s.mean.assign(mu.data(), mu.data() + features);
   s.scale.assign(inv.data(), inv.data() + features);
-  const Matrix xstd = standardised(x, mu, inv);
+  standardise_in_place(xstd, mu, inv);
   const DualModel m =
       solve(kernel_matrix(xstd, xstd, params_.kernel), targets(y_index, c), s.c, params_);
   // The SVM's bias is folded into its kernel (K + 1): sum_i coef_i is its bias term.
