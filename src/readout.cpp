@@ -240,13 +240,8 @@ void standardisation(const Matrix& x, Eigen::RowVectorXd& mean, Eigen::RowVector
     inv_scale(k) = sd > 1e-12 ? 1.0 / sd : 1.0;
   }
 }
-Matrix standardised(const Matrix& x, const Eigen::RowVectorXd& mean,
-                    const Eigen::RowVectorXd& inv_scale) {
-  return (x.rowwise() - mean).array().rowwise() * inv_scale.array();
-}
-
-// The same values as standardised(x, ...), written over x: a pyramid's rows are the read-out's
-// largest buffer, and a second copy of them was most of the fit's peak memory.
+// x standardised, written over itself: a pyramid's rows are the read-out's largest buffer, and
+// a standardised copy beside them was most of the fit's peak memory.
 void standardise_in_place(Matrix& x, const Eigen::RowVectorXd& mean,
                           const Eigen::RowVectorXd& inv_scale) {
   x = (x.rowwise() - mean).array().rowwise() * inv_scale.array();  // coefficient-wise: no alias
