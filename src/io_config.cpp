@@ -79,6 +79,7 @@ void fields(PyramidParams& p, F&& f) {
   f("level_weight", p.level_weight);
   f("pool_max", p.pool_max);
   f("ensemble", p.ensemble);
+  f("mirror", p.mirror);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

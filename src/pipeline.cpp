@@ -203,15 +203,25 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   std::size_t frame_total = 0;
   for (const auto& t : training) frame_total += static_cast<std::size_t>(t.frames->rows());
   all.reserve(frame_total * static_cast<std::size_t>(dim));
-  for (std::size_t i = 0; i < training.size(); ++i) {
-    const Frames feats = pre.transform(*training[i].frames).features;
-    if (release) release(i);
-    if (feats.rows() == 0) continue;  // nothing survived the ego step: not a training input
+  // pyramid.mirror: each sequence's mirror image follows it as a block of its own, of the same
+  // label and subject (mirror_block_of).
+  const bool mirror = params.architecture == Architecture::pyramid && params.pyramid.mirror;
+  if (mirror) all.reserve(2 * frame_total * static_cast<std::size_t>(dim));
+  std::vector<std::size_t> mirror_block_of(training.size(), SIZE_MAX);
+  auto add_block = [&](const Frames& feats, std::size_t i) {
     const std::size_t begin = all.size() / dim;
     const auto f = to_float(feats, "fit", static_cast<long>(i));
     all.insert(all.end(), f.begin(), f.end());
-    block_of[i] = blocks.size();
     blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));
+    return blocks.size() - 1;
+  };
+  for (std::size_t i = 0; i < training.size(); ++i) {
+    const Frames feats = pre.transform(*training[i].frames).features;
+    const Frames mirrored =
+        mirror ? pre.transform(pre.mirrored(*training[i].frames)).features : Frames();
+    if (release) release(i);
+    if (feats.rows() > 0) block_of[i] = add_block(feats, i);
+    if (mirrored.rows() > 0) mirror_block_of[i] = add_block(mirrored, i);
   }
   if (blocks.empty()) throw std::invalid_argument("fit: no training frame survived preprocessing");
   if (between_phases) between_phases();
@@ -244,21 +254,25 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     FeatureRows x;
     std::vector<int> labels, subjects;
     bool subjects_known = true;
-    for (std::size_t i = 0; i < training.size(); ++i) {
-      if (block_of[i] == SIZE_MAX) continue;
-      const auto [b, e] = blocks[block_of[i]];
-      auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid);
-      if (params.pyramid.motion) {
-        const auto mv = activity_pyramid(m.motion_map, motion.data() + b * dim, e - b,
-                                         params.pyramid, m.motion_temperature);
-        v.insert(v.end(), mv.begin(), mv.end());
+    std::size_t originals = 0;  // rows of x from the training sequences themselves
+    for (const bool mirror_rows : {false, true})
+      for (std::size_t i = 0; i < training.size(); ++i) {
+        const std::size_t block = mirror_rows ? mirror_block_of[i] : block_of[i];
+        if (block == SIZE_MAX) continue;
+        const auto [b, e] = blocks[block];
+        auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid);
+        if (params.pyramid.motion) {
+          const auto mv = activity_pyramid(m.motion_map, motion.data() + b * dim, e - b,
+                                           params.pyramid, m.motion_temperature);
+          v.insert(v.end(), mv.begin(), mv.end());
+        }
+        x.features = static_cast<int>(v.size());
+        x.values.insert(x.values.end(), v.begin(), v.end());
+        labels.push_back(training[i].label);
+        subjects.push_back(training[i].subject);
+        subjects_known = subjects_known && training[i].subject >= 0;
+        originals += !mirror_rows;
       }
-      x.features = static_cast<int>(v.size());
-      x.values.insert(x.values.end(), v.begin(), v.end());
-      labels.push_back(training[i].label);
-      subjects.push_back(training[i].subject);
-      subjects_known = subjects_known && training[i].subject >= 0;
-    }
     std::vector<float>().swap(motion);
     std::vector<float>().swap(all);
     m.readout = LinearReadout(params.readout);
@@ -313,7 +327,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     report.labeller_seconds = since(t0);
     if (report_out) {
       report.training_sequences = training.size();
-      for (std::size_t i = 0; i < labels.size(); ++i)
+      for (std::size_t i = 0; i < originals; ++i)  // the sequences, not their mirror images
         report.training_correct += m.readout.predict(x.row(i)) == labels[i];
       *report_out = std::move(report);
     }

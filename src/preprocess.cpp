@@ -451,6 +451,70 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params, Preproces
   fitted_ = true;
 }
 
+std::vector<int> mirror_partners(const Topology& t) {
+  const int n = t.joint_count();
+  std::vector<int> partner(static_cast<std::size_t>(n));
+  bool any = false;
+  for (int j = 0; j < n; ++j) {
+    partner[j] = j;
+    const std::string& name = t.joint_names[j];
+    for (const auto& [from, to] : {std::pair<std::string, std::string>{"left", "right"},
+                                   std::pair<std::string, std::string>{"right", "left"}}) {
+      const auto at = name.find(from);
+      if (at == std::string::npos) continue;
+      if (name.find(from, at + 1) != std::string::npos)
+        throw std::invalid_argument(fmt::format(
+            "mirror: joint name '{}' holds '{}' twice: its partner is ambiguous", name, from));
+      std::string other = name;
+      other.replace(at, from.size(), to);
+      const auto it = std::find(t.joint_names.begin(), t.joint_names.end(), other);
+      if (it != t.joint_names.end()) {
+        partner[j] = static_cast<int>(it - t.joint_names.begin());
+        any = true;
+      }
+    }
+  }
+  for (int j = 0; j < n; ++j)
+    if (partner[partner[j]] != j)
+      throw std::invalid_argument(
+          fmt::format("mirror: joints '{}' and '{}' do not pair with each other", t.joint_names[j],
+                      t.joint_names[partner[j]]));
+  if (!any)
+    throw std::invalid_argument(fmt::format(
+        "mirror: no joint of topology '{}' has a left/right partner by name (a joint named "
+        "left_X needs one named right_X)",
+        t.name));
+  return partner;
+}
+
+Frames mirror_frames(const Frames& frames, const std::vector<int>& partners, const Vec3& vertical) {
+  const Eigen::Index joints = static_cast<Eigen::Index>(partners.size());
+  if (frames.cols() != 3 * joints)
+    throw std::invalid_argument(
+        fmt::format("mirror: frames of {} values for {} joints", frames.cols(), joints));
+  if (!(vertical.norm() > 0) || !vertical.allFinite())
+    throw std::invalid_argument("mirror: the vertical must be finite and non-zero");
+  const Vec3 v = vertical.normalized();
+  // The plane's normal: the sensor's x without its vertical part (its z when x is vertical).
+  Vec3 normal = Vec3::UnitX() - v.x() * v;
+  if (normal.norm() < 1e-6) normal = Vec3::UnitZ() - v.z() * v;
+  normal.normalize();
+  Frames out(frames.rows(), frames.cols());
+  for (Eigen::Index r = 0; r < frames.rows(); ++r)
+    for (Eigen::Index j = 0; j < joints; ++j) {
+      const Vec3 p = joint(frames, r, static_cast<int>(j));
+      set_joint(out, r, partners[static_cast<std::size_t>(j)], p - 2.0 * p.dot(normal) * normal);
+    }
+  return out;
+}
+
+Frames Preprocessor::mirrored(const Frames& frames) const {
+  if (!fitted_) throw std::logic_error("Preprocessor: mirrored before fit");
+  require_skeleton(frames, topology_, "mirroring");
+  const Vec3 v = params_.frame == BodyFrame::heading ? vertical() : Vec3::UnitY();
+  return mirror_frames(frames, mirror_partners(topology_), v);
+}
+
 int Preprocessor::feature_count() const {
   const int joints = params_.attention == AttentionMode::part
                          ? static_cast<int>(topology_.parts[0].size())

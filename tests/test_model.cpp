@@ -534,6 +534,50 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
 
 // The overload that takes the frames over (hgg train's) passes the subjects on as well: the
 // read-out chooses on them, and the model is the one the borrowing overload gives.
+// pyramid.mirror trains on every sequence and its mirror image: both maps see twice the
+// frames, the read-out twice the rows; the training report counts the sequences themselves.
+// The toy's class 0 moves the left arm and class 1 the right one, so mirror images of the one
+// look like the other: what mirroring does to a model shows on it.
+TEST(PyramidModel, MirrorImagesDoubleTheTrainingSet) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  TrainingReport plain_report, mirror_report;
+  const Model plain = fit_model(p, toy.topology, training, toy.names, {}, &plain_report);
+  p.pyramid.mirror = true;
+  const Model m = fit_model(p, toy.topology, training, toy.names, {}, &mirror_report);
+  EXPECT_EQ(mirror_report.training_frames, 2 * plain_report.training_frames);
+  EXPECT_EQ(mirror_report.training_sequences, toy.frames.size());
+  EXPECT_NE(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) ==
+              serialise_model(m));  // deterministic
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.mirror);
+  // The mirror images of the arm classes' sequences: the plain model takes most for the other
+  // arm's class, the mirroring one has learnt them as what they are.
+  const auto& v = m.preprocess_stats.vertical;
+  ASSERT_EQ(v.size(), 3u);
+  const std::vector<int> partners = mirror_partners(toy.topology);
+  int plain_right = 0, plain_swapped = 0, mirror_right = 0, arm_sequences = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    if (toy.labels[i] == 2) continue;
+    const Frames mirrored =
+        mirror_frames(toy.frames[i], partners, Eigen::Vector3d(v[0], v[1], v[2]));
+    const int plain_label = plain.predict(mirrored).label;
+    plain_right += plain_label == toy.labels[i];
+    plain_swapped += plain_label == 1 - toy.labels[i];
+    mirror_right += m.predict(mirrored).label == toy.labels[i];
+    ++arm_sequences;
+  }
+  EXPECT_EQ(arm_sequences, 12);
+  EXPECT_GE(plain_swapped, 8) << plain_right;
+  EXPECT_GE(mirror_right, 10);
+  // Mirroring needs joints that pair by name.
+  Topology unnamed = toy.topology;
+  for (int j = 0; j < unnamed.joint_count(); ++j) unnamed.joint_names[j] = "j" + std::to_string(j);
+  EXPECT_THROW(fit_model(p, unnamed, training, toy.names), std::invalid_argument);
+}
+
 TEST(PyramidModel, OwnedFramesKeepTheirSubjects) {
   const Toy toy = make_toy();
   const auto training = toy_with_subjects(toy);

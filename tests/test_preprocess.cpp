@@ -165,6 +165,56 @@ TEST(HeadingFrame, InvariantToARotationOfTheSceneAboutTheVertical) {
             0.05);
 }
 
+TEST(Mirror, JointsPairByNameAndOthersAreTheirOwn) {
+  for (const Topology& t : {msr_topology(), utkinect_topology(), florence_topology()}) {
+    const std::vector<int> partner = mirror_partners(t);
+    ASSERT_EQ(partner.size(), static_cast<std::size_t>(t.joint_count())) << t.name;
+    EXPECT_EQ(partner[t.left_hip], t.right_hip) << t.name;
+    for (int j = 0; j < t.joint_count(); ++j) {
+      EXPECT_EQ(partner[partner[j]], j) << t.name;
+      const std::string& name = t.joint_names[j];
+      const bool sided =
+          name.find("left") != std::string::npos || name.find("right") != std::string::npos;
+      EXPECT_EQ(partner[j] != j, sided) << t.name << " " << name;
+    }
+  }
+  Topology unnamed = msr_topology();
+  for (int j = 0; j < unnamed.joint_count(); ++j) unnamed.joint_names[j] = "j" + std::to_string(j);
+  try {
+    mirror_partners(unnamed);
+    FAIL() << "a topology without left/right names was mirrored";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no joint of topology"), std::string::npos) << e.what();
+  }
+}
+
+// In the heading-aligned frame a mirror image is the original with x negated and each joint in
+// its partner's place, wherever the subject stood and faced and however the camera was tilted;
+// mirroring twice gives the original back.
+TEST(Mirror, InTheHeadingFrameNegatesXAndSwapsThePartners) {
+  const Topology t = msr_topology();
+  const std::vector<int> partner = mirror_partners(t);
+  const Eigen::Vector3d up = Eigen::Vector3d(0.1, 1, -0.2).normalized();
+  for (int trial = 0; trial < 5; ++trial) {
+    const Frames f = turned_about_vertical(test::msr_pose_sequence(10, 30 + trial, 0.03), up,
+                                           0.7 * trial - 1.3, Eigen::Vector3d(0.2 * trial, -1, 2));
+    const Frames m = mirror_frames(f, partner, up);
+    EXPECT_LT((mirror_frames(m, partner, up) - f).cwiseAbs().maxCoeff(), 1e-12);
+    const Frames a = to_heading_frame(f, t, up).frames, b = to_heading_frame(m, t, up).frames;
+    ASSERT_EQ(a.rows(), b.rows());
+    for (Eigen::Index r = 0; r < a.rows(); ++r)
+      for (int j = 0; j < t.joint_count(); ++j) {
+        const Eigen::Vector3d p = at(a, r, j), q = at(b, r, partner[j]);
+        EXPECT_NEAR(q.x(), -p.x(), 1e-12);
+        EXPECT_NEAR(q.y(), p.y(), 1e-12);
+        EXPECT_NEAR(q.z(), p.z(), 1e-12);
+      }
+  }
+  EXPECT_THROW(mirror_frames(Frames::Zero(2, 9), partner, up), std::invalid_argument);
+  EXPECT_THROW(mirror_frames(Frames::Zero(2, 60), partner, Eigen::Vector3d::Zero()),
+               std::invalid_argument);
+}
+
 TEST(HeadingFrame, HipsOnTheVerticalAreDroppedAndCounted) {
   const Topology t = msr_topology();
   Frames f = test::msr_pose_sequence(6, 9, 0.0);

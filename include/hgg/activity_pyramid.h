@@ -50,6 +50,11 @@ struct PyramidParams {
   // the pipeline's (the first member keeps it), and predicts by the mean of the members' read-out
   // scores. Each member chooses its own C and cut. Training takes K times as long.
   int ensemble = 1;
+  // Train on each training sequence and on its mirror image (Preprocessor::mirrored: left and
+  // right swapped), the copy keeping the sequence's label and subject, so that an action done
+  // with the other hand is not new to the model. Training only: prediction is unchanged. Needs
+  // joints that pair by name (mirror_partners).
+  bool mirror = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

@@ -80,6 +80,26 @@ Eigen::Vector3d estimate_vertical(const std::vector<const Frames*>& sequences,
 // Requires: estimate of unit length.
 Eigen::Vector3d snap_vertical(const Eigen::Vector3d& estimate, double snap_deg);
 
+// ---- Mirror images -----------------------------------------------------------------------------
+//
+// A left-handed execution of an action is the mirror image of a right-handed one. Joints pair
+// by name: "left" in a name replaced by "right" (and back) names its partner; a joint without a
+// partner (the spine, the head) is its own.
+
+// Requires: validate_topology(topology) passes. Ensures: partner[j] is j's mirror joint, the
+// pairing symmetric (partner[partner[j]] == j). Throws std::invalid_argument when no joint has a
+// partner (nothing could be mirrored) or when a name pairs ambiguously.
+std::vector<int> mirror_partners(const Topology& topology);
+
+// Requires: frames.cols() == topology.feature_count(), `vertical` finite and non-zero,
+// partners from mirror_partners(topology). Ensures: each frame reflected in the vertical plane
+// through the origin across the sensor's x axis (its vertical part removed; the z axis when x
+// lies along the vertical), with each joint moved to its partner's place: the skeleton a mirror
+// beside the subject would show, standing on the same floor. In the heading-aligned frame the
+// result is the input's frame with x negated and the partners swapped.
+Frames mirror_frames(const Frames& frames, const std::vector<int>& partners,
+                     const Eigen::Vector3d& vertical);
+
 // A sequence's size: the mean distance from the hips' midpoint to upper_reference(topology)
 // over its frames (0 for no frames). Rotation- and translation-invariant.
 double body_size(const Frames& frames, const Topology& topology);
@@ -206,6 +226,11 @@ class Preprocessor {
 
   // Requires: fitted() (or constructed with stats). Never looks at a label.
   Preprocessed transform(const Frames& frames) const;
+
+  // Requires: fitted(). Ensures: mirror_frames(frames) about this preprocessing's vertical (the
+  // heading frame's, else the sensor's +y), the partners of mirror_partners(topology()); the
+  // frames are raw, to be transformed like any other.
+  Frames mirrored(const Frames& frames) const;
 
   // Dimension of every feature row transform produces.
   int feature_count() const;
