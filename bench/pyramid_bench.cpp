@@ -4,9 +4,10 @@
 // memory; with the paper's GG trained on the same fold for the ratio measured in the same run.
 //
 //   pyramid_bench [--data DIR] [--dataset msr] [--subset cvpr12] [--protocol cs] [--repeats 5]
-//                 [--threads 2]
+//                 [--threads 2] [--set section.key=value]... [--gg yes|no]
 // Defaults: MSRAction3D's 20 classes on the 557-sequence list, cross-subject (the target
-// condition), the pyramid's defaults.
+// condition), the pyramid's defaults; --set changes one of them as `hgg train --set` does (e.g.
+// pyramid.ensemble=5), --gg no leaves out the paper's GG and its ratio.
 #include <fmt/format.h>
 #include <sys/resource.h>
 
@@ -40,7 +41,20 @@ using bench::seconds_since;
 
 int main(int argc, char** argv) {
   bench::SplitOptions o;
-  if (!bench::parse_options(argc, argv, "pyramid_bench", o)) return 2;
+  std::vector<std::string> settings;
+  bool with_gg = true;
+  const auto extra = [&](const std::string& k, const std::string& v) {
+    if (k == "--set") {
+      settings.push_back(v);
+      return true;
+    }
+    if (k == "--gg" && (v == "yes" || v == "no")) {
+      with_gg = v == "yes";
+      return true;
+    }
+    return false;
+  };
+  if (!bench::parse_options(argc, argv, "pyramid_bench", o, extra)) return 2;
   const int repeats = o.repeats, threads = o.threads;
   const std::string &dataset = o.dataset, &subset = o.subset, &protocol = o.protocol;
   const bench::LoadedSplit loaded = bench::load_split(o);
@@ -63,6 +77,14 @@ int main(int argc, char** argv) {
     return median(t);
   };
   hgg::PipelineParams pyramid = hgg::paper_params(dataset, subset, hgg::Architecture::pyramid);
+  for (const std::string& setting : settings) {
+    try {
+      pyramid = hgg::apply_override(pyramid, setting);
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "pyramid_bench: --set {}: {}\n", setting, e.what());
+      return 2;
+    }
+  }
   pyramid.pyramid_map.threads = pyramid.motion_map.threads = threads;
   hgg::Model model;
   const double fit_pyramid = fit_seconds(pyramid, &model);
@@ -83,13 +105,17 @@ int main(int argc, char** argv) {
   }
   hgg::PipelineParams gg = hgg::paper_params(dataset, subset, hgg::Architecture::gg);
   gg.layer1_gg.threads = gg.layer2_gg.threads = threads;
-  const double fit_gg = fit_seconds(gg, nullptr);
+  const double fit_gg = with_gg ? fit_seconds(gg, nullptr) : 0.0;
 
+  for (const std::string& setting : settings) fmt::print("--set {}\n", setting);
   fmt::print(
-      "pyramid: posture map {}x{}, motion map {}x{}, {} levels kept, C = {:g}; test "
+      "pyramid: posture map {}x{}, motion map {}x{}, {} levels kept, C = {:g}{}; test "
       "accuracy {:.2f} %\n",
       model.layer1.rows(), model.layer1.cols(), model.motion_map.rows(), model.motion_map.cols(),
       model.params.pyramid.levels, model.readout.state().c,
+      model.params.pyramid.ensemble > 1
+          ? fmt::format(" (first of {} members)", model.params.pyramid.ensemble)
+          : std::string(),
       100.0 * static_cast<double>(correct) / static_cast<double>(test.size()));
   fmt::print("| measure | value | target |\n|---|---|---|\n");
   fmt::print("| one training fold, {} threads (median of {}) | {:.2f} s | <= 10 s |\n", threads,
@@ -99,9 +125,10 @@ int main(int argc, char** argv) {
   fmt::print("| slowest sequence's prediction | {:.3f} ms | |\n",
              1e3 * *std::max_element(per_sequence.begin(), per_sequence.end()));
   fmt::print("| peak resident memory after training | {:.1f} MB | <= 100 MB |\n", fit_peak_mb);
-  fmt::print(
-      "| the paper's GG on the same fold (median of {}) | {:.2f} s | ratio pyramid / GG "
-      "{:.2f} |\n",
-      repeats, fit_gg, fit_pyramid / fit_gg);
+  if (with_gg)
+    fmt::print(
+        "| the paper's GG on the same fold (median of {}) | {:.2f} s | ratio pyramid / GG "
+        "{:.2f} |\n",
+        repeats, fit_gg, fit_pyramid / fit_gg);
   return 0;
 }
