@@ -48,16 +48,15 @@ std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
   return {at, at + 1};
 }
 
-void soft_activity(const NeuronGrid& map, const float* x, double temperature, double* out) {
-  const int n = map.size();
-  thread_local std::vector<float> d2;
-  d2.resize(static_cast<std::size_t>(map.padded_size()));
-  map.distances_sq(x, d2.data());
+namespace {
+
+// The soft activity of one frame from its squared distances d2[0 .. n).
+void activity_from_distances(const float* d2, int n, double temperature, double* out) {
   float dmin = std::numeric_limits<float>::infinity();
-  for (int k = 0; k < n; ++k) dmin = std::min(dmin, d2[static_cast<std::size_t>(k)]);
+  for (int k = 0; k < n; ++k) dmin = std::min(dmin, d2[k]);
   double sum = 0;
   for (int k = 0; k < n; ++k) {
-    out[k] = std::exp(-(static_cast<double>(d2[static_cast<std::size_t>(k)]) - dmin) / temperature);
+    out[k] = std::exp(-(static_cast<double>(d2[k]) - dmin) / temperature);
     sum += out[k];
   }
   if (!(sum > 0) || !std::isfinite(sum)) {  // a non-finite input: no neuron is nearer than another
@@ -65,6 +64,15 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
     return;
   }
   for (int k = 0; k < n; ++k) out[k] /= sum;
+}
+
+}  // namespace
+
+void soft_activity(const NeuronGrid& map, const float* x, double temperature, double* out) {
+  thread_local std::vector<float> d2;
+  d2.resize(static_cast<std::size_t>(map.padded_size()));
+  map.distances_sq(x, d2.data());
+  activity_from_distances(d2.data(), map.size(), temperature, out);
 }
 
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
@@ -77,7 +85,20 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
   const auto n = static_cast<std::size_t>(map.size());
   const auto dim = static_cast<std::size_t>(map.dim());
   std::vector<double> activity(frames * n);
-  for (std::size_t t = 0; t < frames; ++t) soft_activity(map, x + t * dim, tau, &activity[t * n]);
+  {
+    // Every frame's distances in one pass of the many-input kernel (each weight loaded once
+    // for eight frames; the same values as soft_activity's one frame at a time, bit for bit),
+    // on the calling thread: a sequence's prediction is one core's work.
+    const auto padded = static_cast<std::size_t>(map.padded_size());
+    thread_local std::vector<float> d2;
+    thread_local std::vector<const float*> rows;
+    d2.resize(frames * padded);
+    rows.resize(frames);
+    for (std::size_t t = 0; t < frames; ++t) rows[t] = x + t * dim;
+    map.distances_sq_many(rows.data(), static_cast<int>(frames), d2.data(), 1);
+    for (std::size_t t = 0; t < frames; ++t)
+      activity_from_distances(&d2[t * padded], map.size(), tau, &activity[t * n]);
+  }
   const int segments = pyramid_segments(p);
   const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(p)) * n;
   std::vector<double> out(static_cast<std::size_t>(segments) * width, 0.0);

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <set>
 
 #include "hgg/config.h"
@@ -298,6 +299,36 @@ TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   p.levels = 3;
   p.temperature = 0;
   EXPECT_THROW(validate(p), std::invalid_argument);
+}
+
+// The pyramid computes all frames' distances with the many-input kernel; its whole-sequence
+// means and maxima are exactly those of soft_activity taken one frame at a time.
+TEST(ActivityPyramid, TheSameActivitiesAsOneFrameAtATime) {
+  const int dim = 13, frames = 37;  // frames past four passes of eight; 7 x 9 = 63 neurons
+  NeuronGrid g(7, 9, dim);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> normal;
+  std::vector<float> w(dim);
+  for (int i = 0; i < g.size(); ++i) {
+    for (float& v : w) v = normal(rng);
+    g.set(i, w.data());
+  }
+  std::vector<float> x(static_cast<std::size_t>(frames) * dim);
+  for (float& v : x) v = normal(rng);
+  PyramidParams p;
+  p.levels = 1;
+  p.temperature = 0.7;
+  const auto v = activity_pyramid(g, x.data(), frames, p);
+  ASSERT_EQ(v.size(), 2u * g.size());
+  std::vector<double> sum(g.size(), 0.0), mx(g.size(), 0.0), a(g.size());
+  for (int t = 0; t < frames; ++t) {
+    soft_activity(g, x.data() + static_cast<std::size_t>(t) * dim, p.temperature, a.data());
+    for (int k = 0; k < g.size(); ++k) sum[k] += a[k], mx[k] = std::max(mx[k], a[k]);
+  }
+  for (int k = 0; k < g.size(); ++k) {
+    EXPECT_EQ(v[k], sum[k] * (1.0 / frames)) << k;
+    EXPECT_EQ(v[g.size() + k], mx[k]) << k;
+  }
 }
 
 TEST(ActivityPyramid, MotionIsTheCentredDifferenceWithRepeatedEnds) {
