@@ -18,6 +18,12 @@ done
 build/hgg preprocess --dataset msr --subset P1 "${data_args[@]}" --force -o out/msr-p1-preprocessed.csv
 echo
 build/hgg train --dataset msr --subset P1 --protocol rand25 --seed 0 "${data_args[@]}" \
+  --force -o out/msr-p1-pyramid.hgg
+echo
+build/hgg eval --model out/msr-p1-pyramid.hgg --dataset msr --subset P1 "${data_args[@]}" \
+  --force -o out/msr-p1-pyramid-eval
+echo
+build/hgg train --dataset msr --subset P1 --protocol rand25 --seed 0 --arch gg "${data_args[@]}" \
   --log out/msr-p1-gg-log.csv --force -o out/msr-p1-gg.hgg
 echo
 build/hgg eval --model out/msr-p1-gg.hgg --dataset msr --subset P1 "${data_args[@]}" \

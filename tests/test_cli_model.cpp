@@ -198,9 +198,9 @@ TEST_F(CliModel, SplitTrainEvalPredict) {
 // A grid whose growth never ended says so, with what would let it settle (the summary once read
 // "5 epochs (0 growing)" although all five grew); one that reached its size says when.
 TEST_F(CliModel, TrainingSaysWhenGrowthNeverEnded) {
-  const std::vector<std::string> train{"train",  "--dataset", "florence", "--data",
-                                       data,     "--subset",  "1-3",      "--protocol",
-                                       "rand25", "-q",        "-o"};
+  const std::vector<std::string> train{"train",  "--arch", "gg",       "--dataset", "florence",
+                                       "--data", data,     "--subset", "1-3",       "--protocol",
+                                       "rand25", "-q",     "-o"};
   Result r = hgg_run(
       train + std::vector<std::string>{(dir / "a.hgg").string(), "--set", "layer1_gg.epochs=2",
                                        "--set", "layer2_gg.epochs=3", "--set",
@@ -219,9 +219,9 @@ TEST_F(CliModel, TrainingSaysWhenGrowthNeverEnded) {
 
 // HGG_QUICK=N divides every epoch count by N, says so, and refuses what is not a positive integer.
 TEST_F(CliModel, QuickModeDividesTheEpochsAndSaysSo) {
-  const std::vector<std::string> train{"train",  "--dataset", "florence", "--data",
-                                       data,     "--subset",  "1-3",      "--protocol",
-                                       "rand25", "-q",        "-o"};
+  const std::vector<std::string> train{"train",  "--arch", "gg",       "--dataset", "florence",
+                                       "--data", data,     "--subset", "1-3",       "--protocol",
+                                       "rand25", "-q",     "-o"};
   ::setenv("HGG_QUICK", "50", 1);
   Result r = hgg_run(train + std::vector<std::string>{(dir / "q.hgg").string()});
   ASSERT_EQ(r.status, 0) << r.err;
@@ -242,8 +242,8 @@ TEST_F(CliModel, QuickModeDividesTheEpochsAndSaysSo) {
 TEST_F(CliModel, BadParametersAreRejectedAndNothingIsWritten) {
   const std::string model = (dir / "m.hgg").string();
   auto train = [&](std::vector<std::string> extra) {
-    return hgg_run(std::vector<std::string>{"train", "--dataset", "florence", "--data", data,
-                                            "--protocol", "rand25", "-o", model} +
+    return hgg_run(std::vector<std::string>{"train", "--arch", "gg", "--dataset", "florence",
+                                            "--data", data, "--protocol", "rand25", "-o", model} +
                    extra);
   };
   for (const auto& bad :
@@ -276,12 +276,42 @@ TEST_F(CliModel, BadParametersAreRejectedAndNothingIsWritten) {
   EXPECT_EQ(train({"--config", (dir / "c.json").string(), "--dry-run"}).status, 2);
 }
 
+// Without --arch, hgg train fits the pyramid (docs/MODEL.md) with its own defaults, and refuses
+// the pyramid's bad parameters by name; --arch gg is the paper's model.
+TEST_F(CliModel, ThePyramidIsTheDefaultArchitecture) {
+  auto dry_run = [&](std::vector<std::string> extra) {
+    return hgg_run(std::vector<std::string>{"train", "--dataset", "florence", "--data", data,
+                                            "--protocol", "loso", "--dry-run"} +
+                   extra);
+  };
+  Result r = dry_run({});
+  ASSERT_EQ(r.status, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["params"]["architecture"], "pyramid");
+  EXPECT_EQ(j["params"]["preprocess"]["frame"], "heading");
+  EXPECT_EQ(j["params"]["pyramid"]["pool_max"], true);
+  r = dry_run({"--arch", "gg"});
+  ASSERT_EQ(r.status, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["params"]["architecture"], "gg");
+  EXPECT_EQ(j["params"]["preprocess"]["frame"], "ego");  // the paper's
+  for (const char* bad :
+       {"pyramid.levels=0", "pyramid.temperature=-1", "pyramid_map.epochs=0", "readout.folds=1"}) {
+    r = dry_run({"--set", bad});
+    EXPECT_EQ(r.status, 2) << bad;
+    const std::string key = std::string(bad).substr(0, std::string(bad).find('='));
+    const std::string field = key.substr(key.find('.') + 1);
+    EXPECT_NE(r.err.find(field), std::string::npos) << bad << ": " << r.err;
+  }
+}
+
 TEST_F(CliModel, SameSeedSameModelFileAndNoOverwrite) {
   const std::string a = (dir / "a.hgg").string(), b = (dir / "b.hgg").string(),
                     log = (dir / "log.json").string();
   auto train = [&](const std::string& out, std::vector<std::string> extra) {
-    return hgg_run(std::vector<std::string>{"train", "--dataset", "florence", "--data", data,
-                                            "--protocol", "rand25", "--seed", "3", "-o", out} +
+    return hgg_run(std::vector<std::string>{"train", "--arch", "gg", "--dataset", "florence",
+                                            "--data", data, "--protocol", "rand25", "--seed", "3",
+                                            "-o", out} +
                    quick() + extra);
   };
   ASSERT_EQ(train(a, {"--log", log}).status, 0);

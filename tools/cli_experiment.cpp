@@ -119,7 +119,8 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   auto* sub = app.add_subcommand(
       "experiment",
       "Run an experiment (experiments/NAME.json or a file): every condition, run and method, "
-      "GG and SOM with the baselines (DTW 1-NN, linear) on the same splits; then write "
+      "the pyramid, the paper's GG and SOM, and the baselines (DTW 1-NN, linear) on the same "
+      "splits, as the experiment lists them; then write "
       "metrics.json, Tables 3 and 4, confusion matrices, figures and report.html into -o DIR. "
       "Results do not depend on --jobs.");
   sub->add_option("name", o->name, "Experiment name (e.g. paper-msr-p1) or JSON file");

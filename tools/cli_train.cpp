@@ -60,7 +60,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
     DatasetOptions data;
     SplitOptions split;
-    std::string arch = "gg";
+    std::string arch = "pyramid";
     std::string config;
     std::vector<std::string> sets;
     bool dry_run = false, quiet = false, force = false;
@@ -70,15 +70,18 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
   auto o = std::make_shared<Options>();
   auto* sub = app.add_subcommand(
       "train",
-      "Train the hierarchical model on the training sequences of a split (or on all sequences) "
-      "and save it. Parameters start from the paper's for the dataset (gamma 2500/2500 for MSR's "
-      "20 classes, else 900/1600; SOM epochs of Table 4), then --config, then --set.");
+      "Train a model on the training sequences of a split (or on all sequences) and save it. "
+      "The architecture is pyramid unless --arch says gg or som (the paper's, reproduced). "
+      "Parameters start from the architecture's defaults for the dataset (pyramid: "
+      "docs/MODEL.md; gg and som: the paper's, gamma 2500/2500 for MSR's 20 classes, else "
+      "900/1600, SOM epochs of Table 4), then --config, then --set.");
   o->data.add_to(*sub);
   o->split.add_to(*sub);
   sub->add_option("--arch", o->arch,
-                  "gg (the paper's growing grids), som (the paper's SOM baseline) or pyramid (one "
-                  "growing grid over postures, its activity pooled over a temporal pyramid, a "
-                  "linear read-out: docs/MODEL.md)")
+                  "pyramid (hgg's architecture: growing grids over postures and over motion, "
+                  "their soft activity pooled over a temporal pyramid, a linear read-out; "
+                  "docs/MODEL.md), gg (the paper's hierarchical growing grids) or som (the "
+                  "paper's SOM baseline)")
       ->check(CLI::IsMember({"gg", "som", "pyramid"}))
       ->capture_default_str();
   sub->add_option("--config", o->config, "JSON file of parameters (see --dry-run for every key)");

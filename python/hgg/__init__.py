@@ -60,9 +60,10 @@ def load_dataset(name, subset="all", data=None, labels=""):
     return _core.load_dataset(name, data_root(data), subset, labels)
 
 
-def default_params(dataset, subset="all", arch="gg"):
-    """The paper's parameters for a dataset name (or a Dataset) and architecture ("gg" or
-    "som"), as a dict of sections: what `hgg train` starts from."""
+def default_params(dataset, subset="all", arch="pyramid"):
+    """The default parameters for a dataset name (or a Dataset) and architecture ("pyramid",
+    the default; "gg" or "som", the paper's), as a dict of sections: what `hgg train` starts
+    from."""
     if isinstance(dataset, Dataset):
         dataset, subset = dataset.name, dataset.subset
     return _json.loads(_core.paper_params_json(dataset, subset, arch))
@@ -89,7 +90,7 @@ def _quick(full_json):
 
 def _resolve(params, dataset, subset, arch):
     params = dict(params or {})
-    arch = arch or params.get("architecture", "gg")
+    arch = arch or params.get("architecture", "pyramid")
     base = _core.paper_params_json(dataset, subset, arch)
     return _quick(_core.apply_params_json(base, _json.dumps(params)))
 
@@ -184,11 +185,12 @@ class ActionClassifier(_ClassifierMixin, _BaseEstimator):
     `y` may hold any labels (strings too); `classes_` is their sorted set, and predictions are
     labels from it. `topology` is a built-in name ("msr", "utkinect", "florence") or a
     Topology. `params` is a dict of sections as `hgg train --dry-run` prints them; set_params
-    also takes one key as section__key (GridSearchCV: {"layer1_gg__epochs": [20, 40]}).
+    also takes one key as section__key (GridSearchCV: {"pyramid__temperature": [0.25, 0.5]}).
+    `arch` is "pyramid" (the default) or "gg" / "som", the paper's architectures.
     predict_proba is the softmax of the model's scores: it ranks as the scores do and is not
     calibrated. Models are trained on one thread per fit when n_jobs parallelises the fits."""
 
-    def __init__(self, topology="msr", arch="gg", params=None, seed=0):
+    def __init__(self, topology="msr", arch="pyramid", params=None, seed=0):
         self.topology = topology
         self.arch = arch
         self.params = params
@@ -200,7 +202,9 @@ class ActionClassifier(_ClassifierMixin, _BaseEstimator):
         if plain:
             super().set_params(**plain)
         if nested:
-            params = {s: dict(keys) for s, keys in (self.params or {}).items()}
+            # Sections are dicts; a top-level value ("architecture", "seed") is kept as it is.
+            params = {s: dict(keys) if isinstance(keys, dict) else keys
+                      for s, keys in (self.params or {}).items()}
             for key, value in nested.items():
                 section, name = key.split("__", 1)
                 params.setdefault(section, {})[name] = value

@@ -18,7 +18,10 @@ import numpy as np
 import hgg
 
 # Small enough to train in about a second, large enough to learn something.
-QUICK = {"layer1_gg": {"epochs": 20}, "layer2_gg": {"epochs": 40}, "labeller": {"epochs": 50}}
+# The paper's GG with fewer epochs: most tests here look at its stages (the default
+# architecture, the pyramid, has its own test below).
+QUICK = {"architecture": "gg", "layer1_gg": {"epochs": 20}, "layer2_gg": {"epochs": 40},
+         "labeller": {"epochs": 50}}
 
 
 def _msr():
@@ -345,7 +348,7 @@ class RealData(unittest.TestCase):
         self.assertEqual(p["layer1_gg"]["epochs"], 20)
         self.assertEqual(p["layer2_gg"]["epochs"], 40)
         # Keys not given keep the paper's values.
-        paper = hgg.default_params(self.data)
+        paper = hgg.default_params(self.data, arch="gg")
         self.assertEqual(p["layer1_gg"]["max_neurons"], paper["layer1_gg"]["max_neurons"])
 
     def test_accuracy_floor_on_unseen_subjects(self):
@@ -359,7 +362,11 @@ class RealData(unittest.TestCase):
         # the motion map, the paper's GG with the quick settings above 47 %); the read-out chose
         # its C on the training subjects.
         fold = self.split.folds[0]
-        model, report = hgg.fit(self.data, fold.train, params={"architecture": "pyramid"}, seed=0)
+        # The default architecture, of hgg.fit, default_params and the estimator alike.
+        self.assertEqual(hgg.default_params(self.data)["architecture"], "pyramid")
+        self.assertEqual(hgg.ActionClassifier().get_params()["arch"], "pyramid")
+        model, report = hgg.fit(self.data, fold.train, seed=0)
+        self.assertEqual(model.params["architecture"], "pyramid")
         self.assertEqual(model.architecture, "pyramid")
         correct = sum(model.predict(s.frames).label == s.label for s in self.test)
         self.assertGreaterEqual(correct / len(self.test), 0.65)
@@ -456,9 +463,10 @@ class RealData(unittest.TestCase):
             self.skipTest("HGG_CLI not set")
         with tempfile.TemporaryDirectory() as d:
             path = os.path.join(d, "cli.hgg")
-            sets = []
+            sets = ["--arch", QUICK["architecture"]]
             for section, keys in QUICK.items():
-                sets += [f"--set={section}.{k}={v}" for k, v in keys.items()]
+                if isinstance(keys, dict):
+                    sets += [f"--set={section}.{k}={v}" for k, v in keys.items()]
             subprocess.run([cli, "train", "--dataset", "msr", "--subset", "AS1", "--protocol",
                             "cs", "--seed", "0", "--data", hgg.data_root(), "-q", "-o", path]
                            + sets, check=True, stdout=subprocess.DEVNULL)
