@@ -29,9 +29,9 @@ if(HGG_BUILD_TESTS)
   add_test(NAME python.pip_install
            COMMAND ${PROJECT_SOURCE_DIR}/tests/pip_install.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
   set_tests_properties(python.pip_install PROPERTIES SKIP_RETURN_CODE 77 DEPENDS python.test_module)
-  # Every command and code block of README.md, as written, quickly (HGG_QUICK): issue 16.
-  add_test(NAME docs.readme_commands
+  # Every command and code block of README.md and docs/*.md, as written, quickly (HGG_QUICK).
+  add_test(NAME docs.commands
            COMMAND ${PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/doc_commands.py
                    ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
-  set_tests_properties(docs.readme_commands PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+  set_tests_properties(docs.commands PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()

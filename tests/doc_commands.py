@@ -1,10 +1,12 @@
-"""Runs README.md's commands and code blocks as written (issue 16: a doc that drifts from the code
-fails the suite). Every line of a ```sh block is run by bash, in order, from a scratch working
+"""Runs the commands and code blocks of README.md and docs/*.md as written (issue 16: a doc that
+drifts from the code fails the suite). Every line of a ```sh block is run by bash, in order, from a scratch working
 directory laid out as a user's checkout is (build/ is this build, ../shared/datasets the data);
 every ```python block by python3 from there. Long commands run quickly through the documented
 variable HGG_QUICK=200 (train and experiment divide every epoch count by it; experiments run one seed
 and two folds): the numbers mean nothing, the commands must simply work. Lines that set up a
-machine or open a window are not run; SKIPPED says which and why.
+machine or open a window, and the benchmarks (minutes of timing each, run by hand: PERFORMANCE.md
+says what they measured), are not run; SKIPPED says which and why. Blocks of other languages
+(```json examples with "..." in them, ``` diagrams) are data, not commands.
 
     tests/doc_commands.py SOURCE_DIR BUILD_DIR [DATASETS_DIR]   (default: $HGG_DATA, else
                                                             SOURCE_DIR/../shared/datasets)
@@ -21,6 +23,8 @@ SKIPPED = [
     (r"^scripts/run-(main|tests)\.sh", "the set-up commands themselves (CI runs run-tests.sh)"),
     (r"^xdg-open ", "opens a window"),
     (r"^python3 -m venv |^env/bin/pip ", "the python.pip_install test runs these"),
+    (r"^scripts/build\.sh$", "the build itself (this suite runs on its result)"),
+    (r"^build/bench/|^bench/", "a benchmark: minutes of timing, run by hand (PERFORMANCE.md)"),
 ]
 
 
@@ -85,7 +89,10 @@ def main():
         if r.returncode != 0:
             failures.append(f"{where}: {what}\n{r.stdout[-2000:]}{r.stderr[-2000:]}")
 
-    for doc in ["README.md"]:
+    docs = ["README.md"] + sorted(
+        os.path.join("docs", name) for name in os.listdir(os.path.join(source, "docs"))
+        if name.endswith(".md"))
+    for doc in docs:
         for lang, first, lines in blocks(open(os.path.join(source, doc), encoding="utf-8").read()):
             if lang in ("sh", "bash"):
                 for number, command in shell_commands(lines, first):
@@ -95,7 +102,7 @@ def main():
                         continue
                     run(["bash", "-c", command], f"{doc}:{number}", command)
             elif lang == "python":
-                script = os.path.join(scratch, f"block-{first}.py")
+                script = os.path.join(scratch, f"block-{os.path.basename(doc)}-{first}.py")
                 with open(script, "w", encoding="utf-8") as f:
                     f.write("\n".join(lines) + "\n")
                 run([sys.executable, script], f"{doc}:{first}", "python block")
