@@ -569,14 +569,24 @@ PYBIND11_MODULE(_core, m) {
                                return py::array_t<double>(p.scores.size(), p.scores.data());
                              })
       .def_readonly("frames_used", &hgg::Prediction::frames_used)
+      .def_property_readonly(
+          "probabilities",
+          [](const hgg::Prediction& p) {
+            return py::array_t<double>(p.probabilities.size(), p.probabilities.data());
+          },
+          "the scores as probabilities: calibrated on the training subjects' held-out folds "
+          "for a pyramid model, the plain softmax (not calibrated) for gg and som")
       .def(py::pickle(
           [](const hgg::Prediction& p) {
-            return py::make_tuple(p.label, p.name, p.scores, p.frames_used);
+            return py::make_tuple(p.label, p.name, p.scores, p.frames_used, p.probabilities);
           },
           [](const py::tuple& t) {
-            if (t.size() != 4) throw std::invalid_argument("not a pickled hgg.Prediction");
-            return hgg::Prediction{t[0].cast<int>(), t[1].cast<std::string>(),
-                                   t[2].cast<std::vector<double>>(), t[3].cast<std::size_t>()};
+            if (t.size() != 4 && t.size() != 5)
+              throw std::invalid_argument("not a pickled hgg.Prediction");
+            return hgg::Prediction{
+                t[0].cast<int>(), t[1].cast<std::string>(), t[2].cast<std::vector<double>>(),
+                t[3].cast<std::size_t>(),
+                t.size() == 5 ? t[4].cast<std::vector<double>>() : std::vector<double>{}};
           }))
       .def("__repr__", [](const hgg::Prediction& p) {
         return fmt::format("<hgg.Prediction {} ({}), {} frames used>", p.label, p.name,

@@ -146,7 +146,9 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                         {"scale", blob(r.scale)},
                         {"weights", blob(r.weights)},
                         {"bias", blob(r.bias)},
-                        {"support", blob(r.support)}};
+                        {"support", blob(r.support)},
+                        {"temperature", r.temperature},
+                        {"uniform", r.uniform}};
       if (m.params.pyramid.motion) {
         doc["motion_map"] = grid_json(m.motion_map);
         doc["motion_temperature"] = m.motion_temperature;
@@ -264,6 +266,12 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
                                  "read-out weights");
       r.bias = unblob<double>(rj.at("bias"), classes, "read-out bias");
       r.support = unblob<double>(rj.at("support"), linear ? 0 : support * f, "read-out support");
+      // Files written before the read-out calibrated its scores have neither: the softmax.
+      r.temperature = rj.contains("temperature") ? rj.at("temperature").get<double>() : 1.0;
+      r.uniform = rj.contains("uniform") ? rj.at("uniform").get<double>() : 0.0;
+      if (!(r.temperature > 0) || !std::isfinite(r.temperature) || !(r.uniform >= 0) ||
+          !(r.uniform < 1))
+        fail("read-out: its calibration needs a temperature > 0 and a uniform share in [0, 1)");
       m.readout = LinearReadout(m.params.readout);
       m.readout.set_state(std::move(r));
       if (m.params.pyramid.motion) {

@@ -519,7 +519,26 @@ std::vector<double> Model::own_pyramid_scores(const Frames& frames,
   return scores;
 }
 
+Calibration Model::calibration() const {
+  if (params.architecture != Architecture::pyramid) return {};
+  const ReadoutState& own = readout.state();
+  if (members.empty()) return {own.temperature, own.uniform};
+  double log_t = std::log(own.temperature), u = own.uniform;
+  for (const Model& member : members) {
+    log_t += std::log(member.readout.state().temperature);
+    u += member.readout.state().uniform;
+  }
+  const auto k = static_cast<double>(members.size() + 1);
+  return {std::exp(log_t / k), u / k};
+}
+
 Prediction Model::predict(const Frames& frames) const {
+  Prediction p = predict_scores(frames);
+  p.probabilities = calibrated_probabilities(p.scores, calibration());
+  return p;
+}
+
+Prediction Model::predict_scores(const Frames& frames) const {
   if (params.architecture == Architecture::pyramid) {
     Prediction p;
     p.scores = own_pyramid_scores(frames, &p.frames_used);

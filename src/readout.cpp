@@ -286,9 +286,15 @@ Matrix checked_matrix(const FeatureRows& rows, std::size_t labels, std::size_t s
 // Correct predictions of each candidate C on the held-out rows of one subject-grouped fold:
 // standardisation and the model are refitted on the fold's training part, so that nothing of a
 // held-out subject reaches its own scores.
-std::vector<long> fold_correct(const Matrix& x, const Eigen::RowVectorXd& weights,
-                               const std::vector<int>& y_index, Eigen::Index classes,
-                               const std::vector<int>& fold, int f, const ReadoutParams& p) {
+struct FoldScores {
+  std::vector<long> correct;      // per candidate C: held-out rows predicted right
+  std::vector<Eigen::Index> out;  // the held-out rows
+  std::vector<Matrix> scores;     // per candidate C: their scores (out rows x classes)
+};
+
+FoldScores fold_correct(const Matrix& x, const Eigen::RowVectorXd& weights,
+                        const std::vector<int>& y_index, Eigen::Index classes,
+                        const std::vector<int>& fold, int f, const ReadoutParams& p) {
   std::vector<Eigen::Index> in, out;
   for (Eigen::Index i = 0; i < x.rows(); ++i)
     (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
@@ -304,19 +310,114 @@ std::vector<long> fold_correct(const Matrix& x, const Eigen::RowVectorXd& weight
   std::vector<int> yin;
   for (auto i : in) yin.push_back(y_index[static_cast<std::size_t>(i)]);
   const auto& grid = penalty_candidates();
-  std::vector<long> correct(grid.size(), 0);
+  FoldScores r;
+  r.correct.assign(grid.size(), 0);
+  r.scores.resize(grid.size());
   solve_path(kin, targets(yin, classes), grid, p, [&](std::size_t g, const DualModel& m) {
-    const Matrix scores = p.loss == LinearLoss::ridge
-                              ? Matrix((kout * m.coef).rowwise() + m.bias)
-                              : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
+    Matrix scores = p.loss == LinearLoss::ridge ? Matrix((kout * m.coef).rowwise() + m.bias)
+                                                : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
     const auto pred = argmax_rows(scores);
     for (std::size_t i = 0; i < out.size(); ++i)
-      correct[g] += pred[i] == y_index[static_cast<std::size_t>(out[i])];
+      r.correct[g] += pred[i] == y_index[static_cast<std::size_t>(out[i])];
+    r.scores[g] = std::move(scores);
   });
-  return correct;
+  r.out = std::move(out);
+  return r;
+}
+
+// Mean log-loss of (1 - u) softmax(b s) + u / K for every u of `uniforms`, b = 1 / T.
+std::vector<double> calibration_losses(const Eigen::Ref<const Matrix>& scores,
+                                       const std::vector<int>& y, double b,
+                                       const std::vector<double>& uniforms) {
+  std::vector<double> loss(uniforms.size(), 0.0);
+  const auto k = static_cast<double>(scores.cols());
+  for (Eigen::Index i = 0; i < scores.rows(); ++i) {
+    const double top = scores.row(i).maxCoeff();
+    double z = 0;
+    for (Eigen::Index j = 0; j < scores.cols(); ++j) z += std::exp(b * (scores(i, j) - top));
+    const double p = std::exp(b * (scores(i, y[static_cast<std::size_t>(i)]) - top)) / z;
+    for (std::size_t u = 0; u < uniforms.size(); ++u)
+      loss[u] -= std::log((1 - uniforms[u]) * p + uniforms[u] / k);
+  }
+  for (double& v : loss) v /= static_cast<double>(scores.rows());
+  return loss;
+}
+
+const std::vector<double>& calibration_uniforms() {
+  static const std::vector<double> u{0, 0.001, 0.003, 0.01, 0.03, 0.1, 0.2, 0.3, 0.5};
+  return u;
+}
+
+// calibrate() on a matrix: a grid over log T for every u, then golden section around the
+// best grid point of the best u.
+Calibration fit_calibration(const Eigen::Ref<const Matrix>& scores, const std::vector<int>& y) {
+  const auto& uniforms = calibration_uniforms();
+  constexpr int kSteps = 240;
+  const double lo = std::log(1e-3), hi = std::log(1e3), step = (hi - lo) / kSteps;
+  double best = std::numeric_limits<double>::infinity();
+  int best_step = kSteps / 2;
+  std::size_t best_u = 0;
+  for (int t = 0; t <= kSteps; ++t) {
+    const auto loss = calibration_losses(scores, y, std::exp(-(lo + t * step)), uniforms);
+    for (std::size_t u = 0; u < uniforms.size(); ++u)
+      if (loss[u] < best) best = loss[u], best_step = t, best_u = u;
+  }
+  const std::vector<double> one{uniforms[best_u]};
+  auto at = [&](double log_t) { return calibration_losses(scores, y, std::exp(-log_t), one)[0]; };
+  double a = lo + std::max(0, best_step - 1) * step,
+         d = lo + std::min(kSteps, best_step + 1) * step;
+  const double g = 0.5 * (std::sqrt(5.0) - 1);
+  double b = d - g * (d - a), c = a + g * (d - a), fb = at(b), fc = at(c);
+  for (int it = 0; it < 40; ++it) {
+    if (fb < fc) {
+      d = c, c = b, fc = fb, b = d - g * (d - a), fb = at(b);
+    } else {
+      a = b, b = c, fb = fc, c = a + g * (d - a), fc = at(c);
+    }
+  }
+  Calibration r;
+  const double log_t = fb < fc ? b : c;
+  r.temperature = at(log_t) <= best ? std::exp(log_t) : std::exp(lo + best_step * step);
+  r.uniform = uniforms[best_u];
+  return r;
 }
 
 }  // namespace
+
+Calibration calibrate(const std::vector<double>& scores, int classes,
+                      const std::vector<int>& labels) {
+  if (classes < 1 || labels.empty() ||
+      scores.size() != labels.size() * static_cast<std::size_t>(classes))
+    throw std::invalid_argument("calibration: needs one row of scores per label");
+  for (double v : scores)
+    if (!std::isfinite(v)) throw std::invalid_argument("calibration: a score is not finite");
+  for (int l : labels)
+    if (l < 0 || l >= classes) throw std::invalid_argument("calibration: a label out of range");
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const Matrix m =
+      Eigen::Map<const RowMajor>(scores.data(), static_cast<Eigen::Index>(labels.size()), classes);
+  return fit_calibration(m, labels);
+}
+
+std::vector<double> calibrated_probabilities(const std::vector<double>& scores,
+                                             const Calibration& c) {
+  if (!(c.temperature > 0) || !std::isfinite(c.temperature) || !(c.uniform >= 0) ||
+      !(c.uniform < 1))
+    throw std::invalid_argument("calibration: needs T > 0 and 0 <= u < 1");
+  double top = -std::numeric_limits<double>::infinity();
+  std::size_t finite = 0;
+  for (double v : scores) top = std::max(top, v), finite += std::isfinite(v);
+  std::vector<double> p(scores.size(), 0.0);
+  if (!std::isfinite(top)) return p;
+  double sum = 0;
+  for (std::size_t j = 0; j < scores.size(); ++j)
+    sum += p[j] = std::exp((scores[j] - top) / c.temperature);
+  for (std::size_t j = 0; j < scores.size(); ++j)
+    p[j] = std::isfinite(scores[j])
+               ? (1 - c.uniform) * p[j] / sum + c.uniform / static_cast<double>(finite)
+               : 0.0;
+  return p;
+}
 
 void LinearReadout::fit(const FeatureRows& rows, const std::vector<int>& labels,
                         const std::vector<int>& subjects) {
@@ -360,14 +461,14 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
     // One task per (view, fold), each its own path of Cs and its own counts: the result does
     // not depend on the threads.
     const int tasks = static_cast<int>(views.size()) * folds;
-    std::vector<std::vector<long>> correct(static_cast<std::size_t>(tasks));
+    std::vector<FoldScores> results(static_cast<std::size_t>(tasks));
     const int threads = params_.threads > 0 ? params_.threads : omp_get_max_threads();
     std::exception_ptr failure;
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, std::min(threads, tasks)))
     for (int t = 0; t < tasks; ++t) {
       try {
         const auto v = static_cast<std::size_t>(t / folds);
-        correct[static_cast<std::size_t>(t)] =
+        results[static_cast<std::size_t>(t)] =
             fold_correct(xs[v], weights[v], y_index, c, fold, t % folds, params_);
       } catch (...) {
 #pragma omp critical(hgg_readout_failure)
@@ -376,25 +477,39 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
     }
     if (failure) std::rethrow_exception(failure);
     double best_view = -1;
+    std::size_t kept_g = 0;
     for (std::size_t v = 0; v < views.size(); ++v) {
       std::vector<double> accuracy;
       long best = -1;
-      double best_c = grid.front();
+      std::size_t best_g = 0;
       for (std::size_t g = 0; g < grid.size(); ++g) {
         long sum = 0;
         for (int f = 0; f < folds; ++f)
-          sum += correct[v * static_cast<std::size_t>(folds) + static_cast<std::size_t>(f)][g];
+          sum +=
+              results[v * static_cast<std::size_t>(folds) + static_cast<std::size_t>(f)].correct[g];
         accuracy.push_back(static_cast<double>(sum) / static_cast<double>(n));
-        if (sum > best) best = sum, best_c = grid[g];  // ties: the smaller C
+        if (sum > best) best = sum, best_g = g;  // ties: the smaller C
       }
       const double a = static_cast<double>(best) / static_cast<double>(n);
       if (a > best_view) {  // ties: the earlier view
         best_view = a;
         kept = v;
-        s.c = best_c;
+        kept_g = best_g;
+        s.c = grid[best_g];
         c_accuracy_ = std::move(accuracy);
       }
     }
+    // Every row is held out once: its scores there, at the kept view and C, calibrate.
+    Matrix held_out(n, c);
+    for (int f = 0; f < folds; ++f) {
+      const FoldScores& r =
+          results[kept * static_cast<std::size_t>(folds) + static_cast<std::size_t>(f)];
+      for (std::size_t i = 0; i < r.out.size(); ++i)
+        held_out.row(r.out[i]) = r.scores[kept_g].row(static_cast<Eigen::Index>(i));
+    }
+    const Calibration cal = fit_calibration(held_out, y_index);
+    s.temperature = cal.temperature;
+    s.uniform = cal.uniform;
   }
   Matrix xstd = std::move(xs[kept]);
   std::vector<Matrix>().swap(xs);  // the views not kept
@@ -473,6 +588,9 @@ void LinearReadout::set_state(ReadoutState s) {
          s.support.size() == static_cast<std::size_t>(s.support_count) * f &&
          s.weights.size() == static_cast<std::size_t>(s.support_count) * classes;
   if (!ok) throw std::invalid_argument("read-out: a state of inconsistent sizes");
+  if (!(s.temperature > 0) || !std::isfinite(s.temperature) || !(s.uniform >= 0) ||
+      !(s.uniform < 1))
+    throw std::invalid_argument("read-out: its calibration needs T > 0 and 0 <= u < 1");
   state_ = std::move(s);
 }
 

@@ -734,6 +734,97 @@ TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
   EXPECT_THROW(deserialise_model(with_payload(pooled, pdoc), "old.hgg"), DataError);
 }
 
+// Calibration finds the known optimum: two classes scored +-a, the right one in a fraction q
+// of the rows, are best served by a probability of q; with a few confident mistakes among many
+// right rows, a uniform share lowers the loss.
+TEST(Calibration, TheTemperatureAndUniformShareOfLeastLogLoss) {
+  const double a = 0.5, q = 0.8;
+  std::vector<double> scores;
+  std::vector<int> labels;
+  for (int i = 0; i < 100; ++i) {
+    scores.insert(scores.end(), {a, -a});  // class 0 always scores higher
+    labels.push_back(i < 80 ? 0 : 1);
+  }
+  Calibration c = calibrate(scores, 2, labels);
+  // Every row alike: the loss depends on the one probability p, and any (T, u) giving p = q is
+  // a minimum (u = 0 and T = 2a / logit(q) among them).
+  EXPECT_NEAR(calibrated_probabilities({a, -a}, c)[0], q, 1e-6);
+  // Ten classes; 95 rows right by a wide margin, 5 wrong with the right class far below.
+  scores.clear();
+  labels.clear();
+  for (int i = 0; i < 100; ++i) {
+    for (int j = 0; j < 10; ++j) scores.push_back(j == 0 ? 1.0 : (i < 95 || j < 9 ? 0.0 : -2.0));
+    labels.push_back(i < 95 ? 0 : 9);
+  }
+  c = calibrate(scores, 10, labels);
+  EXPECT_GT(c.uniform, 0.0);
+  auto loss = [&](const Calibration& k) {
+    double sum = 0;
+    for (int i = 0; i < 100; ++i) {
+      const std::vector<double> row(scores.begin() + 10 * i, scores.begin() + 10 * i + 10);
+      sum -= std::log(calibrated_probabilities(row, k)[labels[i]]);
+    }
+    return sum / 100;
+  };
+  EXPECT_LT(loss(c), loss({c.temperature, 0.0}));
+  EXPECT_LT(loss(c), loss({1.0, 0.0}));
+  EXPECT_THROW(calibrate({1, 0}, 2, {2}), std::invalid_argument);
+  EXPECT_THROW(calibrate({1, 0, 0}, 2, {0}), std::invalid_argument);
+  const std::vector<double> p =
+      calibrated_probabilities({1.0, 0.0, -std::numeric_limits<double>::infinity()}, {0.5, 0.1});
+  EXPECT_NEAR(p[0], 0.9 / (1 + std::exp(-2.0)) + 0.05, 1e-12);  // two classes with a score
+  EXPECT_EQ(p[2], 0.0);
+  EXPECT_NEAR(p[0] + p[1] + p[2], 1.0, 1e-12);
+  EXPECT_THROW(calibrated_probabilities({1.0}, {0.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(calibrated_probabilities({1.0}, {1.0, 1.0}), std::invalid_argument);
+}
+
+// A pyramid model's probabilities are its read-out's calibration of its scores, fitted on the
+// grouped folds; it round-trips, and a file written before it loads as the plain softmax.
+// Without subjects nothing is calibrated; gg's probabilities are the plain softmax.
+TEST(PyramidModel, ProbabilitiesAreCalibratedOnTheGroupedFolds) {
+  const Toy toy = make_toy();
+  const Model m =
+      fit_model(small_pyramid_params(), toy.topology, toy_with_subjects(toy), toy.names);
+  const Calibration c = m.calibration();
+  EXPECT_EQ(c.temperature, m.readout.state().temperature);
+  EXPECT_EQ(c.uniform, m.readout.state().uniform);
+  EXPECT_NE(c.temperature, 1.0);
+  for (const auto& f : toy.frames) {
+    const Prediction p = m.predict(f);
+    ASSERT_EQ(p.probabilities.size(), p.scores.size());
+    EXPECT_EQ(p.probabilities, calibrated_probabilities(p.scores, c));
+    double sum = 0;
+    for (double v : p.probabilities) sum += v;
+    EXPECT_NEAR(sum, 1.0, 1e-12);
+  }
+  const std::string bytes = serialise_model(m);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.readout.state().temperature, c.temperature);
+  EXPECT_EQ(back.readout.state().uniform, c.uniform);
+  nlohmann::json doc = payload(bytes);
+  doc["readout"].erase("temperature");
+  doc["readout"].erase("uniform");
+  const Model old = deserialise_model(with_payload(bytes, doc), "old.hgg");
+  EXPECT_EQ(old.calibration().temperature, 1.0);
+  EXPECT_EQ(old.calibration().uniform, 0.0);
+  EXPECT_EQ(old.predict(toy.frames[0]).probabilities,
+            calibrated_probabilities(m.predict(toy.frames[0]).scores, {}));
+  doc["readout"]["temperature"] = -1.0;
+  EXPECT_THROW(deserialise_model(with_payload(bytes, doc), "bad.hgg"), DataError);
+  doc["readout"]["temperature"] = 1.0;
+  doc["readout"]["uniform"] = 1.0;
+  EXPECT_THROW(deserialise_model(with_payload(bytes, doc), "bad.hgg"), DataError);
+  const Model no_subjects =
+      fit_model(small_pyramid_params(), toy.topology, toy.training(), toy.names);
+  EXPECT_EQ(no_subjects.calibration().temperature, 1.0);  // no folds to calibrate on
+  const Model gg =
+      fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
+  EXPECT_EQ(gg.calibration().temperature, 1.0);
+  const Prediction g = gg.predict(toy.frames[0]);
+  EXPECT_EQ(g.probabilities, calibrated_probabilities(g.scores, {}));
+}
+
 // pyramid.ensemble = K: K models on the same sequences, the first the single model of the
 // pipeline's seed, the others other seeds; predict gives the mean of their scores. The file
 // round-trips, the fit does not depend on the thread count, and a file whose members do not

@@ -20,20 +20,6 @@ using nlohmann::json;
 
 namespace {
 
-// Softmax of a model's scores (read-out decision values, or labeller responses): non-negative,
-// summing to 1, in the scores' order; a class the model never saw (score -inf) gets 0. They rank
-// the classes as the scores do; they are not calibrated probabilities.
-std::vector<double> softmax(const std::vector<double>& scores) {
-  double top = -std::numeric_limits<double>::infinity();
-  for (double v : scores) top = std::max(top, v);
-  std::vector<double> p(scores.size(), 0.0);
-  if (!std::isfinite(top)) return p;
-  double sum = 0;
-  for (std::size_t c = 0; c < scores.size(); ++c) sum += p[c] = std::exp(scores[c] - top);
-  for (double& v : p) v /= sum;
-  return p;
-}
-
 // The sequences a path holds: a generic-format directory (with its labels), a built-in dataset's
 // native directory (MSRAction3D's *_skeleton3D.txt files, UTKinect's actionLabel.txt and
 // joints/) or file (Florence3D's), an MSR file, or a generic sequence file of `joints` joints.
@@ -101,8 +87,10 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
       "files (a frame per line, x y z of each joint of the model's topology), generic-format "
       "dataset directories, or a built-in dataset's own files (an MSRAction3D or UTKinect "
       "directory, Florence3D's file); with labels the true action is shown too. Each result "
-      "has the model's scores and their softmax (non-negative, summing to 1; they rank as the "
-      "scores do and are not calibrated probabilities).");
+      "has the model's scores and their probabilities (non-negative, summing to 1, ranking as "
+      "the scores do): for a pyramid model calibrated on its training subjects' held-out folds "
+      "(docs/MODEL.md), so that they are probability estimates; for gg and som the plain "
+      "softmax of the scores, not calibrated.");
   sub->add_option("--model", o->model, "Model file from hgg train")->required();
   sub->add_option("inputs", o->inputs, "Files or generic-format dataset directories")->required();
   sub->add_option("--units", o->units, "Units of generic sequence files: m, cm or mm")
@@ -137,7 +125,7 @@ void add_predict(CLI::App& app, std::ostream& out, std::ostream&) {
       json r{{"input", it.input}, {"id", it.id}};
       try {
         const Prediction pred = m.predict(it.frames);
-        const std::vector<double> probability = softmax(pred.scores);
+        const std::vector<double>& probability = pred.probabilities;
         json scores = json::object(), probabilities = json::object();
         for (std::size_t c = 0; c < m.class_names.size(); ++c) {
           // JSON has no -inf: a class the model never saw has no score (null), probability 0.

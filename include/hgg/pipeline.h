@@ -95,6 +95,9 @@ struct Prediction {
   std::string name;
   std::vector<double> scores;   // per model class, in Model::class_labels order
   std::size_t frames_used = 0;  // frames that survived preprocessing
+  // calibrated_probabilities(scores, Model::calibration()), in the same order: non-negative,
+  // summing to 1 (all 0 if no score is finite), ranking the classes as the scores do.
+  std::vector<double> probabilities;
 };
 
 class Model {
@@ -118,6 +121,12 @@ class Model {
   // Requires: frames in the topology's layout (T x 3J, metres). Throws std::invalid_argument if
   // no frame survives preprocessing.
   Prediction predict(const Frames& frames) const;
+  // How Prediction::probabilities come from the scores. pyramid: the read-out's calibration,
+  // fitted on its subject-grouped folds (ReadoutState::temperature and uniform; an ensemble's is
+  // its members' geometric mean temperature and mean uniform share), so that the probabilities
+  // are estimates; gg and som: the identity (the plain softmax of the labeller's responses, not
+  // calibrated: the paper's model has no held-out data to calibrate on).
+  Calibration calibration() const;
   // The stages of predict, for reports and tests.
   std::vector<Activation> layer1_winners(const Frames& frames) const;
   std::vector<float> pattern(const Frames& frames) const;
@@ -131,6 +140,8 @@ class Model {
  private:
   // pyramid: this model's own read-out scores in class_labels order (no members).
   std::vector<double> own_pyramid_scores(const Frames& frames, std::size_t* frames_used) const;
+  // predict without the probabilities.
+  Prediction predict_scores(const Frames& frames) const;
 };
 
 // One labelled training sequence.

@@ -75,7 +75,32 @@ struct ReadoutState {
   // rows (support rows x features, column-major) and, for ridge, the biases.
   std::vector<double> weights, bias, support;
   int features = 0, support_count = 0;
+  // How scores become probabilities (calibrate(), below): fitted on the held-out rows of the
+  // subject-grouped folds that chose C, at the chosen view and C. The identity mapping
+  // (temperature 1, uniform 0: the plain softmax) when nothing was chosen (C fixed, or fewer
+  // than two subjects) and in files written before it.
+  double temperature = 1.0;
+  double uniform = 0.0;
 };
+
+// Calibration of scores into probabilities: p = (1 - u) softmax(scores / T) + u / K over the K
+// classes with a finite score (temperature scaling, with a share u of the uniform distribution
+// so that a confident mistake does not cost its whole log-loss: one-against-the-rest ridge
+// scores rank the right class first far more reliably than they rank the others).
+struct Calibration {
+  double temperature = 1.0;  // T > 0
+  double uniform = 0.0;      // u in [0, 1)
+};
+// Requires: scores row-major, labels.size() rows of `classes` finite values, each label in
+// [0, classes). Ensures: the (T, u) of least mean log-loss against the labels, T among 241
+// values spaced evenly in log over [1e-3, 1e3] then refined by golden section, u among 0, 0.001,
+// 0.003, 0.01, 0.03, 0.1, 0.2, 0.3 and 0.5. Throws std::invalid_argument otherwise.
+Calibration calibrate(const std::vector<double>& scores, int classes,
+                      const std::vector<int>& labels);
+// Requires: c.temperature > 0, 0 <= c.uniform < 1. Ensures: the probabilities above, in the
+// scores' order; a score of -inf gets 0; all 0 if no score is finite.
+std::vector<double> calibrated_probabilities(const std::vector<double>& scores,
+                                             const Calibration& c);
 
 class LinearReadout {
  public:

@@ -187,8 +187,9 @@ class ActionClassifier(_ClassifierMixin, _BaseEstimator):
     Topology. `params` is a dict of sections as `hgg train --dry-run` prints them; set_params
     also takes one key as section__key (GridSearchCV: {"pyramid__temperature": [0.25, 0.5]}).
     `arch` is "pyramid" (the default) or "gg" / "som", the paper's architectures.
-    predict_proba is the softmax of the model's scores: it ranks as the scores do and is not
-    calibrated. Models are trained on one thread per fit when n_jobs parallelises the fits."""
+    predict_proba is the model's probabilities: calibrated for the pyramid when fit had
+    `subjects` (temperature scaling on subject-grouped folds), the plain softmax otherwise.
+    Models are trained on one thread per fit when n_jobs parallelises the fits."""
 
     def __init__(self, topology="msr", arch="pyramid", params=None, seed=0):
         self.topology = topology
@@ -239,13 +240,13 @@ class ActionClassifier(_ClassifierMixin, _BaseEstimator):
                 error = ValueError
             raise error("ActionClassifier: call fit first")
 
-    def _scores(self, X):
+    def _scores(self, X, what="scores"):
         import numpy as np
         self._check_fitted()
-        out = np.full((len(X), len(self.classes_)), -np.inf)
+        out = np.full((len(X), len(self.classes_)), -np.inf if what == "scores" else 0.0)
         for row, x in enumerate(X):
             p = self.model_.predict(np.asarray(x, dtype=float))
-            out[row, list(self.model_.class_labels)] = p.scores
+            out[row, list(self.model_.class_labels)] = getattr(p, what)
         return out
 
     def decision_function(self, X):
@@ -253,10 +254,10 @@ class ActionClassifier(_ClassifierMixin, _BaseEstimator):
         return self._scores(X)
 
     def predict_proba(self, X):
-        import numpy as np
-        s = self._scores(X)
-        s = np.exp(s - s.max(axis=1, keepdims=True))
-        return s / s.sum(axis=1, keepdims=True)
+        """The model's probabilities per class (columns in classes_ order): for the pyramid,
+        softmax(scores / T) with T calibrated on the training subjects' held-out folds (pass
+        `subjects` to fit, else T = 1); for gg and som the plain softmax, not calibrated."""
+        return self._scores(X, "probabilities")
 
     def predict(self, X):
         scores = self._scores(X)
