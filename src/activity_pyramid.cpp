@@ -33,7 +33,9 @@ int pyramid_level(int s) {
 
 int pyramid_segments(const PyramidParams& p) { return (1 << p.levels) - 1; }
 
-int pyramid_values_per_neuron(const PyramidParams& p) { return p.pool_max ? 2 : 1; }
+int pyramid_values_per_neuron(const PyramidParams& p) {
+  return 1 + (p.pool_max ? 1 : 0) + (p.pool_time ? 1 : 0);
+}
 
 std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
                                                     const PyramidParams& p) {
@@ -113,6 +115,14 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
       double* mx = o + n;  // activities are positive: 0 is below every one
       for (std::size_t t = b; t < e; ++t)
         for (std::size_t k = 0; k < n; ++k) mx[k] = std::max(mx[k], activity[t * n + k]);
+    }
+    if (p.pool_time) {
+      double* moment = o + (p.pool_max ? 2 : 1) * n;
+      for (std::size_t t = b; t < e; ++t) {
+        const double when = (static_cast<double>(t - b) + 0.5) / static_cast<double>(e - b) - 0.5;
+        for (std::size_t k = 0; k < n; ++k) moment[k] += activity[t * n + k] * when;
+      }
+      for (std::size_t k = 0; k < n; ++k) moment[k] *= inv;
     }
   }
   return out;

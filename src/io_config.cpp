@@ -78,6 +78,7 @@ void fields(PyramidParams& p, F&& f) {
   f("choose_levels", p.choose_levels);
   f("level_weight", p.level_weight);
   f("pool_max", p.pool_max);
+  f("pool_time", p.pool_time);
   f("ensemble", p.ensemble);
   f("mirror", p.mirror);
 }

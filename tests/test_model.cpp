@@ -301,6 +301,37 @@ TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   EXPECT_THROW(validate(p), std::invalid_argument);
 }
 
+// pool_time: after the means (and maxima) each neuron's first moment in time, mean over the
+// segment of a_k(t) x (t's place in it, -1/2 .. +1/2): a sequence and its reverse share their
+// means and maxima and have opposite moments.
+TEST(ActivityPyramid, TheFirstMomentInTimeTellsASequenceFromItsReverse) {
+  NeuronGrid g(1, 2, 1);
+  const float w0 = 0, w1 = 1;
+  g.set(0, &w0);
+  g.set(1, &w1);
+  PyramidParams p;
+  p.levels = 1;
+  p.temperature = 0.1;
+  p.pool_time = true;
+  EXPECT_EQ(pyramid_values_per_neuron(p), 3);
+  const std::vector<float> rise{0, 0, 1, 1}, fall{1, 1, 0, 0};
+  const auto up = activity_pyramid(g, rise.data(), 4, p);
+  const auto down = activity_pyramid(g, fall.data(), 4, p);
+  ASSERT_EQ(up.size(), 6u);
+  for (int k = 0; k < 4; ++k) EXPECT_NEAR(up[k], down[k], 1e-15) << k;  // means, maxima
+  const double a = 1 / (1 + std::exp(-10.0));                           // the near neuron's share
+  // Neuron 0 near in frames 0, 1 (places -3/8, -1/8), far in 2, 3 (+1/8, +3/8).
+  EXPECT_NEAR(up[4], (a * (-0.375 - 0.125) + (1 - a) * (0.125 + 0.375)) / 4, 1e-12);
+  EXPECT_NEAR(up[4], -down[4], 1e-12);
+  EXPECT_NEAR(up[5], -down[5], 1e-12);
+  EXPECT_LT(up[4], 0);  // neuron 0's posture comes first when rising
+  p.pool_max = false;
+  const auto no_max = activity_pyramid(g, rise.data(), 4, p);
+  ASSERT_EQ(no_max.size(), 4u);
+  EXPECT_EQ(no_max[2], up[4]);
+  EXPECT_EQ(no_max[3], up[5]);
+}
+
 // The pyramid computes all frames' distances with the many-input kernel; its whole-sequence
 // means and maxima are exactly those of soft_activity taken one frame at a time.
 TEST(ActivityPyramid, TheSameActivitiesAsOneFrameAtATime) {
@@ -607,6 +638,19 @@ TEST(PyramidModel, MirrorImagesDoubleTheTrainingSet) {
   Topology unnamed = toy.topology;
   for (int j = 0; j < unnamed.joint_count(); ++j) unnamed.joint_names[j] = "j" + std::to_string(j);
   EXPECT_THROW(fit_model(p, unnamed, training, toy.names), std::invalid_argument);
+}
+
+// pool_time adds one column per neuron and segment to the read-out's input, and round-trips.
+TEST(PyramidModel, TheTimeMomentsWidenTheReadoutAndRoundTrip) {
+  const Toy toy = make_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.pool_time = true;
+  const Model m = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
+  EXPECT_EQ(m.readout.state().features,
+            pyramid_segments(m.params.pyramid) * 3 * (m.layer1.size() + m.motion_map.size()));
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.pool_time);
+  EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
 }
 
 TEST(PyramidModel, OwnedFramesKeepTheirSubjects) {

@@ -46,6 +46,12 @@ struct PyramidParams {
   // the means first. On by nested selection (docs/MODEL.md, pyramid-select-maps); model files
   // written before the setting existed have no key for it and load with it off.
   bool pool_max = true;
+  // Beside them, each neuron's first moment in time over the segment: the mean over its frames
+  // of a_k(t) x (its time in the segment, -1/2 at the start to +1/2 at the end), so that a
+  // posture held early and one held late differ without the halves' and quarters' columns
+  // (a sequence and its reverse have the same means and maxima). Off by default; screened by
+  // experiments/pyramid-select-order.json.
+  bool pool_time = false;
   // Models in an ensemble: with K > 1 the architecture is fitted K times, with seeds derived from
   // the pipeline's (the first member keeps it), and predicts by the mean of the members' read-out
   // scores. Each member chooses its own C and cut. Training takes K times as long.
@@ -63,7 +69,8 @@ void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
 int pyramid_segments(const PyramidParams& params);
-// Values per segment and neuron: 2 with pool_max (mean, then maximum), else 1.
+// Values per segment and neuron: 1 (the mean), + 1 with pool_max (the maximum), + 1 with
+// pool_time (the first moment in time), in that order.
 int pyramid_values_per_neuron(const PyramidParams& params);
 
 // The level of segment s (0-based, pyramid_segment order): 0 for the whole sequence, 1 for the
