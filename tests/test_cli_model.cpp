@@ -295,6 +295,14 @@ TEST_F(CliModel, ThePyramidIsTheDefaultArchitecture) {
   j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["params"]["architecture"], "gg");
   EXPECT_EQ(j["params"]["preprocess"]["frame"], "ego");  // the paper's
+  // A trained pyramid says how its probabilities are made.
+  r = hgg_run({"train", "--dataset", "florence", "--data", data, "--protocol", "loso", "--set",
+               "pyramid_map.epochs=3", "--set", "motion_map.epochs=3", "-o",
+               (dir / "p.hgg").string()});
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("probabilities: calibrated on the grouped folds, softmax(score / "),
+            std::string::npos)
+      << r.out;
   for (const char* bad :
        {"pyramid.levels=0", "pyramid.temperature=-1", "pyramid_map.epochs=0", "readout.folds=1"}) {
     r = dry_run({"--set", bad});

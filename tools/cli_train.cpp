@@ -223,6 +223,16 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       if (!m.members.empty())
         fmt::print(out, "  ensemble {} models (seeds derived from {}), their scores averaged\n",
                    m.members.size() + 1, m.params.seed);
+      const Calibration cal = m.calibration();
+      if (cal.temperature == 1.0 && cal.uniform == 0.0)
+        fmt::print(out,
+                   "  probabilities: the plain softmax of the scores (no subject-grouped "
+                   "folds to calibrate on)\n");
+      else
+        fmt::print(out,
+                   "  probabilities: calibrated on the grouped folds, softmax(score / {:.3g})"
+                   " with a uniform share of {:g}\n",
+                   cal.temperature, cal.uniform);
     } else {
       fmt::print(out, "  K_max    {} (pattern vectors of {} values)\n", m.k_max, 2 * m.k_max);
       fmt::print(out, "  layer 2  {}x{} neurons, {}, {:.1f} s\n", m.layer2.rows(), m.layer2.cols(),
