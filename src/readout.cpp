@@ -247,7 +247,13 @@ void standardise_in_place(Matrix& x, const Eigen::RowVectorXd& mean,
   x = (x.rowwise() - mean).array().rowwise() * inv_scale.array();  // coefficient-wise: no alias
 }
 
-Matrix select_rows(const Matrix& x, const std::vector<Eigen::Index>& rows) {
+// A view's rows where the caller keeps them (FeatureRows are row-major): the read-out reads
+// them without a copy of its own.
+using RowMajorMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using RowsView = Eigen::Map<const RowMajorMatrix>;
+
+template <class Rows>
+Matrix select_rows(const Rows& x, const std::vector<Eigen::Index>& rows) {
   Matrix out(static_cast<Eigen::Index>(rows.size()), x.cols());
   for (std::size_t i = 0; i < rows.size(); ++i)
     out.row(static_cast<Eigen::Index>(i)) = x.row(rows[i]);
@@ -260,8 +266,8 @@ LinearReadout::LinearReadout(ReadoutParams params) : params_(params) { validate(
 
 namespace {
 
-// The rows as a matrix, after checking them against the labels and subjects.
-Matrix checked_matrix(const FeatureRows& rows, std::size_t labels, std::size_t subjects) {
+// The rows, after checking them against the labels and subjects.
+RowsView checked_rows(const FeatureRows& rows, std::size_t labels, std::size_t subjects) {
   const auto n = static_cast<Eigen::Index>(rows.rows());
   if (n == 0 || rows.features <= 0 ||
       rows.values.size() != static_cast<std::size_t>(n) * static_cast<std::size_t>(rows.features))
@@ -277,10 +283,7 @@ Matrix checked_matrix(const FeatureRows& rows, std::size_t labels, std::size_t s
                                   return !(w > 0) || !std::isfinite(w);
                                 })))
     throw std::invalid_argument("read-out: feature weights must be one per feature, positive");
-  Matrix x(n, rows.features);
-  for (Eigen::Index i = 0; i < n; ++i)
-    for (int k = 0; k < rows.features; ++k) x(i, k) = rows.row(static_cast<std::size_t>(i))[k];
-  return x;
+  return RowsView(rows.values.data(), n, rows.features);
 }
 
 // Correct predictions of each candidate C on the held-out rows of one subject-grouped fold:
@@ -292,7 +295,7 @@ struct FoldScores {
   std::vector<Matrix> scores;     // per candidate C: their scores (out rows x classes)
 };
 
-FoldScores fold_correct(const Matrix& x, const Eigen::RowVectorXd& weights,
+FoldScores fold_correct(const RowsView& x, const Eigen::RowVectorXd& weights,
                         const std::vector<int>& y_index, Eigen::Index classes,
                         const std::vector<int>& fold, int f, const ReadoutParams& p) {
   std::vector<Eigen::Index> in, out;
@@ -428,10 +431,10 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
                                         const std::vector<int>& labels,
                                         const std::vector<int>& subjects) {
   if (views.empty()) throw std::invalid_argument("read-out: no feature view to fit on");
-  std::vector<Matrix> xs;
+  std::vector<RowsView> xs;
   std::vector<Eigen::RowVectorXd> weights;
   for (const FeatureRows& v : views) {
-    xs.push_back(checked_matrix(v, labels.size(), subjects.size()));
+    xs.push_back(checked_rows(v, labels.size(), subjects.size()));
     weights.push_back(v.weights.empty() ? Eigen::RowVectorXd::Ones(v.features)
                                         : Eigen::RowVectorXd(Eigen::Map<const Eigen::RowVectorXd>(
                                               v.weights.data(), v.features)));
@@ -511,8 +514,7 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
     s.temperature = cal.temperature;
     s.uniform = cal.uniform;
   }
-  Matrix xstd = std::move(xs[kept]);
-  std::vector<Matrix>().swap(xs);  // the views not kept
+  Matrix xstd = xs[kept];  // column-major, standardised in place below
   const int features = static_cast<int>(xstd.cols());
   s.features = features;
   Eigen::RowVectorXd mu, inv;
