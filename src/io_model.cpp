@@ -228,12 +228,14 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     if (doc.at("format") != "hgg-model") fail("not an hgg model payload");
     m.params = apply_config(PipelineParams{}, doc.at("params"));
     validate(m.params);  // what training requires: a sigma <= 0 or NaN is no model
-    // Pyramid models written before the motion pathway have none, and those written before max
-    // pooling pooled means alone (both defaults are on now).
+    // Pyramid models written before the motion pathway have none, those written before max
+    // pooling pooled means alone, and those before the time moments had none (all three
+    // defaults are on now).
     if (m.params.architecture == Architecture::pyramid) {
       const json& written = doc.at("params").at("pyramid");
       if (!written.contains("motion")) m.params.pyramid.motion = false;
       if (!written.contains("pool_max")) m.params.pyramid.pool_max = false;
+      if (!written.contains("pool_time")) m.params.pyramid.pool_time = false;
     }
     m.topology = topology_from_json(doc.at("topology"), source + " (topology)");
     m.class_labels = doc.at("classes").at("labels").get<std::vector<int>>();

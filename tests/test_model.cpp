@@ -245,7 +245,8 @@ TEST(Model, TwoSeededRunsGiveByteIdenticalModels) {
 TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   PyramidParams p;  // 3 levels: whole, halves, quarters
   EXPECT_EQ(pyramid_segments(p), 7);
-  p.pool_max = false;  // the means alone here; the maxima below
+  p.pool_max = false;   // the means alone here; the maxima below
+  p.pool_time = false;  // the layout of before the time moments
   using Range = std::pair<std::size_t, std::size_t>;
   EXPECT_EQ(pyramid_segment(10, 0, p), (Range{0, 10}));
   EXPECT_EQ(pyramid_segment(10, 1, p), (Range{0, 5}));
@@ -285,6 +286,7 @@ TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   const auto mean = activity_pyramid(g, brief.data(), 4, [&] {
     PyramidParams q = p;
     q.pool_max = false;
+    q.pool_time = false;  // the layout of before the time moments
     return q;
   }());
   for (int seg = 0; seg < 3; ++seg)
@@ -294,6 +296,7 @@ TEST(ActivityPyramid, SegmentsCoverEachLevelAndActivitiesSumToOne) {
   EXPECT_NEAR(m[4 + 3], 1 - a, 1e-12);  // first half: never nearer than neuron 0
   EXPECT_NEAR(m[8 + 2], a, 1e-12);      // second half: neuron 0 at its best frame
   p.pool_max = false;
+  p.pool_time = false;  // the layout of before the time moments
   p.levels = 0;
   EXPECT_THROW(validate(p), std::invalid_argument);
   p.levels = 3;
@@ -349,6 +352,7 @@ TEST(ActivityPyramid, TheSameActivitiesAsOneFrameAtATime) {
   PyramidParams p;
   p.levels = 1;
   p.temperature = 0.7;
+  p.pool_time = false;  // means and maxima: TheFirstMomentInTime... checks the moments
   const auto v = activity_pyramid(g, x.data(), frames, p);
   ASSERT_EQ(v.size(), 2u * g.size());
   std::vector<double> sum(g.size(), 0.0), mx(g.size(), 0.0), a(g.size());
@@ -488,6 +492,7 @@ TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
   p.pyramid.motion = false;
   p.pyramid.choose_levels = false;  // all three levels, as before the choice existed
   p.pyramid.pool_max = false;       // and means alone, as before max pooling
+  p.pyramid.pool_time = false;      // the layout of before the time moments
   const Model m = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
   EXPECT_EQ(m.motion_map.size(), 0);
   EXPECT_EQ(m.params.pyramid.levels, 3);
@@ -495,6 +500,7 @@ TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
   PipelineParams q = small_pyramid_params();
   q.pyramid.choose_levels = false;
   q.pyramid.pool_max = false;
+  q.pyramid.pool_time = false;  // the layout of before the time moments
   const Model with = fit_model(q, toy.topology, toy_with_subjects(toy), toy.names);
   EXPECT_EQ(with.layer1.weights(), m.layer1.weights());  // the same posture map either way
   const auto pattern = m.pyramid_pattern(toy.frames[0]);
@@ -547,7 +553,8 @@ TEST(PyramidModel, FinerLevelsCountLessByTheLevelWeight) {
   PipelineParams p = small_pyramid_params();
   p.pyramid.choose_levels = false;
   p.readout.c = 1;
-  p.pyramid.pool_max = false;  // one value per segment and neuron: the layout read below
+  p.pyramid.pool_max = false;   // one value per segment and neuron: the layout read below
+  p.pyramid.pool_time = false;  // the layout of before the time moments
   const Model plain = fit_model(p, toy.topology, training, toy.names);
   p.pyramid.level_weight = 0.5;
   const Model weighted = fit_model(p, toy.topology, training, toy.names);
@@ -579,6 +586,7 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
   p.pyramid.choose_levels = false;
   p.readout.c = 1;
   p.pyramid.pool_max = false;
+  p.pyramid.pool_time = false;  // the layout of before the time moments
   const Model plain = fit_model(p, toy.topology, training, toy.names);
   p.pyramid.pool_max = true;
   const Model pooled = fit_model(p, toy.topology, training, toy.names);
@@ -591,7 +599,8 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
   EXPECT_TRUE(back.params.pyramid.pool_max);
   EXPECT_EQ(back.predict(toy.frames[0]).scores, pooled.predict(toy.frames[0]).scores);
   EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.pool_max);
-  EXPECT_TRUE(PipelineParams{}.pyramid.pool_max);  // the default since pyramid-select-maps
+  EXPECT_TRUE(PipelineParams{}.pyramid.pool_max);   // the default since pyramid-select-maps
+  EXPECT_TRUE(PipelineParams{}.pyramid.pool_time);  // the default since pyramid-select-order
 }
 
 // The overload that takes the frames over (hgg train's) passes the subjects on as well: the
@@ -762,6 +771,7 @@ TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
   const Toy toy = make_toy();
   PipelineParams p = small_pyramid_params();
   p.pyramid.pool_max = false;
+  p.pyramid.pool_time = false;  // the layout of before the time moments
   const Model plain = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
   const std::string bytes = serialise_model(plain);
   nlohmann::json doc = payload(bytes);

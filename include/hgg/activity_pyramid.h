@@ -49,9 +49,10 @@ struct PyramidParams {
   // Beside them, each neuron's first moment in time over the segment: the mean over its frames
   // of a_k(t) x (its time in the segment, -1/2 at the start to +1/2 at the end), so that a
   // posture held early and one held late differ without the halves' and quarters' columns
-  // (a sequence and its reverse have the same means and maxima). Off by default; screened by
-  // experiments/pyramid-select-order.json.
-  bool pool_time = false;
+  // (a sequence and its reverse have the same means and maxima). On by nested selection
+  // (docs/MODEL.md, pyramid-select-order); model files written before it have no key for it
+  // and load with it off.
+  bool pool_time = true;
   // Models in an ensemble: with K > 1 the architecture is fitted K times, with seeds derived from
   // the pipeline's (the first member keeps it), and predicts by the mean of the members' read-out
   // scores. Each member chooses its own C and cut. Training takes K times as long.
