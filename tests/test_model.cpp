@@ -649,19 +649,6 @@ TEST(PyramidModel, MirrorImagesDoubleTheTrainingSet) {
   EXPECT_THROW(fit_model(p, unnamed, training, toy.names), std::invalid_argument);
 }
 
-// pool_time adds one column per neuron and segment to the read-out's input, and round-trips.
-TEST(PyramidModel, TheTimeMomentsWidenTheReadoutAndRoundTrip) {
-  const Toy toy = make_toy();
-  PipelineParams p = small_pyramid_params();
-  p.pyramid.pool_time = true;
-  const Model m = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
-  EXPECT_EQ(m.readout.state().features,
-            pyramid_segments(m.params.pyramid) * 3 * (m.layer1.size() + m.motion_map.size()));
-  const Model back = deserialise_model(serialise_model(m), "memory");
-  EXPECT_TRUE(back.params.pyramid.pool_time);
-  EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
-}
-
 TEST(PyramidModel, OwnedFramesKeepTheirSubjects) {
   const Toy toy = make_toy();
   const auto training = toy_with_subjects(toy);
@@ -786,6 +773,34 @@ TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
   nlohmann::json pdoc = payload(pooled);
   pdoc["params"]["pyramid"].erase("pool_max");
   EXPECT_THROW(deserialise_model(with_payload(pooled, pdoc), "old.hgg"), DataError);
+}
+
+// pool_time adds one column per neuron and segment to the read-out's input, and round-trips.
+TEST(PyramidModel, TheTimeMomentsWidenTheReadoutAndRoundTrip) {
+  const Toy toy = make_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.pool_time = true;
+  const Model m = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
+  EXPECT_EQ(m.readout.state().features,
+            pyramid_segments(m.params.pyramid) * 3 * (m.layer1.size() + m.motion_map.size()));
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.pool_time);
+  EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
+  // A file written before the time moments has no pool_time key: it loads with them off, and
+  // one whose read-out needs them cannot pass for such a file.
+  p.pyramid.pool_time = false;
+  const Model plain = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
+  const std::string bytes = serialise_model(plain);
+  nlohmann::json doc = payload(bytes);
+  ASSERT_TRUE(doc["params"]["pyramid"].contains("pool_time"));
+  doc["params"]["pyramid"].erase("pool_time");
+  const Model old = deserialise_model(with_payload(bytes, doc), "old.hgg");
+  EXPECT_FALSE(old.params.pyramid.pool_time);
+  EXPECT_EQ(old.predict(toy.frames[0]).scores, plain.predict(toy.frames[0]).scores);
+  const std::string timed = serialise_model(m);
+  nlohmann::json tdoc = payload(timed);
+  tdoc["params"]["pyramid"].erase("pool_time");
+  EXPECT_THROW(deserialise_model(with_payload(timed, tdoc), "old.hgg"), DataError);
 }
 
 // Calibration finds the known optimum: two classes scored +-a, the right one in a fraction q
