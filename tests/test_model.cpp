@@ -751,28 +751,33 @@ nlohmann::json payload(const std::string& file) {
   return nlohmann::json::from_cbor(file.begin() + 24, file.end() - 8);
 }
 
-// A pyramid model file written before max pooling existed has no pyramid.pool_max key: it pooled
-// means alone, and loads so (the default is on now), predicting as it did; with the key
-// removed from a max-pooling model's file, the read-out no longer fits and the file is refused.
-TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
+// A pyramid file written before the setting `flag` (the key `key`) existed has no such key:
+// with the setting off the model loads so and predicts as it did; with the key removed from a
+// model that has it on, the read-out no longer fits and the file is refused.
+void check_files_written_before(PipelineParams p, bool PyramidParams::*flag, const char* key) {
   const Toy toy = make_toy();
-  PipelineParams p = small_pyramid_params();
-  p.pyramid.pool_max = false;
-  p.pyramid.pool_time = false;  // the layout of before the time moments
+  p.pyramid.*flag = false;
   const Model plain = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
   const std::string bytes = serialise_model(plain);
   nlohmann::json doc = payload(bytes);
-  ASSERT_TRUE(doc["params"]["pyramid"].contains("pool_max"));
-  doc["params"]["pyramid"].erase("pool_max");
+  ASSERT_TRUE(doc["params"]["pyramid"].contains(key));
+  doc["params"]["pyramid"].erase(key);
   const Model old = deserialise_model(with_payload(bytes, doc), "old.hgg");
-  EXPECT_FALSE(old.params.pyramid.pool_max);
-  EXPECT_EQ(old.predict(toy.frames[0]).scores, plain.predict(toy.frames[0]).scores);
-  p.pyramid.pool_max = true;
-  const std::string pooled =
+  EXPECT_FALSE(old.params.pyramid.*flag) << key;
+  EXPECT_EQ(old.predict(toy.frames[0]).scores, plain.predict(toy.frames[0]).scores) << key;
+  p.pyramid.*flag = true;
+  const std::string on =
       serialise_model(fit_model(p, toy.topology, toy_with_subjects(toy), toy.names));
-  nlohmann::json pdoc = payload(pooled);
-  pdoc["params"]["pyramid"].erase("pool_max");
-  EXPECT_THROW(deserialise_model(with_payload(pooled, pdoc), "old.hgg"), DataError);
+  nlohmann::json odoc = payload(on);
+  odoc["params"]["pyramid"].erase(key);
+  EXPECT_THROW(deserialise_model(with_payload(on, odoc), "old.hgg"), DataError) << key;
+}
+
+// Files written before max pooling pooled means alone (the default is on now).
+TEST(PyramidModel, FilesWrittenBeforeMaxPoolingLoadWithoutIt) {
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.pool_time = false;  // the layout of before the time moments
+  check_files_written_before(p, &PyramidParams::pool_max, "pool_max");
 }
 
 // pool_time adds one column per neuron and segment to the read-out's input, and round-trips.
@@ -786,21 +791,7 @@ TEST(PyramidModel, TheTimeMomentsWidenTheReadoutAndRoundTrip) {
   const Model back = deserialise_model(serialise_model(m), "memory");
   EXPECT_TRUE(back.params.pyramid.pool_time);
   EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
-  // A file written before the time moments has no pool_time key: it loads with them off, and
-  // one whose read-out needs them cannot pass for such a file.
-  p.pyramid.pool_time = false;
-  const Model plain = fit_model(p, toy.topology, toy_with_subjects(toy), toy.names);
-  const std::string bytes = serialise_model(plain);
-  nlohmann::json doc = payload(bytes);
-  ASSERT_TRUE(doc["params"]["pyramid"].contains("pool_time"));
-  doc["params"]["pyramid"].erase("pool_time");
-  const Model old = deserialise_model(with_payload(bytes, doc), "old.hgg");
-  EXPECT_FALSE(old.params.pyramid.pool_time);
-  EXPECT_EQ(old.predict(toy.frames[0]).scores, plain.predict(toy.frames[0]).scores);
-  const std::string timed = serialise_model(m);
-  nlohmann::json tdoc = payload(timed);
-  tdoc["params"]["pyramid"].erase("pool_time");
-  EXPECT_THROW(deserialise_model(with_payload(timed, tdoc), "old.hgg"), DataError);
+  check_files_written_before(small_pyramid_params(), &PyramidParams::pool_time, "pool_time");
 }
 
 // Calibration finds the known optimum: two classes scored +-a, the right one in a fraction q
