@@ -376,27 +376,40 @@ PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::
   const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
   if (folds < 2)
     throw std::invalid_argument("select: the training sequences have one subject only");
-  json names = json::array(), accuracy = json::array();
+  json names = json::array(), accuracy = json::array(), by_seed = json::array();
   long best_correct = -1;
   PipelineParams best = base;
   std::string chosen;
   for (const auto& v : sel.variants) {
     PipelineParams p = base;
     for (const auto& set : v.sets) p = apply_override(p, set);
-    long correct = 0;
-    for (int f = 0; f < folds; ++f) {
-      std::vector<const Sequence*> in, out;
-      for (std::size_t i = 0; i < train.size(); ++i) (fold[i] == f ? out : in).push_back(train[i]);
-      const Model m = fit_model(p, data.dataset.topology, labelled(in), data.dataset.class_names);
-      const auto predicted = predict_model(m, out);
-      for (std::size_t i = 0; i < out.size(); ++i) correct += predicted[i] == out[i]->label;
+    long correct = 0;  // over every seed
+    json seed_accuracy = json::array();
+    for (int k = 0; k < sel.seeds; ++k) {
+      PipelineParams q = p;
+      if (k > 0) q.seed = derive_seed(p.seed, 7000 + static_cast<std::uint64_t>(k));
+      long seed_correct = 0;
+      for (int f = 0; f < folds; ++f) {
+        std::vector<const Sequence*> in, out;
+        for (std::size_t i = 0; i < train.size(); ++i)
+          (fold[i] == f ? out : in).push_back(train[i]);
+        const Model m = fit_model(q, data.dataset.topology, labelled(in), data.dataset.class_names);
+        const auto predicted = predict_model(m, out);
+        for (std::size_t i = 0; i < out.size(); ++i) seed_correct += predicted[i] == out[i]->label;
+      }
+      seed_accuracy.push_back(static_cast<double>(seed_correct) /
+                              static_cast<double>(train.size()));
+      correct += seed_correct;
     }
     names.push_back(v.name);
-    accuracy.push_back(static_cast<double>(correct) / static_cast<double>(train.size()));
+    accuracy.push_back(static_cast<double>(correct) /
+                       (static_cast<double>(train.size()) * sel.seeds));
+    by_seed.push_back(std::move(seed_accuracy));
     if (correct > best_correct) best_correct = correct, best = p, chosen = v.name;
   }
   record = {
       {"variants", names}, {"inner_accuracy", accuracy}, {"chosen", chosen}, {"folds", folds}};
+  if (sel.seeds > 1) record["inner_seed_accuracy"] = std::move(by_seed);  // variant x seed
   return best;
 }
 
@@ -624,9 +637,10 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       for (const auto& [method, sel] : doc.at("select").items()) {
         if (method != "gg" && method != "som" && method != "pyramid")
           bad_spec(source, fmt::format("select.{}: only gg, som and pyramid select", method));
-        check_keys(sel, {"folds", "variants"}, source, " in select." + method);
+        check_keys(sel, {"folds", "seeds", "variants"}, source, " in select." + method);
         ExperimentSpec::Selection x;
         x.folds = integer_field(sel, "folds", 5, 2, 1000, source, "select." + method + ".");
+        x.seeds = integer_field(sel, "seeds", 1, 1, 100, source, "select." + method + ".");
         if (!sel.contains("variants") || !sel.at("variants").is_array() ||
             sel.at("variants").empty())
           bad_spec(source, fmt::format("select.{}.variants must be a non-empty list", method));

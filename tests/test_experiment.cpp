@@ -774,8 +774,55 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   refused(R"({"pyramid": {"folds": 4294967298, "variants": [{"name": "a"}]}})",
           "select.pyramid.folds = 4294967298");
   refused(R"({"pyramid": {"variants": [{"name": "a"}, {"name": "a"}]}})", "distinct");
+  refused(R"({"pyramid": {"seeds": 0, "variants": [{"name": "a"}]}})", "seeds = 0");
   refused(R"({"pyramid": {"variants": [{"name": "a", "set": ["pyramid.levels=0"]}]}})",
           "variant 'a'");
+}
+
+// select.seeds = K: each variant's inner accuracy is the mean over K models per inner fold, the
+// first with the run's seed; each seed's accuracy is recorded, and the first is what a
+// selection without seeds gives.
+TEST(Experiment, NestedSelectionOverSeedsRecordsEachSeedsInnerAccuracy) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"pyramid"};
+  doc["set"]["pyramid"] = {"pyramid_map.max_neurons=12", "pyramid_map.epochs=5",
+                           "motion_map.max_neurons=12", "motion_map.epochs=5"};
+  doc["conditions"] = json::parse(
+      R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 1}])");
+  auto inner = [&](int seeds, const fs::path& out) {
+    json d = doc;
+    d["select"] = json::parse(fmt::format(R"({{"pyramid": {{"folds": 3, "seeds": {}, "variants": [
+        {{"name": "tau-0.5", "set": ["pyramid.temperature=0.5"]}},
+        {{"name": "tau-0.1", "set": ["pyramid.temperature=0.1"]}}]}}}})",
+                                          seeds));
+    ExperimentOptions o;
+    o.data_root = data;
+    o.output = out;
+    run_experiment(parse_experiment(d, "unit.json"), o);
+    for (const auto& e : fs::directory_iterator(out / "runs" / "synth-loso"))
+      if (e.path().filename().string().rfind("pyramid-", 0) == 0)
+        return json::parse(test::read_text(e.path()))["selection"];
+    return json();
+  };
+  const json one = inner(1, tmp / "one"), three = inner(3, tmp / "three");
+  EXPECT_FALSE(one.contains("inner_seed_accuracy"));
+  ASSERT_EQ(three["inner_seed_accuracy"].size(), 2u);
+  // (The synthetic classes are apart at any seed, so every seed may score the same here.)
+  for (int v = 0; v < 2; ++v) {
+    const json& by_seed = three["inner_seed_accuracy"][v];
+    ASSERT_EQ(by_seed.size(), 3u);
+    EXPECT_DOUBLE_EQ(by_seed[0].get<double>(), one["inner_accuracy"][v].get<double>());
+    double mean = 0;
+    for (const auto& a : by_seed) mean += a.get<double>() / 3;
+    EXPECT_NEAR(three["inner_accuracy"][v].get<double>(), mean, 1e-12);
+  }
+  // The choice follows the mean over the seeds (ties: the earlier variant).
+  EXPECT_EQ(three["chosen"],
+            three["inner_accuracy"][1].get<double>() > three["inner_accuracy"][0].get<double>()
+                ? "tau-0.1"
+                : "tau-0.5");
 }
 
 TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {

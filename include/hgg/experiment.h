@@ -52,6 +52,11 @@ struct ExperimentSpec {
   };
   struct Selection {
     int folds = 5;
+    // Models per inner fold and variant, with seeds derived from the run's (the first keeps
+    // it): a variant's inner accuracy is their mean, and its spread over the seeds is recorded
+    // (`inner_seed_accuracy`), so that a difference between variants can be read against how
+    // much one model moves with its seed. 1: the run's seed alone (the files before it).
+    int seeds = 1;
     std::vector<Variant> variants;
   };
   std::map<std::string, Selection> selections;
