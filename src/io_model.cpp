@@ -271,8 +271,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
       // Files written before the read-out calibrated its scores have neither: the softmax.
       r.temperature = rj.contains("temperature") ? rj.at("temperature").get<double>() : 1.0;
       r.uniform = rj.contains("uniform") ? rj.at("uniform").get<double>() : 0.0;
-      if (!(r.temperature > 0) || !std::isfinite(r.temperature) || !(r.uniform >= 0) ||
-          !(r.uniform < 1))
+      if (!valid_calibration(r.temperature, r.uniform))
         fail("read-out: its calibration needs a temperature > 0 and a uniform share in [0, 1)");
       m.readout = LinearReadout(m.params.readout);
       m.readout.set_state(std::move(r));

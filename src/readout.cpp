@@ -396,16 +396,13 @@ Calibration calibrate(const std::vector<double>& scores, int classes,
     if (!std::isfinite(v)) throw std::invalid_argument("calibration: a score is not finite");
   for (int l : labels)
     if (l < 0 || l >= classes) throw std::invalid_argument("calibration: a label out of range");
-  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  const Matrix m =
-      Eigen::Map<const RowMajor>(scores.data(), static_cast<Eigen::Index>(labels.size()), classes);
+  const Matrix m = RowsView(scores.data(), static_cast<Eigen::Index>(labels.size()), classes);
   return fit_calibration(m, labels);
 }
 
 std::vector<double> calibrated_probabilities(const std::vector<double>& scores,
                                              const Calibration& c) {
-  if (!(c.temperature > 0) || !std::isfinite(c.temperature) || !(c.uniform >= 0) ||
-      !(c.uniform < 1))
+  if (!valid_calibration(c.temperature, c.uniform))
     throw std::invalid_argument("calibration: needs T > 0 and 0 <= u < 1");
   double top = -std::numeric_limits<double>::infinity();
   std::size_t finite = 0;
@@ -590,8 +587,7 @@ void LinearReadout::set_state(ReadoutState s) {
          s.support.size() == static_cast<std::size_t>(s.support_count) * f &&
          s.weights.size() == static_cast<std::size_t>(s.support_count) * classes;
   if (!ok) throw std::invalid_argument("read-out: a state of inconsistent sizes");
-  if (!(s.temperature > 0) || !std::isfinite(s.temperature) || !(s.uniform >= 0) ||
-      !(s.uniform < 1))
+  if (!valid_calibration(s.temperature, s.uniform))
     throw std::invalid_argument("read-out: its calibration needs T > 0 and 0 <= u < 1");
   state_ = std::move(s);
 }

@@ -5,6 +5,7 @@
 // (pipeline.h).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -91,6 +92,11 @@ struct Calibration {
   double temperature = 1.0;  // T > 0
   double uniform = 0.0;      // u in [0, 1)
 };
+// T finite and > 0, 0 <= u < 1: what calibrated_probabilities, a read-out state and a model
+// file accept.
+inline bool valid_calibration(double temperature, double uniform) {
+  return temperature > 0 && std::isfinite(temperature) && uniform >= 0 && uniform < 1;
+}
 // Requires: scores row-major, labels.size() rows of `classes` finite values, each label in
 // [0, classes). Ensures: the (T, u) of least mean log-loss against the labels, T among 241
 // values spaced evenly in log over [1e-3, 1e3] then refined by golden section, u among 0, 0.001,
