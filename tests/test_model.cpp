@@ -600,7 +600,8 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
   EXPECT_EQ(back.predict(toy.frames[0]).scores, pooled.predict(toy.frames[0]).scores);
   EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.pool_max);
   EXPECT_TRUE(PipelineParams{}.pyramid.pool_max);   // the default since pyramid-select-maps
-  EXPECT_TRUE(PipelineParams{}.pyramid.pool_time);  // the default since pyramid-select-order
+  // On by pyramid-select-order, off again by pyramid-select-order-seeds.
+  EXPECT_FALSE(PipelineParams{}.pyramid.pool_time);
 }
 
 // The overload that takes the frames over (hgg train's) passes the subjects on as well: the

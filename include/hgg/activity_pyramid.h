@@ -49,10 +49,12 @@ struct PyramidParams {
   // Beside them, each neuron's first moment in time over the segment: the mean over its frames
   // of a_k(t) x (its time in the segment, -1/2 at the start to +1/2 at the end), so that a
   // posture held early and one held late differ without the halves' and quarters' columns
-  // (a sequence and its reverse have the same means and maxima). On by nested selection
-  // (docs/MODEL.md, pyramid-select-order); model files written before it have no key for it
-  // and load with it off.
-  bool pool_time = true;
+  // (a sequence and its reverse have the same means and maxima). Off: on by one-seed nested
+  // selection (pyramid-select-order), then off again by the three-seed one it was
+  // re-screened with (pyramid-select-order-seeds: 0.9 points of inner gain, less than one
+  // model's spread over its seeds; docs/MODEL.md). Model files written before it have no key
+  // for it and load with it off.
+  bool pool_time = false;
   // Models in an ensemble: with K > 1 the architecture is fitted K times, with seeds derived from
   // the pipeline's (the first member keeps it), and predicts by the mean of the members' read-out
   // scores. Each member chooses its own C and cut. Training takes K times as long.

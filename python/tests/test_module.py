@@ -379,21 +379,20 @@ class RealData(unittest.TestCase):
         levels = json.loads(model.params_json)["pyramid"]["levels"]
         self.assertIn(levels, (1, 2, 3))
         segments = 2 ** levels - 1
-        # Max pooling and time moments are on by default: each segment gives its mean
-        # activities, their maxima, then each neuron's first moment in time.
+        # Max pooling is on by default, the time moments off (pyramid-select-order-seeds): each
+        # segment gives its mean activities, then their maxima.
         self.assertTrue(json.loads(model.params_json)["pyramid"]["pool_max"])
-        self.assertTrue(json.loads(model.params_json)["pyramid"]["pool_time"])
-        self.assertEqual(v.shape, (segments * 3 * (postures + motions),))
-        # Posture pyramid, then motion pyramid: each segment's means sum to 1, no maximum is
-        # below its mean, and a moment lies within half of the mean (|place in time| <= 1/2).
-        for part, n in ((v[:segments * 3 * postures], postures),
-                        (v[segments * 3 * postures:], motions)):
-            blocks = part.reshape(segments, 3, n)
-            means, maxima, moments = blocks[:, 0], blocks[:, 1], blocks[:, 2]
+        self.assertFalse(json.loads(model.params_json)["pyramid"]["pool_time"])
+        self.assertEqual(v.shape, (segments * 2 * (postures + motions),))
+        # Posture pyramid, then motion pyramid: each segment's means sum to 1 and no maximum is
+        # below its mean.
+        for part, n in ((v[:segments * 2 * postures], postures),
+                        (v[segments * 2 * postures:], motions)):
+            blocks = part.reshape(segments, 2, n)
+            means, maxima = blocks[:, 0], blocks[:, 1]
             np.testing.assert_allclose(means.sum(axis=1), np.ones(segments), rtol=1e-9)
             self.assertTrue(np.all(maxima >= means - 1e-12))
             self.assertTrue(np.all(maxima <= 1))
-            self.assertTrue(np.all(np.abs(moments) <= 0.5 * means + 1e-12))
         with self.assertRaisesRegex(ValueError, "no ordered vectors"):
             model.pattern(self.test[0].frames)
         with self.assertRaisesRegex(ValueError, "only a pyramid model"):
