@@ -55,14 +55,14 @@ find_package(OpenMP REQUIRED)
 # test enforces both rules on the sources and headers named here.
 set(HGG_CORE_SOURCES  # algorithms: no file access, no IO, no experiments
   src/skeleton.cpp src/dataset.cpp src/preprocess.cpp src/map.cpp src/growing_grid.cpp src/som.cpp
-  src/ordered_vector.cpp src/labeller.cpp src/activity_pyramid.cpp src/pipeline.cpp src/eval.cpp
-  src/readout.cpp src/baselines.cpp)
+  src/ordered_vector.cpp src/labeller.cpp src/activity_pyramid.cpp src/pipeline.cpp src/stream.cpp
+  src/eval.cpp src/readout.cpp src/baselines.cpp)
 set(HGG_CORE_HEADERS
   include/hgg/skeleton.h include/hgg/dataset.h include/hgg/preprocess.h include/hgg/map.h
   include/hgg/map_layer.h include/hgg/growing_grid.h include/hgg/som.h include/hgg/ordered_vector.h
   include/hgg/labeller.h
   include/hgg/pipeline.h include/hgg/eval.h include/hgg/readout.h include/hgg/activity_pyramid.h
-  include/hgg/baselines.h include/hgg/random.h src/detail/fault_injection.h
+  include/hgg/baselines.h include/hgg/random.h include/hgg/stream.h src/detail/fault_injection.h
   src/float_env.h src/enum_names.h src/detail/team.h src/simd/simd.h src/simd/portable.h
   src/simd/avx512.h)
 set(HGG_IO_SOURCES  # files and formats: datasets, topologies, splits, models, parameters, JSON
@@ -90,7 +90,7 @@ set_source_files_properties(src/io_registry.cpp TARGET_DIRECTORY hgg_io PROPERTI
 
 # The CLI is a library too, so tests can run every subcommand in-process.
 add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp tools/cli_preprocess.cpp
-  tools/cli_split.cpp tools/cli_train.cpp tools/cli_eval.cpp tools/cli_predict.cpp
+  tools/cli_split.cpp tools/cli_train.cpp tools/cli_eval.cpp tools/cli_predict.cpp tools/cli_stream.cpp
   tools/cli_experiment.cpp)
 target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)

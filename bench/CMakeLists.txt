@@ -7,3 +7,8 @@ add_executable(dtw_bench dtw_bench.cpp)
 target_link_libraries(dtw_bench PRIVATE hgg)
 add_executable(pyramid_bench pyramid_bench.cpp)
 target_link_libraries(pyramid_bench PRIVATE hgg)
+add_executable(stream_bench stream_bench.cpp)
+target_link_libraries(stream_bench PRIVATE hgg)
+# Not a benchmark: the probe that set the stream recogniser's defaults (docs/STREAMING.md).
+add_executable(stream_probe ${PROJECT_SOURCE_DIR}/experiments/probes/stream_probe.cpp)
+target_link_libraries(stream_probe PRIVATE hgg)

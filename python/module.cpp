@@ -22,6 +22,7 @@
 #include "hgg/model_io.h"
 #include "hgg/pipeline.h"
 #include "hgg/preprocess.h"
+#include "hgg/stream.h"
 
 namespace py = pybind11;
 namespace fs = std::filesystem;
@@ -704,6 +705,87 @@ PYBIND11_MODULE(_core, m) {
                            hgg::architecture_name(mo.params.architecture), mo.layer1.rows(),
                            mo.layer1.cols(), mo.layer2.rows(), mo.layer2.cols(),
                            mo.class_names.size());
+      });
+  py::class_<hgg::StreamRecogniser>(
+      m, "StreamRecogniser",
+      "Online recognition of an unsegmented stream with a pyramid model, one frame at a time "
+      "(docs/STREAMING.md): the decisions of `hgg stream`, frame for frame.")
+      .def(py::init([](const hgg::Model& model, std::vector<int> windows, int stride,
+                       int min_frames, double none_threshold, std::string none_class,
+                       int segment_shift, int size_horizon) {
+             hgg::StreamParams p;
+             p.windows = std::move(windows);
+             p.stride = stride;
+             p.min_frames = min_frames;
+             p.none_threshold = none_threshold;
+             p.none_class = std::move(none_class);
+             p.segment_shift = segment_shift;
+             p.size_horizon = size_horizon;
+             return std::make_unique<hgg::StreamRecogniser>(model, p);
+           }),
+           py::arg("model"), py::arg("windows") = std::vector<int>{},
+           py::arg("stride") = hgg::StreamParams{}.stride,
+           py::arg("min_frames") = hgg::StreamParams{}.min_frames,
+           py::arg("none_threshold") = hgg::StreamParams{}.none_threshold,
+           py::arg("none_class") = hgg::StreamParams{}.none_class,
+           py::arg("segment_shift") = hgg::StreamParams{}.segment_shift,
+           py::arg("size_horizon") = hgg::StreamParams{}.size_horizon,
+           py::keep_alive<1, 2>(),  // the recogniser reads the model it was given
+           "Requires a pyramid model; the parameters are hgg stream's (windows empty: the "
+           "model's training length percentiles 10, 25 and 50).")
+      .def(
+          "push",
+          [](hgg::StreamRecogniser& r, const DoubleArray& frame) {
+            if (frame.ndim() != 1 && frame.ndim() != 2)
+              throw std::invalid_argument("push: one frame, of shape (3J,) or (J, 3)");
+            return r.push(frame.data(), static_cast<std::size_t>(frame.size()));
+          },
+          py::arg("frame"),
+          "One frame, (3J,) or (J, 3) metres; NaN, all-zero and sentinel frames are dropped (a "
+          "decision marked dropped). Returns the decisions that became final: they come "
+          "motion_lag frames late; finish() gives the rest.")
+      .def(
+          "push_many",
+          [](hgg::StreamRecogniser& r, const DoubleArray& frames) {
+            std::vector<hgg::StreamDecision> out;
+            if (frames.ndim() < 2)
+              throw std::invalid_argument("push_many: frames of shape (T, 3J) or (T, J, 3)");
+            const auto rows = static_cast<std::size_t>(frames.shape(0));
+            const std::size_t per = rows > 0 ? static_cast<std::size_t>(frames.size()) / rows : 0;
+            py::gil_scoped_release unlocked;
+            for (std::size_t t = 0; t < rows; ++t) {
+              auto d = r.push(frames.data() + t * per, per);
+              out.insert(out.end(), d.begin(), d.end());
+            }
+            return out;
+          },
+          py::arg("frames"), "push() for each frame of a (T, 3J) or (T, J, 3) array, in order.")
+      .def("finish", &hgg::StreamRecogniser::finish,
+           "The end of the stream: the remaining decisions; the open action is closed and the "
+           "recogniser starts afresh.")
+      .def("take_segments", &hgg::StreamRecogniser::take_segments,
+           "The actions closed since the last call, each once.")
+      .def_property_readonly("windows", &hgg::StreamRecogniser::windows)
+      .def_property_readonly("frames_seen", &hgg::StreamRecogniser::frames_seen);
+  py::class_<hgg::StreamDecision>(m, "StreamDecision")
+      .def_readonly("frame", &hgg::StreamDecision::frame)
+      .def_readonly("label", &hgg::StreamDecision::label, "dataset label, -1 for none")
+      .def_readonly("name", &hgg::StreamDecision::name)
+      .def_readonly("score", &hgg::StreamDecision::score)
+      .def_readonly("dropped", &hgg::StreamDecision::dropped)
+      .def("__repr__", [](const hgg::StreamDecision& d) {
+        return fmt::format("<hgg.StreamDecision frame {}: {} ({:.3f}){}>", d.frame, d.name, d.score,
+                           d.dropped ? ", dropped" : "");
+      });
+  py::class_<hgg::StreamSegment>(m, "StreamSegment")
+      .def_readonly("start", &hgg::StreamSegment::start)
+      .def_readonly("end", &hgg::StreamSegment::end, "inclusive")
+      .def_readonly("label", &hgg::StreamSegment::label)
+      .def_readonly("name", &hgg::StreamSegment::name)
+      .def_readonly("score", &hgg::StreamSegment::score)
+      .def("__repr__", [](const hgg::StreamSegment& s) {
+        return fmt::format("<hgg.StreamSegment {}-{}: {} ({:.3f})>", s.start, s.end, s.name,
+                           s.score);
       });
   m.def(
       "load_model", [](const fs::path& p) { return hgg::load_model(p); }, py::arg("path"),

@@ -77,33 +77,35 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
   activity_from_distances(d2.data(), map.size(), temperature, out);
 }
 
-std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
-                                     const PyramidParams& p, double temperature) {
-  validate(p);
-  if (temperature < 0 || !std::isfinite(temperature))
+std::vector<double> frame_activities(const NeuronGrid& map, const float* x, std::size_t frames,
+                                     double temperature) {
+  if (!(temperature > 0) || !std::isfinite(temperature))
     throw std::invalid_argument("pyramid: temperature must be positive and finite");
-  const double tau = temperature > 0 ? temperature : p.temperature;
-  if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
   const auto n = static_cast<std::size_t>(map.size());
   const auto dim = static_cast<std::size_t>(map.dim());
   std::vector<double> activity(frames * n);
-  {
-    // Every frame's distances in one pass of the many-input kernel (each weight loaded once
-    // for eight frames; the same values as soft_activity's one frame at a time, bit for bit),
-    // on the calling thread: a sequence's prediction is one core's work.
-    const auto padded = static_cast<std::size_t>(map.padded_size());
-    thread_local std::vector<float> d2;
-    thread_local std::vector<const float*> rows;
-    d2.resize(frames * padded);
-    rows.resize(frames);
-    for (std::size_t t = 0; t < frames; ++t) rows[t] = x + t * dim;
-    map.distances_sq_many(rows.data(), static_cast<int>(frames), d2.data(), 1);
-    for (std::size_t t = 0; t < frames; ++t)
-      activity_from_distances(&d2[t * padded], map.size(), tau, &activity[t * n]);
-  }
+  if (frames == 0) return activity;
+  // Every frame's distances in one pass of the many-input kernel (each weight loaded once for
+  // eight frames; the same values as soft_activity's one frame at a time, bit for bit), on the
+  // calling thread: a sequence's prediction is one core's work.
+  const auto padded = static_cast<std::size_t>(map.padded_size());
+  thread_local std::vector<float> d2;
+  thread_local std::vector<const float*> rows;
+  d2.resize(frames * padded);
+  rows.resize(frames);
+  for (std::size_t t = 0; t < frames; ++t) rows[t] = x + t * dim;
+  map.distances_sq_many(rows.data(), static_cast<int>(frames), d2.data(), 1);
+  for (std::size_t t = 0; t < frames; ++t)
+    activity_from_distances(&d2[t * padded], map.size(), temperature, &activity[t * n]);
+  return activity;
+}
+
+void pool_activities(const double* activity, std::size_t frames, std::size_t n,
+                     const PyramidParams& p, double* out) {
+  if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
   const int segments = pyramid_segments(p);
   const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(p)) * n;
-  std::vector<double> out(static_cast<std::size_t>(segments) * width, 0.0);
+  std::fill(out, out + static_cast<std::size_t>(segments) * width, 0.0);
   for (int s = 0; s < segments; ++s) {
     const auto [b, e] = pyramid_segment(frames, s, p);
     double* o = &out[static_cast<std::size_t>(s) * width];
@@ -125,6 +127,24 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
       for (std::size_t k = 0; k < n; ++k) moment[k] *= inv;
     }
   }
+}
+
+std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons) {
+  return static_cast<std::size_t>(pyramid_segments(p)) *
+         static_cast<std::size_t>(pyramid_values_per_neuron(p)) * neurons;
+}
+
+std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
+                                     const PyramidParams& p, double temperature) {
+  validate(p);
+  if (temperature < 0 || !std::isfinite(temperature))
+    throw std::invalid_argument("pyramid: temperature must be positive and finite");
+  if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
+  const auto activity =
+      frame_activities(map, x, frames, temperature > 0 ? temperature : p.temperature);
+  const auto n = static_cast<std::size_t>(map.size());
+  std::vector<double> out(pyramid_size(p, n));
+  pool_activities(activity.data(), frames, n, p, out.data());
   return out;
 }
 

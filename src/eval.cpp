@@ -154,4 +154,100 @@ Scores score(const std::vector<int>& truth, const std::vector<int>& predicted,
   return s;
 }
 
+std::vector<LabelledSegment> segments_of(const std::vector<int>& frame_labels) {
+  std::vector<LabelledSegment> out;
+  for (std::size_t t = 0; t < frame_labels.size(); ++t) {
+    if (frame_labels[t] < 0) continue;
+    if (!out.empty() && out.back().label == frame_labels[t] && out.back().end + 1 == t)
+      out.back().end = t;
+    else
+      out.push_back({t, t, frame_labels[t]});
+  }
+  return out;
+}
+
+std::vector<int> frames_of(const std::vector<LabelledSegment>& segments, std::size_t frames) {
+  std::vector<int> out(frames, -1);
+  for (const auto& s : segments) {
+    if (s.end >= frames || s.start > s.end)
+      throw std::invalid_argument("frames_of: a segment outside the stream");
+    std::fill(out.begin() + static_cast<long>(s.start), out.begin() + static_cast<long>(s.end) + 1,
+              s.label);
+  }
+  return out;
+}
+
+F1Counts& F1Counts::operator+=(const F1Counts& o) {
+  true_positives += o.true_positives;
+  false_positives += o.false_positives;
+  false_negatives += o.false_negatives;
+  return *this;
+}
+
+double F1Counts::f1() const {
+  const double tp = static_cast<double>(true_positives);
+  const double denominator = 2 * tp + static_cast<double>(false_positives + false_negatives);
+  return denominator > 0 ? 100.0 * 2 * tp / denominator : 0.0;
+}
+
+F1Counts segmental_f1(const std::vector<LabelledSegment>& truth,
+                      const std::vector<LabelledSegment>& predicted, double iou_threshold) {
+  F1Counts c;
+  std::vector<bool> used(truth.size(), false);
+  for (const auto& p : predicted) {
+    double best = -1;
+    std::size_t best_j = 0;
+    for (std::size_t j = 0; j < truth.size(); ++j) {
+      const auto& t = truth[j];
+      if (t.label != p.label) continue;
+      const std::size_t lo = std::max(t.start, p.start), hi = std::min(t.end, p.end);
+      const double inter = hi >= lo ? static_cast<double>(hi - lo + 1) : 0.0;
+      const double uni = static_cast<double>(t.end - t.start + 1 + p.end - p.start + 1) - inter;
+      const double iou = inter / uni;
+      if (iou > best) best = iou, best_j = j;
+    }
+    if (best >= iou_threshold && !used[best_j]) {
+      ++c.true_positives;
+      used[best_j] = true;
+    } else {
+      ++c.false_positives;
+    }
+  }
+  c.false_negatives = static_cast<long>(std::count(used.begin(), used.end(), false));
+  return c;
+}
+
+double edit_score(const std::vector<LabelledSegment>& truth,
+                  const std::vector<LabelledSegment>& predicted) {
+  const std::size_t n = truth.size(), m = predicted.size();
+  if (n == 0 && m == 0) return 100.0;
+  std::vector<std::size_t> row(m + 1), next(m + 1);
+  for (std::size_t j = 0; j <= m; ++j) row[j] = j;
+  for (std::size_t i = 1; i <= n; ++i) {
+    next[0] = i;
+    for (std::size_t j = 1; j <= m; ++j)
+      next[j] = std::min({row[j] + 1, next[j - 1] + 1,
+                          row[j - 1] + (truth[i - 1].label == predicted[j - 1].label ? 0 : 1)});
+    row.swap(next);
+  }
+  return 100.0 * (1.0 - static_cast<double>(row[m]) / static_cast<double>(std::max(n, m)));
+}
+
+std::vector<long> detection_delays(const std::vector<LabelledSegment>& truth,
+                                   const std::vector<int>& decided) {
+  std::vector<long> out;
+  for (const auto& t : truth) {
+    if (t.end >= decided.size())
+      throw std::invalid_argument("detection_delays: a segment past the decided frames");
+    long delay = -1;
+    for (std::size_t f = t.start; f <= t.end; ++f)
+      if (decided[f] == t.label) {
+        delay = static_cast<long>(f - t.start);
+        break;
+      }
+    out.push_back(delay);
+  }
+  return out;
+}
+
 }  // namespace hgg

@@ -2,6 +2,7 @@
 // one text file per sequence with one frame (J x 3 numbers) per line.
 #include <fmt/format.h>
 
+#include <cmath>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -272,6 +273,53 @@ void write_generic(const Dataset& dataset, const fs::path& dir_in) {
     fs::remove_all(tmp, ec);
     throw;
   }
+}
+
+FrameLineReader::FrameLineReader(std::string source, int joints, double metres_per_unit)
+    : source_(std::move(source)), joints_(joints), factor_(metres_per_unit) {
+  if (joints < 1) throw std::invalid_argument("frame reader: joints must be >= 1");
+}
+
+FrameLineReader::Line FrameLineReader::parse(std::string_view line, std::vector<double>& frame) {
+  ++line_;
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  detail::split_fields(line, fields_, ",");
+  if (fields_.empty()) return Line::blank;
+  const auto coordinates = static_cast<std::size_t>(3 * joints_);
+  if (layout_ == 0) {
+    if (fields_.size() == coordinates)
+      layout_ = 1;
+    else if (fields_.size() == coordinates + 1)
+      layout_ = 2;
+    else
+      throw DataError(source_, line_,
+                      fmt::format("{} values; a frame of the model's {} joints is {} (x y z each), "
+                                  "or {} with a frame number first",
+                                  fields_.size(), joints_, coordinates, coordinates + 1));
+  }
+  const std::size_t expected = coordinates + (layout_ == 2 ? 1 : 0);
+  if (fields_.size() != expected)
+    throw DataError(source_, line_,
+                    fmt::format("{} values, expected {} ({}x y z of {} joints, as the stream's "
+                                "first frame)",
+                                fields_.size(), expected,
+                                layout_ == 2 ? "a frame number, then " : "", joints_));
+  std::size_t at = 0;
+  if (layout_ == 2) {
+    const double n = detail::parse_double(fields_[0], source_, line_);
+    if (!(n >= -9.0e15 && n <= 9.0e15) || n != std::floor(n))
+      throw DataError(source_, line_, fmt::format("frame number {} is not an integer", fields_[0]));
+    const long number = static_cast<long>(n);
+    const bool repeated = any_number_ && number == number_;
+    number_ = number;
+    any_number_ = true;
+    if (repeated) return Line::repeated;
+    at = 1;
+  }
+  frame.resize(coordinates);
+  for (std::size_t i = 0; i < coordinates; ++i)
+    frame[i] = detail::parse_double(fields_[at + i], source_, line_) * factor_;
+  return Line::frame;
 }
 
 }  // namespace hgg

@@ -149,6 +149,7 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                         {"support", blob(r.support)},
                         {"temperature", r.temperature},
                         {"uniform", r.uniform}};
+      if (!m.length_percentiles.empty()) doc["length_percentiles"] = m.length_percentiles;
       if (m.params.pyramid.motion) {
         doc["motion_map"] = grid_json(m.motion_map);
         doc["motion_temperature"] = m.motion_temperature;
@@ -275,6 +276,13 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
         fail("read-out: its calibration needs a temperature > 0 and a uniform share in [0, 1)");
       m.readout = LinearReadout(m.params.readout);
       m.readout.set_state(std::move(r));
+      if (doc.contains("length_percentiles")) {
+        m.length_percentiles = doc.at("length_percentiles").get<std::vector<int>>();
+        if (m.length_percentiles.size() != 5 ||
+            !std::is_sorted(m.length_percentiles.begin(), m.length_percentiles.end()) ||
+            m.length_percentiles.front() < 1)
+          fail("length_percentiles: expected five ascending frame counts of at least 1");
+      }
       if (m.params.pyramid.motion) {
         m.motion_map = grid_from(doc.at("motion_map"), "motion_map");
         m.motion_temperature = doc.at("motion_temperature").get<double>();

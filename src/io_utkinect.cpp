@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -28,7 +29,7 @@ struct Segment {
   long start, end;
   int line;
 };
-struct Recording {
+struct LabelRecording {
   int subject, repetition;
   int line;
   std::vector<Segment> segments;
@@ -50,10 +51,10 @@ bool recording_header(std::string_view t, std::string_view& subject, std::string
   return digits(subject) && digits(repetition);
 }
 
-std::vector<Recording> parse_labels(const fs::path& file) {
+std::vector<LabelRecording> parse_labels(const fs::path& file) {
   const std::string name = file.string();
   const std::string text = detail::read_text_file(file);
-  std::vector<Recording> recordings;
+  std::vector<LabelRecording> recordings;
   detail::LineCursor cursor(text);
   std::string_view line;
   std::vector<std::string_view> fields;
@@ -114,17 +115,37 @@ std::vector<Recording> parse_labels(const fs::path& file) {
   return recordings;
 }
 
-}  // namespace
-
-Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
-                      const CleanParams& clean) {
+// Where the label file and the joint files are: `label_file` as given, else inside `dir`, else
+// inside dir/joints; the joint files in dir/joints when it exists, else in dir.
+std::pair<fs::path, fs::path> locate(const fs::path& dir, const std::string& label_file) {
   if (!fs::is_directory(dir)) throw DataError(dir.string(), 0, "UTKinect directory does not exist");
   fs::path labels = label_file.empty() ? fs::path("actionLabel.txt") : fs::path(label_file);
   if (labels.is_relative() && !fs::exists(labels)) labels = dir / labels;
   if (!fs::exists(labels) && fs::exists(dir / "joints" / labels.filename()))
     labels = dir / "joints" / labels.filename();
+  return {labels, fs::is_directory(dir / "joints") ? dir / "joints" : dir};
+}
+
+// Row r's frame number (its first column). Checked before any cast: 1e309 (inf) once went
+// straight into a long (undefined behaviour, found by fuzz_utkinect_joints), and a number past
+// int's range would wrap in a sequence's source_frames.
+int frame_number(const detail::NumericTable& table, std::size_t r, int cols, const fs::path& file) {
+  const double v = table.values[r * static_cast<std::size_t>(cols)];
+  constexpr double lo = std::numeric_limits<int>::min(), hi = std::numeric_limits<int>::max();
+  if (!(v >= lo && v <= hi) || v != std::floor(v))
+    throw DataError(file.string(), table.line_of_row[r],
+                    fmt::format("frame number {} is not an integer in {}..{}", v, lo, hi));
+  return static_cast<int>(v);
+}
+
+}  // namespace
+
+Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
+                      const CleanParams& clean) {
+  const auto located = locate(dir, label_file);  // not a structured binding: clang 14's lambdas
+  const fs::path& labels = located.first;
+  const fs::path& joints_dir = located.second;
   const auto recordings = parse_labels(labels);
-  const fs::path joints_dir = fs::is_directory(dir / "joints") ? dir / "joints" : dir;
 
   Dataset d;
   d.name = "utkinect";
@@ -144,15 +165,7 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
                                              "frame number, then x y z of 20 joints");
     std::vector<long> frame_numbers(table.rows());
     for (std::size_t r = 0; r < table.rows(); ++r) {
-      const double v = table.values[r * cols];
-      // Checked before any cast: 1e309 (inf) once went straight into a long (undefined
-      // behaviour, found by fuzz_utkinect_joints), and a number past int's range would wrap
-      // in the sequence's source_frames.
-      constexpr double lo = std::numeric_limits<int>::min(), hi = std::numeric_limits<int>::max();
-      if (!(v >= lo && v <= hi) || v != std::floor(v))
-        throw DataError(file.string(), table.line_of_row[r],
-                        fmt::format("frame number {} is not an integer in {}..{}", v, lo, hi));
-      frame_numbers[r] = static_cast<long>(v);
+      frame_numbers[r] = frame_number(table, r, cols, file);
     }
     auto present = [&](long fn) {
       return std::find(frame_numbers.begin(), frame_numbers.end(), fn) != frame_numbers.end();
@@ -230,6 +243,71 @@ Dataset read_utkinect(const fs::path& dir, const std::string& label_file,
   }
   mark_converted_to_metres(d);
   return d;
+}
+
+std::vector<Recording> read_utkinect_recordings(const fs::path& dir,
+                                                const std::string& label_file) {
+  const auto located = locate(dir, label_file);  // not a structured binding: clang 14's lambdas
+  const fs::path& labels = located.first;
+  const fs::path& joints_dir = located.second;
+  const auto recordings = parse_labels(labels);
+  const Topology topology = utkinect_topology();
+  std::vector<Recording> out;
+  for (const auto& rec : recordings) {
+    Recording r;
+    r.id = fmt::format("s{:02}_e{:02}", rec.subject, rec.repetition);
+    r.subject = rec.subject;
+    r.repetition = rec.repetition;
+    const fs::path file = joints_dir / fmt::format("joints_{}.txt", r.id);
+    if (!fs::exists(file))
+      throw DataError(labels.string(), rec.line,
+                      fmt::format("recording {} has no joints file {}", r.id, file.string()));
+    r.source = file.string();
+    const auto frames = read_utkinect_recording(file);
+    r.frames = frames.first;
+    r.source_frames = frames.second;
+    for (const Segment& seg : rec.segments) {
+      if (!seg.labelled) continue;  // s10_e02 carry: where it is, nobody knows
+      const auto first = std::lower_bound(r.source_frames.begin(), r.source_frames.end(),
+                                          static_cast<int>(std::max<long>(seg.start, INT_MIN)));
+      const auto last = std::upper_bound(r.source_frames.begin(), r.source_frames.end(),
+                                         static_cast<int>(std::min<long>(seg.end, INT_MAX)));
+      if (last - first < 1) continue;  // no row inside: nothing to find
+      r.actions.push_back({static_cast<std::size_t>(first - r.source_frames.begin()),
+                           static_cast<std::size_t>(last - r.source_frames.begin()) - 1,
+                           seg.label});
+    }
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+std::pair<Frames, std::vector<int>> read_utkinect_recording(const fs::path& file) {
+  const int joints = utkinect_topology().joint_count();
+  const int cols = 1 + 3 * joints;
+  const std::string text = detail::read_text_file(file);
+  auto table = detail::parse_numeric_table(text, file.string(), cols,
+                                           "frame number, then x y z of 20 joints");
+  std::vector<std::size_t> rows;
+  std::vector<int> numbers;
+  for (std::size_t r = 0; r < table.rows(); ++r) {
+    const int fn = frame_number(table, r, cols, file);
+    if (!numbers.empty() && fn < numbers.back())
+      throw DataError(file.string(), table.line_of_row[r],
+                      fmt::format("frame number {} after {}: a recording's frame numbers must not "
+                                  "decrease",
+                                  fn, numbers.back()));
+    if (!numbers.empty() && fn == numbers.back()) continue;  // a repeated number: the first row
+    rows.push_back(r);
+    numbers.push_back(fn);
+  }
+  Frames f(static_cast<Eigen::Index>(rows.size()), 3 * joints);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const double* v = &table.values[rows[i] * cols + 1];
+    for (int c = 0; c < 3 * joints; ++c)
+      f(static_cast<Eigen::Index>(i), c) = v[c] * utkinect_topology().metres_per_unit;
+  }
+  return {std::move(f), std::move(numbers)};
 }
 
 }  // namespace hgg

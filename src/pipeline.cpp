@@ -233,6 +233,18 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   m.layer1 = train_layer(params, 1, set1, progress, report.layer1);
 
   if (params.architecture == Architecture::pyramid) {
+    // The training sequences' lengths (frames kept; mirror images are as long as their
+    // originals): the windows a stream is scored over.
+    {
+      std::vector<int> lengths;
+      for (const std::size_t block : block_of)
+        if (block != SIZE_MAX)
+          lengths.push_back(static_cast<int>(blocks[block].second - blocks[block].first));
+      std::sort(lengths.begin(), lengths.end());
+      for (const int pct : {10, 25, 50, 75, 90})
+        m.length_percentiles.push_back(
+            lengths[std::min(lengths.size() - 1, lengths.size() * pct / 100)]);
+    }
     // 2m. The motion map over every training frame's motion, its tau scaled by its own
     // quantisation error.
     std::vector<float> motion;

@@ -614,15 +614,42 @@ void Preprocessor::fit(const std::vector<const Frames*>& training) {
   fitted_ = true;
 }
 
+void Preprocessor::standardise_rows(Frames& features) const {
+  if (!params_.standardise) return;
+  const Eigen::Map<const Eigen::RowVectorXd> mean(stats_.feature_mean.data(), feature_count());
+  const Eigen::Map<const Eigen::RowVectorXd> scale(stats_.feature_scale.data(), feature_count());
+  for (Eigen::Index r = 0; r < features.rows(); ++r)
+    features.row(r) = (features.row(r) - mean).cwiseProduct(scale);
+}
+
+Preprocessed Preprocessor::in_stream(EgoResult framed, double size) const {
+  if (!fitted_) throw std::logic_error("Preprocessor::in_stream before fit");
+  if (params_.attention != AttentionMode::none || params_.dynamics_order != 0)
+    throw std::invalid_argument(
+        "streaming needs preprocess.attention = none and preprocess.dynamics_order = 0 (both "
+        "look at a whole sequence)");
+  Preprocessed out;
+  Frames positions = std::move(framed.frames);
+  out.kept_rows = std::move(framed.kept_rows);
+  if (params_.scale == ScaleMode::links && !stats_.bone_lengths.empty())
+    positions = scale_links(positions, topology_, stats_.bone_lengths);
+  if (params_.scale == ScaleMode::body && positions.rows() > 0) {
+    if (!(size >= params_.ego_params.epsilon) || !std::isfinite(size)) {
+      positions.resize(0, positions.cols());
+      out.kept_rows.clear();
+    } else {
+      positions /= size;
+    }
+  }
+  out.features = std::move(positions);
+  standardise_rows(out.features);
+  return out;
+}
+
 Preprocessed Preprocessor::transform(const Frames& frames) const {
   if (!fitted_) throw std::logic_error("Preprocessor::transform before fit");
   Preprocessed out = geometric(frames);
-  if (params_.standardise) {
-    const Eigen::Map<const Eigen::RowVectorXd> mean(stats_.feature_mean.data(), feature_count());
-    const Eigen::Map<const Eigen::RowVectorXd> scale(stats_.feature_scale.data(), feature_count());
-    for (Eigen::Index r = 0; r < out.features.rows(); ++r)
-      out.features.row(r) = (out.features.row(r) - mean).cwiseProduct(scale);
-  }
+  standardise_rows(out.features);
   return out;
 }
 

@@ -11,6 +11,7 @@ add_executable(hgg_tests
   test_model.cpp
   test_cli_model.cpp
   test_experiment.cpp
+  test_stream.cpp
 )
 target_link_libraries(hgg_tests PRIVATE hgg hgg_cli GTest::gtest GTest::gtest_main)
 target_compile_definitions(hgg_tests PRIVATE HGG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

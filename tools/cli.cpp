@@ -162,6 +162,7 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
   add_split(app, out, err);
   add_train(app, out, err);
   add_predict(app, out, err);
+  add_stream(app, out, err);
   add_eval(app, out, err);
   add_experiment(app, out, err);
   add_report(app, out, err);

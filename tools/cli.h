@@ -80,6 +80,10 @@ void add_split(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_train(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_predict(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_eval(CLI::App& app, std::ostream& out, std::ostream& err);
+void add_stream(CLI::App& app, std::ostream& out, std::ostream& err);
+// Where `hgg stream -` reads frames: standard input unless a test gives another stream
+// (nullptr: standard input again).
+void set_standard_input(std::istream* in);
 void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err);
 void add_report(CLI::App& app, std::ostream& out, std::ostream& err);
 

@@ -99,6 +99,20 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
                                      const PyramidParams& params, double temperature = 0);
 
+// The two steps of activity_pyramid, apart, for a caller that pools the same frames' activities
+// over many windows (StreamRecogniser): each frame's soft activity over the map's neurons,
+// frames x map.size() values, row-major (each row sums to 1). Requires: temperature > 0 and
+// finite; x holds frames * map.dim() values.
+std::vector<double> frame_activities(const NeuronGrid& map, const float* x, std::size_t frames,
+                                     double temperature);
+// The pyramid pattern of `frames` rows of `n` activities each into out[0 .. pyramid_size(p, n)):
+// activity_pyramid's values for the frames those activities came from, bit for bit.
+// Requires: frames >= 1.
+void pool_activities(const double* activity, std::size_t frames, std::size_t n,
+                     const PyramidParams& p, double* out);
+// The length of a pyramid pattern over a map of `neurons` neurons.
+std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons);
+
 // The motion of each frame: out[t] = (x[min(t + lag, T - 1)] - x[max(t - lag, 0)]) * gain, for
 // T frames of dim values (row-major). Requires: frames >= 1, dim >= 1, lag >= 1.
 std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, int lag, double gain);

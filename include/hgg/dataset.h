@@ -25,6 +25,24 @@ struct DropRecord {
 };
 const char* drop_kind_name(DropRecord::Kind kind);
 
+// A labelled stretch of a stream of frames: rows [start, end], inclusive.
+struct LabelledSegment {
+  std::size_t start = 0, end = 0;
+  int label = -1;  // 0-based index into the dataset's class_names
+  bool operator==(const LabelledSegment&) const = default;
+};
+
+// A continuous recording holding several actions, with gaps between them (UTKinect's joint
+// files; online recognition, stream.h).
+struct Recording {
+  std::string id;  // e.g. "s01_e01"
+  int subject = 0, repetition = 0;
+  Frames frames;                         // T x 3J, metres, every usable row of the file in order
+  std::vector<int> source_frames;        // frame number (or index) of each row in the file
+  std::vector<LabelledSegment> actions;  // where the labelled actions are, in rows of `frames`
+  std::string source;                    // file it was read from
+};
+
 struct Dataset {
   std::string name;                      // "msr", "utkinect", "florence" or "generic"
   Topology topology;                     // in the units of the data in memory (metres)

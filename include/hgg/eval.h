@@ -51,4 +51,36 @@ struct Scores {
 Scores score(const std::vector<int>& truth, const std::vector<int>& predicted,
              const std::vector<int>& labels);
 
+// ---- Segmentation of streams (online recognition, stream.h) ----------------------------------
+//
+// The metrics of the temporal action segmentation literature. A stream's labels are one per
+// frame, -1 meaning no action ("none"); its segments are the actions in it.
+
+// The maximal runs of one label other than -1, in order.
+std::vector<LabelledSegment> segments_of(const std::vector<int>& frame_labels);
+// Per-frame labels of `frames` frames from segments (later segments overwrite earlier ones where
+// they overlap; frames no segment covers are -1). Requires: every segment's end < frames.
+std::vector<int> frames_of(const std::vector<LabelledSegment>& segments, std::size_t frames);
+
+// Segmental F1 at an IoU threshold (Lea et al. 2017): each predicted segment, in order, is a
+// true positive when its IoU with the best-overlapping true segment of its label reaches the
+// threshold and that true segment was not matched before; otherwise a false positive. True
+// segments left unmatched are false negatives. Counts add over streams.
+struct F1Counts {
+  long true_positives = 0, false_positives = 0, false_negatives = 0;
+  F1Counts& operator+=(const F1Counts& o);
+  double f1() const;  // percent; 0 when there is nothing to count
+};
+F1Counts segmental_f1(const std::vector<LabelledSegment>& truth,
+                      const std::vector<LabelledSegment>& predicted, double iou_threshold);
+// Edit score: 100 x (1 - Levenshtein distance between the two segment label sequences / the
+// longer one's length); 100 when both are empty.
+double edit_score(const std::vector<LabelledSegment>& truth,
+                  const std::vector<LabelledSegment>& predicted);
+// For each true segment, the frames from its start to the first frame inside it whose decided
+// label is its label; -1 when no frame of it is. Requires: decided has an entry for every frame
+// of every segment.
+std::vector<long> detection_delays(const std::vector<LabelledSegment>& truth,
+                                   const std::vector<int>& decided);
+
 }  // namespace hgg

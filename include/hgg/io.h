@@ -7,6 +7,7 @@
 #include <nlohmann/json_fwd.hpp>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "hgg/dataset.h"
@@ -65,6 +66,17 @@ Dataset read_utkinect(const std::filesystem::path& dir,
                       const std::string& label_file = "actionLabel.txt",
                       const CleanParams& clean = {});
 
+// UTKinect's recordings whole, for online recognition: each joints file's rows (the first row
+// of a repeated frame number kept, as read_utkinect keeps it), and where the label file puts
+// each labelled action (the rows whose frame numbers lie in its range; an unlabelled action,
+// s10_e02 carry, is left out: its frames count as no action). Throws DataError as read_utkinect.
+std::vector<Recording> read_utkinect_recordings(const std::filesystem::path& dir,
+                                                const std::string& label_file = "actionLabel.txt");
+// One UTKinect joints file (or any file of that layout: a frame number, then x y z of the 20
+// joints in metres, per line; frame numbers never decreasing): its frames and their numbers,
+// the later rows of a repeated number left out. Throws DataError naming the file and line.
+std::pair<Frames, std::vector<int>> read_utkinect_recording(const std::filesystem::path& file);
+
 // `dir` holds Florence_dataset_WorldCoordinates*.txt, or `dir` is that file itself.
 Dataset read_florence(const std::filesystem::path& dir, const CleanParams& clean = {});
 
@@ -111,6 +123,35 @@ Frames read_frames_file(const std::filesystem::path& file, int joints,
 // One MSRAction3D real-world file (aXX_sYY_eZZ_skeleton3D.txt), cleaned.
 Sequence read_msr_sequence(const std::filesystem::path& file,
                            std::vector<DropRecord>* drops = nullptr);
+
+// The frames of a stream, one text line at a time (hgg stream): a line holds 3J numbers (x y z
+// of each joint, a generic-format sequence file's line) or 1 + 3J (a frame number first, as in a
+// UTKinect joints file), separated by blanks or commas; the first line with numbers decides which,
+// for the whole stream. Coordinates are multiplied by metres_per_unit. NaN, infinities and
+// sentinels are passed on (the recogniser drops those frames); a frame number repeating the
+// previous line's is a repeated row, which loading drops too.
+class FrameLineReader {
+ public:
+  FrameLineReader(std::string source, int joints, double metres_per_unit = 1.0);
+  enum class Line { blank, frame, repeated };
+  // Parses the next line of the stream (without its newline). Throws DataError(source, line)
+  // for a token that is not a number or a count of numbers the stream's layout does not have.
+  Line parse(std::string_view line, std::vector<double>& frame);
+  bool numbered() const { return layout_ == 2; }  // frame numbers first
+  long frame_number() const { return number_; }   // of the last frame parsed (numbered)
+  int line_number() const { return line_; }
+  const std::string& source() const { return source_; }
+
+ private:
+  std::string source_;
+  int joints_;
+  double factor_;
+  int layout_ = 0;  // 0 not known yet, 1 coordinates, 2 a frame number and coordinates
+  int line_ = 0;
+  long number_ = 0;
+  bool any_number_ = false;
+  std::vector<std::string_view> fields_;
+};
 
 // Arrays for people to look at. Row-major doubles.
 // .npy: NumPy format 1.0, little-endian float64, C order.

@@ -110,9 +110,14 @@ class Model {
   NeuronGrid layer1, layer2;      // pyramid: layer1 is its posture map, layer2 empty
   NeuronGrid motion_map;          // pyramid with motion: the map over the frames' motion
   double motion_temperature = 0;  // ... and its absolute tau (from pyramid.motion_temperature)
-  int k_max = 0;                  // gg, som
-  Labeller labeller;              // gg, som
-  LinearReadout readout;          // pyramid
+  // pyramid: the training sequences' lengths in frames kept by preprocessing, at the 10th,
+  // 25th, 50th, 75th and 90th percentiles (the i-th is the sorted lengths' element
+  // floor(n x pct / 100)): the windows a stream is scored over (stream.h). Empty in files
+  // written before it was kept.
+  std::vector<int> length_percentiles;
+  int k_max = 0;          // gg, som
+  Labeller labeller;      // gg, som
+  LinearReadout readout;  // pyramid
   // pyramid.ensemble = K > 1: the other K - 1 members, each a pyramid model of its own
   // (pyramid.ensemble = 1) fitted on the same sequences with another seed. predict averages
   // their read-out scores with this model's; pyramid_pattern is this model's alone.

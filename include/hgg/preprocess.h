@@ -232,6 +232,17 @@ class Preprocessor {
   // frames are raw, to be transformed like any other.
   Frames mirrored(const Frames& frames) const;
 
+  // For streams (stream.h), transform in two steps, so that a caller can estimate the body's
+  // size over a recording rather than over one sequence: in_frame() is the frame step alone
+  // (the body frame, dropping degenerate frames); in_stream() finishes what transform does, with
+  // scale == body dividing every frame by `size` (the caller's running estimate, in the frame
+  // step's units) instead of by the frames' own body_size. A size below the degeneracy epsilon
+  // (or not finite) keeps nothing. Requires: fitted(); attention none and dynamics_order 0
+  // (both look at a whole sequence: std::invalid_argument otherwise). Ensures: for frames whose
+  // own body_size is `size`, in_stream(in_frame(frames), size) is transform(frames).
+  EgoResult in_frame(const Frames& frames) const;
+  Preprocessed in_stream(EgoResult framed, double size) const;
+
   // Dimension of every feature row transform produces.
   int feature_count() const;
   const PreprocessStats& stats() const { return stats_; }
@@ -240,7 +251,7 @@ class Preprocessor {
 
  private:
   Preprocessed geometric(const Frames& frames) const;  // everything but standardisation
-  EgoResult in_frame(const Frames& frames) const;      // the frame step alone
+  void standardise_rows(Frames& features) const;       // standardisation (when it is on)
   Eigen::Vector3d vertical() const;                    // the heading frame's, from stats_
   Topology topology_;
   PreprocessParams params_;

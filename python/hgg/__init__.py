@@ -30,6 +30,9 @@ from ._core import (  # noqa: F401  (re-exported)
     Prediction,
     Sequence,
     Split,
+    StreamDecision,
+    StreamRecogniser,
+    StreamSegment,
     Topology,
     builtin_topology,
     dataset_names,
@@ -41,7 +44,8 @@ from ._core import (  # noqa: F401  (re-exported)
 )
 
 __all__ = [
-    "__version__", "ActionClassifier", "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "Topology",
+    "__version__", "ActionClassifier", "DataError", "Dataset", "Fold", "GrowingGrid", "Model", "Preprocessor", "Prediction", "Sequence", "Split", "StreamDecision", "StreamRecogniser",
+    "StreamSegment", "Topology",
     "builtin_topology", "data_root", "dataset_names", "default_params", "fit", "fit_arrays",
     "load_dataset", "load_model", "make_split", "protocol_names", "read_split", "read_topology",
 ]

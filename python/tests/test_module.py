@@ -460,6 +460,50 @@ class RealData(unittest.TestCase):
             there = list(pool.map(_predict_label, [self.model] * len(frames), frames))
         self.assertEqual(there, [p.label for p in here])
 
+    def test_the_stream_recogniser_agrees_with_hgg_stream(self):
+        # A pyramid model (the default, quick maps), and a stream of five test sequences one
+        # after another, with a NaN frame in it: the Python class and `hgg stream` decide every
+        # frame alike, and push() frame by frame gives what push_many() does.
+        fold = self.split.folds[0]
+        quick = {"pyramid_map": {"max_neurons": 40, "epochs": 8},
+                 "motion_map": {"max_neurons": 30, "epochs": 8}}
+        model, _ = hgg.fit(self.data, fold.train, params=quick, seed=0)
+        frames = np.concatenate([s.frames for s in self.test[:5]])
+        frames[17] = np.nan
+        r = hgg.StreamRecogniser(model)
+        self.assertEqual(len(r.windows), 3)
+        many = r.push_many(frames) + r.finish()
+        segments = r.take_segments()
+        self.assertEqual([d.frame for d in many], list(range(len(frames))))
+        self.assertTrue(many[17].dropped)
+        one = []
+        for f in frames:
+            one += r.push(f.reshape(20, 3))
+        one += r.finish()
+        self.assertEqual([(d.name, d.score) for d in one], [(d.name, d.score) for d in many])
+        with self.assertRaisesRegex(ValueError, "60"):
+            r.push(np.zeros(57))
+        with self.assertRaisesRegex(ValueError, "pyramid"):
+            hgg.StreamRecogniser(self.model)  # a gg model classifies whole sequences only
+        cli = os.environ.get("HGG_CLI")
+        if not cli:
+            self.skipTest("HGG_CLI not set")
+        with tempfile.TemporaryDirectory() as d:
+            model.save(os.path.join(d, "m.hgg"))
+            with open(os.path.join(d, "s.txt"), "w") as out:
+                for f in frames:
+                    out.write(" ".join(repr(float(v)) for v in f) + "\n")
+            got = subprocess.run([cli, "stream", "--model", os.path.join(d, "m.hgg"),
+                                  os.path.join(d, "s.txt")], check=True, capture_output=True,
+                                 text=True).stdout
+        lines = [json.loads(line) for line in got.splitlines()]
+        decided = [j for j in lines if j["type"] == "frame"]
+        closed = [j for j in lines if j["type"] == "segment"]
+        self.assertEqual([(j["label"], j["score"]) for j in decided],
+                         [(d.name, d.score) for d in many])
+        self.assertEqual([(j["start"], j["end"], j["label"]) for j in closed],
+                         [(s.start, s.end, s.name) for s in segments])
+
     def test_the_cli_trains_the_same_model(self):
         cli = os.environ.get("HGG_CLI")
         if not cli:

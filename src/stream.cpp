@@ -1,0 +1,378 @@
+#include "hgg/stream.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "hgg/activity_pyramid.h"
+
+namespace hgg {
+
+void validate(const StreamParams& p) {
+  for (const int w : p.windows)
+    if (w < 1 || w > 100000)
+      throw std::invalid_argument("stream: every window must be in [1, 100000] frames");
+  if (p.stride < 1) throw std::invalid_argument("stream: stride must be >= 1");
+  if (p.min_frames < 1) throw std::invalid_argument("stream: min_frames must be >= 1");
+  if (!(p.none_threshold >= 0 && p.none_threshold < 1))
+    throw std::invalid_argument("stream: none_threshold must be in [0, 1)");
+  if (p.size_horizon < 1) throw std::invalid_argument("stream: size_horizon must be >= 1");
+  if (p.segment_shift < -1) throw std::invalid_argument("stream: segment_shift must be >= -1");
+}
+
+namespace {
+
+const Model& require_streamable(const Model& model) {
+  if (model.params.architecture != Architecture::pyramid)
+    throw std::invalid_argument(fmt::format(
+        "stream: a {} model classifies whole sequences only; streaming needs a pyramid model "
+        "(hgg train's default architecture)",
+        architecture_name(model.params.architecture)));
+  const PreprocessParams& pre = model.params.preprocess;
+  if (pre.attention != AttentionMode::none || pre.dynamics_order != 0)
+    throw std::invalid_argument(
+        "stream: the model's preprocessing looks at whole sequences (attention or dynamics): "
+        "streaming needs preprocess.attention = none and preprocess.dynamics_order = 0");
+  return model;
+}
+
+// The usable frames of a stream are the ones loading keeps (CleanParams' defaults).
+bool unusable(const double* f, std::size_t n) {
+  bool all_zero = true;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(f[i]) || std::abs(f[i]) >= 1e9) return true;
+    all_zero = all_zero && f[i] == 0;
+  }
+  return all_zero;
+}
+
+}  // namespace
+
+StreamRecogniser::StreamRecogniser(const Model& model, StreamParams params)
+    : model_(require_streamable(model)),
+      params_(std::move(params)),
+      pre_(model.topology, model.params.preprocess, model.preprocess_stats) {
+  validate(params_);
+  windows_ = params_.windows;
+  if (windows_.empty()) {
+    if (model.length_percentiles.size() != 5)
+      throw std::invalid_argument(
+          "stream: the model file does not say how long its training sequences were (written "
+          "before hgg kept it): give the windows (--windows)");
+    windows_ = {model.length_percentiles[0], model.length_percentiles[1],
+                model.length_percentiles[2]};
+  }
+  std::sort(windows_.begin(), windows_.end());
+  windows_.erase(std::unique(windows_.begin(), windows_.end()), windows_.end());
+  longest_ = static_cast<std::size_t>(windows_.back());
+  if (params_.segment_shift < 0) params_.segment_shift = windows_[windows_.size() / 2] / 2;
+  for (std::size_t c = 0; c < model.class_names.size(); ++c)
+    if (model.class_names[c] == params_.none_class) none_index_ = static_cast<int>(c);
+  lag_ = model.params.pyramid.motion ? model.params.pyramid.motion_lag : 0;
+  members_.push_back({&model, {}});
+  for (const Model& member : model.members) members_.push_back({&member, {}});
+  for (const Member& m : members_)
+    if (m.model->layer1.dim() != pre_.feature_count() ||
+        (m.model->params.pyramid.motion && m.model->motion_map.dim() != pre_.feature_count()))
+      throw std::invalid_argument("stream: the model's maps do not match its preprocessing");
+  reset();
+}
+
+void StreamRecogniser::reset() {
+  next_frame_ = 0;
+  size_sum_ = size_weight_ = 0;
+  waiting_.clear();
+  features_.clear();
+  kept_total_ = 0;
+  processed_ = 0;
+  for (Member& m : members_) m.activity.clear();
+  last_evidence_.clear();
+  current_ = candidate_ = -1;
+  candidate_count_ = 0;
+  candidate_since_ = 0;
+  current_score_sum_ = 0;
+  current_frames_ = current_start_ = 0;
+  last_ = StreamDecision{};
+  last_.name = "none";
+}
+
+std::vector<StreamDecision> StreamRecogniser::push(const double* frame, std::size_t values) {
+  const auto expected = static_cast<std::size_t>(model_.topology.feature_count());
+  if (values != expected)
+    throw std::invalid_argument(fmt::format(
+        "stream: a frame of {} values; the model's topology ({} joints) needs {} (x y z each)",
+        values, model_.topology.joint_count(), expected));
+  const std::size_t index = next_frame_++;
+  std::vector<float> features;
+  if (!unusable(frame, values)) {
+    Frames f(1, static_cast<Eigen::Index>(values));
+    for (std::size_t i = 0; i < values; ++i) f(0, static_cast<Eigen::Index>(i)) = frame[i];
+    EgoResult framed = pre_.in_frame(f);
+    double size = 1;
+    if (framed.frames.rows() == 1 && model_.params.preprocess.scale == ScaleMode::body) {
+      const double own = body_size(framed.frames, model_.topology);
+      if (own >= model_.params.preprocess.ego_params.epsilon && std::isfinite(own)) {
+        const double keep = 1.0 - 1.0 / params_.size_horizon;
+        size_sum_ = keep * size_sum_ + own;
+        size_weight_ = keep * size_weight_ + 1;
+      }
+      size = size_weight_ > 0 ? size_sum_ / size_weight_ : 0;
+    }
+    const Preprocessed p = pre_.in_stream(std::move(framed), size);
+    if (p.features.rows() == 1) {
+      features.resize(static_cast<std::size_t>(p.features.cols()));
+      for (Eigen::Index i = 0; i < p.features.cols(); ++i)
+        features[static_cast<std::size_t>(i)] = static_cast<float>(p.features(0, i));
+    }
+  }
+  if (features.empty()) {
+    waiting_.push_back({index, -1});
+  } else {
+    features_.push_back(std::move(features));
+    waiting_.push_back({index, static_cast<long>(kept_total_)});
+    ++kept_total_;
+  }
+  std::vector<StreamDecision> out;
+  drain(false, out);
+  return out;
+}
+
+std::vector<StreamDecision> StreamRecogniser::finish() {
+  std::vector<StreamDecision> out;
+  drain(true, out);
+  if (current_ >= 0 && next_frame_ > 0) close_segment(next_frame_ - 1);
+  reset();
+  return out;
+}
+
+std::vector<StreamSegment> StreamRecogniser::take_segments() {
+  std::vector<StreamSegment> out;
+  out.swap(closed_);
+  return out;
+}
+
+// features_ holds the kept frames from index kept_total_ - features_.size() on.
+const std::vector<float>& StreamRecogniser::kept_features(std::size_t k) const {
+  return features_[k - (kept_total_ - features_.size())];
+}
+
+void StreamRecogniser::drain(bool final, std::vector<StreamDecision>& out) {
+  while (!waiting_.empty()) {
+    const Waiting w = waiting_.front();
+    if (w.kept < 0) {  // a dropped frame: the previous decision stands
+      StreamDecision d = last_;
+      d.frame = w.frame;
+      d.dropped = true;
+      out.push_back(d);
+      waiting_.pop_front();
+      continue;
+    }
+    const auto k = static_cast<std::size_t>(w.kept);
+    if (!final && k + static_cast<std::size_t>(lag_) >= kept_total_) break;
+    process(k);
+    decide(w.frame, out);
+    waiting_.pop_front();
+    // Frames no later motion needs: those before k + 1 - lag.
+    const std::size_t needed_from = k + 1 >= static_cast<std::size_t>(lag_) ? k + 1 - lag_ : 0;
+    while (!features_.empty() && kept_total_ - features_.size() < needed_from)
+      features_.pop_front();
+  }
+}
+
+void StreamRecogniser::process(std::size_t k) {
+  const std::vector<float>& x = kept_features(k);
+  std::vector<float> motion;
+  if (lag_ > 0) {
+    const auto l = static_cast<std::size_t>(lag_);
+    const std::vector<float>& next = kept_features(std::min(k + l, kept_total_ - 1));
+    const std::vector<float>& prev = kept_features(k >= l ? k - l : 0);
+    const double gain = model_.params.pyramid.motion_gain;
+    motion.resize(x.size());
+    for (std::size_t i = 0; i < x.size(); ++i)
+      motion[i] = static_cast<float>((static_cast<double>(next[i]) - prev[i]) * gain);
+  }
+  for (Member& m : members_) {
+    const Model& model = *m.model;
+    const auto n1 = static_cast<std::size_t>(model.layer1.size());
+    const auto n2 = model.params.pyramid.motion ? static_cast<std::size_t>(model.motion_map.size())
+                                                : std::size_t{0};
+    std::vector<double> row(n1 + n2);
+    soft_activity(model.layer1, x.data(), model.params.pyramid.temperature, row.data());
+    if (n2 > 0)
+      soft_activity(model.motion_map, motion.data(), model.motion_temperature, row.data() + n1);
+    m.activity.push_back(std::move(row));
+    if (m.activity.size() > longest_) m.activity.pop_front();
+  }
+  ++processed_;
+}
+
+std::vector<double> StreamRecogniser::evidence() {
+  const std::size_t classes = model_.class_labels.size();
+  std::vector<double> mean(classes, 0.0);
+  std::vector<double> a1, a2, pattern, scores(classes);
+  for (const int window : windows_) {
+    std::fill(scores.begin(), scores.end(), 0.0);
+    for (const Member& m : members_) {
+      const Model& model = *m.model;
+      const PyramidParams& pp = model.params.pyramid;
+      const std::size_t len = std::min(static_cast<std::size_t>(window), m.activity.size());
+      const auto n1 = static_cast<std::size_t>(model.layer1.size());
+      const auto n2 = pp.motion ? static_cast<std::size_t>(model.motion_map.size()) : 0;
+      a1.resize(len * n1);
+      a2.resize(len * n2);
+      const std::size_t first = m.activity.size() - len;
+      for (std::size_t t = 0; t < len; ++t) {
+        const std::vector<double>& row = m.activity[first + t];
+        std::copy(row.begin(), row.begin() + static_cast<long>(n1), a1.begin() + t * n1);
+        std::copy(row.begin() + static_cast<long>(n1), row.end(), a2.begin() + t * n2);
+      }
+      pattern.resize(pyramid_size(pp, n1) + (n2 > 0 ? pyramid_size(pp, n2) : 0));
+      pool_activities(a1.data(), len, n1, pp, pattern.data());
+      if (n2 > 0) pool_activities(a2.data(), len, n2, pp, pattern.data() + pyramid_size(pp, n1));
+      if (pattern.size() != static_cast<std::size_t>(model.readout.state().features))
+        throw std::invalid_argument("stream: the model's read-out does not match its pyramid");
+      const std::vector<double> own = model.readout.scores(pattern.data());
+      const auto& own_classes = model.readout.state().classes;
+      // A class the read-out never saw scores -inf (as Model::predict has it).
+      std::vector<double> full(classes, -std::numeric_limits<double>::infinity());
+      for (std::size_t j = 0; j < own_classes.size(); ++j) {
+        const auto at = std::lower_bound(model_.class_labels.begin(), model_.class_labels.end(),
+                                         own_classes[j]);
+        full[static_cast<std::size_t>(at - model_.class_labels.begin())] = own[j];
+      }
+      for (std::size_t j = 0; j < classes; ++j) scores[j] += full[j];
+    }
+    for (double& s : scores) s /= static_cast<double>(members_.size());
+    const auto p = calibrated_probabilities(scores, model_.calibration());
+    for (std::size_t j = 0; j < classes; ++j) mean[j] += p[j];
+  }
+  for (double& v : mean) v /= static_cast<double>(windows_.size());
+  return mean;
+}
+
+void StreamRecogniser::decide(std::size_t frame, std::vector<StreamDecision>& out) {
+  if (last_evidence_.empty() || (processed_ - 1) % static_cast<std::size_t>(params_.stride) == 0)
+    last_evidence_ = evidence();
+  const std::vector<double>& ev = last_evidence_;
+  const auto top = static_cast<int>(std::max_element(ev.begin(), ev.end()) - ev.begin());
+  const double lead = ev[static_cast<std::size_t>(top)];
+  const int leader = (top == none_index_ || lead < params_.none_threshold) ? -1 : top;
+  if (leader == current_) {
+    candidate_ = current_;
+    candidate_count_ = 0;
+  } else if (leader == candidate_) {
+    ++candidate_count_;
+  } else {
+    candidate_ = leader;
+    candidate_count_ = 1;
+    candidate_since_ = frame;
+  }
+  if (candidate_ != current_ && candidate_count_ >= params_.min_frames) {
+    if (current_ >= 0 && candidate_since_ > 0) close_segment(candidate_since_ - 1);
+    current_ = candidate_;
+    current_start_ = candidate_since_;
+    current_score_sum_ = 0;
+    current_frames_ = 0;
+    candidate_count_ = 0;
+  }
+  StreamDecision d;
+  d.frame = frame;
+  if (current_ >= 0) {
+    d.label = model_.class_labels[static_cast<std::size_t>(current_)];
+    d.name = model_.class_names[static_cast<std::size_t>(current_)];
+    d.score = ev[static_cast<std::size_t>(current_)];
+    current_score_sum_ += d.score;
+    ++current_frames_;
+  } else {
+    d.name = "none";
+    d.score = none_index_ >= 0 ? ev[static_cast<std::size_t>(none_index_)] : 1.0 - lead;
+  }
+  last_ = d;
+  out.push_back(d);
+}
+
+void StreamRecogniser::close_segment(std::size_t end) {
+  const auto shift = static_cast<std::size_t>(params_.segment_shift);
+  StreamSegment s;
+  s.start = current_start_ > shift ? current_start_ - shift : 0;
+  s.end = std::max(s.start, end > shift ? end - shift : 0);
+  s.label = model_.class_labels[static_cast<std::size_t>(current_)];
+  s.name = model_.class_names[static_cast<std::size_t>(current_)];
+  s.score = current_frames_ > 0 ? current_score_sum_ / static_cast<double>(current_frames_) : 0;
+  closed_.push_back(s);
+  current_ = -1;
+}
+
+std::vector<OwnedLabelledFrames> stream_training_set(
+    const std::vector<const Recording*>& recordings, int none_label) {
+  if (none_label < 0) throw std::invalid_argument("stream training set: none_label must be >= 0");
+  std::vector<OwnedLabelledFrames> out;
+  for (const Recording* r : recordings) {
+    const auto rows = static_cast<std::size_t>(r->frames.rows());
+    std::vector<std::size_t> lengths;
+    for (const LabelledSegment& a : r->actions) {
+      if (a.end >= rows || a.start > a.end)
+        throw std::invalid_argument(
+            fmt::format("stream training set: an action of {} lies outside it", r->id));
+      lengths.push_back(a.end - a.start + 1);
+      out.push_back({r->frames.middleRows(static_cast<Eigen::Index>(a.start),
+                                          static_cast<Eigen::Index>(a.end - a.start + 1)),
+                     a.label, r->subject});
+    }
+    if (lengths.empty()) continue;  // no action: nothing says how long a piece should be
+    std::sort(lengths.begin(), lengths.end());
+    const std::size_t piece = std::max<std::size_t>(2, lengths[lengths.size() / 2]);
+    std::vector<bool> covered(rows, false);
+    for (const LabelledSegment& a : r->actions)
+      std::fill(covered.begin() + static_cast<long>(a.start),
+                covered.begin() + static_cast<long>(a.end) + 1, true);
+    for (std::size_t t = 0; t < rows;) {
+      if (covered[t]) {
+        ++t;
+        continue;
+      }
+      std::size_t end = t;
+      while (end < rows && !covered[end]) ++end;
+      for (std::size_t b = t; b < end; b += piece) {
+        const std::size_t e = std::min(end, b + piece);
+        if (e - b >= std::max<std::size_t>(2, (piece + 1) / 2))
+          out.push_back(
+              {r->frames.middleRows(static_cast<Eigen::Index>(b), static_cast<Eigen::Index>(e - b)),
+               none_label, r->subject});
+      }
+      t = end;
+    }
+  }
+  return out;
+}
+
+Recording concatenate_sequences(const std::vector<const Sequence*>& sequences, std::string id) {
+  if (sequences.empty()) throw std::invalid_argument("concatenate: no sequences");
+  Recording r;
+  r.id = std::move(id);
+  r.subject = sequences.front()->subject;
+  Eigen::Index rows = 0;
+  for (const Sequence* s : sequences) {
+    if (s->frames.cols() != sequences.front()->frames.cols())
+      throw std::invalid_argument("concatenate: sequences of different column counts");
+    rows += s->frames.rows();
+  }
+  r.frames.resize(rows, sequences.front()->frames.cols());
+  Eigen::Index at = 0;
+  for (const Sequence* s : sequences) {
+    if (s->frames.rows() == 0) continue;
+    r.frames.middleRows(at, s->frames.rows()) = s->frames;
+    r.actions.push_back({static_cast<std::size_t>(at),
+                         static_cast<std::size_t>(at + s->frames.rows() - 1), s->label});
+    for (Eigen::Index i = 0; i < s->frames.rows(); ++i)
+      r.source_frames.push_back(static_cast<int>(at + i));
+    at += s->frames.rows();
+  }
+  r.source = "synthetic: " + r.id;
+  return r;
+}
+
+}  // namespace hgg
