@@ -27,13 +27,14 @@
 #include "hgg/random.h"
 #include "hgg/report.h"
 #include "hgg/skeleton.h"
+#include "hgg/stream.h"
 
 namespace hgg {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 std::vector<std::string> experiment_method_names() {
-  return {"gg", "som", "pyramid", "dtw-1nn", "linear"};
+  return {"gg", "som", "pyramid", "pyramid-window", "dtw-1nn", "linear"};
 }
 
 namespace {
@@ -69,6 +70,23 @@ void check_keys(const json& j, const std::set<std::string>& known, const std::st
 }
 
 bool has_validation(const std::string& protocol) { return protocol == "rand25-cv10"; }
+// Online recognition (stream.h): one fold per subject, whose recordings are streamed.
+bool is_stream(const std::string& protocol) { return protocol == "stream-loso"; }
+// The methods a stream condition runs: the recogniser, the same model over fixed windows, and
+// DTW 1-NN over fixed windows.
+bool stream_method(const std::string& m) {
+  return m == "pyramid" || m == "pyramid-window" || m == "dtw-1nn";
+}
+// What a condition runs: its own methods, else those of the experiment's that apply to its
+// protocol (a stream condition the ones that stream; any other all but pyramid-window).
+std::vector<std::string> condition_methods(const ExperimentSpec& spec,
+                                           const ExperimentCondition& c) {
+  if (!c.methods.empty()) return c.methods;
+  std::vector<std::string> out;
+  for (const auto& m : spec.methods)
+    if (is_stream(c.protocol) ? stream_method(m) : m != "pyramid-window") out.push_back(m);
+  return out;
+}
 bool is_seeded(const std::string& protocol) {
   return protocol == "rand25" || protocol == "rand25-cv10";
 }
@@ -139,7 +157,8 @@ bool baseline_section(const std::string& section) {
 }
 
 PipelineParams method_params(const ExperimentSpec& spec, const ExperimentCondition& c,
-                             const std::string& method, std::uint64_t seed, int threads) {
+                             const std::string& requested, std::uint64_t seed, int threads) {
+  const std::string method = requested == "pyramid-window" ? "pyramid" : requested;
   const Architecture arch = parse_architecture(method);
   PipelineParams p = paper_params(c.dataset, c.subset, arch);
   p.seed = seed;
@@ -333,9 +352,10 @@ json model_figures(const Model& m, const std::vector<const Sequence*>& train,
 
 // Everything a job needs that is the same for every job of a condition.
 struct ConditionData {
-  Dataset dataset;
-  Split split;
-  std::vector<int> folds;  // the folds this experiment runs (fold-based protocols)
+  Dataset dataset;                    // stream conditions: its class names end with "none"
+  std::vector<Recording> recordings;  // stream conditions: what is streamed, per subject
+  Split split;                        // stream conditions: one fold per subject, of recording ids
+  std::vector<int> folds;             // the folds this experiment runs (fold-based protocols)
   std::vector<int> labels;
 };
 
@@ -593,6 +613,205 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
   return result;
 }
 
+// Online recognition on one subject's recordings (stream-loso): a model fitted on the other
+// subjects' actions and the stretches between them (stream_training_set, their class "none"),
+// then every frame of the held-out recordings decided by the recogniser (pyramid), by the same
+// model over fixed windows centred on each frame (pyramid-window: offline, no state), or by
+// DTW 1-NN over such windows (dtw-1nn). "test" scores the frames (none a class of its own);
+// "stream" holds the segmentation metrics and each recording's true and decided segments.
+json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
+                    const ConditionData& data, const ExperimentJob& job, int threads,
+                    const fs::path& model_file) {
+  const Fold& fold = data.split.folds[static_cast<std::size_t>(job.fold)];
+  const std::set<std::string> test_ids(fold.test.begin(), fold.test.end());
+  std::vector<const Recording*> train, test;
+  for (const auto& r : data.recordings) (test_ids.count(r.id) ? test : train).push_back(&r);
+  const std::vector<std::string>& names = data.dataset.class_names;
+  const int none = static_cast<int>(names.size()) - 1;
+  const Topology& topology = data.dataset.topology;
+  const auto t0 = Clock::now();
+  std::vector<std::vector<int>> decided(test.size());  // per frame, -1 for none
+  std::vector<std::vector<LabelledSegment>> segments(test.size());
+  json result;
+  double fit_seconds = 0;
+  // A window of `length` frames centred on frame t of a recording of `rows` frames.
+  auto centred = [](std::size_t t, std::size_t length, std::size_t rows) {
+    const std::size_t len = std::min(length, rows);
+    std::size_t b = t >= len / 2 ? t - len / 2 : 0;
+    b = std::min(b, rows - len);
+    return std::pair{b, len};
+  };
+  auto as_label = [&](int l) { return l == none ? -1 : l; };
+  Clock::time_point decide_start;
+  if (job.method == "dtw-1nn") {
+    const BaselineParams params = baseline_params(spec, c, job.method, threads);
+    std::vector<OwnedLabelledFrames> training = stream_training_set(train, none);
+    Preprocessor pre(topology, params.preprocess);
+    std::vector<const Frames*> frames;
+    for (const auto& t : training) frames.push_back(&t.frames);
+    pre.fit(frames);
+    std::vector<Frames> x;
+    std::vector<int> y, subjects;
+    std::vector<std::size_t> lengths;
+    for (const auto& t : training) {
+      Frames f = pre.transform(t.frames).features;
+      if (f.rows() == 0) continue;
+      lengths.push_back(static_cast<std::size_t>(t.frames.rows()));
+      x.push_back(std::move(f));
+      y.push_back(t.label);
+      subjects.push_back(t.subject);
+    }
+    if (x.empty())
+      throw std::invalid_argument("stream: no training sequence survived preprocessing");
+    DtwNearestNeighbour dtw(params.dtw);
+    dtw.fit(x, y, subjects);
+    fit_seconds = since(t0);
+    std::sort(lengths.begin(), lengths.end());
+    const std::size_t length = lengths[lengths.size() / 2];
+    // Every eighth of a window: DTW against every training sequence at every frame would take
+    // an hour a fold; the frames between take the decision of the window before them.
+    const std::size_t stride = std::max<std::size_t>(1, length / 8);
+    decide_start = Clock::now();
+    for (std::size_t i = 0; i < test.size(); ++i) {
+      const auto rows = static_cast<std::size_t>(test[i]->frames.rows());
+      decided[i].assign(rows, -1);
+      for (std::size_t t = 0; t < rows; t += stride) {
+        const auto [b, len] = centred(t, length, rows);
+        const Frames f = pre.transform(test[i]->frames.middleRows(static_cast<Eigen::Index>(b),
+                                                                  static_cast<Eigen::Index>(len)))
+                             .features;
+        const int label = f.rows() > 0 ? as_label(dtw.predict(f)) : -1;
+        for (std::size_t u = t; u < std::min(rows, t + stride); ++u) decided[i][u] = label;
+      }
+      segments[i] = segments_of(decided[i]);
+    }
+    result["window"] = {{"length", length}, {"stride", stride}};
+    result["input"] = input_summary(params.preprocess);
+  } else {
+    const PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+    if (params.architecture != Architecture::pyramid)
+      throw std::invalid_argument("stream: only the pyramid architecture streams");
+    const Model m = fit_model(params, topology, stream_training_set(train, none), names);
+    fit_seconds = since(t0);
+    decide_start = Clock::now();
+    if (job.method == "pyramid") {
+      StreamRecogniser recogniser(m);
+      for (std::size_t i = 0; i < test.size(); ++i) {
+        const Frames& f = test[i]->frames;
+        decided[i].assign(static_cast<std::size_t>(f.rows()), -1);
+        auto take = [&](const std::vector<StreamDecision>& ds) {
+          for (const auto& d : ds) decided[i][d.frame] = as_label(d.label < 0 ? none : d.label);
+        };
+        for (Eigen::Index t = 0; t < f.rows(); ++t)
+          take(recogniser.push(f.row(t).data(), static_cast<std::size_t>(f.cols())));
+        take(recogniser.finish());
+        for (const auto& sg : recogniser.take_segments())
+          if (sg.label != none) segments[i].push_back({sg.start, sg.end, sg.label});
+      }
+      result["windows"] = recogniser.windows();
+    } else {  // pyramid-window
+      const std::size_t length = static_cast<std::size_t>(m.length_percentiles.at(2));
+      const double threshold = StreamParams{}.none_threshold;
+      for (std::size_t i = 0; i < test.size(); ++i) {
+        const Frames& f = test[i]->frames;
+        const auto rows = static_cast<std::size_t>(f.rows());
+        decided[i].assign(rows, -1);
+        for (std::size_t t = 0; t < rows; ++t) {
+          const auto [b, len] = centred(t, length, rows);
+          try {
+            const Prediction p = m.predict(
+                f.middleRows(static_cast<Eigen::Index>(b), static_cast<Eigen::Index>(len)));
+            const auto top = static_cast<std::size_t>(
+                std::max_element(p.probabilities.begin(), p.probabilities.end()) -
+                p.probabilities.begin());
+            decided[i][t] = p.probabilities[top] < threshold ? -1 : as_label(p.label);
+          } catch (const std::invalid_argument&) {
+            decided[i][t] = -1;  // no frame of the window survived preprocessing
+          }
+        }
+        segments[i] = segments_of(decided[i]);
+      }
+      result["window"] = {{"length", length}, {"stride", 1}};
+    }
+    result["input"] = input_summary(params.preprocess);
+    ModelInfo info;
+    info.dataset = c.dataset;
+    info.subset = c.subset;
+    info.protocol = c.protocol;
+    info.fold = job.fold;
+    info.test_ids = fold.test;
+    fs::create_directories(model_file.parent_path());
+    save_model(m, model_file, info);
+  }
+  const double decide_seconds = since(decide_start);
+  // Frame-wise scores (none as its own class), and the segmentation metrics.
+  std::vector<int> truth_all, decided_all;
+  F1Counts f10, f25, f50;
+  double edit = 0;
+  std::vector<long> delays;
+  long missed = 0, frames_total = 0, segment_right = 0;
+  json recordings = json::array();
+  for (std::size_t i = 0; i < test.size(); ++i) {
+    const Recording& r = *test[i];
+    const auto rows = static_cast<std::size_t>(r.frames.rows());
+    const std::vector<int> truth = frames_of(r.actions, rows);
+    const std::vector<int> painted = frames_of(segments[i], rows);
+    for (std::size_t t = 0; t < rows; ++t) {
+      truth_all.push_back(truth[t] < 0 ? none : truth[t]);
+      decided_all.push_back(decided[i][t] < 0 ? none : decided[i][t]);
+      segment_right += painted[t] == truth[t];
+    }
+    frames_total += static_cast<long>(rows);
+    // The truth as segments (overlapping labels resolved as frames_of paints them).
+    const auto true_segments = segments_of(truth);
+    f10 += segmental_f1(true_segments, segments[i], 0.10);
+    f25 += segmental_f1(true_segments, segments[i], 0.25);
+    f50 += segmental_f1(true_segments, segments[i], 0.50);
+    edit += edit_score(true_segments, segments[i]);
+    for (const long d : detection_delays(true_segments, decided[i])) {
+      if (d < 0)
+        ++missed;
+      else
+        delays.push_back(d);
+    }
+    auto segs_json = [](const std::vector<LabelledSegment>& v) {
+      json a = json::array();
+      for (const auto& x : v) a.push_back({x.start, x.end, x.label});
+      return a;
+    };
+    recordings.push_back({{"id", r.id},
+                          {"frames", rows},
+                          {"truth", segs_json(true_segments)},
+                          {"decided", segs_json(segments_of(decided[i]))},
+                          {"segments", segs_json(segments[i])}});
+  }
+  std::sort(delays.begin(), delays.end());
+  result["test"] = score_json(truth_all, decided_all, data.labels);
+  auto f1_json = [](const F1Counts& x) {
+    return json{{"f1", x.f1()},
+                {"true_positives", x.true_positives},
+                {"false_positives", x.false_positives},
+                {"false_negatives", x.false_negatives}};
+  };
+  result["stream"] = {
+      {"frame_accuracy", result["test"]["accuracy"]},
+      {"segment_frame_accuracy",
+       frames_total > 0 ? static_cast<double>(segment_right) / static_cast<double>(frames_total)
+                        : 0.0},
+      {"f1_10", f1_json(f10)},
+      {"f1_25", f1_json(f25)},
+      {"f1_50", f1_json(f50)},
+      {"edit", test.empty() ? 0.0 : edit / static_cast<double>(test.size())},
+      {"delay_median", delays.empty() ? json(nullptr) : json(delays[delays.size() / 2])},
+      {"actions", static_cast<long>(delays.size()) + missed},
+      {"missed", missed},
+      {"ms_per_frame", frames_total > 0 ? 1000.0 * decide_seconds / frames_total : 0.0},
+      {"synthetic", c.dataset != "utkinect"},
+      {"recordings", recordings}};
+  result["seconds"] = {{"total", since(t0)}, {"fit", fit_seconds}, {"decide", decide_seconds}};
+  return result;
+}
+
 }  // namespace
 
 namespace {
@@ -691,8 +910,9 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   const auto known = experiment_method_names();
   auto check_method = [&](const std::string& m) {
     if (std::find(known.begin(), known.end(), m) == known.end())
-      bad_spec(source,
-               fmt::format("unknown method '{}' (known: gg, som, pyramid, dtw-1nn, linear)", m));
+      bad_spec(source, fmt::format("unknown method '{}' (known: gg, som, pyramid, pyramid-window, "
+                                   "dtw-1nn, linear)",
+                                   m));
   };
   for (const auto& m : s.methods) check_method(m);
   for (const auto& c : s.conditions)
@@ -746,8 +966,25 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
                            c.label));
     if (!labels.insert(c.label).second)
       bad_spec(source, fmt::format("condition label '{}' appears twice", c.label));
-    if (std::find(protocols.begin(), protocols.end(), c.protocol) == protocols.end())
+    if (std::find(protocols.begin(), protocols.end(), c.protocol) == protocols.end() &&
+        !is_stream(c.protocol))
       bad_spec(source, fmt::format("condition '{}': unknown protocol '{}'", c.label, c.protocol));
+    if (condition_methods(s, c).empty())
+      bad_spec(source, fmt::format("condition '{}': none of the experiment's methods runs on {}",
+                                   c.label, c.protocol));
+    for (const auto& m : condition_methods(s, c)) {
+      if (is_stream(c.protocol) && !stream_method(m))
+        bad_spec(source, fmt::format("condition '{}': stream-loso runs pyramid, pyramid-window "
+                                     "and dtw-1nn, not {}",
+                                     c.label, m));
+      if (!is_stream(c.protocol) && m == "pyramid-window")
+        bad_spec(source, fmt::format("condition '{}': pyramid-window runs on stream-loso "
+                                     "conditions only",
+                                     c.label));
+    }
+    if (is_stream(c.protocol) && !s.selections.empty())
+      bad_spec(source,
+               fmt::format("condition '{}': stream conditions do not select variants", c.label));
     if (std::find(datasets.begin(), datasets.end(), c.dataset) == datasets.end())
       bad_spec(source, fmt::format("condition '{}': unknown dataset '{}'", c.label, c.dataset));
     if (c.max_folds < 0)
@@ -757,7 +994,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
                                    "folds; 'select' needs one training set per run",
                                    c.label));
     // Every override must parse for every method it reaches.
-    for (const auto& m : c.methods.empty() ? s.methods : c.methods) {
+    for (const auto& m : condition_methods(s, c)) {
       try {
         if (is_baseline(m))
           (void)baseline_params(s, c, m, 1);
@@ -798,7 +1035,8 @@ json cut_experiment(json doc, const ExperimentCut& cut, const std::string& sourc
       c["set"].push_back(set);
     }
     const std::string protocol = c.value("protocol", "");
-    if (cut.folds > 0 && (protocol == "cs-all" || protocol == "loso")) c["folds"] = cut.folds;
+    if (cut.folds > 0 && (protocol == "cs-all" || protocol == "loso" || is_stream(protocol)))
+      c["folds"] = cut.folds;
   }
   return doc;
 }
@@ -811,10 +1049,55 @@ ExperimentSpec read_experiment(const fs::path& file, const ExperimentCut& cut) {
 
 namespace {
 
+// The recordings a stream condition streams: UTKinect's own (whole joint files, with the gaps
+// between actions), or for a dataset of segmented sequences one synthetic recording per subject,
+// its sequences one after another in an order seeded by the subject.
+std::vector<Recording> stream_recordings(const ExperimentCondition& c, const fs::path& root,
+                                         const Dataset& dataset) {
+  if (c.dataset == "utkinect") {
+    const fs::path dir = dataset_directory(c.dataset, root);
+    return read_utkinect_recordings(dir, c.labels.empty() ? "actionLabel.txt" : c.labels);
+  }
+  std::map<int, std::vector<const Sequence*>> by_subject;
+  for (const auto& s : dataset.sequences) by_subject[s.subject].push_back(&s);
+  std::vector<Recording> out;
+  for (auto& [subject, seqs] : by_subject) {
+    Random rng(derive_seed(0, 700 + static_cast<std::uint64_t>(subject)));
+    rng.shuffle(seqs);
+    Recording r = concatenate_sequences(seqs, fmt::format("s{:02}-synthetic", subject));
+    r.subject = subject;
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+// One fold per subject: its recordings are the test side, everyone else's the training side.
+Split stream_split(const std::vector<Recording>& recordings, const std::string& dataset) {
+  Split split;
+  split.dataset = dataset;
+  split.protocol = "stream-loso";
+  std::set<int> subjects;
+  for (const auto& r : recordings) subjects.insert(r.subject);
+  for (const int s : subjects) {
+    Fold f;
+    for (const auto& r : recordings) (r.subject == s ? f.test : f.train).push_back(r.id);
+    split.folds.push_back(std::move(f));
+  }
+  return split;
+}
+
 ConditionData prepare_condition(const ExperimentCondition& c, const fs::path& root,
                                 std::uint64_t split_seed) {
   ConditionData d;
   d.dataset = load_condition_data(c, root);
+  if (is_stream(c.protocol)) {
+    d.recordings = stream_recordings(c, root, d.dataset);
+    d.split = stream_split(d.recordings, d.dataset.name);
+    d.dataset.class_names.push_back("none");
+    d.folds = chosen_folds(c, static_cast<int>(d.split.folds.size()));
+    for (int l = 0; l < static_cast<int>(d.dataset.class_names.size()); ++l) d.labels.push_back(l);
+    return d;
+  }
   d.split = make_split(d.dataset, c.subset, c.protocol, split_seed);
   d.folds = chosen_folds(c, static_cast<int>(d.split.folds.size()));
   std::set<int> labels;
@@ -846,7 +1129,7 @@ std::vector<ExperimentJob> plan_jobs(const ExperimentSpec& spec, int seeds_overr
       if (prepared) prepared->emplace(std::pair{ci, std::uint64_t{0}}, std::move(d));
     }
     for (const auto& [run, fold] : runs)
-      for (const auto& m : c.methods.empty() ? spec.methods : c.methods)
+      for (const auto& m : condition_methods(spec, c))
         jobs.push_back({ci, run, m, is_seeded(c.protocol) ? static_cast<std::uint64_t>(run) : 0,
                         fold, run == runs.front().first});
   }
@@ -1005,7 +1288,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
       try {
         json r;
         const fs::path model_file = out / "models" / c.label / (run_stem(job) + ".hgg");
-        if (!is_baseline(job.method))
+        if (is_stream(c.protocol))
+          r = run_stream_job(spec, c, data, job, threads_per_job, model_file);
+        else if (!is_baseline(job.method))
           r = run_model_job(spec, c, data, job, threads_per_job, model_file);
         else
           r = run_baseline_job(spec, c, data, job, threads_per_job);

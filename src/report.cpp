@@ -30,9 +30,11 @@ json mean_std(const std::vector<double>& v) {
   return {{"mean", m}, {"std", s}, {"n", v.size()}, {"values", v}};
 }
 
-const std::vector<std::string> kMethodOrder = {"pyramid", "gg", "som", "dtw-1nn", "linear"};
+const std::vector<std::string> kMethodOrder = {"pyramid", "pyramid-window", "gg",
+                                               "som",     "dtw-1nn",        "linear"};
 std::string method_title(const std::string& m) {
   if (m == "pyramid") return "pyramid";
+  if (m == "pyramid-window") return "pyramid, fixed windows";
   if (m == "gg") return "GG";
   if (m == "som") return "SOM";
   if (m == "dtw-1nn") return "DTW 1-NN";
@@ -489,6 +491,31 @@ json aggregate_results(const fs::path& dir) {
              {"layer1_seconds", mean_std(l1)},
              {"layer2_seconds", mean_std(l2)}};
       if (first.contains("epochs")) m["epochs"] = first["epochs"];
+      // Online recognition: the segmentation metrics, mean over the runs (folds).
+      if (first.contains("stream")) {
+        json st = json::object();
+        for (const char* key : {"frame_accuracy", "segment_frame_accuracy", "f1_10", "f1_25",
+                                "f1_50", "edit", "delay_median", "ms_per_frame"}) {
+          std::vector<double> v;
+          for (const json* r : rs) {
+            const json& x = (*r)["stream"][key];
+            if (x.is_object())
+              v.push_back(x["f1"].get<double>());
+            else if (x.is_number())
+              v.push_back(x.get<double>());
+          }
+          st[key] = mean_std(v);
+        }
+        long missed = 0, actions = 0;
+        for (const json* r : rs) {
+          missed += (*r)["stream"]["missed"].get<long>();
+          actions += (*r)["stream"]["actions"].get<long>();
+        }
+        st["missed"] = missed;
+        st["actions"] = actions;
+        st["synthetic"] = first["stream"].value("synthetic", false);
+        m["stream"] = st;
+      }
       if (first.contains("input")) m["input"] = first["input"];
       // Nested selection: each variant's inner (training-subject) accuracy over the runs, and
       // how often it was chosen. Runs of one condition list the same variants.
@@ -949,6 +976,43 @@ std::string selection_md(const json& agg) {
   return out;
 }
 
+// Online recognition (stream-loso conditions): per condition and method the segmentation
+// metrics of the temporal action segmentation literature, mean ± std over the folds.
+std::string stream_md(const json& agg) {
+  std::string rows;
+  for (const auto& c : agg["conditions"])
+    for (const auto& m : methods_present(c)) {
+      const json& x = c["methods"][m];
+      if (!x.contains("stream")) continue;
+      const json& st = x["stream"];
+      auto num = [&](const char* key, const char* format) {
+        const json& v = st[key];
+        if (v["n"].get<int>() == 0) return std::string("–");
+        if (v["n"].get<int>() == 1)
+          return fmt::format(fmt::runtime(format), v["mean"].get<double>());
+        return fmt::format(fmt::runtime(format), v["mean"].get<double>()) + " ± " +
+               fmt::format(fmt::runtime(format), v["std"].get<double>());
+      };
+      rows += fmt::format(
+          "| {}{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} |\n",
+          c["label"].get<std::string>(), st["synthetic"].get<bool>() ? " (synthetic)" : "",
+          method_title(m), x["runs"].get<int>(), pct(st["frame_accuracy"]),
+          pct(st["segment_frame_accuracy"]), num("f1_10", "{:.1f}"), num("f1_25", "{:.1f}"),
+          num("f1_50", "{:.1f}"), num("edit", "{:.1f}"), num("delay_median", "{:.0f}"),
+          st["missed"].get<long>(), st["actions"].get<long>(), num("ms_per_frame", "{:.2f}"));
+    }
+  if (rows.empty()) return "";
+  return "\nOnline recognition (mean ± std over the folds; frames of no action count as a class, "
+         "\"none\"; F1 at IoU 0.10 / 0.25 / 0.50 and the edit score over the actions; the delay "
+         "is the median number of frames from an action's start to its first correctly decided "
+         "frame, and an action never decided inside its span is missed; docs/STREAMING.md):\n\n"
+         "| condition | method | runs | frames right % (as decided) | frames right % (closed "
+         "segments) | F1@10 | F1@25 | F1@50 | edit | delay (frames) | missed / actions | ms a "
+         "frame "
+         "|\n|---|---|---|---|---|---|---|---|---|---|---|---|\n" +
+         rows;
+}
+
 std::string md_to_html_table(const std::string& md) {
   // The Markdown tables written here are simple: rows of cells between pipes.
   std::string html;
@@ -1054,7 +1118,8 @@ Versus versus_baseline(const std::vector<json>& aggs) {
   for (const auto& agg : aggs)
     for (const auto& c : agg["conditions"]) {
       const json& ms = c["methods"];
-      if (!ms.contains("pyramid")) continue;
+      // Streams are compared by their own metrics (stream_md), not by accuracy here.
+      if (!ms.contains("pyramid") || c["protocol"] == "stream-loso") continue;
       std::string best;
       for (const char* b : {"dtw-1nn", "linear"})
         if (ms.contains(b) && (best.empty() || ms[b]["test_accuracy"]["mean"].get<double>() >
@@ -1186,6 +1251,8 @@ json write_report(const fs::path& dir) {
   html += "<h2>Accuracy</h2>\n" + accuracy_chart(agg) + md_to_html_table(t4);
   const std::string selection = selection_md(agg);
   if (!selection.empty()) html += "<h3>Nested selection</h3>\n" + md_to_html_table(selection);
+  const std::string stream = stream_md(agg);
+  if (!stream.empty()) html += "<h3>Online recognition</h3>\n" + md_to_html_table(stream);
   const std::string ref = reference_md(agg);
   if (!ref.empty()) html += "<h3>Published numbers for comparison</h3>\n" + md_to_html_table(ref);
   const std::string bar = baseline_reference_rows(agg);
@@ -1302,7 +1369,10 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
     for (const auto& p : protocols)
       s += fmt::format("- `{}`: {}\n", p,
                        p.rfind("rand25", 0) == 0 ? "subject-leaking, as in the paper"
-                                                 : "honest (no subject on both sides)");
+                       : p == "stream-loso"
+                           ? "honest: each subject's recordings streamed, frame by frame, to a "
+                             "model of the other subjects (test accuracy is frame-wise)"
+                           : "honest (no subject on both sides)");
     if (agg.contains("timing"))
       s += fmt::format("- wall time on this machine: {:.0f} s ({} jobs, {} at a time{})\n",
                        agg["timing"].value("wall_seconds", 0.0),
@@ -1314,6 +1384,7 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
                            : "");
     s += fmt::format("\n{}", table4_md(agg));
     s += selection_md(agg);
+    s += stream_md(agg);
     const std::string ref = reference_md(agg);
     if (!ref.empty())
       s += "\nPublished numbers for comparison (from [PROTOCOLS.md](PROTOCOLS.md) §3):\n\n" + ref;

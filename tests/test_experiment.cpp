@@ -867,6 +867,82 @@ TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {
       << md;
 }
 
+// stream-loso: each subject's sequences streamed one after another (a dataset of segmented
+// sequences gives synthetic recordings), by the recogniser, the same model over fixed windows
+// and DTW 1-NN over windows; every frame scored, the segmentation metrics in the run and the
+// report; methods that classify whole sequences only are refused.
+TEST(Experiment, StreamConditionsDecideEveryFrameOfTheHeldOutSubject) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"pyramid", "pyramid-window", "dtw-1nn"};
+  doc["set"] = {{"pyramid",
+                 {"pyramid_map.max_neurons=20", "pyramid_map.epochs=4", "motion_map.max_neurons=12",
+                  "motion_map.epochs=4"}}};
+  doc["conditions"] =
+      json::parse(R"([{"label": "synth-stream", "dataset": "generic", "protocol": "stream-loso",
+                       "folds": 2}])");
+  const ExperimentSpec spec = parse_experiment(doc, "unit.json");
+  EXPECT_EQ(plan_experiment(spec, 0, data).size(), 2u * 3);
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "out";
+  o.jobs = 2;
+  run_experiment(spec, o);
+  double pyramid_f1 = 0;
+  for (const char* method : {"pyramid", "pyramid-window", "dtw-1nn"}) {
+    const std::string stem = std::string(method) + "-run";
+    std::size_t found = 0;
+    for (const auto& e : fs::directory_iterator(tmp / "out" / "runs" / "synth-stream")) {
+      const fs::path& f = e.path();
+      if (f.filename().string().rfind(stem, 0) != 0) continue;
+      ++found;
+      const json r = json::parse(test::read_text(f));
+      const json& st = r.at("stream");
+      EXPECT_TRUE(st.at("synthetic").get<bool>());
+      const double acc = r.at("test").at("accuracy").get<double>();
+      EXPECT_GE(acc, 0.0);
+      EXPECT_LE(acc, 1.0);
+      EXPECT_EQ(st.at("frame_accuracy").get<double>(), acc);
+      for (const char* k : {"f1_10", "f1_25", "f1_50"}) {
+        const json& f1 = st.at(k);
+        EXPECT_GE(f1.at("f1").get<double>(), 0.0);
+        EXPECT_LE(f1.at("f1").get<double>(), 100.0);
+      }
+      // Each held-out recording: its frames, its true actions (the subject's sequences).
+      long frames = 0;
+      for (const auto& rec : st.at("recordings")) {
+        frames += rec.at("frames").get<long>();
+        EXPECT_FALSE(rec.at("truth").empty());
+      }
+      long counted = 0;
+      for (const auto& row : r.at("test").at("confusion"))
+        for (const auto& v : row) counted += v.get<long>();
+      EXPECT_EQ(counted, frames);  // every frame decided and scored
+      EXPECT_EQ(r.at("class_names").back(), "none");
+      if (stem == "pyramid-run") pyramid_f1 += st.at("f1_10").at("f1").get<double>() / 2;
+    }
+    EXPECT_EQ(found, 2u) << method;
+  }
+  // A learnable stream: the recogniser finds a good part of the actions.
+  EXPECT_GT(pyramid_f1, 30.0);
+  const std::string md = results_markdown({tmp / "out"});
+  EXPECT_NE(md.find("| synth-stream (synthetic) | pyramid | 2 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| synth-stream (synthetic) | pyramid, fixed windows | 2 |"),
+            std::string::npos);
+  EXPECT_EQ(md.find("## The pyramid against the strongest baseline"), std::string::npos);
+  // Whole-sequence methods, and variant selection, have no place in a stream condition.
+  // The experiment's gg is simply not run there; a condition asking for it is refused.
+  json gg = doc;
+  gg["methods"] = {"pyramid", "gg"};
+  EXPECT_EQ(plan_experiment(parse_experiment(gg, "gg.json"), 0, data).size(), 2u);
+  gg["conditions"][0]["methods"] = {"pyramid", "gg"};
+  EXPECT_THROW(parse_experiment(gg, "gg.json"), std::invalid_argument);
+  gg["methods"] = {"gg"};
+  gg["conditions"][0].erase("methods");
+  EXPECT_THROW(parse_experiment(gg, "gg.json"), std::invalid_argument);  // nothing left to run
+}
+
 TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   auto bad = [](const std::string& patch_key, const json& value, const std::string& expect) {
     json doc = small_experiment();
@@ -899,6 +975,7 @@ TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   bad("conditions", json::array(), "conditions");
   bad("condition.methods", json::array({"gg", "kmeans"}), "kmeans");
   bad("condition.methods", json::array(), "'methods' is empty");
+  bad("condition.methods", json::array({"pyramid-window"}), "stream-loso conditions only");
   bad("condition.set", json::array({"dtw.band=wide"}), "synth-rand25");
   bad("set", json{{"dtw-1nn", {"dtw.bands=0.1"}}}, "bands");
   bad("set", json{{"knn", {"dtw.band=0.1"}}}, "knn");

@@ -142,8 +142,9 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("--conditions", o->conditions,
                   "Run only these conditions (their labels, comma-separated), likewise")
       ->delimiter(',');
-  sub->add_option("--folds", o->folds,
-                  "Every cs-all and loso condition runs a seeded choice of this many folds")
+  sub->add_option(
+         "--folds", o->folds,
+         "Every cs-all, loso and stream-loso condition runs a seeded choice of this many folds")
       ->check(CLI::PositiveNumber);
   sub->add_option("--set", o->sets,
                   "section.key=value for every condition (repeatable; each method takes those of "

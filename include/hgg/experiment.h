@@ -77,7 +77,8 @@ struct ExperimentCut {
   // its sections, as it takes a condition's (preprocess.* reaches every method, dtw.* and
   // linear.* the baselines, the rest the models).
   std::vector<std::string> sets;
-  int folds = 0;  // > 0: every cs-all and loso condition runs a seeded choice of this many folds
+  int folds = 0;  // > 0: every cs-all, loso and stream-loso condition runs a seeded choice of
+                  // this many folds
   int epoch_divisor = 0;  // > 0: the experiment's epoch_divisor (quick checks)
   bool empty() const { return sets.empty() && folds == 0 && epoch_divisor == 0; }
 };
