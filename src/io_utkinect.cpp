@@ -251,7 +251,6 @@ std::vector<Recording> read_utkinect_recordings(const fs::path& dir,
   const fs::path& labels = located.first;
   const fs::path& joints_dir = located.second;
   const auto recordings = parse_labels(labels);
-  const Topology topology = utkinect_topology();
   std::vector<Recording> out;
   for (const auto& rec : recordings) {
     Recording r;
@@ -283,7 +282,8 @@ std::vector<Recording> read_utkinect_recordings(const fs::path& dir,
 }
 
 std::pair<Frames, std::vector<int>> read_utkinect_recording(const fs::path& file) {
-  const int joints = utkinect_topology().joint_count();
+  const Topology topology = utkinect_topology();  // once: it is built afresh on every call
+  const int joints = topology.joint_count();
   const int cols = 1 + 3 * joints;
   const std::string text = detail::read_text_file(file);
   auto table = detail::parse_numeric_table(text, file.string(), cols,
@@ -305,7 +305,7 @@ std::pair<Frames, std::vector<int>> read_utkinect_recording(const fs::path& file
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const double* v = &table.values[rows[i] * cols + 1];
     for (int c = 0; c < 3 * joints; ++c)
-      f(static_cast<Eigen::Index>(i), c) = v[c] * utkinect_topology().metres_per_unit;
+      f(static_cast<Eigen::Index>(i), c) = v[c] * topology.metres_per_unit;
   }
   return {std::move(f), std::move(numbers)};
 }

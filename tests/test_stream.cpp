@@ -357,16 +357,27 @@ TEST(StreamRecogniser, MemoryStaysBoundedOverAMillionFrames) {
       segments += r.take_segments().size();
     }
   };
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer holds freed memory in quarantine (up to 256 MB), so that the peak grows
+  // whatever the recogniser keeps, and every frame costs far more: a tenth of the frames, no
+  // peak to compare (the release build's run checks it).
+  const std::size_t total = 100000;
+  const bool check_peak = false;
+#else
+  const std::size_t total = 1000000;
+  const bool check_peak = true;
+#endif
   feed(20000);
   const long warm = peak_rss_kb();
-  feed(980000);
+  feed(total - 20000);
   const long after = peak_rss_kb();
   decided += r.finish().size();
-  EXPECT_EQ(decided, 1000000u);
+  EXPECT_EQ(decided, total);
   EXPECT_EQ(r.frames_seen(), 0u);  // finish() reset it
   // The recogniser holds a window of activities and a few frames; a leak of even one byte a
   // frame would show as 1 MB here.
-  EXPECT_LT(after - warm, 1024) << "peak RSS " << warm << " kB -> " << after << " kB";
+  if (check_peak)
+    EXPECT_LT(after - warm, 1024) << "peak RSS " << warm << " kB -> " << after << " kB";
 }
 
 // ---- hgg stream ------------------------------------------------------------------------------
