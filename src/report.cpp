@@ -683,6 +683,87 @@ std::string confusion_csv(const json& c, const json& m) {
   return s;
 }
 
+// Online recognition: for the first fold of a stream condition, each held-out recording as a
+// timeline, its true actions above what each method decided (the recogniser's closed segments,
+// the fixed windows' runs), coloured by class. Empty for other conditions.
+std::vector<std::pair<std::string, std::string>> stream_timelines(const fs::path& dir,
+                                                                  const json& c) {
+  std::vector<std::pair<std::string, std::string>> figs;
+  if (c["protocol"] != "stream-loso") return figs;
+  const std::string label = c["label"];
+  const auto names = c["class_names"].get<std::vector<std::string>>();
+  // The first fold's run of each method.
+  std::vector<std::pair<std::string, json>> runs;
+  for (const std::string m : {"pyramid", "pyramid-window", "dtw-1nn"}) {
+    fs::path file;
+    if (fs::is_directory(dir / "runs" / label))
+      for (const auto& e : fs::directory_iterator(dir / "runs" / label)) {
+        const std::string stem = e.path().stem().string();
+        if (stem.rfind(m + "-run", 0) == 0 && (file.empty() || e.path() < file)) file = e.path();
+      }
+    if (file.empty()) continue;
+    json r = read_json(file);
+    if (r.contains("stream")) runs.emplace_back(m, std::move(r));
+  }
+  if (runs.empty()) return figs;
+  const json& recordings = runs.front().second["stream"]["recordings"];
+  const double left = 170, width = 720, row = 14, gap = 6;
+  for (std::size_t k = 0; k < recordings.size() && k < 4; ++k) {
+    const json& rec = recordings[k];
+    const double frames = std::max(1.0, rec["frames"].get<double>());
+    const std::size_t rows = runs.size() + 1;
+    std::set<int> used;
+    const double legend_y = 30 + static_cast<double>(rows) * (row + gap) + 16;
+    std::string body;
+    auto bar = [&](const json& segments, double y, const std::string& who) {
+      body += fmt::format("<text x=\"{:.0f}\" y=\"{:.1f}\" text-anchor=\"end\">{}</text>\n",
+                          left - 6, y + row - 3, html_escape(who));
+      body += fmt::format(
+          "<rect x=\"{:.0f}\" y=\"{:.1f}\" width=\"{:.0f}\" height=\"{:.0f}\" fill=\"#f4f4f4\"/>\n",
+          left, y, width, row);
+      for (const auto& sg : segments) {
+        const double a = sg[0].get<double>(), b = sg[1].get<double>() + 1;
+        const int l = sg[2].get<int>();
+        used.insert(l);
+        body += fmt::format(
+            "<rect x=\"{:.1f}\" y=\"{:.1f}\" width=\"{:.1f}\" height=\"{:.0f}\" "
+            "fill=\"{}\"><title>{} {}-{}</title></rect>\n",
+            left + width * a / frames, y, std::max(0.5, width * (b - a) / frames), row,
+            category_colour(l),
+            html_escape(l >= 0 && l < static_cast<int>(names.size()) ? names[l] : "?"), a, b - 1);
+      }
+    };
+    double y = 30;
+    bar(rec["truth"], y, "true");
+    for (const auto& [m, r] : runs) {
+      y += row + gap;
+      const json* mine = nullptr;
+      for (const auto& other : r["stream"]["recordings"])
+        if (other["id"] == rec["id"]) mine = &other;
+      if (mine) bar((*mine)["segments"], y, method_title(m));
+    }
+    std::string legend;
+    double x = left;
+    for (const int l : used) {
+      const std::string name = l >= 0 && l < static_cast<int>(names.size()) ? names[l] : "?";
+      legend += fmt::format(
+          "<rect x=\"{:.0f}\" y=\"{:.0f}\" width=\"10\" height=\"10\" fill=\"{}\"/>"
+          "<text x=\"{:.0f}\" y=\"{:.0f}\">{}</text>\n",
+          x, legend_y - 9, category_colour(l), x + 13, legend_y, html_escape(name));
+      x += 13 + 7.0 * static_cast<double>(name.size()) + 12;
+    }
+    const std::string svg =
+        svg_open(left + width + 20, legend_y + 12) +
+        fmt::format(
+            "<text x=\"{:.0f}\" y=\"16\" font-weight=\"bold\">{}: true and decided "
+            "actions over its {:.0f} frames (grey: none)</text>\n",
+            left, html_escape(rec["id"].get<std::string>()), frames) +
+        body + legend + "</svg>\n";
+    figs.emplace_back(fmt::format("{}-timeline-{}", label, rec["id"].get<std::string>()), svg);
+  }
+  return figs;
+}
+
 // Figures from run 0 of a condition's GG and SOM runs.
 std::vector<std::pair<std::string, std::string>> condition_figures(const fs::path& dir,
                                                                    const json& c) {
@@ -1297,6 +1378,15 @@ json write_report(const fs::path& dir) {
       html += svg;
     }
     html += "</div>\n";
+    const auto timelines = stream_timelines(dir, c);
+    if (!timelines.empty()) {
+      html += "<h3>Timelines (the first fold's recordings)</h3>\n<div class=\"figs\">\n";
+      for (const auto& [stem, svg] : timelines) {
+        write_text(dir / "figures" / (stem + ".svg"), svg);
+        html += svg;
+      }
+      html += "</div>\n";
+    }
     const auto figs = condition_figures(dir, c);
     if (!figs.empty()) {
       html += "<h3>Maps and patterns (run 0)</h3>\n<div class=\"figs\">\n";

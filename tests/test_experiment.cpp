@@ -926,6 +926,15 @@ TEST(Experiment, StreamConditionsDecideEveryFrameOfTheHeldOutSubject) {
   }
   // A learnable stream: the recogniser finds a good part of the actions.
   EXPECT_GT(pyramid_f1, 30.0);
+  // The report draws the first fold's recordings as timelines: true, then each method.
+  const std::string html = test::read_text(tmp / "out" / "report.html");
+  EXPECT_NE(html.find("Timelines (the first fold's recordings)"), std::string::npos);
+  EXPECT_NE(html.find("true and decided actions"), std::string::npos);
+  bool timeline_file = false;
+  for (const auto& e : fs::directory_iterator(tmp / "out" / "figures"))
+    timeline_file =
+        timeline_file || e.path().filename().string().rfind("synth-stream-timeline-", 0) == 0;
+  EXPECT_TRUE(timeline_file);
   const std::string md = results_markdown({tmp / "out"});
   EXPECT_NE(md.find("| synth-stream (synthetic) | pyramid | 2 |"), std::string::npos) << md;
   EXPECT_NE(md.find("| synth-stream (synthetic) | pyramid, fixed windows | 2 |"),
