@@ -683,6 +683,17 @@ std::string confusion_csv(const json& c, const json& m) {
   return s;
 }
 
+// The run file of `method` in condition `label` with the lowest run number ("" if none).
+fs::path first_run_file(const fs::path& dir, const std::string& label, const std::string& method) {
+  fs::path file;
+  if (fs::is_directory(dir / "runs" / label))
+    for (const auto& e : fs::directory_iterator(dir / "runs" / label)) {
+      const std::string stem = e.path().stem().string();
+      if (stem.rfind(method + "-run", 0) == 0 && (file.empty() || e.path() < file)) file = e.path();
+    }
+  return file;
+}
+
 // Online recognition: for the first fold of a stream condition, each held-out recording as a
 // timeline, its true actions above what each method decided (the recogniser's closed segments,
 // the fixed windows' runs), coloured by class. Empty for other conditions.
@@ -695,12 +706,7 @@ std::vector<std::pair<std::string, std::string>> stream_timelines(const fs::path
   // The first fold's run of each method.
   std::vector<std::pair<std::string, json>> runs;
   for (const std::string m : {"pyramid", "pyramid-window", "dtw-1nn"}) {
-    fs::path file;
-    if (fs::is_directory(dir / "runs" / label))
-      for (const auto& e : fs::directory_iterator(dir / "runs" / label)) {
-        const std::string stem = e.path().stem().string();
-        if (stem.rfind(m + "-run", 0) == 0 && (file.empty() || e.path() < file)) file = e.path();
-      }
+    const fs::path file = first_run_file(dir, label, m);
     if (file.empty()) continue;
     json r = read_json(file);
     if (r.contains("stream")) runs.emplace_back(m, std::move(r));
@@ -773,12 +779,7 @@ std::vector<std::pair<std::string, std::string>> condition_figures(const fs::pat
   const auto names = c["class_names"].get<std::vector<std::string>>();
   for (const std::string m : {"gg", "som"}) {
     // The first run of the condition carries the figures.
-    fs::path file;
-    if (fs::is_directory(dir / "runs" / label))
-      for (const auto& e : fs::directory_iterator(dir / "runs" / label)) {
-        const std::string stem = e.path().stem().string();
-        if (stem.rfind(m + "-run", 0) == 0 && (file.empty() || e.path() < file)) file = e.path();
-      }
+    const fs::path file = first_run_file(dir, label, m);
     if (file.empty()) continue;
     const json r = read_json(file);
     if (!r.contains("figures")) continue;
@@ -1378,24 +1379,19 @@ json write_report(const fs::path& dir) {
       html += svg;
     }
     html += "</div>\n";
-    const auto timelines = stream_timelines(dir, c);
-    if (!timelines.empty()) {
-      html += "<h3>Timelines (the first fold's recordings)</h3>\n<div class=\"figs\">\n";
-      for (const auto& [stem, svg] : timelines) {
-        write_text(dir / "figures" / (stem + ".svg"), svg);
-        html += svg;
-      }
-      html += "</div>\n";
-    }
-    const auto figs = condition_figures(dir, c);
-    if (!figs.empty()) {
-      html += "<h3>Maps and patterns (run 0)</h3>\n<div class=\"figs\">\n";
+    // A section of figures, each also written to figures/STEM.svg; nothing when there are none.
+    auto figure_section = [&](const std::string& title,
+                              const std::vector<std::pair<std::string, std::string>>& figs) {
+      if (figs.empty()) return;
+      html += "<h3>" + title + "</h3>\n<div class=\"figs\">\n";
       for (const auto& [stem, svg] : figs) {
         write_text(dir / "figures" / (stem + ".svg"), svg);
         html += svg;
       }
       html += "</div>\n";
-    }
+    };
+    figure_section("Timelines (the first fold's recordings)", stream_timelines(dir, c));
+    figure_section("Maps and patterns (run 0)", condition_figures(dir, c));
   }
   html += "</body></html>\n";
   write_text(dir / "report.html", html);
