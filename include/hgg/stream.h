@@ -138,7 +138,6 @@ class StreamRecogniser {
   double current_score_sum_ = 0;
   std::size_t current_frames_ = 0, current_start_ = 0;
   StreamDecision last_;
-  bool any_decision_ = false;
   std::vector<StreamSegment> closed_;
 };
 
