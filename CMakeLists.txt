@@ -56,13 +56,13 @@ find_package(OpenMP REQUIRED)
 set(HGG_CORE_SOURCES  # algorithms: no file access, no IO, no experiments
   src/skeleton.cpp src/dataset.cpp src/preprocess.cpp src/map.cpp src/growing_grid.cpp src/som.cpp
   src/ordered_vector.cpp src/labeller.cpp src/activity_pyramid.cpp src/pipeline.cpp src/stream.cpp
-  src/eval.cpp src/readout.cpp src/baselines.cpp)
+  src/trajectory.cpp src/eval.cpp src/readout.cpp src/baselines.cpp)
 set(HGG_CORE_HEADERS
   include/hgg/skeleton.h include/hgg/dataset.h include/hgg/preprocess.h include/hgg/map.h
   include/hgg/map_layer.h include/hgg/growing_grid.h include/hgg/som.h include/hgg/ordered_vector.h
   include/hgg/labeller.h
   include/hgg/pipeline.h include/hgg/eval.h include/hgg/readout.h include/hgg/activity_pyramid.h
-  include/hgg/baselines.h include/hgg/random.h include/hgg/stream.h src/detail/fault_injection.h
+  include/hgg/baselines.h include/hgg/random.h include/hgg/stream.h include/hgg/trajectory.h src/detail/fault_injection.h
   src/float_env.h src/enum_names.h src/detail/team.h src/simd/simd.h src/simd/portable.h
   src/simd/avx512.h)
 set(HGG_IO_SOURCES  # files and formats: datasets, topologies, splits, models, parameters, JSON

@@ -81,6 +81,7 @@ void fields(PyramidParams& p, F&& f) {
   f("pool_time", p.pool_time);
   f("ensemble", p.ensemble);
   f("mirror", p.mirror);
+  f("trajectories", p.trajectories);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

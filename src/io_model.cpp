@@ -154,6 +154,20 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
         doc["motion_map"] = grid_json(m.motion_map);
         doc["motion_temperature"] = m.motion_temperature;
       }
+      if (!m.trajectories.empty()) {
+        const TrajectoryMemory& t = m.trajectories;
+        std::vector<int> lengths;
+        for (std::size_t i = 0; i < t.sequences(); ++i)
+          lengths.push_back(static_cast<int>(t.starts[i + 1] - t.starts[i]));
+        doc["trajectories"] = {{"lengths", lengths},
+                               {"classes", t.classes},
+                               {"posture", blob(t.posture)},
+                               {"motion", blob(t.motion)},
+                               {"weight", t.weight},
+                               {"scale", t.scale},
+                               {"temperature", t.calibration.temperature},
+                               {"uniform", t.calibration.uniform}};
+      }
       // An ensemble's other members, each a whole model file of its own (checked on loading as
       // any file is).
       if (!m.members.empty()) {
@@ -288,6 +302,42 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
         m.motion_temperature = doc.at("motion_temperature").get<double>();
         if (!(m.motion_temperature > 0) || !std::isfinite(m.motion_temperature))
           fail("the motion map's temperature is not positive and finite");
+      }
+      if (doc.contains("trajectories")) {
+        if (!m.params.pyramid.trajectories)
+          fail("trajectories in a model whose pyramid.trajectories is off");
+        const auto& tj = doc.at("trajectories");
+        TrajectoryMemory t;
+        const auto lengths = tj.at("lengths").get<std::vector<int>>();
+        t.classes = tj.at("classes").get<std::vector<int>>();
+        t.class_count = static_cast<int>(m.readout.state().classes.size());
+        if (lengths.empty() || t.classes.size() != lengths.size())
+          fail("trajectories: expected one class per path, and at least one path");
+        t.starts.push_back(0);
+        for (const int l : lengths) {
+          if (l < 1) fail("trajectories: a path of no frames");
+          t.starts.push_back(t.starts.back() + static_cast<std::size_t>(l));
+        }
+        for (const int c : t.classes)
+          if (c < 0 || c >= t.class_count) fail("trajectories: a path's class is not the read-out's");
+        const std::size_t frames = t.starts.back();
+        t.posture = unblob<int>(tj.at("posture"), frames, "trajectories: posture winners");
+        t.motion = unblob<int>(tj.at("motion"), m.params.pyramid.motion ? frames : 0,
+                               "trajectories: motion winners");
+        for (const int w : t.posture)
+          if (w < 0 || w >= m.layer1.size()) fail("trajectories: a posture winner off the map");
+        for (const int w : t.motion)
+          if (w < 0 || w >= m.motion_map.size()) fail("trajectories: a motion winner off the map");
+        t.weight = tj.at("weight").get<double>();
+        t.scale = tj.at("scale").get<double>();
+        t.calibration = {tj.at("temperature").get<double>(), tj.at("uniform").get<double>()};
+        if (!(t.weight > 0) || !std::isfinite(t.weight) || !(t.scale > 0) ||
+            !std::isfinite(t.scale))
+          fail("trajectories: the weight and the scale must be positive and finite");
+        if (!valid_calibration(t.calibration.temperature, t.calibration.uniform))
+          fail("trajectories: the calibration needs a temperature > 0 and a uniform share in [0, 1)");
+        t.tables = trajectory_tables(m.layer1, m.motion_map);
+        m.trajectories = std::move(t);
       }
       const int ensemble = m.params.pyramid.ensemble;
       if (ensemble > 1) {

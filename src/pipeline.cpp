@@ -21,6 +21,14 @@ namespace hgg {
 namespace {
 constexpr detail::NamedValue<Architecture> kArchitectures[] = {
     {Architecture::gg, "gg"}, {Architecture::som, "som"}, {Architecture::pyramid, "pyramid"}};
+
+// Each of `count` rows' winner on the map, appended to out (the trajectory layer's paths).
+void append_winners(const NeuronGrid& map, const float* x, std::size_t count,
+                    std::vector<int>& out) {
+  std::vector<Winner> w(count);
+  map.winners(x, count, w.data());
+  for (const Winner& v : w) out.push_back(v.index);
+}
 }  // namespace
 
 const char* architecture_name(Architecture a) { return detail::name_of(kArchitectures, a); }
@@ -264,6 +272,8 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     // 3p. Each sequence's activity pyramids, then the read-out on them.
     t0 = Clock::now();
     FeatureRows x;
+    TrajectoryMemory paths;  // pyramid.trajectories: one per row of x
+    paths.starts.push_back(0);
     std::vector<int> labels, subjects;
     bool subjects_known = true;
     std::size_t originals = 0;  // rows of x from the training sequences themselves
@@ -277,6 +287,12 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           const auto mv = activity_pyramid(m.motion_map, motion.data() + b * dim, e - b,
                                            params.pyramid, m.motion_temperature);
           v.insert(v.end(), mv.begin(), mv.end());
+        }
+        if (params.pyramid.trajectories) {  // the path, row by row as x
+          append_winners(m.layer1, all.data() + b * dim, e - b, paths.posture);
+          if (params.pyramid.motion)
+            append_winners(m.motion_map, motion.data() + b * dim, e - b, paths.motion);
+          paths.starts.push_back(paths.posture.size());
         }
         x.features = static_cast<int>(v.size());
         x.values.insert(x.values.end(), v.begin(), v.end());
@@ -336,11 +352,40 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       x.weights = level_weights(static_cast<std::size_t>(pyramid_segments(params.pyramid)));
       m.readout.fit(x, labels, groups);
     }
+    // 3t. The trajectory layer: its weight on the read-out's folds; kept only if not 0.
+    const auto& held_out = m.readout.held_out_scores();
+    if (params.pyramid.trajectories && !held_out.empty()) {
+      const auto& classes = m.readout.state().classes;
+      paths.class_count = static_cast<int>(classes.size());
+      for (const int l : labels)
+        paths.classes.push_back(static_cast<int>(
+            std::lower_bound(classes.begin(), classes.end(), l) - classes.begin()));
+      paths.tables = trajectory_tables(m.layer1, m.motion_map);
+      const ReadoutState& rs = m.readout.state();
+      const TrajectoryChoice choice = choose_trajectory_weight(
+          paths, held_out, {rs.temperature, rs.uniform}, paths.classes,
+          grouped_folds(groups, params.readout.folds), params.readout.threads);
+      report.trajectory_accuracy = choice.accuracy;
+      report.trajectory_weight = choice.weight;
+      if (paths.weight > 0) m.trajectories = std::move(paths);
+    }
     report.labeller_seconds = since(t0);
     if (report_out) {
       report.training_sequences = training.size();
-      for (std::size_t i = 0; i < originals; ++i)  // the sequences, not their mirror images
-        report.training_correct += m.readout.predict(x.row(i)) == labels[i];
+      if (m.trajectories.empty()) {
+        for (std::size_t i = 0; i < originals; ++i)  // the sequences, not their mirror images
+          report.training_correct += m.readout.predict(x.row(i)) == labels[i];
+      } else {
+        // As predict scores them: each path is its own nearest, as a training sequence's is.
+        const ReadoutState& rs = m.readout.state();
+        for (std::size_t i = 0; i < originals; ++i) {
+          const auto f = m.trajectories.fused_scores(
+              m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
+              m.trajectories.class_distances(m.trajectories.view(i)));
+          const auto c = std::max_element(f.begin(), f.end()) - f.begin();
+          report.training_correct += rs.classes[static_cast<std::size_t>(c)] == labels[i];
+        }
+      }
       *report_out = std::move(report);
     }
     return m;
@@ -496,6 +541,12 @@ std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) co
 }
 
 std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* frames_used) const {
+  return pattern_and_path(frames, frames_used, nullptr, nullptr);
+}
+
+std::vector<double> Model::pattern_and_path(const Frames& frames, std::size_t* frames_used,
+                                            std::vector<int>* posture,
+                                            std::vector<int>* motion_path) const {
   if (params.architecture != Architecture::pyramid)
     throw std::invalid_argument("pyramid_pattern: only a pyramid model has one (see pattern)");
   const Frames feats = layer1_features(*this, frames);
@@ -504,6 +555,7 @@ std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* fr
   const auto x = to_float(feats, "predict");
   const auto frames_kept = static_cast<std::size_t>(feats.rows());
   auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid);
+  if (posture) append_winners(layer1, x.data(), frames_kept, *posture);
   if (params.pyramid.motion) {
     if (motion_map.dim() != layer1.dim())
       throw std::invalid_argument("model: the motion map does not match layer 1");
@@ -512,16 +564,46 @@ std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* fr
     const auto mv = activity_pyramid(motion_map, motion.data(), frames_kept, params.pyramid,
                                      motion_temperature);
     v.insert(v.end(), mv.begin(), mv.end());
+    if (motion_path) append_winners(motion_map, motion.data(), frames_kept, *motion_path);
   }
   return v;
 }
 
+namespace {
+// An ensemble's calibration from its members' own: the geometric mean temperature and the mean
+// uniform share.
+template <class Own>
+Calibration ensemble_calibration(const Model& m, Own own_of) {
+  if (m.params.architecture != Architecture::pyramid) return {};
+  const Calibration own = own_of(m);
+  if (m.members.empty()) return own;
+  double log_t = std::log(own.temperature), u = own.uniform;
+  for (const Model& member : m.members) {
+    log_t += std::log(own_of(member).temperature);
+    u += own_of(member).uniform;
+  }
+  const auto k = static_cast<double>(m.members.size() + 1);
+  return {std::exp(log_t / k), u / k};
+}
+Calibration own_readout_calibration(const Model& m) {
+  return {m.readout.state().temperature, m.readout.state().uniform};
+}
+}  // namespace
+
 std::vector<double> Model::own_pyramid_scores(const Frames& frames,
                                               std::size_t* frames_used) const {
-  const auto v = pyramid_pattern(frames, frames_used);
+  std::vector<int> posture, motion;
+  const bool paths = !trajectories.empty();
+  const auto v = pattern_and_path(frames, frames_used, paths ? &posture : nullptr,
+                                  paths && params.pyramid.motion ? &motion : nullptr);
   // Scores in the model's class order: the read-out's classes are the labels of the training
   // sequences that kept a frame, a subset of class_labels; a class without one scores -inf.
-  const std::vector<double> own = readout.scores(v.data());
+  std::vector<double> own = readout.scores(v.data());
+  if (paths) {
+    TrajectoryView q{posture.data(), motion.empty() ? nullptr : motion.data(), posture.size()};
+    own = trajectories.fused_scores(own, own_readout_calibration(*this),
+                                    trajectories.class_distances(q));
+  }
   const auto& own_classes = readout.state().classes;
   std::vector<double> scores(class_labels.size(), -std::numeric_limits<double>::infinity());
   for (std::size_t j = 0; j < own_classes.size(); ++j) {
@@ -531,17 +613,15 @@ std::vector<double> Model::own_pyramid_scores(const Frames& frames,
   return scores;
 }
 
+Calibration Model::readout_calibration() const {
+  return ensemble_calibration(*this, own_readout_calibration);
+}
+
 Calibration Model::calibration() const {
-  if (params.architecture != Architecture::pyramid) return {};
-  const ReadoutState& own = readout.state();
-  if (members.empty()) return {own.temperature, own.uniform};
-  double log_t = std::log(own.temperature), u = own.uniform;
-  for (const Model& member : members) {
-    log_t += std::log(member.readout.state().temperature);
-    u += member.readout.state().uniform;
-  }
-  const auto k = static_cast<double>(members.size() + 1);
-  return {std::exp(log_t / k), u / k};
+  // Each member's own: its fused scores' with trajectories, its read-out's without.
+  return ensemble_calibration(*this, [](const Model& m) {
+    return m.trajectories.empty() ? own_readout_calibration(m) : m.trajectories.calibration;
+  });
 }
 
 Prediction Model::predict(const Frames& frames) const {

@@ -450,6 +450,7 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
   std::size_t kept = views.size() - 1;  // without a choice: the last view
   s.c = params_.c;
   c_accuracy_.clear();
+  held_out_scores_.clear();
   std::vector<int> distinct = subjects;
   std::sort(distinct.begin(), distinct.end());
   distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
@@ -508,6 +509,10 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
         held_out.row(r.out[i]) = r.scores[kept_g].row(static_cast<Eigen::Index>(i));
     }
     const Calibration cal = fit_calibration(held_out, y_index);
+    held_out_scores_.resize(static_cast<std::size_t>(n * c));
+    for (Eigen::Index r = 0; r < n; ++r)
+      for (Eigen::Index j = 0; j < c; ++j)
+        held_out_scores_[static_cast<std::size_t>(r * c + j)] = held_out(r, j);
     s.temperature = cal.temperature;
     s.uniform = cal.uniform;
   }

@@ -246,7 +246,7 @@ std::vector<double> StreamRecogniser::evidence() {
       for (std::size_t j = 0; j < classes; ++j) scores[j] += full[j];
     }
     for (double& s : scores) s /= static_cast<double>(members_.size());
-    const auto p = calibrated_probabilities(scores, model_.calibration());
+    const auto p = calibrated_probabilities(scores, model_.readout_calibration());
     for (std::size_t j = 0; j < classes; ++j) mean[j] += p[j];
   }
   for (double& v : mean) v /= static_cast<double>(windows_.size());

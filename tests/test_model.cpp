@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <numeric>
 #include <random>
 #include <set>
 
@@ -793,6 +795,180 @@ TEST(PyramidModel, TheTimeMomentsWidenTheReadoutAndRoundTrip) {
   EXPECT_TRUE(back.params.pyramid.pool_time);
   EXPECT_EQ(back.predict(toy.frames[0]).scores, m.predict(toy.frames[0]).scores);
   check_files_written_before(small_pyramid_params(), &PyramidParams::pool_time, "pool_time");
+}
+
+// ---- The trajectory layer (pyramid.trajectories) ----------------------------------------
+
+// DTW by its recurrence, for the kernel to be checked against: D(i, j) = c(i, j) + min of the
+// three predecessors, matching first to first and last to last, divided by n + m.
+double reference_dtw(const std::vector<int>& a, const std::vector<int>& b,
+                     const std::vector<float>& table, int neurons) {
+  const std::size_t n = a.size(), m = b.size();
+  std::vector<double> d(n * m, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < m; ++j) {
+      const double c = table[static_cast<std::size_t>(a[i] * neurons + b[j])];
+      double best = 0;
+      if (i > 0 && j > 0)
+        best = std::min({d[(i - 1) * m + j], d[(i - 1) * m + j - 1], d[i * m + j - 1]});
+      else if (i > 0)
+        best = d[(i - 1) * m];
+      else if (j > 0)
+        best = d[j - 1];
+      d[i * m + j] = best + c;
+    }
+  return d.back() / static_cast<double>(n + m);
+}
+
+TEST(Trajectories, DtwIsTheRecurrenceAndAbandonsOnlyWhatCannotWin) {
+  NeuronGrid map(3, 4, 5);
+  Random rng(9);
+  std::vector<float> w(12 * 5);
+  for (float& v : w) v = static_cast<float>(rng.uniform());
+  map.set_weights(w);
+  const TrajectoryTables t = trajectory_tables(map, NeuronGrid());
+  ASSERT_EQ(t.posture_neurons, 12);
+  EXPECT_EQ(t.motion_neurons, 0);
+  for (int a = 0; a < 12; ++a) {
+    EXPECT_EQ(t.posture[static_cast<std::size_t>(a * 12 + a)], 0.0f);
+    EXPECT_NEAR(t.posture[static_cast<std::size_t>(a * 12 + 11 - a)],
+                std::sqrt(squared_distance(&w[static_cast<std::size_t>(a) * 5],
+                                           &w[static_cast<std::size_t>(11 - a) * 5], 5)),
+                1e-6);
+  }
+  for (int trial = 0; trial < 40; ++trial) {
+    std::vector<int> a(1 + rng.below(12)), b(1 + rng.below(12));
+    for (int& v : a) v = static_cast<int>(rng.below(12));
+    for (int& v : b) v = static_cast<int>(rng.below(12));
+    const TrajectoryView va{a.data(), nullptr, a.size()}, vb{b.data(), nullptr, b.size()};
+    const double d = trajectory_dtw(va, vb, t);
+    EXPECT_NEAR(d, reference_dtw(a, b, t.posture, 12), 1e-5) << trial;
+    EXPECT_NEAR(trajectory_dtw(vb, va, t), d, 1e-5) << trial;  // symmetric
+    EXPECT_EQ(trajectory_dtw(va, va, t), 0.0);
+    // A threshold at or above the distance changes nothing; one below it may abandon.
+    EXPECT_EQ(trajectory_dtw(va, vb, t, d * 1.001 + 1e-9), d) << trial;
+    const double cut = trajectory_dtw(va, vb, t, d * 0.5);
+    EXPECT_TRUE(std::isinf(cut) || cut == d) << trial;
+  }
+  const std::vector<int> one{3};
+  EXPECT_THROW(trajectory_dtw({one.data(), nullptr, 0}, {one.data(), nullptr, 1}, t),
+               std::invalid_argument);
+}
+
+// Two actions made of the same two postures in opposite orders: a pyramid of one level pooled
+// over postures alone cannot tell them apart, their paths can.
+struct OrderToy {
+  Topology topology = msr_topology();
+  std::vector<Frames> frames;
+  std::vector<int> labels, subjects;
+  std::vector<std::string> names{"arm then leg", "leg then arm"};
+  std::vector<LabelledFrames> training() const {
+    std::vector<LabelledFrames> t;
+    for (std::size_t i = 0; i < frames.size(); ++i) t.push_back({&frames[i], labels[i], subjects[i]});
+    return t;
+  }
+};
+OrderToy make_order_toy() {
+  OrderToy toy;
+  for (int i = 0; i < 24; ++i) {
+    const int c = i % 2;
+    Frames f = test::msr_pose_sequence(24, 80 + i, 0.005);
+    for (int t = 0; t < 24; ++t) {
+      const bool arm = (t < 12) == (c == 0);
+      for (int j : arm ? std::vector<int>{7, 9, 11} : std::vector<int>{13, 15, 17})
+        f(t, 3 * j + 1) += 0.3;
+    }
+    toy.frames.push_back(f);
+    toy.labels.push_back(c);
+    toy.subjects.push_back(i / 4 + 1);
+  }
+  return toy;
+}
+PipelineParams order_toy_params() {
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.motion = false;
+  p.pyramid.levels = 1;
+  p.pyramid.trajectories = true;
+  return p;
+}
+
+TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
+  const OrderToy toy = make_order_toy();
+  TrainingReport report;
+  const Model m = fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &report);
+  ASSERT_EQ(report.trajectory_accuracy.size(), trajectory_weight_candidates().size());
+  // The read-out alone is near chance on its held-out folds; the paths are not.
+  EXPECT_LE(report.trajectory_accuracy.front(), 0.75);
+  EXPECT_GE(*std::max_element(report.trajectory_accuracy.begin(), report.trajectory_accuracy.end()),
+            0.95);
+  EXPECT_GT(report.trajectory_weight, 0);
+  ASSERT_FALSE(m.trajectories.empty());
+  EXPECT_EQ(m.trajectories.weight, report.trajectory_weight);
+  EXPECT_EQ(m.trajectories.sequences(), toy.frames.size());
+  EXPECT_GT(m.trajectories.scale, 0);
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    const Prediction p = m.predict(toy.frames[i]);
+    correct += p.label == toy.labels[i];
+    EXPECT_NEAR(std::accumulate(p.probabilities.begin(), p.probabilities.end(), 0.0), 1.0, 1e-9);
+  }
+  EXPECT_EQ(correct, toy.frames.size());
+  EXPECT_EQ(report.training_correct, correct);
+  // Prediction uses the fused scores' calibration; the read-out's own stays for the stream.
+  EXPECT_EQ(m.calibration().temperature, m.trajectories.calibration.temperature);
+  EXPECT_EQ(m.readout_calibration().temperature, m.readout.state().temperature);
+
+  // The file keeps the paths; the same bytes again, the same predictions.
+  const std::string bytes = serialise_model(m);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  EXPECT_EQ(back.trajectories.posture, m.trajectories.posture);
+  EXPECT_EQ(back.predict(toy.frames[3]).scores, m.predict(toy.frames[3]).scores);
+  // Unsound paths are refused, each naming what is wrong.
+  nlohmann::json doc = payload(bytes);
+  nlohmann::json bad = doc;
+  bad["params"]["pyramid"]["trajectories"] = false;
+  rejects(with_payload(bytes, bad), "pyramid.trajectories is off");
+  bad = doc;
+  bad["trajectories"]["classes"][0] = 7;
+  rejects(with_payload(bytes, bad), "class is not the read-out's");
+  bad = doc;
+  bad["trajectories"]["lengths"][0] = 0;
+  rejects(with_payload(bytes, bad), "a path of no frames");
+  bad = doc;
+  bad["trajectories"]["weight"] = -1.0;
+  rejects(with_payload(bytes, bad), "positive and finite");
+  bad = doc;
+  auto winners = bad["trajectories"]["posture"].get_binary();
+  const int off_the_map = m.layer1.size();
+  std::memcpy(winners.data(), &off_the_map, sizeof off_the_map);
+  bad["trajectories"]["posture"] = nlohmann::json::binary(winners);
+  rejects(with_payload(bytes, bad), "off the map");
+
+  // Where the read-out alone is as good (the toy actions differ in what moves), the folds
+  // weigh the paths 0 and the model keeps none: it is the model without them, bit for bit.
+  const Toy easy = make_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.trajectories = true;
+  TrainingReport easy_report;
+  const Model kept_none =
+      fit_model(p, easy.topology, toy_with_subjects(easy), easy.names, {}, &easy_report);
+  EXPECT_EQ(easy_report.trajectory_weight, 0);
+  EXPECT_TRUE(kept_none.trajectories.empty());
+  p.pyramid.trajectories = false;
+  const Model without = fit_model(p, easy.topology, toy_with_subjects(easy), easy.names);
+  EXPECT_EQ(kept_none.predict(easy.frames[0]).scores, without.predict(easy.frames[0]).scores);
+  // Without subjects there are no folds to weigh them on: nothing is kept.
+  TrainingReport no_folds;
+  const Model plain = fit_model(order_toy_params(), toy.topology,
+                                [&] {
+                                  auto t = toy.training();
+                                  for (auto& s : t) s.subject = -1;
+                                  return t;
+                                }(),
+                                toy.names, {}, &no_folds);
+  EXPECT_TRUE(plain.trajectories.empty());
+  EXPECT_TRUE(no_folds.trajectory_accuracy.empty());
 }
 
 // Calibration finds the known optimum: two classes scored +-a, the right one in a fraction q

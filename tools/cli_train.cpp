@@ -6,6 +6,7 @@
 #if defined(__GLIBC__)
 #include <malloc.h>
 #endif
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <memory>
@@ -220,6 +221,18 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
                  pyramid_segments(m.params.pyramid), m.layer1.size() + m.motion_map.size(),
                  m.readout.state().c, report.labeller_seconds);
+      if (params.pyramid.trajectories) {
+        if (report.trajectory_accuracy.empty())
+          fmt::print(out, "  trajectories: none kept (no subject-grouped folds to weigh them on)\n");
+        else
+          fmt::print(out,
+                     "  trajectories: weight {:g} ({} paths kept), held-out accuracy {:.2f}% "
+                     "against {:.2f}% for the read-out alone\n",
+                     report.trajectory_weight, m.trajectories.sequences(),
+                     100.0 * *std::max_element(report.trajectory_accuracy.begin(),
+                                               report.trajectory_accuracy.end()),
+                     100.0 * report.trajectory_accuracy.front());
+      }
       if (!m.members.empty())
         fmt::print(out, "  ensemble {} models (seeds derived from {}), their scores averaged\n",
                    m.members.size() + 1, m.params.seed);

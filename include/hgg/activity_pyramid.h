@@ -64,6 +64,14 @@ struct PyramidParams {
   // with the other hand is not new to the model. Training only: prediction is unchanged. Needs
   // joints that pair by name (mirror_partners).
   bool mirror = false;
+  // The trajectory layer (trajectory.h): keep each training sequence's path over the posture
+  // and motion maps, and join to the read-out's calibrated log-probabilities each class's
+  // nearest path by dynamic time warping, with a weight chosen on the read-out's
+  // subject-grouped folds among trajectory_weight_candidates() (0, the read-out alone, among
+  // them: a model whose folds choose 0 keeps no paths). Needs the read-out's C chosen and
+  // subjects, as choose_levels does; without them nothing is kept. Prediction then costs one
+  // alignment per training sequence (most abandoned early).
+  bool trajectories = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

@@ -14,6 +14,7 @@
 #include "hgg/ordered_vector.h"
 #include "hgg/preprocess.h"
 #include "hgg/readout.h"
+#include "hgg/trajectory.h"
 #include "hgg/skeleton.h"
 #include "hgg/som.h"
 
@@ -84,6 +85,10 @@ struct TrainingReport {
   // exactly as Model::predict would (same features, same activities, same scores). A sequence no
   // frame of which survived preprocessing has no prediction and counts as wrong.
   std::size_t training_sequences = 0, training_correct = 0;
+  // pyramid.trajectories: the held-out accuracy of each weight the fit chose among
+  // (trajectory_weight_candidates() order; empty when nothing was chosen), and the weight kept.
+  std::vector<double> trajectory_accuracy;
+  double trajectory_weight = 0;
 };
 
 // Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.
@@ -118,6 +123,9 @@ class Model {
   int k_max = 0;          // gg, som
   Labeller labeller;      // gg, som
   LinearReadout readout;  // pyramid
+  // pyramid.trajectories: the training sequences' paths and the weight they were given; empty
+  // when off, or when the read-out's folds gave them a weight of 0.
+  TrajectoryMemory trajectories;
   // pyramid.ensemble = K > 1: the other K - 1 members, each a pyramid model of its own
   // (pyramid.ensemble = 1) fitted on the same sequences with another seed. predict averages
   // their read-out scores with this model's; pyramid_pattern is this model's alone.
@@ -132,6 +140,9 @@ class Model {
   // are estimates; gg and som: the identity (the plain softmax of the labeller's responses, not
   // calibrated: the paper's model has no held-out data to calibrate on).
   Calibration calibration() const;
+  // pyramid: the read-out's own calibration, of its scores alone (what calibration() is
+  // without trajectories; the stream recogniser scores windows by the read-out alone).
+  Calibration readout_calibration() const;
   // The stages of predict, for reports and tests.
   std::vector<Activation> layer1_winners(const Frames& frames) const;
   std::vector<float> pattern(const Frames& frames) const;
@@ -145,6 +156,9 @@ class Model {
  private:
   // pyramid: this model's own read-out scores in class_labels order (no members).
   std::vector<double> own_pyramid_scores(const Frames& frames, std::size_t* frames_used) const;
+  // pyramid_pattern, and with `path` the sequence's winners on both maps.
+  std::vector<double> pattern_and_path(const Frames& frames, std::size_t* frames_used,
+                                       std::vector<int>* posture, std::vector<int>* motion) const;
   // predict without the probabilities.
   Prediction predict_scores(const Frames& frames) const;
 };

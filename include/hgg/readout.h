@@ -131,6 +131,10 @@ class LinearReadout {
   bool fitted() const { return !state_.classes.empty(); }
   // With c = 0: the grouped-fold accuracy of each candidate C.
   const std::vector<double>& c_accuracy() const { return c_accuracy_; }
+  // With C chosen: every training row's scores when its fold was held out, at the kept view and
+  // C (rows x classes, row-major, state().classes order): what the calibration was fitted on.
+  // Empty otherwise, and in a read-out loaded from a file (it is not saved).
+  const std::vector<double>& held_out_scores() const { return held_out_scores_; }
   const ReadoutParams& params() const { return params_; }
   const ReadoutState& state() const { return state_; }
   // For model files. Requires: a state that `fit` produced with these params (sizes checked:
@@ -141,6 +145,7 @@ class LinearReadout {
   ReadoutParams params_;
   ReadoutState state_;
   std::vector<double> c_accuracy_;
+  std::vector<double> held_out_scores_;
 };
 
 }  // namespace hgg

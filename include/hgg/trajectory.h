@@ -1,0 +1,95 @@
+// The pyramid's trajectory layer (pyramid.trajectories, docs/MODEL.md): each training sequence
+// kept as its path over the growing grids, one posture-map winner and one motion-map winner per
+// frame, and a new sequence compared with them by dynamic time warping on the distances between
+// the winners' weight vectors. The pyramid pools what a sequence holds and loses most of its
+// order (its read-out keeps the whole sequence alone in most runs); the trajectories keep the
+// order, aligned whatever the speed. Each class's nearest trajectory joins the read-out's
+// calibrated log-probabilities with a weight chosen on the read-out's own subject-grouped folds,
+// where a weight of 0 (the read-out alone) is one of the candidates.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "hgg/map.h"
+#include "hgg/readout.h"
+
+namespace hgg {
+
+// Euclidean distances between the neurons of up to two maps, for the frame costs of
+// trajectory_dtw: a frame's cost against another is the distance between their posture winners'
+// weight vectors plus, with a motion map, the distance between their motion winners'.
+struct TrajectoryTables {
+  std::vector<float> posture, motion;  // n x n, row-major
+  int posture_neurons = 0, motion_neurons = 0;
+};
+// Requires: posture.size() >= 1; motion empty (size 0) for a model without a motion map.
+TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion);
+
+// One sequence's path: per frame its posture winner and (with a motion map) its motion winner.
+struct TrajectoryView {
+  const int* posture = nullptr;
+  const int* motion = nullptr;  // null without a motion map
+  std::size_t frames = 0;
+};
+
+// The least total frame cost over monotone, continuous alignments of a with b that match first
+// to first and last to last frames, divided by a.frames + b.frames (as dtw_distance normalises).
+// With `threshold` finite: +infinity as soon as no alignment can end at or below it (every
+// cell of a row of the cumulative costs above threshold x (n + m)), so that a search for the
+// nearest needs to finish only the alignments that can win. Requires: both non-empty, winners
+// within the tables.
+double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
+                      double threshold = -1);
+
+// The trajectory layer a fitted pyramid model holds.
+struct TrajectoryMemory {
+  std::vector<int> posture, motion;  // every stored sequence's winners, one after another
+  std::vector<std::size_t> starts;   // sequence i is frames [starts[i], starts[i + 1])
+  std::vector<int> classes;          // per sequence: its class, an index into the read-out's
+  int class_count = 0;               // the read-out's classes
+  // Fused score of class c: log p_c (the read-out's calibrated probability) - weight x
+  // d_c / scale, d_c the class's least trajectory_dtw to the sequence.
+  double weight = 0;
+  double scale = 1;
+  Calibration calibration;  // of the fused scores, fitted on the held-out rows
+  TrajectoryTables tables;  // from the model's maps: recomputed on loading, never saved
+
+  std::size_t sequences() const { return starts.size() > 0 ? starts.size() - 1 : 0; }
+  bool empty() const { return sequences() == 0; }
+  TrajectoryView view(std::size_t i) const;
+  // Per class, the least distance from `query` to the stored sequences of that class (+infinity
+  // for a class with none), leaving out sequence i where exclude[i] is non-zero (exclude empty:
+  // none left out).
+  std::vector<double> class_distances(const TrajectoryView& query,
+                                      const std::vector<char>& exclude = {}) const;
+  // The fused scores from the read-out's scores (its classes' order) and class_distances.
+  std::vector<double> fused_scores(const std::vector<double>& readout_scores,
+                                   const Calibration& readout_calibration,
+                                   const std::vector<double>& distances) const;
+};
+
+// The weights the fit chooses among: 0 (the read-out alone), 1/4, 1/2, 1, 2, ..., 128 (the
+// paths all but alone).
+const std::vector<double>& trajectory_weight_candidates();
+
+// What choosing the weight measured: the held-out accuracy of each candidate.
+struct TrajectoryChoice {
+  std::vector<double> accuracy;  // per trajectory_weight_candidates() entry
+  double weight = 0;
+};
+
+// Chooses memory.weight on held-out rows: row r's read-out scores (held_out_scores, rows x
+// class_count, row-major, from a read-out fitted without r's fold) fused with its distances to
+// the stored sequences of other folds (sequence r is row r; fold[r] its fold), the weight of
+// highest accuracy winning (ties: the smaller). Sets scale to the median over rows of their
+// nearest class's distance, and the fused scores' calibration. Requires: memory filled with one
+// sequence per row, labels (class indices) and folds one per row. OpenMP over rows (threads 0:
+// all cores); the result does not depend on the threads.
+TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
+                                          const std::vector<double>& held_out_scores,
+                                          const Calibration& readout_calibration,
+                                          const std::vector<int>& labels,
+                                          const std::vector<int>& fold, int threads = 0);
+
+}  // namespace hgg
