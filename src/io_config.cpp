@@ -82,6 +82,7 @@ void fields(PyramidParams& p, F&& f) {
   f("ensemble", p.ensemble);
   f("mirror", p.mirror);
   f("trajectories", p.trajectories);
+  f("trajectory_frames", p.trajectory_frames);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

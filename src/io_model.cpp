@@ -319,7 +319,8 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
           t.starts.push_back(t.starts.back() + static_cast<std::size_t>(l));
         }
         for (const int c : t.classes)
-          if (c < 0 || c >= t.class_count) fail("trajectories: a path's class is not the read-out's");
+          if (c < 0 || c >= t.class_count)
+            fail("trajectories: a path's class is not the read-out's");
         const std::size_t frames = t.starts.back();
         t.posture = unblob<int>(tj.at("posture"), frames, "trajectories: posture winners");
         t.motion = unblob<int>(tj.at("motion"), m.params.pyramid.motion ? frames : 0,
@@ -335,7 +336,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
             !std::isfinite(t.scale))
           fail("trajectories: the weight and the scale must be positive and finite");
         if (!valid_calibration(t.calibration.temperature, t.calibration.uniform))
-          fail("trajectories: the calibration needs a temperature > 0 and a uniform share in [0, 1)");
+          fail("trajectories: its calibration needs T > 0 and a uniform share in [0, 1)");
         t.tables = trajectory_tables(m.layer1, m.motion_map);
         m.trajectories = std::move(t);
       }

@@ -274,6 +274,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     FeatureRows x;
     TrajectoryMemory paths;  // pyramid.trajectories: one per row of x
     paths.starts.push_back(0);
+    std::vector<std::size_t> row_block;  // the block of each row of x
     std::vector<int> labels, subjects;
     bool subjects_known = true;
     std::size_t originals = 0;  // rows of x from the training sequences themselves
@@ -288,6 +289,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                                            params.pyramid, m.motion_temperature);
           v.insert(v.end(), mv.begin(), mv.end());
         }
+        row_block.push_back(block);
         if (params.pyramid.trajectories) {  // the path, row by row as x
           append_winners(m.layer1, all.data() + b * dim, e - b, paths.posture);
           if (params.pyramid.motion)
@@ -301,8 +303,11 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         subjects_known = subjects_known && training[i].subject >= 0;
         originals += !mirror_rows;
       }
-    std::vector<float>().swap(motion);
-    std::vector<float>().swap(all);
+    // The frames are not needed again, unless the trajectory layer aligns them.
+    if (!params.pyramid.trajectories) {
+      std::vector<float>().swap(motion);
+      std::vector<float>().swap(all);
+    }
     m.readout = LinearReadout(params.readout);
     const std::vector<int> groups = subjects_known ? subjects : std::vector<int>{};
     const bool choose = params.pyramid.choose_levels && params.pyramid.levels > 1 &&
@@ -352,7 +357,15 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       x.weights = level_weights(static_cast<std::size_t>(pyramid_segments(params.pyramid)));
       m.readout.fit(x, labels, groups);
     }
-    // 3t. The trajectory layer: its weight on the read-out's folds; kept only if not 0.
+    // 3t. The trajectory layer: its weight on the read-out's folds; kept only if not 0. A row
+    // as a query: its own frames (pyramid.trajectory_frames) or its path.
+    const auto query_of_row = [&](std::size_t r) {
+      if (!params.pyramid.trajectory_frames) return query_from_path(paths.view(r), paths.tables);
+      const auto be = blocks[row_block[r]];
+      return query_from_frames(m.layer1, all.data() + be.first * dim, m.motion_map,
+                               motion.empty() ? nullptr : motion.data() + be.first * dim,
+                               be.second - be.first);
+    };
     const auto& held_out = m.readout.held_out_scores();
     if (params.pyramid.trajectories && !held_out.empty()) {
       const auto& classes = m.readout.state().classes;
@@ -363,12 +376,18 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       paths.tables = trajectory_tables(m.layer1, m.motion_map);
       const ReadoutState& rs = m.readout.state();
       const TrajectoryChoice choice = choose_trajectory_weight(
-          paths, held_out, {rs.temperature, rs.uniform}, paths.classes,
+          paths, query_of_row, held_out, {rs.temperature, rs.uniform}, paths.classes,
           grouped_folds(groups, params.readout.folds), params.readout.threads);
       report.trajectory_accuracy = choice.accuracy;
       report.trajectory_weight = choice.weight;
       if (paths.weight > 0) m.trajectories = std::move(paths);
     }
+    const auto& kept_paths = m.trajectories;
+    const auto query_of_kept = [&](std::size_t r) {
+      if (!params.pyramid.trajectory_frames)
+        return query_from_path(kept_paths.view(r), kept_paths.tables);
+      return query_of_row(r);
+    };
     report.labeller_seconds = since(t0);
     if (report_out) {
       report.training_sequences = training.size();
@@ -379,15 +398,17 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         // As predict scores them: each path is its own nearest, as a training sequence's is.
         const ReadoutState& rs = m.readout.state();
         for (std::size_t i = 0; i < originals; ++i) {
-          const auto f = m.trajectories.fused_scores(
-              m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
-              m.trajectories.class_distances(m.trajectories.view(i)));
+          const auto f =
+              m.trajectories.fused_scores(m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
+                                          m.trajectories.class_distances(query_of_kept(i)));
           const auto c = std::max_element(f.begin(), f.end()) - f.begin();
           report.training_correct += rs.classes[static_cast<std::size_t>(c)] == labels[i];
         }
       }
       *report_out = std::move(report);
     }
+    std::vector<float>().swap(motion);
+    std::vector<float>().swap(all);
     return m;
   }
 
@@ -541,12 +562,11 @@ std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) co
 }
 
 std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* frames_used) const {
-  return pattern_and_path(frames, frames_used, nullptr, nullptr);
+  return pattern_and_query(frames, frames_used, nullptr);
 }
 
-std::vector<double> Model::pattern_and_path(const Frames& frames, std::size_t* frames_used,
-                                            std::vector<int>* posture,
-                                            std::vector<int>* motion_path) const {
+std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* frames_used,
+                                             TrajectoryQuery* query) const {
   if (params.architecture != Architecture::pyramid)
     throw std::invalid_argument("pyramid_pattern: only a pyramid model has one (see pattern)");
   const Frames feats = layer1_features(*this, frames);
@@ -555,16 +575,28 @@ std::vector<double> Model::pattern_and_path(const Frames& frames, std::size_t* f
   const auto x = to_float(feats, "predict");
   const auto frames_kept = static_cast<std::size_t>(feats.rows());
   auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid);
-  if (posture) append_winners(layer1, x.data(), frames_kept, *posture);
+  std::vector<float> motion;
   if (params.pyramid.motion) {
     if (motion_map.dim() != layer1.dim())
       throw std::invalid_argument("model: the motion map does not match layer 1");
-    const auto motion = motion_frames(x.data(), frames_kept, layer1.dim(),
-                                      params.pyramid.motion_lag, params.pyramid.motion_gain);
+    motion = motion_frames(x.data(), frames_kept, layer1.dim(), params.pyramid.motion_lag,
+                           params.pyramid.motion_gain);
     const auto mv = activity_pyramid(motion_map, motion.data(), frames_kept, params.pyramid,
                                      motion_temperature);
     v.insert(v.end(), mv.begin(), mv.end());
-    if (motion_path) append_winners(motion_map, motion.data(), frames_kept, *motion_path);
+  }
+  if (query) {
+    if (params.pyramid.trajectory_frames) {
+      *query = query_from_frames(layer1, x.data(), motion_map,
+                                 motion.empty() ? nullptr : motion.data(), frames_kept);
+    } else {
+      std::vector<int> posture, motion_path;
+      append_winners(layer1, x.data(), frames_kept, posture);
+      if (!motion.empty()) append_winners(motion_map, motion.data(), frames_kept, motion_path);
+      *query = query_from_path(
+          {posture.data(), motion_path.empty() ? nullptr : motion_path.data(), frames_kept},
+          trajectories.tables);
+    }
   }
   return v;
 }
@@ -592,18 +624,15 @@ Calibration own_readout_calibration(const Model& m) {
 
 std::vector<double> Model::own_pyramid_scores(const Frames& frames,
                                               std::size_t* frames_used) const {
-  std::vector<int> posture, motion;
+  TrajectoryQuery query;
   const bool paths = !trajectories.empty();
-  const auto v = pattern_and_path(frames, frames_used, paths ? &posture : nullptr,
-                                  paths && params.pyramid.motion ? &motion : nullptr);
+  const auto v = pattern_and_query(frames, frames_used, paths ? &query : nullptr);
   // Scores in the model's class order: the read-out's classes are the labels of the training
   // sequences that kept a frame, a subset of class_labels; a class without one scores -inf.
   std::vector<double> own = readout.scores(v.data());
-  if (paths) {
-    TrajectoryView q{posture.data(), motion.empty() ? nullptr : motion.data(), posture.size()};
+  if (paths)
     own = trajectories.fused_scores(own, own_readout_calibration(*this),
-                                    trajectories.class_distances(q));
-  }
+                                    trajectories.class_distances(query));
   const auto& own_classes = readout.state().classes;
   std::vector<double> scores(class_labels.size(), -std::numeric_limits<double>::infinity());
   for (std::size_t j = 0; j < own_classes.size(); ++j) {

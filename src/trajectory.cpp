@@ -49,21 +49,73 @@ TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& 
   return t;
 }
 
-double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
-                      double threshold) {
-  if (a.frames == 0 || b.frames == 0) throw std::invalid_argument("trajectories: an empty path");
-  const std::size_t n = a.frames, m = b.frames;
-  const bool motion = a.motion && b.motion && t.motion_neurons > 0;
+TrajectoryQuery query_from_path(const TrajectoryView& path, const TrajectoryTables& t) {
+  if (path.frames == 0) throw std::invalid_argument("trajectories: an empty path");
+  TrajectoryQuery q;
+  q.frames = path.frames;
+  q.posture_neurons = t.posture_neurons;
+  const auto pn = static_cast<std::size_t>(t.posture_neurons);
+  q.posture.reserve(path.frames * pn);
+  for (std::size_t i = 0; i < path.frames; ++i) {
+    const auto row = t.posture.begin() +
+                     static_cast<std::ptrdiff_t>(static_cast<std::size_t>(path.posture[i]) * pn);
+    q.posture.insert(q.posture.end(), row, row + static_cast<std::ptrdiff_t>(pn));
+  }
+  if (path.motion && t.motion_neurons > 0) {
+    q.motion_neurons = t.motion_neurons;
+    const auto mn = static_cast<std::size_t>(t.motion_neurons);
+    q.motion.reserve(path.frames * mn);
+    for (std::size_t i = 0; i < path.frames; ++i) {
+      const auto row = t.motion.begin() +
+                       static_cast<std::ptrdiff_t>(static_cast<std::size_t>(path.motion[i]) * mn);
+      q.motion.insert(q.motion.end(), row, row + static_cast<std::ptrdiff_t>(mn));
+    }
+  }
+  return q;
+}
+
+namespace {
+// Each of `frames` rows' Euclidean distances to every neuron of the map, frames x size().
+std::vector<float> frame_costs(const NeuronGrid& map, const float* x, std::size_t frames) {
+  const auto n = static_cast<std::size_t>(map.size());
+  std::vector<float> out(frames * n);
+  for (std::size_t i = 0; i < frames; ++i) {
+    map.distances_sq(x + i * static_cast<std::size_t>(map.dim()), out.data() + i * n);
+    for (std::size_t k = 0; k < n; ++k) out[i * n + k] = std::sqrt(out[i * n + k]);
+  }
+  return out;
+}
+}  // namespace
+
+TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
+                                  const NeuronGrid& motion_map, const float* m,
+                                  std::size_t frames) {
+  if (frames == 0) throw std::invalid_argument("trajectories: a sequence of no frames");
+  TrajectoryQuery q;
+  q.frames = frames;
+  q.posture_neurons = posture_map.size();
+  q.posture = frame_costs(posture_map, x, frames);
+  if (m && motion_map.size() > 0) {
+    q.motion_neurons = motion_map.size();
+    q.motion = frame_costs(motion_map, m, frames);
+  }
+  return q;
+}
+
+double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold) {
+  if (q.frames == 0 || b.frames == 0) throw std::invalid_argument("trajectories: an empty path");
+  const std::size_t n = q.frames, m = b.frames;
+  const bool motion = b.motion && q.motion_neurons > 0;
   const double limit = threshold >= 0 ? threshold * static_cast<double>(n + m) : kInf;
   // Two rows of cumulative costs, reused across calls on one thread.
   thread_local std::vector<float> prev, cur;
   prev.resize(m);
   cur.resize(m);
-  const auto pn = static_cast<std::size_t>(t.posture_neurons);
-  const auto mn = static_cast<std::size_t>(t.motion_neurons);
+  const auto pn = static_cast<std::size_t>(q.posture_neurons);
+  const auto mn = static_cast<std::size_t>(q.motion_neurons);
   for (std::size_t i = 0; i < n; ++i) {
-    const float* pr = t.posture.data() + static_cast<std::size_t>(a.posture[i]) * pn;
-    const float* mr = motion ? t.motion.data() + static_cast<std::size_t>(a.motion[i]) * mn : nullptr;
+    const float* pr = q.posture.data() + i * pn;
+    const float* mr = motion ? q.motion.data() + i * mn : nullptr;
     float row_min = std::numeric_limits<float>::infinity();
     for (std::size_t j = 0; j < m; ++j) {
       const float c = pr[b.posture[j]] + (mr ? mr[b.motion[j]] : 0.0f);
@@ -84,6 +136,12 @@ double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const Tr
   return static_cast<double>(prev[m - 1]) / static_cast<double>(n + m);
 }
 
+double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
+                      double threshold) {
+  if (a.frames == 0 || b.frames == 0) throw std::invalid_argument("trajectories: an empty path");
+  return trajectory_dtw(query_from_path(a, t), b, threshold);
+}
+
 TrajectoryView TrajectoryMemory::view(std::size_t i) const {
   TrajectoryView v;
   v.posture = posture.data() + starts[i];
@@ -92,13 +150,13 @@ TrajectoryView TrajectoryMemory::view(std::size_t i) const {
   return v;
 }
 
-std::vector<double> TrajectoryMemory::class_distances(const TrajectoryView& query,
+std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& query,
                                                       const std::vector<char>& exclude) const {
   std::vector<double> best(static_cast<std::size_t>(class_count), kInf);
   for (std::size_t i = 0; i < sequences(); ++i) {
     if (!exclude.empty() && exclude[i]) continue;
     double& b = best[static_cast<std::size_t>(classes[i])];
-    b = std::min(b, trajectory_dtw(query, view(i), tables, std::isfinite(b) ? b : -1));
+    b = std::min(b, trajectory_dtw(query, view(i), std::isfinite(b) ? b : -1));
   }
   return best;
 }
@@ -120,11 +178,10 @@ const std::vector<double>& trajectory_weight_candidates() {
   return w;
 }
 
-TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
-                                          const std::vector<double>& held_out_scores,
-                                          const Calibration& readout_calibration,
-                                          const std::vector<int>& labels,
-                                          const std::vector<int>& fold, int threads) {
+TrajectoryChoice choose_trajectory_weight(
+    TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
+    const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
+    const std::vector<int>& labels, const std::vector<int>& fold, int threads) {
   const std::size_t n = labels.size();
   const auto k = static_cast<std::size_t>(memory.class_count);
   if (n == 0 || memory.sequences() != n || fold.size() != n || held_out_scores.size() != n * k)
@@ -138,7 +195,7 @@ TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
     try {
       std::vector<char> exclude(n);
       for (std::size_t j = 0; j < n; ++j) exclude[j] = fold[j] == fold[r];
-      const auto row = memory.class_distances(memory.view(r), exclude);
+      const auto row = memory.class_distances(query_of(r), exclude);
       std::copy(row.begin(), row.end(), d.begin() + static_cast<std::ptrdiff_t>(r * k));
     } catch (...) {
 #pragma omp critical(hgg_trajectory_failure)
@@ -155,7 +212,8 @@ TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
   }
   memory.scale = 1;
   if (!nearest.empty()) {
-    std::nth_element(nearest.begin(), nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2),
+    std::nth_element(nearest.begin(),
+                     nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2),
                      nearest.end());
     const double median = nearest[nearest.size() / 2];
     if (median > 0) memory.scale = median;
@@ -167,8 +225,9 @@ TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
     memory.weight = w;
     long correct = 0;
     for (std::size_t r = 0; r < n; ++r) {
-      const std::vector<double> s(held_out_scores.begin() + static_cast<std::ptrdiff_t>(r * k),
-                                  held_out_scores.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+      const std::vector<double> s(
+          held_out_scores.begin() + static_cast<std::ptrdiff_t>(r * k),
+          held_out_scores.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
       const std::vector<double> dr(d.begin() + static_cast<std::ptrdiff_t>(r * k),
                                    d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
       const auto f = memory.fused_scores(s, readout_calibration, dr);
@@ -187,7 +246,8 @@ TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
       const auto b = best_fused.begin() + static_cast<std::ptrdiff_t>(r * k);
       double lo = kInf;
       for (std::size_t c = 0; c < k; ++c)
-        if (std::isfinite(b[static_cast<std::ptrdiff_t>(c)])) lo = std::min(lo, b[static_cast<std::ptrdiff_t>(c)]);
+        if (std::isfinite(b[static_cast<std::ptrdiff_t>(c)]))
+          lo = std::min(lo, b[static_cast<std::ptrdiff_t>(c)]);
       for (std::size_t c = 0; c < k; ++c)
         if (!std::isfinite(b[static_cast<std::ptrdiff_t>(c)]))
           b[static_cast<std::ptrdiff_t>(c)] = std::isfinite(lo) ? lo - 200 : -200;

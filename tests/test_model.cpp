@@ -853,6 +853,25 @@ TEST(Trajectories, DtwIsTheRecurrenceAndAbandonsOnlyWhatCannotWin) {
   const std::vector<int> one{3};
   EXPECT_THROW(trajectory_dtw({one.data(), nullptr, 0}, {one.data(), nullptr, 1}, t),
                std::invalid_argument);
+
+  // A sequence's own frames as the query: each frame's distance to every neuron, so that a
+  // frame lying on a neuron costs what that neuron's path frame does, and any frame costs
+  // exactly its distance to the stored path's neurons.
+  std::vector<float> x;
+  for (const int k : {2, 7, 7, 11}) x.insert(x.end(), w.begin() + k * 5, w.begin() + k * 5 + 5);
+  const TrajectoryQuery on_neurons = query_from_frames(map, x.data(), NeuronGrid(), nullptr, 4);
+  const std::vector<int> path{2, 7, 7, 11}, other{5, 0, 9};
+  EXPECT_EQ(on_neurons.frames, 4u);
+  EXPECT_TRUE(on_neurons.motion.empty());
+  for (std::size_t i = 0; i < on_neurons.posture.size(); ++i)
+    EXPECT_NEAR(on_neurons.posture[i], query_from_path({path.data(), nullptr, 4}, t).posture[i],
+                1e-6);
+  EXPECT_NEAR(trajectory_dtw(on_neurons, {other.data(), nullptr, 3}),
+              reference_dtw(path, other, t.posture, 12), 1e-5);
+  for (float& v : x) v += 0.05f;  // off the neurons: the exact distances, not the winners'
+  const TrajectoryQuery off = query_from_frames(map, x.data(), NeuronGrid(), nullptr, 4);
+  EXPECT_NEAR(off.posture[1 * 12 + 4], std::sqrt(squared_distance(&x[5], &w[4 * 5], 5)), 1e-6);
+  EXPECT_THROW(query_from_frames(map, x.data(), NeuronGrid(), nullptr, 0), std::invalid_argument);
 }
 
 // Two actions made of the same two postures in opposite orders: a pyramid of one level pooled
@@ -864,7 +883,8 @@ struct OrderToy {
   std::vector<std::string> names{"arm then leg", "leg then arm"};
   std::vector<LabelledFrames> training() const {
     std::vector<LabelledFrames> t;
-    for (std::size_t i = 0; i < frames.size(); ++i) t.push_back({&frames[i], labels[i], subjects[i]});
+    for (std::size_t i = 0; i < frames.size(); ++i)
+      t.push_back({&frames[i], labels[i], subjects[i]});
     return t;
   }
 };
@@ -895,7 +915,8 @@ PipelineParams order_toy_params() {
 TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   const OrderToy toy = make_order_toy();
   TrainingReport report;
-  const Model m = fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &report);
+  const Model m =
+      fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &report);
   ASSERT_EQ(report.trajectory_accuracy.size(), trajectory_weight_candidates().size());
   // The read-out alone is near chance on its held-out folds; the paths are not.
   EXPECT_LE(report.trajectory_accuracy.front(), 0.75);
@@ -945,6 +966,19 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   bad["trajectories"]["posture"] = nlohmann::json::binary(winners);
   rejects(with_payload(bytes, bad), "off the map");
 
+  // Aligning the sequences' own frames instead of their paths: chosen and kept the same way.
+  PipelineParams frames = order_toy_params();
+  frames.pyramid.trajectory_frames = true;
+  TrainingReport frames_report;
+  const Model by_frames =
+      fit_model(frames, toy.topology, toy.training(), toy.names, {}, &frames_report);
+  EXPECT_GT(frames_report.trajectory_weight, 0);
+  EXPECT_EQ(frames_report.training_correct, toy.frames.size());
+  const Model frames_back = deserialise_model(serialise_model(by_frames), "memory");
+  EXPECT_TRUE(frames_back.params.pyramid.trajectory_frames);
+  EXPECT_EQ(frames_back.predict(toy.frames[5]).scores, by_frames.predict(toy.frames[5]).scores);
+  EXPECT_NE(by_frames.predict(toy.frames[5]).scores, m.predict(toy.frames[5]).scores);
+
   // Where the read-out alone is as good (the toy actions differ in what moves), the folds
   // weigh the paths 0 and the model keeps none: it is the model without them, bit for bit.
   const Toy easy = make_toy();
@@ -960,13 +994,14 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   EXPECT_EQ(kept_none.predict(easy.frames[0]).scores, without.predict(easy.frames[0]).scores);
   // Without subjects there are no folds to weigh them on: nothing is kept.
   TrainingReport no_folds;
-  const Model plain = fit_model(order_toy_params(), toy.topology,
-                                [&] {
-                                  auto t = toy.training();
-                                  for (auto& s : t) s.subject = -1;
-                                  return t;
-                                }(),
-                                toy.names, {}, &no_folds);
+  const Model plain = fit_model(
+      order_toy_params(), toy.topology,
+      [&] {
+        auto t = toy.training();
+        for (auto& s : t) s.subject = -1;
+        return t;
+      }(),
+      toy.names, {}, &no_folds);
   EXPECT_TRUE(plain.trajectories.empty());
   EXPECT_TRUE(no_folds.trajectory_accuracy.empty());
 }

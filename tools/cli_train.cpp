@@ -223,7 +223,8 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                  m.readout.state().c, report.labeller_seconds);
       if (params.pyramid.trajectories) {
         if (report.trajectory_accuracy.empty())
-          fmt::print(out, "  trajectories: none kept (no subject-grouped folds to weigh them on)\n");
+          fmt::print(out,
+                     "  trajectories: none kept (no subject-grouped folds to weigh them on)\n");
         else
           fmt::print(out,
                      "  trajectories: weight {:g} ({} paths kept), held-out accuracy {:.2f}% "

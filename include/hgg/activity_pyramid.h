@@ -72,6 +72,10 @@ struct PyramidParams {
   // subjects, as choose_levels does; without them nothing is kept. Prediction then costs one
   // alignment per training sequence (most abandoned early).
   bool trajectories = false;
+  // With trajectories: align the sequence's own frames (their distances to every neuron)
+  // against the stored paths, so that only the stored side is quantised; otherwise its own path
+  // of winners (both sides quantised, two table look-ups a cell either way).
+  bool trajectory_frames = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

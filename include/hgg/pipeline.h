@@ -14,9 +14,9 @@
 #include "hgg/ordered_vector.h"
 #include "hgg/preprocess.h"
 #include "hgg/readout.h"
-#include "hgg/trajectory.h"
 #include "hgg/skeleton.h"
 #include "hgg/som.h"
+#include "hgg/trajectory.h"
 
 namespace hgg {
 
@@ -156,9 +156,9 @@ class Model {
  private:
   // pyramid: this model's own read-out scores in class_labels order (no members).
   std::vector<double> own_pyramid_scores(const Frames& frames, std::size_t* frames_used) const;
-  // pyramid_pattern, and with `path` the sequence's winners on both maps.
-  std::vector<double> pattern_and_path(const Frames& frames, std::size_t* frames_used,
-                                       std::vector<int>* posture, std::vector<int>* motion) const;
+  // pyramid_pattern, and with `query` the sequence as the trajectory layer aligns it.
+  std::vector<double> pattern_and_query(const Frames& frames, std::size_t* frames_used,
+                                        TrajectoryQuery* query) const;
   // predict without the probabilities.
   Prediction predict_scores(const Frames& frames) const;
 };

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <vector>
 
 #include "hgg/map.h"
@@ -33,12 +34,32 @@ struct TrajectoryView {
   std::size_t frames = 0;
 };
 
-// The least total frame cost over monotone, continuous alignments of a with b that match first
-// to first and last to last frames, divided by a.frames + b.frames (as dtw_distance normalises).
-// With `threshold` finite: +infinity as soon as no alignment can end at or below it (every
+// A sequence as the alignments see it: for each of its frames, its cost against every neuron of
+// each map (frames x neurons, row-major), so that a frame's cost against a stored path's frame
+// is two look-ups: posture[i][b.posture[j]] + motion[i][b.motion[j]].
+struct TrajectoryQuery {
+  std::vector<float> posture, motion;  // motion empty without a motion map
+  std::size_t frames = 0;
+  int posture_neurons = 0, motion_neurons = 0;
+};
+// A stored path as a query: each frame's row of the tables for its winners (the distance between
+// the winners' weight vectors). Requires: a non-empty path whose winners are within the tables.
+TrajectoryQuery query_from_path(const TrajectoryView& path, const TrajectoryTables& t);
+// A sequence's own frames as a query (pyramid.trajectory_frames): each frame's Euclidean
+// distance to every neuron, its postures x (frames x dim) against the posture map and its
+// motion m against the motion map (motion null, or an empty map: postures alone), so that the
+// new sequence is not quantised, only the stored paths. Requires: frames >= 1.
+TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
+                                  const NeuronGrid& motion_map, const float* m, std::size_t frames);
+
+// The least total frame cost over monotone, continuous alignments of q with b that match first
+// to first and last to last frames, divided by q.frames + b.frames (as dtw_distance normalises).
+// With `threshold` >= 0: +infinity as soon as no alignment can end at or below it (every
 // cell of a row of the cumulative costs above threshold x (n + m)), so that a search for the
-// nearest needs to finish only the alignments that can win. Requires: both non-empty, winners
-// within the tables.
+// nearest needs to finish only the alignments that can win. Requires: both non-empty, b's
+// winners within q's rows.
+double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold = -1);
+// The same for two stored paths: trajectory_dtw(query_from_path(a, t), b, threshold).
 double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
                       double threshold = -1);
 
@@ -61,7 +82,7 @@ struct TrajectoryMemory {
   // Per class, the least distance from `query` to the stored sequences of that class (+infinity
   // for a class with none), leaving out sequence i where exclude[i] is non-zero (exclude empty:
   // none left out).
-  std::vector<double> class_distances(const TrajectoryView& query,
+  std::vector<double> class_distances(const TrajectoryQuery& query,
                                       const std::vector<char>& exclude = {}) const;
   // The fused scores from the read-out's scores (its classes' order) and class_distances.
   std::vector<double> fused_scores(const std::vector<double>& readout_scores,
@@ -80,16 +101,16 @@ struct TrajectoryChoice {
 };
 
 // Chooses memory.weight on held-out rows: row r's read-out scores (held_out_scores, rows x
-// class_count, row-major, from a read-out fitted without r's fold) fused with its distances to
-// the stored sequences of other folds (sequence r is row r; fold[r] its fold), the weight of
-// highest accuracy winning (ties: the smaller). Sets scale to the median over rows of their
-// nearest class's distance, and the fused scores' calibration. Requires: memory filled with one
-// sequence per row, labels (class indices) and folds one per row. OpenMP over rows (threads 0:
-// all cores); the result does not depend on the threads.
-TrajectoryChoice choose_trajectory_weight(TrajectoryMemory& memory,
-                                          const std::vector<double>& held_out_scores,
-                                          const Calibration& readout_calibration,
-                                          const std::vector<int>& labels,
-                                          const std::vector<int>& fold, int threads = 0);
+// class_count, row-major, from a read-out fitted without r's fold) fused with the distances of
+// query_of(r) to the stored sequences of other folds (sequence r is row r; fold[r] its fold),
+// the weight of highest accuracy winning (ties: the smaller). Sets scale to the median over rows
+// of their nearest class's distance, and the fused scores' calibration. Requires: memory filled
+// with one sequence per row, labels (class indices) and folds one per row; query_of callable
+// from several threads at once. OpenMP over rows (threads 0: all cores); the result does not
+// depend on the threads.
+TrajectoryChoice choose_trajectory_weight(
+    TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
+    const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
+    const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0);
 
 }  // namespace hgg
