@@ -277,6 +277,40 @@ TEST(StreamRecogniser, RecognisesAStreamOfTrainingActionsSegmentBySegment) {
   }
 }
 
+// A model with a trajectory layer streams by its read-out alone, with the read-out's own
+// calibration: the same decisions as without the layer, whose scores a window never sees.
+TEST(StreamRecogniser, ATrajectoryLayerIsLeftToSegmentedSequences) {
+  HGG_REQUIRE_REAL_DATA();
+  const Model& plain = stream_model();
+  Model with = plain;
+  with.params.pyramid.trajectories = true;
+  TrajectoryMemory& t = with.trajectories;
+  t.class_count = static_cast<int>(plain.readout.state().classes.size());
+  t.starts.push_back(0);
+  for (int c = 0; c < t.class_count; ++c) {  // one path of two frames per class
+    t.posture.insert(t.posture.end(), {c % plain.layer1.size(), 0});
+    t.motion.insert(t.motion.end(), {0, c % plain.motion_map.size()});
+    t.starts.push_back(t.posture.size());
+    t.classes.push_back(c);
+  }
+  t.weight = 4;
+  t.scale = 1;
+  t.calibration = {3.0, 0.2};
+  t.tables = trajectory_tables(plain.layer1, plain.motion_map);
+  EXPECT_EQ(with.calibration().temperature, 3.0);
+  EXPECT_EQ(with.readout_calibration().temperature, plain.calibration().temperature);
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  const Frames frames = recordings[1].frames.topRows(150);
+  EXPECT_NE(with.predict(frames).scores, plain.predict(frames).scores);
+  StreamRecogniser a(plain), b(with);
+  const StreamRun ra = run_stream(a, frames), rb = run_stream(b, frames);
+  ASSERT_EQ(ra.decisions.size(), rb.decisions.size());
+  for (std::size_t i = 0; i < ra.decisions.size(); ++i) {
+    EXPECT_EQ(ra.decisions[i].label, rb.decisions[i].label) << i;
+    EXPECT_EQ(ra.decisions[i].score, rb.decisions[i].score) << i;
+  }
+}
+
 TEST(StreamRecogniser, EdgeCasesHaveTheirDocumentedResults) {
   HGG_REQUIRE_REAL_DATA();
   const Model& m = stream_model();
