@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -9,10 +10,13 @@
 #include <cmath>
 #include <condition_variable>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <mutex>
+#include <random>
 #include <set>
 #include <stdexcept>
+#include <system_error>
 #include <thread>
 #include <utility>
 
@@ -1174,11 +1178,48 @@ void check_filters(const ExperimentSpec& spec, const ExperimentOptions& o) {
 }
 }  // namespace
 
+namespace {
+// Writes `content` to `file` only if no file of that name exists, atomically: the content goes
+// to a temporary file beside it, which is then hard-linked to the name (link(2) fails if the
+// name exists, also on NFS, where O_EXCL was long unreliable). Returns false if it existed.
+bool create_file_exclusively(const fs::path& file, const std::string& content) {
+  const fs::path temp = file.parent_path() / fmt::format(".{}.{}-{}.tmp", file.filename().string(),
+                                                         ::getpid(), std::random_device{}());
+  {
+    std::ofstream f(temp, std::ios::binary);
+    f << content;
+    f.close();
+    if (!f) {
+      std::error_code ignored;
+      fs::remove(temp, ignored);
+      throw std::runtime_error(fmt::format("cannot write {}", temp.string()));
+    }
+  }
+  std::error_code ec;
+  fs::create_hard_link(temp, file, ec);
+  std::error_code ignored;
+  fs::remove(temp, ignored);
+  if (ec == std::errc::file_exists) return false;
+  if (ec)
+    throw std::runtime_error(fmt::format("cannot create {}: {}", file.string(), ec.message()));
+  return true;
+}
+}  // namespace
+
 ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOptions& o) {
   const auto start = Clock::now();
   if (o.jobs < 1) throw std::invalid_argument("experiment: jobs must be at least 1");
   if (o.force && o.resume)
     throw std::invalid_argument("experiment: give --force or --resume, not both");
+  const bool sharded = o.shards > 0;
+  if (o.shards < 0 || (sharded && (o.shard < 1 || o.shard > o.shards)) ||
+      (!sharded && o.shard != 0))
+    throw std::invalid_argument(fmt::format(
+        "experiment: shard {} of {}: expected K/N with 1 <= K <= N", o.shard, o.shards));
+  if (sharded && o.force)
+    throw std::invalid_argument(
+        "experiment: --force with --shard would remove the other shards' runs: start afresh in "
+        "an empty directory instead");
   check_filters(spec, o);
   const fs::path out = o.output;
   const fs::path manifest = out / "experiment.json";
@@ -1187,8 +1228,18 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     throw std::invalid_argument(fmt::format("{} exists and is not a directory", out.string()));
   const bool empty = !exists || fs::is_empty(out);
   json recorded{{"spec", spec.source}, {"seeds", o.seeds > 0 ? o.seeds : spec.seeds}};
-  if (!empty) {
-    if (o.resume) {
+  // A shard may find the directory another shard is just creating (runs/ made, experiment.json
+  // not yet): what an experiment writes, and nothing else, is no other experiment's.
+  auto only_experiment_files = [&] {
+    for (const auto& e : fs::directory_iterator(out)) {
+      const std::string name = e.path().filename().string();
+      if (name != "runs" && name != "splits" && name != "models" && name.rfind('.', 0) != 0)
+        return false;
+    }
+    return true;
+  };
+  if (!empty && !(sharded && !fs::exists(manifest) && only_experiment_files())) {
+    if (o.resume || sharded) {
       json old;
       try {
         old = read_json_file(manifest);
@@ -1214,7 +1265,16 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     }
   }
   fs::create_directories(out / "runs");
-  write_file_atomically(manifest, recorded.dump(1) + "\n");
+  if (!sharded) {
+    write_file_atomically(manifest, recorded.dump(1) + "\n");
+  } else if (!create_file_exclusively(manifest, recorded.dump(1) + "\n") &&
+             read_json_file(manifest) != recorded) {
+    // Another shard created it first, for another experiment (or other seeds).
+    throw std::invalid_argument(fmt::format(
+        "{} holds a different experiment: every shard must run the same experiment with the same "
+        "seeds, folds and sets",
+        out.string()));
+  }
 
   // Datasets and splits, once per (condition, split seed); jobs only read them.
   PreparedData prepared;
@@ -1227,7 +1287,18 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
       const fs::path split_file =
           out / "splits" / c.label / fmt::format("seed{:03d}.json", j.split_seed);
       fs::create_directories(split_file.parent_path());
-      write_split(prepared.at(key).split, split_file);
+      if (!sharded) {
+        write_split(prepared.at(key).split, split_file);
+      } else if (!fs::exists(split_file)) {  // the first shard to get here writes it
+        const fs::path mine = split_file.parent_path() /
+                              fmt::format(".{}.shard{}", split_file.filename().string(), o.shard);
+        write_split(prepared.at(key).split, mine);
+        std::ifstream in(mine, std::ios::binary);
+        const std::string text((std::istreambuf_iterator<char>(in)), {});
+        in.close();
+        fs::remove(mine);
+        create_file_exclusively(split_file, text);
+      }
     }
   }
   ExperimentSummary summary;
@@ -1236,31 +1307,46 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   auto selected = [](const std::vector<std::string>& only, const std::string& name) {
     return only.empty() || std::find(only.begin(), only.end(), name) != only.end();
   };
-  for (std::size_t i = 0; i < jobs.size(); ++i) {
-    const auto& c = spec.conditions[static_cast<std::size_t>(jobs[i].condition)];
-    const fs::path file = out / "runs" / c.label / (run_stem(jobs[i]) + ".json");
-    bool done = false;
-    if (fs::exists(file)) {
-      try {
-        (void)read_json_file(file);
-        done = true;
-      } catch (const DataError&) {
-        done = false;  // unreadable: run it again
-      }
-    }
-    if (done)
-      ++summary.skipped;
-    else if (!selected(o.only_methods, jobs[i].method) || !selected(o.only_conditions, c.label))
-      ++summary.left;
-    else
-      todo.push_back(i);
-  }
   // The longest jobs first (the SOM's, then the GG's), so that no core idles at the end waiting
   // for one long job; the order cannot change a result.
   auto cost = [&](std::size_t i) {
     const std::string& m = jobs[i].method;
     return m == "som" ? 0 : m == "gg" ? 1 : m == "pyramid" ? 2 : 3;
   };
+  // --shard K/N: the jobs in that order dealt to the shards in turn, whatever is done already.
+  std::vector<int> shard_of(jobs.size(), 0);
+  if (sharded) {
+    std::vector<std::size_t> order(jobs.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return cost(a) < cost(b); });
+    for (std::size_t p = 0; p < order.size(); ++p)
+      shard_of[order[p]] = static_cast<int>(p % static_cast<std::size_t>(o.shards)) + 1;
+  }
+  auto run_file = [&](std::size_t i) {
+    const auto& c = spec.conditions[static_cast<std::size_t>(jobs[i].condition)];
+    return out / "runs" / c.label / (run_stem(jobs[i]) + ".json");
+  };
+  auto finished_file = [&](std::size_t i) {
+    if (!fs::exists(run_file(i))) return false;
+    try {
+      (void)read_json_file(run_file(i));
+      return true;
+    } catch (const DataError&) {
+      return false;  // unreadable: run it again
+    }
+  };
+  for (std::size_t i = 0; i < jobs.size(); ++i) {
+    const auto& c = spec.conditions[static_cast<std::size_t>(jobs[i].condition)];
+    const bool done = finished_file(i);
+    if (done)
+      ++summary.skipped;
+    else if (!selected(o.only_methods, jobs[i].method) || !selected(o.only_conditions, c.label) ||
+             (sharded && shard_of[i] != o.shard))
+      ++summary.left;
+    else
+      todo.push_back(i);
+  }
   std::stable_sort(todo.begin(), todo.end(),
                    [&](std::size_t a, std::size_t b) { return cost(a) < cost(b); });
   const int threads_per_job = o.jobs > 1 ? 1 : 0;
@@ -1376,6 +1462,14 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   if (!first_error.empty())
     throw std::runtime_error(first_error + " (finished runs are kept: rerun with --resume)");
   summary.seconds = since(start);
+  if (sharded) {  // the report is written once, by whoever runs after every shard
+    for (std::size_t i = 0; i < jobs.size(); ++i)
+      if (!finished_file(i))
+        summary.missing.push_back(fmt::format(
+            "{} {} run {}", spec.conditions[static_cast<std::size_t>(jobs[i].condition)].label,
+            jobs[i].method, jobs[i].run));
+    return summary;
+  }
   if (summary.left > 0) {  // not every job has run: the experiment is unfinished
     write_report(out);
     return summary;

@@ -377,6 +377,79 @@ std::map<std::string, json> results_without_time(const fs::path& dir) {
   return out;
 }
 
+// --shard K/N: three shards one after another into one directory run every job once, write no
+// report, and a --resume after them writes what the serial run wrote.
+TEST(Experiment, ShardsPartitionTheJobsAndResumeAggregatesThem) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json file = small_experiment();
+  file["methods"] = {"gg", "som", "dtw-1nn", "linear"};  // the pyramid's 10 s are not needed here
+  const ExperimentSpec spec = parse_experiment(file, "unit.json");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "serial";
+  run_experiment(spec, o);
+  o.output = tmp / "sharded";
+  o.shards = 3;
+  std::size_t runs_before = 0;
+  for (int k = 1; k <= 3; ++k) {
+    o.shard = k;
+    const ExperimentSummary s = run_experiment(spec, o);
+    EXPECT_EQ(s.jobs, 24);
+    EXPECT_EQ(s.skipped, static_cast<int>(runs_before)) << k;  // earlier shards' jobs, not redone
+    const std::size_t runs = results_without_time(tmp / "sharded").size();
+    EXPECT_EQ(runs - runs_before, 8u) << k;  // the longest first, dealt in turn: 8 each
+    EXPECT_EQ(s.missing.size(), 24 - runs) << k;
+    runs_before = runs;
+    EXPECT_FALSE(fs::exists(tmp / "sharded" / "metrics.json")) << k;  // no shard reports
+    EXPECT_FALSE(fs::exists(tmp / "sharded" / "timing.json")) << k;
+  }
+  EXPECT_EQ(results_without_time(tmp / "sharded"), results_without_time(tmp / "serial"));
+  // A shard again finds its jobs done.
+  o.shard = 2;
+  EXPECT_EQ(run_experiment(spec, o).skipped, 24);
+  // Another experiment, --force, or a shard out of range are refused.
+  ExperimentSpec other = spec;
+  other.source["seeds"] = 3;
+  EXPECT_THROW(run_experiment(other, o), std::invalid_argument);
+  o.force = true;
+  EXPECT_THROW(run_experiment(spec, o), std::invalid_argument);
+  o.force = false;
+  for (const auto& [k, n] : {std::pair{0, 3}, {4, 3}, {1, -1}, {2, 0}}) {
+    o.shard = k;
+    o.shards = n;
+    EXPECT_THROW(run_experiment(spec, o), std::invalid_argument) << k << "/" << n;
+  }
+  // A directory another shard is just creating (runs/ and no experiment.json yet) is joined;
+  // one holding anything else, without experiment.json, is not an experiment's.
+  o.shard = 1;
+  o.shards = 3;
+  o.output = tmp / "joining";
+  fs::create_directories(tmp / "joining" / "runs");
+  EXPECT_NO_THROW(run_experiment(spec, o));
+  o.output = tmp / "foreign";
+  test::write_text(tmp / "foreign" / "notes.txt", "mine");
+  EXPECT_THROW(run_experiment(spec, o), std::invalid_argument);
+  EXPECT_FALSE(fs::exists(tmp / "foreign" / "runs"));
+  o.output = tmp / "sharded";
+  // The aggregate: --resume without a shard writes the report, equal to the serial run's.
+  o.shard = o.shards = 0;
+  o.resume = true;
+  EXPECT_EQ(run_experiment(spec, o).skipped, 24);
+  EXPECT_TRUE(fs::exists(tmp / "sharded" / "timing.json"));
+  // Its metrics: every method's accuracies and confusion as the serial run's (times differ).
+  auto metrics = [](const fs::path& dir) {
+    const json m = json::parse(test::read_text(dir / "metrics.json"));
+    json kept = json::array();
+    for (const auto& c : m["conditions"])
+      for (const auto& [name, method] : c["methods"].items())
+        kept.push_back({c["label"], name, method["test_accuracy"], method["confusion"]});
+    return std::pair{m["finished"], kept};
+  };
+  EXPECT_EQ(metrics(tmp / "sharded"), metrics(tmp / "serial"));
+  EXPECT_EQ(metrics(tmp / "sharded").first, true);
+}
+
 TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
@@ -1049,6 +1122,34 @@ TEST(Experiment, CliRunsPartOfAnExperimentAndSaysWhatIsLeft) {
   ASSERT_EQ(done.status, 0) << done.err;
   EXPECT_NE(done.out.find("smoke: 12 jobs (3 already done)"), std::string::npos) << done.out;
   EXPECT_TRUE(fs::exists(tmp / "part" / "timing.json"));
+}
+
+// hgg experiment --shard K/N: bad shards are usage errors; a shard says what is left and how
+// the report will be written.
+TEST(Experiment, CliShardSaysWhatIsLeftAndRefusesBadShards) {
+  HGG_REQUIRE_REAL_DATA();
+  TempDir tmp;
+  const std::string out = (tmp / "sharded").string();
+  auto run = [&](const std::vector<std::string>& extra) {
+    std::vector<std::string> args{"experiment", "smoke",   "--data",  test::data_root().string(),
+                                  "-o",         out,       "--folds", "1",
+                                  "--methods",  "dtw-1nn", "-q"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return test::hgg_run(args);
+  };
+  for (const char* bad : {"3", "0/2", "3/2", "a/b", "1/0", "-1/2", "1/2/3"}) {
+    const auto r = run({"--shard", bad});
+    EXPECT_EQ(r.status, 2) << bad;
+    EXPECT_NE(r.err.find("--shard"), std::string::npos) << bad << ": " << r.err;
+  }
+  EXPECT_EQ(run({"--shard", "1/2", "--force"}).status, 2);
+  EXPECT_FALSE(fs::exists(tmp / "sharded" / "runs"));  // nothing ran for a refused command
+  const auto first = run({"--shard", "1/2"});
+  ASSERT_EQ(first.status, 0) << first.err;
+  EXPECT_NE(first.out.find("smoke shard 1/2: "), std::string::npos) << first.out;
+  EXPECT_NE(first.out.find("left (other shards', or failed)"), std::string::npos) << first.out;
+  EXPECT_NE(first.out.find("--resume --jobs 1 --folds 1"), std::string::npos) << first.out;
+  EXPECT_FALSE(fs::exists(tmp / "sharded" / "report.html"));
 }
 
 // report.html opens in a real browser without errors: headless Chromium loads it, and the page

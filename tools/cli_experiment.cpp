@@ -2,6 +2,7 @@
 // report (or docs/RESULTS.md) from results directories.
 #include <fmt/format.h>
 #include <fmt/ostream.h>
+#include <fmt/ranges.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -110,7 +111,7 @@ class InterruptMessage {
 
 void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   struct Options {
-    std::string name, data, output;
+    std::string name, data, output, shard;
     std::vector<std::string> methods, conditions, sets;
     int seeds = 0, jobs = 1, folds = 0;
     bool force = false, resume = false, quiet = false, list = false;
@@ -150,6 +151,11 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
                   "section.key=value for every condition (repeatable; each method takes those of "
                   "its sections: preprocess.* all, dtw.*/linear.* the baselines, the rest the "
                   "models). A run cut by --folds/--set resumes only with the same cut");
+  sub->add_option("--shard", o->shard,
+                  "K/N: run only shard K of N of the jobs (every job is in exactly one shard), "
+                  "for N processes sharing -o DIR (a Slurm or PBS job array, a shell loop); "
+                  "no report: once every shard is done, --resume without --shard (or hgg report "
+                  "DIR) writes it. docs/EXPERIMENTS.md, on a cluster");
   sub->add_flag("--resume", o->resume, "Continue an interrupted run of the same experiment");
   sub->add_flag("--force", o->force, "Start afresh in a non-empty results directory");
   sub->add_flag("--list", o->list, "List the named experiments and exit");
@@ -182,6 +188,22 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     opts.heartbeat_seconds = o->quiet ? 0 : 60;  // a line a minute at least, terminal or not
     opts.only_methods = o->methods;
     opts.only_conditions = o->conditions;
+    if (!o->shard.empty()) {
+      const auto slash = o->shard.find('/');
+      auto number = [&](const std::string& text) {
+        if (text.empty() || text.size() > 6 ||
+            !std::all_of(text.begin(), text.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+          throw UsageError(fmt::format("--shard {}: expected K/N, as 2/8", o->shard));
+        return std::stoi(text);
+      };
+      if (slash == std::string::npos)
+        throw UsageError(fmt::format("--shard {}: expected K/N, as 2/8", o->shard));
+      opts.shard = number(o->shard.substr(0, slash));
+      opts.shards = number(o->shard.substr(slash + 1));
+      if (opts.shards < 1 || opts.shard < 1 || opts.shard > opts.shards)
+        throw UsageError(fmt::format("--shard {}: expected 1 <= K <= N", o->shard));
+      if (o->force) throw UsageError("--force with --shard would remove the other shards' runs");
+    }
     opts.log = [&err, quiet = o->quiet](const std::string& line) {
       // A job's line, not a failure's nor the heartbeat's.
       if (line.rfind("FAILED", 0) != 0 && line.find("] still running: ") == std::string::npos)
@@ -214,6 +236,23 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
         " finished jobs this run; every finished job is kept in {}.\nContinue with: {}\n",
         o->output, resume));
     const ExperimentSummary s = run_experiment(spec, opts);
+    if (opts.shards > 0) {
+      std::string aggregate = resume;
+      fmt::print(out, "{} shard {}/{}: {} of the experiment's {} jobs done; ", spec.name,
+                 opts.shard, opts.shards, s.jobs - static_cast<int>(s.missing.size()), s.jobs);
+      if (s.missing.empty())
+        fmt::print(out, "every shard is done: the report comes from: {}\n", aggregate);
+      else
+        fmt::print(out, "{} left (other shards', or failed): {}{}. Once they are done: {}\n",
+                   s.missing.size(),
+                   fmt::join(s.missing.begin(),
+                             s.missing.begin() + static_cast<std::ptrdiff_t>(
+                                                     std::min<std::size_t>(s.missing.size(), 10)),
+                             ", "),
+                   s.missing.size() > 10 ? fmt::format(" and {} more", s.missing.size() - 10) : "",
+                   aggregate);
+      return;
+    }
     fmt::print(out, "{}: {} jobs ({} already done{}) in {:.1f} s; report: {}\n", spec.name, s.jobs,
                s.skipped, s.left > 0 ? fmt::format(", {} left", s.left) : "", s.seconds,
                (fs::path(o->output) / "report.html").string());

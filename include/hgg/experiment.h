@@ -113,6 +113,15 @@ struct ExperimentOptions {
   // until then it is unfinished (no timing.json) and its report says so. Names the experiment
   // does not have are refused.
   std::vector<std::string> only_methods, only_conditions;
+  // shards = N > 0: run only shard `shard` (1..N) of the jobs, for N processes (a scheduler's
+  // job array, a shell loop) sharing one results directory. Every job belongs to exactly one
+  // shard, whatever is already done: the jobs, longest first as they are run, are dealt to
+  // the shards in turn. A shard continues a directory that holds the same experiment (as
+  // --resume does) and creates experiment.json and the split files exclusively (the first
+  // shard writes each, the others check theirs is the same), so that no two shards write one
+  // file; it never writes the report. `--resume` without a shard, or hgg report, does once all
+  // shards are done. force with shards is refused (it would remove other shards' runs).
+  int shard = 0, shards = 0;
   std::function<void(const std::string&)> log;  // one line per finished job (may be empty)
   // > 0: when no line has been logged for this long, log one that says which jobs are running
   // and for how long, so that a long job (a SOM's 15 minutes) does not look like a hang.
@@ -121,7 +130,10 @@ struct ExperimentOptions {
 
 struct ExperimentSummary {
   int jobs = 0, skipped = 0;  // skipped: finished by an earlier run (--resume)
-  int left = 0;               // not run: outside only_methods / only_conditions
+  int left = 0;               // not run: outside only_methods / only_conditions / the shard
+  // With shards: the experiment's jobs not finished when this shard ended (its own and other
+  // shards'), as "condition method run N".
+  std::vector<std::string> missing;
   double seconds = 0;
 };
 
