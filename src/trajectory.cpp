@@ -49,27 +49,31 @@ TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& 
   return t;
 }
 
+namespace {
+// The table rows of `frames` winners, one after another: frames x neurons costs.
+std::vector<float> table_rows(const std::vector<float>& table, int neurons, const int* winners,
+                              std::size_t frames) {
+  const auto n = static_cast<std::size_t>(neurons);
+  std::vector<float> out;
+  out.reserve(frames * n);
+  for (std::size_t i = 0; i < frames; ++i) {
+    const auto row =
+        table.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(winners[i]) * n);
+    out.insert(out.end(), row, row + static_cast<std::ptrdiff_t>(n));
+  }
+  return out;
+}
+}  // namespace
+
 TrajectoryQuery query_from_path(const TrajectoryView& path, const TrajectoryTables& t) {
   if (path.frames == 0) throw std::invalid_argument("trajectories: an empty path");
   TrajectoryQuery q;
   q.frames = path.frames;
   q.posture_neurons = t.posture_neurons;
-  const auto pn = static_cast<std::size_t>(t.posture_neurons);
-  q.posture.reserve(path.frames * pn);
-  for (std::size_t i = 0; i < path.frames; ++i) {
-    const auto row = t.posture.begin() +
-                     static_cast<std::ptrdiff_t>(static_cast<std::size_t>(path.posture[i]) * pn);
-    q.posture.insert(q.posture.end(), row, row + static_cast<std::ptrdiff_t>(pn));
-  }
+  q.posture = table_rows(t.posture, t.posture_neurons, path.posture, path.frames);
   if (path.motion && t.motion_neurons > 0) {
     q.motion_neurons = t.motion_neurons;
-    const auto mn = static_cast<std::size_t>(t.motion_neurons);
-    q.motion.reserve(path.frames * mn);
-    for (std::size_t i = 0; i < path.frames; ++i) {
-      const auto row = t.motion.begin() +
-                       static_cast<std::ptrdiff_t>(static_cast<std::size_t>(path.motion[i]) * mn);
-      q.motion.insert(q.motion.end(), row, row + static_cast<std::ptrdiff_t>(mn));
-    }
+    q.motion = table_rows(t.motion, t.motion_neurons, path.motion, path.frames);
   }
   return q;
 }

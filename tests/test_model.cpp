@@ -416,10 +416,11 @@ PipelineParams small_pyramid_params() {
   p.seed = 1;
   return p;
 }
-// The toy set with six subjects, so that the read-out chooses C on grouped folds.
-std::vector<LabelledFrames> toy_with_subjects(const Toy& toy) {
+// The toy set with subjects of `per_subject` sequences each (six for the toy actions), so that
+// the read-out chooses C on grouped folds.
+std::vector<LabelledFrames> toy_with_subjects(const Toy& toy, std::size_t per_subject = 3) {
   std::vector<LabelledFrames> t = toy.training();
-  for (std::size_t i = 0; i < t.size(); ++i) t[i].subject = static_cast<int>(i / 3) + 1;
+  for (std::size_t i = 0; i < t.size(); ++i) t[i].subject = static_cast<int>(i / per_subject) + 1;
   return t;
 }
 
@@ -876,20 +877,9 @@ TEST(Trajectories, DtwIsTheRecurrenceAndAbandonsOnlyWhatCannotWin) {
 
 // Two actions made of the same two postures in opposite orders: a pyramid of one level pooled
 // over postures alone cannot tell them apart, their paths can.
-struct OrderToy {
-  Topology topology = msr_topology();
-  std::vector<Frames> frames;
-  std::vector<int> labels, subjects;
-  std::vector<std::string> names{"arm then leg", "leg then arm"};
-  std::vector<LabelledFrames> training() const {
-    std::vector<LabelledFrames> t;
-    for (std::size_t i = 0; i < frames.size(); ++i)
-      t.push_back({&frames[i], labels[i], subjects[i]});
-    return t;
-  }
-};
-OrderToy make_order_toy() {
-  OrderToy toy;
+Toy make_order_toy() {
+  Toy toy;
+  toy.names = {"arm then leg", "leg then arm"};
   for (int i = 0; i < 24; ++i) {
     const int c = i % 2;
     Frames f = test::msr_pose_sequence(24, 80 + i, 0.005);
@@ -900,7 +890,6 @@ OrderToy make_order_toy() {
     }
     toy.frames.push_back(f);
     toy.labels.push_back(c);
-    toy.subjects.push_back(i / 4 + 1);
   }
   return toy;
 }
@@ -913,10 +902,10 @@ PipelineParams order_toy_params() {
 }
 
 TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
-  const OrderToy toy = make_order_toy();
+  const Toy toy = make_order_toy();  // six subjects of four
   TrainingReport report;
-  const Model m =
-      fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &report);
+  const Model m = fit_model(order_toy_params(), toy.topology, toy_with_subjects(toy, 4), toy.names,
+                            {}, &report);
   ASSERT_EQ(report.trajectory_accuracy.size(), trajectory_weight_candidates().size());
   // The read-out alone is near chance on its held-out folds; the paths are not.
   EXPECT_LE(report.trajectory_accuracy.front(), 0.75);
@@ -971,7 +960,7 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   frames.pyramid.trajectory_frames = true;
   TrainingReport frames_report;
   const Model by_frames =
-      fit_model(frames, toy.topology, toy.training(), toy.names, {}, &frames_report);
+      fit_model(frames, toy.topology, toy_with_subjects(toy, 4), toy.names, {}, &frames_report);
   EXPECT_GT(frames_report.trajectory_weight, 0);
   EXPECT_EQ(frames_report.training_correct, toy.frames.size());
   const Model frames_back = deserialise_model(serialise_model(by_frames), "memory");
@@ -994,14 +983,8 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   EXPECT_EQ(kept_none.predict(easy.frames[0]).scores, without.predict(easy.frames[0]).scores);
   // Without subjects there are no folds to weigh them on: nothing is kept.
   TrainingReport no_folds;
-  const Model plain = fit_model(
-      order_toy_params(), toy.topology,
-      [&] {
-        auto t = toy.training();
-        for (auto& s : t) s.subject = -1;
-        return t;
-      }(),
-      toy.names, {}, &no_folds);
+  const Model plain =
+      fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &no_folds);
   EXPECT_TRUE(plain.trajectories.empty());
   EXPECT_TRUE(no_folds.trajectory_accuracy.empty());
 }
