@@ -517,6 +517,63 @@ TEST(StreamCli, DecidesEveryFrameTheSameWhateverTheInputsBuffering) {
   EXPECT_EQ(only.out, segments);
 }
 
+// hgg train --gaps-as-none: the training subjects' stretches between actions become the class
+// none, as utkinect-stream trains; the test subjects' recordings give none of them.
+TEST(StreamCli, TrainWithGapsAsNoneAddsTheClassFromTrainingSubjectsAlone) {
+  HGG_REQUIRE_REAL_DATA();
+  test::TempDir dir;
+  const std::string data = test::data_root().string(), model = (dir / "g.hgg").string();
+  const std::vector<std::string> quick{
+      "--set", "pyramid_map.epochs=4",       "--set", "motion_map.epochs=4",
+      "--set", "pyramid_map.max_neurons=30", "--set", "motion_map.max_neurons=20"};
+  std::vector<std::string> args{"train",      "--dataset", "utkinect", "--data", data,
+                                "--protocol", "loso",      "--fold",   "0",      "--gaps-as-none",
+                                "-q",         "-o",        model};
+  args.insert(args.end(), quick.begin(), quick.end());
+  const auto r = test::hgg_run(args);
+  ASSERT_EQ(r.status, 0) << r.err;
+  // Fold 0 holds subject 1 out: the other nine subjects' 18 recordings.
+  EXPECT_NE(r.out.find("unlabelled pieces of 18 recordings, as the class none"), std::string::npos)
+      << r.out;
+  const Model m = load_model(dir / "g.hgg");
+  ASSERT_EQ(m.class_names.size(), 11u);
+  EXPECT_EQ(m.class_names.back(), "none");
+  // The same pieces as the experiment's: stream_training_set over those recordings.
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  std::vector<const Recording*> training;
+  for (const auto& rec : recordings)
+    if (rec.subject != 1) training.push_back(&rec);
+  std::size_t pieces = 0;
+  for (const auto& p : stream_training_set(training, 10)) pieces += p.label == 10;
+  EXPECT_NE(r.out.find(fmt::format("plus {} unlabelled", pieces)), std::string::npos) << r.out;
+  // A protocol with every subject on both sides has no such recording: a warning, no none.
+  args = {"train",
+          "--dataset",
+          "utkinect",
+          "--data",
+          data,
+          "--protocol",
+          "rand25",
+          "--gaps-as-none",
+          "-q",
+          "-o",
+          (dir / "r.hgg").string()};
+  args.insert(args.end(), quick.begin(), quick.end());
+  const auto leaky = test::hgg_run(args);
+  ASSERT_EQ(leaky.status, 0) << leaky.err;
+  EXPECT_NE(leaky.err.find("no none class"), std::string::npos) << leaky.err;
+  EXPECT_EQ(load_model(dir / "r.hgg").class_labels.size(), 10u);
+  // Other datasets and architectures are refused, and nothing is written.
+  const auto florence = test::hgg_run({"train", "--dataset", "florence", "--data", data,
+                                       "--gaps-as-none", "-o", (dir / "f.hgg").string()});
+  EXPECT_EQ(florence.status, 2);
+  EXPECT_NE(florence.err.find("utkinect only"), std::string::npos) << florence.err;
+  const auto gg = test::hgg_run({"train", "--dataset", "utkinect", "--data", data, "--arch", "gg",
+                                 "--gaps-as-none", "-o", (dir / "gg.hgg").string()});
+  EXPECT_EQ(gg.status, 2);
+  EXPECT_FALSE(test::fs::exists(dir / "f.hgg") || test::fs::exists(dir / "gg.hgg"));
+}
+
 TEST(StreamCli, BadInputGetsAClearErrorAfterTheFramesBeforeIt) {
   HGG_REQUIRE_REAL_DATA();
   test::TempDir dir;

@@ -11,11 +11,13 @@
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "cli.h"
 #include "hgg/config.h"
 #include "hgg/io.h"
 #include "hgg/model_io.h"
+#include "hgg/stream.h"
 
 namespace hgg::cli {
 namespace fs = std::filesystem;
@@ -64,7 +66,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     std::string arch = "pyramid";
     std::string config;
     std::vector<std::string> sets;
-    bool dry_run = false, quiet = false, force = false;
+    bool dry_run = false, quiet = false, force = false, gaps_as_none = false;
     std::string log;
     std::string output;
   };
@@ -90,6 +92,11 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                   "Override one parameter: section.key=value (repeatable), "
                   "e.g. layer1_gg.epochs=50 preprocess.attention=part; preprocess.frame=heading "
                   "preprocess.scale=body for the heading-aligned frame (docs/PREPROCESSING.md)");
+  sub->add_flag("--gaps-as-none", o->gaps_as_none,
+                "UTKinect only, for a model to stream (hgg stream, docs/STREAMING.md): also train "
+                "on the unlabelled stretches between the actions of the training subjects' "
+                "recordings, in pieces as long as the recording's median action, as a class named "
+                "none; only recordings of subjects with no test sequence are used");
   sub->add_flag("--dry-run", o->dry_run,
                 "Print the effective configuration and data, train nothing");
   sub->add_flag("-q,--quiet", o->quiet, "No progress on stderr");
@@ -137,10 +144,46 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
     } else {
       for (const auto& s : d.sequences) train.push_back(&s);
     }
+    // --gaps-as-none: the stretches between the actions, as the utkinect-stream experiment
+    // trains on them, from recordings whose subject has no test sequence.
+    std::vector<OwnedLabelledFrames> gaps;
+    std::vector<std::string> class_names = d.class_names;
+    std::size_t gap_recordings = 0;
+    if (o->gaps_as_none) {
+      if (o->data.dataset != "utkinect")
+        throw UsageError(
+            "--gaps-as-none applies to --dataset utkinect only (its recordings are "
+            "continuous; the other datasets' are one action each)");
+      if (params.architecture != Architecture::pyramid)
+        throw UsageError("--gaps-as-none trains a model to stream, which only --arch pyramid does");
+      if (std::find(class_names.begin(), class_names.end(), "none") != class_names.end())
+        throw UsageError("--gaps-as-none: the dataset already has a class named none");
+      std::set<int> train_subjects, test_subjects;
+      for (const auto* s : train) train_subjects.insert(s->subject);
+      if (split)
+        for (const auto* s : select(d, split->folds[o->split.fold].test))
+          test_subjects.insert(s->subject);
+      const auto recordings = read_utkinect_recordings(
+          o->data.directory(), o->data.labels.empty() ? "actionLabel.txt" : o->data.labels);
+      std::vector<const Recording*> eligible;
+      for (const auto& r : recordings)
+        if (train_subjects.count(r.subject) && !test_subjects.count(r.subject))
+          eligible.push_back(&r);
+      gap_recordings = eligible.size();
+      const int none = static_cast<int>(class_names.size());
+      class_names.push_back("none");
+      for (auto& piece : stream_training_set(eligible, none))
+        if (piece.label == none) gaps.push_back(std::move(piece));
+      if (gaps.empty())
+        fmt::print(err,
+                   "hgg: warning: --gaps-as-none found no recording whose subject has no test "
+                   "sequence (a protocol with subjects on both sides?): no none class\n");
+    }
     if (o->dry_run) {
       json j{{"dataset", d.name},
              {"subset", o->data.subset},
              {"training_sequences", train.size()},
+             {"gap_pieces", gaps.size()},
              {"split", split ? json{{"protocol", split->protocol},
                                     {"seed", split->seed},
                                     {"fold", o->split.fold},
@@ -164,6 +207,11 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       owned.push_back({std::move(mine.frames), mine.label, mine.subject});
     }
     const std::size_t train_count = train.size();
+    if (!gaps.empty())
+      fmt::print(out, "plus {} unlabelled pieces of {} recordings, as the class none\n",
+                 gaps.size(), gap_recordings);
+    for (auto& g : gaps) owned.push_back(std::move(g));
+    std::vector<OwnedLabelledFrames>().swap(gaps);
     train.clear();
     std::vector<Sequence>().swap(d.sequences);
     TrainingReport report;
@@ -177,7 +225,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
       malloc_trim(0);
 #endif
     };
-    const Model m = fit_model(params, d.topology, std::move(owned), d.class_names,
+    const Model m = fit_model(params, d.topology, std::move(owned), class_names,
                               progress_printer(err, !o->quiet && err_is_terminal()), &report, trim);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
