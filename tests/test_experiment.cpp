@@ -354,7 +354,9 @@ json small_experiment() {
       "gg": ["layer1_gg.epochs=4", "layer2_gg.epochs=6", "layer1_gg.max_neurons=30",
              "layer2_gg.max_neurons=20", "labeller.epochs=20"],
       "som": ["layer1_som.epochs=4", "layer2_som.epochs=6", "layer1_som.rows=5", "layer1_som.cols=5",
-              "layer2_som.rows=4", "layer2_som.cols=4", "labeller.epochs=20"]
+              "layer2_som.rows=4", "layer2_som.cols=4", "labeller.epochs=20"],
+      "pyramid": ["pyramid_map.epochs=10", "motion_map.epochs=10", "pyramid_map.max_neurons=30",
+                  "motion_map.max_neurons=20"]
     },
     "conditions": [
       {"label": "synth-rand25", "dataset": "generic", "protocol": "rand25"},
