@@ -179,6 +179,26 @@ int main(int argc, char** argv) {
       seed("model", name, bytes);
       seed("model_payload", name, bytes.substr(24, bytes.size() - 32));  // no header, no checksum
     }
+    // A pyramid model with a trajectory layer (one path of two frames per class, made here: so
+    // few training sequences would weigh real paths 0), so that its loader is fuzzed too.
+    hgg::Model paths = small_model(flo, hgg::Architecture::pyramid);
+    paths.params.pyramid.trajectories = true;
+    hgg::TrajectoryMemory& t = paths.trajectories;
+    t.class_count = static_cast<int>(paths.readout.state().classes.size());
+    t.starts.push_back(0);
+    for (int c = 0; c < t.class_count; ++c) {
+      t.posture.insert(t.posture.end(), {c % paths.layer1.size(), 0});
+      t.motion.insert(t.motion.end(), {0, c % paths.motion_map.size()});
+      t.starts.push_back(t.posture.size());
+      t.classes.push_back(c);
+    }
+    t.weight = 2;
+    t.scale = 1;
+    t.calibration = {1.5, 0.01};
+    t.tables = hgg::trajectory_tables(paths.layer1, paths.motion_map);
+    const std::string bytes = hgg::serialise_model(paths);
+    seed("model", "trajectories", bytes);
+    seed("model_payload", "trajectories", bytes.substr(24, bytes.size() - 32));
   } catch (const std::exception& e) {
     std::cerr << "make_seeds: " << e.what() << '\n';
     return 1;
