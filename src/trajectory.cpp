@@ -154,81 +154,12 @@ TrajectoryView TrajectoryMemory::view(std::size_t i) const {
   return v;
 }
 
-namespace {
-// The distinct values of v[0 .. n) among [0, range), in order of first appearance; `seen` is
-// scratch of at least `range` zeros, left zero.
-void distinct(const int* v, std::size_t n, std::vector<char>& seen, std::vector<int>& out) {
-  out.clear();
-  for (std::size_t j = 0; j < n; ++j)
-    if (!seen[static_cast<std::size_t>(v[j])]) {
-      seen[static_cast<std::size_t>(v[j])] = 1;
-      out.push_back(v[j]);
-    }
-  for (const int u : out) seen[static_cast<std::size_t>(u)] = 0;
-}
-}  // namespace
-
-double trajectory_lower_bound(const TrajectoryQuery& q, const TrajectoryView& b) {
-  if (q.frames == 0 || b.frames == 0) throw std::invalid_argument("trajectories: an empty path");
-  const std::size_t n = q.frames, m = b.frames;
-  const bool motion = b.motion && q.motion_neurons > 0;
-  const auto pn = static_cast<std::size_t>(q.posture_neurons);
-  const auto mn = static_cast<std::size_t>(q.motion_neurons);
-  auto cost = [&](std::size_t i, std::size_t j) {
-    return static_cast<double>(q.posture[i * pn + static_cast<std::size_t>(b.posture[j])]) +
-           (motion ? static_cast<double>(q.motion[i * mn + static_cast<std::size_t>(b.motion[j])])
-                   : 0.0);
-  };
-  if (n == 1) return cost(0, 0) / static_cast<double>(n + m);  // (0, 0) is on every alignment
-  double bound = cost(0, 0) + cost(n - 1, m - 1);
-  thread_local std::vector<char> seen;
-  thread_local std::vector<int> ps, ms;
-  seen.assign(std::max(pn, mn), 0);
-  distinct(b.posture, m, seen, ps);
-  if (motion) distinct(b.motion, m, seen, ms);
-  for (std::size_t i = 1; i + 1 < n; ++i) {
-    // The least posture cost plus the least motion cost: no more than any one cell's.
-    float lp = std::numeric_limits<float>::infinity(), lm = 0;
-    for (const int u : ps) lp = std::min(lp, q.posture[i * pn + static_cast<std::size_t>(u)]);
-    if (motion) {
-      lm = std::numeric_limits<float>::infinity();
-      for (const int v : ms) lm = std::min(lm, q.motion[i * mn + static_cast<std::size_t>(v)]);
-    }
-    bound += static_cast<double>(lp) + static_cast<double>(lm);
-  }
-  return bound / static_cast<double>(n + m);
-}
-
 std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& query,
-                                                      const std::vector<char>& exclude,
-                                                      bool lower_bounds) const {
+                                                      const std::vector<char>& exclude) const {
   std::vector<double> best(static_cast<std::size_t>(class_count), kInf);
-  if (!lower_bounds) {
-    for (std::size_t i = 0; i < sequences(); ++i) {
-      if (!exclude.empty() && exclude[i]) continue;
-      double& b = best[static_cast<std::size_t>(classes[i])];
-      b = std::min(b, trajectory_dtw(query, view(i), std::isfinite(b) ? b : -1));
-    }
-    return best;
-  }
-  // Each sequence's bound, then each class's sequences in the order of their bounds.
-  std::vector<std::pair<double, std::size_t>> order;
-  order.reserve(sequences());
-  for (std::size_t i = 0; i < sequences(); ++i)
-    if (exclude.empty() || !exclude[i])
-      order.emplace_back(trajectory_lower_bound(query, view(i)), i);
-  std::sort(order.begin(), order.end(), [&](const auto& a, const auto& b) {
-    const int ca = classes[a.second], cb = classes[b.second];
-    return ca != cb ? ca < cb : a.first != b.first ? a.first < b.first : a.second < b.second;
-  });
-  // An alignment's cost is summed in float: it may come out below the bound computed in double
-  // by a relative 10^-7 per cell. A bound past the best by a relative 10^-3 (ten thousand cells'
-  // worth) cannot hide a smaller alignment.
-  constexpr double kMargin = 1e-3;
-  for (const auto& [bound, i] : order) {
+  for (std::size_t i = 0; i < sequences(); ++i) {
+    if (!exclude.empty() && exclude[i]) continue;
     double& b = best[static_cast<std::size_t>(classes[i])];
-    // (the class's later sequences have larger bounds, and are skipped the same way)
-    if (std::isfinite(b) && bound > b * (1 + kMargin)) continue;
     b = std::min(b, trajectory_dtw(query, view(i), std::isfinite(b) ? b : -1));
   }
   return best;

@@ -875,49 +875,6 @@ TEST(Trajectories, DtwIsTheRecurrenceAndAbandonsOnlyWhatCannotWin) {
   EXPECT_THROW(query_from_frames(map, x.data(), NeuronGrid(), nullptr, 0), std::invalid_argument);
 }
 
-// The lower bound is one, and the search it orders and prunes finds each class's exhaustive
-// nearest distance, bit for bit.
-TEST(Trajectories, TheLowerBoundPrunesNothingThatCouldWin) {
-  NeuronGrid posture(4, 5, 6), motion(3, 3, 6);
-  Random rng(21);
-  for (NeuronGrid* g : {&posture, &motion}) {
-    std::vector<float> w(static_cast<std::size_t>(g->size()) * 6);
-    for (float& v : w) v = static_cast<float>(rng.uniform());
-    g->set_weights(w);
-  }
-  TrajectoryMemory memory;
-  memory.tables = trajectory_tables(posture, motion);
-  memory.class_count = 4;
-  memory.starts.push_back(0);
-  for (int s = 0; s < 60; ++s) {  // paths of 1 to 30 frames, drifting over the maps
-    const auto frames = 1 + rng.below(30);
-    int p = static_cast<int>(rng.below(20)), q = static_cast<int>(rng.below(9));
-    for (std::uint64_t t = 0; t < frames; ++t) {
-      if (rng.uniform() < 0.3) p = static_cast<int>(rng.below(20));
-      if (rng.uniform() < 0.3) q = static_cast<int>(rng.below(9));
-      memory.posture.push_back(p);
-      memory.motion.push_back(q);
-    }
-    memory.starts.push_back(memory.posture.size());
-    memory.classes.push_back(s % 4);
-  }
-  std::size_t pruned_any = 0;
-  for (std::size_t s = 0; s < memory.sequences(); ++s) {
-    const TrajectoryQuery q = query_from_path(memory.view(s), memory.tables);
-    for (std::size_t o = 0; o < memory.sequences(); ++o)
-      EXPECT_LE(trajectory_lower_bound(q, memory.view(o)),
-                trajectory_dtw(q, memory.view(o)) * (1 + 1e-6))
-          << s << " " << o;
-    std::vector<char> exclude(memory.sequences(), 0);
-    exclude[s] = 1;  // as the held-out rows are searched
-    EXPECT_EQ(memory.class_distances(q, exclude, true), memory.class_distances(q, exclude, false));
-    EXPECT_EQ(memory.class_distances(q), memory.class_distances(q, {}, false));
-    for (std::size_t o = 0; o < memory.sequences(); ++o)
-      pruned_any += trajectory_lower_bound(q, memory.view(o)) > 0;
-  }
-  EXPECT_GT(pruned_any, 0u);  // the bounds are not all zero: they can prune
-}
-
 // Two actions made of the same two postures in opposite orders: a pyramid of one level pooled
 // over postures alone cannot tell them apart, their paths can.
 Toy make_order_toy() {

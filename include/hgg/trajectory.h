@@ -59,10 +59,6 @@ TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
 // nearest needs to finish only the alignments that can win. Requires: both non-empty, b's
 // winners within q's rows.
 double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold = -1);
-// A lower bound of trajectory_dtw(q, b) for every threshold, in O(q.frames x the distinct winners
-// of b): every alignment holds the first and the last cells, and meets every other row of q at
-// no less than that row's least cost against any of b's winners. Same requirements.
-double trajectory_lower_bound(const TrajectoryQuery& q, const TrajectoryView& b);
 // The same for two stored paths: trajectory_dtw(query_from_path(a, t), b, threshold).
 double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
                       double threshold = -1);
@@ -85,13 +81,9 @@ struct TrajectoryMemory {
   TrajectoryView view(std::size_t i) const;
   // Per class, the least distance from `query` to the stored sequences of that class (+infinity
   // for a class with none), leaving out sequence i where exclude[i] is non-zero (exclude empty:
-  // none left out). With lower_bounds, each class's sequences are aligned in the order of
-  // trajectory_lower_bound, and those whose bound is past the class's best (by more than float
-  // rounding can move an alignment's cost) are not aligned at all: the same distances as the
-  // exhaustive search (lower_bounds false) in fewer alignments.
+  // none left out).
   std::vector<double> class_distances(const TrajectoryQuery& query,
-                                      const std::vector<char>& exclude = {},
-                                      bool lower_bounds = true) const;
+                                      const std::vector<char>& exclude = {}) const;
   // The fused scores from the read-out's scores (its classes' order) and class_distances.
   std::vector<double> fused_scores(const std::vector<double>& readout_scores,
                                    const Calibration& readout_calibration,
