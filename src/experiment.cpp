@@ -2,7 +2,6 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -10,13 +9,10 @@
 #include <cmath>
 #include <condition_variable>
 #include <fstream>
-#include <iterator>
 #include <map>
 #include <mutex>
-#include <random>
 #include <set>
 #include <stdexcept>
-#include <system_error>
 #include <thread>
 #include <utility>
 
@@ -1179,30 +1175,19 @@ void check_filters(const ExperimentSpec& spec, const ExperimentOptions& o) {
 }  // namespace
 
 namespace {
-// Writes `content` to `file` only if no file of that name exists, atomically: the content goes
-// to a temporary file beside it, which is then hard-linked to the name (link(2) fails if the
-// name exists, also on NFS, where O_EXCL was long unreliable). Returns false if it existed.
-bool create_file_exclusively(const fs::path& file, const std::string& content) {
-  const fs::path temp = file.parent_path() / fmt::format(".{}.{}-{}.tmp", file.filename().string(),
-                                                         ::getpid(), std::random_device{}());
-  {
-    std::ofstream f(temp, std::ios::binary);
-    f << content;
-    f.close();
-    if (!f) {
-      std::error_code ignored;
-      fs::remove(temp, ignored);
-      throw std::runtime_error(fmt::format("cannot write {}", temp.string()));
-    }
+// Runs `write` (a write_file_atomically with Replace::no) unless another process has written
+// the file first: of shards racing for one new file exactly one writes it. Returns false if the
+// file was there.
+template <class Write>
+bool write_unless_written(const fs::path& file, Write write) {
+  if (fs::exists(file)) return false;
+  try {
+    write();
+    return true;
+  } catch (const DataError&) {
+    if (fs::exists(file)) return false;  // another shard's, by a moment
+    throw;
   }
-  std::error_code ec;
-  fs::create_hard_link(temp, file, ec);
-  std::error_code ignored;
-  fs::remove(temp, ignored);
-  if (ec == std::errc::file_exists) return false;
-  if (ec)
-    throw std::runtime_error(fmt::format("cannot create {}: {}", file.string(), ec.message()));
-  return true;
 }
 }  // namespace
 
@@ -1267,7 +1252,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   fs::create_directories(out / "runs");
   if (!sharded) {
     write_file_atomically(manifest, recorded.dump(1) + "\n");
-  } else if (!create_file_exclusively(manifest, recorded.dump(1) + "\n") &&
+  } else if (!write_unless_written(
+                 manifest,
+                 [&] { write_file_atomically(manifest, recorded.dump(1) + "\n", Replace::no); }) &&
              read_json_file(manifest) != recorded) {
     // Another shard created it first, for another experiment (or other seeds).
     throw std::invalid_argument(fmt::format(
@@ -1289,15 +1276,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
       fs::create_directories(split_file.parent_path());
       if (!sharded) {
         write_split(prepared.at(key).split, split_file);
-      } else if (!fs::exists(split_file)) {  // the first shard to get here writes it
-        const fs::path mine = split_file.parent_path() /
-                              fmt::format(".{}.shard{}", split_file.filename().string(), o.shard);
-        write_split(prepared.at(key).split, mine);
-        std::ifstream in(mine, std::ios::binary);
-        const std::string text((std::istreambuf_iterator<char>(in)), {});
-        in.close();
-        fs::remove(mine);
-        create_file_exclusively(split_file, text);
+      } else {  // the first shard to get here writes it
+        write_unless_written(split_file,
+                             [&] { write_split(prepared.at(key).split, split_file, Replace::no); });
       }
     }
   }

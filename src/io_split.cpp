@@ -11,7 +11,7 @@
 namespace hgg {
 using nlohmann::json;
 
-void write_split(const Split& split, const std::filesystem::path& file) {
+void write_split(const Split& split, const std::filesystem::path& file, Replace replace) {
   json folds = json::array();
   for (const auto& f : split.folds) {
     json fold{{"train", f.train}, {"test", f.test}};
@@ -25,7 +25,7 @@ void write_split(const Split& split, const std::filesystem::path& file) {
            {"protocol", split.protocol},
            {"seed", split.seed},
            {"folds", folds}};
-  write_file_atomically(file, doc.dump(1) + "\n");
+  write_file_atomically(file, doc.dump(1) + "\n", replace);
 }
 
 Split read_split(const std::filesystem::path& file) {

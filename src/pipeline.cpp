@@ -357,10 +357,10 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       x.weights = level_weights(static_cast<std::size_t>(pyramid_segments(params.pyramid)));
       m.readout.fit(x, labels, groups);
     }
-    // 3t. The trajectory layer: its weight on the read-out's folds; kept only if not 0. A row
-    // as a query: its own frames (pyramid.trajectory_frames) or its path.
-    const auto query_of_row = [&](std::size_t r) {
-      if (!params.pyramid.trajectory_frames) return query_from_path(paths.view(r), paths.tables);
+    // 3t. The trajectory layer: its weight on the read-out's folds; kept only if not 0. Row r
+    // as a query: its own frames (pyramid.trajectory_frames) or its path in `memory`.
+    const auto query_of = [&](const TrajectoryMemory& memory, std::size_t r) {
+      if (!params.pyramid.trajectory_frames) return query_from_path(memory.view(r), memory.tables);
       const auto be = blocks[row_block[r]];
       return query_from_frames(m.layer1, all.data() + be.first * dim, m.motion_map,
                                motion.empty() ? nullptr : motion.data() + be.first * dim,
@@ -376,18 +376,13 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       paths.tables = trajectory_tables(m.layer1, m.motion_map);
       const ReadoutState& rs = m.readout.state();
       const TrajectoryChoice choice = choose_trajectory_weight(
-          paths, query_of_row, held_out, {rs.temperature, rs.uniform}, paths.classes,
-          grouped_folds(groups, params.readout.folds), params.readout.threads);
+          paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
+          {rs.temperature, rs.uniform}, paths.classes, grouped_folds(groups, params.readout.folds),
+          params.readout.threads);
       report.trajectory_accuracy = choice.accuracy;
       report.trajectory_weight = choice.weight;
       if (paths.weight > 0) m.trajectories = std::move(paths);
     }
-    const auto& kept_paths = m.trajectories;
-    const auto query_of_kept = [&](std::size_t r) {
-      if (!params.pyramid.trajectory_frames)
-        return query_from_path(kept_paths.view(r), kept_paths.tables);
-      return query_of_row(r);
-    };
     report.labeller_seconds = since(t0);
     if (report_out) {
       report.training_sequences = training.size();
@@ -398,9 +393,9 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         // As predict scores them: each path is its own nearest, as a training sequence's is.
         const ReadoutState& rs = m.readout.state();
         for (std::size_t i = 0; i < originals; ++i) {
-          const auto f =
-              m.trajectories.fused_scores(m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
-                                          m.trajectories.class_distances(query_of_kept(i)));
+          const auto f = m.trajectories.fused_scores(
+              m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
+              m.trajectories.class_distances(query_of(m.trajectories, i)));
           const auto c = std::max_element(f.begin(), f.end()) - f.begin();
           report.training_correct += rs.classes[static_cast<std::size_t>(c)] == labels[i];
         }

@@ -111,9 +111,13 @@ std::filesystem::path find_data_root(const std::string& given, const std::string
 std::filesystem::path dataset_directory(const std::string& name, const std::filesystem::path& root);
 std::vector<std::string> dataset_names();
 
+// Whether a write may replace an existing file (write_file_atomically, below).
+enum class Replace { yes, no };
+
 // Splits as JSON files (format "hgg-split", version 1): dataset, subset, protocol, seed and the
-// folds' train and test sequence ids.
-void write_split(const Split& split, const std::filesystem::path& file);
+// folds' train and test sequence ids. Written as write_file_atomically writes, `replace` with it.
+void write_split(const Split& split, const std::filesystem::path& file,
+                 Replace replace = Replace::yes);
 Split read_split(const std::filesystem::path& file);
 
 // One sequence file of the generic format (a frame per line, 3 * joints numbers), coordinates
@@ -168,7 +172,6 @@ NpyArray read_npy(const std::filesystem::path& file);
 // replace = Replace::no the last step is a hard link that fails if `file` exists, so that of two
 // writers racing for one new file exactly one succeeds and nothing is replaced (DataError for
 // the other: "exists").
-enum class Replace { yes, no };
 void write_file_atomically(const std::filesystem::path& file, const std::string& content,
                            Replace replace = Replace::yes);
 
