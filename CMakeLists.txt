@@ -17,6 +17,7 @@ option(HGG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HGG_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/" ON)
 option(HGG_BUILD_PYTHON "Build the Python module (python/, pybind11)" ON)
 option(HGG_FUZZ "Build the libFuzzer targets in fuzz/ (clang; implies HGG_SANITIZE)" OFF)
+option(HGG_MPI "hgg experiment shares its jobs among the processes of mpirun or srun (Open MPI)" ON)
 
 if(HGG_NATIVE)
   add_compile_options(-march=native)
@@ -49,6 +50,10 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
+if(HGG_MPI)
+  set(MPI_CXX_SKIP_MPICXX ON)  # MPI's C interface only: no C++ bindings library
+  find_package(MPI REQUIRED COMPONENTS CXX)
+endif()
 
 # The library in three layers. Each uses only the layers before it in this file, and only the
 # IO and experiment layers touch files: the algorithms take and return arrays. The check_layers
@@ -91,9 +96,13 @@ set_source_files_properties(src/io_registry.cpp TARGET_DIRECTORY hgg_io PROPERTI
 # The CLI is a library too, so tests can run every subcommand in-process.
 add_library(hgg_cli tools/cli.cpp tools/cli_inspect.cpp tools/cli_convert.cpp tools/cli_preprocess.cpp
   tools/cli_split.cpp tools/cli_train.cpp tools/cli_eval.cpp tools/cli_predict.cpp tools/cli_stream.cpp
-  tools/cli_experiment.cpp)
+  tools/cli_experiment.cpp tools/mpi_dealer.cpp)
 target_include_directories(hgg_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tools)
 target_link_libraries(hgg_cli PUBLIC hgg CLI11::CLI11)
+if(HGG_MPI)  # only tools/mpi_dealer.cpp calls MPI; the library never does
+  target_compile_definitions(hgg_cli PRIVATE HGG_WITH_MPI)
+  target_link_libraries(hgg_cli PRIVATE MPI::MPI_CXX)
+endif()
 # The shipped experiments/ beside the source tree, for `hgg experiment NAME`.
 target_compile_definitions(hgg_cli PRIVATE HGG_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   HGG_VERSION="${PROJECT_VERSION}")

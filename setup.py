@@ -35,7 +35,7 @@ class CMakeBuild(build_ext):
             build = os.path.abspath(os.path.join(self.build_temp, "cmake"))
             subprocess.check_call([
                 "cmake", "-S", ROOT, "-B", build, "-DCMAKE_BUILD_TYPE=Release",
-                "-DHGG_BUILD_TESTS=OFF", "-DHGG_BUILD_BENCHMARKS=OFF",
+                "-DHGG_BUILD_TESTS=OFF", "-DHGG_BUILD_BENCHMARKS=OFF", "-DHGG_MPI=OFF",
                 f"-DPython_EXECUTABLE={sys.executable}", f"-DPYTHON_EXECUTABLE={sys.executable}"])
         subprocess.check_call(["cmake", "--build", build, "--target", "hgg_python", "--parallel",
                                str(os.cpu_count() or 1)])

@@ -36,7 +36,7 @@ build=build-fuzz
 if [ ! -f "$build/build.ninja" ]; then
   CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Debug \
     -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g1" -DHGG_FUZZ=ON -DHGG_NATIVE=OFF -DHGG_BUILD_TESTS=OFF \
-    -DHGG_BUILD_BENCHMARKS=OFF -DHGG_BUILD_PYTHON=OFF >/dev/null
+    -DHGG_BUILD_BENCHMARKS=OFF -DHGG_BUILD_PYTHON=OFF -DHGG_MPI=OFF >/dev/null
 fi
 mapfile -t all < "$build/fuzz/targets.txt"
 [ ${#targets[@]} -gt 0 ] || targets=("${all[@]}")

@@ -12,6 +12,7 @@ packages=(
   python3-venv python3-pip python3-setuptools  # pip install . (pyproject.toml), offline
   python3-sklearn  # hgg.ActionClassifier's tests (scikit-learn's conventions)
   chromium  # the report test renders report.html headless
+  libopenmpi-dev openmpi-bin  # hgg experiment under mpirun (HGG_MPI; tests/mpi_experiment.py)
 )
 if [ "${1:-}" = --fuzz ]; then
   packages+=(clang-14 libclang-rt-14-dev libomp-14-dev)

@@ -1205,82 +1205,135 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     throw std::invalid_argument(
         "experiment: --force with --shard would remove the other shards' runs: start afresh in "
         "an empty directory instead");
+  JobDealer* const dealer = o.dealer;
+  if (dealer && sharded)
+    throw std::invalid_argument(
+        "experiment: shards and processes that share the jobs (MPI) are two ways of splitting "
+        "one experiment: give one");
+  if (dealer && (dealer->ranks() < 1 || dealer->rank() < 0 || dealer->rank() >= dealer->ranks()))
+    throw std::invalid_argument(
+        fmt::format("experiment: process {} of {}", dealer->rank(), dealer->ranks()));
+  const bool follower = dealer && dealer->rank() > 0;
   check_filters(spec, o);
   const fs::path out = o.output;
   const fs::path manifest = out / "experiment.json";
-  const bool exists = fs::exists(out);
-  if (exists && !fs::is_directory(out))
-    throw std::invalid_argument(fmt::format("{} exists and is not a directory", out.string()));
-  const bool empty = !exists || fs::is_empty(out);
   json recorded{{"spec", spec.source}, {"seeds", o.seeds > 0 ? o.seeds : spec.seeds}};
-  // A shard may find the directory another shard is just creating (runs/ made, experiment.json
-  // not yet): what an experiment writes, and nothing else, is no other experiment's.
-  auto only_experiment_files = [&] {
-    for (const auto& e : fs::directory_iterator(out)) {
-      const std::string name = e.path().filename().string();
-      if (name != "runs" && name != "splits" && name != "models" && name.rfind('.', 0) != 0)
-        return false;
-    }
-    return true;
-  };
-  if (!empty && !(sharded && !fs::exists(manifest) && only_experiment_files())) {
-    if (o.resume || sharded) {
-      json old;
-      try {
-        old = read_json_file(manifest);
-      } catch (const DataError&) {
-        old = nullptr;  // missing or unreadable: not the same experiment
-      }
-      if (old != recorded)
-        throw std::invalid_argument(fmt::format(
-            "{} holds a different experiment (or other files): --resume continues only the same "
-            "experiment with the same seeds",
-            out.string()));
-    } else if (o.force) {
-      // Only what an experiment writes is removed; anything else stays.
-      for (const char* sub : {"runs", "models", "splits", "confusion", "figures"})
-        fs::remove_all(out / sub);
-      for (const char* file : {"experiment.json", "metrics.json", "table3.md", "table3.csv",
-                               "table4.md", "table4.csv", "report.html", "timing.json"})
-        fs::remove(out / file);
-    } else {
-      throw std::invalid_argument(fmt::format(
-          "{} is not empty: --resume to finish an interrupted run, --force to start afresh",
-          out.string()));
-    }
-  }
-  fs::create_directories(out / "runs");
-  if (!sharded) {
-    write_file_atomically(manifest, recorded.dump(1) + "\n");
-  } else if (!write_unless_written(
-                 manifest,
-                 [&] { write_file_atomically(manifest, recorded.dump(1) + "\n", Replace::no); }) &&
-             read_json_file(manifest) != recorded) {
-    // Another shard created it first, for another experiment (or other seeds).
-    throw std::invalid_argument(fmt::format(
-        "{} holds a different experiment: every shard must run the same experiment with the same "
-        "seeds, folds and sets",
-        out.string()));
-  }
-
-  // Datasets and splits, once per (condition, split seed); jobs only read them.
   PreparedData prepared;
-  const auto jobs = plan_jobs(spec, o.seeds, o.data_root, &prepared);
-  for (const auto& j : jobs) {
-    const auto key = std::pair{j.condition, j.split_seed};
-    if (!prepared.count(key)) {
+  std::vector<ExperimentJob> jobs;
+  // Datasets and splits, once per (condition, split seed); jobs only read them. The leader (or
+  // a single process) writes the split files, shards the first of them to get there.
+  auto prepare = [&](bool write_splits) {
+    jobs = plan_jobs(spec, o.seeds, o.data_root, &prepared);
+    for (const auto& j : jobs) {
+      const auto key = std::pair{j.condition, j.split_seed};
+      if (prepared.count(key)) continue;
       const auto& c = spec.conditions[static_cast<std::size_t>(j.condition)];
       prepared.emplace(key, prepare_condition(c, o.data_root, j.split_seed));
+      if (!write_splits) continue;
       const fs::path split_file =
           out / "splits" / c.label / fmt::format("seed{:03d}.json", j.split_seed);
       fs::create_directories(split_file.parent_path());
       if (!sharded) {
         write_split(prepared.at(key).split, split_file);
-      } else {  // the first shard to get here writes it
+      } else {
         write_unless_written(split_file,
                              [&] { write_split(prepared.at(key).split, split_file, Replace::no); });
       }
     }
+  };
+  // A follower waits for the leader's directory, then reads what it needs to run jobs. What
+  // fails here (the data missing on this machine) fails every job dealt to it, so that the
+  // others are not left waiting for it: the leader then reports the jobs as failed.
+  std::string unable;
+  if (follower) {
+    const std::string leader_error = dealer->share_setup("");
+    if (!leader_error.empty()) throw LeaderFailed(leader_error);
+    try {
+      json old;
+      try {
+        old = read_json_file(manifest);
+      } catch (const DataError&) {
+        old = nullptr;
+      }
+      if (old != recorded)
+        throw std::invalid_argument(fmt::format(
+            "{} holds another experiment than this process was given: every process must run "
+            "the same experiment with the same options",
+            out.string()));
+      prepare(false);
+    } catch (const std::exception& e) {
+      unable = e.what();
+    }
+  } else {
+    // The leader, or a single process: the directory checked (and cleared for force), the
+    // manifest written, the data read and the splits written; the followers wait for it.
+    auto prepare_directory = [&] {
+      const bool exists = fs::exists(out);
+      if (exists && !fs::is_directory(out))
+        throw std::invalid_argument(fmt::format("{} exists and is not a directory", out.string()));
+      const bool empty = !exists || fs::is_empty(out);
+      // A shard may find the directory another shard is just creating (runs/ made, experiment.json
+      // not yet): what an experiment writes, and nothing else, is no other experiment's.
+      auto only_experiment_files = [&] {
+        for (const auto& e : fs::directory_iterator(out)) {
+          const std::string name = e.path().filename().string();
+          if (name != "runs" && name != "splits" && name != "models" && name.rfind('.', 0) != 0)
+            return false;
+        }
+        return true;
+      };
+      if (!empty && !(sharded && !fs::exists(manifest) && only_experiment_files())) {
+        if (o.resume || sharded) {
+          json old;
+          try {
+            old = read_json_file(manifest);
+          } catch (const DataError&) {
+            old = nullptr;  // missing or unreadable: not the same experiment
+          }
+          if (old != recorded)
+            throw std::invalid_argument(
+                fmt::format("{} holds a different experiment (or other files): --resume continues "
+                            "only the same "
+                            "experiment with the same seeds",
+                            out.string()));
+        } else if (o.force) {
+          // Only what an experiment writes is removed; anything else stays.
+          for (const char* sub : {"runs", "models", "splits", "confusion", "figures"})
+            fs::remove_all(out / sub);
+          for (const char* file : {"experiment.json", "metrics.json", "table3.md", "table3.csv",
+                                   "table4.md", "table4.csv", "report.html", "timing.json"})
+            fs::remove(out / file);
+        } else {
+          throw std::invalid_argument(fmt::format(
+              "{} is not empty: --resume to finish an interrupted run, --force to start afresh",
+              out.string()));
+        }
+      }
+      fs::create_directories(out / "runs");
+      if (!sharded) {
+        write_file_atomically(manifest, recorded.dump(1) + "\n");
+      } else if (!write_unless_written(manifest,
+                                       [&] {
+                                         write_file_atomically(manifest, recorded.dump(1) + "\n",
+                                                               Replace::no);
+                                       }) &&
+                 read_json_file(manifest) != recorded) {
+        // Another shard created it first, for another experiment (or other seeds).
+        throw std::invalid_argument(
+            fmt::format("{} holds a different experiment: every shard must run the same experiment "
+                        "with the same "
+                        "seeds, folds and sets",
+                        out.string()));
+      }
+      prepare(true);
+    };
+    try {
+      prepare_directory();
+    } catch (const std::exception& e) {
+      if (dealer) dealer->share_setup(e.what());
+      throw;
+    }
+    if (dealer) dealer->share_setup("");
   }
   ExperimentSummary summary;
   summary.jobs = static_cast<int>(jobs.size());
@@ -1317,7 +1370,7 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
       return false;  // unreadable: run it again
     }
   };
-  for (std::size_t i = 0; i < jobs.size(); ++i) {
+  for (std::size_t i = 0; i < jobs.size() && !follower; ++i) {
     const auto& c = spec.conditions[static_cast<std::size_t>(jobs[i].condition)];
     const bool done = finished_file(i);
     if (done)
@@ -1331,10 +1384,21 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   std::stable_sort(todo.begin(), todo.end(),
                    [&](std::size_t a, std::size_t b) { return cost(a) < cost(b); });
   const int threads_per_job = o.jobs > 1 ? 1 : 0;
+  // The next job: from this process's own list, or from the dealer, which the leader gives its
+  // list to.
   std::atomic<std::size_t> next{0};
+  if (dealer && !follower) dealer->deal(todo);
+  auto take = [&]() -> std::optional<std::size_t> {
+    if (dealer) return dealer->next();
+    const std::size_t k = next++;
+    return k < todo.size() ? std::optional<std::size_t>(todo[k]) : std::nullopt;
+  };
+  const std::string process =
+      dealer ? fmt::format("process {}/{}: ", dealer->rank(), dealer->ranks()) : "";
   std::mutex mutex;
   std::string first_error;
   int finished = 0;
+  long failures = 0;
   // What is running (for the heartbeat): job index -> start, and when a line was last logged.
   std::map<std::size_t, Clock::time_point> running;
   auto last_line = Clock::now();
@@ -1343,14 +1407,21 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     if (o.log) o.log(line);
   };
   auto worker = [&] {
-    for (std::size_t k; (k = next++) < todo.size();) {
-      const ExperimentJob& job = jobs[todo[k]];
+    while (const std::optional<std::size_t> index = take()) {
+      if (!unable.empty() || *index >= jobs.size()) {  // a follower that cannot run jobs
+        std::lock_guard<std::mutex> lock(mutex);
+        ++failures;
+        if (first_error.empty()) first_error = unable.empty() ? "a job out of the plan" : unable;
+        continue;
+      }
+      const std::size_t i = *index;
+      const ExperimentJob& job = jobs[i];
       const auto& c = spec.conditions[static_cast<std::size_t>(job.condition)];
       const ConditionData& data = prepared.at({job.condition, job.split_seed});
       const auto t0 = Clock::now();
       {
         std::lock_guard<std::mutex> lock(mutex);
-        running[todo[k]] = t0;
+        running[i] = t0;
       }
       try {
         json r;
@@ -1380,9 +1451,13 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         fs::create_directories(file.parent_path());
         write_file_atomically(file, r.dump() + "\n");
         std::lock_guard<std::mutex> lock(mutex);
-        running.erase(todo[k]);
+        running.erase(i);
         ++finished;
-        if (o.log) {
+        if (o.log && dealer) {
+          log(fmt::format("{}{} {} run {}: test {:.2f}% ({:.1f} s; {} here, {} elapsed)", process,
+                          c.label, job.method, job.run, 100 * r["test"]["accuracy"].get<double>(),
+                          since(t0), finished, duration_text(since(start))));
+        } else if (o.log) {
           // The time left at the pace so far: an over-estimate, since the longest jobs run first.
           const double elapsed = since(start);
           const auto left = static_cast<double>(todo.size() - static_cast<std::size_t>(finished));
@@ -1395,10 +1470,12 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         }
       } catch (const std::exception& e) {
         std::lock_guard<std::mutex> lock(mutex);
-        running.erase(todo[k]);
+        running.erase(i);
+        ++failures;
         if (first_error.empty())
           first_error = fmt::format("{} {} run {}: {}", c.label, job.method, job.run, e.what());
-        log(fmt::format("FAILED {} {} run {}: {}", c.label, job.method, job.run, e.what()));
+        log(fmt::format("FAILED {}{} {} run {}: {}", process, c.label, job.method, job.run,
+                        e.what()));
       }
     }
   };
@@ -1424,8 +1501,12 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
                                    spec.conditions[static_cast<std::size_t>(j.condition)].label,
                                    j.method, j.run, duration_text(since(started)));
         }
-        log(fmt::format("[{}/{}] still running: {} ({} elapsed)", finished + summary.skipped,
-                        jobs.size(), jobs_text, duration_text(since(start))));
+        if (dealer)
+          log(fmt::format("{}[{} done here] still running: {} ({} elapsed)", process, finished,
+                          jobs_text, duration_text(since(start))));
+        else
+          log(fmt::format("[{}/{}] still running: {} ({} elapsed)", finished + summary.skipped,
+                          jobs.size(), jobs_text, duration_text(since(start))));
       }
     });
   std::vector<std::thread> pool;
@@ -1440,10 +1521,22 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     stop_heartbeat.notify_all();
     heartbeat.join();
   }
+  if (dealer) {  // every process waits for the others, and learns of their failures
+    const long all_failures = dealer->finish(failures);
+    if (follower && !unable.empty())
+      throw std::runtime_error(fmt::format("{}cannot run jobs: {}", process, unable));
+    if (!follower && first_error.empty() && all_failures > 0)
+      throw std::runtime_error(fmt::format(
+          "{} job(s) failed in other processes (their output says which and why); finished runs "
+          "are kept: rerun with --resume",
+          all_failures));
+  }
   if (!first_error.empty())
-    throw std::runtime_error(first_error + " (finished runs are kept: rerun with --resume)");
+    throw std::runtime_error(process + first_error +
+                             " (finished runs are kept: rerun with --resume)");
   summary.seconds = since(start);
-  if (sharded) {  // the report is written once, by whoever runs after every shard
+  if (follower) return summary;  // the leader writes the report
+  if (sharded) {                 // the report is written once, by whoever runs after every shard
     for (std::size_t i = 0; i < jobs.size(); ++i)
       if (!finished_file(i))
         summary.missing.push_back(fmt::format(
@@ -1457,6 +1550,7 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
   }
   write_file_atomically(out / "timing.json", json{{"wall_seconds", summary.seconds},
                                                   {"jobs", o.jobs},
+                                                  {"processes", dealer ? dealer->ranks() : 1},
                                                   {"job_count", summary.jobs},
                                                   {"skipped", summary.skipped}}
                                                      .dump(1) +

@@ -22,3 +22,13 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(hgg_tests PRIVATE -O1)
 endif()
 gtest_discover_tests(hgg_tests DISCOVERY_TIMEOUT 60)
+
+# hgg experiment under mpirun on the real data: three ranks write what one process writes, and a
+# killed rank's run completes with --resume (tests/mpi_experiment.py). Not under the sanitizers:
+# Open MPI's own allocations would be reported as leaks.
+if(HGG_MPI AND NOT HGG_SANITIZE)
+  add_test(NAME mpi_experiment
+    COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/mpi_experiment.py $<TARGET_FILE:hgg_tool>
+      ${MPIEXEC_EXECUTABLE})
+  set_tests_properties(mpi_experiment PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()

@@ -76,6 +76,8 @@ def main():
     env = dict(os.environ, HGG_QUICK="200", PYTHONPATH=os.path.join(build, "python"),
                HGG_EXAMPLE_QUICK="1")
     env.pop("HGG_DATA", None)  # the docs' default: ../shared/datasets
+    if os.geteuid() == 0:  # CI runs as root, which Open MPI's mpirun refuses unless told
+        env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     failures, ran = [], 0
 
     def run(argv, where, what):

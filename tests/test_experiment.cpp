@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdlib>
 #include <limits>
 #include <map>
@@ -15,12 +16,14 @@
 #include <regex>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "hgg/baselines.h"
 #include "hgg/experiment.h"
 #include "hgg/io.h"
 #include "hgg/model_io.h"
 #include "hgg/report.h"
+#include "mpi_dealer.h"
 #include "test_support.h"
 
 namespace hgg {
@@ -261,7 +264,7 @@ TEST(Baselines, SvmMatchesAHandSolvedProblem) {
   ReadoutParams rp;
   rp.c = 0.25;
   LinearReadout readout(rp);
-  readout.fit(FeatureRows{{1.0, -1.0}, 1}, {1, 0});
+  readout.fit(FeatureRows{{1.0, -1.0}, 1, {}}, {1, 0});
   for (double x : {0.3, -0.7, 2.0}) {
     const auto scores = readout.scores(&x);  // classes 0 and 1
     EXPECT_NEAR(scores[1], x / 2, 1e-12) << x;
@@ -450,6 +453,166 @@ TEST(Experiment, ShardsPartitionTheJobsAndResumeAggregatesThem) {
   };
   EXPECT_EQ(metrics(tmp / "sharded"), metrics(tmp / "serial"));
   EXPECT_EQ(metrics(tmp / "sharded").first, true);
+}
+
+// Processes sharing one experiment, played by threads of this one: what tools/mpi_dealer.cpp
+// carries over MPI, carried through memory, so that run_experiment's side of it is tested
+// without MPI (and under the sanitizers).
+struct SharedDeal {
+  explicit SharedDeal(int n) : ranks(n), dealt_to(static_cast<std::size_t>(n), 0) {}
+  const int ranks;
+  std::mutex mutex;
+  std::condition_variable changed;
+  bool set_up = false, dealt = false;
+  std::string setup_error;
+  std::vector<std::size_t> jobs;
+  std::size_t next = 0;
+  int finished = 0;
+  long failures = 0;
+  std::vector<int> dealt_to;
+};
+
+class InMemoryDealer final : public JobDealer {
+ public:
+  InMemoryDealer(SharedDeal& shared, int rank) : s_(shared), rank_(rank) {}
+  int rank() const override { return rank_; }
+  int ranks() const override { return s_.ranks; }
+  std::string share_setup(const std::string& leader_error) override {
+    std::unique_lock<std::mutex> lock(s_.mutex);
+    if (rank_ == 0) {
+      s_.setup_error = leader_error;
+      s_.set_up = true;
+      s_.changed.notify_all();
+    }
+    s_.changed.wait(lock, [&] { return s_.set_up; });
+    return s_.setup_error;
+  }
+  void deal(std::vector<std::size_t> jobs) override {
+    EXPECT_EQ(rank_, 0);
+    std::lock_guard<std::mutex> lock(s_.mutex);
+    s_.jobs = std::move(jobs);
+    s_.dealt = true;
+    s_.changed.notify_all();
+  }
+  std::optional<std::size_t> next() override {
+    std::unique_lock<std::mutex> lock(s_.mutex);
+    s_.changed.wait(lock, [&] { return s_.dealt; });
+    if (s_.next == s_.jobs.size()) return std::nullopt;
+    ++s_.dealt_to[static_cast<std::size_t>(rank_)];
+    return s_.jobs[s_.next++];
+  }
+  long finish(long failures) override {
+    std::unique_lock<std::mutex> lock(s_.mutex);
+    s_.failures += failures;
+    ++s_.finished;
+    s_.changed.notify_all();
+    s_.changed.wait(lock, [&] { return s_.finished == s_.ranks; });
+    return s_.failures;
+  }
+
+ private:
+  SharedDeal& s_;
+  int rank_;
+};
+
+// Runs `options` as `ranks` processes sharing one dealer; returns each one's error ("" if it
+// returned), "LeaderFailed: ..." for a follower told of the leader's.
+std::vector<std::string> run_shared(const ExperimentSpec& spec, int ranks,
+                                    const std::function<ExperimentOptions(int)>& options,
+                                    SharedDeal& shared) {
+  std::vector<std::string> errors(static_cast<std::size_t>(ranks));
+  std::vector<std::unique_ptr<InMemoryDealer>> dealers;
+  for (int r = 0; r < ranks; ++r) dealers.push_back(std::make_unique<InMemoryDealer>(shared, r));
+  std::vector<std::thread> processes;
+  for (int r = 0; r < ranks; ++r)
+    processes.emplace_back([&, r] {
+      ExperimentOptions o = options(r);
+      o.dealer = dealers[static_cast<std::size_t>(r)].get();
+      try {
+        run_experiment(spec, o);
+      } catch (const LeaderFailed& e) {
+        errors[static_cast<std::size_t>(r)] = std::string("LeaderFailed: ") + e.what();
+      } catch (const std::exception& e) {
+        errors[static_cast<std::size_t>(r)] = e.what();
+      }
+    });
+  for (auto& p : processes) p.join();
+  return errors;
+}
+
+// Three processes dealt the jobs one at a time write what one process writes, file for file
+// (timings aside), and the leader alone the report; a follower that cannot run its jobs fails
+// them without holding the others, the leader says so and writes no timing.json, and --resume
+// completes the run; a leader that cannot prepare the directory stops every process.
+TEST(Experiment, ProcessesSharingADealerWriteWhatOneProcessWrites) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json file = small_experiment();
+  file["methods"] = {"gg", "som", "dtw-1nn", "linear"};
+  const ExperimentSpec spec = parse_experiment(file, "unit.json");
+  ExperimentOptions serial;
+  serial.data_root = data;
+  serial.output = tmp / "serial";
+  run_experiment(spec, serial);
+  auto options = [&](const fs::path& output) {
+    return [&, output](int) {
+      ExperimentOptions o;
+      o.data_root = data;
+      o.output = output;
+      return o;
+    };
+  };
+  {
+    SharedDeal shared(3);
+    const auto errors = run_shared(spec, 3, options(tmp / "shared"), shared);
+    EXPECT_EQ(errors, std::vector<std::string>(3));
+    EXPECT_EQ(shared.next, 24u);  // every job dealt once
+    EXPECT_GT(shared.dealt_to[1] + shared.dealt_to[2], 0);
+    EXPECT_EQ(results_without_time(tmp / "shared"), results_without_time(tmp / "serial"));
+    EXPECT_TRUE(fs::exists(tmp / "shared" / "report.html"));
+    EXPECT_EQ(json::parse(test::read_text(tmp / "shared" / "timing.json"))["processes"], 3);
+    EXPECT_EQ(test::read_text(tmp / "shared" / "splits" / "synth-rand25" / "seed001.json"),
+              test::read_text(tmp / "serial" / "splits" / "synth-rand25" / "seed001.json"));
+  }
+  {  // A follower without the data fails what it is dealt; --resume runs those jobs again.
+    SharedDeal shared(3);
+    const auto errors = run_shared(
+        spec, 3,
+        [&](int r) {
+          ExperimentOptions o = options(tmp / "broken")(r);
+          if (r == 2) o.data_root = tmp / "nowhere";
+          return o;
+        },
+        shared);
+    EXPECT_NE(errors[0].find("failed in other processes"), std::string::npos) << errors[0];
+    EXPECT_EQ(errors[1], "");
+    EXPECT_NE(errors[2].find("process 2/3: cannot run jobs"), std::string::npos) << errors[2];
+    EXPECT_FALSE(fs::exists(tmp / "broken" / "timing.json"));
+    EXPECT_EQ(shared.next, 24u);
+    EXPECT_LT(results_without_time(tmp / "broken").size(), 24u);
+    ExperimentOptions resume = options(tmp / "broken")(0);
+    resume.resume = true;
+    EXPECT_EQ(run_experiment(spec, resume).skipped, static_cast<int>(24 - shared.dealt_to[2]));
+    EXPECT_EQ(results_without_time(tmp / "broken"), results_without_time(tmp / "serial"));
+  }
+  {  // The leader refuses a directory that is not empty: every process stops, nothing is run.
+    test::write_text(tmp / "taken" / "notes.txt", "mine");
+    SharedDeal shared(3);
+    const auto errors = run_shared(spec, 3, options(tmp / "taken"), shared);
+    EXPECT_NE(errors[0].find("is not empty"), std::string::npos) << errors[0];
+    for (int r : {1, 2})
+      EXPECT_EQ(errors[static_cast<std::size_t>(r)], "LeaderFailed: " + errors[0]);
+    EXPECT_FALSE(fs::exists(tmp / "taken" / "runs"));
+    EXPECT_EQ(test::read_text(tmp / "taken" / "notes.txt"), "mine");
+  }
+  // Shards and a dealer are two ways of splitting one experiment: refused together.
+  SharedDeal shared(1);
+  InMemoryDealer alone(shared, 0);
+  ExperimentOptions both = options(tmp / "both")(0);
+  both.dealer = &alone;
+  both.shard = 1;
+  both.shards = 2;
+  EXPECT_THROW(run_experiment(spec, both), std::invalid_argument);
 }
 
 TEST(Experiment, ParallelEqualsSerialResumesAndNeverOverwritesUnasked) {
@@ -1152,6 +1315,44 @@ TEST(Experiment, CliShardSaysWhatIsLeftAndRefusesBadShards) {
   EXPECT_NE(first.out.find("left (other shards', or failed)"), std::string::npos) << first.out;
   EXPECT_NE(first.out.find("--resume --jobs 1 --folds 1"), std::string::npos) << first.out;
   EXPECT_FALSE(fs::exists(tmp / "sharded" / "report.html"));
+}
+
+// Which launcher started hgg, from the environment; under one, --shard is refused (the
+// processes share the jobs already) before anything is written, and so is a build without MPI.
+TEST(Experiment, CliTellsAnMpiLauncherAndRefusesShardsUnderIt) {
+  const char* names[] = {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK", "SLURM_STEP_NUM_TASKS",
+                         "SLURM_NTASKS"};
+  std::map<std::string, std::string> saved;
+  for (const char* n : names)
+    if (const char* v = std::getenv(n)) saved[n] = v;
+  auto clear = [&] {
+    for (const char* n : names) ::unsetenv(n);
+  };
+  clear();
+  EXPECT_EQ(cli::launched_processes(), 1);
+  ::setenv("SLURM_NTASKS", "4", 1);  // srun without PMIx: not an MPI launch
+  EXPECT_EQ(cli::launched_processes(), 1);
+  ::setenv("PMIX_RANK", "0", 1);
+  EXPECT_EQ(cli::launched_processes(), 4);
+  ::setenv("PMI_SIZE", "2", 1);
+  EXPECT_EQ(cli::launched_processes(), 2);
+  ::setenv("OMPI_COMM_WORLD_SIZE", "3", 1);
+  EXPECT_EQ(cli::launched_processes(), 3);
+  ::setenv("OMPI_COMM_WORLD_SIZE", "three", 1);  // unreadable: the next launcher's
+  EXPECT_EQ(cli::launched_processes(), 2);
+  clear();
+  ::setenv("OMPI_COMM_WORLD_SIZE", "3", 1);
+  TempDir tmp;
+  const auto r =
+      test::hgg_run({"experiment", "smoke", "-o", (tmp / "out").string(), "--shard", "1/2", "-q"});
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(
+      r.err.find(cli::mpi_available() ? "--shard under an MPI launcher" : "built without MPI"),
+      std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(tmp / "out"));
+  clear();
+  for (const auto& [n, v] : saved) ::setenv(n.c_str(), v.c_str(), 1);
 }
 
 // report.html opens in a real browser without errors: headless Chromium loads it, and the page

@@ -10,6 +10,7 @@
 #include <iostream>
 #include <memory>
 
+#include "hgg/experiment.h"
 #include "hgg/io.h"
 
 namespace hgg::cli {
@@ -173,6 +174,9 @@ int run(int argc, const char* const* argv, std::ostream& out, std::ostream& err,
   } catch (const UsageError& e) {
     fmt::print(err, "hgg: error: {}\n", e.what());
     return 2;
+  } catch (const LeaderFailed&) {  // a process of an MPI run: rank 0 has printed why
+    fmt::print(err, "hgg: stopped: rank 0 could not start the experiment (its error says why)\n");
+    return 1;
   } catch (const DataError& e) {
     fmt::print(err, "hgg: error: {}\n", e.what());
     return 1;

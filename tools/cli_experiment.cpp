@@ -19,6 +19,7 @@
 #include "hgg/experiment.h"
 #include "hgg/io.h"
 #include "hgg/report.h"
+#include "mpi_dealer.h"
 
 namespace hgg::cli {
 namespace fs = std::filesystem;
@@ -123,7 +124,9 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
       "the pyramid, the paper's GG and SOM, and the baselines (DTW 1-NN, linear) on the same "
       "splits, as the experiment lists them; then write "
       "metrics.json, Tables 3 and 4, confusion matrices, figures and report.html into -o DIR. "
-      "Results do not depend on --jobs.");
+      "Results do not depend on --jobs. Under mpirun or srun the processes share the jobs (rank "
+      "0 deals them, longest first, and writes the report): docs/EXPERIMENTS.md, on a "
+      "cluster.");
   sub->add_option("name", o->name, "Experiment name (e.g. paper-msr-p1) or JSON file");
   sub->add_option("--data", o->data,
                   "Data directory holding msr_action3d/, utkinect/, florence3d/ (default: "
@@ -178,6 +181,17 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     }
     if (o->name.empty()) throw UsageError("name an experiment (see --list)");
     if (o->output.empty()) throw UsageError("-o RESULTS_DIR is required");
+    const int processes = launched_processes();
+    if (processes > 1 && !mpi_available())
+      throw UsageError(fmt::format(
+          "started as one of {} processes by an MPI launcher, but this hgg was built without MPI "
+          "(configure with -DHGG_MPI=ON, which needs libopenmpi-dev): every process would run "
+          "the whole experiment; run one process, or use --shard K/N",
+          processes));
+    if (processes > 1 && !o->shard.empty())
+      throw UsageError(
+          "--shard under an MPI launcher: its processes share the jobs already; give one or the "
+          "other");
     ExperimentOptions opts;
     opts.data_root = resolve_data_root(o->data);
     opts.output = o->output;
@@ -235,7 +249,15 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
     const InterruptMessage interrupt(fmt::format(
         " finished jobs this run; every finished job is kept in {}.\nContinue with: {}\n",
         o->output, resume));
+    // Started by an MPI launcher: the processes share the jobs (each would otherwise run the
+    // whole experiment into the same directory).
+    std::unique_ptr<JobDealer> dealer;
+    if (processes > 1) {
+      dealer = make_mpi_dealer();
+      opts.dealer = dealer.get();
+    }
     const ExperimentSummary s = run_experiment(spec, opts);
+    if (dealer && dealer->rank() > 0) return;  // rank 0 prints the summary
     if (opts.shards > 0) {
       std::string aggregate = resume;
       fmt::print(out, "{} shard {}/{}: {} of the experiment's {} jobs done; ", spec.name,

@@ -8,6 +8,8 @@
 #include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -101,6 +103,38 @@ struct ExperimentJob {
   bool figures = false;  // the condition's first run keeps what the report's figures need
 };
 
+// Processes that share one experiment (hgg experiment under mpirun or srun: tools/mpi_dealer.h
+// carries these calls over MPI; the library itself never calls MPI). Process 0 leads: it
+// prepares the results directory as a single process would, deals the jobs one at a time to
+// whichever process asks first (the longest first, so that slow jobs hold no fast process
+// back), and writes metrics.json and the report once every process has stopped. Every process
+// writes its own finished jobs' files, atomically, as a single process does.
+class JobDealer {
+ public:
+  virtual ~JobDealer() = default;
+  virtual int rank() const = 0;   // this process, 0 .. ranks() - 1; 0 leads
+  virtual int ranks() const = 0;  // >= 1
+  // Every process calls it once. The leader calls it when the directory is ready, passing ""
+  // (or, when preparing it failed, the error's message); every process returns what the
+  // leader passed. Followers block until the leader calls it.
+  virtual std::string share_setup(const std::string& leader_error) = 0;
+  // The leader only, once, before any next(): the jobs (indices into the plan) in the order to
+  // deal them.
+  virtual void deal(std::vector<std::size_t> jobs) = 0;
+  // The next job for this process (any of its threads may ask), or nothing once every job has
+  // been dealt.
+  virtual std::optional<std::size_t> next() = 0;
+  // Every process calls it once, when its jobs are done: blocks until every process has, and
+  // returns the sum of their `failures` (jobs that threw).
+  virtual long finish(long failures) = 0;
+};
+
+// What a follower throws when the leader could not prepare the results directory: the leader
+// reports the error itself, so a follower's caller need not report it again.
+struct LeaderFailed : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
 struct ExperimentOptions {
   std::filesystem::path data_root;
   std::filesystem::path output;
@@ -122,6 +156,11 @@ struct ExperimentOptions {
   // file; it never writes the report. `--resume` without a shard, or hgg report, does once all
   // shards are done. force with shards is refused (it would remove other shards' runs).
   int shard = 0, shards = 0;
+  // Non-null: this process is one of dealer->ranks() sharing the experiment (JobDealer above).
+  // Every process must be given the same experiment and options; which jobs run is the
+  // leader's choice (its only_methods, only_conditions and resume), and force is the leader's
+  // to carry out. With shards: refused.
+  JobDealer* dealer = nullptr;
   std::function<void(const std::string&)> log;  // one line per finished job (may be empty)
   // > 0: when no line has been logged for this long, log one that says which jobs are running
   // and for how long, so that a long job (a SOM's 15 minutes) does not look like a hang.
@@ -141,7 +180,8 @@ struct ExperimentSummary {
 std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
                                            const std::filesystem::path& data_root);
 
-// Runs every job not already finished, then writes the report (report.h). Requires: the output
+// Runs every job not already finished, then writes the report (report.h); with a dealer, this
+// process's share of them, and the leader the report. Requires: the output
 // directory does not exist, is empty, or force/resume is set (resume also requires that it
 // holds the same experiment). Throws std::invalid_argument for those, and rethrows the first
 // job's failure after the other jobs finish (their results stay for --resume).
