@@ -14,6 +14,7 @@
 #include <set>
 #include <stdexcept>
 #include <thread>
+#include <tuple>
 #include <utility>
 
 #include "hgg/baselines.h"
@@ -150,8 +151,12 @@ json score_json(const std::vector<int>& truth, const std::vector<int>& predicted
 bool is_baseline(const std::string& method) { return method == "dtw-1nn" || method == "linear"; }
 
 // A condition's overrides reach every method whose parameters have the section they name:
-// preprocess.* all of them, layer and labeller keys the models, dtw.* and linear.* the baselines.
-bool model_section(const std::string& section) { return section != "dtw" && section != "linear"; }
+// preprocess.* all of them, layer and labeller keys the models, dtw.* and linear.* the baselines,
+// stream.* the recogniser (the pyramid method of stream conditions).
+bool model_section(const std::string& section) {
+  return section != "dtw" && section != "linear" && section != "stream";
+}
+bool is_stream_set(const std::string& set) { return override_section(set) == "stream"; }
 bool baseline_section(const std::string& section) {
   return section == "preprocess" || section == "dtw" || section == "linear";
 }
@@ -163,7 +168,8 @@ PipelineParams method_params(const ExperimentSpec& spec, const ExperimentConditi
   PipelineParams p = paper_params(c.dataset, c.subset, arch);
   p.seed = seed;
   auto apply = [&](const std::vector<std::string>& sets) {
-    for (const auto& s : sets) p = apply_override(p, s);
+    for (const auto& s : sets)
+      if (!is_stream_set(s)) p = apply_override(p, s);  // the recogniser's: stream_params
   };
   if (auto it = spec.method_sets.find("all"); it != spec.method_sets.end()) apply(it->second);
   if (auto it = spec.method_sets.find(method); it != spec.method_sets.end()) apply(it->second);
@@ -175,6 +181,18 @@ PipelineParams method_params(const ExperimentSpec& spec, const ExperimentConditi
   p.layer1_som.threads = p.layer2_som.threads = threads;
   p.labeller.threads = threads;
   validate(p);
+  return p;
+}
+
+// The recogniser's settings in a stream condition: its defaults, then the stream.* keys of
+// set.pyramid and of the condition.
+StreamParams stream_params(const ExperimentSpec& spec, const ExperimentCondition& c) {
+  StreamParams p;
+  if (auto it = spec.method_sets.find("pyramid"); it != spec.method_sets.end())
+    for (const auto& s : it->second)
+      if (is_stream_set(s)) p = apply_override(p, s);
+  for (const auto& s : c.sets)
+    if (is_stream_set(s)) p = apply_override(p, s);
   return p;
 }
 
@@ -619,6 +637,147 @@ json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
 // model over fixed windows centred on each frame (pyramid-window: offline, no state), or by
 // DTW 1-NN over such windows (dtw-1nn). "test" scores the frames (none a class of its own);
 // "stream" holds the segmentation metrics and each recording's true and decided segments.
+// The recogniser over whole recordings: every frame's decision (-1: none) and the closed
+// segments (the class none's left out).
+struct Recognised {
+  std::vector<std::vector<int>> decided;
+  std::vector<std::vector<LabelledSegment>> segments;
+  std::vector<int> windows;
+};
+Recognised recognise(const Model& m, const StreamParams& params,
+                     const std::vector<const Recording*>& recordings, int none) {
+  Recognised out;
+  out.decided.resize(recordings.size());
+  out.segments.resize(recordings.size());
+  StreamRecogniser recogniser(m, params);
+  for (std::size_t i = 0; i < recordings.size(); ++i) {
+    const Frames& f = recordings[i]->frames;
+    out.decided[i].assign(static_cast<std::size_t>(f.rows()), -1);
+    auto take = [&](const std::vector<StreamDecision>& ds) {
+      for (const auto& d : ds) out.decided[i][d.frame] = d.label == none ? -1 : d.label;
+    };
+    for (Eigen::Index t = 0; t < f.rows(); ++t)
+      take(recogniser.push(f.row(t).data(), static_cast<std::size_t>(f.cols())));
+    take(recogniser.finish());
+    for (const auto& sg : recogniser.take_segments())
+      if (sg.label != none && sg.label >= 0)
+        out.segments[i].push_back({sg.start, sg.end, sg.label});
+  }
+  out.windows = recogniser.windows();
+  return out;
+}
+
+// How well closed segments cover recordings, pooled over them: frames whose painted label
+// (none between segments) is the true one, and segmental F1 at IoU 0.50.
+struct SegmentScore {
+  long right = 0, frames = 0;
+  F1Counts f50;
+  double frame_accuracy() const {
+    return frames > 0 ? static_cast<double>(right) / static_cast<double>(frames) : 0.0;
+  }
+  // What nested selection of the recogniser's settings maximises: both of the issue's
+  // targets, equally (F1 is in %).
+  double criterion() const { return 0.5 * (frame_accuracy() + f50.f1() / 100); }
+  SegmentScore& operator+=(const SegmentScore& o) {
+    right += o.right, frames += o.frames, f50 += o.f50;
+    return *this;
+  }
+};
+SegmentScore segment_score(const std::vector<const Recording*>& recordings,
+                           const std::vector<std::vector<LabelledSegment>>& segments) {
+  SegmentScore score;
+  for (std::size_t i = 0; i < recordings.size(); ++i) {
+    const auto rows = static_cast<std::size_t>(recordings[i]->frames.rows());
+    const std::vector<int> truth = frames_of(recordings[i]->actions, rows);
+    const std::vector<int> painted = frames_of(segments[i], rows);
+    for (std::size_t t = 0; t < rows; ++t) score.right += painted[t] == truth[t];
+    score.frames += static_cast<long>(rows);
+    score.f50 += segmental_f1(segments_of(truth), segments[i], 0.50);
+  }
+  return score;
+}
+
+// Nested selection in a stream condition: each variant (model keys and stream.* keys) trained
+// on the inner folds' training subjects' recordings, as the job trains, and its recogniser run
+// over the held-out subjects' whole recordings; the variant with the highest criterion
+// (SegmentScore, pooled over the inner folds and seeds; ties: the earlier listed) is chosen.
+// Variants that differ in stream.* keys alone share their models.
+std::pair<PipelineParams, StreamParams> select_stream_variant(
+    const PipelineParams& base, const StreamParams& base_stream,
+    const ExperimentSpec::Selection& sel, const std::vector<const Recording*>& train,
+    const Dataset& dataset, int none, json& record) {
+  std::vector<int> subjects;
+  for (const Recording* r : train) subjects.push_back(r->subject);
+  const std::vector<int> fold = grouped_folds(subjects, sel.folds);
+  const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
+  if (folds < 2)
+    throw std::invalid_argument("select: the training recordings have one subject only");
+  struct Candidate {
+    PipelineParams model;
+    StreamParams stream;
+    std::string model_key;
+  };
+  std::vector<Candidate> candidates;
+  for (const auto& v : sel.variants) {
+    Candidate x{base, base_stream, ""};
+    for (const auto& set : v.sets) {
+      if (is_stream_set(set))
+        x.stream = apply_override(x.stream, set);
+      else
+        x.model = apply_override(x.model, set);
+    }
+    x.model_key = to_json(x.model).dump();
+    candidates.push_back(std::move(x));
+  }
+  std::vector<SegmentScore> total(candidates.size());
+  std::vector<std::vector<double>> by_seed(candidates.size());
+  for (int k = 0; k < sel.seeds; ++k) {
+    std::vector<SegmentScore> seed_total(candidates.size());
+    for (int f = 0; f < folds; ++f) {
+      std::vector<const Recording*> in, out;
+      for (std::size_t i = 0; i < train.size(); ++i) (fold[i] == f ? out : in).push_back(train[i]);
+      std::map<std::string, Model> models;  // this fold's, by model parameters
+      for (std::size_t v = 0; v < candidates.size(); ++v) {
+        const Candidate& x = candidates[v];
+        auto it = models.find(x.model_key);
+        if (it == models.end()) {
+          PipelineParams q = x.model;
+          if (k > 0) q.seed = derive_seed(q.seed, 7000 + static_cast<std::uint64_t>(k));
+          it = models
+                   .emplace(x.model_key,
+                            fit_model(q, dataset.topology, stream_training_set(in, none),
+                                      dataset.class_names))
+                   .first;
+        }
+        seed_total[v] += segment_score(out, recognise(it->second, x.stream, out, none).segments);
+      }
+    }
+    for (std::size_t v = 0; v < candidates.size(); ++v) {
+      by_seed[v].push_back(seed_total[v].criterion());
+      total[v] += seed_total[v];
+    }
+  }
+  json names = json::array(), criterion = json::array(), frames = json::array(),
+       f50 = json::array();
+  std::size_t best = 0;
+  for (std::size_t v = 0; v < candidates.size(); ++v) {
+    names.push_back(sel.variants[v].name);
+    criterion.push_back(total[v].criterion());
+    frames.push_back(total[v].frame_accuracy());
+    f50.push_back(total[v].f50.f1());
+    if (total[v].criterion() > total[best].criterion()) best = v;
+  }
+  record = {{"variants", names},
+            {"inner_accuracy", criterion},
+            {"criterion", "mean of closed-segment frame accuracy and F1@50"},
+            {"inner_segment_frame_accuracy", frames},
+            {"inner_f1_50", f50},
+            {"chosen", names[best]},
+            {"folds", folds}};
+  if (sel.seeds > 1) record["inner_seed_accuracy"] = by_seed;
+  return {candidates[best].model, candidates[best].stream};
+}
+
 json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
                     const ConditionData& data, const ExperimentJob& job, int threads,
                     const fs::path& model_file) {
@@ -688,27 +847,25 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
     result["window"] = {{"length", length}, {"stride", stride}};
     result["input"] = input_summary(params.preprocess);
   } else {
-    const PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+    PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
     if (params.architecture != Architecture::pyramid)
       throw std::invalid_argument("stream: only the pyramid architecture streams");
+    StreamParams settings = stream_params(spec, c);
+    if (auto it = spec.selections.find(job.method); it != spec.selections.end()) {
+      json selection;
+      std::tie(params, settings) =
+          select_stream_variant(params, settings, it->second, train, data.dataset, none, selection);
+      result["selection"] = std::move(selection);
+    }
     const Model m = fit_model(params, topology, stream_training_set(train, none), names);
     fit_seconds = since(t0);
     decide_start = Clock::now();
     if (job.method == "pyramid") {
-      StreamRecogniser recogniser(m);
-      for (std::size_t i = 0; i < test.size(); ++i) {
-        const Frames& f = test[i]->frames;
-        decided[i].assign(static_cast<std::size_t>(f.rows()), -1);
-        auto take = [&](const std::vector<StreamDecision>& ds) {
-          for (const auto& d : ds) decided[i][d.frame] = as_label(d.label < 0 ? none : d.label);
-        };
-        for (Eigen::Index t = 0; t < f.rows(); ++t)
-          take(recogniser.push(f.row(t).data(), static_cast<std::size_t>(f.cols())));
-        take(recogniser.finish());
-        for (const auto& sg : recogniser.take_segments())
-          if (sg.label != none) segments[i].push_back({sg.start, sg.end, sg.label});
-      }
-      result["windows"] = recogniser.windows();
+      Recognised r = recognise(m, settings, test, none);
+      decided = std::move(r.decided);
+      segments = std::move(r.segments);
+      result["windows"] = r.windows;
+      result["stream_settings"] = to_json(settings)["stream"];
     } else {  // pyramid-window
       const std::size_t length = static_cast<std::size_t>(m.length_percentiles.at(2));
       const double threshold = StreamParams{}.none_threshold;
@@ -944,10 +1101,33 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       } catch (const std::invalid_argument& e) {
         bad_spec(source, fmt::format("set.{}: {}", m, e.what()));
       }
+  // stream.* keys reach the recogniser, which runs in stream conditions alone (as pyramid).
+  const bool streams = std::any_of(s.conditions.begin(), s.conditions.end(), [&](const auto& c) {
+    const auto ms = condition_methods(s, c);
+    return is_stream(c.protocol) && std::find(ms.begin(), ms.end(), "pyramid") != ms.end();
+  });
+  auto check_stream_sets = [&](const std::vector<std::string>& sets, const std::string& where,
+                               bool allowed) {
+    for (const auto& set : sets)
+      if (is_stream_set(set) && !allowed)
+        bad_spec(source, fmt::format("{}: '{}': stream.* keys set the recogniser, which runs in "
+                                     "stream conditions (as pyramid) only",
+                                     where, set));
+  };
+  for (const auto& [m, sets] : s.method_sets)
+    check_stream_sets(sets, "set." + m, m == "pyramid" && streams);
   for (const auto& [m, sel] : s.selections)
     for (const auto& v : sel.variants) try {
+        check_stream_sets(v.sets, fmt::format("select.{} variant '{}'", m, v.name),
+                          m == "pyramid" && streams);
         PipelineParams p = method_params(s, ExperimentCondition{}, m, 0, 1);
-        for (const auto& set : v.sets) p = apply_override(p, set);
+        StreamParams q;
+        for (const auto& set : v.sets) {
+          if (is_stream_set(set))
+            q = apply_override(q, set);
+          else
+            p = apply_override(p, set);
+        }
         validate(p);
       } catch (const std::invalid_argument& e) {
         bad_spec(source, fmt::format("select.{} variant '{}': {}", m, v.name, e.what()));
@@ -982,9 +1162,12 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
                                      "conditions only",
                                      c.label));
     }
-    if (is_stream(c.protocol) && !s.selections.empty())
-      bad_spec(source,
-               fmt::format("condition '{}': stream conditions do not select variants", c.label));
+    {
+      const auto ms = condition_methods(s, c);
+      check_stream_sets(
+          c.sets, fmt::format("condition '{}'", c.label),
+          is_stream(c.protocol) && std::find(ms.begin(), ms.end(), "pyramid") != ms.end());
+    }
     if (std::find(datasets.begin(), datasets.end(), c.dataset) == datasets.end())
       bad_spec(source, fmt::format("condition '{}': unknown dataset '{}'", c.label, c.dataset));
     if (c.max_folds < 0)
@@ -1000,6 +1183,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
           (void)baseline_params(s, c, m, 1);
         else
           (void)method_params(s, c, m, 0, 1);
+        if (is_stream(c.protocol) && m == "pyramid") (void)stream_params(s, c);
       } catch (const std::invalid_argument& e) {
         bad_spec(source, fmt::format("condition '{}': {}", c.label, e.what()));
       }
@@ -1024,10 +1208,12 @@ json cut_experiment(json doc, const ExperimentCut& cut, const std::string& sourc
         bad_spec(source, fmt::format("--set '{}': expected section.key=value", set));
       const std::string section = set.substr(0, dot);
       bool taken = false;
+      const bool stream = is_stream(c.value("protocol", ""));
       for (const auto& m : reach)
         if (m.is_string())
-          taken = taken || (is_baseline(m.get<std::string>()) ? baseline_section(section)
-                                                              : model_section(section));
+          taken = taken || (section == "stream" ? stream && m.get<std::string>() == "pyramid"
+                            : is_baseline(m.get<std::string>()) ? baseline_section(section)
+                                                                : model_section(section));
       if (!taken)
         bad_spec(source,
                  fmt::format("--set '{}': no method of condition '{}' ({}) has a '{}' section", set,

@@ -108,6 +108,16 @@ void fields(LinearParams& p, F&& f) {
   fields(p.readout, f);  // linear.c, linear.kernel, ...: the read-out's keys, flat
 }
 template <class F>
+void fields(StreamParams& p, F&& f) {
+  f("windows", p.windows);
+  f("stride", p.stride);
+  f("min_frames", p.min_frames);
+  f("none_threshold", p.none_threshold);
+  f("none_class", p.none_class);
+  f("size_horizon", p.size_horizon);
+  f("segment_shift", p.segment_shift);
+}
+template <class F>
 void sections(BaselineParams& p, F&& f) {
   f("preprocess", p.preprocess);
   f("dtw", p.dtw);
@@ -177,6 +187,19 @@ void read_value(const json& j, SomMode& v) { v = parse_som_mode(j.get<std::strin
 void read_value(const json& j, bool& v) {
   if (!j.is_boolean()) throw std::invalid_argument("expected true or false");
   v = j.get<bool>();
+}
+void read_value(const json& j, std::string& v) {
+  if (!j.is_string()) throw std::invalid_argument("expected a string");
+  v = j.get<std::string>();
+}
+template <class T>
+void read_value(const json& j, T& v);
+template <class T>
+void read_value(const json& j, std::vector<T>& v) {
+  if (!j.is_array()) throw std::invalid_argument("expected a list");
+  std::vector<T> out(j.size());
+  for (std::size_t i = 0; i < j.size(); ++i) read_value(j[i], out[i]);
+  v = std::move(out);
 }
 template <class T>
 void read_value(const json& j, T& v) {
@@ -425,6 +448,24 @@ BaselineParams apply_config(const BaselineParams& base, const json& config) {
 }
 
 BaselineParams apply_override(const BaselineParams& base, const std::string& assignment) {
+  return apply_config(base, assignment_json(assignment));
+}
+
+json to_json(const StreamParams& params) { return {{"stream", section_json(params)}}; }
+
+StreamParams apply_config(const StreamParams& base, const json& config) {
+  if (!config.is_object()) throw std::invalid_argument("config: expected a JSON object");
+  for (const auto& [key, value] : config.items())
+    if (key != "stream")
+      throw std::invalid_argument(
+          fmt::format("stream config: unknown section '{}' (known: stream)", key));
+  StreamParams p = base;
+  if (config.contains("stream")) read_section("stream", config["stream"], p);
+  validate(p);
+  return p;
+}
+
+StreamParams apply_override(const StreamParams& base, const std::string& assignment) {
   return apply_config(base, assignment_json(assignment));
 }
 

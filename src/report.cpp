@@ -538,6 +538,8 @@ json aggregate_results(const fs::path& dir) {
               {{"name", names[v]}, {"inner_accuracy", mean_std(inner)}, {"chosen", chosen}});
         }
         m["selection"] = {{"folds", first["selection"]["folds"]}, {"variants", variants}};
+        if (first["selection"].contains("criterion"))  // stream conditions': not an accuracy
+          m["selection"]["criterion"] = first["selection"]["criterion"];
       }
       cond["methods"][method] = m;
     }
@@ -1025,9 +1027,10 @@ std::string selection_md(const json& agg) {
     std::vector<std::string> names;
     for (const auto& v : first["variants"]) names.push_back(v["name"]);
     out += fmt::format(
-        "\n{}: inner accuracy % of each variant ({} subject-grouped folds of each run's training "
+        "\n{}: inner {} % of each variant ({} subject-grouped folds of each run's training "
         "subjects, mean over the runs; in brackets, the runs that chose it):\n\n| condition |",
-        method_title(method), first["folds"].get<int>());
+        method_title(method), first.value("criterion", std::string("accuracy")),
+        first["folds"].get<int>());
     for (const auto& n : names) out += " " + n + " |";
     out += "\n|---|";
     for (std::size_t i = 0; i < names.size(); ++i) out += "---|";

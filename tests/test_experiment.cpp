@@ -1178,8 +1178,8 @@ TEST(Experiment, StreamConditionsDecideEveryFrameOfTheHeldOutSubject) {
   EXPECT_NE(md.find("| synth-stream (synthetic) | pyramid, fixed windows | 2 |"),
             std::string::npos);
   EXPECT_EQ(md.find("## The pyramid against the strongest baseline"), std::string::npos);
-  // Whole-sequence methods, and variant selection, have no place in a stream condition.
-  // The experiment's gg is simply not run there; a condition asking for it is refused.
+  // Whole-sequence methods have no place in a stream condition. The experiment's gg is simply
+  // not run there; a condition asking for it is refused.
   json gg = doc;
   gg["methods"] = {"pyramid", "gg"};
   EXPECT_EQ(plan_experiment(parse_experiment(gg, "gg.json"), 0, data).size(), 2u);
@@ -1188,6 +1188,96 @@ TEST(Experiment, StreamConditionsDecideEveryFrameOfTheHeldOutSubject) {
   gg["methods"] = {"gg"};
   gg["conditions"][0].erase("methods");
   EXPECT_THROW(parse_experiment(gg, "gg.json"), std::invalid_argument);  // nothing left to run
+}
+
+// The recogniser's settings in experiment files: stream.* keys of a stream condition reach the
+// pyramid's recogniser (and are recorded in its runs); nested selection among variants of them
+// (and of model keys) runs each on the inner folds' held-out subjects' recordings and records
+// the inner criterion; stream.* keys where no recogniser runs, or unknown ones, are refused.
+TEST(Experiment, StreamSettingsAreSetAndSelectedOnTheTrainingSubjects) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"pyramid"};
+  doc["set"] = {{"pyramid",
+                 {"pyramid_map.max_neurons=20", "pyramid_map.epochs=4", "motion_map.max_neurons=12",
+                  "motion_map.epochs=4", "stream.size_horizon=200"}}};
+  doc["conditions"] =
+      json::parse(R"([{"label": "synth-stream", "dataset": "generic", "protocol": "stream-loso",
+                       "folds": 1, "set": ["stream.min_frames=2", "stream.windows=[6,12]"]}])");
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "set";
+  run_experiment(parse_experiment(doc, "unit.json"), o);
+  auto run_of = [](const fs::path& dir) {
+    for (const auto& e : fs::directory_iterator(dir / "runs" / "synth-stream"))
+      return json::parse(test::read_text(e.path()));
+    return json();
+  };
+  const json set = run_of(tmp / "set");
+  EXPECT_EQ(set["stream_settings"]["min_frames"], 2);
+  EXPECT_EQ(set["stream_settings"]["size_horizon"], 200);
+  EXPECT_EQ(set["windows"], json::array({6, 12}));
+  EXPECT_FALSE(set.contains("selection"));
+
+  // Selection: a recogniser that can never open a segment (the synthetic actions are 14-18
+  // frames long) scores nothing on the inner folds and is never chosen.
+  doc["select"] = json::parse(R"({"pyramid": {"folds": 3, "variants": [
+      {"name": "never", "set": ["stream.min_frames=100"]},
+      {"name": "as set"},
+      {"name": "eager", "set": ["stream.min_frames=1", "stream.none_threshold=0"]},
+      {"name": "other maps", "set": ["pyramid_map.max_neurons=12"]}]}})");
+  o.output = tmp / "selected";
+  run_experiment(parse_experiment(doc, "unit.json"), o);
+  const json selected = run_of(tmp / "selected");
+  const json& sel = selected.at("selection");
+  EXPECT_EQ(sel["variants"].size(), 4u);
+  EXPECT_EQ(sel["folds"], 3);
+  EXPECT_EQ(sel["criterion"], "mean of closed-segment frame accuracy and F1@50");
+  EXPECT_EQ(sel["inner_f1_50"][0], 0.0);  // "never" closes no segment
+  for (std::size_t v = 0; v < 4; ++v) {
+    const double frames = sel["inner_segment_frame_accuracy"][v].get<double>();
+    const double f1 = sel["inner_f1_50"][v].get<double>();
+    EXPECT_NEAR(sel["inner_accuracy"][v].get<double>(), 0.5 * (frames + f1 / 100), 1e-12) << v;
+  }
+  EXPECT_GT(sel["inner_accuracy"][1].get<double>(), sel["inner_accuracy"][0].get<double>());
+  EXPECT_NE(sel["chosen"], "never");
+  const int chosen_min_frames = sel["chosen"] == "eager" ? 1 : 2;
+  EXPECT_EQ(selected["stream_settings"]["min_frames"], chosen_min_frames);
+  EXPECT_NE(results_markdown({tmp / "selected"})
+                .find("inner mean of closed-segment frame accuracy and F1@50 %"),
+            std::string::npos);
+
+  // Refused, naming the problem: stream.* keys where no recogniser runs, unknown keys, bad
+  // values.
+  auto refused = [&](json bad, const std::string& expect) {
+    try {
+      parse_experiment(bad, "bad.json");
+      ADD_FAILURE() << bad.dump() << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what();
+    }
+  };
+  json plain = small_experiment();
+  plain["conditions"][0]["set"] = {"stream.min_frames=2"};
+  refused(plain, "stream.* keys set the recogniser");
+  plain = small_experiment();
+  plain["set"]["gg"].push_back("stream.min_frames=2");
+  refused(plain, "set.gg");
+  json bad = doc;
+  bad["conditions"][0]["set"] = {"stream.min_frame=2"};
+  refused(bad, "unknown key 'stream.min_frame'");
+  bad["conditions"][0]["set"] = {"stream.none_threshold=1.5"};
+  refused(bad, "none_threshold");
+  bad["conditions"][0]["set"] = {"stream.windows=[0]"};
+  refused(bad, "window");
+  bad = doc;
+  bad["select"]["pyramid"]["variants"][0]["set"] = {"stream.stride=0"};
+  refused(bad, "variant 'never'");
+  // --set stream.* reaches the recogniser, and only where one runs.
+  EXPECT_NO_THROW(cut_experiment(doc, {{"stream.min_frames=3"}}, "x.json"));
+  EXPECT_THROW(cut_experiment(small_experiment(), {{"stream.min_frames=3"}}, "x.json"),
+               std::invalid_argument);
 }
 
 TEST(Experiment, RejectsBadFilesNamingTheProblem) {

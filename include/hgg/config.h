@@ -9,6 +9,7 @@
 
 #include "hgg/baselines.h"
 #include "hgg/pipeline.h"
+#include "hgg/stream.h"
 
 namespace hgg {
 
@@ -41,6 +42,15 @@ std::string override_section(const std::string& assignment);
 nlohmann::json to_json(const BaselineParams& params);
 BaselineParams apply_config(const BaselineParams& base, const nlohmann::json& config);
 BaselineParams apply_override(const BaselineParams& base, const std::string& assignment);
+
+// The streaming recogniser's settings (stream.h) the same way, as the section "stream" (the
+// stream.* keys of experiment files and their variants): windows (a list of frame counts, [] for
+// the model's length percentiles), stride, min_frames, none_threshold, none_class, size_horizon,
+// segment_shift. apply_config takes {"stream": {...}}; unknown keys and values StreamParams'
+// validate() refuses throw std::invalid_argument naming the key.
+nlohmann::json to_json(const StreamParams& params);
+StreamParams apply_config(const StreamParams& base, const nlohmann::json& config);
+StreamParams apply_override(const StreamParams& base, const std::string& assignment);
 
 // The paper's parameters for a dataset and architecture (the paper's Tables 1 and 4;
 // docs/PROTOCOLS.md §3): gamma 2500/2500 for MSR all 20 classes, else 900/1600; epochs of Table 4
