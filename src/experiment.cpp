@@ -401,6 +401,20 @@ std::vector<LabelledFrames> labelled(const std::vector<const Sequence*>& seqs) {
   return out;
 }
 
+// Nested selection's inner folds: each of `items` (sequences or recordings) dealt to one of
+// `folds` subject-grouped folds; returns each one's fold and the number of folds (>= 2).
+template <class Item>
+std::pair<std::vector<int>, int> inner_folds(const std::vector<const Item*>& items, int folds,
+                                             const char* what) {
+  std::vector<int> subjects;
+  for (const Item* x : items) subjects.push_back(x->subject);
+  std::vector<int> fold = grouped_folds(subjects, folds);
+  const int count = *std::max_element(fold.begin(), fold.end()) + 1;
+  if (count < 2)
+    throw std::invalid_argument(fmt::format("select: the training {} have one subject only", what));
+  return {std::move(fold), count};
+}
+
 // Nested selection (ExperimentSpec::selections) on one run's training sequences: each variant
 // trained on the inner folds' training subjects and scored on their held-out subjects. Returns
 // the chosen variant's parameters; `record` gets every variant's inner accuracy and the choice.
@@ -408,12 +422,7 @@ PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::
                               const ConditionData& data, const ExperimentJob& job, json& record) {
   const Fold& outer = data.split.folds[static_cast<std::size_t>(job.fold)];
   const auto train = select(data.dataset, outer.train);
-  std::vector<int> subjects;
-  for (const Sequence* s : train) subjects.push_back(s->subject);
-  const std::vector<int> fold = grouped_folds(subjects, sel.folds);
-  const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
-  if (folds < 2)
-    throw std::invalid_argument("select: the training sequences have one subject only");
+  const auto [fold, folds] = inner_folds(train, sel.folds, "sequences");
   json names = json::array(), accuracy = json::array(), by_seed = json::array();
   long best_correct = -1;
   PipelineParams best = base;
@@ -706,12 +715,7 @@ std::pair<PipelineParams, StreamParams> select_stream_variant(
     const PipelineParams& base, const StreamParams& base_stream,
     const ExperimentSpec::Selection& sel, const std::vector<const Recording*>& train,
     const Dataset& dataset, int none, json& record) {
-  std::vector<int> subjects;
-  for (const Recording* r : train) subjects.push_back(r->subject);
-  const std::vector<int> fold = grouped_folds(subjects, sel.folds);
-  const int folds = *std::max_element(fold.begin(), fold.end()) + 1;
-  if (folds < 2)
-    throw std::invalid_argument("select: the training recordings have one subject only");
+  const auto [fold, folds] = inner_folds(train, sel.folds, "recordings");
   struct Candidate {
     PipelineParams model;
     StreamParams stream;
