@@ -116,6 +116,7 @@ void fields(StreamParams& p, F&& f) {
   f("none_class", p.none_class);
   f("size_horizon", p.size_horizon);
   f("segment_shift", p.segment_shift);
+  f("relabel", p.relabel);
 }
 template <class F>
 void sections(BaselineParams& p, F&& f) {

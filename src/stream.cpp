@@ -72,6 +72,7 @@ StreamRecogniser::StreamRecogniser(const Model& model, StreamParams params)
   for (std::size_t c = 0; c < model.class_names.size(); ++c)
     if (model.class_names[c] == params_.none_class) none_index_ = static_cast<int>(c);
   lag_ = model.params.pyramid.motion ? model.params.pyramid.motion_lag : 0;
+  recent_limit_ = params_.relabel ? std::max<std::size_t>(8 * longest_, 64) : 0;
   members_.push_back({&model, {}});
   for (const Model& member : model.members) members_.push_back({&member, {}});
   for (const Member& m : members_)
@@ -97,6 +98,8 @@ void StreamRecogniser::reset() {
   current_frames_ = current_start_ = 0;
   last_ = StreamDecision{};
   last_.name = "none";
+  recent_.clear();
+  pending_ = false;
 }
 
 std::vector<StreamDecision> StreamRecogniser::push(const double* frame, std::size_t values) {
@@ -131,6 +134,10 @@ std::vector<StreamDecision> StreamRecogniser::push(const double* frame, std::siz
   if (features.empty()) {
     waiting_.push_back({index, -1});
   } else {
+    if (recent_limit_ > 0) {
+      recent_.emplace_back(index, std::vector<double>(frame, frame + values));
+      if (recent_.size() > recent_limit_) recent_.pop_front();
+    }
     features_.push_back(std::move(features));
     waiting_.push_back({index, static_cast<long>(kept_total_)});
     ++kept_total_;
@@ -144,6 +151,7 @@ std::vector<StreamDecision> StreamRecogniser::finish() {
   std::vector<StreamDecision> out;
   drain(true, out);
   if (current_ >= 0 && next_frame_ > 0) close_segment(next_frame_ - 1);
+  if (pending_) closed_.push_back(pending_segment_);
   reset();
   return out;
 }
@@ -302,8 +310,49 @@ void StreamRecogniser::close_segment(std::size_t end) {
   s.label = model_.class_labels[static_cast<std::size_t>(current_)];
   s.name = model_.class_names[static_cast<std::size_t>(current_)];
   s.score = current_frames_ > 0 ? current_score_sum_ / static_cast<double>(current_frames_) : 0;
-  closed_.push_back(s);
   current_ = -1;
+  if (!params_.relabel) {
+    closed_.push_back(s);
+    return;
+  }
+  relabel(s);
+  if (s.label < 0) return;  // the model calls the whole segment none
+  if (pending_ && pending_segment_.label == s.label && s.start <= pending_segment_.end + 1) {
+    pending_segment_.end = std::max(pending_segment_.end, s.end);  // one action, not two
+    pending_segment_.score = std::max(pending_segment_.score, s.score);
+    return;
+  }
+  if (pending_) closed_.push_back(pending_segment_);
+  pending_segment_ = s;
+  pending_ = true;
+}
+
+void StreamRecogniser::relabel(StreamSegment& s) const {
+  std::vector<const std::vector<double>*> rows;
+  for (const auto& [index, values] : recent_)
+    if (index >= s.start && index <= s.end) rows.push_back(&values);
+  if (rows.empty()) return;  // nothing kept of it: the label it had
+  Frames f(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(rows[0]->size()));
+  for (std::size_t t = 0; t < rows.size(); ++t)
+    for (std::size_t i = 0; i < rows[t]->size(); ++i)
+      f(static_cast<Eigen::Index>(t), static_cast<Eigen::Index>(i)) = (*rows[t])[i];
+  Prediction p;
+  try {
+    p = model_.predict(f);
+  } catch (const std::invalid_argument&) {
+    return;  // no frame survived preprocessing: the label it had
+  }
+  const auto c = static_cast<std::size_t>(
+      std::find(model_.class_labels.begin(), model_.class_labels.end(), p.label) -
+      model_.class_labels.begin());
+  if (c >= model_.class_labels.size()) return;
+  if (static_cast<int>(c) == none_index_) {
+    s.label = -1;
+    return;
+  }
+  s.label = p.label;
+  s.name = model_.class_names[c];
+  s.score = c < p.probabilities.size() ? p.probabilities[c] : s.score;
 }
 
 std::vector<OwnedLabelledFrames> stream_training_set(

@@ -277,6 +277,43 @@ TEST(StreamRecogniser, RecognisesAStreamOfTrainingActionsSegmentBySegment) {
   }
 }
 
+// relabel: each closed segment classified again as a whole sequence; its frame decisions are
+// those without it, its segments never name none, never repeat a label back to back (one
+// action, not two), and recognise the stream of training actions at least as well.
+TEST(StreamRecogniser, RelabelClassifiesEachClosedSegmentAsAWholeSequence) {
+  HGG_REQUIRE_REAL_DATA();
+  const Model m = small_stream_model(false);
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  const Recording& r = recordings[2];  // s02_e01, a training recording of the model
+  StreamRecogniser plain(m);
+  StreamParams p;
+  p.relabel = true;
+  StreamRecogniser relabelled(m, p);
+  const StreamRun a = run_stream(plain, r.frames), b = run_stream(relabelled, r.frames);
+  ASSERT_EQ(a.decisions.size(), b.decisions.size());
+  for (std::size_t t = 0; t < a.decisions.size(); ++t)
+    EXPECT_EQ(a.decisions[t].label, b.decisions[t].label) << t;
+  ASSERT_FALSE(b.segments.empty());
+  std::vector<LabelledSegment> pa, pb;
+  for (const auto& s : a.segments) pa.push_back({s.start, s.end, s.label});
+  for (std::size_t i = 0; i < b.segments.size(); ++i) {
+    const StreamSegment& s = b.segments[i];
+    EXPECT_NE(s.name, "none");
+    EXPECT_GE(s.score, 0.0);
+    EXPECT_LE(s.score, 1.0);
+    if (i > 0) {
+      EXPECT_LT(b.segments[i - 1].end, s.start);
+      EXPECT_FALSE(b.segments[i - 1].label == s.label && b.segments[i - 1].end + 1 >= s.start)
+          << "segments " << i - 1 << " and " << i << " are one action";
+    }
+    pb.push_back({s.start, s.end, s.label});
+  }
+  // On a recording the model was trained on, whole segments are classified as they were taught.
+  const auto truth = r.actions;
+  EXPECT_GE(segmental_f1(truth, pb, 0.5).f1(), segmental_f1(truth, pa, 0.5).f1());
+  EXPECT_GE(segmental_f1(truth, pb, 0.5).f1(), 50.0);
+}
+
 // A model with a trajectory layer streams by its read-out alone, with the read-out's own
 // calibration: the same decisions as without the layer, whose scores a window never sees.
 TEST(StreamRecogniser, ATrajectoryLayerIsLeftToSegmentedSequences) {
@@ -381,6 +418,7 @@ TEST(StreamRecogniser, MemoryStaysBoundedOverAMillionFrames) {
   StreamParams p;
   p.windows = {4, 8};
   p.stride = 50;
+  p.relabel = true;  // its frames kept for the segments are bounded too
   StreamRecogniser r(m, p);
   std::size_t decided = 0, segments = 0;
   auto feed = [&](std::size_t frames) {

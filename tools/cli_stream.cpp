@@ -72,6 +72,10 @@ void add_stream(CLI::App& app, std::ostream& out, std::ostream& err) {
                   "Move closed segments this many frames earlier (-1: half the median window)")
       ->check(CLI::Range(-1, 1000000))
       ->capture_default_str();
+  sub->add_flag(
+      "--relabel", o->stream.relabel,
+      "Classify each closed segment again as a whole sequence, and label it so (a segment "
+      "is then written once the next one closes)");
   sub->callback([o, &out, &err] {
     const Model model = load_model(o->model);
     StreamRecogniser recogniser(model, o->stream);  // refuses gg/som models, bad parameters

@@ -43,6 +43,14 @@ struct StreamParams {
   // decided, so evidence for an action rises and falls about half a window after the action
   // does. -1: half the median window.
   int segment_shift = -1;
+  // Each closed segment classified again as the whole sequence it is (Model::predict over its
+  // own frames: what the model was trained on, a segmented action), and labelled so; a segment
+  // the model calls none_class is not reported, and one that continues the segment before it
+  // with the same label joins it (a segment is then reported once the next one closes). The
+  // per-frame decisions are not changed: they are what was known at the frame. The frames of
+  // at most the last 8 longest windows are kept for it (a longer segment is classified by its
+  // last ones).
+  bool relabel = false;
 };
 // Throws std::invalid_argument naming the field: windows each >= 1 (at most 100000), stride >= 1,
 // min_frames >= 1, none_threshold in [0, 1), size_horizon >= 1, segment_shift >= -1.
@@ -114,6 +122,7 @@ class StreamRecogniser {
   void decide(std::size_t frame, std::vector<StreamDecision>& out);
   std::vector<double> evidence();
   void close_segment(std::size_t end);
+  void relabel(StreamSegment& s) const;
   void reset();
   const std::vector<float>& kept_features(std::size_t kept) const;
 
@@ -139,6 +148,12 @@ class StreamRecogniser {
   std::size_t current_frames_ = 0, current_start_ = 0;
   StreamDecision last_;
   std::vector<StreamSegment> closed_;
+  // relabel: the last usable frames as pushed (stream index, values), and the segment closed
+  // last, held back until the next one shows whether it continues it.
+  std::deque<std::pair<std::size_t, std::vector<double>>> recent_;
+  std::size_t recent_limit_ = 0;
+  bool pending_ = false;
+  StreamSegment pending_segment_;
 };
 
 // ---- Training and test material from recordings ------------------------------------------------
