@@ -1482,9 +1482,8 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
           }
           if (old != recorded)
             throw std::invalid_argument(
-                fmt::format("{} holds a different experiment (or other files): --resume continues "
-                            "only the same "
-                            "experiment with the same seeds",
+                fmt::format("{} holds a different experiment (or other files): --resume "
+                            "continues only the same experiment with the same seeds",
                             out.string()));
         } else if (o.force) {
           // Only what an experiment writes is removed; anything else stays.
@@ -1510,9 +1509,8 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
                  read_json_file(manifest) != recorded) {
         // Another shard created it first, for another experiment (or other seeds).
         throw std::invalid_argument(
-            fmt::format("{} holds a different experiment: every shard must run the same experiment "
-                        "with the same "
-                        "seeds, folds and sets",
+            fmt::format("{} holds a different experiment: every shard must run the same "
+                        "experiment with the same seeds, folds and sets",
                         out.string()));
       }
       prepare(true);
