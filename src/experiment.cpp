@@ -872,7 +872,9 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
       result["stream_settings"] = to_json(settings)["stream"];
     } else {  // pyramid-window
       const std::size_t length = static_cast<std::size_t>(m.length_percentiles.at(2));
-      const double threshold = StreamParams{}.none_threshold;
+      // The fixed windows' own threshold: the recogniser's default when they were first
+      // measured, kept when the recogniser's changed, so that the bar it is held to stays put.
+      const double threshold = 0.4;
       for (std::size_t i = 0; i < test.size(); ++i) {
         const Frames& f = test[i]->frames;
         const auto rows = static_cast<std::size_t>(f.rows());

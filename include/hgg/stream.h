@@ -27,11 +27,13 @@ struct StreamParams {
   int stride = 1;
   // A label other than the current one becomes current once it has led the evidence for this
   // many consecutive frames (the hysteresis that keeps one action from breaking into pieces).
-  int min_frames = 4;
+  // 6 and the threshold below: chosen by nested selection on the training subjects of
+  // utkinect-stream's folds (experiments/utkinect-stream-select.json; 4 and 0.4 before).
+  int min_frames = 6;
   // The evidence's leading class must reach this probability (calibrated, Model::calibration),
   // or the frame is "none". 0: never none by this rule (a model with a none class still says
   // so).
-  double none_threshold = 0.4;
+  double none_threshold = 0.3;
   // The model class meaning "no action" (its frames are decided "none"; its segments are not
   // reported), when the model has a class of that name.
   std::string none_class = "none";
