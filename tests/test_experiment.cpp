@@ -1244,9 +1244,9 @@ TEST(Experiment, StreamSettingsAreSetAndSelectedOnTheTrainingSubjects) {
   EXPECT_NE(sel["chosen"], "never");
   const int chosen_min_frames = sel["chosen"] == "eager" ? 1 : 2;
   EXPECT_EQ(selected["stream_settings"]["min_frames"], chosen_min_frames);
-  EXPECT_NE(results_markdown({tmp / "selected"})
-                .find("inner mean of closed-segment frame accuracy and F1@50 %"),
-            std::string::npos);
+  const std::string md = results_markdown({tmp / "selected"});
+  EXPECT_NE(md.find("inner mean of closed-segment frame accuracy and F1@50 %"), std::string::npos)
+      << md;
 
   // Refused, naming the problem: stream.* keys where no recogniser runs, unknown keys, bad
   // values.
