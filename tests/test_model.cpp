@@ -532,8 +532,12 @@ TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
     EXPECT_EQ(fixed.layer1.weights(), m.layer1.weights());
     const auto& a = fixed.readout.c_accuracy();
     const double best = *std::max_element(a.begin(), a.end());
-    if (levels < m.params.pyramid.levels) EXPECT_LT(best, kept_best) << levels;
-    if (levels > m.params.pyramid.levels) EXPECT_LE(best, kept_best) << levels;
+    if (levels < m.params.pyramid.levels) {
+      EXPECT_LT(best, kept_best) << levels;
+    }
+    if (levels > m.params.pyramid.levels) {
+      EXPECT_LE(best, kept_best) << levels;
+    }
     if (levels == m.params.pyramid.levels) {
       EXPECT_EQ(best, kept_best);
       EXPECT_EQ(fixed.readout.state().weights, m.readout.state().weights);
@@ -602,7 +606,7 @@ TEST(PyramidModel, MaxPoolingAddsEachSegmentsMaximaAndRoundTrips) {
   EXPECT_TRUE(back.params.pyramid.pool_max);
   EXPECT_EQ(back.predict(toy.frames[0]).scores, pooled.predict(toy.frames[0]).scores);
   EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.pool_max);
-  EXPECT_TRUE(PipelineParams{}.pyramid.pool_max);   // the default since pyramid-select-maps
+  EXPECT_TRUE(PipelineParams{}.pyramid.pool_max);  // the default since pyramid-select-maps
   // On by pyramid-select-order, off again by pyramid-select-order-seeds.
   EXPECT_FALSE(PipelineParams{}.pyramid.pool_time);
 }
@@ -1361,7 +1365,7 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 // so it fails if the pooled activity or the read-out is switched off.
 TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
   HGG_REQUIRE_REAL_DATA();
-  const Dataset d = load_dataset({"florence", test::data_root()});
+  const Dataset d = load_dataset({"florence", test::data_root(), "all", ""});
   const Split split = make_split(d, "all", "loso", 0);
   long correct = 0, total = 0;
   for (std::size_t f = 0; f < split.folds.size(); f += 2) {
@@ -1383,7 +1387,7 @@ TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
 
 TEST(RealAccuracy, MsrP1Rand25Seed0) {
   HGG_REQUIRE_REAL_DATA();
-  const Dataset d = select_subset(load_dataset({"msr", test::data_root()}), "P1");
+  const Dataset d = select_subset(load_dataset({"msr", test::data_root(), "all", ""}), "P1");
   const Split split = make_split(d, "P1", "rand25", 0);
   PipelineParams p = paper_params("msr", "P1", Architecture::gg);
   p.layer1_gg.epochs = 30;

@@ -448,8 +448,9 @@ TEST(StreamRecogniser, MemoryStaysBoundedOverAMillionFrames) {
   EXPECT_EQ(r.frames_seen(), 0u);  // finish() reset it
   // The recogniser holds a window of activities and a few frames; a leak of even one byte a
   // frame would show as 1 MB here.
-  if (check_peak)
+  if (check_peak) {
     EXPECT_LT(after - warm, 1024) << "peak RSS " << warm << " kB -> " << after << " kB";
+  }
 }
 
 // ---- hgg stream ------------------------------------------------------------------------------
