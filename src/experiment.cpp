@@ -215,6 +215,7 @@ std::string input_summary(const PreprocessParams& p) {
     s += fmt::format(", {} attention", attention_mode_name(p.attention));
   s += p.dynamics_order == 0 ? ", p" : p.dynamics_order == 1 ? ", p+v" : ", p+v+a";
   if (p.standardise) s += ", standardised";
+  if (p.canonical_side) s += ", canonical side";
   return s;
 }
 

@@ -26,6 +26,8 @@ void fields(PreprocessParams& p, F&& f) {
   f("velocity_gain", p.velocity_gain);
   f("acceleration_gain", p.acceleration_gain);
   f("standardise", p.standardise);
+  f("canonical_side", p.canonical_side);
+  f("side_margin", p.side_margin);
 }
 template <class F>
 void fields(GrowingGridParams& p, F&& f) {

@@ -425,12 +425,22 @@ void validate(const PreprocessParams& p) {
     throw std::invalid_argument("vertical_snap_deg must be between 0 and 90 degrees");
   if (!std::isfinite(p.velocity_gain) || !std::isfinite(p.acceleration_gain))
     throw std::invalid_argument("velocity_gain and acceleration_gain must be finite");
+  if (!(p.side_margin >= 0 && p.side_margin < 1))
+    throw std::invalid_argument(fmt::format(
+        "side_margin {} is not in [0, 1): a share of the two sides' movement", p.side_margin));
 }
 
 Preprocessor::Preprocessor(Topology topology, PreprocessParams params)
     : topology_(std::move(topology)), params_(params) {
   validate_topology(topology_);
   validate(params_);
+  if (params_.canonical_side) {
+    try {
+      partners_ = mirror_partners(topology_);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(fmt::format("preprocess.canonical_side: {}", e.what()));
+    }
+  }
 }
 
 Preprocessor::Preprocessor(Topology topology, PreprocessParams params, PreprocessStats stats)
@@ -508,11 +518,46 @@ Frames mirror_frames(const Frames& frames, const std::vector<int>& partners, con
   return out;
 }
 
+double left_side_dominance(const Frames& frames, const Topology& t,
+                           const std::vector<int>& partners) {
+  require_skeleton(frames, t, "side");
+  if (partners.size() != static_cast<std::size_t>(t.joint_count()))
+    throw std::invalid_argument("side: partners do not match the topology");
+  // +1 for a left joint, -1 for its right partner, 0 for a joint without one.
+  std::vector<double> sign(partners.size(), 0.0);
+  for (std::size_t j = 0; j < partners.size(); ++j)
+    if (partners[j] != static_cast<int>(j))
+      sign[j] = t.joint_names[j].find("left") != std::string::npos ? 1.0 : -1.0;
+  // Per joint, the sums of hip-centred positions and of their squares: the trace of the
+  // covariance is sum |p|^2 / n - |sum p / n|^2.
+  std::vector<Vec3> sum(partners.size(), Vec3::Zero());
+  std::vector<double> square(partners.size(), 0.0);
+  double n = 0;
+  for (Eigen::Index r = 0; r < frames.rows(); ++r) {
+    if (!frames.row(r).allFinite()) continue;
+    const Vec3 origin = hip_midpoint(frames, r, t);
+    for (std::size_t j = 0; j < partners.size(); ++j) {
+      if (sign[j] == 0) continue;
+      const Vec3 p = joint(frames, r, static_cast<int>(j)) - origin;
+      sum[j] += p;
+      square[j] += p.squaredNorm();
+    }
+    n += 1;
+  }
+  if (n < 2) return 0;
+  double left = 0, right = 0;
+  for (std::size_t j = 0; j < partners.size(); ++j) {
+    if (sign[j] == 0) continue;
+    const double spread = std::max(0.0, square[j] / n - (sum[j] / n).squaredNorm());
+    (sign[j] > 0 ? left : right) += spread;
+  }
+  return left + right > 0 ? (left - right) / (left + right) : 0.0;
+}
+
 Frames Preprocessor::mirrored(const Frames& frames) const {
   if (!fitted_) throw std::logic_error("Preprocessor: mirrored before fit");
   require_skeleton(frames, topology_, "mirroring");
-  const Vec3 v = params_.frame == BodyFrame::heading ? vertical() : Vec3::UnitY();
-  return mirror_frames(frames, mirror_partners(topology_), v);
+  return mirror_frames(frames, mirror_partners(topology_), mirror_vertical());
 }
 
 int Preprocessor::feature_count() const {
@@ -545,7 +590,25 @@ Vec3 Preprocessor::vertical() const {
   return Vec3(stats_.vertical[0], stats_.vertical[1], stats_.vertical[2]);
 }
 
+Vec3 Preprocessor::mirror_vertical() const {
+  return params_.frame == BodyFrame::heading ? vertical() : Vec3::UnitY();
+}
+
+bool Preprocessor::mirrors(const Frames& frames) const {
+  return params_.canonical_side &&
+         left_side_dominance(frames, topology_, partners_) > params_.side_margin;
+}
+
 Preprocessed Preprocessor::geometric(const Frames& frames) const {
+  if (mirrors(frames)) {
+    Preprocessed out = geometric_in_place(mirror_frames(frames, partners_, mirror_vertical()));
+    out.mirrored = true;
+    return out;
+  }
+  return geometric_in_place(frames);
+}
+
+Preprocessed Preprocessor::geometric_in_place(const Frames& frames) const {
   Preprocessed out;
   EgoResult framed = in_frame(frames);
   Frames positions = std::move(framed.frames);
@@ -587,7 +650,8 @@ void Preprocessor::fit(const std::vector<const Frames*>& training) {
     // transform; rotation does not change lengths.
     // One sequence at a time: the transformed copies are never all held at once.
     BoneLengthSums sums(topology_);
-    for (const Frames* f : training) sums.add(in_frame(*f).frames);
+    for (const Frames* f : training)
+      sums.add(in_frame(mirrors(*f) ? mirror_frames(*f, partners_, mirror_vertical()) : *f).frames);
     stats_.bone_lengths = sums.means();
   }
   if (params_.standardise) {
@@ -624,10 +688,11 @@ void Preprocessor::standardise_rows(Frames& features) const {
 
 Preprocessed Preprocessor::in_stream(EgoResult framed, double size) const {
   if (!fitted_) throw std::logic_error("Preprocessor::in_stream before fit");
-  if (params_.attention != AttentionMode::none || params_.dynamics_order != 0)
+  if (params_.attention != AttentionMode::none || params_.dynamics_order != 0 ||
+      params_.canonical_side)
     throw std::invalid_argument(
-        "streaming needs preprocess.attention = none and preprocess.dynamics_order = 0 (both "
-        "look at a whole sequence)");
+        "streaming needs preprocess.attention = none, preprocess.dynamics_order = 0 and "
+        "preprocess.canonical_side = false (each looks at a whole sequence)");
   Preprocessed out;
   Frames positions = std::move(framed.frames);
   out.kept_rows = std::move(framed.kept_rows);

@@ -32,10 +32,11 @@ const Model& require_streamable(const Model& model) {
         "(hgg train's default architecture)",
         architecture_name(model.params.architecture)));
   const PreprocessParams& pre = model.params.preprocess;
-  if (pre.attention != AttentionMode::none || pre.dynamics_order != 0)
+  if (pre.attention != AttentionMode::none || pre.dynamics_order != 0 || pre.canonical_side)
     throw std::invalid_argument(
-        "stream: the model's preprocessing looks at whole sequences (attention or dynamics): "
-        "streaming needs preprocess.attention = none and preprocess.dynamics_order = 0");
+        "stream: the model's preprocessing looks at whole sequences (attention, dynamics or "
+        "canonical_side): streaming needs preprocess.attention = none, "
+        "preprocess.dynamics_order = 0 and preprocess.canonical_side = false");
   return model;
 }
 

@@ -215,6 +215,114 @@ TEST(Mirror, InTheHeadingFrameNegatesXAndSwapsThePartners) {
                std::invalid_argument);
 }
 
+// A standing pose whose arm on one side swings (amplitude `swing` metres in x and y).
+Frames one_arm_swinging(const Topology& t, const std::string& side, double swing, unsigned seed) {
+  Frames f = test::msr_pose_sequence(24, seed, 0.005);
+  for (int j = 0; j < t.joint_count(); ++j) {
+    const std::string& name = t.joint_names[j];
+    if (name.find(side) == std::string::npos) continue;
+    if (name.find("wrist") == std::string::npos && name.find("hand") == std::string::npos &&
+        name.find("elbow") == std::string::npos)
+      continue;
+    for (Eigen::Index r = 0; r < f.rows(); ++r) {
+      f(r, 3 * j) += swing * std::sin(0.5 * static_cast<double>(r));
+      f(r, 3 * j + 1) += swing * std::cos(0.5 * static_cast<double>(r));
+    }
+  }
+  return f;
+}
+
+// The side share is +-1 for one arm moving alone, changes sign with the mirror image, and does
+// not see where the subject stands or faces.
+TEST(CanonicalSide, TheShareOfTheLeftSideIsSignedAndInvariant) {
+  const Topology t = msr_topology();
+  const std::vector<int> partner = mirror_partners(t);
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitY();
+  const Frames left = one_arm_swinging(t, "left", 0.2, 3),
+               right = one_arm_swinging(t, "right", 0.2, 4);
+  const double l = left_side_dominance(left, t, partner),
+               r = left_side_dominance(right, t, partner);
+  EXPECT_GT(l, 0.9);
+  EXPECT_LT(r, -0.9);
+  EXPECT_NEAR(left_side_dominance(mirror_frames(left, partner, up), t, partner), -l, 1e-9);
+  const Frames moved = turned_about_vertical(left, up, 2.1, Eigen::Vector3d(1, 0.3, -2));
+  EXPECT_NEAR(left_side_dominance(moved, t, partner), l, 1e-9);
+  // Both arms alike: near 0; one frame: 0; a frame of NaN is skipped.
+  const Frames both = one_arm_swinging(t, "right", 0.2, 5) + one_arm_swinging(t, "left", 0.2, 5) -
+                      test::msr_pose_sequence(24, 5, 0.005);
+  EXPECT_LT(std::abs(left_side_dominance(both, t, partner)), 0.05);
+  EXPECT_EQ(left_side_dominance(left.topRows(1), t, partner), 0.0);
+  Frames holed = left;
+  holed(3, 7) = std::nan("");
+  EXPECT_GT(left_side_dominance(holed, t, partner), 0.9);
+  EXPECT_THROW(left_side_dominance(Frames::Zero(3, 9), t, partner), std::invalid_argument);
+}
+
+// canonical_side: a left-armed sequence comes out as its mirror image would without it (and
+// says so); a right-armed one and a two-armed one as they were; the margin decides.
+TEST(CanonicalSide, MirrorsTheSequencesWhoseLeftSideDominates) {
+  const Topology t = msr_topology();
+  const std::vector<int> partner = mirror_partners(t);
+  PreprocessParams plain;
+  plain.frame = BodyFrame::heading;
+  plain.scale = ScaleMode::body;
+  PreprocessParams side = plain;
+  side.canonical_side = true;
+  const Frames left = one_arm_swinging(t, "left", 0.2, 7),
+               right = one_arm_swinging(t, "right", 0.2, 8);
+  std::vector<const Frames*> training{&left, &right};
+  Preprocessor p0(t, plain), p1(t, side);
+  p0.fit(training);
+  p1.fit(training);
+  const Preprocessed a = p1.transform(left);
+  EXPECT_TRUE(a.mirrored);
+  const Eigen::Vector3d up(p1.stats().vertical[0], p1.stats().vertical[1], p1.stats().vertical[2]);
+  EXPECT_LT(
+      (a.features - p0.transform(mirror_frames(left, partner, up)).features).cwiseAbs().maxCoeff(),
+      1e-12);
+  const Preprocessed b = p1.transform(right);
+  EXPECT_FALSE(b.mirrored);
+  EXPECT_EQ(b.features, p0.transform(right).features);
+  EXPECT_FALSE(p0.transform(left).mirrored);
+  // A left arm swinging 1.5 times as far as the right (variances 2.25 : 1, a share of 1.25 /
+  // 3.25 = 0.38): past the default margin of 1/3 it is mirrored, under a margin of 0.5 not.
+  const Frames uneven = one_arm_swinging(t, "left", 0.15, 9) +
+                        one_arm_swinging(t, "right", 0.1, 9) -
+                        test::msr_pose_sequence(24, 9, 0.005);
+  const double share = left_side_dominance(uneven, t, partner);
+  ASSERT_GT(share, 1.0 / 3.0);
+  ASSERT_LT(share, 0.5);
+  EXPECT_TRUE(p1.transform(uneven).mirrored);
+  side.side_margin = 0.5;
+  Preprocessor p2(t, side);
+  p2.fit(training);
+  EXPECT_FALSE(p2.transform(uneven).mirrored);
+}
+
+TEST(CanonicalSide, BadSettingsAreRefusedByName) {
+  PreprocessParams p;
+  p.canonical_side = true;
+  for (const double margin : {-0.1, 1.0, std::nan("")}) {
+    p.side_margin = margin;
+    try {
+      Preprocessor(msr_topology(), p);
+      FAIL() << margin;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("side_margin"), std::string::npos) << e.what();
+    }
+  }
+  p.side_margin = 0.25;
+  Topology unnamed = msr_topology();
+  for (int j = 0; j < unnamed.joint_count(); ++j) unnamed.joint_names[j] = "j" + std::to_string(j);
+  try {
+    Preprocessor(unnamed, p);
+    FAIL() << "canonical_side on a topology without sides";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("canonical_side"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(Preprocessor(unnamed, PreprocessParams{}));  // off: no sides needed
+}
+
 TEST(HeadingFrame, HipsOnTheVerticalAreDroppedAndCounted) {
   const Topology t = msr_topology();
   Frames f = test::msr_pose_sequence(6, 9, 0.0);

@@ -122,6 +122,11 @@ TEST(StreamPieces, InStreamIsTransformAtTheSequencesOwnSize) {
   Preprocessor attending(d.topology, params);
   attending.fit(training);
   EXPECT_THROW(attending.in_stream(framed, size), std::invalid_argument);
+  params.attention = AttentionMode::none;
+  params.canonical_side = true;  // one decision for a whole sequence: not a stream's
+  Preprocessor siding(d.topology, params);
+  siding.fit(training);
+  EXPECT_THROW(siding.in_stream(framed, size), std::invalid_argument);
 }
 
 TEST(StreamPieces, TrainingSetHasTheActionsAndPiecesOfTheGaps) {

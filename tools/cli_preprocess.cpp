@@ -98,6 +98,9 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
       ->capture_default_str();
   sub->add_flag("--standardise", o->params.standardise,
                 "Per-feature z-score with statistics of the selected sequences");
+  sub->add_flag("--canonical-side", o->params.canonical_side,
+                "Mirror each sequence whose left side moves more than its right, so that every "
+                "sequence's more-moving side is its right (column 'mirrored' of the index)");
   sub->callback([o, &out, &err] {
     const fs::path output = o->output;
     const std::string ext = output.extension().string();
@@ -134,21 +137,25 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
     fmt::memory_buffer csv, index_csv;
     std::vector<double> matrix;
     std::size_t rows = 0, dropped = 0, empty = 0;
+    // The column 'mirrored' (1: canonical_side mirrored the sequence) only when it is on.
+    const std::string side_column = params.canonical_side ? ",mirrored" : "";
     if (ext == ".csv") {
-      fmt::format_to(std::back_inserter(csv), "sequence,label,subject,attended,frame");
+      fmt::format_to(std::back_inserter(csv), "sequence,label,subject,attended{},frame",
+                     side_column);
       for (const auto& n : names) fmt::format_to(std::back_inserter(csv), ",{}", n);
       csv.push_back('\n');
     } else {
       fmt::format_to(std::back_inserter(index_csv),
-                     "sequence,label,subject,attended,first_row,rows\n");
+                     "sequence,label,subject,attended{},first_row,rows\n", side_column);
     }
     for (const auto& s : d.sequences) {
       const Preprocessed p = pre.transform(s.frames);
       dropped += static_cast<std::size_t>(s.frames.rows() - p.features.rows());
       if (p.features.rows() == 0) ++empty;
       const std::string label = csv_escape(d.class_names[s.label]);
-      const char* attended =
+      std::string attended =
           params.attention == AttentionMode::none ? "" : body_part_name(p.attended);
+      if (params.canonical_side) attended += p.mirrored ? ",1" : ",0";
       if (ext == ".csv") {
         for (Eigen::Index r = 0; r < p.features.rows(); ++r) {
           const int frame =

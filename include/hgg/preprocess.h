@@ -100,6 +100,17 @@ std::vector<int> mirror_partners(const Topology& topology);
 Frames mirror_frames(const Frames& frames, const std::vector<int>& partners,
                      const Eigen::Vector3d& vertical);
 
+// How much more a sequence's left side moves than its right, as a share: (L - R) / (L + R) in
+// [-1, 1], L the sum over the left joints with a partner of the trace of the joint's position
+// covariance over the frames (positions taken from each frame's hips' midpoint, so that
+// walking moves no side), R the same over their right partners (a joint is left when its name
+// holds "left"). 1: only the left side moves; 1/3: it moves twice as much as the right.
+// Rotation- and translation-invariant; 0 for fewer than two frames or no movement. Frames with
+// a value that is not finite are skipped. Requires: frames.cols() == topology.feature_count(),
+// partners from mirror_partners(topology).
+double left_side_dominance(const Frames& frames, const Topology& topology,
+                           const std::vector<int>& partners);
+
 // A sequence's size: the mean distance from the hips' midpoint to upper_reference(topology)
 // over its frames (0 for no frames). Rotation- and translation-invariant.
 double body_size(const Frames& frames, const Topology& topology);
@@ -193,6 +204,16 @@ struct PreprocessParams {
   double velocity_gain = 3.0;
   double acceleration_gain = 2.0;
   bool standardise = false;  // per-feature z-score with training statistics
+  // Each sequence whose left side moves clearly more than its right (left_side_dominance >
+  // side_margin) is replaced by its mirror image before anything else, so that an action done
+  // with the left hand looks like the same action done with the right one. Label-free, one
+  // decision per sequence; needs a topology whose joints pair by name (mirror_partners).
+  // Streams refuse it (a whole sequence decides).
+  bool canonical_side = false;
+  // The share past which the left side dominates, in [0, 1). 1/3: the left side moves at
+  // least twice as much as the right, so that two-sided actions (a clap, a golf swing), whose
+  // share stays near 0, are left as recorded rather than mirrored by chance.
+  double side_margin = 1.0 / 3.0;
 };
 // Throws std::invalid_argument naming the offending field.
 void validate(const PreprocessParams& params);
@@ -211,6 +232,7 @@ struct Preprocessed {
   Frames features;                      // one row per kept frame
   std::vector<int> kept_rows;           // row of the input each output row came from
   BodyPart attended = BodyPart::torso;  // meaningful for part/mask attention
+  bool mirrored = false;                // canonical_side replaced the frames by their mirror
 };
 
 class Preprocessor {
@@ -237,9 +259,10 @@ class Preprocessor {
   // (the body frame, dropping degenerate frames); in_stream() finishes what transform does, with
   // scale == body dividing every frame by `size` (the caller's running estimate, in the frame
   // step's units) instead of by the frames' own body_size. A size below the degeneracy epsilon
-  // (or not finite) keeps nothing. Requires: fitted(); attention none and dynamics_order 0
-  // (both look at a whole sequence: std::invalid_argument otherwise). Ensures: for frames whose
-  // own body_size is `size`, in_stream(in_frame(frames), size) is transform(frames).
+  // (or not finite) keeps nothing. Requires: fitted(); attention none, dynamics_order 0 and
+  // canonical_side off (each looks at a whole sequence: std::invalid_argument otherwise). Ensures:
+  // for frames whose own body_size is `size`, in_stream(in_frame(frames), size) is
+  // transform(frames).
   EgoResult in_frame(const Frames& frames) const;
   Preprocessed in_stream(EgoResult framed, double size) const;
 
@@ -250,12 +273,16 @@ class Preprocessor {
   const Topology& topology() const { return topology_; }
 
  private:
-  Preprocessed geometric(const Frames& frames) const;  // everything but standardisation
-  void standardise_rows(Frames& features) const;       // standardisation (when it is on)
-  Eigen::Vector3d vertical() const;                    // the heading frame's, from stats_
+  Preprocessed geometric(const Frames& frames) const;           // everything but standardisation
+  Preprocessed geometric_in_place(const Frames& frames) const;  // the same, canonical_side aside
+  Eigen::Vector3d mirror_vertical() const;   // the heading frame's vertical, else the sensor's +y
+  bool mirrors(const Frames& frames) const;  // canonical_side replaces these frames
+  void standardise_rows(Frames& features) const;  // standardisation (when it is on)
+  Eigen::Vector3d vertical() const;               // the heading frame's, from stats_
   Topology topology_;
   PreprocessParams params_;
   PreprocessStats stats_;
+  std::vector<int> partners_;  // mirror_partners(topology_) when canonical_side is on
   bool fitted_ = false;
 };
 

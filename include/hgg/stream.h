@@ -81,7 +81,8 @@ struct StreamSegment {
 class StreamRecogniser {
  public:
   // Requires: a pyramid model (gg and som models classify whole sequences only) whose
-  // preprocessing has attention none and dynamics_order 0; params pass validate(); windows
+  // preprocessing has attention none, dynamics_order 0 and canonical_side off; params pass
+  // validate(); windows
   // given, or the model holds length_percentiles. Keeps a reference to `model`, which must
   // outlive the recogniser. Throws std::invalid_argument otherwise.
   StreamRecogniser(const Model& model, StreamParams params = {});
