@@ -2,7 +2,9 @@
 // a pyramid model fitted on UTKinect subjects 1-9's recordings (actions and the stretches between
 // them, as utkinect-stream trains), then subject 10's two recordings streamed frame by frame,
 // repeatedly; prints the median time a frame over the repeats, the same with every tenth frame's
-// windows scored (--stride), and the process's peak resident memory.
+// windows scored (--stride), the same for a model trained with preprocess.canonical_side (each
+// frame's activities computed for its mirror image too) and its ratio to the plain model's,
+// and the process's peak resident memory.
 //
 //   stream_bench [--data DIR] [--repeats 5]
 #include <fmt/format.h>
@@ -58,11 +60,15 @@ int main(int argc, char** argv) {
     p.pyramid_map.threads = p.motion_map.threads = p.readout.threads = 1;
     const hgg::Model m =
         hgg::fit_model(p, hgg::utkinect_topology(), hgg::stream_training_set(train, 10), names);
+    hgg::PipelineParams ps = p;
+    ps.preprocess.canonical_side = true;
+    const hgg::Model sided =
+        hgg::fit_model(ps, hgg::utkinect_topology(), hgg::stream_training_set(train, 10), names);
     std::size_t frames = 0;
     for (const auto* r : test) frames += static_cast<std::size_t>(r->frames.rows());
-    auto per_frame_ms = [&](const hgg::StreamParams& sp) {
+    auto per_frame_ms = [&](const hgg::StreamParams& sp, const hgg::Model& model) {
       std::vector<double> ms;
-      hgg::StreamRecogniser rec(m, sp);
+      hgg::StreamRecogniser rec(model, sp);
       for (int k = 0; k < repeats; ++k) {
         const auto t0 = std::chrono::steady_clock::now();
         std::size_t decided = 0;
@@ -87,10 +93,13 @@ int main(int argc, char** argv) {
     fmt::print(
         "model: posture map {} neurons, motion map {}, windows {}; {} frames streamed x {}\n",
         m.layer1.size(), m.motion_map.size(), fmt::join(probe.windows(), "/"), frames, repeats);
-    const double a = per_frame_ms(every), b = per_frame_ms(tenth);
+    const double a = per_frame_ms(every, m), b = per_frame_ms(tenth, m);
+    const double c = per_frame_ms(every, sided);
     fmt::print("per frame, every frame's windows scored:   {:.3f} ms (target <= 1 ms)\n", a);
     fmt::print("per frame, every tenth frame's (stride 10): {:.3f} ms ({:.1f}x faster)\n", b,
                a / b);
+    fmt::print("per frame, canonical_side, every frame's:  {:.3f} ms ({:.2f}x the plain model)\n",
+               c, c / a);
     fmt::print("peak resident memory: {:.1f} MB\n", peak_mb());
   } catch (const std::exception& e) {
     fmt::print(stderr, "stream_bench: {}\n", e.what());

@@ -246,6 +246,7 @@ py::dict preprocessed_dict(const hgg::Preprocessed& p, hgg::AttentionMode mode) 
   d["kept_rows"] = py::array_t<int>(p.kept_rows.size(), p.kept_rows.data());
   d["attended"] = mode == hgg::AttentionMode::none ? py::object(py::none())
                                                    : py::str(hgg::body_part_name(p.attended));
+  d["mirrored"] = p.mirrored;  // canonical_side replaced the sequence by its mirror image
   return d;
 }
 

@@ -434,7 +434,7 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params)
     : topology_(std::move(topology)), params_(params) {
   validate_topology(topology_);
   validate(params_);
-  if (params_.canonical_side) {
+  if (params_.canonical_side && has_sides(topology_)) {
     try {
       partners_ = mirror_partners(topology_);
     } catch (const std::invalid_argument& e) {
@@ -459,6 +459,20 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params, Preproces
         "preprocessing statistics: standardisation does not match the features");
   stats_ = std::move(stats);
   fitted_ = true;
+}
+
+bool has_sides(const Topology& t) {
+  for (const std::string& name : t.joint_names)
+    for (const auto& [from, to] : {std::pair<std::string, std::string>{"left", "right"},
+                                   std::pair<std::string, std::string>{"right", "left"}}) {
+      const auto at = name.find(from);
+      if (at == std::string::npos) continue;
+      std::string other = name;
+      other.replace(at, from.size(), to);
+      if (std::find(t.joint_names.begin(), t.joint_names.end(), other) != t.joint_names.end())
+        return true;
+    }
+  return false;
 }
 
 std::vector<int> mirror_partners(const Topology& t) {
@@ -595,8 +609,7 @@ Vec3 Preprocessor::mirror_vertical() const {
 }
 
 bool Preprocessor::mirrors(const Frames& frames) const {
-  return params_.canonical_side &&
-         left_side_dominance(frames, topology_, partners_) > params_.side_margin;
+  return sided() && left_side_dominance(frames, topology_, partners_) > params_.side_margin;
 }
 
 Preprocessed Preprocessor::geometric(const Frames& frames) const {

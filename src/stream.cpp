@@ -32,11 +32,10 @@ const Model& require_streamable(const Model& model) {
         "(hgg train's default architecture)",
         architecture_name(model.params.architecture)));
   const PreprocessParams& pre = model.params.preprocess;
-  if (pre.attention != AttentionMode::none || pre.dynamics_order != 0 || pre.canonical_side)
+  if (pre.attention != AttentionMode::none || pre.dynamics_order != 0)
     throw std::invalid_argument(
-        "stream: the model's preprocessing looks at whole sequences (attention, dynamics or "
-        "canonical_side): streaming needs preprocess.attention = none, "
-        "preprocess.dynamics_order = 0 and preprocess.canonical_side = false");
+        "stream: the model's preprocessing looks at whole sequences (attention or dynamics): "
+        "streaming needs preprocess.attention = none and preprocess.dynamics_order = 0");
   return model;
 }
 
@@ -50,12 +49,21 @@ bool unusable(const double* f, std::size_t n) {
   return all_zero;
 }
 
+// The frame steps of the model's preprocessing; the canonical side is the recogniser's own,
+// decided over each window.
+PreprocessParams frame_steps(PreprocessParams p) {
+  p.canonical_side = false;
+  return p;
+}
+
 }  // namespace
 
 StreamRecogniser::StreamRecogniser(const Model& model, StreamParams params)
     : model_(require_streamable(model)),
       params_(std::move(params)),
-      pre_(model.topology, model.params.preprocess, model.preprocess_stats) {
+      pre_(model.topology, frame_steps(model.params.preprocess), model.preprocess_stats) {
+  sided_ = model.params.preprocess.canonical_side && has_sides(model.topology);
+  if (sided_) partners_ = mirror_partners(model.topology);
   validate(params_);
   windows_ = params_.windows;
   if (windows_.empty()) {
@@ -90,7 +98,11 @@ void StreamRecogniser::reset() {
   features_.clear();
   kept_total_ = 0;
   processed_ = 0;
-  for (Member& m : members_) m.activity.clear();
+  raw_window_.clear();
+  for (Member& m : members_) {
+    m.activity.clear();
+    m.mirror_activity.clear();
+  }
   last_evidence_.clear();
   current_ = candidate_ = -1;
   candidate_count_ = 0;
@@ -110,10 +122,14 @@ std::vector<StreamDecision> StreamRecogniser::push(const double* frame, std::siz
         "stream: a frame of {} values; the model's topology ({} joints) needs {} (x y z each)",
         values, model_.topology.joint_count(), expected));
   const std::size_t index = next_frame_++;
-  std::vector<float> features;
+  KeptFrame kept;
+  std::vector<float>& features = kept.features;
   if (!unusable(frame, values)) {
     Frames f(1, static_cast<Eigen::Index>(values));
     for (std::size_t i = 0; i < values; ++i) f(0, static_cast<Eigen::Index>(i)) = frame[i];
+    // canonical_side: the mirror image goes through the same steps at the same size.
+    EgoResult mirror_framed;
+    if (sided_) mirror_framed = pre_.in_frame(mirror_frames(f, partners_, pre_.mirror_vertical()));
     EgoResult framed = pre_.in_frame(f);
     double size = 1;
     if (framed.frames.rows() == 1 && model_.params.preprocess.scale == ScaleMode::body) {
@@ -125,11 +141,22 @@ std::vector<StreamDecision> StreamRecogniser::push(const double* frame, std::siz
       }
       size = size_weight_ > 0 ? size_sum_ / size_weight_ : 0;
     }
+    const auto to_floats = [](const Frames& row, std::vector<float>& out) {
+      out.resize(static_cast<std::size_t>(row.cols()));
+      for (Eigen::Index i = 0; i < row.cols(); ++i)
+        out[static_cast<std::size_t>(i)] = static_cast<float>(row(0, i));
+    };
     const Preprocessed p = pre_.in_stream(std::move(framed), size);
     if (p.features.rows() == 1) {
-      features.resize(static_cast<std::size_t>(p.features.cols()));
-      for (Eigen::Index i = 0; i < p.features.cols(); ++i)
-        features[static_cast<std::size_t>(i)] = static_cast<float>(p.features(0, i));
+      to_floats(p.features, features);
+      if (sided_) {
+        const Preprocessed m = pre_.in_stream(std::move(mirror_framed), size);
+        if (m.features.rows() == 1)
+          to_floats(m.features, kept.mirrored);
+        else
+          kept.mirrored = features;  // not expected: a mirror keeps what its original keeps
+        kept.raw.assign(frame, frame + values);
+      }
     }
   }
   if (features.empty()) {
@@ -139,7 +166,7 @@ std::vector<StreamDecision> StreamRecogniser::push(const double* frame, std::siz
       recent_.emplace_back(index, std::vector<double>(frame, frame + values));
       if (recent_.size() > recent_limit_) recent_.pop_front();
     }
-    features_.push_back(std::move(features));
+    features_.push_back(std::move(kept));
     waiting_.push_back({index, static_cast<long>(kept_total_)});
     ++kept_total_;
   }
@@ -164,7 +191,7 @@ std::vector<StreamSegment> StreamRecogniser::take_segments() {
 }
 
 // features_ holds the kept frames from index kept_total_ - features_.size() on.
-const std::vector<float>& StreamRecogniser::kept_features(std::size_t k) const {
+const StreamRecogniser::KeptFrame& StreamRecogniser::kept_frame(std::size_t k) const {
   return features_[k - (kept_total_ - features_.size())];
 }
 
@@ -191,31 +218,55 @@ void StreamRecogniser::drain(bool final, std::vector<StreamDecision>& out) {
   }
 }
 
-void StreamRecogniser::process(std::size_t k) {
-  const std::vector<float>& x = kept_features(k);
-  std::vector<float> motion;
-  if (lag_ > 0) {
-    const auto l = static_cast<std::size_t>(lag_);
-    const std::vector<float>& next = kept_features(std::min(k + l, kept_total_ - 1));
-    const std::vector<float>& prev = kept_features(k >= l ? k - l : 0);
-    const double gain = model_.params.pyramid.motion_gain;
-    motion.resize(x.size());
+// One model's activities for a frame x whose motion runs from prev to next.
+std::vector<double> StreamRecogniser::activity_row(const Model& model, const std::vector<float>& x,
+                                                   const std::vector<float>& next,
+                                                   const std::vector<float>& prev) const {
+  const auto n1 = static_cast<std::size_t>(model.layer1.size());
+  const auto n2 = model.params.pyramid.motion ? static_cast<std::size_t>(model.motion_map.size())
+                                              : std::size_t{0};
+  std::vector<double> row(n1 + n2);
+  soft_activity(model.layer1, x.data(), model.params.pyramid.temperature, row.data());
+  if (n2 > 0) {
+    const double gain = model.params.pyramid.motion_gain;
+    std::vector<float> motion(x.size());
     for (std::size_t i = 0; i < x.size(); ++i)
       motion[i] = static_cast<float>((static_cast<double>(next[i]) - prev[i]) * gain);
+    soft_activity(model.motion_map, motion.data(), model.motion_temperature, row.data() + n1);
   }
+  return row;
+}
+
+void StreamRecogniser::process(std::size_t k) {
+  const auto l = static_cast<std::size_t>(lag_);
+  const KeptFrame& x = kept_frame(k);
+  const KeptFrame& next = kept_frame(std::min(k + l, kept_total_ - 1));
+  const KeptFrame& prev = kept_frame(k >= l ? k - l : 0);
   for (Member& m : members_) {
-    const Model& model = *m.model;
-    const auto n1 = static_cast<std::size_t>(model.layer1.size());
-    const auto n2 = model.params.pyramid.motion ? static_cast<std::size_t>(model.motion_map.size())
-                                                : std::size_t{0};
-    std::vector<double> row(n1 + n2);
-    soft_activity(model.layer1, x.data(), model.params.pyramid.temperature, row.data());
-    if (n2 > 0)
-      soft_activity(model.motion_map, motion.data(), model.motion_temperature, row.data() + n1);
-    m.activity.push_back(std::move(row));
+    m.activity.push_back(activity_row(*m.model, x.features, next.features, prev.features));
     if (m.activity.size() > longest_) m.activity.pop_front();
+    if (sided_) {
+      m.mirror_activity.push_back(activity_row(*m.model, x.mirrored, next.mirrored, prev.mirrored));
+      if (m.mirror_activity.size() > longest_) m.mirror_activity.pop_front();
+    }
+  }
+  if (sided_) {
+    raw_window_.push_back(x.raw);
+    if (raw_window_.size() > longest_) raw_window_.pop_front();
   }
   ++processed_;
+}
+
+// canonical_side: whether the last `len` frames' left side dominates, as the model decides
+// for a sequence of those frames.
+bool StreamRecogniser::window_mirrored(std::size_t len) const {
+  if (!sided_) return false;
+  const std::size_t first = raw_window_.size() - len;
+  Frames f(static_cast<Eigen::Index>(len), model_.topology.feature_count());
+  for (std::size_t t = 0; t < len; ++t)
+    for (Eigen::Index c = 0; c < f.cols(); ++c)
+      f(static_cast<Eigen::Index>(t), c) = raw_window_[first + t][static_cast<std::size_t>(c)];
+  return left_side_dominance(f, model_.topology, partners_) > model_.params.preprocess.side_margin;
 }
 
 std::vector<double> StreamRecogniser::evidence() {
@@ -224,6 +275,8 @@ std::vector<double> StreamRecogniser::evidence() {
   std::vector<double> a1, a2, pattern, scores(classes);
   for (const int window : windows_) {
     std::fill(scores.begin(), scores.end(), 0.0);
+    const bool mirrored =
+        window_mirrored(std::min(static_cast<std::size_t>(window), members_[0].activity.size()));
     for (const Member& m : members_) {
       const Model& model = *m.model;
       const PyramidParams& pp = model.params.pyramid;
@@ -234,7 +287,7 @@ std::vector<double> StreamRecogniser::evidence() {
       a2.resize(len * n2);
       const std::size_t first = m.activity.size() - len;
       for (std::size_t t = 0; t < len; ++t) {
-        const std::vector<double>& row = m.activity[first + t];
+        const std::vector<double>& row = (mirrored ? m.mirror_activity : m.activity)[first + t];
         std::copy(row.begin(), row.begin() + static_cast<long>(n1), a1.begin() + t * n1);
         std::copy(row.begin() + static_cast<long>(n1), row.end(), a2.begin() + t * n2);
       }

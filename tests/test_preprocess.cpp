@@ -312,15 +312,29 @@ TEST(CanonicalSide, BadSettingsAreRefusedByName) {
     }
   }
   p.side_margin = 0.25;
+  // A topology without sides: nothing to mirror, every sequence as it was.
   Topology unnamed = msr_topology();
   for (int j = 0; j < unnamed.joint_count(); ++j) unnamed.joint_names[j] = "j" + std::to_string(j);
+  EXPECT_FALSE(has_sides(unnamed));
+  EXPECT_TRUE(has_sides(msr_topology()));
+  Preprocessor sideless(unnamed, p);
+  EXPECT_FALSE(sideless.sided());
+  const Frames left = one_arm_swinging(msr_topology(), "left", 0.2, 11);
+  const std::vector<const Frames*> training{&left};
+  sideless.fit(training);
+  Preprocessor plain(unnamed, PreprocessParams{});
+  plain.fit(training);
+  EXPECT_FALSE(sideless.transform(left).mirrored);
+  EXPECT_EQ(sideless.transform(left).features, plain.transform(left).features);
+  // Sides that pair ambiguously are an error that names the setting.
+  Topology ambiguous = msr_topology();
+  ambiguous.joint_names[0] = "left_left_x";
   try {
-    Preprocessor(unnamed, p);
-    FAIL() << "canonical_side on a topology without sides";
+    Preprocessor(ambiguous, p);
+    FAIL() << "an ambiguous pairing was accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("canonical_side"), std::string::npos) << e.what();
   }
-  EXPECT_NO_THROW(Preprocessor(unnamed, PreprocessParams{}));  // off: no sides needed
 }
 
 TEST(HeadingFrame, HipsOnTheVerticalAreDroppedAndCounted) {

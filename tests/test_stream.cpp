@@ -195,7 +195,7 @@ const std::vector<std::string>& utk_names_with_none() {
 
 // Small pyramid models over UTKinect subjects 1-5's recordings: with their gaps as a class
 // "none" (the way utkinect-stream trains), or of their actions alone.
-Model small_stream_model(bool with_gaps) {
+Model small_stream_model(bool with_gaps, double side_margin = -1) {
   const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
   std::vector<const Recording*> training;
   for (const auto& r : recordings)
@@ -206,6 +206,10 @@ Model small_stream_model(bool with_gaps) {
   p.motion_map.max_neurons = 40;
   p.motion_map.epochs = 12;
   p.seed = 3;
+  if (side_margin >= 0) {  // canonical_side at that margin
+    p.preprocess.canonical_side = true;
+    p.preprocess.side_margin = side_margin;
+  }
   auto set = stream_training_set(training, 10);
   if (!with_gaps)
     set.erase(std::remove_if(set.begin(), set.end(), [](const auto& s) { return s.label == 10; }),
@@ -351,6 +355,41 @@ TEST(StreamRecogniser, ATrajectoryLayerIsLeftToSegmentedSequences) {
     EXPECT_EQ(ra.decisions[i].label, rb.decisions[i].label) << i;
     EXPECT_EQ(ra.decisions[i].score, rb.decisions[i].score) << i;
   }
+}
+
+// canonical_side, decided window by window: with a margin of 0 every window is scored as its
+// more-moving side on the right, so that a recording and its mirror image are one stream to
+// the recogniser (up to the rounding of mirroring twice) once a window holds two frames; a
+// model without it tells them apart.
+TEST(StreamRecogniser, TheCanonicalSideIsDecidedOverEachWindow) {
+  HGG_REQUIRE_REAL_DATA();
+  const Model sided = small_stream_model(true, 0.0);
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  const Frames frames = recordings[12].frames.topRows(400);  // a test subject's
+  ASSERT_GT(recordings[12].subject, 5);
+  const std::vector<double>& v = sided.preprocess_stats.vertical;
+  ASSERT_EQ(v.size(), 3u);
+  const Frames mirrored =
+      mirror_frames(frames, mirror_partners(sided.topology), Eigen::Vector3d(v[0], v[1], v[2]));
+  const auto differing = [&](const Model& m) {
+    StreamRecogniser a(m), b(m);
+    const StreamRun ra = run_stream(a, frames), rb = run_stream(b, mirrored);
+    EXPECT_EQ(ra.decisions.size(), rb.decisions.size());
+    std::size_t labels = 0;
+    double score = 0;
+    // From the second frame on: a window of one frame has no movement, so no side.
+    for (std::size_t i = 1; i < std::min(ra.decisions.size(), rb.decisions.size()); ++i) {
+      labels += ra.decisions[i].label != rb.decisions[i].label;
+      score = std::max(score, std::abs(ra.decisions[i].score - rb.decisions[i].score));
+    }
+    return std::make_pair(labels, score);
+  };
+  const auto [labels, score] = differing(sided);
+  EXPECT_EQ(labels, 0u);
+  EXPECT_LT(score, 1e-6);
+  const auto [plain_labels, plain_score] = differing(stream_model());
+  EXPECT_GT(plain_score, 1e-3);
+  (void)plain_labels;
 }
 
 TEST(StreamRecogniser, EdgeCasesHaveTheirDocumentedResults) {

@@ -91,6 +91,10 @@ Eigen::Vector3d snap_vertical(const Eigen::Vector3d& estimate, double snap_deg);
 // partner (nothing could be mirrored) or when a name pairs ambiguously.
 std::vector<int> mirror_partners(const Topology& topology);
 
+// Whether some joint of the topology has a partner by name (mirror_partners has something to
+// pair).
+bool has_sides(const Topology& topology);
+
 // Requires: frames.cols() == topology.feature_count(), `vertical` finite and non-zero,
 // partners from mirror_partners(topology). Ensures: each frame reflected in the vertical plane
 // through the origin across the sensor's x axis (its vertical part removed; the z axis when x
@@ -207,8 +211,9 @@ struct PreprocessParams {
   // Each sequence whose left side moves clearly more than its right (left_side_dominance >
   // side_margin) is replaced by its mirror image before anything else, so that an action done
   // with the left hand looks like the same action done with the right one. Label-free, one
-  // decision per sequence; needs a topology whose joints pair by name (mirror_partners).
-  // Streams refuse it (a whole sequence decides).
+  // decision per sequence, on a topology whose joints pair by name (mirror_partners); on one
+  // without sides (has_sides false) it does nothing. The streaming recogniser decides it over
+  // each window it scores.
   bool canonical_side = false;
   // The share past which the left side dominates, in [0, 1). 1/3: the left side moves at
   // least twice as much as the right, so that two-sided actions (a clap, a golf swing), whose
@@ -253,6 +258,11 @@ class Preprocessor {
   // heading frame's, else the sensor's +y), the partners of mirror_partners(topology()); the
   // frames are raw, to be transformed like any other.
   Frames mirrored(const Frames& frames) const;
+  // The vertical mirror images are made about: the heading frame's, else the sensor's +y.
+  // Requires: fitted() when the frame is heading.
+  Eigen::Vector3d mirror_vertical() const;
+  // canonical_side is on and the topology has sides: transform may mirror a sequence.
+  bool sided() const { return !partners_.empty(); }
 
   // For streams (stream.h), transform in two steps, so that a caller can estimate the body's
   // size over a recording rather than over one sequence: in_frame() is the frame step alone
@@ -275,8 +285,7 @@ class Preprocessor {
  private:
   Preprocessed geometric(const Frames& frames) const;           // everything but standardisation
   Preprocessed geometric_in_place(const Frames& frames) const;  // the same, canonical_side aside
-  Eigen::Vector3d mirror_vertical() const;   // the heading frame's vertical, else the sensor's +y
-  bool mirrors(const Frames& frames) const;  // canonical_side replaces these frames
+  bool mirrors(const Frames& frames) const;       // canonical_side replaces these frames
   void standardise_rows(Frames& features) const;  // standardisation (when it is on)
   Eigen::Vector3d vertical() const;               // the heading frame's, from stats_
   Topology topology_;

@@ -81,8 +81,8 @@ struct StreamSegment {
 class StreamRecogniser {
  public:
   // Requires: a pyramid model (gg and som models classify whole sequences only) whose
-  // preprocessing has attention none, dynamics_order 0 and canonical_side off; params pass
-  // validate(); windows
+  // preprocessing has attention none and dynamics_order 0 (canonical_side is decided window by
+  // window, over the window's frames); params pass validate(); windows
   // given, or the model holds length_percentiles. Keeps a reference to `model`, which must
   // outlive the recogniser. Throws std::invalid_argument otherwise.
   StreamRecogniser(const Model& model, StreamParams params = {});
@@ -119,6 +119,11 @@ class StreamRecogniser {
   struct Member {  // one model of an ensemble: its activities over the last frames
     const Model* model;
     std::deque<std::vector<double>> activity;  // per kept frame: posture then motion activity
+    std::deque<std::vector<double>> mirror_activity;  // the same of its mirror (canonical_side)
+  };
+  struct KeptFrame {  // a kept frame's features, and with canonical_side its mirror's and raw
+    std::vector<float> features, mirrored;
+    std::vector<double> raw;
   };
   void drain(bool final, std::vector<StreamDecision>& out);
   void process(std::size_t kept);
@@ -127,7 +132,11 @@ class StreamRecogniser {
   void close_segment(std::size_t end);
   void relabel(StreamSegment& s) const;
   void reset();
-  const std::vector<float>& kept_features(std::size_t kept) const;
+  const KeptFrame& kept_frame(std::size_t kept) const;
+  std::vector<double> activity_row(const Model& model, const std::vector<float>& x,
+                                   const std::vector<float>& next,
+                                   const std::vector<float>& prev) const;
+  bool window_mirrored(std::size_t len) const;
 
   const Model& model_;
   StreamParams params_;
@@ -137,13 +146,18 @@ class StreamRecogniser {
   int none_index_ = -1;  // model class of none_class, or -1
   int lag_ = 0;
   std::vector<Member> members_;
+  // canonical_side: each window whose left side dominates is scored by its frames' mirror
+  // images' activities, as Model::predict would score it as a sequence.
+  bool sided_ = false;
+  std::vector<int> partners_;
   // Running state of one stream.
   std::size_t next_frame_ = 0;  // index the next pushed frame gets
   double size_sum_ = 0, size_weight_ = 0;
   std::deque<Waiting> waiting_;
-  std::deque<std::vector<float>> features_;  // the last kept frames' features (for motion)
-  std::size_t kept_total_ = 0;               // kept frames pushed
-  std::size_t processed_ = 0;                // kept frames decided
+  std::deque<KeptFrame> features_;              // the last kept frames (for motion)
+  std::deque<std::vector<double>> raw_window_;  // canonical_side: the raw frames of the activities
+  std::size_t kept_total_ = 0;                  // kept frames pushed
+  std::size_t processed_ = 0;                   // kept frames decided
   std::vector<double> last_evidence_;
   int current_ = -1, candidate_ = -1, candidate_count_ = 0;
   std::size_t candidate_since_ = 0;

@@ -139,11 +139,11 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
 class Preprocessor(_core.Preprocessor):
     """The label-free preprocessing chain with the keys of the preprocess section (ego,
     ego_epsilon, scale, attention, dynamics_order, velocity_gain, acceleration_gain,
-    standardise):
+    standardise, canonical_side, side_margin):
 
         pre = hgg.Preprocessor(data.topology, attention="part", dynamics_order=1)
         pre.fit([s.frames for s in training])     # bone lengths from training sequences only
-        out = pre.transform(frames)               # dict: features, kept_rows, attended
+        out = pre.transform(frames)               # dict: features, kept_rows, attended, mirrored
     """
 
     def __init__(self, topology, **params):

@@ -313,6 +313,25 @@ class RealData(unittest.TestCase):
         np.testing.assert_allclose(right[:, 2], 0, atol=1e-12)
         with self.assertRaisesRegex(ValueError, "torso"):
             hgg.Preprocessor(topo, frame="torso")
+        # The canonical side: a sequence and its mirror image come out alike, one of them
+        # mirrored (with a margin of 0 every sequence that moves has a side).
+        side = hgg.Preprocessor(topo, frame="heading", scale="body", canonical_side=True,
+                                side_margin=0.0)
+        side.fit(train)
+        frames = self.test[0].frames.reshape(-1, 20, 3)
+        pairs = [(topo.joint_names.index(n), topo.joint_names.index(n.replace("left", "right")))
+                 for n in topo.joint_names if "left" in n]
+        mirror = frames.copy()
+        mirror[:, :, 0] = -mirror[:, :, 0]  # the sensor's +y is the vertical: reflect x
+        for a, b in pairs:
+            mirror[:, [a, b], :] = mirror[:, [b, a], :]
+        one, two = side.transform(frames.reshape(len(frames), -1)), side.transform(
+            mirror.reshape(len(frames), -1))
+        self.assertNotEqual(one["mirrored"], two["mirrored"])
+        np.testing.assert_allclose(one["features"], two["features"], atol=1e-9)
+        self.assertFalse(pre.transform(self.test[0].frames)["mirrored"])
+        with self.assertRaisesRegex(ValueError, "side_margin"):
+            hgg.Preprocessor(topo, canonical_side=True, side_margin=1.5)
         # A model on the heading frame keeps its vertical through save and load.
         params = dict(QUICK, preprocess={"frame": "heading", "scale": "body"})
         model, _ = hgg.fit(self.data, sorted(fold), params=params, seed=0)
