@@ -713,7 +713,7 @@ PYBIND11_MODULE(_core, m) {
       "(docs/STREAMING.md): the decisions of `hgg stream`, frame for frame.")
       .def(py::init([](const hgg::Model& model, std::vector<int> windows, int stride,
                        int min_frames, double none_threshold, std::string none_class,
-                       int segment_shift, int size_horizon, bool relabel) {
+                       int segment_shift, int size_horizon, bool relabel, double confident) {
              hgg::StreamParams p;
              p.windows = std::move(windows);
              p.stride = stride;
@@ -723,6 +723,7 @@ PYBIND11_MODULE(_core, m) {
              p.segment_shift = segment_shift;
              p.size_horizon = size_horizon;
              p.relabel = relabel;
+             p.confident = confident;
              return std::make_unique<hgg::StreamRecogniser>(model, p);
            }),
            py::arg("model"), py::arg("windows") = std::vector<int>{},
@@ -733,6 +734,7 @@ PYBIND11_MODULE(_core, m) {
            py::arg("segment_shift") = hgg::StreamParams{}.segment_shift,
            py::arg("size_horizon") = hgg::StreamParams{}.size_horizon,
            py::arg("relabel") = hgg::StreamParams{}.relabel,
+           py::arg("confident") = hgg::StreamParams{}.confident,
            py::keep_alive<1, 2>(),  // the recogniser reads the model it was given
            "Requires a pyramid model; the parameters are hgg stream's (windows empty: the "
            "model's training length percentiles 10, 25 and 50).")

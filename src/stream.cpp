@@ -19,6 +19,10 @@ void validate(const StreamParams& p) {
   if (p.min_frames < 1) throw std::invalid_argument("stream: min_frames must be >= 1");
   if (!(p.none_threshold >= 0 && p.none_threshold < 1))
     throw std::invalid_argument("stream: none_threshold must be in [0, 1)");
+  if (!(p.confident == 0 || (p.confident > p.none_threshold && p.confident <= 1)))
+    throw std::invalid_argument(
+        "stream: confident must be 0 (off) or in (none_threshold, 1]: the probability a "
+        "leading label needs to become current at once");
   if (p.size_horizon < 1) throw std::invalid_argument("stream: size_horizon must be >= 1");
   if (p.segment_shift < -1) throw std::invalid_argument("stream: segment_shift must be >= -1");
 }
@@ -332,7 +336,9 @@ void StreamRecogniser::decide(std::size_t frame, std::vector<StreamDecision>& ou
     candidate_count_ = 1;
     candidate_since_ = frame;
   }
-  if (candidate_ != current_ && candidate_count_ >= params_.min_frames) {
+  // confident: clear evidence needs no hysteresis.
+  const bool sure = params_.confident > 0 && leader >= 0 && lead >= params_.confident;
+  if (candidate_ != current_ && (candidate_count_ >= params_.min_frames || sure)) {
     if (current_ >= 0 && candidate_since_ > 0) close_segment(candidate_since_ - 1);
     current_ = candidate_;
     current_start_ = candidate_since_;

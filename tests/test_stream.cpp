@@ -164,8 +164,8 @@ TEST(StreamPieces, TrainingSetHasTheActionsAndPiecesOfTheGaps) {
 }
 
 TEST(StreamParamsCheck, RejectsEachBadField) {
-  for (const char* bad :
-       {"window", "stride", "min_frames", "none_threshold", "size_horizon", "segment_shift"}) {
+  for (const char* bad : {"window", "stride", "min_frames", "none_threshold", "size_horizon",
+                          "segment_shift", "confident"}) {
     StreamParams p;
     const std::string b = bad;
     if (b == "window") p.windows = {10, 0};
@@ -174,6 +174,7 @@ TEST(StreamParamsCheck, RejectsEachBadField) {
     if (b == "none_threshold") p.none_threshold = 1.0;
     if (b == "size_horizon") p.size_horizon = 0;
     if (b == "segment_shift") p.segment_shift = -2;
+    if (b == "confident") p.confident = p.none_threshold;  // must exceed it
     try {
       validate(p);
       ADD_FAILURE() << bad << " accepted";
@@ -182,6 +183,11 @@ TEST(StreamParamsCheck, RejectsEachBadField) {
     }
   }
   EXPECT_NO_THROW(validate(StreamParams{}));
+  StreamParams high;
+  high.confident = 1.5;
+  EXPECT_THROW(validate(high), std::invalid_argument);
+  high.confident = 1.0;
+  EXPECT_NO_THROW(validate(high));
 }
 
 // ---- the recogniser on real recordings -----------------------------------------------------
@@ -390,6 +396,35 @@ TEST(StreamRecogniser, TheCanonicalSideIsDecidedOverEachWindow) {
   const auto [plain_labels, plain_score] = differing(stream_model());
   EXPECT_GT(plain_score, 1e-3);
   (void)plain_labels;
+}
+
+// confident: with a hysteresis no label can pass in one recording, a label becomes current
+// only where its probability reaches `confident`, and at once; off, nothing does.
+TEST(StreamRecogniser, AConfidentLeaderBecomesCurrentAtOnce) {
+  HGG_REQUIRE_REAL_DATA();
+  const Model& m = stream_model();
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  const Frames& frames = recordings[12].frames;  // a test subject's whole recording
+  StreamParams slow;
+  slow.min_frames = 100000;
+  StreamRecogniser off(m, slow);
+  EXPECT_TRUE(run_stream(off, frames).segments.empty());
+  for (const double c : {0.4, 0.6}) {
+    StreamParams sure = slow;
+    sure.confident = c;
+    StreamRecogniser on(m, sure);
+    const StreamRun run = run_stream(on, frames);
+    EXPECT_FALSE(run.segments.empty()) << c;
+    std::size_t switches = 0;
+    for (std::size_t t = 0; t < run.decisions.size(); ++t) {
+      const int before = t > 0 ? run.decisions[t - 1].label : -1;
+      if (run.decisions[t].label >= 0 && run.decisions[t].label != before) {
+        ++switches;
+        EXPECT_GE(run.decisions[t].score, c) << "frame " << t;
+      }
+    }
+    EXPECT_EQ(switches, run.segments.size()) << c;
+  }
 }
 
 TEST(StreamRecogniser, EdgeCasesHaveTheirDocumentedResults) {

@@ -65,6 +65,11 @@ void add_stream(CLI::App& app, std::ostream& out, std::ostream& err) {
                   "Probability the leading label needs, else the frame is none")
       ->check(CLI::Range(0.0, 0.999999))
       ->capture_default_str();
+  sub->add_option("--confident", o->stream.confident,
+                  "Probability at which a leading label becomes current at once, without "
+                  "waiting --min-frames (0: off)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   sub->add_option("--none-class", o->stream.none_class,
                   "The model class that means no action, if it has one")
       ->capture_default_str();

@@ -34,6 +34,10 @@ struct StreamParams {
   // or the frame is "none". 0: never none by this rule (a model with a none class still says
   // so).
   double none_threshold = 0.3;
+  // A leading label whose probability reaches this becomes current at once, without waiting
+  // min_frames: the hysteresis is for uncertain evidence, and an action shorter than
+  // min_frames frames of clear evidence would otherwise be missed. 0: never (off).
+  double confident = 0;
   // The model class meaning "no action" (its frames are decided "none"; its segments are not
   // reported), when the model has a class of that name.
   std::string none_class = "none";
@@ -55,7 +59,8 @@ struct StreamParams {
   bool relabel = false;
 };
 // Throws std::invalid_argument naming the field: windows each >= 1 (at most 100000), stride >= 1,
-// min_frames >= 1, none_threshold in [0, 1), size_horizon >= 1, segment_shift >= -1.
+// min_frames >= 1, none_threshold in [0, 1), confident 0 or in (none_threshold, 1],
+// size_horizon >= 1, segment_shift >= -1.
 void validate(const StreamParams& params);
 
 // The decision for one input frame.
