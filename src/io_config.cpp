@@ -119,6 +119,7 @@ void fields(StreamParams& p, F&& f) {
   f("none_class", p.none_class);
   f("size_horizon", p.size_horizon);
   f("segment_shift", p.segment_shift);
+  f("shift_fraction", p.shift_fraction);
   f("relabel", p.relabel);
 }
 template <class F>

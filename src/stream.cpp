@@ -25,6 +25,8 @@ void validate(const StreamParams& p) {
         "leading label needs to become current at once");
   if (p.size_horizon < 1) throw std::invalid_argument("stream: size_horizon must be >= 1");
   if (p.segment_shift < -1) throw std::invalid_argument("stream: segment_shift must be >= -1");
+  if (!(p.shift_fraction >= 0 && p.shift_fraction <= 2))
+    throw std::invalid_argument("stream: shift_fraction must be in [0, 2] (of the median window)");
 }
 
 namespace {
@@ -81,7 +83,9 @@ StreamRecogniser::StreamRecogniser(const Model& model, StreamParams params)
   std::sort(windows_.begin(), windows_.end());
   windows_.erase(std::unique(windows_.begin(), windows_.end()), windows_.end());
   longest_ = static_cast<std::size_t>(windows_.back());
-  if (params_.segment_shift < 0) params_.segment_shift = windows_[windows_.size() / 2] / 2;
+  if (params_.segment_shift < 0)
+    params_.segment_shift =
+        static_cast<int>(params_.shift_fraction * windows_[windows_.size() / 2]);
   for (std::size_t c = 0; c < model.class_names.size(); ++c)
     if (model.class_names[c] == params_.none_class) none_index_ = static_cast<int>(c);
   lag_ = model.params.pyramid.motion ? model.params.pyramid.motion_lag : 0;

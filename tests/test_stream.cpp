@@ -165,7 +165,7 @@ TEST(StreamPieces, TrainingSetHasTheActionsAndPiecesOfTheGaps) {
 
 TEST(StreamParamsCheck, RejectsEachBadField) {
   for (const char* bad : {"window", "stride", "min_frames", "none_threshold", "size_horizon",
-                          "segment_shift", "confident"}) {
+                          "segment_shift", "confident", "shift_fraction"}) {
     StreamParams p;
     const std::string b = bad;
     if (b == "window") p.windows = {10, 0};
@@ -175,6 +175,7 @@ TEST(StreamParamsCheck, RejectsEachBadField) {
     if (b == "size_horizon") p.size_horizon = 0;
     if (b == "segment_shift") p.segment_shift = -2;
     if (b == "confident") p.confident = p.none_threshold;  // must exceed it
+    if (b == "shift_fraction") p.shift_fraction = 2.5;
     try {
       validate(p);
       ADD_FAILURE() << bad << " accepted";
@@ -424,6 +425,34 @@ TEST(StreamRecogniser, AConfidentLeaderBecomesCurrentAtOnce) {
       }
     }
     EXPECT_EQ(switches, run.segments.size()) << c;
+  }
+}
+
+// shift_fraction: the closed segments move earlier by that fraction of the median window and
+// nothing else changes.
+TEST(StreamRecogniser, TheShiftIsAFractionOfTheMedianWindow) {
+  HGG_REQUIRE_REAL_DATA();
+  const Model& m = stream_model();
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  const Frames& frames = recordings[13].frames;
+  StreamParams none;
+  none.segment_shift = 0;
+  StreamParams whole;
+  whole.shift_fraction = 1.0;
+  StreamRecogniser a(m, none), b(m, whole);
+  const StreamRun ra = run_stream(a, frames), rb = run_stream(b, frames);
+  ASSERT_EQ(ra.decisions.size(), rb.decisions.size());
+  for (std::size_t t = 0; t < ra.decisions.size(); ++t)
+    EXPECT_EQ(ra.decisions[t].label, rb.decisions[t].label) << t;
+  ASSERT_EQ(ra.segments.size(), rb.segments.size());
+  ASSERT_FALSE(ra.segments.empty());
+  const auto w = static_cast<std::size_t>(b.windows()[b.windows().size() / 2]);
+  EXPECT_EQ(b.params().segment_shift, static_cast<int>(w));
+  for (std::size_t i = 0; i < ra.segments.size(); ++i) {
+    const StreamSegment &s0 = ra.segments[i], &s1 = rb.segments[i];
+    EXPECT_EQ(s1.label, s0.label);
+    EXPECT_EQ(s1.start, s0.start > w ? s0.start - w : 0);
+    EXPECT_EQ(s1.end, std::max(s1.start, s0.end > w ? s0.end - w : std::size_t{0}));
   }
 }
 

@@ -73,6 +73,10 @@ void add_stream(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("--none-class", o->stream.none_class,
                   "The model class that means no action, if it has one")
       ->capture_default_str();
+  sub->add_option("--shift-fraction", o->stream.shift_fraction,
+                  "With --segment-shift -1: the shift as this fraction of the median window")
+      ->check(CLI::Range(0.0, 2.0))
+      ->capture_default_str();
   sub->add_option("--segment-shift", o->stream.segment_shift,
                   "Move closed segments this many frames earlier (-1: half the median window)")
       ->check(CLI::Range(-1, 1000000))

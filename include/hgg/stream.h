@@ -47,8 +47,11 @@ struct StreamParams {
   int size_horizon = 300;
   // Closed segments are moved earlier by this many frames: the windows end at the frame
   // decided, so evidence for an action rises and falls about half a window after the action
-  // does. -1: half the median window.
+  // does. -1: shift_fraction of the median window.
   int segment_shift = -1;
+  // With segment_shift -1: the shift as this fraction of the median window (truncated to whole
+  // frames). 0.5: the window's middle, where the evidence turns.
+  double shift_fraction = 0.5;
   // Each closed segment classified again as the whole sequence it is (Model::predict over its
   // own frames: what the model was trained on, a segmented action), and labelled so; a segment
   // the model calls none_class is not reported, and one that continues the segment before it
@@ -60,7 +63,7 @@ struct StreamParams {
 };
 // Throws std::invalid_argument naming the field: windows each >= 1 (at most 100000), stride >= 1,
 // min_frames >= 1, none_threshold in [0, 1), confident 0 or in (none_threshold, 1],
-// size_horizon >= 1, segment_shift >= -1.
+// size_horizon >= 1, segment_shift >= -1, shift_fraction in [0, 2].
 void validate(const StreamParams& params);
 
 // The decision for one input frame.
