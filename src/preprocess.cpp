@@ -461,17 +461,26 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params, Preproces
   fitted_ = true;
 }
 
+namespace {
+
+// The joint named as `name` with its first `from` replaced by `to`; -1 when there is none.
+int named_partner(const Topology& t, const std::string& name, const std::string& from,
+                  const std::string& to) {
+  const auto at = name.find(from);
+  if (at == std::string::npos) return -1;
+  std::string other = name;
+  other.replace(at, from.size(), to);
+  const auto it = std::find(t.joint_names.begin(), t.joint_names.end(), other);
+  return it == t.joint_names.end() ? -1 : static_cast<int>(it - t.joint_names.begin());
+}
+
+}  // namespace
+
 bool has_sides(const Topology& t) {
   for (const std::string& name : t.joint_names)
-    for (const auto& [from, to] : {std::pair<std::string, std::string>{"left", "right"},
-                                   std::pair<std::string, std::string>{"right", "left"}}) {
-      const auto at = name.find(from);
-      if (at == std::string::npos) continue;
-      std::string other = name;
-      other.replace(at, from.size(), to);
-      if (std::find(t.joint_names.begin(), t.joint_names.end(), other) != t.joint_names.end())
-        return true;
-    }
+    if (named_partner(t, name, "left", "right") >= 0 ||
+        named_partner(t, name, "right", "left") >= 0)
+      return true;
   return false;
 }
 
@@ -489,11 +498,9 @@ std::vector<int> mirror_partners(const Topology& t) {
       if (name.find(from, at + 1) != std::string::npos)
         throw std::invalid_argument(fmt::format(
             "mirror: joint name '{}' holds '{}' twice: its partner is ambiguous", name, from));
-      std::string other = name;
-      other.replace(at, from.size(), to);
-      const auto it = std::find(t.joint_names.begin(), t.joint_names.end(), other);
-      if (it != t.joint_names.end()) {
-        partner[j] = static_cast<int>(it - t.joint_names.begin());
+      const int other = named_partner(t, name, from, to);
+      if (other >= 0) {
+        partner[j] = other;
         any = true;
       }
     }
