@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""hgg experiment under mpirun, on the real data (the smoke experiment, Florence3D):
+"""hgg experiment under mpirun, on the real data (the smoke experiment, Florence3D, made
+slower: see slow_smoke):
 
 1. three ranks (`mpirun --oversubscribe -np 3`) write the run files, models and splits that one
    process writes, file for file (the runs' timings aside), and rank 0 the report;
@@ -19,7 +20,24 @@ import time
 from pathlib import Path
 
 SOURCE = Path(__file__).resolve().parent.parent
-JOBS = 16  # the smoke experiment: 2 seeds + 2 folds, 4 methods
+SEEDS = 4
+JOBS = 4 * (SEEDS + 2)  # 4 methods over SEEDS rand25 runs and 2 loso folds
+
+
+def slow_smoke(directory):
+    """The smoke experiment with more runs and a larger SOM: its jobs take tens of milliseconds,
+    and mpirun takes about a second to notice a killed rank and end the others, long enough for
+    them to finish every job left, so that a kill would test nothing (it did, on a quiet
+    machine). Here the jobs left after the first outlast that second. Returns the file."""
+    experiment = json.loads((SOURCE / "experiments" / "smoke.json").read_text())
+    experiment["name"] = "mpi-smoke"
+    experiment["seeds"] = SEEDS
+    experiment["set"]["som"] = ["layer1_som.epochs=100", "layer2_som.epochs=150",
+                                "layer1_som.rows=16", "layer1_som.cols=16",
+                                "layer2_som.rows=10", "layer2_som.cols=10", "labeller.epochs=30"]
+    path = directory / "mpi-smoke.json"
+    path.write_text(json.dumps(experiment))
+    return path
 
 
 def data_root():
@@ -61,10 +79,10 @@ def main():
     if os.geteuid() == 0:  # CI runs as root, which Open MPI refuses unless told
         env.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
     env.pop("HGG_QUICK", None)
-    experiment = [hgg, "experiment", "smoke", "--data", str(data), "-q"]
     launch = [mpirun, "--oversubscribe", "-np", "3"]
     with tempfile.TemporaryDirectory(prefix="hgg-mpi-") as tmp:
         tmp = Path(tmp)
+        experiment = [hgg, "experiment", str(slow_smoke(tmp)), "--data", str(data), "-q"]
         subprocess.run(experiment + ["-o", str(tmp / "serial")], env=env, check=True)
         serial = outputs(tmp / "serial")
         check(sum(k.startswith("runs") for k in serial) == JOBS, f"{JOBS} serial runs")
