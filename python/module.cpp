@@ -711,36 +711,38 @@ PYBIND11_MODULE(_core, m) {
       m, "StreamRecogniser",
       "Online recognition of an unsegmented stream with a pyramid model, one frame at a time "
       "(docs/STREAMING.md): the decisions of `hgg stream`, frame for frame.")
-      .def(
-          py::init([](const hgg::Model& model, std::vector<int> windows, int stride, int min_frames,
-                      double none_threshold, std::string none_class, int segment_shift,
-                      int size_horizon, bool relabel, double confident, double shift_fraction) {
-            hgg::StreamParams p;
-            p.windows = std::move(windows);
-            p.stride = stride;
-            p.min_frames = min_frames;
-            p.none_threshold = none_threshold;
-            p.none_class = std::move(none_class);
-            p.segment_shift = segment_shift;
-            p.size_horizon = size_horizon;
-            p.relabel = relabel;
-            p.confident = confident;
-            p.shift_fraction = shift_fraction;
-            return std::make_unique<hgg::StreamRecogniser>(model, p);
-          }),
-          py::arg("model"), py::arg("windows") = std::vector<int>{},
-          py::arg("stride") = hgg::StreamParams{}.stride,
-          py::arg("min_frames") = hgg::StreamParams{}.min_frames,
-          py::arg("none_threshold") = hgg::StreamParams{}.none_threshold,
-          py::arg("none_class") = hgg::StreamParams{}.none_class,
-          py::arg("segment_shift") = hgg::StreamParams{}.segment_shift,
-          py::arg("size_horizon") = hgg::StreamParams{}.size_horizon,
-          py::arg("relabel") = hgg::StreamParams{}.relabel,
-          py::arg("confident") = hgg::StreamParams{}.confident,
-          py::arg("shift_fraction") = hgg::StreamParams{}.shift_fraction,
-          py::keep_alive<1, 2>(),  // the recogniser reads the model it was given
-          "Requires a pyramid model; the parameters are hgg stream's (windows empty: the "
-          "model's training length percentiles 10, 25 and 50).")
+      .def(py::init([](const hgg::Model& model, std::vector<int> windows, int stride,
+                       int min_frames, double none_threshold, std::string none_class,
+                       int segment_shift, int size_horizon, bool relabel, double confident,
+                       double shift_fraction, double none_weight) {
+             hgg::StreamParams p;
+             p.windows = std::move(windows);
+             p.stride = stride;
+             p.min_frames = min_frames;
+             p.none_threshold = none_threshold;
+             p.none_class = std::move(none_class);
+             p.segment_shift = segment_shift;
+             p.size_horizon = size_horizon;
+             p.relabel = relabel;
+             p.confident = confident;
+             p.shift_fraction = shift_fraction;
+             p.none_weight = none_weight;
+             return std::make_unique<hgg::StreamRecogniser>(model, p);
+           }),
+           py::arg("model"), py::arg("windows") = std::vector<int>{},
+           py::arg("stride") = hgg::StreamParams{}.stride,
+           py::arg("min_frames") = hgg::StreamParams{}.min_frames,
+           py::arg("none_threshold") = hgg::StreamParams{}.none_threshold,
+           py::arg("none_class") = hgg::StreamParams{}.none_class,
+           py::arg("segment_shift") = hgg::StreamParams{}.segment_shift,
+           py::arg("size_horizon") = hgg::StreamParams{}.size_horizon,
+           py::arg("relabel") = hgg::StreamParams{}.relabel,
+           py::arg("confident") = hgg::StreamParams{}.confident,
+           py::arg("shift_fraction") = hgg::StreamParams{}.shift_fraction,
+           py::arg("none_weight") = hgg::StreamParams{}.none_weight,
+           py::keep_alive<1, 2>(),  // the recogniser reads the model it was given
+           "Requires a pyramid model; the parameters are hgg stream's (windows empty: the "
+           "model's training length percentiles 10, 25 and 50).")
       .def(
           "push",
           [](hgg::StreamRecogniser& r, const DoubleArray& frame) {

@@ -875,7 +875,11 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
       const std::size_t length = static_cast<std::size_t>(m.length_percentiles.at(2));
       // The fixed windows' own threshold: the recogniser's default when they were first
       // measured, kept when the recogniser's changed, so that the bar it is held to stays put.
+      // The none class is weighed as the recogniser weighs it (stream.none_weight): a rule for
+      // reading the same model's probabilities, which the windows should have as much as the
+      // recogniser does.
       const double threshold = 0.4;
+      const double none_weight = stream_params(spec, c).none_weight;
       for (std::size_t i = 0; i < test.size(); ++i) {
         const Frames& f = test[i]->frames;
         const auto rows = static_cast<std::size_t>(f.rows());
@@ -885,10 +889,14 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
           try {
             const Prediction p = m.predict(
                 f.middleRows(static_cast<Eigen::Index>(b), static_cast<Eigen::Index>(len)));
-            const auto top = static_cast<std::size_t>(
-                std::max_element(p.probabilities.begin(), p.probabilities.end()) -
-                p.probabilities.begin());
-            decided[i][t] = p.probabilities[top] < threshold ? -1 : as_label(p.label);
+            const auto weighted = [&](std::size_t j) {
+              return m.class_labels[j] == none ? none_weight * p.probabilities[j]
+                                               : p.probabilities[j];
+            };
+            std::size_t top = 0;
+            for (std::size_t j = 1; j < p.probabilities.size(); ++j)
+              if (weighted(j) > weighted(top)) top = j;
+            decided[i][t] = p.probabilities[top] < threshold ? -1 : as_label(m.class_labels[top]);
           } catch (const std::invalid_argument&) {
             decided[i][t] = -1;  // no frame of the window survived preprocessing
           }

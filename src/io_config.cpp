@@ -115,6 +115,7 @@ void fields(StreamParams& p, F&& f) {
   f("stride", p.stride);
   f("min_frames", p.min_frames);
   f("none_threshold", p.none_threshold);
+  f("none_weight", p.none_weight);
   f("confident", p.confident);
   f("none_class", p.none_class);
   f("size_horizon", p.size_horizon);

@@ -19,6 +19,8 @@ void validate(const StreamParams& p) {
   if (p.min_frames < 1) throw std::invalid_argument("stream: min_frames must be >= 1");
   if (!(p.none_threshold >= 0 && p.none_threshold < 1))
     throw std::invalid_argument("stream: none_threshold must be in [0, 1)");
+  if (!(p.none_weight >= 0 && std::isfinite(p.none_weight)))
+    throw std::invalid_argument("stream: none_weight must be finite and >= 0");
   if (!(p.confident == 0 || (p.confident > p.none_threshold && p.confident <= 1)))
     throw std::invalid_argument(
         "stream: confident must be 0 (off) or in (none_threshold, 1]: the probability a "
@@ -327,7 +329,14 @@ void StreamRecogniser::decide(std::size_t frame, std::vector<StreamDecision>& ou
   if (last_evidence_.empty() || (processed_ - 1) % static_cast<std::size_t>(params_.stride) == 0)
     last_evidence_ = evidence();
   const std::vector<double>& ev = last_evidence_;
-  const auto top = static_cast<int>(std::max_element(ev.begin(), ev.end()) - ev.begin());
+  // The leader by the evidence with none's probability weighted (none_weight; 1 leaves the
+  // plain first maximum).
+  const auto weighted = [&](std::size_t j) {
+    return static_cast<int>(j) == none_index_ ? params_.none_weight * ev[j] : ev[j];
+  };
+  int top = 0;
+  for (std::size_t j = 1; j < ev.size(); ++j)
+    if (weighted(j) > weighted(static_cast<std::size_t>(top))) top = static_cast<int>(j);
   const double lead = ev[static_cast<std::size_t>(top)];
   const int leader = (top == none_index_ || lead < params_.none_threshold) ? -1 : top;
   if (leader == current_) {

@@ -165,7 +165,7 @@ TEST(StreamPieces, TrainingSetHasTheActionsAndPiecesOfTheGaps) {
 
 TEST(StreamParamsCheck, RejectsEachBadField) {
   for (const char* bad : {"window", "stride", "min_frames", "none_threshold", "size_horizon",
-                          "segment_shift", "confident", "shift_fraction"}) {
+                          "segment_shift", "confident", "shift_fraction", "none_weight"}) {
     StreamParams p;
     const std::string b = bad;
     if (b == "window") p.windows = {10, 0};
@@ -176,6 +176,7 @@ TEST(StreamParamsCheck, RejectsEachBadField) {
     if (b == "segment_shift") p.segment_shift = -2;
     if (b == "confident") p.confident = p.none_threshold;  // must exceed it
     if (b == "shift_fraction") p.shift_fraction = 2.5;
+    if (b == "none_weight") p.none_weight = -0.5;
     try {
       validate(p);
       ADD_FAILURE() << bad << " accepted";
@@ -426,6 +427,41 @@ TEST(StreamRecogniser, AConfidentLeaderBecomesCurrentAtOnce) {
     }
     EXPECT_EQ(switches, run.segments.size()) << c;
   }
+}
+
+// none_weight: the none class's probability weighted before the leader is found. With a model
+// that has the class, the frames decided none fall as the weight falls, and a weight past every
+// ratio of probabilities decides every frame none; a model without the class does not change.
+TEST(StreamRecogniser, TheNoneWeightMovesFramesBetweenNoneAndTheActions) {
+  HGG_REQUIRE_REAL_DATA();
+  const Model& m = stream_model();
+  const auto recordings = read_utkinect_recordings(test::data_root() / "utkinect");
+  const Frames& frames = recordings[12].frames;  // a test subject's whole recording
+  const auto nones = [&](const Model& model, double weight) {
+    StreamParams p;
+    p.none_weight = weight;
+    StreamRecogniser r(model, p);
+    const StreamRun run = run_stream(r, frames);
+    std::vector<int> labels;
+    for (const auto& d : run.decisions) labels.push_back(d.label);
+    return std::pair{static_cast<std::size_t>(std::count(labels.begin(), labels.end(), -1)),
+                     labels};
+  };
+  const auto [at0, labels0] = nones(m, 0.0);
+  const auto [at_half, labels_half] = nones(m, 0.5);
+  const auto [at1, labels1] = nones(m, 1.0);
+  const auto [at_huge, labels_huge] = nones(m, 1e12);
+  EXPECT_LT(at0, at_half);
+  EXPECT_LT(at_half, at1);
+  EXPECT_EQ(at_huge, labels_huge.size());
+  // Below 1, every label the weight changed is an action where none led.
+  for (std::size_t t = 0; t < labels1.size(); ++t) {
+    if (labels_half[t] != labels1[t] && labels1[t] >= 0) {
+      EXPECT_GE(labels_half[t], 0) << t;
+    }
+  }
+  const Model actions = small_stream_model(false);
+  EXPECT_EQ(nones(actions, 0.25).second, nones(actions, 1.0).second);
 }
 
 // shift_fraction: the closed segments move earlier by that fraction of the median window and

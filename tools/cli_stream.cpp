@@ -65,6 +65,11 @@ void add_stream(CLI::App& app, std::ostream& out, std::ostream& err) {
                   "Probability the leading label needs, else the frame is none")
       ->check(CLI::Range(0.0, 0.999999))
       ->capture_default_str();
+  sub->add_option("--none-weight", o->stream.none_weight,
+                  "The none class's probability is multiplied by this before the leading label "
+                  "is found (below 1 favours the actions; only a model with a none class)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   sub->add_option("--confident", o->stream.confident,
                   "Probability at which a leading label becomes current at once, without "
                   "waiting --min-frames (0: off)")

@@ -34,6 +34,13 @@ struct StreamParams {
   // or the frame is "none". 0: never none by this rule (a model with a none class still says
   // so).
   double none_threshold = 0.3;
+  // The none class's probability is multiplied by this before the evidence's leader is found
+  // (1: as calibrated). Below 1 favours the actions: UTKinect's stretches between actions hold
+  // walking, so that with them as a class (the way utkinect-stream trains) walk and carry
+  // windows are mostly decided none. Only a model with a none class is affected. 0.25: chosen
+  // by nested selection on the training subjects of utkinect-stream's folds
+  // (experiments/utkinect-stream-none.json; 1 before).
+  double none_weight = 0.25;
   // A leading label whose probability reaches this becomes current at once, without waiting
   // min_frames: the hysteresis is for uncertain evidence, and an action shorter than
   // min_frames frames of clear evidence would otherwise be missed. 0: never (off).
@@ -62,7 +69,8 @@ struct StreamParams {
   bool relabel = false;
 };
 // Throws std::invalid_argument naming the field: windows each >= 1 (at most 100000), stride >= 1,
-// min_frames >= 1, none_threshold in [0, 1), confident 0 or in (none_threshold, 1],
+// min_frames >= 1, none_threshold in [0, 1), none_weight finite and >= 0,
+// confident 0 or in (none_threshold, 1],
 // size_horizon >= 1, segment_shift >= -1, shift_fraction in [0, 2].
 void validate(const StreamParams& params);
 

@@ -504,6 +504,9 @@ class RealData(unittest.TestCase):
             r.push(np.zeros(57))
         with self.assertRaisesRegex(ValueError, "pyramid"):
             hgg.StreamRecogniser(self.model)  # a gg model classifies whole sequences only
+        with self.assertRaisesRegex(ValueError, "none_weight"):
+            hgg.StreamRecogniser(model, none_weight=-1.0)
+        self.assertEqual(hgg.StreamRecogniser(model, none_weight=0.5).push_many(frames[:40])[0].frame, 0)
         cli = os.environ.get("HGG_CLI")
         if not cli:
             self.skipTest("HGG_CLI not set")
