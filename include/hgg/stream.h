@@ -27,9 +27,10 @@ struct StreamParams {
   int stride = 1;
   // A label other than the current one becomes current once it has led the evidence for this
   // many consecutive frames (the hysteresis that keeps one action from breaking into pieces).
-  // 6 and the threshold below: chosen by nested selection on the training subjects of
-  // utkinect-stream's folds (experiments/utkinect-stream-select.json; 4 and 0.4 before).
-  int min_frames = 6;
+  // 8 and the threshold below: chosen by nested selection on the training subjects of
+  // utkinect-stream's folds (experiments/utkinect-stream-select.json: 6 and 0.3, where 4 and
+  // 0.4 had been; experiments/utkinect-stream-select-threshold.json, with none_weight 0.25: 8).
+  int min_frames = 8;
   // The evidence's leading class must reach this probability (calibrated, Model::calibration),
   // or the frame is "none". 0: never none by this rule (a model with a none class still says
   // so).
