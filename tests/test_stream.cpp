@@ -810,6 +810,10 @@ TEST(StreamCli, BadInputGetsAClearErrorAfterTheFramesBeforeIt) {
   EXPECT_EQ(test::hgg_run({"stream", "--model", model, (dir / "none.txt").string()}).status, 1);
   EXPECT_EQ(test::hgg_run({"stream", "--model", model, "--stride", "0", joints.string()}).status,
             2);
+  const auto weight =
+      test::hgg_run({"stream", "--model", model, "--none-weight", "-1", joints.string()});
+  EXPECT_EQ(weight.status, 2);
+  EXPECT_NE(weight.err.find("--none-weight"), std::string::npos) << weight.err;
   // An empty stream: nothing decided, said on standard error, exit 0.
   std::istringstream empty("");
   const auto nothing = hgg_run_with_input({"stream", "--model", model, "-"}, empty);
