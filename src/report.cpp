@@ -456,10 +456,12 @@ json aggregate_results(const fs::path& dir) {
       cond["class_names"] = first["class_names"];
       const std::size_t k = first["class_labels"].size();
       std::vector<double> test, train, secs, l1, l2;
+      std::vector<int> run_ids;  // test[i] is run run_ids[i]'s: for paired comparisons
       std::vector<std::vector<double>> pc_test(k), pc_train(k);
       std::vector<std::vector<long>> confusion;
       for (const json* r : rs) {
         test.push_back((*r)["test"]["accuracy"].get<double>());
+        run_ids.push_back(r->value("run", -1));
         if (r->contains("train")) train.push_back((*r)["train"]["accuracy"].get<double>());
         secs.push_back((*r)["seconds"]["total"].get<double>());
         if ((*r)["seconds"].contains("layer1")) {
@@ -482,6 +484,7 @@ json aggregate_results(const fs::path& dir) {
         pct_train.push_back(mean_std(pc_train[i]));
       }
       json m{{"runs", rs.size()},
+             {"run_ids", run_ids},
              {"test_accuracy", mean_std(test)},
              {"train_accuracy", mean_std(train)},
              {"per_class_test", pct_test},
@@ -1192,6 +1195,41 @@ std::string reference_md(const json& agg) {
   return s.size() > header ? s : "";
 }
 
+// The pyramid's test accuracy minus another method's, run by run (the same split), over the runs
+// both have: the mean in points, its standard error over the runs, and the runs where the
+// pyramid is ahead, level and behind. Fewer than two common runs: no standard error.
+struct Paired {
+  int runs = 0, ahead = 0, level = 0, behind = 0;
+  double mean = 0, se = 0;
+};
+Paired paired_difference(const json& a, const json& b) {
+  Paired p;
+  if (!a.contains("run_ids") || !b.contains("run_ids")) return p;
+  std::map<int, double> theirs;
+  for (std::size_t i = 0; i < b["run_ids"].size(); ++i)
+    theirs[b["run_ids"][i].get<int>()] = b["test_accuracy"]["values"][i].get<double>();
+  std::vector<double> d;
+  for (std::size_t i = 0; i < a["run_ids"].size(); ++i) {
+    const auto it = theirs.find(a["run_ids"][i].get<int>());
+    if (it == theirs.end()) continue;
+    d.push_back(100 * (a["test_accuracy"]["values"][i].get<double>() - it->second));
+  }
+  p.runs = static_cast<int>(d.size());
+  for (double x : d) {
+    p.mean += x;
+    p.ahead += x > 0;
+    p.level += x == 0;
+    p.behind += x < 0;
+  }
+  if (p.runs > 0) p.mean /= p.runs;
+  if (p.runs > 1) {
+    double ss = 0;
+    for (double x : d) ss += (x - p.mean) * (x - p.mean);
+    p.se = std::sqrt(ss / (p.runs - 1) / p.runs);
+  }
+  return p;
+}
+
 // Per condition of every experiment that ran the pyramid beside a baseline: the pyramid against
 // the stronger of DTW 1-NN and linear there (by mean test accuracy), and which is ahead.
 struct Versus {
@@ -1220,18 +1258,23 @@ Versus versus_baseline(const std::vector<json>& aggs) {
       v.ahead += ahead;
       v.honest_total += honest;
       v.honest_ahead += honest && ahead;
-      v.rows += fmt::format("| {} | {} | {}{} | {} | {} | {} | {} | {:+.2f} | {} |\n",
-                            agg["experiment"].get<std::string>(), c["label"].get<std::string>(),
-                            protocol, honest ? "" : " (leaking)", ms["pyramid"]["runs"].get<int>(),
-                            pct(ms["pyramid"]["test_accuracy"]), method_title(best),
-                            pct(ms[best]["test_accuracy"]), a - b,
-                            ahead ? "**pyramid**" : method_title(best));
+      const Paired p = paired_difference(ms["pyramid"], ms[best]);
+      v.rows += fmt::format(
+          "| {} | {} | {}{} | {} | {} | {} | {} | {:+.2f} | {} | {} |\n",
+          agg["experiment"].get<std::string>(), c["label"].get<std::string>(), protocol,
+          honest ? "" : " (leaking)", ms["pyramid"]["runs"].get<int>(),
+          pct(ms["pyramid"]["test_accuracy"]), method_title(best), pct(ms[best]["test_accuracy"]),
+          a - b,
+          p.runs > 1 ? fmt::format("{:.2f} ({} / {} / {})", p.se, p.ahead, p.level, p.behind)
+                     : std::string("–"),
+          ahead ? "**pyramid**" : method_title(best));
     }
   return v;
 }
 const char* const kVersusHeader =
     "| experiment | condition | protocol | runs | pyramid % | strongest baseline | its % | "
-    "difference | ahead |\n|---|---|---|---|---|---|---|---|---|\n";
+    "difference | paired se (runs ahead / level / behind) | ahead |\n"
+    "|---|---|---|---|---|---|---|---|---|---|\n";
 
 }  // namespace
 
@@ -1436,7 +1479,9 @@ std::string results_markdown(const std::vector<fs::path>& dirs) {
              "\n## The pyramid against the strongest baseline\n\n"
              "Per condition, the pyramid architecture (docs/MODEL.md) against the stronger of "
              "DTW 1-NN and linear in the same experiment, on the same splits (mean ± std of test "
-             "accuracy over the protocol's runs). Ahead on **{} of {}** honest conditions{}.\n\n"
+             "accuracy over the protocol's runs; the difference of the means, and the standard "
+             "error of the run-by-run differences, with the runs where the pyramid is ahead, "
+             "level and behind). Ahead on **{} of {}** honest conditions{}.\n\n"
              "![The pyramid architecture](pyramid-architecture.svg)\n\n",
              versus.honest_ahead, versus.honest_total,
              versus.total > versus.honest_total

@@ -980,13 +980,24 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
     return fmt::format("{:.2f} ± {:.2f}", 100 * a["mean"].get<double>(),
                        100 * a["std"].get<double>());
   };
+  // The standard error of the two runs' differences (run by run, the same split): |d0 - d1| / 2.
+  const json& pv = ms["pyramid"]["test_accuracy"]["values"];
+  const json& dv = ms["dtw-1nn"]["test_accuracy"]["values"];
+  ASSERT_EQ(ms["pyramid"]["run_ids"], ms["dtw-1nn"]["run_ids"]);
+  double d[2];
+  for (int i = 0; i < 2; ++i) d[i] = 100 * (pv[i].get<double>() - dv[i].get<double>());
+  EXPECT_NEAR((d[0] + d[1]) / 2, diff, 1e-9);
+  const auto count = [&](auto pred) { return int(pred(d[0])) + int(pred(d[1])); };
+  const std::string paired = fmt::format(
+      "{:.2f} ({} / {} / {})", std::abs(d[0] - d[1]) / 2, count([](double x) { return x > 0; }),
+      count([](double x) { return x == 0; }), count([](double x) { return x < 0; }));
   const std::string md = results_markdown({tmp / "out"});
   EXPECT_NE(md.find("## The pyramid against the strongest baseline"), std::string::npos);
-  EXPECT_NE(
-      md.find(fmt::format("| unit | synth-loso | loso | 2 | {} | DTW 1-NN | {} | {:+.2f} | {} |",
-                          pct(ms["pyramid"]["test_accuracy"]), pct(ms["dtw-1nn"]["test_accuracy"]),
-                          diff, diff >= 0 ? "**pyramid**" : "DTW 1-NN")),
-      std::string::npos)
+  EXPECT_NE(md.find(fmt::format(
+                "| unit | synth-loso | loso | 2 | {} | DTW 1-NN | {} | {:+.2f} | {} | {} |",
+                pct(ms["pyramid"]["test_accuracy"]), pct(ms["dtw-1nn"]["test_accuracy"]), diff,
+                paired, diff >= 0 ? "**pyramid**" : "DTW 1-NN")),
+            std::string::npos)
       << md;
   EXPECT_NE(md.find(fmt::format("Ahead on **{} of 1** honest conditions", diff >= 0 ? 1 : 0)),
             std::string::npos);
