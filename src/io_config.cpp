@@ -482,6 +482,10 @@ PipelineParams paper_params(const std::string& dataset, const std::string& subse
   if (arch == Architecture::pyramid) {  // the same for every dataset: nothing to look up
     p.preprocess.frame = BodyFrame::heading;
     p.preprocess.scale = ScaleMode::body;
+    // Five models with derived seeds, their scores averaged: adopted by the paired rule of
+    // experiments/pyramid-select-ensemble-seeds.json (docs/MODEL.md). PyramidParams{} keeps 1,
+    // so that files and code that name no ensemble mean one model.
+    p.pyramid.ensemble = 5;
     return p;
   }
   const bool msr = dataset == "msr" || dataset == "msr-screen";

@@ -409,6 +409,7 @@ TEST(ActivityPyramid, MotionIsTheCentredDifferenceWithRepeatedEnds) {
 
 PipelineParams small_pyramid_params() {
   PipelineParams p = paper_params("toy", "all", Architecture::pyramid);
+  p.pyramid.ensemble = 1;  // one model (PyramidModel.AnEnsembleAveragesItsMembersScores: more)
   p.pyramid_map.max_neurons = 30;
   p.pyramid_map.epochs = 10;
   p.motion_map.max_neurons = 20;
