@@ -880,6 +880,9 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
       // recogniser does.
       const double threshold = 0.4;
       const double none_weight = stream_params(spec, c).none_weight;
+      const auto none_at = std::find(m.class_labels.begin(), m.class_labels.end(), none);
+      const int none_index =
+          none_at == m.class_labels.end() ? -1 : static_cast<int>(none_at - m.class_labels.begin());
       for (std::size_t i = 0; i < test.size(); ++i) {
         const Frames& f = test[i]->frames;
         const auto rows = static_cast<std::size_t>(f.rows());
@@ -889,13 +892,7 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
           try {
             const Prediction p = m.predict(
                 f.middleRows(static_cast<Eigen::Index>(b), static_cast<Eigen::Index>(len)));
-            const auto weighted = [&](std::size_t j) {
-              return m.class_labels[j] == none ? none_weight * p.probabilities[j]
-                                               : p.probabilities[j];
-            };
-            std::size_t top = 0;
-            for (std::size_t j = 1; j < p.probabilities.size(); ++j)
-              if (weighted(j) > weighted(top)) top = j;
+            const std::size_t top = weighted_leader(p.probabilities, none_index, none_weight);
             decided[i][t] = p.probabilities[top] < threshold ? -1 : as_label(m.class_labels[top]);
           } catch (const std::invalid_argument&) {
             decided[i][t] = -1;  // no frame of the window survived preprocessing

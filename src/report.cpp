@@ -1196,11 +1196,12 @@ std::string reference_md(const json& agg) {
 }
 
 // The pyramid's test accuracy minus another method's, run by run (the same split), over the runs
-// both have: the mean in points, its standard error over the runs, and the runs where the
-// pyramid is ahead, level and behind. Fewer than two common runs: no standard error.
+// both have: the standard error of their differences in points over the runs (the mean is the
+// difference of the means), and the runs where the pyramid is ahead, level and behind. Fewer than
+// two common runs: no standard error.
 struct Paired {
   int runs = 0, ahead = 0, level = 0, behind = 0;
-  double mean = 0, se = 0;
+  double se = 0;
 };
 Paired paired_difference(const json& a, const json& b) {
   Paired p;
@@ -1216,17 +1217,11 @@ Paired paired_difference(const json& a, const json& b) {
   }
   p.runs = static_cast<int>(d.size());
   for (double x : d) {
-    p.mean += x;
     p.ahead += x > 0;
     p.level += x == 0;
     p.behind += x < 0;
   }
-  if (p.runs > 0) p.mean /= p.runs;
-  if (p.runs > 1) {
-    double ss = 0;
-    for (double x : d) ss += (x - p.mean) * (x - p.mean);
-    p.se = std::sqrt(ss / (p.runs - 1) / p.runs);
-  }
+  if (p.runs > 1) p.se = mean_std(d)["std"].get<double>() / std::sqrt(p.runs);
   return p;
 }
 

@@ -325,18 +325,22 @@ std::vector<double> StreamRecogniser::evidence() {
   return mean;
 }
 
+std::size_t weighted_leader(const std::vector<double>& probabilities, int none_index,
+                            double none_weight) {
+  const auto weighted = [&](std::size_t j) {
+    return static_cast<int>(j) == none_index ? none_weight * probabilities[j] : probabilities[j];
+  };
+  std::size_t top = 0;
+  for (std::size_t j = 1; j < probabilities.size(); ++j)
+    if (weighted(j) > weighted(top)) top = j;
+  return top;
+}
+
 void StreamRecogniser::decide(std::size_t frame, std::vector<StreamDecision>& out) {
   if (last_evidence_.empty() || (processed_ - 1) % static_cast<std::size_t>(params_.stride) == 0)
     last_evidence_ = evidence();
   const std::vector<double>& ev = last_evidence_;
-  // The leader by the evidence with none's probability weighted (none_weight; 1 leaves the
-  // plain first maximum).
-  const auto weighted = [&](std::size_t j) {
-    return static_cast<int>(j) == none_index_ ? params_.none_weight * ev[j] : ev[j];
-  };
-  int top = 0;
-  for (std::size_t j = 1; j < ev.size(); ++j)
-    if (weighted(j) > weighted(static_cast<std::size_t>(top))) top = static_cast<int>(j);
+  const int top = static_cast<int>(weighted_leader(ev, none_index_, params_.none_weight));
   const double lead = ev[static_cast<std::size_t>(top)];
   const int leader = (top == none_index_ || lead < params_.none_threshold) ? -1 : top;
   if (leader == current_) {

@@ -75,6 +75,13 @@ struct StreamParams {
 // size_horizon >= 1, segment_shift >= -1, shift_fraction in [0, 2].
 void validate(const StreamParams& params);
 
+// The leading class of `probabilities` with the none class's weighted by `none_weight`
+// (StreamParams::none_weight): the first index of the largest weighted value. `none_index` < 0:
+// no none class, the plain first maximum. Requires: probabilities not empty. The recogniser and
+// utkinect-stream's fixed windows read a model's probabilities by this one rule.
+std::size_t weighted_leader(const std::vector<double>& probabilities, int none_index,
+                            double none_weight);
+
 // The decision for one input frame.
 struct StreamDecision {
   std::size_t frame = 0;  // the frame's index in the stream (0-based, dropped frames counted)
