@@ -85,6 +85,7 @@ void fields(PyramidParams& p, F&& f) {
   f("mirror", p.mirror);
   f("trajectories", p.trajectories);
   f("trajectory_frames", p.trajectory_frames);
+  f("shared_trajectories", p.shared_trajectories);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

@@ -165,12 +165,16 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
                    TrainingReport* report_out, const std::function<void(std::size_t)>& release,
                    const PhaseCallback& between_phases);
 
+// `shared_path_folds` (not null: the first member of an ensemble whose trajectory layer is
+// shared) keeps every path with no weight chosen, for fit_ensemble to weigh, and receives each
+// path's read-out fold.
 Model fit_model_releasing(const PipelineParams& params, const Topology& topology,
                           const std::vector<LabelledFrames>& training,
                           const std::vector<std::string>& class_names,
                           const ProgressCallback& progress, TrainingReport* report_out,
                           const std::function<void(std::size_t)>& release,
-                          const PhaseCallback& between_phases) {
+                          const PhaseCallback& between_phases,
+                          std::vector<int>* shared_path_folds = nullptr) {
   validate(params);
   if (params.architecture == Architecture::pyramid && params.pyramid.ensemble > 1)
     return fit_ensemble(params, topology, training, class_names, progress, report_out, release,
@@ -374,6 +378,16 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         paths.classes.push_back(static_cast<int>(
             std::lower_bound(classes.begin(), classes.end(), l) - classes.begin()));
       paths.tables = trajectory_tables(m.layer1, m.motion_map);
+      if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores
+        *shared_path_folds = grouped_folds(groups, params.readout.folds);
+        m.trajectories = std::move(paths);
+        report.labeller_seconds = since(t0);
+        report.training_sequences = training.size();
+        if (report_out) *report_out = std::move(report);  // fit_ensemble counts the accuracy
+        std::vector<float>().swap(motion);
+        std::vector<float>().swap(all);
+        return m;
+      }
       const ReadoutState& rs = m.readout.state();
       const TrajectoryChoice choice = choose_trajectory_weight(
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
@@ -474,14 +488,35 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
   PipelineParams one = params;
   one.pyramid.ensemble = 1;
   TrainingReport report;
+  const bool shared = params.pyramid.trajectories && params.pyramid.shared_trajectories;
+  std::vector<int> path_folds;
   Model m = fit_model_releasing(one, topology, training, class_names, progress, &report, {},
-                                between_phases);
+                                between_phases, shared ? &path_folds : nullptr);
+  if (shared) one.pyramid.trajectories = one.pyramid.shared_trajectories = false;
   for (int k = 1; k < params.pyramid.ensemble; ++k) {
     one.seed = derive_seed(params.seed, 400 + static_cast<std::uint64_t>(k));
     m.members.push_back(
         fit_model_releasing(one, topology, training, class_names, progress, nullptr, {}, {}));
   }
   m.params.pyramid.ensemble = params.pyramid.ensemble;
+  if (shared && !m.trajectories.empty()) {
+    // The ensemble's held-out scores: the mean of its members' (the same rows and folds).
+    std::vector<double> held_out = m.readout.held_out_scores();
+    for (const Model& member : m.members) {
+      const auto& h = member.readout.held_out_scores();
+      if (h.size() != held_out.size() || member.readout.state().classes != m.readout.state().classes)
+        throw std::logic_error("fit: ensemble members with different held-out rows");
+      for (std::size_t i = 0; i < h.size(); ++i) held_out[i] += h[i];
+    }
+    for (double& v : held_out) v /= static_cast<double>(m.members.size() + 1);
+    TrajectoryMemory& paths = m.trajectories;
+    const TrajectoryChoice choice = choose_trajectory_weight(
+        paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
+        held_out, m.readout_calibration(), paths.classes, path_folds, params.readout.threads);
+    report.trajectory_accuracy = choice.accuracy;
+    report.trajectory_weight = choice.weight;
+    if (choice.weight == 0) m.trajectories = TrajectoryMemory();
+  }
   if (report_out) {
     report.training_correct = 0;
     for (const auto& t : training) {
@@ -617,18 +652,15 @@ Calibration own_readout_calibration(const Model& m) {
 }
 }  // namespace
 
-std::vector<double> Model::own_pyramid_scores(const Frames& frames,
-                                              std::size_t* frames_used) const {
-  TrajectoryQuery query;
-  const bool paths = !trajectories.empty();
-  const auto v = pattern_and_query(frames, frames_used, paths ? &query : nullptr);
-  // Scores in the model's class order: the read-out's classes are the labels of the training
-  // sequences that kept a frame, a subset of class_labels; a class without one scores -inf.
-  std::vector<double> own = readout.scores(v.data());
-  if (paths)
-    own = trajectories.fused_scores(own, own_readout_calibration(*this),
-                                    trajectories.class_distances(query));
-  const auto& own_classes = readout.state().classes;
+bool Model::shared_layer() const {
+  return params.pyramid.shared_trajectories && !members.empty() && !trajectories.empty();
+}
+
+namespace {
+// Scores in the read-out's class order (the labels of the training sequences that kept a frame,
+// a subset of class_labels) as scores in class_labels order, -inf for a class without any.
+std::vector<double> in_model_order(const std::vector<double>& own, const std::vector<int>& own_classes,
+                                   const std::vector<int>& class_labels) {
   std::vector<double> scores(class_labels.size(), -std::numeric_limits<double>::infinity());
   for (std::size_t j = 0; j < own_classes.size(); ++j) {
     const auto at = std::lower_bound(class_labels.begin(), class_labels.end(), own_classes[j]);
@@ -636,12 +668,29 @@ std::vector<double> Model::own_pyramid_scores(const Frames& frames,
   }
   return scores;
 }
+}  // namespace
+
+std::vector<double> Model::own_pyramid_scores(const Frames& frames, std::size_t* frames_used,
+                                              TrajectoryQuery* shared_query) const {
+  TrajectoryQuery query;
+  const bool paths = !trajectories.empty();
+  const auto v = pattern_and_query(frames, frames_used, paths ? &query : nullptr);
+  std::vector<double> own = readout.scores(v.data());
+  if (paths && shared_layer()) {
+    if (shared_query) *shared_query = std::move(query);
+  } else if (paths) {
+    own = trajectories.fused_scores(own, own_readout_calibration(*this),
+                                    trajectories.class_distances(query));
+  }
+  return in_model_order(own, readout.state().classes, class_labels);
+}
 
 Calibration Model::readout_calibration() const {
   return ensemble_calibration(*this, own_readout_calibration);
 }
 
 Calibration Model::calibration() const {
+  if (shared_layer()) return trajectories.calibration;  // fitted on the ensemble's fused scores
   // Each member's own: its fused scores' with trajectories, its read-out's without.
   return ensemble_calibration(*this, [](const Model& m) {
     return m.trajectories.empty() ? own_readout_calibration(m) : m.trajectories.calibration;
@@ -657,13 +706,25 @@ Prediction Model::predict(const Frames& frames) const {
 Prediction Model::predict_scores(const Frames& frames) const {
   if (params.architecture == Architecture::pyramid) {
     Prediction p;
-    p.scores = own_pyramid_scores(frames, &p.frames_used);
+    TrajectoryQuery query;
+    p.scores = own_pyramid_scores(frames, &p.frames_used, &query);
     if (!members.empty()) {  // the ensemble's mean score (members share the classes)
       for (const Model& member : members) {
         const auto s = member.own_pyramid_scores(frames, nullptr);
         for (std::size_t j = 0; j < p.scores.size(); ++j) p.scores[j] += s[j];
       }
       for (double& s : p.scores) s /= static_cast<double>(members.size() + 1);
+    }
+    if (shared_layer()) {  // the mean scores joined to the ensemble's trajectory layer
+      const auto& own_classes = readout.state().classes;
+      std::vector<double> mean;
+      for (const int c : own_classes)
+        mean.push_back(p.scores[static_cast<std::size_t>(
+            std::lower_bound(class_labels.begin(), class_labels.end(), c) -
+            class_labels.begin())]);
+      p.scores = in_model_order(
+          trajectories.fused_scores(mean, readout_calibration(), trajectories.class_distances(query)),
+          own_classes, class_labels);
     }
     const auto c = static_cast<std::size_t>(std::max_element(p.scores.begin(), p.scores.end()) -
                                             p.scores.begin());

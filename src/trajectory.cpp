@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "simd/simd.h"
+
 namespace hgg {
 
 namespace {
@@ -154,14 +156,145 @@ TrajectoryView TrajectoryMemory::view(std::size_t i) const {
   return v;
 }
 
+namespace {
+using simd::IndexLanes;
+using simd::Lanes;
+constexpr int kLanes = NeuronGrid::kBlock;
+
+// The smallest float f with f >= x (x finite and non-negative, or +inf): a row minimum above f is
+// above x, so that a lane abandoned against f is one trajectory_dtw abandons against x.
+float float_at_or_above(double x) {
+  if (!std::isfinite(x)) return std::numeric_limits<float>::infinity();
+  float f = static_cast<float>(x);
+  if (static_cast<double>(f) < x) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return f;
+}
+
+// Each class's least trajectory_dtw from q to the stored paths in `order`, sixteen paths at a time,
+// one per vector lane: one path's row of cumulative costs is a chain (each cell waits on its left
+// neighbour), and sixteen chains side by side keep the vector units busy where one keeps a scalar
+// unit waiting. Each lane runs its own path a row at a time, at its own row of q, and takes the
+// next path in `order` as soon as its own is finished or abandoned, with its class's least
+// distance so far as its limit, so that abandoning prunes as it does path by path. A lane's cells
+// are trajectory_dtw's, by the same float operations, so that every finished path's distance is
+// its own call's bit for bit: a lane past the end of its path costs +inf (no cell of the path
+// reads a cell to its right), and row 0's cells follow from a column -1 that holds 0 in row 0
+// and +inf below it, and from a row -1 of +inf. A path is abandoned when a row's every cell is
+// above limit x (n + m), the limit rounded up to a float, so that no path trajectory_dtw would
+// keep is abandoned.
+void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
+                    const std::vector<std::size_t>& order, std::vector<double>& best) {
+  const std::size_t n = q.frames;
+  const float inf = std::numeric_limits<float>::infinity();
+  const bool motion = !memory.motion.empty() && q.motion_neurons > 0;
+  const auto pn = q.posture_neurons, mn = q.motion_neurons;
+  std::size_t longest = 0;
+  for (const std::size_t s : order)
+    longest = std::max(longest, memory.starts[s + 1] - memory.starts[s]);
+  // Column c + 1 of prev and cur is the path's frame c; column 0 is column -1.
+  thread_local std::vector<IndexLanes> posture_index, motion_index;
+  thread_local std::vector<Lanes> padding, prev, cur;
+  posture_index.assign(longest, IndexLanes{});
+  motion_index.assign(longest, IndexLanes{});
+  padding.assign(longest, simd::broadcast(inf));
+  prev.assign(longest + 1, simd::broadcast(inf));
+  cur.assign(longest + 1, simd::broadcast(inf));
+  std::size_t path[kLanes], length[kLanes] = {}, row[kLanes] = {};
+  bool active[kLanes] = {};
+  Lanes limit = simd::broadcast(inf);
+  std::size_t next = 0;
+  // Lane l takes the next path, or stays idle (all +inf) when none is left.
+  auto load = [&](int l) {
+    active[l] = next < order.size();
+    if (!active[l]) {
+      for (std::size_t j = 0; j < longest; ++j) padding[j][l] = inf;
+      return;
+    }
+    const std::size_t s = order[next++];
+    path[l] = s;
+    length[l] = memory.starts[s + 1] - memory.starts[s];
+    row[l] = 0;
+    const std::size_t first = memory.starts[s];
+    for (std::size_t j = 0; j < longest; ++j) {
+      const bool inside = j < length[l];
+      posture_index[j][l] = inside ? memory.posture[first + j] : 0;
+      motion_index[j][l] = inside && motion ? memory.motion[first + j] : 0;
+      padding[j][l] = inside ? 0.0f : inf;
+    }
+    for (std::size_t j = 1; j <= longest; ++j) prev[j][l] = inf;
+    const double b = best[static_cast<std::size_t>(memory.classes[s])];
+    limit[l] = std::isfinite(b) ? float_at_or_above(b * static_cast<double>(n + length[l])) : inf;
+  };
+  for (int l = 0; l < kLanes; ++l) load(l);
+  const Lanes zero = simd::broadcast(0.0f);
+  while (true) {
+    std::size_t width = 0;
+    IndexLanes posture_row{}, motion_row{};
+    for (int l = 0; l < kLanes; ++l) {
+      if (!active[l]) continue;
+      width = std::max(width, length[l]);
+      posture_row[l] = static_cast<std::int32_t>(row[l]) * pn;
+      motion_row[l] = static_cast<std::int32_t>(row[l]) * mn;
+      prev[0][l] = row[l] == 0 ? 0.0f : inf;
+    }
+    if (width == 0) break;  // every lane idle: every path done
+    Lanes left = simd::broadcast(inf), row_min = simd::broadcast(inf);
+    for (std::size_t j = 0; j < width; ++j) {
+      Lanes c = simd::gather(q.posture.data(), posture_row + posture_index[j]);
+      c = motion ? c + simd::gather(q.motion.data(), motion_row + motion_index[j]) : c + zero;
+      c = c + padding[j];
+      left = simd::lane_min(simd::lane_min(prev[j + 1], prev[j]), left) + c;
+      cur[j + 1] = left;
+      row_min = simd::lane_min(row_min, left);
+    }
+    std::swap(prev, cur);
+    const IndexLanes abandoned = row_min > limit;
+    for (int l = 0; l < kLanes; ++l) {
+      if (!active[l]) continue;
+      double d;
+      if (abandoned[l] != 0) {
+        d = kInf;
+      } else if (row[l] + 1 == n) {
+        d = static_cast<double>(prev[length[l]][l]) / static_cast<double>(n + length[l]);
+      } else {
+        ++row[l];
+        continue;
+      }
+      double& b = best[static_cast<std::size_t>(memory.classes[path[l]])];
+      b = std::min(b, d);
+      load(l);
+    }
+  }
+}
+}  // namespace
+
 std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& query,
                                                       const std::vector<char>& exclude) const {
+  if (query.frames == 0) throw std::invalid_argument("trajectories: an empty path");
   std::vector<double> best(static_cast<std::size_t>(class_count), kInf);
+  // First each class's path nearest the query's length, so that every class soon has a distance
+  // to abandon its other paths against; then the others, nearest lengths first. The order
+  // decides how much is abandoned, never the distances: a class's least is the same in any order.
+  std::vector<std::size_t> order, gap(sequences());
   for (std::size_t i = 0; i < sequences(); ++i) {
     if (!exclude.empty() && exclude[i]) continue;
-    double& b = best[static_cast<std::size_t>(classes[i])];
-    b = std::min(b, trajectory_dtw(query, view(i), std::isfinite(b) ? b : -1));
+    const std::size_t m = starts[i + 1] - starts[i];
+    if (m == 0) throw std::invalid_argument("trajectories: an empty path");
+    gap[i] = m > query.frames ? m - query.frames : query.frames - m;
+    order.push_back(i);
   }
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return gap[a] < gap[b]; });
+  std::vector<char> seen(static_cast<std::size_t>(class_count), 0);
+  std::vector<std::size_t> firsts, others;
+  for (const std::size_t i : order) {
+    char& s = seen[static_cast<std::size_t>(classes[i])];
+    (s == 0 ? firsts : others).push_back(i);
+    s = 1;
+  }
+  firsts.insert(firsts.end(), others.begin(), others.end());
+  order = std::move(firsts);
+  lane_distances(query, *this, order, best);
   return best;
 }
 

@@ -76,6 +76,14 @@ struct PyramidParams {
   // against the stored paths, so that only the stored side is quantised; otherwise its own path
   // of winners (both sides quantised, two table look-ups a cell either way).
   bool trajectory_frames = false;
+  // With trajectories and an ensemble (K > 1): one trajectory layer for the whole ensemble, on
+  // the first member's maps, joined to the members' mean read-out scores (calibrated as the
+  // ensemble's read-out is) with a weight chosen on the mean of the members' held-out scores,
+  // instead of one layer per member joined to its own scores. A prediction then costs one
+  // model's alignments, not K models'. The members' read-out folds are the same (grouped by
+  // subject, with no seed), so the mean of their held-out scores is held out too. No effect
+  // with one model. Not with trajectory_frames.
+  bool shared_trajectories = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

@@ -124,7 +124,9 @@ class Model {
   Labeller labeller;      // gg, som
   LinearReadout readout;  // pyramid
   // pyramid.trajectories: the training sequences' paths and the weight they were given; empty
-  // when off, or when the read-out's folds gave them a weight of 0.
+  // when off, or when the read-out's folds gave them a weight of 0. With
+  // pyramid.shared_trajectories and members, the ensemble's one layer (on this model's maps),
+  // joined to the members' mean scores; the members then hold none.
   TrajectoryMemory trajectories;
   // pyramid.ensemble = K > 1: the other K - 1 members, each a pyramid model of its own
   // (pyramid.ensemble = 1) fitted on the same sequences with another seed. predict averages
@@ -154,8 +156,13 @@ class Model {
                                       std::size_t* frames_used = nullptr) const;
 
  private:
-  // pyramid: this model's own read-out scores in class_labels order (no members).
-  std::vector<double> own_pyramid_scores(const Frames& frames, std::size_t* frames_used) const;
+  // pyramid: this model's own scores in class_labels order (no members): its read-out's, joined
+  // to its trajectory layer's distances unless that layer is the ensemble's (shared_layer()),
+  // whose query is then written to `query` (when not null).
+  std::vector<double> own_pyramid_scores(const Frames& frames, std::size_t* frames_used,
+                                         TrajectoryQuery* query = nullptr) const;
+  // pyramid.shared_trajectories with members and a layer kept: the layer is the ensemble's.
+  bool shared_layer() const;
   // pyramid_pattern, and with `query` the sequence as the trajectory layer aligns it.
   std::vector<double> pattern_and_query(const Frames& frames, std::size_t* frames_used,
                                         TrajectoryQuery* query) const;

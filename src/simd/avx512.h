@@ -28,6 +28,16 @@ inline Lanes minus(Lanes x, Lanes w) {
   return x - w;
 }
 
+inline Lanes gather(const float* base, IndexLanes index) {
+  __m512i i;
+  std::memcpy(&i, &index, sizeof i);  // the same 16 int32 lanes, as the intrinsic's type
+  // The masked form with every lane on: the plain one starts from _mm512_undefined_ps, which
+  // GCC 12 warns of as uninitialised.
+  return static_cast<Lanes>(_mm512_mask_i32gather_ps(_mm512_setzero_ps(), 0xFFFF, i, base, 4));
+}
+
+inline Lanes lane_min(Lanes a, Lanes b) { return a < b ? a : b; }  // vminps: a < b ? a : b
+
 inline int find_first(const float* d, int begin, int end, float value) {
   const __m512 v = _mm512_set1_ps(value);
   int i = begin;

@@ -20,6 +20,14 @@ inline Lanes minus(Lanes x, Lanes w) {
   return x - w;  // without AVX-512 there is no pipe balance to gain (avx512.h)
 }
 
+inline Lanes gather(const float* base, IndexLanes index) {
+  Lanes v;
+  for (int l = 0; l < NeuronGrid::kBlock; ++l) v[l] = base[index[l]];
+  return v;
+}
+
+inline Lanes lane_min(Lanes a, Lanes b) { return a < b ? a : b; }
+
 inline int find_first(const float* d, int begin, int end, float value) {
   for (int i = begin; i < end; ++i)
     if (d[i] == value) return i;

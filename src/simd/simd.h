@@ -34,6 +34,9 @@ inline void store(float* p, Lanes v) { std::memcpy(p, &v, sizeof v); }
 //   template <bool kOnFmaPipe> Lanes minus(Lanes x, Lanes w);   x - w, bit for bit
 //   int find_first(const float* d, int begin, int end, float value);
 //       the first index in [begin, end) whose value equals value, or -1
+//   Lanes gather(const float* base, IndexLanes index);   base[index[l]] in lane l
+//   Lanes lane_min(Lanes a, Lanes b);      a < b ? a : b in each lane (the trajectory layer's
+//       costs hold no NaN)
 //   class SmallestTwo;  constructed on d[begin, n): smallest(), the smallest value (NaN never
 //       counts; +inf if there is none), and smallest_without(i), the smallest value at any
 //       position but i, where i holds smallest() and is the first that does.
