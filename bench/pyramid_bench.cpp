@@ -90,18 +90,36 @@ int main(int argc, char** argv) {
   const double fit_pyramid = fit_seconds(pyramid, &model);
   const double fit_peak_mb = peak_mb();
 
-  std::vector<double> per_sequence;
-  long correct = 0;
-  for (const auto* s : test) {
-    std::vector<double> t;
-    int label = -1;
-    for (int r = 0; r < repeats; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      label = model.predict(s->frames).label;
-      t.push_back(seconds_since(t0));
+  // Each test sequence's median prediction time over the repeats, and the correct predictions.
+  auto predict_times = [&](const hgg::Model& m, long* correct_out) {
+    std::vector<double> per;
+    long right = 0;
+    for (const auto* s : test) {
+      std::vector<double> t;
+      int label = -1;
+      for (int r = 0; r < repeats; ++r) {
+        const auto t0 = std::chrono::steady_clock::now();
+        label = m.predict(s->frames).label;
+        t.push_back(seconds_since(t0));
+      }
+      per.push_back(median(t));
+      right += label == s->label;
     }
-    per_sequence.push_back(median(t));
-    correct += label == s->label;
+    if (correct_out) *correct_out = right;
+    return per;
+  };
+  long correct = 0;
+  const std::vector<double> per_sequence = predict_times(model, &correct);
+  // With a trajectory layer: the same model without it, interleaved in the same run, so that
+  // the layer's share of a prediction is a ratio measured on one machine state.
+  bool paths = !model.trajectories.empty();
+  for (const auto& member : model.members) paths = paths || !member.trajectories.empty();
+  double without_paths = 0;
+  if (paths) {
+    hgg::Model bare = model;
+    bare.trajectories = hgg::TrajectoryMemory();
+    for (auto& member : bare.members) member.trajectories = hgg::TrajectoryMemory();
+    without_paths = median(predict_times(bare, nullptr));
   }
   hgg::PipelineParams gg = hgg::paper_params(dataset, subset, hgg::Architecture::gg);
   gg.layer1_gg.threads = gg.layer2_gg.threads = threads;
@@ -122,6 +140,9 @@ int main(int argc, char** argv) {
              repeats, fit_pyramid);
   fmt::print("| prediction per sequence (median over {} sequences) | {:.3f} ms | <= 1 ms |\n",
              test.size(), 1e3 * median(per_sequence));
+  if (paths)
+    fmt::print("| the same model's prediction without its trajectory layer (median) | {:.3f} ms | |\n",
+               1e3 * without_paths);
   fmt::print("| slowest sequence's prediction | {:.3f} ms | |\n",
              1e3 * *std::max_element(per_sequence.begin(), per_sequence.end()));
   fmt::print("| peak resident memory after training | {:.1f} MB | <= 100 MB |\n", fit_peak_mb);

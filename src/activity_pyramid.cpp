@@ -23,6 +23,11 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: level_weight must be in (0, 1]");
   if (p.ensemble < 1 || p.ensemble > 64)
     throw std::invalid_argument("pyramid: ensemble must be in [1, 64]");
+  if (p.trajectory_stride < 1 || p.trajectory_stride > 16)
+    throw std::invalid_argument("pyramid: trajectory_stride must be in [1, 16]");
+  if (p.trajectory_stride > 1 && p.trajectory_frames)
+    throw std::invalid_argument(
+        "pyramid: trajectory_stride thins paths, not frames (trajectory_frames must be off)");
   if (p.shared_trajectories && p.trajectory_frames)
     throw std::invalid_argument(
         "pyramid: shared_trajectories aligns paths, not frames (trajectory_frames must be off)");

@@ -22,12 +22,14 @@ namespace {
 constexpr detail::NamedValue<Architecture> kArchitectures[] = {
     {Architecture::gg, "gg"}, {Architecture::som, "som"}, {Architecture::pyramid, "pyramid"}};
 
-// Each of `count` rows' winner on the map, appended to out (the trajectory layer's paths).
+// The winners of rows 0, stride, 2 stride, ... of `count` rows on the map, appended to out (the
+// trajectory layer's paths, pyramid.trajectory_stride).
 void append_winners(const NeuronGrid& map, const float* x, std::size_t count,
-                    std::vector<int>& out) {
+                    std::vector<int>& out, int stride) {
   std::vector<Winner> w(count);
   map.winners(x, count, w.data());
-  for (const Winner& v : w) out.push_back(v.index);
+  for (std::size_t i = 0; i < count; i += static_cast<std::size_t>(stride))
+    out.push_back(w[i].index);
 }
 }  // namespace
 
@@ -295,9 +297,11 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         }
         row_block.push_back(block);
         if (params.pyramid.trajectories) {  // the path, row by row as x
-          append_winners(m.layer1, all.data() + b * dim, e - b, paths.posture);
+          append_winners(m.layer1, all.data() + b * dim, e - b, paths.posture,
+                         params.pyramid.trajectory_stride);
           if (params.pyramid.motion)
-            append_winners(m.motion_map, motion.data() + b * dim, e - b, paths.motion);
+            append_winners(m.motion_map, motion.data() + b * dim, e - b, paths.motion,
+                           params.pyramid.trajectory_stride);
           paths.starts.push_back(paths.posture.size());
         }
         x.features = static_cast<int>(v.size());
@@ -621,10 +625,12 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
                                  motion.empty() ? nullptr : motion.data(), frames_kept);
     } else {
       std::vector<int> posture, motion_path;
-      append_winners(layer1, x.data(), frames_kept, posture);
-      if (!motion.empty()) append_winners(motion_map, motion.data(), frames_kept, motion_path);
+      const int stride = params.pyramid.trajectory_stride;
+      append_winners(layer1, x.data(), frames_kept, posture, stride);
+      if (!motion.empty())
+        append_winners(motion_map, motion.data(), frames_kept, motion_path, stride);
       *query = query_from_path(
-          {posture.data(), motion_path.empty() ? nullptr : motion_path.data(), frames_kept},
+          {posture.data(), motion_path.empty() ? nullptr : motion_path.data(), posture.size()},
           trajectories.tables);
     }
   }

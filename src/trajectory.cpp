@@ -191,7 +191,9 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   std::size_t longest = 0;
   for (const std::size_t s : order)
     longest = std::max(longest, memory.starts[s + 1] - memory.starts[s]);
-  // Column c + 1 of prev and cur is the path's frame c; column 0 is column -1.
+  // Per column c: each lane's winners and its padding cost, 0 inside its path and +inf past its
+  // end (winner 0 there); column c + 1 of prev and cur is the path's frame c, column 0 is
+  // column -1.
   thread_local std::vector<IndexLanes> posture_index, motion_index;
   thread_local std::vector<Lanes> padding, prev, cur;
   posture_index.assign(longest, IndexLanes{});
@@ -199,46 +201,48 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   padding.assign(longest, simd::broadcast(inf));
   prev.assign(longest + 1, simd::broadcast(inf));
   cur.assign(longest + 1, simd::broadcast(inf));
-  std::size_t path[kLanes], length[kLanes] = {}, row[kLanes] = {};
+  std::size_t path[kLanes] = {}, length[kLanes] = {};
   bool active[kLanes] = {};
+  // Each lane's row of q, and that row's first entry in q's posture and motion costs; live is
+  // -1 in a lane that runs a path (an idle lane stays at row 0, inside q).
+  IndexLanes row{}, posture_row{}, motion_row{}, live{};
   Lanes limit = simd::broadcast(inf);
-  std::size_t next = 0;
-  // Lane l takes the next path, or stays idle (all +inf) when none is left.
+  std::size_t next = 0, width = 0;
+  // Lane l takes the next path (columns written as far as its own or its last path reached),
+  // or stays idle, every column +inf, when none is left.
   auto load = [&](int l) {
+    const std::size_t old = length[l];
     active[l] = next < order.size();
-    if (!active[l]) {
-      for (std::size_t j = 0; j < longest; ++j) padding[j][l] = inf;
-      return;
+    length[l] = 0;
+    if (active[l]) {
+      path[l] = order[next++];
+      length[l] = memory.starts[path[l] + 1] - memory.starts[path[l]];
     }
-    const std::size_t s = order[next++];
-    path[l] = s;
-    length[l] = memory.starts[s + 1] - memory.starts[s];
-    row[l] = 0;
-    const std::size_t first = memory.starts[s];
-    for (std::size_t j = 0; j < longest; ++j) {
+    const std::size_t first = active[l] ? memory.starts[path[l]] : 0;
+    for (std::size_t j = 0; j < std::max(old, length[l]); ++j) {
       const bool inside = j < length[l];
       posture_index[j][l] = inside ? memory.posture[first + j] : 0;
       motion_index[j][l] = inside && motion ? memory.motion[first + j] : 0;
       padding[j][l] = inside ? 0.0f : inf;
     }
-    for (std::size_t j = 1; j <= longest; ++j) prev[j][l] = inf;
-    const double b = best[static_cast<std::size_t>(memory.classes[s])];
+    for (std::size_t j = 1; j <= length[l]; ++j) prev[j][l] = inf;  // row -1
+    row[l] = posture_row[l] = motion_row[l] = 0;
+    live[l] = active[l] ? -1 : 0;
+    const double b = active[l] ? best[static_cast<std::size_t>(memory.classes[path[l]])] : kInf;
     limit[l] = std::isfinite(b) ? float_at_or_above(b * static_cast<double>(n + length[l])) : inf;
   };
+  auto widest = [&] {
+    width = 0;
+    for (int l = 0; l < kLanes; ++l) width = std::max(width, length[l]);
+  };
   for (int l = 0; l < kLanes; ++l) load(l);
-  const Lanes zero = simd::broadcast(0.0f);
-  while (true) {
-    std::size_t width = 0;
-    IndexLanes posture_row{}, motion_row{};
-    for (int l = 0; l < kLanes; ++l) {
-      if (!active[l]) continue;
-      width = std::max(width, length[l]);
-      posture_row[l] = static_cast<std::int32_t>(row[l]) * pn;
-      motion_row[l] = static_cast<std::int32_t>(row[l]) * mn;
-      prev[0][l] = row[l] == 0 ? 0.0f : inf;
-    }
-    if (width == 0) break;  // every lane idle: every path done
-    Lanes left = simd::broadcast(inf), row_min = simd::broadcast(inf);
+  widest();
+  const Lanes zero = simd::broadcast(0.0f), infs = simd::broadcast(inf);
+  const IndexLanes ones = row + 1, last_row = row + static_cast<std::int32_t>(n - 1);
+  const IndexLanes posture_step = row + pn, motion_step = row + mn;
+  while (width > 0) {  // until every lane is idle
+    prev[0] = row == 0 ? zero : infs;  // column -1: 0 in row 0, +inf below
+    Lanes left = infs, row_min = infs;
     for (std::size_t j = 0; j < width; ++j) {
       Lanes c = simd::gather(q.posture.data(), posture_row + posture_index[j]);
       c = motion ? c + simd::gather(q.motion.data(), motion_row + motion_index[j]) : c + zero;
@@ -248,22 +252,25 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
       row_min = simd::lane_min(row_min, left);
     }
     std::swap(prev, cur);
+    // A lane ends where its path is abandoned or its last row done; idle lanes never do.
     const IndexLanes abandoned = row_min > limit;
+    const IndexLanes ended = abandoned | (row == last_row);
+    bool any = false;
+    for (int l = 0; l < kLanes; ++l) any = any || (active[l] && ended[l] != 0);
+    row += ones & live;
+    posture_row += posture_step & live;
+    motion_row += motion_step & live;
+    if (!any) continue;
     for (int l = 0; l < kLanes; ++l) {
-      if (!active[l]) continue;
-      double d;
-      if (abandoned[l] != 0) {
-        d = kInf;
-      } else if (row[l] + 1 == n) {
-        d = static_cast<double>(prev[length[l]][l]) / static_cast<double>(n + length[l]);
-      } else {
-        ++row[l];
-        continue;
-      }
+      if (!active[l] || ended[l] == 0) continue;
+      const double d = abandoned[l] != 0 ? kInf
+                                         : static_cast<double>(prev[length[l]][l]) /
+                                               static_cast<double>(n + length[l]);
       double& b = best[static_cast<std::size_t>(memory.classes[path[l]])];
       b = std::min(b, d);
       load(l);
     }
+    widest();
   }
 }
 }  // namespace
@@ -273,14 +280,16 @@ std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& que
   if (query.frames == 0) throw std::invalid_argument("trajectories: an empty path");
   std::vector<double> best(static_cast<std::size_t>(class_count), kInf);
   // First each class's path nearest the query's length, so that every class soon has a distance
-  // to abandon its other paths against; then the others, nearest lengths first. The order
-  // decides how much is abandoned, never the distances: a class's least is the same in any order.
-  std::vector<std::size_t> order, gap(sequences());
+  // to abandon its other paths against; then the others from the shortest, so that the sixteen
+  // lanes, which start and end their paths together, run paths of about one length (a step
+  // runs to the longest). The order decides how much work is done, never the distances: a
+  // class's least is the same in any order.
+  std::vector<std::size_t> order, gap(sequences()), length(sequences());
   for (std::size_t i = 0; i < sequences(); ++i) {
     if (!exclude.empty() && exclude[i]) continue;
-    const std::size_t m = starts[i + 1] - starts[i];
-    if (m == 0) throw std::invalid_argument("trajectories: an empty path");
-    gap[i] = m > query.frames ? m - query.frames : query.frames - m;
+    length[i] = starts[i + 1] - starts[i];
+    if (length[i] == 0) throw std::invalid_argument("trajectories: an empty path");
+    gap[i] = length[i] > query.frames ? length[i] - query.frames : query.frames - length[i];
     order.push_back(i);
   }
   std::stable_sort(order.begin(), order.end(),
@@ -292,6 +301,9 @@ std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& que
     (s == 0 ? firsts : others).push_back(i);
     s = 1;
   }
+  const auto by_length = [&](std::size_t a, std::size_t b) { return length[a] < length[b]; };
+  std::stable_sort(firsts.begin(), firsts.end(), by_length);
+  std::stable_sort(others.begin(), others.end(), by_length);
   firsts.insert(firsts.end(), others.begin(), others.end());
   order = std::move(firsts);
   lane_distances(query, *this, order, best);

@@ -994,6 +994,154 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   EXPECT_TRUE(no_folds.trajectory_accuracy.empty());
 }
 
+// The alignments run sixteen paths at a time, each lane taking the next path as its own ends,
+// against a limit of its class's least distance so far: every class's least distance is still
+// the least of trajectory_dtw over its paths, bit for bit, however long the paths (some past a
+// lane's neighbours, some of one frame), with and without motion, and with paths left out.
+TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
+  Random rng(21);
+  auto random_map = [&](int rows, int cols, int dim) {
+    NeuronGrid map(rows, cols, dim);
+    std::vector<float> w(static_cast<std::size_t>(rows * cols * dim));
+    for (float& v : w) v = static_cast<float>(rng.uniform());
+    map.set_weights(w);
+    return map;
+  };
+  const NeuronGrid posture = random_map(4, 5, 3), motion = random_map(3, 3, 3);
+  for (const bool with_motion : {false, true}) {
+    TrajectoryMemory memory;
+    memory.tables = trajectory_tables(posture, with_motion ? motion : NeuronGrid());
+    memory.class_count = 4;  // class 3 has no path
+    memory.starts.push_back(0);
+    for (int s = 0; s < 53; ++s) {  // more paths than lanes, of 1 to 40 frames
+      const std::size_t frames = s % 9 == 0 ? 1 : 1 + rng.below(40);
+      for (std::size_t f = 0; f < frames; ++f) {
+        memory.posture.push_back(static_cast<int>(rng.below(20)));
+        if (with_motion) memory.motion.push_back(static_cast<int>(rng.below(9)));
+      }
+      memory.starts.push_back(memory.posture.size());
+      memory.classes.push_back(static_cast<int>(rng.below(3)));
+    }
+    for (int trial = 0; trial < 6; ++trial) {
+      std::vector<int> qp(1 + rng.below(30)), qm(qp.size());
+      for (int& v : qp) v = static_cast<int>(rng.below(20));
+      for (int& v : qm) v = static_cast<int>(rng.below(9));
+      const TrajectoryQuery q = query_from_path(
+          {qp.data(), with_motion ? qm.data() : nullptr, qp.size()}, memory.tables);
+      std::vector<char> exclude(memory.sequences(), 0);
+      if (trial % 2 == 1)
+        for (std::size_t i = 0; i < exclude.size(); ++i) exclude[i] = rng.below(3) == 0;
+      std::vector<double> expected(4, std::numeric_limits<double>::infinity());
+      for (std::size_t i = 0; i < memory.sequences(); ++i)
+        if (!exclude[i]) {
+          double& e = expected[static_cast<std::size_t>(memory.classes[i])];
+          e = std::min(e, trajectory_dtw(q, memory.view(i)));
+        }
+      EXPECT_EQ(memory.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}),
+                expected)
+          << with_motion << " " << trial;
+    }
+  }
+}
+
+// pyramid.shared_trajectories: an ensemble with one trajectory layer, on its first member's maps,
+// weighed on the members' mean held-out scores and joined to their mean scores; the members hold
+// no paths. Its fit does not depend on the threads, and its file round-trips.
+TEST(Trajectories, AnEnsembleSharesOneLayerJoinedToItsMeanScores) {
+  const Toy toy = make_order_toy();
+  PipelineParams p = order_toy_params();
+  p.pyramid.ensemble = 3;
+  p.pyramid.shared_trajectories = true;
+  TrainingReport report;
+  const Model m =
+      fit_model(p, toy.topology, toy_with_subjects(toy, 4), toy.names, {}, &report);
+  ASSERT_EQ(m.members.size(), 2u);
+  for (const Model& member : m.members) {
+    EXPECT_TRUE(member.trajectories.empty());
+    EXPECT_FALSE(member.params.pyramid.trajectories);
+  }
+  EXPECT_GT(report.trajectory_weight, 0);
+  ASSERT_FALSE(m.trajectories.empty());
+  EXPECT_EQ(m.trajectories.weight, report.trajectory_weight);
+  EXPECT_EQ(m.trajectories.sequences(), toy.frames.size());
+  // The read-out alone is near chance on the held-out folds, the ensemble with its paths is not.
+  EXPECT_LE(report.trajectory_accuracy.front(), 0.75);
+  EXPECT_GE(*std::max_element(report.trajectory_accuracy.begin(), report.trajectory_accuracy.end()),
+            0.95);
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) correct += m.predict(toy.frames[i]).label == toy.labels[i];
+  EXPECT_EQ(correct, toy.frames.size());
+  EXPECT_EQ(report.training_correct, correct);
+  EXPECT_EQ(m.calibration().temperature, m.trajectories.calibration.temperature);
+  // Without the layer the same members, and the mean of their read-outs' scores.
+  PipelineParams plain = p;
+  plain.pyramid.trajectories = plain.pyramid.shared_trajectories = false;
+  const Model without = fit_model(plain, toy.topology, toy_with_subjects(toy, 4), toy.names);
+  EXPECT_EQ(without.readout.state().weights, m.readout.state().weights);
+  EXPECT_EQ(without.members[1].readout.state().weights, m.members[1].readout.state().weights);
+  EXPECT_NE(without.predict(toy.frames[2]).scores, m.predict(toy.frames[2]).scores);
+  // One layer per member is another model.
+  PipelineParams each = p;
+  each.pyramid.shared_trajectories = false;
+  const Model per_member = fit_model(each, toy.topology, toy_with_subjects(toy, 4), toy.names);
+  EXPECT_FALSE(per_member.members[0].trajectories.empty());
+
+  const std::string bytes = serialise_model(m);
+  for (int threads : {1, 3}) {
+    PipelineParams t = p;
+    t.readout.threads = threads;
+    t.pyramid_map.threads = threads;
+    t.motion_map.threads = threads;
+    const Model mt = fit_model(t, toy.topology, toy_with_subjects(toy, 4), toy.names);
+    EXPECT_EQ(mt.trajectories.weight, m.trajectories.weight) << threads;
+    EXPECT_EQ(mt.trajectories.calibration.temperature, m.trajectories.calibration.temperature)
+        << threads;
+    EXPECT_EQ(mt.predict(toy.frames[7]).scores, m.predict(toy.frames[7]).scores) << threads;
+  }
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  EXPECT_TRUE(back.params.pyramid.shared_trajectories);
+  for (const std::size_t i : {0u, 5u, 11u}) {
+    const Prediction a = m.predict(toy.frames[i]), b = back.predict(toy.frames[i]);
+    EXPECT_EQ(a.scores, b.scores);
+    EXPECT_EQ(a.probabilities, b.probabilities);
+  }
+  // Shared paths are paths, not frames.
+  PipelineParams bad = p;
+  bad.pyramid.trajectory_frames = true;
+  EXPECT_THROW(fit_model(bad, toy.topology, toy_with_subjects(toy, 4), toy.names),
+               std::invalid_argument);
+
+  // pyramid.trajectory_stride: every second frame's winners, of the stored paths and the query.
+  PipelineParams thin = p;
+  thin.pyramid.trajectory_stride = 2;
+  TrainingReport thin_report;
+  const Model thinned =
+      fit_model(thin, toy.topology, toy_with_subjects(toy, 4), toy.names, {}, &thin_report);
+  ASSERT_FALSE(thinned.trajectories.empty());
+  for (std::size_t i = 0; i < thinned.trajectories.sequences(); ++i) {
+    const TrajectoryView full = m.trajectories.view(i), half = thinned.trajectories.view(i);
+    ASSERT_EQ(half.frames, (full.frames + 1) / 2) << i;
+    for (std::size_t f = 0; f < half.frames; ++f) EXPECT_EQ(half.posture[f], full.posture[2 * f]);
+  }
+  EXPECT_EQ(thin_report.training_correct, toy.frames.size());
+  EXPECT_NE(thinned.predict(toy.frames[4]).scores, m.predict(toy.frames[4]).scores);
+  EXPECT_EQ(deserialise_model(serialise_model(thinned), "memory").predict(toy.frames[4]).scores,
+            thinned.predict(toy.frames[4]).scores);
+  for (const int stride : {0, 17}) {
+    bad = p;
+    bad.pyramid.trajectory_stride = stride;
+    EXPECT_THROW(fit_model(bad, toy.topology, toy_with_subjects(toy, 4), toy.names),
+                 std::invalid_argument)
+        << stride;
+  }
+  bad = thin;
+  bad.pyramid.shared_trajectories = false;
+  bad.pyramid.trajectory_frames = true;
+  EXPECT_THROW(fit_model(bad, toy.topology, toy_with_subjects(toy, 4), toy.names),
+               std::invalid_argument);
+}
+
 // Calibration finds the known optimum: two classes scored +-a, the right one in a fraction q
 // of the rows, are best served by a probability of q; with a few confident mistakes among many
 // right rows, a uniform share lowers the loss.

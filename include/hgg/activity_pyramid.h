@@ -84,10 +84,15 @@ struct PyramidParams {
   // subject, with no seed), so the mean of their held-out scores is held out too. No effect
   // with one model. Not with trajectory_frames.
   bool shared_trajectories = false;
+  // With trajectories: a path keeps every trajectory_stride-th frame's winners (frames 0, s,
+  // 2s, ...), the stored paths and a new sequence's alike, so that an alignment has about s^2
+  // times fewer cells. 1: every frame. Not with trajectory_frames.
+  int trajectory_stride = 1;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
-// level_weight in (0, 1], ensemble in [1, 64].
+// level_weight in (0, 1], ensemble in [1, 64], trajectory_stride in [1, 16] (1 with
+// trajectory_frames), shared_trajectories not with trajectory_frames.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
