@@ -141,8 +141,9 @@ int main(int argc, char** argv) {
   fmt::print("| prediction per sequence (median over {} sequences) | {:.3f} ms | <= 1 ms |\n",
              test.size(), 1e3 * median(per_sequence));
   if (paths)
-    fmt::print("| the same model's prediction without its trajectory layer (median) | {:.3f} ms | |\n",
-               1e3 * without_paths);
+    fmt::print(
+        "| the same model's prediction without its trajectory layer (median) | {:.3f} ms | |\n",
+        1e3 * without_paths);
   fmt::print("| slowest sequence's prediction | {:.3f} ms | |\n",
              1e3 * *std::max_element(per_sequence.begin(), per_sequence.end()));
   fmt::print("| peak resident memory after training | {:.1f} MB | <= 100 MB |\n", fit_peak_mb);

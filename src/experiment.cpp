@@ -872,6 +872,11 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
       result["windows"] = r.windows;
       result["stream_settings"] = to_json(settings)["stream"];
     } else {  // pyramid-window
+      // The read-out alone, as the recogniser scores its windows: the trajectory layer aligns
+      // whole segmented sequences, and the bar should read the recogniser's probabilities.
+      Model windows = m;
+      windows.trajectories = TrajectoryMemory();
+      for (Model& member : windows.members) member.trajectories = TrajectoryMemory();
       const std::size_t length = static_cast<std::size_t>(m.length_percentiles.at(2));
       // The fixed windows' own threshold: the recogniser's default when they were first
       // measured, kept when the recogniser's changed, so that the bar it is held to stays put.
@@ -890,7 +895,7 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
         for (std::size_t t = 0; t < rows; ++t) {
           const auto [b, len] = centred(t, length, rows);
           try {
-            const Prediction p = m.predict(
+            const Prediction p = windows.predict(
                 f.middleRows(static_cast<Eigen::Index>(b), static_cast<Eigen::Index>(len)));
             const std::size_t top = weighted_leader(p.probabilities, none_index, none_weight);
             decided[i][t] = p.probabilities[top] < threshold ? -1 : as_label(m.class_labels[top]);

@@ -488,6 +488,12 @@ PipelineParams paper_params(const std::string& dataset, const std::string& subse
     // experiments/pyramid-select-ensemble-seeds.json (docs/MODEL.md). PyramidParams{} keeps 1,
     // so that files and code that name no ensemble mean one model.
     p.pyramid.ensemble = 5;
+    // One trajectory layer for the ensemble, over every second frame of each path: adopted by
+    // the paired rule of experiments/pyramid-select-shared-trajectories.json (docs/MODEL.md).
+    // PyramidParams{} keeps none, for the same reason.
+    p.pyramid.trajectories = true;
+    p.pyramid.shared_trajectories = true;
+    p.pyramid.trajectory_stride = 2;
     return p;
   }
   const bool msr = dataset == "msr" || dataset == "msr-screen";

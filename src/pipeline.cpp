@@ -24,8 +24,8 @@ constexpr detail::NamedValue<Architecture> kArchitectures[] = {
 
 // The winners of rows 0, stride, 2 stride, ... of `count` rows on the map, appended to out (the
 // trajectory layer's paths, pyramid.trajectory_stride).
-void append_winners(const NeuronGrid& map, const float* x, std::size_t count,
-                    std::vector<int>& out, int stride) {
+void append_winners(const NeuronGrid& map, const float* x, std::size_t count, std::vector<int>& out,
+                    int stride) {
   std::vector<Winner> w(count);
   map.winners(x, count, w.data());
   for (std::size_t i = 0; i < count; i += static_cast<std::size_t>(stride))
@@ -508,7 +508,8 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
     std::vector<double> held_out = m.readout.held_out_scores();
     for (const Model& member : m.members) {
       const auto& h = member.readout.held_out_scores();
-      if (h.size() != held_out.size() || member.readout.state().classes != m.readout.state().classes)
+      if (h.size() != held_out.size() ||
+          member.readout.state().classes != m.readout.state().classes)
         throw std::logic_error("fit: ensemble members with different held-out rows");
       for (std::size_t i = 0; i < h.size(); ++i) held_out[i] += h[i];
     }
@@ -665,7 +666,8 @@ bool Model::shared_layer() const {
 namespace {
 // Scores in the read-out's class order (the labels of the training sequences that kept a frame,
 // a subset of class_labels) as scores in class_labels order, -inf for a class without any.
-std::vector<double> in_model_order(const std::vector<double>& own, const std::vector<int>& own_classes,
+std::vector<double> in_model_order(const std::vector<double>& own,
+                                   const std::vector<int>& own_classes,
                                    const std::vector<int>& class_labels) {
   std::vector<double> scores(class_labels.size(), -std::numeric_limits<double>::infinity());
   for (std::size_t j = 0; j < own_classes.size(); ++j) {
@@ -726,11 +728,10 @@ Prediction Model::predict_scores(const Frames& frames) const {
       std::vector<double> mean;
       for (const int c : own_classes)
         mean.push_back(p.scores[static_cast<std::size_t>(
-            std::lower_bound(class_labels.begin(), class_labels.end(), c) -
-            class_labels.begin())]);
-      p.scores = in_model_order(
-          trajectories.fused_scores(mean, readout_calibration(), trajectories.class_distances(query)),
-          own_classes, class_labels);
+            std::lower_bound(class_labels.begin(), class_labels.end(), c) - class_labels.begin())]);
+      p.scores = in_model_order(trajectories.fused_scores(mean, readout_calibration(),
+                                                          trajectories.class_distances(query)),
+                                own_classes, class_labels);
     }
     const auto c = static_cast<std::size_t>(std::max_element(p.scores.begin(), p.scores.end()) -
                                             p.scores.begin());

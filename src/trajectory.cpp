@@ -240,7 +240,7 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   const Lanes zero = simd::broadcast(0.0f), infs = simd::broadcast(inf);
   const IndexLanes ones = row + 1, last_row = row + static_cast<std::int32_t>(n - 1);
   const IndexLanes posture_step = row + pn, motion_step = row + mn;
-  while (width > 0) {  // until every lane is idle
+  while (width > 0) {                  // until every lane is idle
     prev[0] = row == 0 ? zero : infs;  // column -1: 0 in row 0, +inf below
     Lanes left = infs, row_min = infs;
     for (std::size_t j = 0; j < width; ++j) {

@@ -410,6 +410,9 @@ TEST(ActivityPyramid, MotionIsTheCentredDifferenceWithRepeatedEnds) {
 PipelineParams small_pyramid_params() {
   PipelineParams p = paper_params("toy", "all", Architecture::pyramid);
   p.pyramid.ensemble = 1;  // one model (PyramidModel.AnEnsembleAveragesItsMembersScores: more)
+  // and no trajectory layer (Trajectories.*: with one)
+  p.pyramid.trajectories = p.pyramid.shared_trajectories = false;
+  p.pyramid.trajectory_stride = 1;
   p.pyramid_map.max_neurons = 30;
   p.pyramid_map.epochs = 10;
   p.motion_map.max_neurons = 20;
@@ -1026,8 +1029,8 @@ TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
       std::vector<int> qp(1 + rng.below(30)), qm(qp.size());
       for (int& v : qp) v = static_cast<int>(rng.below(20));
       for (int& v : qm) v = static_cast<int>(rng.below(9));
-      const TrajectoryQuery q = query_from_path(
-          {qp.data(), with_motion ? qm.data() : nullptr, qp.size()}, memory.tables);
+      const TrajectoryQuery q =
+          query_from_path({qp.data(), with_motion ? qm.data() : nullptr, qp.size()}, memory.tables);
       std::vector<char> exclude(memory.sequences(), 0);
       if (trial % 2 == 1)
         for (std::size_t i = 0; i < exclude.size(); ++i) exclude[i] = rng.below(3) == 0;
@@ -1037,8 +1040,7 @@ TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
           double& e = expected[static_cast<std::size_t>(memory.classes[i])];
           e = std::min(e, trajectory_dtw(q, memory.view(i)));
         }
-      EXPECT_EQ(memory.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}),
-                expected)
+      EXPECT_EQ(memory.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}), expected)
           << with_motion << " " << trial;
     }
   }
@@ -1053,8 +1055,7 @@ TEST(Trajectories, AnEnsembleSharesOneLayerJoinedToItsMeanScores) {
   p.pyramid.ensemble = 3;
   p.pyramid.shared_trajectories = true;
   TrainingReport report;
-  const Model m =
-      fit_model(p, toy.topology, toy_with_subjects(toy, 4), toy.names, {}, &report);
+  const Model m = fit_model(p, toy.topology, toy_with_subjects(toy, 4), toy.names, {}, &report);
   ASSERT_EQ(m.members.size(), 2u);
   for (const Model& member : m.members) {
     EXPECT_TRUE(member.trajectories.empty());
@@ -1069,7 +1070,8 @@ TEST(Trajectories, AnEnsembleSharesOneLayerJoinedToItsMeanScores) {
   EXPECT_GE(*std::max_element(report.trajectory_accuracy.begin(), report.trajectory_accuracy.end()),
             0.95);
   std::size_t correct = 0;
-  for (std::size_t i = 0; i < toy.frames.size(); ++i) correct += m.predict(toy.frames[i]).label == toy.labels[i];
+  for (std::size_t i = 0; i < toy.frames.size(); ++i)
+    correct += m.predict(toy.frames[i]).label == toy.labels[i];
   EXPECT_EQ(correct, toy.frames.size());
   EXPECT_EQ(report.training_correct, correct);
   EXPECT_EQ(m.calibration().temperature, m.trajectories.calibration.temperature);

@@ -210,6 +210,7 @@ Model small_stream_model(bool with_gaps, double side_margin = -1) {
     if (r.subject <= 5) training.push_back(&r);
   PipelineParams p = paper_params("utkinect", "all", Architecture::pyramid);
   p.pyramid.ensemble = 1;  // one small model; the Python stream test streams the defaults' five
+  p.pyramid.trajectories = false;  // a stream is scored by the read-out alone
   p.pyramid_map.max_neurons = 60;
   p.pyramid_map.epochs = 12;
   p.motion_map.max_neurons = 40;
