@@ -1290,9 +1290,12 @@ std::string pyramid_architecture_svg() {
       {500, 160, 150, 50, "soft activity", "tau x quantisation error", "#dcefd8"},
       {680, 95, 160, 50, "temporal pyramid", "whole, halves, quarters", "#fbe7c6"},
       {870, 95, 150, 50, "ridge read-out", "C, cut: grouped folds", "#f6d2d2"},
+      {500, 265, 150, 50, "paths", "both maps' winners", "#dcefd8"},
+      {680, 265, 160, 50, "trajectory layer", "DTW: each class's nearest", "#fbe7c6"},
+      {870, 265, 150, 50, "joined", "weight: grouped folds", "#f6d2d2"},
   };
   std::string s =
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"260\" "
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"370\" "
       "font-family=\"sans-serif\" font-size=\"12\">\n"
       "<text x=\"10\" y=\"18\" font-size=\"14\" font-weight=\"bold\">The pyramid architecture "
       "(docs/MODEL.md): self-organising, growing maps, then one supervised read-out</text>\n";
@@ -1321,11 +1324,20 @@ std::string pyramid_architecture_svg() {
   arrow(650, 55, 678, 110);
   arrow(650, 185, 678, 130);
   arrow(840, 120, 868, 120);
-  arrow(1020, 120, 1090, 120);
-  s += "<text x=\"1045\" y=\"110\" text-anchor=\"middle\">action</text>\n"
-       "<text x=\"320\" y=\"245\" font-size=\"10\" fill=\"#555\">trained on the training "
-       "frames alone, no label</text><text x=\"680\" y=\"245\" font-size=\"10\" "
+  // The paths: both maps' winners (every second frame), off the motion map's arrow.
+  s += "<line x1=\"484\" y1=\"185\" x2=\"484\" y2=\"290\" stroke=\"#555\"/>\n";
+  arrow(484, 290, 498, 290);
+  arrow(650, 290, 678, 290);
+  arrow(840, 290, 868, 290);
+  arrow(945, 145, 945, 263);  // the read-out's probabilities, joined to the paths' distances
+  arrow(1020, 290, 1090, 290);
+  s += "<text x=\"1045\" y=\"280\" text-anchor=\"middle\">action</text>\n"
+       "<text x=\"160\" y=\"245\" font-size=\"10\" fill=\"#555\">maps trained on the "
+       "training frames alone, no label</text><text x=\"600\" y=\"245\" font-size=\"10\" "
        "fill=\"#555\">7 segments x (posture + motion neurons) values per sequence</text>\n"
+       "<text x=\"10\" y=\"350\" font-size=\"11\" fill=\"#555\">An ensemble of five such "
+       "models over seeds, their read-out scores averaged; one trajectory layer for the "
+       "ensemble, on the first model's maps, over every second frame.</text>\n"
        "</svg>\n";
   return s;
 }
