@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <exception>
 #include <limits>
 #include <stdexcept>
@@ -188,6 +189,10 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   const float inf = std::numeric_limits<float>::infinity();
   const bool motion = !memory.motion.empty() && q.motion_neurons > 0;
   const auto pn = q.posture_neurons, mn = q.motion_neurons;
+  // The lanes' gathers index q's costs with 32-bit offsets.
+  if (n * static_cast<std::size_t>(std::max(pn, mn)) >
+      static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+    throw std::invalid_argument("trajectories: a sequence too long to align (frames x neurons)");
   std::size_t longest = 0;
   for (const std::size_t s : order)
     longest = std::max(longest, memory.starts[s + 1] - memory.starts[s]);

@@ -81,7 +81,9 @@ struct TrajectoryMemory {
   TrajectoryView view(std::size_t i) const;
   // Per class, the least distance from `query` to the stored sequences of that class (+infinity
   // for a class with none), leaving out sequence i where exclude[i] is non-zero (exclude empty:
-  // none left out).
+  // none left out). Each is the least trajectory_dtw bit for bit; the alignments run sixteen
+  // paths at a time in vector lanes. Throws std::invalid_argument for an empty query or path, or
+  // a query of more than 2^31 frames x neurons.
   std::vector<double> class_distances(const TrajectoryQuery& query,
                                       const std::vector<char>& exclude = {}) const;
   // The fused scores from the read-out's scores (its classes' order) and class_distances.
