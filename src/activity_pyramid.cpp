@@ -27,10 +27,12 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: trajectory_stride must be in [1, 16]");
   if (p.trajectory_stride > 1 && p.trajectory_frames)
     throw std::invalid_argument(
-        "pyramid: trajectory_stride thins paths, not frames (trajectory_frames must be off)");
+        "pyramid: trajectory_frames aligns every frame: it needs trajectory_stride 1 (the "
+        "stride thins paths)");
   if (p.shared_trajectories && p.trajectory_frames)
     throw std::invalid_argument(
-        "pyramid: shared_trajectories aligns paths, not frames (trajectory_frames must be off)");
+        "pyramid: trajectory_frames needs shared_trajectories off (the ensemble's shared layer "
+        "aligns paths)");
 }
 
 int pyramid_level(int s) {
