@@ -115,12 +115,7 @@ int main(int argc, char** argv) {
   bool paths = !model.trajectories.empty();
   for (const auto& member : model.members) paths = paths || !member.trajectories.empty();
   double without_paths = 0;
-  if (paths) {
-    hgg::Model bare = model;
-    bare.trajectories = hgg::TrajectoryMemory();
-    for (auto& member : bare.members) member.trajectories = hgg::TrajectoryMemory();
-    without_paths = median(predict_times(bare, nullptr));
-  }
+  if (paths) without_paths = median(predict_times(hgg::without_trajectories(model), nullptr));
   hgg::PipelineParams gg = hgg::paper_params(dataset, subset, hgg::Architecture::gg);
   gg.layer1_gg.threads = gg.layer2_gg.threads = threads;
   const double fit_gg = with_gg ? fit_seconds(gg, nullptr) : 0.0;

@@ -874,9 +874,7 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
     } else {  // pyramid-window
       // The read-out alone, as the recogniser scores its windows: the trajectory layer aligns
       // whole segmented sequences, and the bar should read the recogniser's probabilities.
-      Model windows = m;
-      windows.trajectories = TrajectoryMemory();
-      for (Model& member : windows.members) member.trajectories = TrajectoryMemory();
+      const Model windows = without_trajectories(m);
       const std::size_t length = static_cast<std::size_t>(m.length_percentiles.at(2));
       // The fixed windows' own threshold: the recogniser's default when they were first
       // measured, kept when the recogniser's changed, so that the bar it is held to stays put.

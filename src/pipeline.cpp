@@ -659,6 +659,12 @@ Calibration own_readout_calibration(const Model& m) {
 }
 }  // namespace
 
+Model without_trajectories(Model m) {
+  m.trajectories = TrajectoryMemory();
+  for (Model& member : m.members) member.trajectories = TrajectoryMemory();
+  return m;
+}
+
 bool Model::shared_layer() const {
   return params.pyramid.shared_trajectories && !members.empty() && !trajectories.empty();
 }

@@ -208,9 +208,9 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   cur.assign(longest + 1, simd::broadcast(inf));
   std::size_t path[kLanes] = {}, length[kLanes] = {};
   bool active[kLanes] = {};
-  // Each lane's row of q, and that row's first entry in q's posture and motion costs; live is
-  // -1 in a lane that runs a path (an idle lane stays at row 0, inside q).
-  IndexLanes row{}, posture_row{}, motion_row{}, live{};
+  // Each lane's row of q; live is -1 in a lane that runs a path (an idle lane stays at row 0,
+  // inside q).
+  IndexLanes row{}, live{};
   Lanes limit = simd::broadcast(inf);
   std::size_t next = 0, width = 0;
   // Lane l takes the next path (columns written as far as its own or its last path reached),
@@ -231,7 +231,7 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
       padding[j][l] = inside ? 0.0f : inf;
     }
     for (std::size_t j = 1; j <= length[l]; ++j) prev[j][l] = inf;  // row -1
-    row[l] = posture_row[l] = motion_row[l] = 0;
+    row[l] = 0;
     live[l] = active[l] ? -1 : 0;
     const double b = active[l] ? best[static_cast<std::size_t>(memory.classes[path[l]])] : kInf;
     limit[l] = std::isfinite(b) ? float_at_or_above(b * static_cast<double>(n + length[l])) : inf;
@@ -243,10 +243,10 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   for (int l = 0; l < kLanes; ++l) load(l);
   widest();
   const Lanes zero = simd::broadcast(0.0f), infs = simd::broadcast(inf);
-  const IndexLanes ones = row + 1, last_row = row + static_cast<std::int32_t>(n - 1);
-  const IndexLanes posture_step = row + pn, motion_step = row + mn;
+  const IndexLanes ones = IndexLanes{} + 1, last_row = IndexLanes{} + static_cast<int>(n - 1);
   while (width > 0) {                  // until every lane is idle
     prev[0] = row == 0 ? zero : infs;  // column -1: 0 in row 0, +inf below
+    const IndexLanes posture_row = row * pn, motion_row = row * mn;  // the rows' first costs
     Lanes left = infs, row_min = infs;
     for (std::size_t j = 0; j < width; ++j) {
       Lanes c = simd::gather(q.posture.data(), posture_row + posture_index[j]);
@@ -263,8 +263,6 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
     bool any = false;
     for (int l = 0; l < kLanes; ++l) any = any || (active[l] && ended[l] != 0);
     row += ones & live;
-    posture_row += posture_step & live;
-    motion_row += motion_step & live;
     if (!any) continue;
     for (int l = 0; l < kLanes; ++l) {
       if (!active[l] || ended[l] == 0) continue;
@@ -289,28 +287,27 @@ std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& que
   // lanes, which start and end their paths together, run paths of about one length (a step
   // runs to the longest). The order decides how much work is done, never the distances: a
   // class's least is the same in any order.
-  std::vector<std::size_t> order, gap(sequences()), length(sequences());
+  std::vector<std::size_t> length(sequences()),
+      nearest(static_cast<std::size_t>(class_count), SIZE_MAX);
+  auto gap = [&](std::size_t i) {
+    return length[i] > query.frames ? length[i] - query.frames : query.frames - length[i];
+  };
   for (std::size_t i = 0; i < sequences(); ++i) {
     if (!exclude.empty() && exclude[i]) continue;
     length[i] = starts[i + 1] - starts[i];
     if (length[i] == 0) throw std::invalid_argument("trajectories: an empty path");
-    gap[i] = length[i] > query.frames ? length[i] - query.frames : query.frames - length[i];
-    order.push_back(i);
+    std::size_t& k = nearest[static_cast<std::size_t>(classes[i])];
+    if (k == SIZE_MAX || gap(i) < gap(k)) k = i;  // ties: the first
   }
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return gap[a] < gap[b]; });
-  std::vector<char> seen(static_cast<std::size_t>(class_count), 0);
   std::vector<std::size_t> firsts, others;
-  for (const std::size_t i : order) {
-    char& s = seen[static_cast<std::size_t>(classes[i])];
-    (s == 0 ? firsts : others).push_back(i);
-    s = 1;
-  }
+  for (std::size_t i = 0; i < sequences(); ++i)
+    if (exclude.empty() || !exclude[i])
+      (nearest[static_cast<std::size_t>(classes[i])] == i ? firsts : others).push_back(i);
   const auto by_length = [&](std::size_t a, std::size_t b) { return length[a] < length[b]; };
   std::stable_sort(firsts.begin(), firsts.end(), by_length);
   std::stable_sort(others.begin(), others.end(), by_length);
-  firsts.insert(firsts.end(), others.begin(), others.end());
-  order = std::move(firsts);
+  std::vector<std::size_t> order = std::move(firsts);
+  order.insert(order.end(), others.begin(), others.end());
   lane_distances(query, *this, order, best);
   return best;
 }

@@ -170,6 +170,10 @@ class Model {
   Prediction predict_scores(const Frames& frames) const;
 };
 
+// The model with its trajectory layer removed (and its members'): what its read-out alone
+// predicts, as the stream recogniser scores windows. The same model without a layer.
+Model without_trajectories(Model m);
+
 // One labelled training sequence.
 struct LabelledFrames {
   const Frames* frames;
