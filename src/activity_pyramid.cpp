@@ -33,6 +33,10 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         "pyramid: trajectory_frames needs shared_trajectories off (the ensemble's shared layer "
         "aligns paths)");
+  if (p.trajectory_mirror && p.mirror)
+    throw std::invalid_argument(
+        "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
+        "every mirror image's)");
 }
 
 int pyramid_level(int s) {

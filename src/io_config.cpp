@@ -87,6 +87,7 @@ void fields(PyramidParams& p, F&& f) {
   f("trajectory_frames", p.trajectory_frames);
   f("shared_trajectories", p.shared_trajectories);
   f("trajectory_stride", p.trajectory_stride);
+  f("trajectory_mirror", p.trajectory_mirror);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

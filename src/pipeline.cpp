@@ -229,13 +229,26 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     blocks.emplace_back(begin, begin + static_cast<std::size_t>(feats.rows()));
     return blocks.size() - 1;
   };
+  // pyramid.trajectory_mirror: the mirror images' features for the trajectory layer alone, kept
+  // apart from `all` so that neither map trains on them (twin_blocks[i]: sequence i's, empty
+  // when none survived).
+  const bool twins = params.architecture == Architecture::pyramid && params.pyramid.trajectories &&
+                     params.pyramid.trajectory_mirror;
+  std::vector<float> twin_all;
+  std::vector<std::pair<std::size_t, std::size_t>> twin_blocks(twins ? training.size() : 0);
   for (std::size_t i = 0; i < training.size(); ++i) {
     const Frames feats = pre.transform(*training[i].frames).features;
     const Frames mirrored =
-        mirror ? pre.transform(pre.mirrored(*training[i].frames)).features : Frames();
+        mirror || twins ? pre.transform(pre.mirrored(*training[i].frames)).features : Frames();
     if (release) release(i);
     if (feats.rows() > 0) block_of[i] = add_block(feats, i);
-    if (mirrored.rows() > 0) mirror_block_of[i] = add_block(mirrored, i);
+    if (mirrored.rows() > 0 && mirror) mirror_block_of[i] = add_block(mirrored, i);
+    if (mirrored.rows() > 0 && twins) {
+      const std::size_t begin = twin_all.size() / dim;
+      const auto f = to_float(mirrored, "fit", static_cast<long>(i));
+      twin_all.insert(twin_all.end(), f.begin(), f.end());
+      twin_blocks[i] = {begin, begin + static_cast<std::size_t>(mirrored.rows())};
+    }
   }
   if (blocks.empty()) throw std::invalid_argument("fit: no training frame survived preprocessing");
   if (between_phases) between_phases();
@@ -280,7 +293,8 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     FeatureRows x;
     TrajectoryMemory paths;  // pyramid.trajectories: one per row of x
     paths.starts.push_back(0);
-    std::vector<std::size_t> row_block;  // the block of each row of x
+    std::vector<std::size_t> row_block;     // the block of each row of x
+    std::vector<std::size_t> row_sequence;  // the training sequence of each row of x
     std::vector<int> labels, subjects;
     bool subjects_known = true;
     std::size_t originals = 0;  // rows of x from the training sequences themselves
@@ -296,6 +310,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           v.insert(v.end(), mv.begin(), mv.end());
         }
         row_block.push_back(block);
+        row_sequence.push_back(i);
         if (params.pyramid.trajectories) {  // the path, row by row as x
           append_winners(m.layer1, all.data() + b * dim, e - b, paths.posture,
                          params.pyramid.trajectory_stride);
@@ -311,6 +326,26 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         subjects_known = subjects_known && training[i].subject >= 0;
         originals += !mirror_rows;
       }
+    // pyramid.trajectory_mirror: after the rows' paths, each row's mirror image's path over
+    // the same maps (twin_row: its row), of the row's class and fold.
+    std::vector<std::size_t> twin_row;
+    if (twins) {
+      for (std::size_t r = 0; r < row_sequence.size(); ++r) {
+        const auto [b, e] = twin_blocks[row_sequence[r]];
+        if (e == b) continue;
+        append_winners(m.layer1, twin_all.data() + b * dim, e - b, paths.posture,
+                       params.pyramid.trajectory_stride);
+        if (params.pyramid.motion) {
+          const auto mv = motion_frames(twin_all.data() + b * dim, e - b, dim,
+                                        params.pyramid.motion_lag, params.pyramid.motion_gain);
+          append_winners(m.motion_map, mv.data(), e - b, paths.motion,
+                         params.pyramid.trajectory_stride);
+        }
+        paths.starts.push_back(paths.posture.size());
+        twin_row.push_back(r);
+      }
+      std::vector<float>().swap(twin_all);
+    }
     // The frames are not needed again, unless the trajectory layer aligns them.
     if (!params.pyramid.trajectories) {
       std::vector<float>().swap(motion);
@@ -381,9 +416,16 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       for (const int l : labels)
         paths.classes.push_back(static_cast<int>(
             std::lower_bound(classes.begin(), classes.end(), l) - classes.begin()));
+      const std::vector<int> row_classes = paths.classes;
+      // Every stored path's fold: the rows' folds, then each mirror image's row's.
+      std::vector<int> path_folds = grouped_folds(groups, params.readout.folds);
+      for (const std::size_t r : twin_row) {
+        paths.classes.push_back(row_classes[r]);
+        path_folds.push_back(path_folds[r]);
+      }
       paths.tables = trajectory_tables(m.layer1, m.motion_map);
       if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores
-        *shared_path_folds = grouped_folds(groups, params.readout.folds);
+        *shared_path_folds = std::move(path_folds);
         m.trajectories = std::move(paths);
         report.labeller_seconds = since(t0);
         report.training_sequences = training.size();
@@ -395,8 +437,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       const ReadoutState& rs = m.readout.state();
       const TrajectoryChoice choice = choose_trajectory_weight(
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
-          {rs.temperature, rs.uniform}, paths.classes, grouped_folds(groups, params.readout.folds),
-          params.readout.threads);
+          {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads);
       report.trajectory_accuracy = choice.accuracy;
       report.trajectory_weight = choice.weight;
       if (paths.weight > 0) m.trajectories = std::move(paths);
@@ -515,9 +556,14 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
     }
     for (double& v : held_out) v /= static_cast<double>(m.members.size() + 1);
     TrajectoryMemory& paths = m.trajectories;
+    // The rows' classes: the paths after them are mirror images (pyramid.trajectory_mirror).
+    const std::size_t k = m.readout.state().classes.size();
+    const std::vector<int> row_classes(
+        paths.classes.begin(),
+        paths.classes.begin() + static_cast<std::ptrdiff_t>(held_out.size() / k));
     const TrajectoryChoice choice = choose_trajectory_weight(
         paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
-        held_out, m.readout_calibration(), paths.classes, path_folds, params.readout.threads);
+        held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads);
     report.trajectory_accuracy = choice.accuracy;
     report.trajectory_weight = choice.weight;
     if (choice.weight == 0) m.trajectories = TrajectoryMemory();
@@ -598,6 +644,14 @@ std::vector<double> Model::layer2_activity(const std::vector<float>& pattern) co
 
 std::vector<double> Model::pyramid_pattern(const Frames& frames, std::size_t* frames_used) const {
   return pattern_and_query(frames, frames_used, nullptr);
+}
+
+TrajectoryQuery Model::trajectory_query(const Frames& frames) const {
+  if (trajectories.empty())
+    throw std::invalid_argument("trajectory_query: the model keeps no trajectory layer");
+  TrajectoryQuery query;
+  pattern_and_query(frames, nullptr, &query);
+  return query;
 }
 
 std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* frames_used,

@@ -334,9 +334,12 @@ TrajectoryChoice choose_trajectory_weight(
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads) {
   const std::size_t n = labels.size();
+  const std::size_t stored = memory.sequences();
   const auto k = static_cast<std::size_t>(memory.class_count);
-  if (n == 0 || memory.sequences() != n || fold.size() != n || held_out_scores.size() != n * k)
-    throw std::invalid_argument("trajectories: one sequence, fold and row of scores per label");
+  if (n == 0 || stored < n || fold.size() != stored || held_out_scores.size() != n * k)
+    throw std::invalid_argument(
+        "trajectories: a stored sequence and a row of scores per label, a fold per stored "
+        "sequence");
   // Each row's distances to the other folds' sequences, class by class.
   std::vector<double> d(n * k);
   std::exception_ptr failure;
@@ -344,8 +347,8 @@ TrajectoryChoice choose_trajectory_weight(
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
   for (std::size_t r = 0; r < n; ++r) {
     try {
-      std::vector<char> exclude(n);
-      for (std::size_t j = 0; j < n; ++j) exclude[j] = fold[j] == fold[r];
+      std::vector<char> exclude(stored);
+      for (std::size_t j = 0; j < stored; ++j) exclude[j] = fold[j] == fold[r];
       const auto row = memory.class_distances(query_of(r), exclude);
       std::copy(row.begin(), row.end(), d.begin() + static_cast<std::ptrdiff_t>(r * k));
     } catch (...) {

@@ -997,6 +997,93 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   EXPECT_TRUE(no_folds.trajectory_accuracy.empty());
 }
 
+// pyramid.trajectory_mirror: the layer also holds every training sequence's mirror image's path,
+// of its class, after the sequences' own; the maps and the read-out are the models without it,
+// and each mirror image's path is the one a prediction computes for the mirrored sequence.
+TEST(Trajectories, MirrorImagesPathsJoinTheLayerAndNothingElse) {
+  const Toy toy = make_order_toy();
+  const auto training = toy_with_subjects(toy, 4);
+  PipelineParams p = order_toy_params();
+  TrainingReport plain_report, report;
+  const Model plain = fit_model(p, toy.topology, training, toy.names, {}, &plain_report);
+  p.pyramid.trajectory_mirror = true;
+  const Model m = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  ASSERT_FALSE(plain.trajectories.empty());
+  ASSERT_FALSE(m.trajectories.empty());
+  EXPECT_GT(report.trajectory_weight, 0);
+  const std::size_t n = toy.frames.size();
+  ASSERT_EQ(m.trajectories.sequences(), 2 * n);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.readout.state().weights, plain.readout.state().weights);
+  EXPECT_EQ(report.training_frames, plain_report.training_frames);  // the maps' frames
+  for (std::size_t i = 0; i < n; ++i) {
+    const TrajectoryView own = m.trajectories.view(i), was = plain.trajectories.view(i);
+    ASSERT_EQ(own.frames, was.frames);
+    EXPECT_TRUE(std::equal(own.posture, own.posture + own.frames, was.posture)) << i;
+    EXPECT_EQ(m.trajectories.classes[n + i], m.trajectories.classes[i]) << i;
+  }
+  const auto& v = m.preprocess_stats.vertical;
+  ASSERT_EQ(v.size(), 3u);
+  const std::vector<int> partners = mirror_partners(toy.topology);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Frames mirrored =
+        mirror_frames(toy.frames[i], partners, Eigen::Vector3d(v[0], v[1], v[2]));
+    const TrajectoryQuery q = m.trajectory_query(mirrored);
+    const TrajectoryQuery twin = query_from_path(m.trajectories.view(n + i), m.trajectories.tables);
+    ASSERT_EQ(q.frames, twin.frames) << i;
+    EXPECT_EQ(q.posture, twin.posture) << i;
+    const TrajectoryView a = m.trajectories.view(i), b = m.trajectories.view(n + i);
+    differ += !std::equal(a.posture, a.posture + a.frames, b.posture);
+  }
+  EXPECT_GE(differ, n / 2);  // the arm moved is the other one
+  EXPECT_THROW((void)without_trajectories(m).trajectory_query(toy.frames[0]),
+               std::invalid_argument);
+  // Deterministic and thread-count independent; the file keeps the mirror images' paths.
+  const std::string bytes = serialise_model(m);
+  PipelineParams t = p;
+  t.readout.threads = 3;
+  t.pyramid_map.threads = 3;
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_EQ(threaded.trajectories.posture, m.trajectories.posture);
+  EXPECT_EQ(threaded.trajectories.weight, m.trajectories.weight);
+  EXPECT_EQ(threaded.predict(toy.frames[9]).scores, m.predict(toy.frames[9]).scores);
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_TRUE(back.params.pyramid.trajectory_mirror);
+  EXPECT_EQ(back.trajectories.sequences(), 2 * n);
+  EXPECT_EQ(back.predict(toy.frames[4]).scores, m.predict(toy.frames[4]).scores);
+  // With an ensemble's shared layer: the first member's mirror images, the same way.
+  PipelineParams e = p;
+  e.pyramid.ensemble = 2;
+  e.pyramid.shared_trajectories = true;
+  const Model shared = fit_model(e, toy.topology, training, toy.names);
+  if (!shared.trajectories.empty()) EXPECT_EQ(shared.trajectories.sequences(), 2 * n);
+  EXPECT_TRUE(shared.members[0].trajectories.empty());
+  // Not with pyramid.mirror, whose paths already hold the mirror images.
+  PipelineParams both = p;
+  both.pyramid.mirror = true;
+  try {
+    (void)fit_model(both, toy.topology, training, toy.names);
+    ADD_FAILURE() << "mirror with trajectory_mirror was accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("trajectory_mirror needs mirror off"),
+              std::string::npos)
+        << error.what();
+  }
+  // The weight's choice needs a fold for every stored path.
+  TrajectoryMemory memory = m.trajectories;
+  const std::vector<double> held(n * 2, 0.0);
+  std::vector<int> labels(n), folds(n, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    labels[i] = memory.classes[i], folds[i] = static_cast<int>(i % 4);
+  EXPECT_THROW(
+      choose_trajectory_weight(
+          memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); },
+          held, {}, labels, folds),
+      std::invalid_argument);
+}
+
 // The alignments run sixteen paths at a time, each lane taking the next path as its own ends,
 // against a limit of its class's least distance so far: every class's least distance is still
 // the least of trajectory_dtw over its paths, bit for bit, however long the paths (some past a

@@ -88,11 +88,20 @@ struct PyramidParams {
   // 2s, ...), the stored paths and a new sequence's alike, so that an alignment has about s^2
   // times fewer cells. 1: every frame. Not with trajectory_frames.
   int trajectory_stride = 1;
+  // With trajectories: the layer also keeps each training sequence's mirror image's path
+  // (Preprocessor::mirrored, left and right swapped) over the same maps, of the sequence's class
+  // and read-out fold, so that an action done with the other hand than every training subject's
+  // still has a near path. The maps and the read-out never see the mirror images (as with
+  // pyramid.mirror they would), so they are the same models as without. Prediction aligns twice
+  // as many paths. Needs joints that pair by name (mirror_partners); not with mirror, whose
+  // paths already include the mirror images.
+  bool trajectory_mirror = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
 // level_weight in (0, 1], ensemble in [1, 64], trajectory_stride in [1, 16] (1 with
-// trajectory_frames), shared_trajectories not with trajectory_frames.
+// trajectory_frames), shared_trajectories not with trajectory_frames, trajectory_mirror not
+// with mirror.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.

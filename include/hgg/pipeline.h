@@ -154,6 +154,10 @@ class Model {
   // none does.
   std::vector<double> pyramid_pattern(const Frames& frames,
                                       std::size_t* frames_used = nullptr) const;
+  // pyramid with a trajectory layer kept (trajectories not empty): the sequence as the layer
+  // aligns it, its path over the maps (or its frames, pyramid.trajectory_frames). Throws
+  // std::invalid_argument without a layer, or if no frame survives preprocessing.
+  TrajectoryQuery trajectory_query(const Frames& frames) const;
 
  private:
   // pyramid: this model's own scores in class_labels order (no members): its read-out's, joined

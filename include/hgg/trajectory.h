@@ -104,12 +104,13 @@ struct TrajectoryChoice {
 
 // Chooses memory.weight on held-out rows: row r's read-out scores (held_out_scores, rows x
 // class_count, row-major, from a read-out fitted without r's fold) fused with the distances of
-// query_of(r) to the stored sequences of other folds (sequence r is row r; fold[r] its fold),
-// the weight of highest accuracy winning (ties: the smaller). Sets scale to the median over rows
-// of their nearest class's distance, and the fused scores' calibration. Requires: memory filled
-// with one sequence per row, labels (class indices) and folds one per row; query_of callable
-// from several threads at once. OpenMP over rows (threads 0: all cores); the result does not
-// depend on the threads.
+// query_of(r) to the stored sequences of other folds (sequence r is row r; fold[j] is sequence
+// j's fold), the weight of highest accuracy winning (ties: the smaller). Sets scale to the
+// median over rows of their nearest class's distance, and the fused scores' calibration.
+// Requires: labels (class indices) one per row; memory's first labels.size() sequences the
+// rows', any after them (pyramid.trajectory_mirror's mirror images) of the folds fold gives, one
+// per stored sequence; query_of callable from several threads at once. OpenMP over rows
+// (threads 0: all cores); the result does not depend on the threads.
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
