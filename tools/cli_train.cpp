@@ -281,6 +281,14 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                      100.0 * *std::max_element(report.trajectory_accuracy.begin(),
                                                report.trajectory_accuracy.end()),
                      100.0 * report.trajectory_accuracy.front());
+        if (!report.trajectory_accuracy.empty()) {  // the whole curve: how much the paths carry
+          std::string curve;
+          const auto& weights = trajectory_weight_candidates();
+          for (std::size_t i = 0; i < report.trajectory_accuracy.size() && i < weights.size(); ++i)
+            curve += fmt::format("{}{:g}: {:.2f}%", i ? ", " : "", weights[i],
+                                 100.0 * report.trajectory_accuracy[i]);
+          fmt::print(out, "  held-out accuracy by trajectory weight: {}\n", curve);
+        }
       }
       if (!m.members.empty())
         fmt::print(out, "  ensemble {} models (seeds derived from {}), their scores averaged\n",
