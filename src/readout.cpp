@@ -553,10 +553,28 @@ std::vector<double> LinearReadout::scores(const double* v) const {
   const auto c = static_cast<Eigen::Index>(s.classes.size());
   Eigen::RowVectorXd scores(c);
   if (params_.kernel == LinearKernel::linear) {
-    for (Eigen::Index j = 0; j < c; ++j) {
+    // Eight classes at a time, each its own sum over the features in their order (the same
+    // values as one class at a time, bit for bit): eight independent chains of additions keep
+    // the core busy where one chain waits on each addition before the next.
+    constexpr Eigen::Index kBlock = 8;
+    const double* w = s.weights.data();
+    Eigen::Index j = 0;
+    for (; j + kBlock <= c; j += kBlock) {
+      double sum[kBlock];
+      const double* row[kBlock];
+      for (Eigen::Index b = 0; b < kBlock; ++b) {
+        sum[b] = s.bias[static_cast<std::size_t>(j + b)];
+        row[b] = w + (j + b) * features;
+      }
+      for (int k = 0; k < features; ++k) {
+        const double x = xs(k);
+        for (Eigen::Index b = 0; b < kBlock; ++b) sum[b] += row[b][k] * x;
+      }
+      for (Eigen::Index b = 0; b < kBlock; ++b) scores(j + b) = sum[b];
+    }
+    for (; j < c; ++j) {
       double sum = s.bias[static_cast<std::size_t>(j)];
-      for (int k = 0; k < features; ++k)
-        sum += s.weights[static_cast<std::size_t>(j * features + k)] * xs(k);
+      for (int k = 0; k < features; ++k) sum += w[j * features + k] * xs(k);
       scores(j) = sum;
     }
   } else {

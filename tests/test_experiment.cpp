@@ -22,6 +22,7 @@
 #include "hgg/experiment.h"
 #include "hgg/io.h"
 #include "hgg/model_io.h"
+#include "hgg/random.h"
 #include "hgg/report.h"
 #include "mpi_dealer.h"
 #include "test_support.h"
@@ -269,6 +270,38 @@ TEST(Baselines, SvmMatchesAHandSolvedProblem) {
     const auto scores = readout.scores(&x);  // classes 0 and 1
     EXPECT_NEAR(scores[1], x / 2, 1e-12) << x;
     EXPECT_NEAR(scores[0], -x / 2, 1e-12) << x;
+  }
+}
+
+// The linear scores run eight classes at a time: each is still its bias plus the features'
+// products added in their order, bit for bit, for class counts below, at and past a block.
+TEST(Readout, LinearScoresAreEachClassSumInFeatureOrderBitForBit) {
+  Random rng(5);
+  for (const int classes : {1, 7, 8, 11, 20}) {
+    ReadoutState st;
+    st.features = 37;
+    for (int c = 0; c < classes; ++c) st.classes.push_back(3 * c);
+    for (int k = 0; k < st.features; ++k) {
+      st.mean.push_back(rng.uniform() - 0.5);
+      st.scale.push_back(0.5 + rng.uniform());
+    }
+    for (int i = 0; i < classes * st.features; ++i) st.weights.push_back(rng.uniform() - 0.5);
+    for (int c = 0; c < classes; ++c) st.bias.push_back(rng.uniform() - 0.5);
+    LinearReadout r;
+    r.set_state(st);
+    std::vector<double> v(static_cast<std::size_t>(st.features));
+    for (double& x : v) x = 4 * rng.uniform() - 2;
+    const std::vector<double> got = r.scores(v.data());
+    ASSERT_EQ(got.size(), static_cast<std::size_t>(classes));
+    for (int c = 0; c < classes; ++c) {
+      double sum = st.bias[static_cast<std::size_t>(c)];
+      for (int k = 0; k < st.features; ++k) {
+        const double xs = (v[static_cast<std::size_t>(k)] - st.mean[static_cast<std::size_t>(k)]) *
+                          st.scale[static_cast<std::size_t>(k)];
+        sum += st.weights[static_cast<std::size_t>(c * st.features + k)] * xs;
+      }
+      EXPECT_EQ(got[static_cast<std::size_t>(c)], sum) << classes << " classes, class " << c;
+    }
   }
 }
 
