@@ -541,6 +541,7 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
     s.weights.assign(m.coef.data(), m.coef.data() + m.coef.size());  // column-major n x classes
   }
   state_ = std::move(s);
+  index_weights();
   return kept;
 }
 
@@ -553,30 +554,20 @@ std::vector<double> LinearReadout::scores(const double* v) const {
   const auto c = static_cast<Eigen::Index>(s.classes.size());
   Eigen::RowVectorXd scores(c);
   if (params_.kernel == LinearKernel::linear) {
-    // Eight classes at a time, each its own sum over the features in their order (the same
-    // values as one class at a time, bit for bit): eight independent chains of additions keep
-    // the core busy where one chain waits on each addition before the next.
-    constexpr Eigen::Index kBlock = 8;
-    const double* w = s.weights.data();
-    Eigen::Index j = 0;
-    for (; j + kBlock <= c; j += kBlock) {
-      double sum[kBlock];
-      const double* row[kBlock];
-      for (Eigen::Index b = 0; b < kBlock; ++b) {
-        sum[b] = s.bias[static_cast<std::size_t>(j + b)];
-        row[b] = w + (j + b) * features;
-      }
-      for (int k = 0; k < features; ++k) {
-        const double x = xs(k);
-        for (Eigen::Index b = 0; b < kBlock; ++b) sum[b] += row[b][k] * x;
-      }
-      for (Eigen::Index b = 0; b < kBlock; ++b) scores(j + b) = sum[b];
+    // Every class's sum at once, a feature at a time (the weights transposed): each class's
+    // bias plus the features' products added in their order, the same values as one class at a
+    // time bit for bit, with the classes in vector lanes instead of one chain of dependent
+    // additions per class.
+    std::vector<double> sum(s.bias.begin(), s.bias.end());
+    double* __restrict out = sum.data();
+    const auto classes = static_cast<std::size_t>(c);
+    for (int k = 0; k < features; ++k) {
+      const double x = xs(k);
+      const double* __restrict w =
+          weights_by_feature_.data() + static_cast<std::size_t>(k) * classes;
+      for (std::size_t j = 0; j < classes; ++j) out[j] += w[j] * x;
     }
-    for (; j < c; ++j) {
-      double sum = s.bias[static_cast<std::size_t>(j)];
-      for (int k = 0; k < features; ++k) sum += w[j * features + k] * xs(k);
-      scores(j) = sum;
-    }
+    for (Eigen::Index j = 0; j < c; ++j) scores(j) = sum[static_cast<std::size_t>(j)];
   } else {
     const Eigen::Map<const Matrix> train(s.support.data(), s.support_count, features);
     const Eigen::Map<const Matrix> coef(s.weights.data(), s.support_count, c);
@@ -613,6 +604,17 @@ void LinearReadout::set_state(ReadoutState s) {
   if (!valid_calibration(s.temperature, s.uniform))
     throw std::invalid_argument("read-out: its calibration needs T > 0 and 0 <= u < 1");
   state_ = std::move(s);
+  index_weights();
+}
+
+void LinearReadout::index_weights() {
+  weights_by_feature_.clear();
+  if (params_.kernel != LinearKernel::linear) return;
+  const auto c = state_.classes.size();
+  const auto f = static_cast<std::size_t>(state_.features);
+  weights_by_feature_.resize(c * f);
+  for (std::size_t j = 0; j < c; ++j)
+    for (std::size_t k = 0; k < f; ++k) weights_by_feature_[k * c + j] = state_.weights[j * f + k];
 }
 
 }  // namespace hgg

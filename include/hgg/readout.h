@@ -144,6 +144,10 @@ class LinearReadout {
  private:
   ReadoutParams params_;
   ReadoutState state_;
+  // Linear kernel: state_.weights transposed (features x classes), so that scores() adds one
+  // feature's products to every class's sum at once; set with state_.
+  std::vector<double> weights_by_feature_;
+  void index_weights();
   std::vector<double> c_accuracy_;
   std::vector<double> held_out_scores_;
 };
