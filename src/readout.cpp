@@ -552,7 +552,6 @@ std::vector<double> LinearReadout::scores(const double* v) const {
   Eigen::RowVectorXd xs(features);
   for (int k = 0; k < features; ++k) xs(k) = (v[k] - s.mean[k]) * s.scale[k];
   const auto c = static_cast<Eigen::Index>(s.classes.size());
-  Eigen::RowVectorXd scores(c);
   if (params_.kernel == LinearKernel::linear) {
     // Every class's sum at once, a feature at a time (the weights transposed): each class's
     // bias plus the features' products added in their order, the same values as one class at a
@@ -567,16 +566,15 @@ std::vector<double> LinearReadout::scores(const double* v) const {
           weights_by_feature_.data() + static_cast<std::size_t>(k) * classes;
       for (std::size_t j = 0; j < classes; ++j) out[j] += w[j] * x;
     }
-    for (Eigen::Index j = 0; j < c; ++j) scores(j) = sum[static_cast<std::size_t>(j)];
-  } else {
-    const Eigen::Map<const Matrix> train(s.support.data(), s.support_count, features);
-    const Eigen::Map<const Matrix> coef(s.weights.data(), s.support_count, c);
-    Matrix k = kernel_matrix(Matrix(xs), Matrix(train), params_.kernel);
-    if (params_.loss == LinearLoss::squared_hinge) k.array() += 1.0;
-    scores = k * coef;
-    if (params_.loss == LinearLoss::ridge)
-      for (Eigen::Index j = 0; j < c; ++j) scores(j) += s.bias[static_cast<std::size_t>(j)];
+    return sum;
   }
+  const Eigen::Map<const Matrix> train(s.support.data(), s.support_count, features);
+  const Eigen::Map<const Matrix> coef(s.weights.data(), s.support_count, c);
+  Matrix k = kernel_matrix(Matrix(xs), Matrix(train), params_.kernel);
+  if (params_.loss == LinearLoss::squared_hinge) k.array() += 1.0;
+  Eigen::RowVectorXd scores = k * coef;
+  if (params_.loss == LinearLoss::ridge)
+    for (Eigen::Index j = 0; j < c; ++j) scores(j) += s.bias[static_cast<std::size_t>(j)];
   return std::vector<double>(scores.data(), scores.data() + c);
 }
 

@@ -273,7 +273,7 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
         if (report.trajectory_accuracy.empty())
           fmt::print(out,
                      "  trajectories: none kept (no subject-grouped folds to weigh them on)\n");
-        else
+        else {
           fmt::print(out,
                      "  trajectories: weight {:g} ({} paths kept), held-out accuracy {:.2f}% "
                      "against {:.2f}% for the read-out alone\n",
@@ -281,12 +281,11 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                      100.0 * *std::max_element(report.trajectory_accuracy.begin(),
                                                report.trajectory_accuracy.end()),
                      100.0 * report.trajectory_accuracy.front());
-        if (!report.trajectory_accuracy.empty()) {  // the whole curve: how much the paths carry
-          std::string curve;
+          std::string curve;  // the whole curve: how much the paths carry
           const auto& weights = trajectory_weight_candidates();
-          for (std::size_t i = 0; i < report.trajectory_accuracy.size() && i < weights.size(); ++i)
-            curve += fmt::format("{}{:g}: {:.2f}%", i ? ", " : "", weights[i],
-                                 100.0 * report.trajectory_accuracy[i]);
+          for (std::size_t w = 0; w < report.trajectory_accuracy.size() && w < weights.size(); ++w)
+            curve += fmt::format("{}{:g}: {:.2f}%", w ? ", " : "", weights[w],
+                                 100.0 * report.trajectory_accuracy[w]);
           fmt::print(out, "  held-out accuracy by trajectory weight: {}\n", curve);
         }
       }
