@@ -12,3 +12,6 @@ target_link_libraries(stream_bench PRIVATE hgg)
 # Not a benchmark: the probe that set the stream recogniser's defaults (docs/STREAMING.md).
 add_executable(stream_probe ${PROJECT_SOURCE_DIR}/experiments/probes/stream_probe.cpp)
 target_link_libraries(stream_probe PRIVATE hgg)
+# Not a benchmark: DTW 1-NN on nested selection's inner folds (docs/MODEL.md).
+add_executable(inner_dtw ${PROJECT_SOURCE_DIR}/experiments/probes/inner_dtw.cpp)
+target_link_libraries(inner_dtw PRIVATE hgg)

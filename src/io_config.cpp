@@ -88,6 +88,7 @@ void fields(PyramidParams& p, F&& f) {
   f("shared_trajectories", p.shared_trajectories);
   f("trajectory_stride", p.trajectory_stride);
   f("trajectory_mirror", p.trajectory_mirror);
+  f("trajectory_by_subject", p.trajectory_by_subject);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

@@ -417,8 +417,11 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         paths.classes.push_back(static_cast<int>(
             std::lower_bound(classes.begin(), classes.end(), l) - classes.begin()));
       const std::vector<int> row_classes = paths.classes;
-      // Every stored path's fold: the rows' folds, then each mirror image's row's.
-      std::vector<int> path_folds = grouped_folds(groups, params.readout.folds);
+      // Every stored path's fold: the rows' folds (pyramid.trajectory_by_subject: their
+      // subjects), then each mirror image's row's.
+      std::vector<int> path_folds = params.pyramid.trajectory_by_subject
+                                        ? groups
+                                        : grouped_folds(groups, params.readout.folds);
       for (const std::size_t r : twin_row) {
         paths.classes.push_back(row_classes[r]);
         path_folds.push_back(path_folds[r]);

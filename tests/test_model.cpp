@@ -1084,6 +1084,65 @@ TEST(Trajectories, MirrorImagesPathsJoinTheLayerAndNothingElse) {
       std::invalid_argument);
 }
 
+// pyramid.trajectory_by_subject: while the weight is chosen each held-out row meets the paths of
+// every other subject, not only those of the read-out's other folds; the maps, the read-out and
+// its held-out scores are the same, and with one subject a fold nothing changes at all.
+TEST(Trajectories, WeighedLeavingOneSubjectOutWhenAsked) {
+  const Toy toy = make_order_toy();
+  const auto training = toy_with_subjects(toy, 2);  // twelve subjects in five folds
+  std::vector<int> subjects;
+  for (const auto& t : training) subjects.push_back(t.subject);
+  PipelineParams p = order_toy_params();
+  PipelineParams by = p;
+  by.pyramid.trajectory_by_subject = true;
+  TrainingReport fold_report, subject_report;
+  const Model folded = fit_model(p, toy.topology, training, toy.names, {}, &fold_report);
+  const Model m = fit_model(by, toy.topology, training, toy.names, {}, &subject_report);
+  ASSERT_FALSE(folded.trajectories.empty());
+  ASSERT_FALSE(m.trajectories.empty());
+  EXPECT_EQ(m.layer1.weights(), folded.layer1.weights());
+  EXPECT_EQ(m.readout.state().weights, folded.readout.state().weights);
+  EXPECT_EQ(m.readout.held_out_scores(), folded.readout.held_out_scores());
+  // Each form's curve is the choice over its own exclusions: subjects, or the read-out's folds.
+  const ReadoutState& rs = m.readout.state();
+  auto curve = [&](const Model& model, const std::vector<int>& folds) {
+    TrajectoryMemory memory = model.trajectories;
+    const TrajectoryChoice c = choose_trajectory_weight(
+        memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); },
+        model.readout.held_out_scores(), {rs.temperature, rs.uniform}, memory.classes, folds);
+    return std::make_pair(c.accuracy, memory.scale);
+  };
+  const auto [by_subject, subject_scale] = curve(m, subjects);
+  EXPECT_EQ(subject_report.trajectory_accuracy, by_subject);
+  EXPECT_EQ(m.trajectories.scale, subject_scale);
+  const auto [by_fold, fold_scale] = curve(folded, grouped_folds(subjects, p.readout.folds));
+  EXPECT_EQ(fold_report.trajectory_accuracy, by_fold);
+  EXPECT_EQ(folded.trajectories.scale, fold_scale);
+  // More paths for every row: the median nearest distance can only fall, and here it does.
+  EXPECT_LT(m.trajectories.scale, folded.trajectories.scale);
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.trajectory_by_subject);
+  EXPECT_EQ(back.predict(toy.frames[3]).scores, m.predict(toy.frames[3]).scores);
+  // Four subjects in five folds: one subject a fold, the same model to the last bit.
+  const auto four = toy_with_subjects(toy, 6);
+  const Model a = fit_model(p, toy.topology, four, toy.names);
+  const Model b = fit_model(by, toy.topology, four, toy.names);
+  EXPECT_EQ(a.trajectories.weight, b.trajectories.weight);
+  EXPECT_EQ(a.trajectories.scale, b.trajectories.scale);
+  EXPECT_EQ(a.predict(toy.frames[5]).scores, b.predict(toy.frames[5]).scores);
+  // The ensemble's shared layer is weighed the same way.
+  PipelineParams e = by;
+  e.pyramid.ensemble = 2;
+  e.pyramid.shared_trajectories = true;
+  PipelineParams ef = e;
+  ef.pyramid.trajectory_by_subject = false;
+  const Model es = fit_model(e, toy.topology, training, toy.names);
+  const Model efold = fit_model(ef, toy.topology, training, toy.names);
+  ASSERT_FALSE(es.trajectories.empty());
+  ASSERT_FALSE(efold.trajectories.empty());
+  EXPECT_LT(es.trajectories.scale, efold.trajectories.scale);
+}
+
 // The alignments run sixteen paths at a time, each lane taking the next path as its own ends,
 // against a limit of its class's least distance so far: every class's least distance is still
 // the least of trajectory_dtw over its paths, bit for bit, however long the paths (some past a

@@ -96,6 +96,13 @@ struct PyramidParams {
   // as many paths. Needs joints that pair by name (mirror_partners); not with mirror, whose
   // paths already include the mirror images.
   bool trajectory_mirror = false;
+  // With trajectories: while the weight is chosen, each held-out row is aligned with the paths
+  // of every other subject (leave one subject out) instead of those of the read-out's other
+  // folds, so that it meets as many paths as a new subject meets in the trained model: a nearest
+  // neighbour gains more than the read-out from more training subjects, and five folds hold
+  // back a fifth of them. The read-out's held-out scores stay those of its folds. The same as
+  // off when each fold is one subject (MSRAction3D's five cs training subjects). Training only.
+  bool trajectory_by_subject = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

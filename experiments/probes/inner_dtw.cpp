@@ -1,0 +1,109 @@
+// What DTW 1-NN scores on nested selection's inner folds: for each run of the six screening
+// conditions (experiments/pyramid-select*.json), its training sequences dealt to the same five
+// subject-grouped folds (grouped_folds, as select_variant deals them), the baseline fitted on
+// four folds' subjects (its input and settings as in the honest runs) and scored on the fifth.
+// The pyramid's inner accuracy on the same folds is each screening's "defaults" column, so the
+// two compare on training subjects alone; no test subject is loaded into a fit or scored.
+// Prints per condition the mean over runs and the inner recall of each class.
+//
+//   build/bench/inner_dtw [--data DIR] [--folds 5]
+#include <fmt/format.h>
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "hgg/baselines.h"
+#include "hgg/config.h"
+#include "hgg/eval.h"
+#include "hgg/io.h"
+#include "hgg/preprocess.h"
+#include "hgg/readout.h"
+
+using namespace hgg;
+
+int main(int argc, char** argv) {
+  std::string data;
+  int folds = 5;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string k = argv[i], v = argv[i + 1];
+    if (k == "--data")
+      data = v;
+    else if (k == "--folds")
+      folds = std::stoi(v);
+    else {
+      fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
+      return 2;
+    }
+  }
+  struct Condition {
+    std::string label, dataset, subset, protocol;
+  };
+  const std::vector<Condition> conditions{
+      {"florence-loso", "florence", "all", "loso"}, {"utkinect-loso", "utkinect", "all", "loso"},
+      {"msr-as1-cs", "msr", "AS1", "cs"},           {"msr-as2-cs", "msr", "AS2", "cs"},
+      {"msr-as3-cs", "msr", "AS3", "cs"},           {"msr-all-cs", "msr", "all", "cs"}};
+  try {
+    const auto root = find_data_root(data);
+    double mean = 0;
+    for (const auto& c : conditions) {
+      const Dataset ds = load_dataset({c.dataset, root, c.subset, ""});
+      const Split split = make_split(ds, c.subset, c.protocol, 0);
+      // The honest runs' baseline input: the pyramid's preprocessing (heading frame, body size).
+      const PreprocessParams pp =
+          paper_params(c.dataset, c.subset, Architecture::pyramid).preprocess;
+      double sum = 0;
+      std::map<int, std::pair<long, long>> recall;  // class: right, total
+      for (const Fold& outer : split.folds) {
+        const auto train = select(ds, outer.train);
+        std::vector<int> subjects;
+        for (const Sequence* s : train) subjects.push_back(s->subject);
+        const std::vector<int> fold = grouped_folds(subjects, folds);
+        const int count = *std::max_element(fold.begin(), fold.end()) + 1;
+        long right = 0;
+        for (int f = 0; f < count; ++f) {
+          std::vector<const Frames*> in_frames;
+          for (std::size_t i = 0; i < train.size(); ++i)
+            if (fold[i] != f) in_frames.push_back(&train[i]->frames);
+          Preprocessor pre(ds.topology, pp);
+          pre.fit(in_frames);
+          std::vector<Frames> x, queries;
+          std::vector<int> y, s, truth;
+          for (std::size_t i = 0; i < train.size(); ++i) {
+            Frames t = pre.transform(train[i]->frames).features;
+            if (t.rows() == 0) continue;
+            if (fold[i] != f) {
+              x.push_back(std::move(t));
+              y.push_back(train[i]->label);
+              s.push_back(train[i]->subject);
+            } else {
+              queries.push_back(std::move(t));
+              truth.push_back(train[i]->label);
+            }
+          }
+          DtwNearestNeighbour dtw(DtwParams{.threads = 0});
+          dtw.fit(x, y, s);
+          const auto got = dtw.predict(queries);
+          for (std::size_t i = 0; i < got.size(); ++i) {
+            right += got[i] == truth[i];
+            recall[truth[i]].first += got[i] == truth[i];
+            ++recall[truth[i]].second;
+          }
+        }
+        sum += static_cast<double>(right) / static_cast<double>(train.size());
+      }
+      const double acc = 100 * sum / static_cast<double>(split.folds.size());
+      mean += acc / static_cast<double>(conditions.size());
+      fmt::print("{:<14} {:>2} runs  inner DTW 1-NN {:6.2f} %   per class:", c.label,
+                 split.folds.size(), acc);
+      for (const auto& [label, rt] : recall)
+        fmt::print(" {} {:.0f}", ds.class_names[static_cast<std::size_t>(label)],
+                   100.0 * static_cast<double>(rt.first) / static_cast<double>(rt.second));
+      fmt::print("\n");
+    }
+    fmt::print("mean of the conditions: {:.2f} %\n", mean);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "inner_dtw: {}\n", e.what());
+    return 1;
+  }
+}
