@@ -1,7 +1,8 @@
 // The pyramid architecture's cost on a real split, against the targets: one training
 // fold (median wall time over repeats, on the threads given), prediction per test sequence
 // (median over the test sequences of the median over repeats), and the process's peak resident
-// memory; with the paper's GG trained on the same fold for the ratio measured in the same run.
+// memory after one fit (and after every repeat); with the paper's GG trained on the same fold
+// for the ratio measured in the same run.
 //
 //   pyramid_bench [--data DIR] [--dataset msr] [--subset cvpr12] [--protocol cs] [--repeats 5]
 //                 [--threads 2] [--set section.key=value]... [--gg yes|no]
@@ -66,13 +67,20 @@ int main(int argc, char** argv) {
   fmt::print("{} {} {}: {} training, {} test sequences; peak memory after loading {:.1f} MB\n",
              dataset, subset, protocol, train.size(), test.size(), loaded_mb);
 
+  // The peak after the first fit is one fit's (the target's measure); later repeats fit while
+  // the first model is still held, and glibc keeps what earlier fits freed, so the peak after
+  // every repeat is printed beside it for what it is.
+  double one_fit_peak_mb = 0;
   auto fit_seconds = [&](hgg::PipelineParams p, hgg::Model* out) {
     std::vector<double> t;
     for (int r = 0; r < repeats; ++r) {
       const auto t0 = std::chrono::steady_clock::now();
       hgg::Model m = hgg::fit_model(p, d.topology, training, d.class_names);
       t.push_back(seconds_since(t0));
-      if (out && r == 0) *out = std::move(m);
+      if (out && r == 0) {
+        *out = std::move(m);
+        one_fit_peak_mb = peak_mb();
+      }
     }
     return median(t);
   };
@@ -141,7 +149,10 @@ int main(int argc, char** argv) {
         1e3 * without_paths);
   fmt::print("| slowest sequence's prediction | {:.3f} ms | |\n",
              1e3 * *std::max_element(per_sequence.begin(), per_sequence.end()));
-  fmt::print("| peak resident memory after training | {:.1f} MB | <= 100 MB |\n", fit_peak_mb);
+  fmt::print("| peak resident memory after one fit | {:.1f} MB | <= 100 MB |\n", one_fit_peak_mb);
+  if (repeats > 1)
+    fmt::print("| peak resident memory after {} fits, the first model held | {:.1f} MB | |\n",
+               repeats, fit_peak_mb);
   if (with_gg)
     fmt::print(
         "| the paper's GG on the same fold (median of {}) | {:.2f} s | ratio pyramid / GG "
