@@ -6,7 +6,9 @@
 // two compare on training subjects alone; no test subject is loaded into a fit or scored.
 // Prints per condition the mean over runs and the inner recall of each class.
 //
-//   build/bench/inner_dtw [--data DIR] [--folds 5]
+//   build/bench/inner_dtw [--data DIR] [--folds 5] [--only LABEL] [--pyramid yes]
+// --pyramid yes also fits the pyramid at its defaults (seed 0) on each inner fold and prints its
+// recall beside DTW's, and how many sequences only one of the two gets right.
 #include <fmt/format.h>
 
 #include <map>
@@ -23,14 +25,19 @@
 using namespace hgg;
 
 int main(int argc, char** argv) {
-  std::string data;
+  std::string data, only;
   int folds = 5;
+  bool pyramid = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
     if (k == "--data")
       data = v;
     else if (k == "--folds")
       folds = std::stoi(v);
+    else if (k == "--only")
+      only = v;
+    else if (k == "--pyramid")
+      pyramid = v == "yes";
     else {
       fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
       return 2;
@@ -46,7 +53,9 @@ int main(int argc, char** argv) {
   try {
     const auto root = find_data_root(data);
     double mean = 0;
+    int ran = 0;
     for (const auto& c : conditions) {
+      if (!only.empty() && c.label != only) continue;
       const Dataset ds = load_dataset({c.dataset, root, c.subset, ""});
       const Split split = make_split(ds, c.subset, c.protocol, 0);
       // The honest runs' baseline input: the pyramid's preprocessing (heading frame, body size).
@@ -54,13 +63,16 @@ int main(int argc, char** argv) {
           paper_params(c.dataset, c.subset, Architecture::pyramid).preprocess;
       double sum = 0;
       std::map<int, std::pair<long, long>> recall;  // class: right, total
+      std::map<int, long> pyramid_right;            // class: right
+      double pyramid_sum = 0;
+      long only_dtw = 0, only_pyramid = 0;
       for (const Fold& outer : split.folds) {
         const auto train = select(ds, outer.train);
         std::vector<int> subjects;
         for (const Sequence* s : train) subjects.push_back(s->subject);
         const std::vector<int> fold = grouped_folds(subjects, folds);
         const int count = *std::max_element(fold.begin(), fold.end()) + 1;
-        long right = 0;
+        long right = 0, p_right = 0;
         for (int f = 0; f < count; ++f) {
           std::vector<const Frames*> in_frames;
           for (std::size_t i = 0; i < train.size(); ++i)
@@ -69,6 +81,7 @@ int main(int argc, char** argv) {
           pre.fit(in_frames);
           std::vector<Frames> x, queries;
           std::vector<int> y, s, truth;
+          std::vector<const Sequence*> asked;  // the queries' sequences
           for (std::size_t i = 0; i < train.size(); ++i) {
             Frames t = pre.transform(train[i]->frames).features;
             if (t.rows() == 0) continue;
@@ -79,29 +92,58 @@ int main(int argc, char** argv) {
             } else {
               queries.push_back(std::move(t));
               truth.push_back(train[i]->label);
+              asked.push_back(train[i]);
             }
           }
           DtwNearestNeighbour dtw(DtwParams{.threads = 0});
           dtw.fit(x, y, s);
           const auto got = dtw.predict(queries);
+          std::vector<int> p_got;
+          if (pyramid) {  // the pyramid at its defaults (seed 0) on the same folds
+            std::vector<LabelledFrames> in;
+            for (std::size_t i = 0; i < train.size(); ++i)
+              if (fold[i] != f)
+                in.push_back({&train[i]->frames, train[i]->label, train[i]->subject});
+            const Model m = fit_model(paper_params(c.dataset, c.subset, Architecture::pyramid),
+                                      ds.topology, in, ds.class_names);
+            for (const Sequence* q : asked) p_got.push_back(m.predict(q->frames).label);
+          }
           for (std::size_t i = 0; i < got.size(); ++i) {
+            if (pyramid) {
+              const bool p = p_got[i] == truth[i], d = got[i] == truth[i];
+              p_right += p;
+              pyramid_right[truth[i]] += p;
+              only_dtw += d && !p;
+              only_pyramid += p && !d;
+            }
             right += got[i] == truth[i];
             recall[truth[i]].first += got[i] == truth[i];
             ++recall[truth[i]].second;
           }
         }
         sum += static_cast<double>(right) / static_cast<double>(train.size());
+        pyramid_sum += static_cast<double>(p_right) / static_cast<double>(train.size());
       }
       const double acc = 100 * sum / static_cast<double>(split.folds.size());
-      mean += acc / static_cast<double>(conditions.size());
+      mean += acc;
+      ++ran;
       fmt::print("{:<14} {:>2} runs  inner DTW 1-NN {:6.2f} %   per class:", c.label,
                  split.folds.size(), acc);
       for (const auto& [label, rt] : recall)
         fmt::print(" {} {:.0f}", ds.class_names[static_cast<std::size_t>(label)],
                    100.0 * static_cast<double>(rt.first) / static_cast<double>(rt.second));
       fmt::print("\n");
+      if (!pyramid) continue;
+      fmt::print("{:<14}          inner pyramid  {:6.2f} %   per class:", "",
+                 100 * pyramid_sum / static_cast<double>(split.folds.size()));
+      for (const auto& [label, rt] : recall)
+        fmt::print(
+            " {} {:.0f}", ds.class_names[static_cast<std::size_t>(label)],
+            100.0 * static_cast<double>(pyramid_right[label]) / static_cast<double>(rt.second));
+      fmt::print("\n{:<14}          right by DTW alone {}, by the pyramid alone {}\n", "", only_dtw,
+                 only_pyramid);
     }
-    fmt::print("mean of the conditions: {:.2f} %\n", mean);
+    if (ran > 1) fmt::print("mean of the {} conditions: {:.2f} %\n", ran, mean / ran);
   } catch (const std::exception& e) {
     fmt::print(stderr, "inner_dtw: {}\n", e.what());
     return 1;
