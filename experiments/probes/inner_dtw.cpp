@@ -7,8 +7,10 @@
 // Prints per condition the mean over runs and the inner recall of each class.
 //
 //   build/bench/inner_dtw [--data DIR] [--folds 5] [--only LABEL] [--pyramid yes]
+//                         [--runs yes]
 // --pyramid yes also fits the pyramid at its defaults (seed 0) on each inner fold and prints its
-// recall beside DTW's, and how many sequences only one of the two gets right.
+// recall beside DTW's, and how many sequences only one of the two gets right; --runs yes each
+// run's inner accuracy.
 #include <fmt/format.h>
 
 #include <map>
@@ -27,7 +29,7 @@ using namespace hgg;
 int main(int argc, char** argv) {
   std::string data, only;
   int folds = 5;
-  bool pyramid = false;
+  bool pyramid = false, runs = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
     if (k == "--data")
@@ -38,6 +40,8 @@ int main(int argc, char** argv) {
       only = v;
     else if (k == "--pyramid")
       pyramid = v == "yes";
+    else if (k == "--runs")
+      runs = v == "yes";
     else {
       fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
       return 2;
@@ -122,6 +126,13 @@ int main(int argc, char** argv) {
           }
         }
         sum += static_cast<double>(right) / static_cast<double>(train.size());
+        if (runs)
+          fmt::print("{} run {}: inner DTW 1-NN {:.2f} %{}\n", c.label, &outer - split.folds.data(),
+                     100.0 * static_cast<double>(right) / static_cast<double>(train.size()),
+                     pyramid
+                         ? fmt::format(", pyramid {:.2f} %", 100.0 * static_cast<double>(p_right) /
+                                                                 static_cast<double>(train.size()))
+                         : std::string());
         pyramid_sum += static_cast<double>(p_right) / static_cast<double>(train.size());
       }
       const double acc = 100 * sum / static_cast<double>(split.folds.size());
