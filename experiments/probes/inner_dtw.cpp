@@ -7,12 +7,14 @@
 // Prints per condition the mean over runs and the inner recall of each class.
 //
 //   build/bench/inner_dtw [--data DIR] [--folds 5] [--only LABEL] [--pyramid yes]
-//                         [--runs yes]
+//                         [--runs yes] [--sides yes]
 // --pyramid yes also fits the pyramid at its defaults (seed 0) on each inner fold and prints its
 // recall beside DTW's, and how many sequences only one of the two gets right; --runs yes each
-// run's inner accuracy.
+// run's inner accuracy; --sides yes each class's recall apart for the sequences whose left side
+// leads (left_side_dominance past 1/3, as preprocess.canonical_side decides) and the others.
 #include <fmt/format.h>
 
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -29,7 +31,7 @@ using namespace hgg;
 int main(int argc, char** argv) {
   std::string data, only;
   int folds = 5;
-  bool pyramid = false, runs = false;
+  bool pyramid = false, runs = false, sides = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
     if (k == "--data")
@@ -42,6 +44,8 @@ int main(int argc, char** argv) {
       pyramid = v == "yes";
     else if (k == "--runs")
       runs = v == "yes";
+    else if (k == "--sides")
+      sides = v == "yes";
     else {
       fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
       return 2;
@@ -70,6 +74,10 @@ int main(int argc, char** argv) {
       std::map<int, long> pyramid_right;            // class: right
       double pyramid_sum = 0;
       long only_dtw = 0, only_pyramid = 0;
+      // --sides: per class and side (left_side_dominance past 1/3 or not), the predictions
+      // DTW and the pyramid got right, and how many there were.
+      std::map<std::pair<int, bool>, std::array<long, 3>> by_side;
+      const std::vector<int> partners = mirror_partners(ds.topology);
       for (const Fold& outer : split.folds) {
         const auto train = select(ds, outer.train);
         std::vector<int> subjects;
@@ -120,6 +128,14 @@ int main(int argc, char** argv) {
               only_dtw += d && !p;
               only_pyramid += p && !d;
             }
+            if (sides) {
+              const bool left =
+                  left_side_dominance(asked[i]->frames, ds.topology, partners) > 1.0 / 3.0;
+              auto& t = by_side[{truth[i], left}];
+              t[0] += got[i] == truth[i];
+              t[1] += pyramid && p_got[i] == truth[i];
+              ++t[2];
+            }
             right += got[i] == truth[i];
             recall[truth[i]].first += got[i] == truth[i];
             ++recall[truth[i]].second;
@@ -144,6 +160,12 @@ int main(int argc, char** argv) {
         fmt::print(" {} {:.0f}", ds.class_names[static_cast<std::size_t>(label)],
                    100.0 * static_cast<double>(rt.first) / static_cast<double>(rt.second));
       fmt::print("\n");
+      for (const auto& [key, t] : by_side)
+        fmt::print("  {} ({} side leads): {} predictions, DTW {:.0f} %, pyramid {:.0f} %\n",
+                   ds.class_names[static_cast<std::size_t>(key.first)],
+                   key.second ? "left" : "no left", t[2],
+                   100.0 * static_cast<double>(t[0]) / static_cast<double>(t[2]),
+                   100.0 * static_cast<double>(t[1]) / static_cast<double>(t[2]));
       if (!pyramid) continue;
       fmt::print("{:<14}          inner pyramid  {:6.2f} %   per class:", "",
                  100 * pyramid_sum / static_cast<double>(split.folds.size()));
