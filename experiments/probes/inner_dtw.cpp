@@ -14,6 +14,7 @@
 // leads (left_side_dominance past 1/3, as preprocess.canonical_side decides) and the others.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <array>
 #include <map>
 #include <string>
@@ -23,6 +24,7 @@
 #include "hgg/config.h"
 #include "hgg/eval.h"
 #include "hgg/io.h"
+#include "hgg/pipeline.h"
 #include "hgg/preprocess.h"
 #include "hgg/readout.h"
 
@@ -32,6 +34,10 @@ int main(int argc, char** argv) {
   std::string data, only;
   int folds = 5;
   bool pyramid = false, runs = false, sides = false;
+  if (argc % 2 == 0) {
+    fmt::print(stderr, "inner_dtw: {} needs a value\n", argv[argc - 1]);
+    return 2;
+  }
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
     if (k == "--data")
@@ -58,6 +64,11 @@ int main(int argc, char** argv) {
       {"florence-loso", "florence", "all", "loso"}, {"utkinect-loso", "utkinect", "all", "loso"},
       {"msr-as1-cs", "msr", "AS1", "cs"},           {"msr-as2-cs", "msr", "AS2", "cs"},
       {"msr-as3-cs", "msr", "AS3", "cs"},           {"msr-all-cs", "msr", "all", "cs"}};
+  if (!only.empty() && std::none_of(conditions.begin(), conditions.end(),
+                                    [&](const Condition& c) { return c.label == only; })) {
+    fmt::print(stderr, "inner_dtw: --only {}: not one of the six conditions\n", only);
+    return 2;
+  }
   try {
     const auto root = find_data_root(data);
     double mean = 0;
