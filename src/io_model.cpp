@@ -149,6 +149,8 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                         {"support", blob(r.support)},
                         {"temperature", r.temperature},
                         {"uniform", r.uniform}};
+      // Only a read-out fitted with modes (pyramid.side_modes) has targets beside its classes.
+      if (!r.target_class.empty()) doc["readout"]["target_class"] = r.target_class;
       if (!m.length_percentiles.empty()) doc["length_percentiles"] = m.length_percentiles;
       if (m.params.pyramid.motion) {
         doc["motion_map"] = grid_json(m.motion_map);
@@ -274,7 +276,16 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
       r.support_count = rj.at("support_count").get<int>();
       if (r.features < 1 || r.support_count < 0 || r.classes.empty()) fail("read-out: bad sizes");
       const auto f = static_cast<std::size_t>(r.features);
-      const std::size_t classes = r.classes.size();
+      if (rj.contains("target_class")) {
+        r.target_class = rj.at("target_class").get<std::vector<int>>();
+        std::vector<int> seen = r.target_class;
+        seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
+        if (!std::is_sorted(r.target_class.begin(), r.target_class.end()) ||
+            seen.size() != r.classes.size() || seen.front() != 0 ||
+            seen.back() != static_cast<int>(r.classes.size()) - 1)
+          fail("read-out: its targets' classes must ascend and cover every class");
+      }
+      const std::size_t classes = r.target_count();
       const auto support = static_cast<std::size_t>(r.support_count);
       const bool linear = m.params.readout.kernel == LinearKernel::linear;
       r.mean = unblob<double>(rj.at("mean"), f, "read-out mean");

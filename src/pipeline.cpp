@@ -296,6 +296,11 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     std::vector<std::size_t> row_block;     // the block of each row of x
     std::vector<std::size_t> row_sequence;  // the training sequence of each row of x
     std::vector<int> labels, subjects;
+    // pyramid.side_modes: each row's mode, 1 when its left side leads the frames the maps saw
+    // (the sequence as canonical_side left it; a mirror image the other way round).
+    std::vector<int> modes;
+    std::vector<int> side_partners;
+    if (params.pyramid.side_modes && has_sides(topology)) side_partners = mirror_partners(topology);
     bool subjects_known = true;
     std::size_t originals = 0;  // rows of x from the training sequences themselves
     for (const bool mirror_rows : {false, true})
@@ -323,6 +328,13 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         x.values.insert(x.values.end(), v.begin(), v.end());
         labels.push_back(training[i].label);
         subjects.push_back(training[i].subject);
+        if (!side_partners.empty()) {
+          const double margin = params.preprocess.side_margin;
+          double lead = left_side_dominance(*training[i].frames, topology, side_partners);
+          if (params.preprocess.canonical_side && lead > margin) lead = -lead;
+          if (mirror_rows) lead = -lead;
+          modes.push_back(lead > margin ? 1 : 0);
+        }
         subjects_known = subjects_known && training[i].subject >= 0;
         originals += !mirror_rows;
       }
@@ -393,12 +405,12 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         cuts.push_back(std::move(xc));
       }
       x = FeatureRows();  // every cut holds its copy: the whole pyramid is not needed again
-      const std::size_t kept = m.readout.fit_choosing(cuts, labels, groups);
+      const std::size_t kept = m.readout.fit_choosing(cuts, labels, groups, modes);
       m.params.pyramid.levels = static_cast<int>(kept) + 1;
       x = std::move(cuts[kept]);  // the training rows as the kept read-out sees them
     } else {
       x.weights = level_weights(static_cast<std::size_t>(pyramid_segments(params.pyramid)));
-      m.readout.fit(x, labels, groups);
+      m.readout.fit(x, labels, groups, modes);
     }
     // 3t. The trajectory layer: its weight on the read-out's folds; kept only if not 0. Row r
     // as a query: its own frames (pyramid.trajectory_frames) or its path in `memory`.

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <limits>
 #include <map>
 #include <stdexcept>
 
@@ -219,6 +220,16 @@ DualModel solve(const Matrix& kernel, const Matrix& y, double c, const ReadoutPa
   return out;
 }
 
+// Each class's score, the largest of its targets' (target_class empty: the scores as they are).
+Matrix class_scores(Matrix scores, const std::vector<int>& target_class, Eigen::Index classes) {
+  if (target_class.empty()) return scores;
+  Matrix out = Matrix::Constant(scores.rows(), classes, -std::numeric_limits<double>::infinity());
+  for (std::size_t t = 0; t < target_class.size(); ++t)
+    out.col(target_class[t]) =
+        out.col(target_class[t]).cwiseMax(scores.col(static_cast<Eigen::Index>(t)));
+  return out;
+}
+
 // Index of the largest output in each row (ties: the lowest).
 std::vector<int> argmax_rows(const Matrix& scores) {
   std::vector<int> out(static_cast<std::size_t>(scores.rows()));
@@ -295,8 +306,10 @@ struct FoldScores {
   std::vector<Matrix> scores;     // per candidate C: their scores (out rows x classes)
 };
 
+// Targets (y_target, target_class) as ReadoutState's; the scores and counts are the classes'.
 FoldScores fold_correct(const RowsView& x, const Eigen::RowVectorXd& weights,
                         const std::vector<int>& y_index, Eigen::Index classes,
+                        const std::vector<int>& y_target, const std::vector<int>& target_class,
                         const std::vector<int>& fold, int f, const ReadoutParams& p) {
   std::vector<Eigen::Index> in, out;
   for (Eigen::Index i = 0; i < x.rows(); ++i)
@@ -311,14 +324,18 @@ FoldScores fold_correct(const RowsView& x, const Eigen::RowVectorXd& weights,
   const Matrix kin = kernel_matrix(xin, xin, p.kernel);
   const Matrix kout = kernel_matrix(xout, xin, p.kernel);
   std::vector<int> yin;
-  for (auto i : in) yin.push_back(y_index[static_cast<std::size_t>(i)]);
+  for (auto i : in) yin.push_back(y_target[static_cast<std::size_t>(i)]);
+  const auto target_count =
+      target_class.empty() ? classes : static_cast<Eigen::Index>(target_class.size());
   const auto& grid = penalty_candidates();
   FoldScores r;
   r.correct.assign(grid.size(), 0);
   r.scores.resize(grid.size());
-  solve_path(kin, targets(yin, classes), grid, p, [&](std::size_t g, const DualModel& m) {
-    Matrix scores = p.loss == LinearLoss::ridge ? Matrix((kout * m.coef).rowwise() + m.bias)
-                                                : Matrix(((kout.array() + 1.0).matrix()) * m.coef);
+  solve_path(kin, targets(yin, target_count), grid, p, [&](std::size_t g, const DualModel& m) {
+    Matrix scores =
+        class_scores(p.loss == LinearLoss::ridge ? Matrix((kout * m.coef).rowwise() + m.bias)
+                                                 : Matrix(((kout.array() + 1.0).matrix()) * m.coef),
+                     target_class, classes);
     const auto pred = argmax_rows(scores);
     for (std::size_t i = 0; i < out.size(); ++i)
       r.correct[g] += pred[i] == y_index[static_cast<std::size_t>(out[i])];
@@ -420,14 +437,17 @@ std::vector<double> calibrated_probabilities(const std::vector<double>& scores,
 }
 
 void LinearReadout::fit(const FeatureRows& rows, const std::vector<int>& labels,
-                        const std::vector<int>& subjects) {
-  fit_choosing({rows}, labels, subjects);
+                        const std::vector<int>& subjects, const std::vector<int>& modes) {
+  fit_choosing({rows}, labels, subjects, modes);
 }
 
 std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
                                         const std::vector<int>& labels,
-                                        const std::vector<int>& subjects) {
+                                        const std::vector<int>& subjects,
+                                        const std::vector<int>& modes) {
   if (views.empty()) throw std::invalid_argument("read-out: no feature view to fit on");
+  if (!modes.empty() && modes.size() != labels.size())
+    throw std::invalid_argument("read-out: needs one mode per training row, or none");
   std::vector<RowsView> xs;
   std::vector<Eigen::RowVectorXd> weights;
   for (const FeatureRows& v : views) {
@@ -446,6 +466,22 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
   for (int l : labels)
     y_index.push_back(static_cast<int>(std::lower_bound(s.classes.begin(), s.classes.end(), l) -
                                        s.classes.begin()));
+  // The targets: the distinct (class, mode) pairs in order; one per class needs none.
+  std::vector<int> y_target = y_index;
+  if (!modes.empty()) {
+    std::vector<std::pair<int, int>> pairs;
+    for (std::size_t i = 0; i < y_index.size(); ++i) pairs.emplace_back(y_index[i], modes[i]);
+    std::sort(pairs.begin(), pairs.end());
+    pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+    if (pairs.size() > s.classes.size()) {
+      for (const auto& pr : pairs) s.target_class.push_back(pr.first);
+      for (std::size_t i = 0; i < y_index.size(); ++i)
+        y_target[i] = static_cast<int>(
+            std::lower_bound(pairs.begin(), pairs.end(), std::pair{y_index[i], modes[i]}) -
+            pairs.begin());
+    }
+  }
+  const auto t_count = static_cast<Eigen::Index>(s.target_count());
 
   std::size_t kept = views.size() - 1;  // without a choice: the last view
   s.c = params_.c;
@@ -469,8 +505,8 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
     for (int t = 0; t < tasks; ++t) {
       try {
         const auto v = static_cast<std::size_t>(t / folds);
-        results[static_cast<std::size_t>(t)] =
-            fold_correct(xs[v], weights[v], y_index, c, fold, t % folds, params_);
+        results[static_cast<std::size_t>(t)] = fold_correct(
+            xs[v], weights[v], y_index, c, y_target, s.target_class, fold, t % folds, params_);
       } catch (...) {
 #pragma omp critical(hgg_readout_failure)
         if (!failure) failure = std::current_exception();
@@ -526,19 +562,19 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
   s.scale.assign(inv.data(), inv.data() + features);
   standardise_in_place(xstd, mu, inv);
   const DualModel m =
-      solve(kernel_matrix(xstd, xstd, params_.kernel), targets(y_index, c), s.c, params_);
+      solve(kernel_matrix(xstd, xstd, params_.kernel), targets(y_target, t_count), s.c, params_);
   // The SVM's bias is folded into its kernel (K + 1): sum_i coef_i is its bias term.
-  s.bias.assign(m.bias.data(), m.bias.data() + c);
+  s.bias.assign(m.bias.data(), m.bias.data() + t_count);
   if (params_.kernel == LinearKernel::linear) {
-    const Matrix w = xstd.transpose() * m.coef;  // features x classes
-    s.weights.assign(static_cast<std::size_t>(c) * features, 0.0);
-    for (Eigen::Index j = 0; j < c; ++j)
+    const Matrix w = xstd.transpose() * m.coef;  // features x targets
+    s.weights.assign(static_cast<std::size_t>(t_count) * features, 0.0);
+    for (Eigen::Index j = 0; j < t_count; ++j)
       for (int k = 0; k < features; ++k)
         s.weights[static_cast<std::size_t>(j * features + k)] = w(k, j);
   } else {
     s.support_count = static_cast<int>(n);
     s.support.assign(xstd.data(), xstd.data() + xstd.size());        // column-major n x features
-    s.weights.assign(m.coef.data(), m.coef.data() + m.coef.size());  // column-major n x classes
+    s.weights.assign(m.coef.data(), m.coef.data() + m.coef.size());  // column-major n x targets
   }
   state_ = std::move(s);
   index_weights();
@@ -551,9 +587,9 @@ std::vector<double> LinearReadout::scores(const double* v) const {
   const int features = s.features;
   Eigen::RowVectorXd xs(features);
   for (int k = 0; k < features; ++k) xs(k) = (v[k] - s.mean[k]) * s.scale[k];
-  const auto c = static_cast<Eigen::Index>(s.classes.size());
+  const auto c = static_cast<Eigen::Index>(s.target_count());
   if (params_.kernel == LinearKernel::linear) {
-    // Every class's sum at once, a feature at a time (the weights transposed): each class's
+    // Every target's sum at once, a feature at a time (the weights transposed): each class's
     // bias plus the features' products added in their order, the same values as one class at a
     // time bit for bit, with the classes in vector lanes instead of one chain of dependent
     // additions per class.
@@ -566,7 +602,7 @@ std::vector<double> LinearReadout::scores(const double* v) const {
           weights_by_feature_.data() + static_cast<std::size_t>(k) * classes;
       for (std::size_t j = 0; j < classes; ++j) out[j] += w[j] * x;
     }
-    return sum;
+    return by_class(std::move(sum));
   }
   const Eigen::Map<const Matrix> train(s.support.data(), s.support_count, features);
   const Eigen::Map<const Matrix> coef(s.weights.data(), s.support_count, c);
@@ -575,7 +611,17 @@ std::vector<double> LinearReadout::scores(const double* v) const {
   Eigen::RowVectorXd scores = k * coef;
   if (params_.loss == LinearLoss::ridge)
     for (Eigen::Index j = 0; j < c; ++j) scores(j) += s.bias[static_cast<std::size_t>(j)];
-  return std::vector<double>(scores.data(), scores.data() + c);
+  return by_class(std::vector<double>(scores.data(), scores.data() + c));
+}
+
+std::vector<double> LinearReadout::by_class(std::vector<double> target_scores) const {
+  const auto& tc = state_.target_class;
+  if (tc.empty()) return target_scores;
+  std::vector<double> out(state_.classes.size(), -std::numeric_limits<double>::infinity());
+  for (std::size_t t = 0; t < tc.size(); ++t)
+    out[static_cast<std::size_t>(tc[t])] =
+        std::max(out[static_cast<std::size_t>(tc[t])], target_scores[t]);
+  return out;
 }
 
 int LinearReadout::predict(const double* v) const {
@@ -587,7 +633,17 @@ int LinearReadout::predict(const double* v) const {
 }
 
 void LinearReadout::set_state(ReadoutState s) {
-  const auto classes = s.classes.size();
+  bool targets_ok = s.target_class.empty();
+  if (!targets_ok) {
+    std::vector<int> seen = s.target_class;
+    seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
+    targets_ok = std::is_sorted(s.target_class.begin(), s.target_class.end()) && !seen.empty() &&
+                 seen.size() == s.classes.size() && seen.front() == 0 &&
+                 seen.back() == static_cast<int>(s.classes.size()) - 1;
+  }
+  if (!targets_ok)
+    throw std::invalid_argument("read-out: its targets' classes must ascend and cover every class");
+  const auto classes = s.target_count();
   const auto f = static_cast<std::size_t>(s.features);
   bool ok = classes > 0 && s.features > 0 && std::is_sorted(s.classes.begin(), s.classes.end()) &&
             std::adjacent_find(s.classes.begin(), s.classes.end()) == s.classes.end() &&
@@ -608,7 +664,7 @@ void LinearReadout::set_state(ReadoutState s) {
 void LinearReadout::index_weights() {
   weights_by_feature_.clear();
   if (params_.kernel != LinearKernel::linear) return;
-  const auto c = state_.classes.size();
+  const auto c = state_.target_count();
   const auto f = static_cast<std::size_t>(state_.features);
   weights_by_feature_.resize(c * f);
   for (std::size_t j = 0; j < c; ++j)

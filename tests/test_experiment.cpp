@@ -349,6 +349,94 @@ TEST(Readout, ScoresFromItsStateAloneAndRejectsBadInput) {
   EXPECT_THROW(LinearReadout{p}, std::invalid_argument);
 }
 
+// Modes: a class done two ways, at either end of a line, with another class between them. One
+// linear model per class cannot score the class high at both ends and low in the middle; a
+// target per (class, mode), the class's score the larger, can. The choice of C, the held-out
+// scores and the calibration stay by class; modes that split no class change nothing.
+TEST(Readout, ModesGiveAClassRareWayATargetOfItsOwn) {
+  FeatureRows x;
+  x.features = 2;
+  std::vector<int> labels, subjects, modes;
+  Random rng(11);
+  auto add = [&](double at, int label, int mode, int subject) {
+    x.values.insert(x.values.end(), {at + 0.2 * (rng.uniform() - 0.5), rng.uniform() - 0.5});
+    labels.push_back(label);
+    modes.push_back(mode);
+    subjects.push_back(subject);
+  };
+  for (int s = 0; s < 5; ++s) {
+    for (int k = 0; k < 4; ++k) add(-2, 7, 0, s);  // class 7, its usual way
+    add(2, 7, 1, s);                               // class 7, its rare way
+    for (int k = 0; k < 4; ++k) add(0, 9, 0, s);   // class 9, between them
+  }
+  LinearReadout plain, split;
+  plain.fit(x, labels, subjects);
+  split.fit(x, labels, subjects, modes);
+  EXPECT_TRUE(plain.state().target_class.empty());
+  EXPECT_EQ(split.state().classes, (std::vector<int>{7, 9}));
+  EXPECT_EQ(split.state().target_class, (std::vector<int>{0, 0, 1}));
+  EXPECT_EQ(split.state().weights.size(), 3u * 2u);
+  ASSERT_EQ(split.held_out_scores().size(), x.rows() * 2);
+  EXPECT_EQ(split.c_accuracy().size(), penalty_candidates().size());
+  auto correct = [&](const LinearReadout& r) {
+    int right = 0;
+    for (std::size_t i = 0; i < x.rows(); ++i) right += r.predict(x.row(i)) == labels[i];
+    return right;
+  };
+  auto held_out_correct = [&](const LinearReadout& r) {
+    int right = 0;
+    const auto& h = r.held_out_scores();
+    for (std::size_t i = 0; i < x.rows(); ++i)
+      right += (h[2 * i + 1] > h[2 * i] ? 9 : 7) == labels[i];
+    return right;
+  };
+  const double rare[2] = {2.0, 0.0}, usual[2] = {-2.0, 0.0}, between[2] = {0.0, 0.0};
+  EXPECT_EQ(split.predict(rare), 7);
+  EXPECT_EQ(split.predict(usual), 7);
+  EXPECT_EQ(split.predict(between), 9);
+  EXPECT_EQ(correct(split), static_cast<int>(x.rows()));
+  EXPECT_LT(correct(plain), static_cast<int>(x.rows()));
+  EXPECT_GT(held_out_correct(split), held_out_correct(plain));
+  // A class's score is the larger of its targets' (the targets' models are the state's rows).
+  const std::vector<double> sc = split.scores(rare);
+  ASSERT_EQ(sc.size(), 2u);
+  const ReadoutState& st = split.state();
+  std::vector<double> target(3);
+  for (std::size_t t = 0; t < 3; ++t) {
+    target[t] = st.bias[t];
+    for (std::size_t k = 0; k < 2; ++k)
+      target[t] += st.weights[t * 2 + k] * (rare[k] - st.mean[k]) * st.scale[k];
+  }
+  EXPECT_NEAR(sc[0], std::max(target[0], target[1]), 1e-12);
+  EXPECT_NEAR(sc[1], target[2], 1e-12);
+  // Its state alone scores the same, for either kernel; inconsistent targets are refused.
+  for (LinearKernel kernel : {LinearKernel::linear, LinearKernel::rbf}) {
+    ReadoutParams p;
+    p.kernel = kernel;
+    LinearReadout fitted(p), copy(p);
+    fitted.fit(x, labels, subjects, modes);
+    copy.set_state(fitted.state());
+    for (std::size_t i = 0; i < x.rows(); ++i)
+      EXPECT_EQ(copy.scores(x.row(i)), fitted.scores(x.row(i)));
+    for (const std::vector<int>& bad :
+         {std::vector<int>{0, 1, 0}, std::vector<int>{0, 0, 2}, std::vector<int>{1, 1, 1}}) {
+      ReadoutState broken = fitted.state();
+      broken.target_class = bad;
+      EXPECT_THROW(copy.set_state(broken), std::invalid_argument);
+    }
+    ReadoutState fewer = fitted.state();
+    fewer.target_class = {0, 1};  // the weights are three targets'
+    EXPECT_THROW(copy.set_state(fewer), std::invalid_argument);
+  }
+  // Modes that split no class: the read-out without modes, bit for bit.
+  LinearReadout same;
+  same.fit(x, labels, subjects, std::vector<int>(x.rows(), 3));
+  EXPECT_TRUE(same.state().target_class.empty());
+  EXPECT_EQ(same.state().weights, plain.state().weights);
+  EXPECT_EQ(same.held_out_scores(), plain.held_out_scores());
+  EXPECT_THROW(split.fit(x, labels, subjects, {0, 1}), std::invalid_argument);
+}
+
 // Three actions by four subjects, twice each: a hand or a foot moves, each in its own way.
 fs::path write_synthetic_dataset(const fs::path& dir) {
   Dataset d;

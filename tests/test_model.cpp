@@ -491,6 +491,78 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
   EXPECT_EQ(back.motion_temperature, m.motion_temperature);
 }
 
+// pyramid.side_modes: one action done with either arm. The read-out gives its left-led
+// sequences a target of their own (the legs, one way, keep one); the maps are the same models.
+// The side is the one the maps see: after canonical_side nothing leads with the left, and a
+// mirror image (pyramid.mirror) leads with the other side.
+TEST(PyramidModel, SideModesSplitAClassByItsLeadingSideAndNothingElse) {
+  // Class 0 moves the left arm, class 1 the right one, class 2 the legs (the left leg leads).
+  Toy toy = make_toy();
+  for (int& l : toy.labels) l = l == 2 ? 1 : 0;
+  toy.names = {"an arm", "legs"};
+  const auto training = toy_with_subjects(toy);
+  const std::vector<int> partners = mirror_partners(toy.topology);
+  for (std::size_t i = 0; i < toy.frames.size(); ++i)
+    ASSERT_EQ(left_side_dominance(toy.frames[i], toy.topology, partners) > 1.0 / 3.0, i % 3 != 1)
+        << i;
+  PipelineParams p = small_pyramid_params();
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.side_modes = true;
+  TrainingReport report;
+  const Model m = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  EXPECT_TRUE(plain.readout.state().target_class.empty());
+  EXPECT_EQ(m.readout.state().target_class, (std::vector<int>{0, 0, 1}));
+  EXPECT_EQ(m.readout.state().classes, plain.readout.state().classes);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), plain.motion_map.weights());
+  EXPECT_NE(m.readout.state().weights, plain.readout.state().weights);
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    const Prediction pr = m.predict(toy.frames[i]);
+    ASSERT_EQ(pr.scores.size(), 2u);
+    correct += pr.label == toy.labels[i];
+  }
+  EXPECT_EQ(report.training_correct, correct);
+  EXPECT_GE(correct, 16u);
+  // Deterministic, thread-count independent, and the file keeps the targets.
+  const std::string bytes = serialise_model(m);
+  PipelineParams t = p;
+  t.readout.threads = 3;
+  t.pyramid_map.threads = t.motion_map.threads = 3;
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
+  EXPECT_EQ(threaded.readout.state().bias, m.readout.state().bias);
+  EXPECT_EQ(threaded.readout.state().target_class, m.readout.state().target_class);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_TRUE(back.params.pyramid.side_modes);
+  EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  // canonical_side mirrors the left-led sequences first: no class has two modes left.
+  PipelineParams canon = p;
+  canon.preprocess.canonical_side = true;
+  EXPECT_TRUE(
+      fit_model(canon, toy.topology, training, toy.names).readout.state().target_class.empty());
+  // With mirror images beside the sequences, both classes are done both ways.
+  PipelineParams mirrored = p;
+  mirrored.pyramid.mirror = true;
+  EXPECT_EQ(fit_model(mirrored, toy.topology, training, toy.names).readout.state().target_class,
+            (std::vector<int>{0, 0, 1, 1}));
+  // An ensemble's members each split the class.
+  PipelineParams e = p;
+  e.pyramid.ensemble = 2;
+  const Model ensemble = fit_model(e, toy.topology, training, toy.names);
+  ASSERT_EQ(ensemble.members.size(), 1u);
+  EXPECT_EQ(ensemble.readout.state().target_class, (std::vector<int>{0, 0, 1}));
+  EXPECT_EQ(ensemble.members[0].readout.state().target_class, (std::vector<int>{0, 0, 1}));
+  // A file whose targets do not cover the classes is refused by name.
+  Model broken = m;
+  ReadoutState st = m.readout.state();
+  st.target_class = {0, 0, 0};
+  EXPECT_THROW(broken.readout.set_state(st), std::invalid_argument);
+}
+
 // Switched off, the motion pathway leaves the posture pyramid exactly as it was before it
 // existed, and a model file without the motion keys (one written before them) loads as such.
 TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
@@ -1487,6 +1559,28 @@ TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   std::vector<std::uint8_t> deep(1000000, 0x81);
   deep.push_back(0xf6);
   rejects(with_payload(bytes, deep), "nested more than");
+}
+
+// pyramid.side_modes' targets in a file: each a class of the read-out's, ascending, every class
+// at least once, as many as the weights' rows.
+TEST(ModelFile, ReadoutTargetsThatDoNotFitItsClassesAreRejected) {
+  Toy toy = make_toy();
+  for (int& l : toy.labels) l = l == 2 ? 1 : 0;  // one arm or the other: two modes
+  toy.names = {"an arm", "legs"};
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.side_modes = true;
+  const std::string bytes =
+      serialise_model(fit_model(p, toy.topology, toy_with_subjects(toy), toy.names));
+  nlohmann::json doc = payload(bytes);
+  ASSERT_EQ(doc["readout"]["target_class"], nlohmann::json({0, 0, 1}));
+  EXPECT_NO_THROW(deserialise_model(with_payload(bytes, doc), "m.hgg"));
+  for (const nlohmann::json& bad : {nlohmann::json({0, 1, 0}), nlohmann::json({0, 0, 2}),
+                                    nlohmann::json({1, 1, 1}), nlohmann::json::array()}) {
+    doc["readout"]["target_class"] = bad;
+    rejects(with_payload(bytes, doc), "targets' classes");
+  }
+  doc["readout"]["target_class"] = {0, 1};  // the weights are three targets'
+  rejects(with_payload(bytes, doc), "read-out weights");
 }
 
 TEST(ModelFile, ATopologyThatDoesNotFitIsRejected) {

@@ -103,6 +103,14 @@ struct PyramidParams {
   // back a fifth of them. The read-out's held-out scores stay those of its folds. The same as
   // off when each fold is one subject (MSRAction3D's five cs training subjects). Training only.
   bool trajectory_by_subject = false;
+  // The read-out gives each class's sequences led by the left side (left_side_dominance past
+  // preprocess.side_margin, over the frames the maps see: after canonical_side, and a mirror
+  // image's own) a target of their own beside the others' (ReadoutState::target_class), a
+  // class's score the larger of the two, so that a class done with either hand is not one
+  // linear model averaged over both ways of doing it. The maps are untouched; prediction costs
+  // one more row of weights per split class. On a topology without sides (has_sides false) it
+  // does nothing, as canonical_side.
+  bool side_modes = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

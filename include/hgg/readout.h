@@ -68,11 +68,20 @@ struct FeatureRows {
 
 // What a fitted read-out holds: enough to score new rows, and to save and load it.
 struct ReadoutState {
-  std::vector<int> classes;         // labels, ascending
+  std::vector<int> classes;  // labels, ascending
+  // With modes (fit's `modes`): each target's class, an index into `classes`, ascending, every
+  // class at least once. A target is one (class, mode) pair of the training rows, fitted one
+  // against all other targets, and a class scores the largest of its targets' scores, so that a
+  // class's rare mode has a model of its own instead of being averaged into the class's. Empty:
+  // one target per class (what every fit without modes gives, and files written before it).
+  std::vector<int> target_class;
+  std::size_t target_count() const {
+    return target_class.empty() ? classes.size() : target_class.size();
+  }
   std::vector<double> mean, scale;  // standardisation: (x - mean) * scale (1 / sd x weight)
   double c = 0;                     // the C used
-  // Linear kernel: weights (classes x features, row-major) and biases; support empty.
-  // RBF: dual coefficients (support rows x classes, column-major), the standardised training
+  // Linear kernel: weights (targets x features, row-major) and biases; support empty.
+  // RBF: dual coefficients (support rows x targets, column-major), the standardised training
   // rows (support rows x features, column-major) and, for ridge, the biases.
   std::vector<double> weights, bias, support;
   int features = 0, support_count = 0;
@@ -114,8 +123,12 @@ class LinearReadout {
   // Requires: labels.size() == x.rows() > 0, every value finite; subjects empty or one per row.
   // c = 0 needs subjects of at least two distinct values; without them C = 1. Nothing in it is
   // random: the same rows give the same read-out. Throws std::invalid_argument otherwise.
+  // modes: empty, or one per row: then each distinct (label, mode) is a target of its own
+  // (ReadoutState::target_class) and a class's score is its targets' largest; everything else
+  // (the choice of C by class accuracy, the held-out scores, the calibration) stays by class.
+  // Modes that give every class one target give the read-out without modes, bit for bit.
   void fit(const FeatureRows& x, const std::vector<int>& labels,
-           const std::vector<int>& subjects = {});
+           const std::vector<int>& subjects = {}, const std::vector<int>& modes = {});
   // fit on one of several views of the same rows (the same labels and subjects; each view its
   // own features): with C chosen (c = 0, two subjects or more), every view's candidate Cs are
   // scored on the same subject-grouped folds and the view whose best C scores highest is kept
@@ -123,7 +136,8 @@ class LinearReadout {
   // read-out is then what fit(views[kept], ...) gives, c_accuracy() that view's.
   // Requires: views not empty, each as fit requires.
   std::size_t fit_choosing(const std::vector<FeatureRows>& views, const std::vector<int>& labels,
-                           const std::vector<int>& subjects = {});
+                           const std::vector<int>& subjects = {},
+                           const std::vector<int>& modes = {});
   // One score per class (state().classes order). Requires: fitted, `features` values.
   std::vector<double> scores(const double* x) const;
   // The class with the largest score (ties: the lowest label).
@@ -144,10 +158,12 @@ class LinearReadout {
  private:
   ReadoutParams params_;
   ReadoutState state_;
-  // Linear kernel: state_.weights transposed (features x classes), so that scores() adds one
+  // Linear kernel: state_.weights transposed (features x targets), so that scores() adds one
   // feature's products to every class's sum at once; set with state_.
   std::vector<double> weights_by_feature_;
   void index_weights();
+  // Target scores to class scores: each class's largest (ReadoutState::target_class).
+  std::vector<double> by_class(std::vector<double> target_scores) const;
   std::vector<double> c_accuracy_;
   std::vector<double> held_out_scores_;
 };
