@@ -7,11 +7,12 @@
 // Prints per condition the mean over runs and the inner recall of each class.
 //
 //   build/bench/inner_dtw [--data DIR] [--folds 5] [--only LABEL] [--pyramid yes]
-//                         [--runs yes] [--sides yes]
+//                         [--runs yes] [--sides yes] [--set section.key=value ...]
 // --pyramid yes also fits the pyramid at its defaults (seed 0) on each inner fold and prints its
 // recall beside DTW's, and how many sequences only one of the two gets right; --runs yes each
 // run's inner accuracy; --sides yes each class's recall apart for the sequences whose left side
-// leads (left_side_dominance past 1/3, as preprocess.canonical_side decides) and the others.
+// leads (left_side_dominance past 1/3, as preprocess.canonical_side decides) and the others;
+// --set (repeatable) changes the pyramid's parameters from its defaults, as hgg train's.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -34,6 +35,7 @@ int main(int argc, char** argv) {
   std::string data, only;
   int folds = 5;
   bool pyramid = false, runs = false, sides = false;
+  std::vector<std::string> overrides;
   if (argc % 2 == 0) {
     fmt::print(stderr, "inner_dtw: {} needs a value\n", argv[argc - 1]);
     return 2;
@@ -52,10 +54,18 @@ int main(int argc, char** argv) {
       runs = v == "yes";
     else if (k == "--sides")
       sides = v == "yes";
+    else if (k == "--set")
+      overrides.push_back(v);
     else {
       fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
       return 2;
     }
+  }
+  try {  // a bad --set is refused before anything runs
+    for (const std::string& o : overrides) (void)apply_override(PipelineParams{}, o);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "inner_dtw: --set: {}\n", e.what());
+    return 2;
   }
   struct Condition {
     std::string label, dataset, subset, protocol;
@@ -127,8 +137,9 @@ int main(int argc, char** argv) {
             for (std::size_t i = 0; i < train.size(); ++i)
               if (fold[i] != f)
                 in.push_back({&train[i]->frames, train[i]->label, train[i]->subject});
-            const Model m = fit_model(paper_params(c.dataset, c.subset, Architecture::pyramid),
-                                      ds.topology, in, ds.class_names);
+            PipelineParams pp_model = paper_params(c.dataset, c.subset, Architecture::pyramid);
+            for (const std::string& o : overrides) pp_model = apply_override(pp_model, o);
+            const Model m = fit_model(pp_model, ds.topology, in, ds.class_names);
             for (const Sequence* q : asked) p_got.push_back(m.predict(q->frames).label);
           }
           for (std::size_t i = 0; i < got.size(); ++i) {
