@@ -363,6 +363,18 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       std::vector<float>().swap(motion);
       std::vector<float>().swap(all);
     }
+    // pyramid.side_mode_share: a class whose left-led rows are too few a share of its rows
+    // keeps one target.
+    if (!modes.empty() && params.pyramid.side_mode_share > 0) {
+      std::map<int, std::pair<long, long>> led;  // label: left-led rows, rows
+      for (std::size_t r = 0; r < modes.size(); ++r)
+        led[labels[r]].first += modes[r], ++led[labels[r]].second;
+      for (std::size_t r = 0; r < modes.size(); ++r) {
+        const auto [left, rows] = led[labels[r]];
+        if (static_cast<double>(left) < params.pyramid.side_mode_share * static_cast<double>(rows))
+          modes[r] = 0;
+      }
+    }
     m.readout = LinearReadout(params.readout);
     const std::vector<int> groups = subjects_known ? subjects : std::vector<int>{};
     const bool choose = params.pyramid.choose_levels && params.pyramid.levels > 1 &&

@@ -539,6 +539,20 @@ TEST(PyramidModel, SideModesSplitAClassByItsLeadingSideAndNothingElse) {
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
+  // pyramid.side_mode_share: "an arm" is left-led in half its rows, so a share up to a half keeps
+  // the split (the same model), past it the class keeps one target (the model without modes).
+  PipelineParams half = p;
+  half.pyramid.side_mode_share = 0.5;
+  EXPECT_TRUE(
+      serialise_model(fit_model(half, toy.topology, training, toy.names)).find("target_class") !=
+      std::string::npos);
+  EXPECT_EQ(fit_model(half, toy.topology, training, toy.names).readout.state().weights,
+            m.readout.state().weights);
+  PipelineParams more = p;
+  more.pyramid.side_mode_share = 0.51;
+  const Model unsplit = fit_model(more, toy.topology, training, toy.names);
+  EXPECT_TRUE(unsplit.readout.state().target_class.empty());
+  EXPECT_EQ(unsplit.readout.state().weights, plain.readout.state().weights);
   // canonical_side mirrors the left-led sequences first: no class has two modes left.
   PipelineParams canon = p;
   canon.preprocess.canonical_side = true;
@@ -765,6 +779,8 @@ TEST(PyramidModel, BadParametersAreRejectedByName) {
   rejects("pyramid.motion_temperature=0", "motion_temperature");
   rejects("pyramid.level_weight=0", "level_weight");
   rejects("pyramid.level_weight=1.5", "level_weight");
+  rejects("pyramid.side_mode_share=1", "side_mode_share");
+  rejects("pyramid.side_mode_share=-0.1", "side_mode_share");
   EXPECT_THROW(apply_override(small_pyramid_params(), "pyramid.depth=2"), std::invalid_argument);
   // The paper's sections are not a pyramid model's: its parameters do not list them.
   const auto j = to_json(small_pyramid_params());

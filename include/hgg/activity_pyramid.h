@@ -111,10 +111,16 @@ struct PyramidParams {
   // one more row of weights per split class. On a topology without sides (has_sides false) it
   // does nothing, as canonical_side.
   bool side_modes = false;
+  // With side_modes: a class's left-led rows get their target only when they are at least this
+  // share of the class's rows, so that a two-sided or whole-body action a few subjects happen to
+  // lead with the left (a walk, a clap) stays one target and only a way of doing the action
+  // splits it. In [0, 1); 0: any left-led row splits its class (the form first screened).
+  double side_mode_share = 0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
-// level_weight in (0, 1], ensemble in [1, 64], trajectory_stride in [1, 16] (1 with
+// level_weight in (0, 1], ensemble in [1, 64], side_mode_share in [0, 1), trajectory_stride in
+// [1, 16] (1 with
 // trajectory_frames), shared_trajectories not with trajectory_frames, trajectory_mirror not
 // with mirror.
 void validate(const PyramidParams& params);
