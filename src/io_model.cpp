@@ -278,11 +278,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
       const auto f = static_cast<std::size_t>(r.features);
       if (rj.contains("target_class")) {
         r.target_class = rj.at("target_class").get<std::vector<int>>();
-        std::vector<int> seen = r.target_class;
-        seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
-        if (!std::is_sorted(r.target_class.begin(), r.target_class.end()) ||
-            seen.size() != r.classes.size() || seen.front() != 0 ||
-            seen.back() != static_cast<int>(r.classes.size()) - 1)
+        if (!valid_target_classes(r.target_class, r.classes.size()))
           fail("read-out: its targets' classes must ascend and cover every class");
       }
       const std::size_t classes = r.target_count();

@@ -632,15 +632,19 @@ int LinearReadout::predict(const double* v) const {
   return state_.classes[best];
 }
 
+bool valid_target_classes(const std::vector<int>& target_class, std::size_t classes) {
+  if (target_class.empty() || classes == 0 || target_class.front() != 0 ||
+      target_class.back() != static_cast<int>(classes) - 1)
+    return false;
+  for (std::size_t t = 1; t < target_class.size(); ++t)  // each step stays or moves to the next
+    if (target_class[t] - target_class[t - 1] != 0 && target_class[t] - target_class[t - 1] != 1)
+      return false;
+  return true;
+}
+
 void LinearReadout::set_state(ReadoutState s) {
-  bool targets_ok = s.target_class.empty();
-  if (!targets_ok) {
-    std::vector<int> seen = s.target_class;
-    seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
-    targets_ok = std::is_sorted(s.target_class.begin(), s.target_class.end()) && !seen.empty() &&
-                 seen.size() == s.classes.size() && seen.front() == 0 &&
-                 seen.back() == static_cast<int>(s.classes.size()) - 1;
-  }
+  const bool targets_ok =
+      s.target_class.empty() || valid_target_classes(s.target_class, s.classes.size());
   if (!targets_ok)
     throw std::invalid_argument("read-out: its targets' classes must ascend and cover every class");
   const auto classes = s.target_count();

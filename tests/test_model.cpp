@@ -543,11 +543,9 @@ TEST(PyramidModel, SideModesSplitAClassByItsLeadingSideAndNothingElse) {
   // the split (the same model), past it the class keeps one target (the model without modes).
   PipelineParams half = p;
   half.pyramid.side_mode_share = 0.5;
-  EXPECT_TRUE(
-      serialise_model(fit_model(half, toy.topology, training, toy.names)).find("target_class") !=
-      std::string::npos);
-  EXPECT_EQ(fit_model(half, toy.topology, training, toy.names).readout.state().weights,
-            m.readout.state().weights);
+  const Model split = fit_model(half, toy.topology, training, toy.names);
+  EXPECT_TRUE(serialise_model(split).find("target_class") != std::string::npos);
+  EXPECT_EQ(split.readout.state().weights, m.readout.state().weights);
   PipelineParams more = p;
   more.pyramid.side_mode_share = 0.51;
   const Model unsplit = fit_model(more, toy.topology, training, toy.names);

@@ -106,6 +106,9 @@ struct Calibration {
 inline bool valid_calibration(double temperature, double uniform) {
   return temperature > 0 && std::isfinite(temperature) && uniform >= 0 && uniform < 1;
 }
+// Whether a non-empty list of targets' classes is one a read-out state and a model file accept:
+// ascending, every class in [0, classes) at least once.
+bool valid_target_classes(const std::vector<int>& target_class, std::size_t classes);
 // Requires: scores row-major, labels.size() rows of `classes` finite values, each label in
 // [0, classes). Ensures: the (T, u) of least mean log-loss against the labels, T among 241
 // values spaced evenly in log over [1e-3, 1e3] then refined by golden section, u among 0, 0.001,
