@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <stdexcept>
 #include <string>
 
@@ -27,6 +28,11 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: trajectory_stride must be in [1, 16]");
   if (!(p.side_mode_share >= 0) || !(p.side_mode_share < 1))
     throw std::invalid_argument("pyramid: side_mode_share must be in [0, 1)");
+  if (!(p.map_mode_share > 0) || !(p.map_mode_share <= 0.5))
+    throw std::invalid_argument("pyramid: map_mode_share must be in (0, 0.5]");
+  if (p.map_modes && p.side_modes)
+    throw std::invalid_argument(
+        "pyramid: map_modes needs side_modes off (both choose the read-out's targets)");
   if (p.trajectory_stride > 1 && p.trajectory_frames)
     throw std::invalid_argument(
         "pyramid: trajectory_frames aligns every frame: it needs trajectory_stride 1 (the "
@@ -177,6 +183,89 @@ std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, in
       out[t * d + k] = static_cast<float>((static_cast<double>(next[k]) - prev[k]) * gain);
   }
   return out;
+}
+
+std::vector<int> activity_modes(const FeatureRows& x, const std::vector<int>& labels,
+                                double share) {
+  const std::size_t rows = x.rows();
+  if (labels.size() != rows) throw std::invalid_argument("activity modes: one label per row");
+  if (!(share > 0) || !(share <= 0.5))
+    throw std::invalid_argument("activity modes: share must be in (0, 0.5]");
+  const auto features = static_cast<std::size_t>(std::max(x.features, 0));
+  for (const double v : x.values)
+    if (!std::isfinite(v)) throw std::invalid_argument("activity modes: a value is not finite");
+  // Standardised columns, those with spread only: z[r * kept + j].
+  std::vector<std::size_t> columns;
+  std::vector<double> mean, scale;
+  for (std::size_t j = 0; j < features; ++j) {
+    double m = 0, ss = 0;
+    for (std::size_t r = 0; r < rows; ++r) m += x.row(r)[j];
+    m /= static_cast<double>(std::max<std::size_t>(rows, 1));
+    for (std::size_t r = 0; r < rows; ++r) ss += (x.row(r)[j] - m) * (x.row(r)[j] - m);
+    const double sd = std::sqrt(ss / static_cast<double>(std::max<std::size_t>(rows, 1)));
+    if (!(sd > 1e-12 * (1 + std::abs(m)))) continue;
+    columns.push_back(j);
+    mean.push_back(m);
+    scale.push_back(1 / sd);
+  }
+  const std::size_t kept = columns.size();
+  std::vector<double> z(rows * kept);
+  for (std::size_t r = 0; r < rows; ++r)
+    for (std::size_t k = 0; k < kept; ++k)
+      z[r * kept + k] = (x.row(r)[columns[k]] - mean[k]) * scale[k];
+  const auto distance = [&](std::size_t r, const double* c) {
+    double d = 0;
+    for (std::size_t k = 0; k < kept; ++k) d += (z[r * kept + k] - c[k]) * (z[r * kept + k] - c[k]);
+    return d;
+  };
+  // The row of `members` farthest from c (ties: the earlier row).
+  const auto farthest = [&](const std::vector<std::size_t>& members, const double* c) {
+    std::size_t best = members.front();
+    double far = -1;
+    for (const std::size_t r : members)
+      if (const double d = distance(r, c); d > far) far = d, best = r;
+    return best;
+  };
+  std::map<int, std::vector<std::size_t>> by_class;
+  for (std::size_t r = 0; r < rows; ++r) by_class[labels[r]].push_back(r);
+  std::vector<int> modes(rows, 0);
+  for (const auto& [label, members] : by_class) {
+    const std::size_t n = members.size();
+    const auto least = std::max<std::size_t>(2, static_cast<std::size_t>(std::ceil(share * n)));
+    if (n < 2 * least || kept == 0) continue;
+    std::vector<double> centre(2 * kept, 0.0);
+    for (const std::size_t r : members)
+      for (std::size_t k = 0; k < kept; ++k) centre[k] += z[r * kept + k] / static_cast<double>(n);
+    const std::size_t a = farthest(members, centre.data());
+    const std::size_t b = farthest(members, z.data() + a * kept);
+    std::copy_n(z.data() + a * kept, kept, centre.data());
+    std::copy_n(z.data() + b * kept, kept, centre.data() + kept);
+    std::vector<int> group(n, -1);
+    for (int round = 0; round < 100; ++round) {
+      bool changed = false;
+      std::size_t second = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        const int g =
+            distance(members[i], centre.data() + kept) < distance(members[i], centre.data()) ? 1
+                                                                                             : 0;
+        changed = changed || g != group[i];
+        group[i] = g;
+        second += static_cast<std::size_t>(g);
+      }
+      if (!changed || second == 0 || second == n) break;
+      std::fill(centre.begin(), centre.end(), 0.0);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double share_of = 1.0 / static_cast<double>(group[i] == 1 ? second : n - second);
+        double* c = centre.data() + static_cast<std::size_t>(group[i]) * kept;
+        for (std::size_t k = 0; k < kept; ++k) c[k] += z[members[i] * kept + k] * share_of;
+      }
+    }
+    std::size_t second = 0;
+    for (const int g : group) second += static_cast<std::size_t>(g);
+    if (std::min(second, n - second) < least) continue;
+    for (std::size_t i = 0; i < n; ++i) modes[members[i]] = group[i];
+  }
+  return modes;
 }
 
 double mean_quantisation_error(const NeuronGrid& map, const float* x, std::size_t rows) {

@@ -91,6 +91,8 @@ void fields(PyramidParams& p, F&& f) {
   f("trajectory_by_subject", p.trajectory_by_subject);
   f("side_modes", p.side_modes);
   f("side_mode_share", p.side_mode_share);
+  f("map_modes", p.map_modes);
+  f("map_mode_share", p.map_mode_share);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

@@ -396,6 +396,21 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                    std::pow(params.pyramid.level_weight, pyramid_level(static_cast<int>(sg))));
       return w;
     };
+    // pyramid.map_modes: each class's two ways of doing it, as the maps' whole-sequence
+    // activity (the first segment of each map's pyramid) tells them apart.
+    if (params.pyramid.map_modes) {
+      const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
+      FeatureRows whole;
+      whole.features = static_cast<int>(n1 + n2);
+      whole.values.reserve(x.rows() * (n1 + n2));
+      for (std::size_t r = 0; r < x.rows(); ++r) {
+        const double* row = x.row(r);
+        whole.values.insert(whole.values.end(), row, row + n1);
+        const double* mrow = row + all_segments * n1;
+        whole.values.insert(whole.values.end(), mrow, mrow + n2);
+      }
+      modes = activity_modes(whole, labels, params.pyramid.map_mode_share);
+    }
     if (choose) {
       // Each cut's columns: the first segments of the posture pyramid, then of the motion one.
       const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));

@@ -575,6 +575,86 @@ TEST(PyramidModel, SideModesSplitAClassByItsLeadingSideAndNothingElse) {
   EXPECT_THROW(broken.readout.set_state(st), std::invalid_argument);
 }
 
+// activity_modes: a class of two groups splits along them (the group of the row farthest from
+// the class's mean is mode 0), whatever each column's scale; a class too small to hold two
+// groups of the least size, or whose second group would be one outlier, stays one mode.
+TEST(ActivityModes, TwoMeansSplitsAClassAlongItsGroupsAndNothingSmaller) {
+  // Columns: two that tell class 0's groups apart, one without spread (left out), one noise.
+  FeatureRows x;
+  x.features = 4;
+  std::vector<int> labels;
+  auto row = [&](int label, double a, double b, double noise) {
+    x.values.insert(x.values.end(), {a, b, 7.0, noise});
+    labels.push_back(label);
+  };
+  // Class 0: five rows near (0, 0), three near (5, 5); class 1: three rows; class 2: nine rows
+  // near 1 and one outlier at 9.
+  const double jitter[] = {0.1, -0.2, 0.05, 0.15, -0.1, 0.0, 0.2, -0.05, 0.1, -0.15};
+  for (int i = 0; i < 5; ++i) row(0, jitter[i], -jitter[i], jitter[9 - i]);
+  for (int i = 0; i < 3; ++i) row(0, 5 + jitter[i], 5 - jitter[i + 1], jitter[i]);
+  for (int i = 0; i < 3; ++i) row(1, 2 + jitter[i], 2, jitter[i + 2]);
+  for (int i = 0; i < 9; ++i) row(2, 1 + jitter[i], 1 - jitter[i], jitter[i]);
+  row(2, 9, 9, 0);
+  const std::vector<int> modes = activity_modes(x, labels, 0.2);
+  const std::vector<int> expected = {1, 1, 1, 1, 1, 0, 0, 0,         // class 0, the far group first
+                                     0, 0, 0,                        // class 1: 3 rows < 2 x 2
+                                     0, 0, 0, 0, 0, 0, 0, 0, 0, 0};  // class 2: 1 < 2
+  EXPECT_EQ(modes, expected);
+  // A column's scale, and the rows' order within other classes, change nothing.
+  FeatureRows scaled = x;
+  for (std::size_t r = 0; r < scaled.rows(); ++r) scaled.values[r * 4 + 1] *= 1000;
+  EXPECT_EQ(activity_modes(scaled, labels, 0.2), expected);
+  // A share past the smaller group (3 of 8 < 0.4 x 8 rounded up) keeps class 0 whole.
+  EXPECT_EQ(activity_modes(x, labels, 0.4), std::vector<int>(labels.size(), 0));
+  EXPECT_EQ(activity_modes(x, labels, 0.375), expected);
+  // Bad input is refused.
+  EXPECT_THROW(activity_modes(x, std::vector<int>(3, 0), 0.2), std::invalid_argument);
+  EXPECT_THROW(activity_modes(x, labels, 0), std::invalid_argument);
+  EXPECT_THROW(activity_modes(x, labels, 0.51), std::invalid_argument);
+  FeatureRows bad = x;
+  bad.values[5] = std::nan("");
+  EXPECT_THROW(activity_modes(bad, labels, 0.2), std::invalid_argument);
+}
+
+// pyramid.map_modes on the either-arm toy: the arm, done two ways, gets two targets from the
+// maps' own activity, without being told about sides; the maps are the same models, training
+// is deterministic and thread-count independent, and the file keeps the targets.
+TEST(PyramidModel, MapModesFindTheArmsTwoWaysFromTheMapsAlone) {
+  Toy toy = make_toy();
+  for (int& l : toy.labels) l = l == 2 ? 1 : 0;
+  toy.names = {"an arm", "legs"};
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.map_modes = true;
+  TrainingReport report;
+  const Model m = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  const auto& targets = m.readout.state().target_class;
+  ASSERT_GE(targets.size(), 3u);
+  EXPECT_EQ(std::count(targets.begin(), targets.end(), 0), 2);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), plain.motion_map.weights());
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    const Prediction pr = m.predict(toy.frames[i]);
+    correct += pr.label == toy.labels[i];
+  }
+  EXPECT_EQ(report.training_correct, correct);
+  EXPECT_GE(correct, 16u);
+  const std::string bytes = serialise_model(m);
+  PipelineParams t = p;
+  t.readout.threads = 3;
+  t.pyramid_map.threads = t.motion_map.threads = 3;
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
+  EXPECT_EQ(threaded.readout.state().target_class, targets);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_TRUE(back.params.pyramid.map_modes);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+}
+
 // Switched off, the motion pathway leaves the posture pyramid exactly as it was before it
 // existed, and a model file without the motion keys (one written before them) loads as such.
 TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
@@ -779,6 +859,13 @@ TEST(PyramidModel, BadParametersAreRejectedByName) {
   rejects("pyramid.level_weight=1.5", "level_weight");
   rejects("pyramid.side_mode_share=1", "side_mode_share");
   rejects("pyramid.side_mode_share=-0.1", "side_mode_share");
+  rejects("pyramid.map_mode_share=0", "map_mode_share");
+  rejects("pyramid.map_mode_share=0.6", "map_mode_share");
+  {
+    PipelineParams both = small_pyramid_params();
+    both.pyramid.side_modes = both.pyramid.map_modes = true;
+    EXPECT_THROW(validate(both.pyramid), std::invalid_argument);
+  }
   EXPECT_THROW(apply_override(small_pyramid_params(), "pyramid.depth=2"), std::invalid_argument);
   // The paper's sections are not a pyramid model's: its parameters do not list them.
   const auto j = to_json(small_pyramid_params());

@@ -7,12 +7,16 @@
 // Prints per condition the mean over runs and the inner recall of each class.
 //
 //   build/bench/inner_dtw [--data DIR] [--folds 5] [--only LABEL] [--pyramid yes]
-//                         [--runs yes] [--sides yes] [--set section.key=value ...]
+//                         [--runs yes] [--sides yes] [--seed K] [--set section.key=value ...]
 // --pyramid yes also fits the pyramid at its defaults (seed 0) on each inner fold and prints its
 // recall beside DTW's, and how many sequences only one of the two gets right; --runs yes each
 // run's inner accuracy; --sides yes each class's recall apart for the sequences whose left side
 // leads (left_side_dominance past 1/3, as preprocess.canonical_side decides) and the others;
-// --set (repeatable) changes the pyramid's parameters from its defaults, as hgg train's.
+// --set (repeatable) changes the pyramid's parameters from its defaults, as hgg train's; --seed K
+// (K >= 1) fits it with the seed nested selection gives its K-th extra model per inner fold
+// (select.pyramid.seeds: derive_seed(run seed, 7000 + K), the run seed 0 on these protocols), so
+// that K = 0, 1, 2 are the three seeds of the pyramid-select* screenings' inner accuracies.
+// experiments/probes/inner_paired.py runs it over seeds and applies the screenings' paired rule.
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -27,13 +31,14 @@
 #include "hgg/io.h"
 #include "hgg/pipeline.h"
 #include "hgg/preprocess.h"
+#include "hgg/random.h"
 #include "hgg/readout.h"
 
 using namespace hgg;
 
 int main(int argc, char** argv) {
   std::string data, only;
-  int folds = 5;
+  int folds = 5, seed = 0;
   bool pyramid = false, runs = false, sides = false;
   std::vector<std::string> overrides;
   if (argc % 2 == 0) {
@@ -54,12 +59,18 @@ int main(int argc, char** argv) {
       runs = v == "yes";
     else if (k == "--sides")
       sides = v == "yes";
+    else if (k == "--seed")
+      seed = std::stoi(v);
     else if (k == "--set")
       overrides.push_back(v);
     else {
       fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
       return 2;
     }
+  }
+  if (seed < 0) {
+    fmt::print(stderr, "inner_dtw: --seed must be at least 0\n");
+    return 2;
   }
   try {  // a bad --set is refused before anything runs
     for (const std::string& o : overrides) (void)apply_override(PipelineParams{}, o);
@@ -73,7 +84,7 @@ int main(int argc, char** argv) {
   const std::vector<Condition> conditions{
       {"florence-loso", "florence", "all", "loso"}, {"utkinect-loso", "utkinect", "all", "loso"},
       {"msr-as1-cs", "msr", "AS1", "cs"},           {"msr-as2-cs", "msr", "AS2", "cs"},
-      {"msr-as3-cs", "msr", "AS3", "cs"},           {"msr-all-cs", "msr", "all", "cs"}};
+      {"msr-as3-cs", "msr", "AS3", "cs"},           {"msr-all-cs", "msr", "cvpr12", "cs"}};
   if (!only.empty() && std::none_of(conditions.begin(), conditions.end(),
                                     [&](const Condition& c) { return c.label == only; })) {
     fmt::print(stderr, "inner_dtw: --only {}: not one of the six conditions\n", only);
@@ -139,6 +150,8 @@ int main(int argc, char** argv) {
                 in.push_back({&train[i]->frames, train[i]->label, train[i]->subject});
             PipelineParams pp_model = paper_params(c.dataset, c.subset, Architecture::pyramid);
             for (const std::string& o : overrides) pp_model = apply_override(pp_model, o);
+            if (seed > 0)
+              pp_model.seed = derive_seed(pp_model.seed, 7000 + static_cast<std::uint64_t>(seed));
             const Model m = fit_model(pp_model, ds.topology, in, ds.class_names);
             for (const Sequence* q : asked) p_got.push_back(m.predict(q->frames).label);
           }

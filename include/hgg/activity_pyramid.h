@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "hgg/map.h"
+#include "hgg/readout.h"
 
 namespace hgg {
 
@@ -116,11 +117,20 @@ struct PyramidParams {
   // lead with the left (a walk, a clap) stays one target and only a way of doing the action
   // splits it. In [0, 1); 0: any left-led row splits its class (the form first screened).
   double side_mode_share = 0;
+  // The read-out gives each class's rows two targets where the maps see two ways of doing it:
+  // the class's rows split by two-means over their whole-sequence activity (activity_modes,
+  // below), kept only where the smaller group is at least map_mode_share of the class. What
+  // side_modes finds by the leading side, found by the maps themselves, whatever tells the two
+  // ways apart. The maps are untouched; prediction costs one more row of weights per split
+  // class. Not with side_modes.
+  bool map_modes = false;
+  // With map_modes: the smaller group's least share of its class's rows, in (0, 0.5].
+  double map_mode_share = 0.2;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
-// level_weight in (0, 1], ensemble in [1, 64], side_mode_share in [0, 1), trajectory_stride in
-// [1, 16] (1 with
+// level_weight in (0, 1], ensemble in [1, 64], side_mode_share in [0, 1), map_mode_share in
+// (0, 0.5], map_modes not with side_modes, trajectory_stride in [1, 16] (1 with
 // trajectory_frames), shared_trajectories not with trajectory_frames, trajectory_mirror not
 // with mirror.
 void validate(const PyramidParams& params);
@@ -171,6 +181,16 @@ std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons);
 // The motion of each frame: out[t] = (x[min(t + lag, T - 1)] - x[max(t - lag, 0)]) * gain, for
 // T frames of dim values (row-major). Requires: frames >= 1, dim >= 1, lag >= 1.
 std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, int lag, double gain);
+
+// pyramid.map_modes: each row's mode, 0 or 1. Every column of x is standardised over all rows
+// (a column without spread is left out); then each class's rows (labels, one per row) are
+// split in two by Lloyd's two-means from the class's row farthest from its mean and the row
+// farthest from that one (ties: the earlier row; a row equally near both centres joins the
+// first's group), at most 100 rounds. A class keeps the split only where its smaller group
+// holds at least max(2, ceil(share x the class's rows)) rows; otherwise all its rows are mode 0.
+// Deterministic; the farthest row's group is mode 0. Requires: labels.size() == x.rows(), values
+// finite, share in (0, 0.5]. Throws std::invalid_argument otherwise.
+std::vector<int> activity_modes(const FeatureRows& x, const std::vector<int>& labels, double share);
 
 // Mean over the rows of x of the squared distance to the nearest neuron. Requires: rows >= 1.
 double mean_quantisation_error(const NeuronGrid& map, const float* x, std::size_t rows);

@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""The screenings' paired rule on nested selection's inner folds, without the outer runs.
+
+    experiments/probes/inner_paired.py [--binary build/bench/inner_dtw] [--seeds 3]
+        [--cache DIR] [--only LABEL] [--base SET ...] --set SET [--set SET ...]
+
+Fits the pyramid on the inner folds of the six screening conditions (inner_dtw --pyramid yes
+--runs yes: each run's training subjects dealt to five subject-grouped folds, as nested
+selection deals them) with seeds 0 .. seeds-1 (inner_dtw --seed: the seeds of select.pyramid.seeds),
+once at the defaults (with the --base sets) and once with the --set ones added, and prints the
+paired rule of experiments/probes/paired_gain.py over the runs' inner accuracies: g_c, the mean
+over a condition's runs and seeds of the variant's gain in points, se_c over the runs' mean gains
+(over the seeds for a condition of one run), the mean of the g_c and its standard error
+sqrt(sum se_c^2) / conditions, and the conditions behind both significantly and materially.
+The same folds and seeds as a pyramid-select* screening's inner accuracies, so a variant can be
+looked at in minutes before a screening is written for it; a screening, with its outer runs,
+is still what decides a default (docs/MODEL.md). No test subject is loaded into a fit or scored.
+--cache keeps each (probe binary, sets, seed)'s output, so that the defaults are fitted once. Standard
+library only.
+"""
+import argparse
+import hashlib
+import math
+import os
+import re
+import statistics
+import subprocess
+import sys
+
+RUN = re.compile(r"^(\S+) run (\d+): inner DTW 1-NN [\d.]+ %, pyramid ([\d.]+) %$")
+
+
+def inner(binary, sets, seed, cache, only):
+    with open(binary, "rb") as f:  # another build of the probe is another cache entry
+        build = hashlib.sha256(f.read()).hexdigest()
+    key = hashlib.sha256(repr((build, sorted(sets), seed, only)).encode()).hexdigest()[:16]
+    path = os.path.join(cache, f"{key}.txt") if cache else None
+    if path and os.path.exists(path):
+        text = open(path).read()
+    else:
+        cmd = [binary, "--pyramid", "yes", "--runs", "yes", "--seed", str(seed)]
+        if only:
+            cmd += ["--only", only]
+        for s in sets:
+            cmd += ["--set", s]
+        print("running", " ".join(cmd), file=sys.stderr, flush=True)
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            sys.exit(f"inner_paired: {' '.join(cmd)} failed:\n{done.stderr}")
+        text = done.stdout
+        if path:
+            os.makedirs(cache, exist_ok=True)
+            with open(path + ".tmp", "w") as f:
+                f.write(text)
+            os.replace(path + ".tmp", path)
+    acc = {}  # condition: {run: accuracy %}
+    for line in text.splitlines():
+        m = RUN.match(line)
+        if m:
+            acc.setdefault(m.group(1), {})[int(m.group(2))] = float(m.group(3))
+    if not acc:
+        sys.exit(f"inner_paired: no per-run accuracies in inner_dtw's output ({path or 'not kept'})")
+    return acc
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--binary", default="build/bench/inner_dtw")
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--cache", default="")
+    ap.add_argument("--only", default="")
+    ap.add_argument("--base", action="append", default=[])
+    ap.add_argument("--set", dest="sets", action="append", default=[], required=True)
+    a = ap.parse_args()
+    if a.seeds < 1:
+        sys.exit("inner_paired: --seeds must be at least 1")
+    base = [inner(a.binary, a.base, k, a.cache, a.only) for k in range(a.seeds)]
+    var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in range(a.seeds)]
+    gains, errors, worse = [], [], []
+    print(f"{' '.join(a.sets)} against the defaults{' with ' + ' '.join(a.base) if a.base else ''}"
+          f", {a.seeds} seeds:")
+    for c in base[0]:
+        runs = sorted(base[0][c])
+        d = [[var[k][c][r] - base[k][c][r] for k in range(a.seeds)] for r in runs]
+        units = [statistics.mean(x) for x in d] if len(d) > 1 else d[0]
+        g = statistics.mean(units)
+        se = statistics.stdev(units) / math.sqrt(len(units)) if len(units) > 1 else 0.0
+        gains.append(g)
+        errors.append(se)
+        if g < -2 * se and g < -1:
+            worse.append(c)
+        mean_base = statistics.mean(base[k][c][r] for k in range(a.seeds) for r in runs)
+        print(f"  {c}: defaults {mean_base:.2f}, g {g:+.2f}, se {se:.2f}")
+    mean = statistics.mean(gains)
+    se = math.sqrt(sum(e * e for e in errors)) / len(errors)
+    ratio = mean / se if se > 0 else math.inf if mean > 0 else 0.0
+    passes = mean > 0 and ratio > 2 and not worse
+    print(f"  mean gain {mean:+.2f}, its standard error {se:.2f}, ratio {ratio:.2f}; behind "
+          f"significantly and materially on {', '.join(worse) if worse else 'none'}: "
+          f"{'would pass' if passes else 'would not pass'} the paired rule")
+
+
+if __name__ == "__main__":
+    main()
