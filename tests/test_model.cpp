@@ -491,6 +491,28 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
   EXPECT_EQ(back.motion_temperature, m.motion_temperature);
 }
 
+// A read-out with modes (side_modes, map_modes) on `training`: the same model for the same seed
+// (byte for byte), the same read-out on another thread count, and a file that keeps its targets
+// and predicts as it does.
+void expect_modes_model_reproducible(const PipelineParams& p, const Toy& toy,
+                                     const std::vector<LabelledFrames>& training, const Model& m) {
+  const std::string bytes = serialise_model(m);
+  PipelineParams t = p;
+  t.readout.threads = 3;
+  t.pyramid_map.threads = t.motion_map.threads = 3;
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
+  EXPECT_EQ(threaded.readout.state().bias, m.readout.state().bias);
+  EXPECT_EQ(threaded.readout.state().target_class, m.readout.state().target_class);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.params.pyramid.side_modes, p.pyramid.side_modes);
+  EXPECT_EQ(back.params.pyramid.map_modes, p.pyramid.map_modes);
+  EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+}
+
 // pyramid.side_modes: one action done with either arm. The read-out gives its left-led
 // sequences a target of their own (the legs, one way, keep one); the maps are the same models.
 // The side is the one the maps see: after canonical_side nothing leads with the left, and a
@@ -525,20 +547,7 @@ TEST(PyramidModel, SideModesSplitAClassByItsLeadingSideAndNothingElse) {
   EXPECT_EQ(report.training_correct, correct);
   EXPECT_GE(correct, 16u);
   // Deterministic, thread-count independent, and the file keeps the targets.
-  const std::string bytes = serialise_model(m);
-  PipelineParams t = p;
-  t.readout.threads = 3;
-  t.pyramid_map.threads = t.motion_map.threads = 3;
-  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
-  const Model threaded = fit_model(t, toy.topology, training, toy.names);
-  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
-  EXPECT_EQ(threaded.readout.state().bias, m.readout.state().bias);
-  EXPECT_EQ(threaded.readout.state().target_class, m.readout.state().target_class);
-  const Model back = deserialise_model(bytes, "memory");
-  EXPECT_TRUE(back.params.pyramid.side_modes);
-  EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
-  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  EXPECT_TRUE(serialise_model(back) == bytes);
+  expect_modes_model_reproducible(p, toy, training, m);
   // pyramid.side_mode_share: "an arm" is left-led in half its rows, so a share up to a half keeps
   // the split (the same model), past it the class keeps one target (the model without modes).
   PipelineParams half = p;
@@ -641,18 +650,7 @@ TEST(PyramidModel, MapModesFindTheArmsTwoWaysFromTheMapsAlone) {
   }
   EXPECT_EQ(report.training_correct, correct);
   EXPECT_GE(correct, 16u);
-  const std::string bytes = serialise_model(m);
-  PipelineParams t = p;
-  t.readout.threads = 3;
-  t.pyramid_map.threads = t.motion_map.threads = 3;
-  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
-  const Model threaded = fit_model(t, toy.topology, training, toy.names);
-  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
-  EXPECT_EQ(threaded.readout.state().target_class, targets);
-  const Model back = deserialise_model(bytes, "memory");
-  EXPECT_TRUE(back.params.pyramid.map_modes);
-  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  EXPECT_TRUE(serialise_model(back) == bytes);
+  expect_modes_model_reproducible(p, toy, training, m);
 }
 
 // Switched off, the motion pathway leaves the posture pyramid exactly as it was before it

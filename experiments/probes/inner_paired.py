@@ -11,7 +11,8 @@ once at the defaults (with the --base sets) and once with the --set ones added, 
 paired rule of experiments/probes/paired_gain.py over the runs' inner accuracies: g_c, the mean
 over a condition's runs and seeds of the variant's gain in points, se_c over the runs' mean gains
 (over the seeds for a condition of one run), the mean of the g_c and its standard error
-sqrt(sum se_c^2) / conditions, and the conditions behind both significantly and materially.
+sqrt(sum se_c^2) / conditions, and the conditions behind both significantly and materially
+(paired_gain.paired_rule, the one copy of the rule).
 The same folds and seeds as a pyramid-select* screening's inner accuracies, so a variant can be
 looked at in minutes before a screening is written for it; a screening, with its outer runs,
 is still what decides a default (docs/MODEL.md). No test subject is loaded into a fit or scored.
@@ -20,12 +21,13 @@ library only.
 """
 import argparse
 import hashlib
-import math
 import os
 import re
 import statistics
 import subprocess
 import sys
+
+from paired_gain import paired_rule  # the screenings' rule, one copy of it
 
 RUN = re.compile(r"^(\S+) run (\d+): inner DTW 1-NN [\d.]+ %, pyramid ([\d.]+) %$")
 
@@ -76,29 +78,15 @@ def main():
         sys.exit("inner_paired: --seeds must be at least 1")
     base = [inner(a.binary, a.base, k, a.cache, a.only) for k in range(a.seeds)]
     var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in range(a.seeds)]
-    gains, errors, worse = [], [], []
     print(f"{' '.join(a.sets)} against the defaults{' with ' + ' '.join(a.base) if a.base else ''}"
           f", {a.seeds} seeds:")
+    conditions, baseline = [], {}
     for c in base[0]:
         runs = sorted(base[0][c])
-        d = [[var[k][c][r] - base[k][c][r] for k in range(a.seeds)] for r in runs]
-        units = [statistics.mean(x) for x in d] if len(d) > 1 else d[0]
-        g = statistics.mean(units)
-        se = statistics.stdev(units) / math.sqrt(len(units)) if len(units) > 1 else 0.0
-        gains.append(g)
-        errors.append(se)
-        if g < -2 * se and g < -1:
-            worse.append(c)
-        mean_base = statistics.mean(base[k][c][r] for k in range(a.seeds) for r in runs)
-        print(f"  {c}: defaults {mean_base:.2f}, g {g:+.2f}, se {se:.2f}")
-    mean = statistics.mean(gains)
-    se = math.sqrt(sum(e * e for e in errors)) / len(errors)
-    ratio = mean / se if se > 0 else math.inf if mean > 0 else 0.0
-    passes = mean > 0 and ratio > 2 and not worse
-    print(f"  mean gain {mean:+.2f}, its standard error {se:.2f}, ratio {ratio:.2f}; behind "
-          f"significantly and materially on {', '.join(worse) if worse else 'none'}: "
-          f"{'would pass' if passes else 'would not pass'} the paired rule")
-
+        conditions.append((c, [[var[k][c][r] - base[k][c][r] for k in range(a.seeds)]
+                               for r in runs]))
+        baseline[c] = statistics.mean(base[k][c][r] for k in range(a.seeds) for r in runs)
+    print(f"  {paired_rule(conditions, baseline)} (on the inner folds alone)")
 
 if __name__ == "__main__":
     main()

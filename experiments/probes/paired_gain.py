@@ -44,28 +44,38 @@ def main():
     variants = per_condition[0][1]
     for v in range(1, len(variants)):
         print(f"{variants[v]} against {variants[0]}:")
-        gains, errors, worse = [], [], []
-        for c, _, runs in per_condition:
-            # A run's seeds share its data: the pairs cluster by run, so the error is taken
-            # over the runs' mean differences, and over the seeds only when there is one run.
-            d = [[100 * (a - b) for a, b in zip(r[v], r[0])] for r in runs]
-            units = [statistics.mean(x) for x in d] if len(d) > 1 else d[0]
-            g = statistics.mean(units)
-            se = statistics.stdev(units) / math.sqrt(len(units)) if len(units) > 1 else 0.0
-            gains.append(g)
-            errors.append(se)
-            if g < -2 * se and g < -1:
-                worse.append(c)
-            what = "runs" if len(d) > 1 else "seeds of its one run"
-            print(f"  {c}: g {g:+.2f}, se {se:.2f} over {len(units)} {what}")
-        mean = statistics.mean(gains)
-        se = math.sqrt(sum(e * e for e in errors)) / len(errors)
-        ratio = mean / se if se > 0 else math.inf if mean > 0 else 0.0
-        adopted = mean > 0 and ratio > 2 and not worse
-        print(f"  mean gain {mean:+.2f}, its standard error {se:.2f}, ratio {ratio:.2f}; "
-              f"behind significantly and materially on {', '.join(worse) if worse else 'none'}: "
-              f"{'passes' if adopted else 'does not pass'} the paired rule")
+        verdict = paired_rule(
+            [(c, [[100 * (a - b) for a, b in zip(r[v], r[0])] for r in runs])
+             for c, _, runs in per_condition])
+        print(f"  {verdict}")
 
+
+def paired_rule(conditions, baseline=None):
+    """Prints each condition's g_c and se_c and returns the rule's verdict as one line.
+
+    conditions: (label, d) pairs, d[run][seed] the paired difference in points; baseline, when
+    given, maps a label to the defaults' mean accuracy, printed beside its gain."""
+    gains, errors, worse = [], [], []
+    for c, d in conditions:
+        # A run's seeds share its data: the pairs cluster by run, so the error is taken
+        # over the runs' mean differences, and over the seeds only when there is one run.
+        units = [statistics.mean(x) for x in d] if len(d) > 1 else d[0]
+        g = statistics.mean(units)
+        se = statistics.stdev(units) / math.sqrt(len(units)) if len(units) > 1 else 0.0
+        gains.append(g)
+        errors.append(se)
+        if g < -2 * se and g < -1:
+            worse.append(c)
+        what = "runs" if len(d) > 1 else "seeds of its one run"
+        base = f"defaults {baseline[c]:.2f}, " if baseline else ""
+        print(f"  {c}: {base}g {g:+.2f}, se {se:.2f} over {len(units)} {what}")
+    mean = statistics.mean(gains)
+    se = math.sqrt(sum(e * e for e in errors)) / len(errors)
+    ratio = mean / se if se > 0 else math.inf if mean > 0 else 0.0
+    adopted = mean > 0 and ratio > 2 and not worse
+    return (f"mean gain {mean:+.2f}, its standard error {se:.2f}, ratio {ratio:.2f}; "
+            f"behind significantly and materially on {', '.join(worse) if worse else 'none'}: "
+            f"{'passes' if adopted else 'does not pass'} the paired rule")
 
 if __name__ == "__main__":
     main()
