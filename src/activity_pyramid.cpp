@@ -28,6 +28,8 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: trajectory_stride must be in [1, 16]");
   if (!(p.side_mode_share >= 0) || !(p.side_mode_share < 1))
     throw std::invalid_argument("pyramid: side_mode_share must be in [0, 1)");
+  if (!(p.ensemble_size_spread >= 0) || !(p.ensemble_size_spread <= 0.9))
+    throw std::invalid_argument("pyramid: ensemble_size_spread must be in [0, 0.9]");
   if (!(p.map_mode_share > 0) || !(p.map_mode_share <= 0.5))
     throw std::invalid_argument("pyramid: map_mode_share must be in (0, 0.5]");
   if (p.map_modes && p.side_modes)
@@ -45,6 +47,14 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
         "every mirror image's)");
+}
+
+double ensemble_size_offset(int member, int members) {
+  if (members < 2 || member < 0 || member >= members)
+    throw std::invalid_argument("ensemble_size_offset: no such member");
+  const int middle = (members - 1) / 2;  // the first member's place in ascending order
+  const int place = member == 0 ? middle : member <= middle ? member - 1 : member;
+  return -1.0 + 2.0 * place / (members - 1);
 }
 
 int pyramid_level(int s) {

@@ -577,15 +577,29 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
   TrainingReport report;
   const bool shared = params.pyramid.trajectories && params.pyramid.shared_trajectories;
   std::vector<int> path_folds;
-  Model m = fit_model_releasing(one, topology, training, class_names, progress, &report, {},
-                                between_phases, shared ? &path_folds : nullptr);
+  // pyramid.ensemble_size_spread: each member's map sizes (the first member's computed the same
+  // way, so that an even ensemble's first member is not the set size either).
+  const auto sized = [&](PipelineParams q, int k) {
+    const double spread = params.pyramid.ensemble_size_spread;
+    if (spread == 0) return q;
+    const double f = 1 + spread * ensemble_size_offset(k, params.pyramid.ensemble);
+    for (GrowingGridParams* g : {&q.pyramid_map, &q.motion_map})
+      g->max_neurons = std::max(4, static_cast<int>(std::lround(g->max_neurons * f)));
+    return q;
+  };
+  Model m = fit_model_releasing(sized(one, 0), topology, training, class_names, progress, &report,
+                                {}, between_phases, shared ? &path_folds : nullptr);
   if (shared) one.pyramid.trajectories = one.pyramid.shared_trajectories = false;
   for (int k = 1; k < params.pyramid.ensemble; ++k) {
-    one.seed = derive_seed(params.seed, 400 + static_cast<std::uint64_t>(k));
+    PipelineParams member = sized(one, k);
+    member.seed = derive_seed(params.seed, 400 + static_cast<std::uint64_t>(k));
     m.members.push_back(
-        fit_model_releasing(one, topology, training, class_names, progress, nullptr, {}, {}));
+        fit_model_releasing(member, topology, training, class_names, progress, nullptr, {}, {}));
   }
   m.params.pyramid.ensemble = params.pyramid.ensemble;
+  // The ensemble's parameters are the set ones (its first member's maps may be sized otherwise).
+  m.params.pyramid_map.max_neurons = params.pyramid_map.max_neurons;
+  m.params.motion_map.max_neurons = params.motion_map.max_neurons;
   if (shared && !m.trajectories.empty()) {
     // The ensemble's held-out scores: the mean of its members' (the same rows and folds).
     std::vector<double> held_out = m.readout.held_out_scores();

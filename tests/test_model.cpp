@@ -1620,6 +1620,63 @@ TEST(PyramidModel, AnEnsembleAveragesItsMembersScores) {
   }
 }
 
+// pyramid.ensemble_size_spread: the members' maps at several sizes, spaced evenly around the
+// set one, the first member at the middle; the ensemble's parameters stay the set ones, the
+// members' their own, and a file keeps both.
+TEST(PyramidModel, AnEnsembleSpreadsItsMembersMapSizesAroundTheSetOne) {
+  EXPECT_EQ(ensemble_size_offset(0, 5), 0.0);
+  EXPECT_EQ(ensemble_size_offset(1, 5), -1.0);
+  EXPECT_EQ(ensemble_size_offset(2, 5), -0.5);
+  EXPECT_EQ(ensemble_size_offset(3, 5), 0.5);
+  EXPECT_EQ(ensemble_size_offset(4, 5), 1.0);
+  EXPECT_EQ(ensemble_size_offset(0, 2), -1.0);
+  EXPECT_EQ(ensemble_size_offset(1, 2), 1.0);
+  EXPECT_THROW(ensemble_size_offset(2, 2), std::invalid_argument);
+  EXPECT_THROW(ensemble_size_offset(0, 1), std::invalid_argument);
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.ensemble = 3;
+  const Model same = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.ensemble_size_spread = 0.5;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  ASSERT_EQ(m.members.size(), 2u);
+  EXPECT_EQ(m.params.pyramid_map.max_neurons, 30);  // the set sizes
+  EXPECT_EQ(m.params.motion_map.max_neurons, 20);
+  EXPECT_EQ(m.layer1.weights(), same.layer1.weights());  // K odd: the first member's c is 0
+  EXPECT_EQ(m.members[0].params.pyramid_map.max_neurons, 15);
+  EXPECT_EQ(m.members[0].params.motion_map.max_neurons, 10);
+  EXPECT_EQ(m.members[1].params.pyramid_map.max_neurons, 45);
+  EXPECT_EQ(m.members[1].params.motion_map.max_neurons, 30);
+  for (const Model& member : m.members) {
+    EXPECT_LE(member.layer1.size(), member.params.pyramid_map.max_neurons);
+    EXPECT_LE(member.motion_map.size(), member.params.motion_map.max_neurons);
+  }
+  EXPECT_LT(m.members[0].layer1.size(), m.members[1].layer1.size());
+  EXPECT_GT(m.members[1].layer1.size(), same.members[1].layer1.size());
+  std::size_t correct = 0;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i)
+    correct += m.predict(toy.frames[i]).label == toy.labels[i];
+  EXPECT_GE(correct, 16u);
+  const std::string bytes = serialise_model(m);
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  PipelineParams t = p;
+  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  for (std::size_t k = 0; k < m.members.size(); ++k)
+    EXPECT_TRUE(threaded.members[k].layer1.weights() == m.members[k].layer1.weights()) << k;
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.params.pyramid.ensemble_size_spread, 0.5);
+  EXPECT_EQ(back.members[1].params.pyramid_map.max_neurons, 45);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  for (double bad : {-0.1, 0.95}) {
+    PipelineParams q = small_pyramid_params();
+    q.pyramid.ensemble_size_spread = bad;
+    EXPECT_THROW(validate(q), std::invalid_argument) << bad;
+  }
+}
+
 TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   const Toy toy = make_toy();
   const Model m =

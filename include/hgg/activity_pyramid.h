@@ -60,6 +60,15 @@ struct PyramidParams {
   // the pipeline's (the first member keeps it), and predicts by the mean of the members' read-out
   // scores. Each member chooses its own C and cut. Training takes K times as long.
   int ensemble = 1;
+  // With an ensemble (K > 1): the members' maps of different sizes, so that they quantise the
+  // postures and motions at several resolutions rather than one with K seeds. Member j's
+  // max_neurons (both maps) is the set one times 1 + ensemble_size_spread x c_j, rounded (and at
+  // least 4), with the c_j spaced evenly over [-1, 1] in ascending order: the first member takes
+  // place floor((K - 1) / 2) of them (c = 0 for odd K), the others the rest in order (K = 5: 0,
+  // -1, -1/2, 1/2, 1; K = 2: -1, 1). For odd K the first member's maps, and with
+  // shared_trajectories the trajectory layer's, are the set size's. The ensemble's parameters
+  // keep the set sizes, each member's its own. In [0, 0.9]; 0: every member the same size.
+  double ensemble_size_spread = 0;
   // Train on each training sequence and on its mirror image (Preprocessor::mirrored: left and
   // right swapped), the copy keeping the sequence's label and subject, so that an action done
   // with the other hand is not new to the model. Training only: prediction is unchanged. Needs
@@ -129,7 +138,8 @@ struct PyramidParams {
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
-// level_weight in (0, 1], ensemble in [1, 64], side_mode_share in [0, 1), map_mode_share in
+// level_weight in (0, 1], ensemble in [1, 64], ensemble_size_spread in [0, 0.9],
+// side_mode_share in [0, 1), map_mode_share in
 // (0, 0.5], map_modes not with side_modes, trajectory_stride in [1, 16] (1 with
 // trajectory_frames), shared_trajectories not with trajectory_frames, trajectory_mirror not
 // with mirror.
@@ -140,6 +150,10 @@ int pyramid_segments(const PyramidParams& params);
 // Values per segment and neuron: 1 (the mean), + 1 with pool_max (the maximum), + 1 with
 // pool_time (the first moment in time), in that order.
 int pyramid_values_per_neuron(const PyramidParams& params);
+
+// ensemble_size_spread's c_j of member `member` (0 = the first) of an ensemble of K members.
+// Requires: K >= 2, 0 <= member < K.
+double ensemble_size_offset(int member, int members);
 
 // The level of segment s (0-based, pyramid_segment order): 0 for the whole sequence, 1 for the
 // halves, ... Requires: 0 <= s < pyramid_segments.
