@@ -396,38 +396,32 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                    std::pow(params.pyramid.level_weight, pyramid_level(static_cast<int>(sg))));
       return w;
     };
-    // pyramid.map_modes: each class's two ways of doing it, as the maps' whole-sequence
-    // activity (the first segment of each map's pyramid) tells them apart.
-    if (params.pyramid.map_modes) {
-      const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
-      FeatureRows whole;
-      whole.features = static_cast<int>(n1 + n2);
-      whole.values.reserve(x.rows() * (n1 + n2));
+    // The first `segments` segments of each map's pyramid: posture columns, then motion ones.
+    const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
+    const auto first_segments = [&](std::size_t segments) {
+      FeatureRows xc;
+      xc.features = static_cast<int>(segments * (n1 + n2));
+      xc.values.reserve(x.rows() * static_cast<std::size_t>(xc.features));
       for (std::size_t r = 0; r < x.rows(); ++r) {
         const double* row = x.row(r);
-        whole.values.insert(whole.values.end(), row, row + n1);
+        xc.values.insert(xc.values.end(), row, row + segments * n1);
         const double* mrow = row + all_segments * n1;
-        whole.values.insert(whole.values.end(), mrow, mrow + n2);
+        xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
       }
-      modes = activity_modes(whole, labels, params.pyramid.map_mode_share);
-    }
+      return xc;
+    };
+    // pyramid.map_modes: each class's two ways of doing it, as the maps' whole-sequence
+    // activity (the first segment of each map's pyramid) tells them apart.
+    if (params.pyramid.map_modes)
+      modes = activity_modes(first_segments(1), labels, params.pyramid.map_mode_share);
     if (choose) {
       // Each cut's columns: the first segments of the posture pyramid, then of the motion one.
-      const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
       std::vector<FeatureRows> cuts;
       for (int levels = 1; levels <= params.pyramid.levels; ++levels) {
         PyramidParams cut = params.pyramid;
         cut.levels = levels;
         const auto segments = static_cast<std::size_t>(pyramid_segments(cut));
-        FeatureRows xc;
-        xc.features = static_cast<int>(segments * (n1 + n2));
-        xc.values.reserve(x.rows() * static_cast<std::size_t>(xc.features));
-        for (std::size_t r = 0; r < x.rows(); ++r) {
-          const double* row = x.row(r);
-          xc.values.insert(xc.values.end(), row, row + segments * n1);
-          const double* mrow = row + all_segments * n1;
-          xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
-        }
+        FeatureRows xc = first_segments(segments);
         xc.weights = level_weights(segments);
         cuts.push_back(std::move(xc));
       }
