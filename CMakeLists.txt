@@ -68,7 +68,8 @@ set(HGG_CORE_HEADERS
   include/hgg/labeller.h
   include/hgg/pipeline.h include/hgg/eval.h include/hgg/readout.h include/hgg/activity_pyramid.h
   include/hgg/baselines.h include/hgg/random.h include/hgg/stream.h include/hgg/trajectory.h src/detail/fault_injection.h
-  src/float_env.h src/enum_names.h src/detail/team.h src/simd/simd.h src/simd/portable.h
+  src/float_env.h src/enum_names.h src/detail/team.h src/detail/fold_kernels.h src/simd/simd.h
+  src/simd/portable.h
   src/simd/avx512.h)
 set(HGG_IO_SOURCES  # files and formats: datasets, topologies, splits, models, parameters, JSON
   src/io_text.cpp src/io_topologies.cpp src/io_topology.cpp src/io_msr.cpp src/io_utkinect.cpp

@@ -8,8 +8,10 @@
 #include <exception>
 #include <limits>
 #include <map>
+#include <numeric>
 #include <stdexcept>
 
+#include "detail/fold_kernels.h"
 #include "enum_names.h"
 
 namespace hgg {
@@ -243,7 +245,8 @@ std::vector<int> argmax_rows(const Matrix& scores) {
 }
 
 // Per-feature mean and 1/std of some rows (a constant feature keeps scale 1).
-void standardisation(const Matrix& x, Eigen::RowVectorXd& mean, Eigen::RowVectorXd& inv_scale) {
+void standardisation(const Eigen::Ref<const Matrix>& x, Eigen::RowVectorXd& mean,
+                     Eigen::RowVectorXd& inv_scale) {
   mean = x.colwise().mean();
   inv_scale.resize(x.cols());
   for (Eigen::Index k = 0; k < x.cols(); ++k) {
@@ -251,27 +254,96 @@ void standardisation(const Matrix& x, Eigen::RowVectorXd& mean, Eigen::RowVector
     inv_scale(k) = sd > 1e-12 ? 1.0 / sd : 1.0;
   }
 }
-// x standardised, written over itself: a pyramid's rows are the read-out's largest buffer, and
-// a standardised copy beside them was most of the fit's peak memory.
-void standardise_in_place(Matrix& x, const Eigen::RowVectorXd& mean,
+// x standardised, written over itself (a panel of the caller's copy: fold_kernels).
+void standardise_in_place(Eigen::Ref<Matrix> x, const Eigen::RowVectorXd& mean,
                           const Eigen::RowVectorXd& inv_scale) {
   x = (x.rowwise() - mean).array().rowwise() * inv_scale.array();  // coefficient-wise: no alias
 }
 
 // A view's rows where the caller keeps them (FeatureRows are row-major): the read-out reads
 // them without a copy of its own.
-using RowMajorMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using RowsView = Eigen::Map<const RowMajorMatrix>;
+using detail::RowsView;
 
-template <class Rows>
-Matrix select_rows(const Rows& x, const std::vector<Eigen::Index>& rows) {
-  Matrix out(static_cast<Eigen::Index>(rows.size()), x.cols());
+// Rows `rows` of x's columns [c0, c0 + width), into p's first `width` columns.
+void gather_panel(const RowsView& x, const std::vector<Eigen::Index>& rows, Eigen::Index c0,
+                  Eigen::Index width, Matrix& p) {
   for (std::size_t i = 0; i < rows.size(); ++i)
-    out.row(static_cast<Eigen::Index>(i)) = x.row(rows[i]);
-  return out;
+    p.row(static_cast<Eigen::Index>(i)).head(width) = x.row(rows[i]).segment(c0, width);
+}
+
+// exp(-gamma |a - b|^2) from the dot products k and the squared norms of a's and b's rows.
+void rbf_in_place(Matrix& k, const Eigen::VectorXd& a_norm, const Eigen::VectorXd& b_norm,
+                  double gamma) {
+  for (Eigen::Index j = 0; j < k.cols(); ++j)
+    for (Eigen::Index i = 0; i < k.rows(); ++i)
+      k(i, j) = std::exp(-gamma * std::max(0.0, a_norm(i) + b_norm(j) - 2 * k(i, j)));
 }
 
 }  // namespace
+
+namespace detail {
+
+FoldKernels fold_kernels(const RowsView& x, const Eigen::RowVectorXd& weights,
+                         const std::vector<Eigen::Index>& in, const std::vector<Eigen::Index>& out,
+                         LinearKernel kernel, Eigen::Index panel) {
+  const auto n_in = static_cast<Eigen::Index>(in.size());
+  const auto n_out = static_cast<Eigen::Index>(out.size());
+  const Eigen::Index cols = x.cols(), width = std::min(panel, cols);
+  const bool rbf = kernel == LinearKernel::rbf;
+  FoldKernels k;
+  k.in_in = Matrix::Zero(n_in, n_in);
+  k.out_in = Matrix::Zero(n_out, n_in);
+  k.mean.resize(cols);
+  k.scale.resize(cols);
+  Eigen::VectorXd in_norm = Eigen::VectorXd::Zero(n_in), out_norm = Eigen::VectorXd::Zero(n_out);
+  Matrix in_panel(n_in, width), out_panel(n_out, width);
+  for (Eigen::Index c0 = 0; c0 < cols; c0 += panel) {
+    const Eigen::Index w = std::min(panel, cols - c0);
+    gather_panel(x, in, c0, w, in_panel);
+    auto a = in_panel.leftCols(w);
+    Eigen::RowVectorXd mu, inv;
+    standardisation(a, mu, inv);
+    inv.array() *= weights.segment(c0, w).array();
+    standardise_in_place(a, mu, inv);
+    k.mean.segment(c0, w) = mu;
+    k.scale.segment(c0, w) = inv;
+    k.in_in.selfadjointView<Eigen::Lower>().rankUpdate(a);  // half the products of a * a^T
+    if (rbf) in_norm += a.rowwise().squaredNorm();
+    if (n_out > 0) {
+      gather_panel(x, out, c0, w, out_panel);
+      auto b = out_panel.leftCols(w);
+      standardise_in_place(b, mu, inv);
+      k.out_in.noalias() += b * a.transpose();
+      if (rbf) out_norm += b.rowwise().squaredNorm();
+    }
+  }
+  for (Eigen::Index j = 1; j < n_in; ++j)  // the upper triangle from the lower
+    for (Eigen::Index i = 0; i < j; ++i) k.in_in(i, j) = k.in_in(j, i);
+  if (rbf) {
+    const double gamma = 1.0 / static_cast<double>(cols);
+    rbf_in_place(k.in_in, in_norm, in_norm, gamma);
+    rbf_in_place(k.out_in, out_norm, in_norm, gamma);
+  }
+  return k;
+}
+
+Matrix standardised_transpose_times(const RowsView& x, const std::vector<Eigen::Index>& in,
+                                    const Eigen::RowVectorXd& mean, const Eigen::RowVectorXd& scale,
+                                    const Matrix& coef, Eigen::Index panel) {
+  const Eigen::Index cols = x.cols();
+  Matrix out(cols, coef.cols());
+  Matrix p(static_cast<Eigen::Index>(in.size()), std::min(panel, cols));
+  for (Eigen::Index c0 = 0; c0 < cols; c0 += panel) {
+    const Eigen::Index w = std::min(panel, cols - c0);
+    gather_panel(x, in, c0, w, p);
+    auto a = p.leftCols(w);
+    standardise_in_place(a, mean.segment(c0, w), scale.segment(c0, w));
+    out.middleRows(c0, w).noalias() = a.transpose() * coef;
+  }
+  return out;
+}
+
+}  // namespace detail
 
 LinearReadout::LinearReadout(ReadoutParams params) : params_(params) { validate(params_); }
 
@@ -314,15 +386,9 @@ FoldScores fold_correct(const RowsView& x, const Eigen::RowVectorXd& weights,
   std::vector<Eigen::Index> in, out;
   for (Eigen::Index i = 0; i < x.rows(); ++i)
     (fold[static_cast<std::size_t>(i)] == f ? out : in).push_back(i);
-  Eigen::RowVectorXd mu, inv;
-  Matrix xin = select_rows(x, in);
-  standardisation(xin, mu, inv);
-  inv.array() *= weights.array();
-  standardise_in_place(xin, mu, inv);
-  Matrix xout = select_rows(x, out);
-  standardise_in_place(xout, mu, inv);
-  const Matrix kin = kernel_matrix(xin, xin, p.kernel);
-  const Matrix kout = kernel_matrix(xout, xin, p.kernel);
+  const detail::FoldKernels k = detail::fold_kernels(x, weights, in, out, p.kernel);
+  const Matrix& kin = k.in_in;
+  const Matrix& kout = k.out_in;
   std::vector<int> yin;
   for (auto i : in) yin.push_back(y_target[static_cast<std::size_t>(i)]);
   const auto target_count =
@@ -552,28 +618,31 @@ std::size_t LinearReadout::fit_choosing(const std::vector<FeatureRows>& views,
     s.temperature = cal.temperature;
     s.uniform = cal.uniform;
   }
-  Matrix xstd = xs[kept];  // column-major, standardised in place below
-  const int features = static_cast<int>(xstd.cols());
+  const RowsView& x = xs[kept];
+  const int features = static_cast<int>(x.cols());
   s.features = features;
-  Eigen::RowVectorXd mu, inv;
-  standardisation(xstd, mu, inv);
-  inv.array() *= weights[kept].array();
-  s.mean.assign(mu.data(), mu.data() + features);
-  s.scale.assign(inv.data(), inv.data() + features);
-  standardise_in_place(xstd, mu, inv);
-  const DualModel m =
-      solve(kernel_matrix(xstd, xstd, params_.kernel), targets(y_target, t_count), s.c, params_);
+  std::vector<Eigen::Index> every_row(static_cast<std::size_t>(n));
+  std::iota(every_row.begin(), every_row.end(), Eigen::Index{0});
+  const detail::FoldKernels k =
+      detail::fold_kernels(x, weights[kept], every_row, {}, params_.kernel);
+  s.mean.assign(k.mean.data(), k.mean.data() + features);
+  s.scale.assign(k.scale.data(), k.scale.data() + features);
+  const DualModel m = solve(k.in_in, targets(y_target, t_count), s.c, params_);
   // The SVM's bias is folded into its kernel (K + 1): sum_i coef_i is its bias term.
   s.bias.assign(m.bias.data(), m.bias.data() + t_count);
   if (params_.kernel == LinearKernel::linear) {
-    const Matrix w = xstd.transpose() * m.coef;  // features x targets
+    const Matrix w =  // features x targets
+        detail::standardised_transpose_times(x, every_row, k.mean, k.scale, m.coef);
     s.weights.assign(static_cast<std::size_t>(t_count) * features, 0.0);
     for (Eigen::Index j = 0; j < t_count; ++j)
-      for (int k = 0; k < features; ++k)
-        s.weights[static_cast<std::size_t>(j * features + k)] = w(k, j);
+      for (int f = 0; f < features; ++f)
+        s.weights[static_cast<std::size_t>(j * features + f)] = w(f, j);
   } else {
+    // The support: every row standardised, column-major n x features.
+    Matrix xstd = x;
+    standardise_in_place(xstd, k.mean, k.scale);
     s.support_count = static_cast<int>(n);
-    s.support.assign(xstd.data(), xstd.data() + xstd.size());        // column-major n x features
+    s.support.assign(xstd.data(), xstd.data() + xstd.size());
     s.weights.assign(m.coef.data(), m.coef.data() + m.coef.size());  // column-major n x targets
   }
   state_ = std::move(s);

@@ -18,6 +18,7 @@
 #include <sstream>
 #include <thread>
 
+#include "detail/fold_kernels.h"  // src/
 #include "hgg/baselines.h"
 #include "hgg/experiment.h"
 #include "hgg/io.h"
@@ -271,6 +272,77 @@ TEST(Baselines, SvmMatchesAHandSolvedProblem) {
     EXPECT_NEAR(scores[1], x / 2, 1e-12) << x;
     EXPECT_NEAR(scores[0], -x / 2, 1e-12) << x;
   }
+}
+
+// The read-out's kernels, a panel of columns at a time, against the same computed from whole
+// standardised copies: for panels narrower than, as wide as and wider than the matrix, with a
+// constant column (scale 1, times its weight) and either kernel. The linear read-out's primal
+// weights likewise.
+TEST(Readout, PanelledKernelsEqualTheWholeMatricesToRounding) {
+  using detail::RowsView;
+  Random rng(3);
+  const Eigen::Index n = 23, cols = 37;
+  std::vector<double> values(static_cast<std::size_t>(n * cols));
+  for (double& v : values) v = 4 * rng.uniform() - 1;
+  for (Eigen::Index i = 0; i < n; ++i) values[static_cast<std::size_t>(i * cols + 5)] = 0.5;
+  const RowsView x(values.data(), n, cols);
+  Eigen::RowVectorXd weights(cols);
+  for (Eigen::Index k = 0; k < cols; ++k) weights(k) = 0.5 + rng.uniform();
+  std::vector<Eigen::Index> in, out;
+  for (Eigen::Index i = 0; i < n; ++i) (i % 4 == 1 ? out : in).push_back(i);
+  // The reference: mean and population standard deviation over rows `in`, by plain loops.
+  Eigen::MatrixXd a(static_cast<Eigen::Index>(in.size()), cols),
+      b(static_cast<Eigen::Index>(out.size()), cols);
+  Eigen::RowVectorXd mean(cols), scale(cols);
+  for (Eigen::Index k = 0; k < cols; ++k) {
+    double sum = 0, sq = 0;
+    for (const auto i : in) sum += x(i, k);
+    mean(k) = sum / static_cast<double>(in.size());
+    for (const auto i : in) sq += (x(i, k) - mean(k)) * (x(i, k) - mean(k));
+    const double sd = std::sqrt(sq / static_cast<double>(in.size()));
+    scale(k) = (sd > 1e-12 ? 1 / sd : 1.0) * weights(k);
+    for (std::size_t r = 0; r < in.size(); ++r)
+      a(static_cast<Eigen::Index>(r), k) = (x(in[r], k) - mean(k)) * scale(k);
+    for (std::size_t r = 0; r < out.size(); ++r)
+      b(static_cast<Eigen::Index>(r), k) = (x(out[r], k) - mean(k)) * scale(k);
+  }
+  EXPECT_DOUBLE_EQ(scale(5), weights(5));
+  auto rbf = [&](const Eigen::MatrixXd& p, const Eigen::MatrixXd& q) {
+    Eigen::MatrixXd k(p.rows(), q.rows());
+    for (Eigen::Index i = 0; i < p.rows(); ++i)
+      for (Eigen::Index j = 0; j < q.rows(); ++j)
+        k(i, j) = std::exp(-(p.row(i) - q.row(j)).squaredNorm() / static_cast<double>(cols));
+    return k;
+  };
+  Eigen::MatrixXd coef(static_cast<Eigen::Index>(in.size()), 3);
+  for (Eigen::Index i = 0; i < coef.size(); ++i) coef(i) = rng.uniform() - 0.5;
+  const Eigen::MatrixXd primal = a.transpose() * coef;
+  for (const LinearKernel kernel : {LinearKernel::linear, LinearKernel::rbf}) {
+    const Eigen::MatrixXd want_in = kernel == LinearKernel::linear ? a * a.transpose() : rbf(a, a);
+    const Eigen::MatrixXd want_out = kernel == LinearKernel::linear ? b * a.transpose() : rbf(b, a);
+    for (const Eigen::Index panel : {1, 5, 36, 37, 64}) {
+      const auto k = detail::fold_kernels(x, weights, in, out, kernel, panel);
+      SCOPED_TRACE(fmt::format("kernel {}, panel {}", linear_kernel_name(kernel), panel));
+      ASSERT_EQ(k.in_in.rows(), want_in.rows());
+      ASSERT_EQ(k.in_in.cols(), want_in.cols());
+      ASSERT_EQ(k.out_in.rows(), want_out.rows());
+      ASSERT_EQ(k.out_in.cols(), want_out.cols());
+      EXPECT_LT((k.in_in - want_in).cwiseAbs().maxCoeff(),
+                1e-12 * (1 + want_in.cwiseAbs().maxCoeff()));
+      EXPECT_LT((k.out_in - want_out).cwiseAbs().maxCoeff(),
+                1e-12 * (1 + want_out.cwiseAbs().maxCoeff()));
+      EXPECT_TRUE(k.in_in.isApprox(k.in_in.transpose(), 0)) << "not exactly symmetric";
+      EXPECT_LT((k.mean - mean).cwiseAbs().maxCoeff(), 1e-14);
+      EXPECT_LT((k.scale - scale).cwiseAbs().maxCoeff(), 1e-12);
+      const Eigen::MatrixXd w =
+          detail::standardised_transpose_times(x, in, k.mean, k.scale, coef, panel);
+      EXPECT_LT((w - primal).cwiseAbs().maxCoeff(), 1e-12 * (1 + primal.cwiseAbs().maxCoeff()));
+    }
+  }
+  // No held-out rows: an empty out_in, the same in_in.
+  const auto alone = detail::fold_kernels(x, weights, in, {}, LinearKernel::linear, 5);
+  EXPECT_EQ(alone.out_in.rows(), 0);
+  EXPECT_LT((alone.in_in - a * a.transpose()).cwiseAbs().maxCoeff(), 1e-10);
 }
 
 // The linear scores run eight classes at a time: each is still its bias plus the features'
