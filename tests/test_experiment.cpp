@@ -973,7 +973,8 @@ TEST(Experiment, AHeartbeatSaysWhatIsRunning) {
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
   json doc = small_experiment();
   doc["methods"] = {"som"};
-  doc["set"]["som"] = {"layer1_som.epochs=20", "layer2_som.epochs=20", "labeller.epochs=20"};
+  // 100 epochs: 20 took 0.05 s on a quiet AMD EPYC with AVX-512, too close to the floor below.
+  doc["set"]["som"] = {"layer1_som.epochs=100", "layer2_som.epochs=100", "labeller.epochs=100"};
   doc["conditions"] = json::parse(
       R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 1}])");
   ExperimentOptions o;
