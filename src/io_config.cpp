@@ -491,10 +491,11 @@ PipelineParams paper_params(const std::string& dataset, const std::string& subse
   if (arch == Architecture::pyramid) {  // the same for every dataset: nothing to look up
     p.preprocess.frame = BodyFrame::heading;
     p.preprocess.scale = ScaleMode::body;
-    // Five models with derived seeds, their scores averaged: adopted by the paired rule of
-    // experiments/pyramid-select-ensemble-seeds.json (docs/MODEL.md). PyramidParams{} keeps 1,
-    // so that files and code that name no ensemble mean one model.
-    p.pyramid.ensemble = 5;
+    // Seven models with derived seeds, their scores averaged: five adopted by the paired rule of
+    // experiments/pyramid-select-ensemble-seeds.json, seven by that of
+    // pyramid-select-ensemble-7.json (docs/MODEL.md). PyramidParams{} keeps 1, so that files
+    // and code that name no ensemble mean one model.
+    p.pyramid.ensemble = 7;
     // One trajectory layer for the ensemble, over every second frame of each path: adopted by
     // the paired rule of experiments/pyramid-select-shared-trajectories.json (docs/MODEL.md).
     // PyramidParams{} keeps none, for the same reason.

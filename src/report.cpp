@@ -1335,7 +1335,7 @@ std::string pyramid_architecture_svg() {
        "<text x=\"160\" y=\"245\" font-size=\"10\" fill=\"#555\">maps trained on the "
        "training frames alone, no label</text><text x=\"600\" y=\"245\" font-size=\"10\" "
        "fill=\"#555\">7 segments x (posture + motion neurons) values per sequence</text>\n"
-       "<text x=\"10\" y=\"350\" font-size=\"11\" fill=\"#555\">An ensemble of five such "
+       "<text x=\"10\" y=\"350\" font-size=\"11\" fill=\"#555\">An ensemble of seven such "
        "models over seeds, their read-out scores averaged; one trajectory layer for the "
        "ensemble, on the first model's maps, over every second frame.</text>\n"
        "</svg>\n";
