@@ -80,16 +80,20 @@ struct DualModel {
   Eigen::RowVectorXd bias;
 };
 
+// exp(-gamma |a - b|^2) from the dot products k and the squared norms of a's and b's rows.
+void rbf_in_place(Matrix& k, const Eigen::VectorXd& a_norm, const Eigen::VectorXd& b_norm,
+                  double gamma) {
+  for (Eigen::Index j = 0; j < k.cols(); ++j)
+    for (Eigen::Index i = 0; i < k.rows(); ++i)
+      k(i, j) = std::exp(-gamma * std::max(0.0, a_norm(i) + b_norm(j) - 2 * k(i, j)));
+}
+
 // The kernel between the rows of x and of y (standardised features).
 Matrix kernel_matrix(const Matrix& x, const Matrix& y, LinearKernel kernel) {
   Matrix k = x * y.transpose();
-  if (kernel == LinearKernel::rbf) {
-    const double gamma = 1.0 / static_cast<double>(x.cols());
-    const Eigen::VectorXd xn = x.rowwise().squaredNorm(), yn = y.rowwise().squaredNorm();
-    for (Eigen::Index i = 0; i < k.rows(); ++i)
-      for (Eigen::Index j = 0; j < k.cols(); ++j)
-        k(i, j) = std::exp(-gamma * std::max(0.0, xn(i) + yn(j) - 2 * k(i, j)));
-  }
+  if (kernel == LinearKernel::rbf)
+    rbf_in_place(k, x.rowwise().squaredNorm(), y.rowwise().squaredNorm(),
+                 1.0 / static_cast<double>(x.cols()));
   return k;
 }
 
@@ -269,14 +273,6 @@ void gather_panel(const RowsView& x, const std::vector<Eigen::Index>& rows, Eige
                   Eigen::Index width, Matrix& p) {
   for (std::size_t i = 0; i < rows.size(); ++i)
     p.row(static_cast<Eigen::Index>(i)).head(width) = x.row(rows[i]).segment(c0, width);
-}
-
-// exp(-gamma |a - b|^2) from the dot products k and the squared norms of a's and b's rows.
-void rbf_in_place(Matrix& k, const Eigen::VectorXd& a_norm, const Eigen::VectorXd& b_norm,
-                  double gamma) {
-  for (Eigen::Index j = 0; j < k.cols(); ++j)
-    for (Eigen::Index i = 0; i < k.rows(); ++i)
-      k(i, j) = std::exp(-gamma * std::max(0.0, a_norm(i) + b_norm(j) - 2 * k(i, j)));
 }
 
 }  // namespace
