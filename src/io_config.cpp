@@ -88,6 +88,7 @@ void fields(PyramidParams& p, F&& f) {
   f("trajectory_frames", p.trajectory_frames);
   f("shared_trajectories", p.shared_trajectories);
   f("trajectory_stride", p.trajectory_stride);
+  f("trajectory_motion_weight", p.trajectory_motion_weight);
   f("trajectory_mirror", p.trajectory_mirror);
   f("trajectory_by_subject", p.trajectory_by_subject);
   f("side_modes", p.side_modes);

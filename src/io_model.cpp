@@ -344,7 +344,8 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
           fail("trajectories: the weight and the scale must be positive and finite");
         if (!valid_calibration(t.calibration.temperature, t.calibration.uniform))
           fail("trajectories: its calibration needs T > 0 and a uniform share in [0, 1)");
-        t.tables = trajectory_tables(m.layer1, m.motion_map);
+        t.tables =
+            trajectory_tables(m.layer1, m.motion_map, m.params.pyramid.trajectory_motion_weight);
         m.trajectories = std::move(t);
       }
       const int ensemble = m.params.pyramid.ensemble;

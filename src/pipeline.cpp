@@ -440,7 +440,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       const auto be = blocks[row_block[r]];
       return query_from_frames(m.layer1, all.data() + be.first * dim, m.motion_map,
                                motion.empty() ? nullptr : motion.data() + be.first * dim,
-                               be.second - be.first);
+                               be.second - be.first, params.pyramid.trajectory_motion_weight);
     };
     const auto& held_out = m.readout.held_out_scores();
     if (params.pyramid.trajectories && !held_out.empty()) {
@@ -459,7 +459,8 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         paths.classes.push_back(row_classes[r]);
         path_folds.push_back(path_folds[r]);
       }
-      paths.tables = trajectory_tables(m.layer1, m.motion_map);
+      paths.tables =
+          trajectory_tables(m.layer1, m.motion_map, params.pyramid.trajectory_motion_weight);
       if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores
         *shared_path_folds = std::move(path_folds);
         m.trajectories = std::move(paths);
@@ -726,8 +727,9 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
   }
   if (query) {
     if (params.pyramid.trajectory_frames) {
-      *query = query_from_frames(layer1, x.data(), motion_map,
-                                 motion.empty() ? nullptr : motion.data(), frames_kept);
+      *query =
+          query_from_frames(layer1, x.data(), motion_map, motion.empty() ? nullptr : motion.data(),
+                            frames_kept, params.pyramid.trajectory_motion_weight);
     } else {
       std::vector<int> posture, motion_path;
       const int stride = params.pyramid.trajectory_stride;

@@ -40,13 +40,18 @@ std::size_t argmax(const double* v, std::size_t n) {
 }
 }  // namespace
 
-TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion) {
+TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion,
+                                   double motion_weight) {
   if (posture.size() < 1) throw std::invalid_argument("trajectories: an empty posture map");
+  if (!(motion_weight >= 0) || !std::isfinite(motion_weight))
+    throw std::invalid_argument("trajectories: the motion weight must be >= 0 and finite");
   TrajectoryTables t;
   t.posture = distance_table(posture);
   t.posture_neurons = posture.size();
   if (motion.size() > 0) {
     t.motion = distance_table(motion);
+    if (motion_weight != 1)
+      for (float& d : t.motion) d *= static_cast<float>(motion_weight);
     t.motion_neurons = motion.size();
   }
   return t;
@@ -95,9 +100,11 @@ std::vector<float> frame_costs(const NeuronGrid& map, const float* x, std::size_
 }  // namespace
 
 TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
-                                  const NeuronGrid& motion_map, const float* m,
-                                  std::size_t frames) {
+                                  const NeuronGrid& motion_map, const float* m, std::size_t frames,
+                                  double motion_weight) {
   if (frames == 0) throw std::invalid_argument("trajectories: a sequence of no frames");
+  if (!(motion_weight >= 0) || !std::isfinite(motion_weight))
+    throw std::invalid_argument("trajectories: the motion weight must be >= 0 and finite");
   TrajectoryQuery q;
   q.frames = frames;
   q.posture_neurons = posture_map.size();
@@ -105,6 +112,8 @@ TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
   if (m && motion_map.size() > 0) {
     q.motion_neurons = motion_map.size();
     q.motion = frame_costs(motion_map, m, frames);
+    if (motion_weight != 1)
+      for (float& d : q.motion) d *= static_cast<float>(motion_weight);
   }
   return q;
 }

@@ -1363,6 +1363,93 @@ TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
   }
 }
 
+// pyramid.trajectory_motion_weight: the motion winners' distances times the weight, the
+// postures' untouched; 1 is the tables themselves bit for bit, 0 postures alone. A model fitted
+// with a weight keeps it in its file and rebuilds the same tables on loading.
+TEST(Trajectories, TheMotionWeightScalesOnlyTheMotionCosts) {
+  Random rng(21);
+  NeuronGrid posture(3, 3, 4), motion(2, 3, 4);
+  std::vector<float> wp(9 * 4), wm(6 * 4);
+  for (float& v : wp) v = static_cast<float>(rng.uniform());
+  for (float& v : wm) v = static_cast<float>(rng.uniform());
+  posture.set_weights(wp);
+  motion.set_weights(wm);
+  const TrajectoryTables one = trajectory_tables(posture, motion);
+  EXPECT_EQ(trajectory_tables(posture, motion, 1.0).motion, one.motion);
+  const TrajectoryTables two = trajectory_tables(posture, motion, 2.5);
+  const TrajectoryTables none = trajectory_tables(posture, motion, 0.0);
+  EXPECT_EQ(two.posture, one.posture);
+  EXPECT_EQ(none.posture, one.posture);
+  ASSERT_EQ(two.motion.size(), 36u);
+  for (std::size_t i = 0; i < one.motion.size(); ++i) {
+    EXPECT_EQ(two.motion[i], one.motion[i] * 2.5f) << i;
+    EXPECT_EQ(none.motion[i], 0.0f) << i;
+  }
+  EXPECT_GT(*std::max_element(one.motion.begin(), one.motion.end()), 0.0f);
+  // A path's cost: the postures' distances plus the weighted motions', so that with weight 0
+  // two paths of the same postures and other motions are at distance 0.
+  const std::vector<int> pa{0, 4, 8}, ma{0, 1, 2}, mb{5, 4, 3};
+  const TrajectoryView a{pa.data(), ma.data(), 3}, b{pa.data(), mb.data(), 3};
+  EXPECT_EQ(trajectory_dtw(a, b, none), 0.0);
+  EXPECT_NEAR(trajectory_dtw(a, b, two) - trajectory_dtw(a, b, none),
+              2.5 * trajectory_dtw(a, b, one), 1e-5);
+  // The unquantised query the same way.
+  std::vector<float> x(wp.begin(), wp.begin() + 8), m(wm.begin() + 4, wm.begin() + 12);
+  const TrajectoryQuery q1 = query_from_frames(posture, x.data(), motion, m.data(), 2);
+  const TrajectoryQuery q2 = query_from_frames(posture, x.data(), motion, m.data(), 2, 2.5);
+  EXPECT_EQ(q2.posture, q1.posture);
+  for (std::size_t i = 0; i < q1.motion.size(); ++i) EXPECT_EQ(q2.motion[i], q1.motion[i] * 2.5f);
+  for (const double bad : {-1.0, std::nan("")}) {
+    EXPECT_THROW(trajectory_tables(posture, motion, bad), std::invalid_argument) << bad;
+    EXPECT_THROW(query_from_frames(posture, x.data(), motion, m.data(), 2, bad),
+                 std::invalid_argument)
+        << bad;
+  }
+
+  // In a model: kept in the file, the tables rebuilt with it on loading (a layer of one path a
+  // class, written by hand: on the toy the read-out alone is right and the folds keep no paths).
+  const Toy toy = make_order_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.levels = 1;
+  p.pyramid.trajectories = true;
+  p.pyramid.trajectory_motion_weight = 3;
+  Model fitted = fit_model(p, toy.topology, toy_with_subjects(toy, 4), toy.names);
+  ASSERT_GT(fitted.motion_map.size(), 0);
+  const Prediction alone = fitted.predict(toy.frames[3]);
+  TrajectoryMemory& t = fitted.trajectories;
+  t.class_count = static_cast<int>(fitted.readout.state().classes.size());
+  t.starts = {0};
+  for (int c = 0; c < t.class_count; ++c) {
+    t.posture.insert(t.posture.end(), {c % fitted.layer1.size(), 0});
+    t.motion.insert(t.motion.end(), {0, (c + 1) % fitted.motion_map.size()});
+    t.starts.push_back(t.posture.size());
+    t.classes.push_back(c);
+  }
+  t.weight = 4;
+  t.scale = 1;
+  t.calibration = {1.0, 0.1};
+  t.tables = trajectory_tables(fitted.layer1, fitted.motion_map, 3.0);
+  const Model back = deserialise_model(serialise_model(fitted), "memory");
+  EXPECT_EQ(back.params.pyramid.trajectory_motion_weight, 3.0);
+  EXPECT_EQ(back.trajectories.tables.motion, fitted.trajectories.tables.motion);
+  EXPECT_NE(back.trajectories.tables.motion,
+            trajectory_tables(fitted.layer1, fitted.motion_map).motion);
+  EXPECT_NE(fitted.predict(toy.frames[3]).scores, alone.scores);
+  EXPECT_EQ(back.predict(toy.frames[3]).scores, fitted.predict(toy.frames[3]).scores);
+  // Refused out of range, by name.
+  for (const double bad : {-0.5, 16.5, std::nan("")}) {
+    PipelineParams wrong = p;
+    wrong.pyramid.trajectory_motion_weight = bad;
+    try {
+      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 4), toy.names);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("trajectory_motion_weight"), std::string::npos)
+          << error.what();
+    }
+  }
+}
+
 // pyramid.shared_trajectories: an ensemble with one trajectory layer, on its first member's maps,
 // weighed on the members' mean held-out scores and joined to their mean scores; the members hold
 // no paths. Its fit does not depend on the threads, and its file round-trips.

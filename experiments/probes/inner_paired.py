@@ -2,7 +2,7 @@
 """The screenings' paired rule on nested selection's inner folds, without the outer runs.
 
     experiments/probes/inner_paired.py [--binary build/bench/inner_dtw] [--seeds 3]
-        [--cache DIR] [--only LABEL] [--base SET ...] --set SET [--set SET ...]
+        [--cache DIR] [--only LABEL] [--base SET ...] [--base-binary B] --set SET [--set SET ...]
 
 Fits the pyramid on the inner folds of the six screening conditions (inner_dtw --pyramid yes
 --runs yes: each run's training subjects dealt to five subject-grouped folds, as nested
@@ -16,7 +16,10 @@ sqrt(sum se_c^2) / conditions, and the conditions behind both significantly and 
 The same folds and seeds as a pyramid-select* screening's inner accuracies, so a variant can be
 looked at in minutes before a screening is written for it; a screening, with its outer runs,
 is still what decides a default (docs/MODEL.md). No test subject is loaded into a fit or scored.
---cache keeps each (probe binary, sets, seed)'s output, so that the defaults are fitted once. Standard
+--cache keeps each (probe binary, sets, seed)'s output, so that the defaults are fitted once;
+--base-binary fits (or finds in the cache) the defaults with another build of the probe, one
+whose defaults are the same models (a change that adds a parameter; check it on one condition
+with --only first), so that a new parameter's variants need not refit them. Standard
 library only.
 """
 import argparse
@@ -72,11 +75,12 @@ def main():
     ap.add_argument("--cache", default="")
     ap.add_argument("--only", default="")
     ap.add_argument("--base", action="append", default=[])
+    ap.add_argument("--base-binary", default="")
     ap.add_argument("--set", dest="sets", action="append", default=[], required=True)
     a = ap.parse_args()
     if a.seeds < 1:
         sys.exit("inner_paired: --seeds must be at least 1")
-    base = [inner(a.binary, a.base, k, a.cache, a.only) for k in range(a.seeds)]
+    base = [inner(a.base_binary or a.binary, a.base, k, a.cache, a.only) for k in range(a.seeds)]
     var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in range(a.seeds)]
     print(f"{' '.join(a.sets)} against the defaults{' with ' + ' '.join(a.base) if a.base else ''}"
           f", {a.seeds} seeds:")

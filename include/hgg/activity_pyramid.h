@@ -98,6 +98,10 @@ struct PyramidParams {
   // 2s, ...), the stored paths and a new sequence's alike, so that an alignment has about s^2
   // times fewer cells. 1: every frame. Not with trajectory_frames.
   int trajectory_stride = 1;
+  // With trajectories and a motion map: a frame's cost against another is the distance between
+  // their posture winners plus this times the distance between their motion winners, so that
+  // the paths can weigh what a frame moves against what it holds. In [0, 16]; 0: postures alone.
+  double trajectory_motion_weight = 1;
   // With trajectories: the layer also keeps each training sequence's mirror image's path
   // (Preprocessor::mirrored, left and right swapped) over the same maps, of the sequence's class
   // and read-out fold, so that an action done with the other hand than every training subject's
@@ -140,7 +144,8 @@ struct PyramidParams {
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
 // level_weight in (0, 1], ensemble in [1, 64], ensemble_size_spread in [0, 0.9],
 // side_mode_share in [0, 1), map_mode_share in (0, 0.5], map_modes not with side_modes,
-// trajectory_stride in [1, 16] (1 with trajectory_frames), shared_trajectories not with
+// trajectory_stride in [1, 16] (1 with trajectory_frames), trajectory_motion_weight in [0, 16],
+// shared_trajectories not with
 // trajectory_frames, trajectory_mirror not with mirror.
 void validate(const PyramidParams& params);
 

@@ -19,13 +19,16 @@ namespace hgg {
 
 // Euclidean distances between the neurons of up to two maps, for the frame costs of
 // trajectory_dtw: a frame's cost against another is the distance between their posture winners'
-// weight vectors plus, with a motion map, the distance between their motion winners'.
+// weight vectors plus, with a motion map, the distance between their motion winners' times
+// motion_weight (pyramid.trajectory_motion_weight).
 struct TrajectoryTables {
   std::vector<float> posture, motion;  // n x n, row-major
   int posture_neurons = 0, motion_neurons = 0;
 };
-// Requires: posture.size() >= 1; motion empty (size 0) for a model without a motion map.
-TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion);
+// Requires: posture.size() >= 1; motion empty (size 0) for a model without a motion map;
+// motion_weight >= 0 and finite (1: the motion table the distances themselves, bit for bit).
+TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion,
+                                   double motion_weight = 1);
 
 // One sequence's path: per frame its posture winner and (with a motion map) its motion winner.
 struct TrajectoryView {
@@ -47,10 +50,12 @@ struct TrajectoryQuery {
 TrajectoryQuery query_from_path(const TrajectoryView& path, const TrajectoryTables& t);
 // A sequence's own frames as a query (pyramid.trajectory_frames): each frame's Euclidean
 // distance to every neuron, its postures x (frames x dim) against the posture map and its
-// motion m against the motion map (motion null, or an empty map: postures alone), so that the
-// new sequence is not quantised, only the stored paths. Requires: frames >= 1.
+// motion m against the motion map (motion null, or an empty map: postures alone) times
+// motion_weight, so that the new sequence is not quantised, only the stored paths. Requires:
+// frames >= 1.
 TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
-                                  const NeuronGrid& motion_map, const float* m, std::size_t frames);
+                                  const NeuronGrid& motion_map, const float* m, std::size_t frames,
+                                  double motion_weight = 1);
 
 // The least total frame cost over monotone, continuous alignments of q with b that match first
 // to first and last to last frames, divided by q.frames + b.frames (as dtw_distance normalises).
