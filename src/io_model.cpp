@@ -346,6 +346,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
           fail("trajectories: its calibration needs T > 0 and a uniform share in [0, 1)");
         t.tables =
             trajectory_tables(m.layer1, m.motion_map, m.params.pyramid.trajectory_motion_weight);
+        t.neighbours = m.params.pyramid.trajectory_neighbours;
         m.trajectories = std::move(t);
       }
       const int ensemble = m.params.pyramid.ensemble;

@@ -461,6 +461,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       }
       paths.tables =
           trajectory_tables(m.layer1, m.motion_map, params.pyramid.trajectory_motion_weight);
+      paths.neighbours = params.pyramid.trajectory_neighbours;
       if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores
         *shared_path_folds = std::move(path_folds);
         m.trajectories = std::move(paths);

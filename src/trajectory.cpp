@@ -192,8 +192,11 @@ float float_at_or_above(double x) {
 // and +inf below it, and from a row -1 of +inf. A path is abandoned when a row's every cell is
 // above limit x (n + m), the limit rounded up to a float, so that no path trajectory_dtw would
 // keep is abandoned.
+// `best` holds each class's k least distances so far, ascending (class c's at [c k, c k + k)),
+// and a path's limit is its class's k-th: with k = 1 the class's least.
 void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
-                    const std::vector<std::size_t>& order, std::vector<double>& best) {
+                    const std::vector<std::size_t>& order, std::size_t k,
+                    std::vector<double>& best) {
   const std::size_t n = q.frames;
   const float inf = std::numeric_limits<float>::infinity();
   const bool motion = !memory.motion.empty() && q.motion_neurons > 0;
@@ -242,7 +245,8 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
     for (std::size_t j = 1; j <= length[l]; ++j) prev[j][l] = inf;  // row -1
     row[l] = 0;
     live[l] = active[l] ? -1 : 0;
-    const double b = active[l] ? best[static_cast<std::size_t>(memory.classes[path[l]])] : kInf;
+    const double b =
+        active[l] ? best[static_cast<std::size_t>(memory.classes[path[l]]) * k + k - 1] : kInf;
     limit[l] = std::isfinite(b) ? float_at_or_above(b * static_cast<double>(n + length[l])) : inf;
   };
   auto widest = [&] {
@@ -278,8 +282,13 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
       const double d = abandoned[l] != 0 ? kInf
                                          : static_cast<double>(prev[length[l]][l]) /
                                                static_cast<double>(n + length[l]);
-      double& b = best[static_cast<std::size_t>(memory.classes[path[l]])];
-      b = std::min(b, d);
+      // Into its class's k least, kept ascending (with k = 1: the least).
+      double* b = best.data() + static_cast<std::size_t>(memory.classes[path[l]]) * k;
+      if (d < b[k - 1]) {
+        std::size_t at = k - 1;
+        for (; at > 0 && b[at - 1] > d; --at) b[at] = b[at - 1];
+        b[at] = d;
+      }
       load(l);
     }
     widest();
@@ -290,7 +299,9 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
 std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& query,
                                                       const std::vector<char>& exclude) const {
   if (query.frames == 0) throw std::invalid_argument("trajectories: an empty path");
-  std::vector<double> best(static_cast<std::size_t>(class_count), kInf);
+  if (neighbours < 1) throw std::invalid_argument("trajectories: neighbours must be at least 1");
+  const auto k = static_cast<std::size_t>(neighbours);
+  std::vector<double> best(static_cast<std::size_t>(class_count) * k, kInf);
   // First each class's path nearest the query's length, so that every class soon has a distance
   // to abandon its other paths against; then the others from the shortest, so that the sixteen
   // lanes, which start and end their paths together, run paths of about one length (a step
@@ -317,8 +328,17 @@ std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& que
   std::stable_sort(others.begin(), others.end(), by_length);
   std::vector<std::size_t> order = std::move(firsts);
   order.insert(order.end(), others.begin(), others.end());
-  lane_distances(query, *this, order, best);
-  return best;
+  lane_distances(query, *this, order, k, best);
+  if (k == 1) return best;
+  std::vector<double> mean(static_cast<std::size_t>(class_count), kInf);
+  for (std::size_t c = 0; c < mean.size(); ++c) {
+    double sum = 0;
+    std::size_t found = 0;
+    for (std::size_t j = 0; j < k && std::isfinite(best[c * k + j]); ++j, ++found)
+      sum += best[c * k + j];
+    if (found > 0) mean[c] = sum / static_cast<double>(found);
+  }
+  return mean;
 }
 
 std::vector<double> TrajectoryMemory::fused_scores(const std::vector<double>& readout_scores,

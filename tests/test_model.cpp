@@ -1359,6 +1359,27 @@ TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
         }
       EXPECT_EQ(memory.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}), expected)
           << with_motion << " " << trial;
+      // pyramid.trajectory_neighbours: the mean of each class's k least (of all it has when
+      // fewer), each of them trajectory_dtw's bit for bit.
+      for (const int k : {2, 3, 40}) {
+        std::vector<std::vector<double>> all(4);
+        for (std::size_t i = 0; i < memory.sequences(); ++i)
+          if (!exclude[i] || trial % 2 == 0)
+            all[static_cast<std::size_t>(memory.classes[i])].push_back(
+                trajectory_dtw(q, memory.view(i)));
+        std::vector<double> mean(4, std::numeric_limits<double>::infinity());
+        for (std::size_t c = 0; c < 4; ++c) {
+          std::sort(all[c].begin(), all[c].end());
+          const std::size_t kept = std::min(all[c].size(), static_cast<std::size_t>(k));
+          double sum = 0;
+          for (std::size_t j = 0; j < kept; ++j) sum += all[c][j];
+          if (kept > 0) mean[c] = sum / static_cast<double>(kept);
+        }
+        TrajectoryMemory wide = memory;
+        wide.neighbours = k;
+        EXPECT_EQ(wide.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}), mean)
+            << with_motion << " " << trial << " " << k;
+      }
     }
   }
 }
@@ -1437,6 +1458,23 @@ TEST(Trajectories, TheMotionWeightScalesOnlyTheMotionCosts) {
   EXPECT_NE(fitted.predict(toy.frames[3]).scores, alone.scores);
   EXPECT_EQ(back.predict(toy.frames[3]).scores, fitted.predict(toy.frames[3]).scores);
   // Refused out of range, by name.
+  for (const int bad : {0, 17}) {
+    PipelineParams wrong = p;
+    wrong.pyramid.trajectory_neighbours = bad;
+    try {
+      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 4), toy.names);
+      ADD_FAILURE() << bad << " neighbours were accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("trajectory_neighbours"), std::string::npos)
+          << error.what();
+    }
+  }
+  // The neighbours kept in the file and given to the loaded layer.
+  fitted.params.pyramid.trajectory_neighbours = 2;
+  fitted.trajectories.neighbours = 2;
+  const Model two_back = deserialise_model(serialise_model(fitted), "memory");
+  EXPECT_EQ(two_back.trajectories.neighbours, 2);
+  EXPECT_EQ(two_back.predict(toy.frames[3]).scores, fitted.predict(toy.frames[3]).scores);
   for (const double bad : {-0.5, 16.5, std::nan("")}) {
     PipelineParams wrong = p;
     wrong.pyramid.trajectory_motion_weight = bad;

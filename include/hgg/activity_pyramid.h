@@ -102,6 +102,10 @@ struct PyramidParams {
   // their posture winners plus this times the distance between their motion winners, so that
   // the paths can weigh what a frame moves against what it holds. In [0, 16]; 0: postures alone.
   double trajectory_motion_weight = 1;
+  // With trajectories: a class's distance is the mean of its this many nearest paths (of all it
+  // has, when fewer), not its nearest alone, so that one stray path of another class near the
+  // sequence weighs less against several of its own class. In [1, 16]; 1: the nearest.
+  int trajectory_neighbours = 1;
   // With trajectories: the layer also keeps each training sequence's mirror image's path
   // (Preprocessor::mirrored, left and right swapped) over the same maps, of the sequence's class
   // and read-out fold, so that an action done with the other hand than every training subject's
@@ -145,6 +149,7 @@ struct PyramidParams {
 // level_weight in (0, 1], ensemble in [1, 64], ensemble_size_spread in [0, 0.9],
 // side_mode_share in [0, 1), map_mode_share in (0, 0.5], map_modes not with side_modes,
 // trajectory_stride in [1, 16] (1 with trajectory_frames), trajectory_motion_weight in [0, 16],
+// trajectory_neighbours in [1, 16],
 // shared_trajectories not with
 // trajectory_frames, trajectory_mirror not with mirror.
 void validate(const PyramidParams& params);

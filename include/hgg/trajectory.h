@@ -78,6 +78,10 @@ struct TrajectoryMemory {
   // d_c / scale, d_c the class's least trajectory_dtw to the sequence.
   double weight = 0;
   double scale = 1;
+  // d_c is the mean of the class's `neighbours` least distances (of all it has, when it has
+  // fewer), so that one near path of another class does not outweigh several of the right one:
+  // pyramid.trajectory_neighbours, set from the parameters on fitting and loading; 1: the least.
+  int neighbours = 1;
   Calibration calibration;  // of the fused scores, fitted on the held-out rows
   TrajectoryTables tables;  // from the model's maps: recomputed on loading, never saved
 
@@ -86,8 +90,9 @@ struct TrajectoryMemory {
   TrajectoryView view(std::size_t i) const;
   // Per class, the least distance from `query` to the stored sequences of that class (+infinity
   // for a class with none), leaving out sequence i where exclude[i] is non-zero (exclude empty:
-  // none left out). Each is the least trajectory_dtw bit for bit; the alignments run sixteen
-  // paths at a time in vector lanes. Throws std::invalid_argument for an empty query or path, or
+  // none left out); with neighbours k > 1 the mean of the class's k least. Each is the least
+  // trajectory_dtw bit for bit (the mean of those); the alignments run sixteen paths at a time
+  // in vector lanes. Throws std::invalid_argument for an empty query or path, or
   // a query of more than 2^31 frames x neurons.
   std::vector<double> class_distances(const TrajectoryQuery& query,
                                       const std::vector<char>& exclude = {}) const;
