@@ -169,6 +169,10 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                                {"scale", t.scale},
                                {"temperature", t.calibration.temperature},
                                {"uniform", t.calibration.uniform}};
+        // Only a layer whose neighbours were chosen (choose_trajectory_neighbours) may differ
+        // from the parameters' count.
+        if (t.neighbours != m.params.pyramid.trajectory_neighbours)
+          doc["trajectories"]["neighbours"] = t.neighbours;
       }
       // An ensemble's other members, each a whole model file of its own (checked on loading as
       // any file is).
@@ -346,7 +350,9 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
           fail("trajectories: its calibration needs T > 0 and a uniform share in [0, 1)");
         t.tables =
             trajectory_tables(m.layer1, m.motion_map, m.params.pyramid.trajectory_motion_weight);
-        t.neighbours = m.params.pyramid.trajectory_neighbours;
+        t.neighbours = tj.value("neighbours", m.params.pyramid.trajectory_neighbours);
+        if (t.neighbours < 1 || t.neighbours > 16)
+          fail("trajectories: neighbours must be in [1, 16]");
         m.trajectories = std::move(t);
       }
       const int ensemble = m.params.pyramid.ensemble;

@@ -19,6 +19,13 @@
 namespace hgg {
 
 namespace {
+// choose_trajectory_weight's max_neighbours: 0 (the set neighbours) unless they are chosen.
+int chosen_neighbours(const PyramidParams& p) {
+  return p.choose_trajectory_neighbours ? p.trajectory_neighbours : 0;
+}
+}  // namespace
+
+namespace {
 constexpr detail::NamedValue<Architecture> kArchitectures[] = {
     {Architecture::gg, "gg"}, {Architecture::som, "som"}, {Architecture::pyramid, "pyramid"}};
 
@@ -475,8 +482,10 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       const ReadoutState& rs = m.readout.state();
       const TrajectoryChoice choice = choose_trajectory_weight(
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
-          {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads);
+          {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads,
+          chosen_neighbours(params.pyramid));
       report.trajectory_accuracy = choice.accuracy;
+      report.trajectory_neighbours = choice.neighbours;
       report.trajectory_weight = choice.weight;
       if (paths.weight > 0) m.trajectories = std::move(paths);
     }
@@ -615,8 +624,10 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
         paths.classes.begin() + static_cast<std::ptrdiff_t>(held_out.size() / k));
     const TrajectoryChoice choice = choose_trajectory_weight(
         paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
-        held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads);
+        held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads,
+        chosen_neighbours(params.pyramid));
     report.trajectory_accuracy = choice.accuracy;
+    report.trajectory_neighbours = choice.neighbours;
     report.trajectory_weight = choice.weight;
     if (choice.weight == 0) m.trajectories = TrajectoryMemory();
   }

@@ -296,11 +296,38 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
 }
 }  // namespace
 
+namespace {
+// Per class the mean of the finite ones among its first k of `nearest` (class_nearest's), or
+// +inf when it has none.
+std::vector<double> mean_of_nearest(const std::vector<double>& nearest, std::size_t classes,
+                                    std::size_t stride, std::size_t k) {
+  std::vector<double> mean(classes, kInf);
+  for (std::size_t c = 0; c < classes; ++c) {
+    double sum = 0;
+    std::size_t found = 0;
+    for (std::size_t j = 0; j < k && std::isfinite(nearest[c * stride + j]); ++j, ++found)
+      sum += nearest[c * stride + j];
+    if (found > 0) mean[c] = sum / static_cast<double>(found);
+  }
+  return mean;
+}
+}  // namespace
+
 std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& query,
                                                       const std::vector<char>& exclude) const {
-  if (query.frames == 0) throw std::invalid_argument("trajectories: an empty path");
-  if (neighbours < 1) throw std::invalid_argument("trajectories: neighbours must be at least 1");
+  std::vector<double> best = class_nearest(query, exclude, neighbours);
+  if (neighbours == 1) return best;
   const auto k = static_cast<std::size_t>(neighbours);
+  return mean_of_nearest(best, static_cast<std::size_t>(class_count), k, k);
+}
+
+std::vector<double> TrajectoryMemory::class_nearest(const TrajectoryQuery& query,
+                                                    const std::vector<char>& exclude,
+                                                    int neighbours_wanted) const {
+  if (query.frames == 0) throw std::invalid_argument("trajectories: an empty path");
+  if (neighbours_wanted < 1)
+    throw std::invalid_argument("trajectories: neighbours must be at least 1");
+  const auto k = static_cast<std::size_t>(neighbours_wanted);
   std::vector<double> best(static_cast<std::size_t>(class_count) * k, kInf);
   // First each class's path nearest the query's length, so that every class soon has a distance
   // to abandon its other paths against; then the others from the shortest, so that the sixteen
@@ -329,16 +356,7 @@ std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& que
   std::vector<std::size_t> order = std::move(firsts);
   order.insert(order.end(), others.begin(), others.end());
   lane_distances(query, *this, order, k, best);
-  if (k == 1) return best;
-  std::vector<double> mean(static_cast<std::size_t>(class_count), kInf);
-  for (std::size_t c = 0; c < mean.size(); ++c) {
-    double sum = 0;
-    std::size_t found = 0;
-    for (std::size_t j = 0; j < k && std::isfinite(best[c * k + j]); ++j, ++found)
-      sum += best[c * k + j];
-    if (found > 0) mean[c] = sum / static_cast<double>(found);
-  }
-  return mean;
+  return best;
 }
 
 std::vector<double> TrajectoryMemory::fused_scores(const std::vector<double>& readout_scores,
@@ -361,7 +379,7 @@ const std::vector<double>& trajectory_weight_candidates() {
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
-    const std::vector<int>& labels, const std::vector<int>& fold, int threads) {
+    const std::vector<int>& labels, const std::vector<int>& fold, int threads, int max_neighbours) {
   const std::size_t n = labels.size();
   const std::size_t stored = memory.sequences();
   const auto k = static_cast<std::size_t>(memory.class_count);
@@ -369,8 +387,13 @@ TrajectoryChoice choose_trajectory_weight(
     throw std::invalid_argument(
         "trajectories: a stored sequence and a row of scores per label, a fold per stored "
         "sequence");
-  // Each row's distances to the other folds' sequences, class by class.
-  std::vector<double> d(n * k);
+  if (max_neighbours < 0 || memory.neighbours < 1)
+    throw std::invalid_argument("trajectories: neighbours must be at least 1");
+  // The neighbours tried: 1 .. max_neighbours, or the memory's own.
+  const int widest = max_neighbours > 0 ? max_neighbours : memory.neighbours;
+  const auto nk = static_cast<std::size_t>(widest);
+  // Each row's least distances to the other folds' sequences, class by class (widest of them).
+  std::vector<double> near(n * k * nk);
   std::exception_ptr failure;
   const int t = threads > 0 ? threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
@@ -378,48 +401,69 @@ TrajectoryChoice choose_trajectory_weight(
     try {
       std::vector<char> exclude(stored);
       for (std::size_t j = 0; j < stored; ++j) exclude[j] = fold[j] == fold[r];
-      const auto row = memory.class_distances(query_of(r), exclude);
-      std::copy(row.begin(), row.end(), d.begin() + static_cast<std::ptrdiff_t>(r * k));
+      const auto row = memory.class_nearest(query_of(r), exclude, widest);
+      std::copy(row.begin(), row.end(), near.begin() + static_cast<std::ptrdiff_t>(r * k * nk));
     } catch (...) {
 #pragma omp critical(hgg_trajectory_failure)
       if (!failure) failure = std::current_exception();
     }
   }
   if (failure) std::rethrow_exception(failure);
-  // The unit of distance: the median row's nearest class.
-  std::vector<double> nearest;
-  for (std::size_t r = 0; r < n; ++r) {
-    const double v = *std::min_element(d.begin() + static_cast<std::ptrdiff_t>(r * k),
-                                       d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
-    if (std::isfinite(v)) nearest.push_back(v);
-  }
-  memory.scale = 1;
-  if (!nearest.empty()) {
-    std::nth_element(nearest.begin(),
-                     nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2),
-                     nearest.end());
-    const double median = nearest[nearest.size() / 2];
-    if (median > 0) memory.scale = median;
-  }
   TrajectoryChoice choice;
   long best = -1;
+  double best_scale = 1;
   std::vector<double> fused(n * k), best_fused;
-  for (const double w : trajectory_weight_candidates()) {
-    memory.weight = w;
-    long correct = 0;
+  for (int kk = max_neighbours > 0 ? 1 : memory.neighbours; kk <= widest; ++kk) {
+    // The rows' class distances with kk neighbours: the least itself with one.
+    std::vector<double> d(n * k);
     for (std::size_t r = 0; r < n; ++r) {
-      const std::vector<double> s(
-          held_out_scores.begin() + static_cast<std::ptrdiff_t>(r * k),
-          held_out_scores.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
-      const std::vector<double> dr(d.begin() + static_cast<std::ptrdiff_t>(r * k),
-                                   d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
-      const auto f = memory.fused_scores(s, readout_calibration, dr);
-      std::copy(f.begin(), f.end(), fused.begin() + static_cast<std::ptrdiff_t>(r * k));
-      correct += static_cast<int>(argmax(f.data(), k)) == labels[r];
+      const std::vector<double> row(near.begin() + static_cast<std::ptrdiff_t>(r * k * nk),
+                                    near.begin() + static_cast<std::ptrdiff_t>((r + 1) * k * nk));
+      const auto m = mean_of_nearest(row, k, nk, static_cast<std::size_t>(kk));
+      for (std::size_t c = 0; c < k; ++c) d[r * k + c] = kk == 1 ? row[c * nk] : m[c];
     }
-    choice.accuracy.push_back(static_cast<double>(correct) / static_cast<double>(n));
-    if (correct > best) best = correct, choice.weight = w, best_fused = fused;  // ties: smaller
+    // The unit of distance: the median row's nearest class.
+    std::vector<double> nearest;
+    for (std::size_t r = 0; r < n; ++r) {
+      const double v = *std::min_element(d.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                         d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+      if (std::isfinite(v)) nearest.push_back(v);
+    }
+    memory.scale = 1;
+    if (!nearest.empty()) {
+      std::nth_element(nearest.begin(),
+                       nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2),
+                       nearest.end());
+      const double median = nearest[nearest.size() / 2];
+      if (median > 0) memory.scale = median;
+    }
+    std::vector<double> accuracy;
+    bool chosen = false;
+    for (const double w : trajectory_weight_candidates()) {
+      memory.weight = w;
+      long correct = 0;
+      for (std::size_t r = 0; r < n; ++r) {
+        const std::vector<double> s(
+            held_out_scores.begin() + static_cast<std::ptrdiff_t>(r * k),
+            held_out_scores.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+        const std::vector<double> dr(d.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                     d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+        const auto f = memory.fused_scores(s, readout_calibration, dr);
+        std::copy(f.begin(), f.end(), fused.begin() + static_cast<std::ptrdiff_t>(r * k));
+        correct += static_cast<int>(argmax(f.data(), k)) == labels[r];
+      }
+      accuracy.push_back(static_cast<double>(correct) / static_cast<double>(n));
+      // Ties: fewer neighbours, then the smaller weight.
+      if (correct > best) {
+        best = correct, choice.weight = w, choice.neighbours = kk, best_fused = fused;
+        best_scale = memory.scale;
+        chosen = true;
+      }
+    }
+    if (chosen) choice.accuracy = std::move(accuracy);
   }
+  memory.neighbours = choice.neighbours;
+  memory.scale = best_scale;
   memory.weight = choice.weight;
   memory.calibration = {};
   if (choice.weight > 0) {

@@ -1314,6 +1314,91 @@ TEST(Trajectories, WeighedLeavingOneSubjectOutWhenAsked) {
   EXPECT_LT(es.trajectories.scale, efold.trajectories.scale);
 }
 
+// pyramid.choose_trajectory_neighbours: the neighbours chosen with the weight, the pair of
+// highest held-out accuracy over every count's curve (ties: fewer neighbours, then the smaller
+// weight), each count's curve, scale and calibration those of a layer fixed at that count; the
+// fit keeps the choice, reports it and writes it into the file.
+TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
+  // Two classes of one-frame paths over a line of ten neurons, class 1 on its first half and
+  // class 0 on its second, but every fourth path of class 0 a stray on the first half: a
+  // class-1 row's nearest path is then often a stray (ties go to class 0), its three nearest
+  // are not.
+  NeuronGrid line(1, 10, 1);
+  std::vector<float> positions(10);
+  for (int i = 0; i < 10; ++i) positions[static_cast<std::size_t>(i)] = static_cast<float>(i);
+  line.set_weights(positions);
+  Random rng(5);
+  TrajectoryMemory layer;
+  layer.class_count = 2;
+  layer.tables = trajectory_tables(line, NeuronGrid());
+  layer.starts = {0};
+  const std::size_t n = 48, k = 2;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = static_cast<int>(i % 2);
+    const bool stray = c == 0 && i % 8 == 0;
+    layer.posture.push_back(static_cast<int>(rng.below(5)) + (c == 0 && !stray ? 5 : 0));
+    layer.starts.push_back(layer.posture.size());
+    layer.classes.push_back(c);
+  }
+  // Weak, noisy read-out scores, so that the curves differ between weights too.
+  std::vector<double> held(n * k);
+  for (double& v : held) v = 0.2 * (rng.uniform() - 0.5);
+  std::vector<int> folds(n);
+  for (std::size_t i = 0; i < n; ++i) folds[i] = static_cast<int>((i / 2) % 4);
+  const Calibration cal{1.0, 0.05};
+  const TrajectoryMemory m_layer = layer;
+  auto choose = [&](int fixed, int max_neighbours, TrajectoryMemory& memory) {
+    memory = m_layer;
+    memory.neighbours = fixed;
+    return choose_trajectory_weight(
+        memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); }, held,
+        cal, memory.classes, folds, 0, max_neighbours);
+  };
+  std::vector<TrajectoryChoice> each;
+  std::vector<TrajectoryMemory> memories(4);
+  for (int kk = 1; kk <= 3; ++kk) each.push_back(choose(kk, 0, memories[kk]));
+  double best = -1;
+  int best_k = 0;
+  double best_w = -1;
+  for (int kk = 1; kk <= 3; ++kk) {
+    EXPECT_EQ(each[kk - 1].neighbours, kk);
+    const auto& acc = each[kk - 1].accuracy;
+    for (std::size_t w = 0; w < acc.size(); ++w)
+      if (acc[w] > best) best = acc[w], best_k = kk, best_w = trajectory_weight_candidates()[w];
+  }
+  TrajectoryMemory joint;
+  const TrajectoryChoice c = choose(1, 3, joint);
+  EXPECT_EQ(c.neighbours, best_k);
+  EXPECT_EQ(c.weight, best_w);
+  EXPECT_EQ(c.accuracy, each[best_k - 1].accuracy);
+  EXPECT_EQ(joint.neighbours, best_k);
+  EXPECT_EQ(joint.scale, memories[best_k].scale);
+  EXPECT_EQ(joint.calibration.temperature, memories[best_k].calibration.temperature);
+  // The curves differ, so that the choice is one; here more than the nearest path wins.
+  EXPECT_NE(each[0].accuracy, each[2].accuracy);
+  EXPECT_GT(c.neighbours, 1);
+
+  // In a fit: the choice kept and reported, its file the same model.
+  const Toy toy = make_order_toy();
+  const auto training = toy_with_subjects(toy, 2);
+  PipelineParams p = order_toy_params();
+  p.pyramid.trajectory_neighbours = 3;
+  p.pyramid.choose_trajectory_neighbours = true;
+  TrainingReport report;
+  const Model chosen = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  ASSERT_FALSE(chosen.trajectories.empty());
+  EXPECT_EQ(chosen.trajectories.neighbours, report.trajectory_neighbours);
+  EXPECT_GE(report.trajectory_neighbours, 1);
+  EXPECT_LE(report.trajectory_neighbours, 3);
+  Model other = chosen;  // a count other than the parameters' is written into the file
+  other.trajectories.neighbours = 2;
+  for (const Model* model : {&chosen, static_cast<const Model*>(&other)}) {
+    const Model back = deserialise_model(serialise_model(*model), "memory");
+    EXPECT_EQ(back.trajectories.neighbours, model->trajectories.neighbours);
+    EXPECT_EQ(back.predict(toy.frames[2]).scores, model->predict(toy.frames[2]).scores);
+  }
+}
+
 // The alignments run sixteen paths at a time, each lane taking the next path as its own ends,
 // against a limit of its class's least distance so far: every class's least distance is still
 // the least of trajectory_dtw over its paths, bit for bit, however long the paths (some past a

@@ -287,6 +287,9 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
             curve += fmt::format("{}{:g}: {:.2f}%", w ? ", " : "", weights[w],
                                  100.0 * report.trajectory_accuracy[w]);
           fmt::print(out, "  held-out accuracy by trajectory weight: {}\n", curve);
+          if (params.pyramid.choose_trajectory_neighbours)
+            fmt::print(out, "  trajectory neighbours: {} chosen among 1-{} (the curve's)\n",
+                       report.trajectory_neighbours, params.pyramid.trajectory_neighbours);
         }
       }
       if (!m.members.empty())

@@ -106,6 +106,10 @@ struct PyramidParams {
   // has, when fewer), not its nearest alone, so that one stray path of another class near the
   // sequence weighs less against several of its own class. In [1, 16]; 1: the nearest.
   int trajectory_neighbours = 1;
+  // With trajectories: choose the neighbours among 1 .. trajectory_neighbours with the weight, on
+  // the same held-out rows (the pair of highest accuracy; ties: fewer neighbours), so that each
+  // fit decides whether its classes are better told by their nearest path or by several.
+  bool choose_trajectory_neighbours = false;
   // With trajectories: the layer also keeps each training sequence's mirror image's path
   // (Preprocessor::mirrored, left and right swapped) over the same maps, of the sequence's class
   // and read-out fold, so that an action done with the other hand than every training subject's

@@ -89,6 +89,7 @@ struct TrainingReport {
   // (trajectory_weight_candidates() order; empty when nothing was chosen), and the weight kept.
   std::vector<double> trajectory_accuracy;
   double trajectory_weight = 0;
+  int trajectory_neighbours = 1;  // the neighbours kept (pyramid.choose_trajectory_neighbours)
 };
 
 // Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.

@@ -96,6 +96,10 @@ struct TrajectoryMemory {
   // a query of more than 2^31 frames x neurons.
   std::vector<double> class_distances(const TrajectoryQuery& query,
                                       const std::vector<char>& exclude = {}) const;
+  // Per class its k least distances, ascending (+infinity past the paths it has): class c's at
+  // [c k, c k + k). class_distances is their mean over the finite ones. Requires: k >= 1.
+  std::vector<double> class_nearest(const TrajectoryQuery& query, const std::vector<char>& exclude,
+                                    int k) const;
   // The fused scores from the read-out's scores (its classes' order) and class_distances.
   std::vector<double> fused_scores(const std::vector<double>& readout_scores,
                                    const Calibration& readout_calibration,
@@ -108,8 +112,9 @@ const std::vector<double>& trajectory_weight_candidates();
 
 // What choosing the weight measured: the held-out accuracy of each candidate.
 struct TrajectoryChoice {
-  std::vector<double> accuracy;  // per trajectory_weight_candidates() entry
+  std::vector<double> accuracy;  // per trajectory_weight_candidates() entry, at `neighbours`
   double weight = 0;
+  int neighbours = 1;  // the chosen (or fixed) memory.neighbours
 };
 
 // Chooses memory.weight on held-out rows: row r's read-out scores (held_out_scores, rows x
@@ -120,10 +125,14 @@ struct TrajectoryChoice {
 // Requires: labels (class indices) one per row; memory's first labels.size() sequences the
 // rows', any after them (pyramid.trajectory_mirror's mirror images) of the folds fold gives, one
 // per stored sequence; query_of callable from several threads at once. OpenMP over rows
-// (threads 0: all cores); the result does not depend on the threads.
+// (threads 0: all cores); the result does not depend on the threads. With max_neighbours > 0
+// (pyramid.choose_trajectory_neighbours) memory.neighbours is chosen with the weight among 1 ..
+// max_neighbours, the pair of highest accuracy winning (ties: fewer neighbours, then the
+// smaller weight), from one alignment of each row with each path; 0: memory.neighbours as it is.
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
-    const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0);
+    const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0,
+    int max_neighbours = 0);
 
 }  // namespace hgg
