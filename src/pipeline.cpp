@@ -23,9 +23,7 @@ namespace {
 int chosen_neighbours(const PyramidParams& p) {
   return p.choose_trajectory_neighbours ? p.trajectory_neighbours : 0;
 }
-}  // namespace
 
-namespace {
 constexpr detail::NamedValue<Architecture> kArchitectures[] = {
     {Architecture::gg, "gg"}, {Architecture::som, "som"}, {Architecture::pyramid, "pyramid"}};
 

@@ -1543,16 +1543,18 @@ TEST(Trajectories, TheMotionWeightScalesOnlyTheMotionCosts) {
   EXPECT_NE(fitted.predict(toy.frames[3]).scores, alone.scores);
   EXPECT_EQ(back.predict(toy.frames[3]).scores, fitted.predict(toy.frames[3]).scores);
   // Refused out of range, by name.
+  const auto expect_refused = [&](const PipelineParams& wrong, const std::string& name) {
+    try {
+      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 4), toy.names);
+      ADD_FAILURE() << name << " out of range was accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(name), std::string::npos) << error.what();
+    }
+  };
   for (const int bad : {0, 17}) {
     PipelineParams wrong = p;
     wrong.pyramid.trajectory_neighbours = bad;
-    try {
-      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 4), toy.names);
-      ADD_FAILURE() << bad << " neighbours were accepted";
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find("trajectory_neighbours"), std::string::npos)
-          << error.what();
-    }
+    expect_refused(wrong, "trajectory_neighbours");
   }
   // The neighbours kept in the file and given to the loaded layer.
   fitted.params.pyramid.trajectory_neighbours = 2;
@@ -1563,13 +1565,7 @@ TEST(Trajectories, TheMotionWeightScalesOnlyTheMotionCosts) {
   for (const double bad : {-0.5, 16.5, std::nan("")}) {
     PipelineParams wrong = p;
     wrong.pyramid.trajectory_motion_weight = bad;
-    try {
-      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 4), toy.names);
-      ADD_FAILURE() << bad << " was accepted";
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find("trajectory_motion_weight"), std::string::npos)
-          << error.what();
-    }
+    expect_refused(wrong, "trajectory_motion_weight");
   }
 }
 

@@ -153,9 +153,8 @@ struct PyramidParams {
 // level_weight in (0, 1], ensemble in [1, 64], ensemble_size_spread in [0, 0.9],
 // side_mode_share in [0, 1), map_mode_share in (0, 0.5], map_modes not with side_modes,
 // trajectory_stride in [1, 16] (1 with trajectory_frames), trajectory_motion_weight in [0, 16],
-// trajectory_neighbours in [1, 16],
-// shared_trajectories not with
-// trajectory_frames, trajectory_mirror not with mirror.
+// trajectory_neighbours in [1, 16], shared_trajectories not with trajectory_frames,
+// trajectory_mirror not with mirror.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
