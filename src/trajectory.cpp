@@ -297,28 +297,45 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
 }  // namespace
 
 namespace {
-// Per class the mean of the finite ones among its first k of `nearest` (class_nearest's), or
-// +inf when it has none.
-std::vector<double> mean_of_nearest(const std::vector<double>& nearest, std::size_t classes,
-                                    std::size_t stride, std::size_t k) {
-  std::vector<double> mean(classes, kInf);
+// Per class into mean[c], the mean of the finite ones among the first k of its `stride` least
+// distances (class_nearest's layout), or +inf when it has none; with k = 1 the least itself.
+void mean_of_nearest(const double* nearest, std::size_t classes, std::size_t stride, std::size_t k,
+                     double* mean) {
   for (std::size_t c = 0; c < classes; ++c) {
     double sum = 0;
     std::size_t found = 0;
     for (std::size_t j = 0; j < k && std::isfinite(nearest[c * stride + j]); ++j, ++found)
       sum += nearest[c * stride + j];
-    if (found > 0) mean[c] = sum / static_cast<double>(found);
+    mean[c] = found > 0 ? sum / static_cast<double>(found) : kInf;
   }
-  return mean;
+}
+
+// The unit of distance: the median over rows of their nearest class's distance (d: rows x k),
+// or 1 when no row has a finite one or the median is 0.
+double median_nearest_distance(const std::vector<double>& d, std::size_t rows, std::size_t k) {
+  std::vector<double> nearest;
+  for (std::size_t r = 0; r < rows; ++r) {
+    const double v = *std::min_element(d.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                       d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+    if (std::isfinite(v)) nearest.push_back(v);
+  }
+  if (nearest.empty()) return 1;
+  std::nth_element(nearest.begin(),
+                   nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2),
+                   nearest.end());
+  const double median = nearest[nearest.size() / 2];
+  return median > 0 ? median : 1;
 }
 }  // namespace
 
 std::vector<double> TrajectoryMemory::class_distances(const TrajectoryQuery& query,
                                                       const std::vector<char>& exclude) const {
-  std::vector<double> best = class_nearest(query, exclude, neighbours);
+  const std::vector<double> best = class_nearest(query, exclude, neighbours);
   if (neighbours == 1) return best;
   const auto k = static_cast<std::size_t>(neighbours);
-  return mean_of_nearest(best, static_cast<std::size_t>(class_count), k, k);
+  std::vector<double> mean(static_cast<std::size_t>(class_count));
+  mean_of_nearest(best.data(), mean.size(), k, k, mean.data());
+  return mean;
 }
 
 std::vector<double> TrajectoryMemory::class_nearest(const TrajectoryQuery& query,
@@ -414,29 +431,12 @@ TrajectoryChoice choose_trajectory_weight(
   double best_scale = 1;
   std::vector<double> fused(n * k), best_fused;
   for (int kk = max_neighbours > 0 ? 1 : memory.neighbours; kk <= widest; ++kk) {
-    // The rows' class distances with kk neighbours: the least itself with one.
+    // The rows' class distances with kk neighbours, and their unit.
     std::vector<double> d(n * k);
-    for (std::size_t r = 0; r < n; ++r) {
-      const std::vector<double> row(near.begin() + static_cast<std::ptrdiff_t>(r * k * nk),
-                                    near.begin() + static_cast<std::ptrdiff_t>((r + 1) * k * nk));
-      const auto m = mean_of_nearest(row, k, nk, static_cast<std::size_t>(kk));
-      for (std::size_t c = 0; c < k; ++c) d[r * k + c] = kk == 1 ? row[c * nk] : m[c];
-    }
-    // The unit of distance: the median row's nearest class.
-    std::vector<double> nearest;
-    for (std::size_t r = 0; r < n; ++r) {
-      const double v = *std::min_element(d.begin() + static_cast<std::ptrdiff_t>(r * k),
-                                         d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
-      if (std::isfinite(v)) nearest.push_back(v);
-    }
-    memory.scale = 1;
-    if (!nearest.empty()) {
-      std::nth_element(nearest.begin(),
-                       nearest.begin() + static_cast<std::ptrdiff_t>(nearest.size() / 2),
-                       nearest.end());
-      const double median = nearest[nearest.size() / 2];
-      if (median > 0) memory.scale = median;
-    }
+    for (std::size_t r = 0; r < n; ++r)
+      mean_of_nearest(near.data() + r * k * nk, k, nk, static_cast<std::size_t>(kk),
+                      d.data() + r * k);
+    memory.scale = median_nearest_distance(d, n, k);
     std::vector<double> accuracy;
     bool chosen = false;
     for (const double w : trajectory_weight_candidates()) {
