@@ -109,8 +109,17 @@ std::vector<int> chosen_folds(const ExperimentCondition& c, int fold_count) {
   return folds;
 }
 
+// "run N", and the model seed's index when a run trains several (log lines, errors).
+std::string run_name(const ExperimentJob& job) {
+  return job.model_seed_index == 0 ? fmt::format("run {}", job.run)
+                                   : fmt::format("run {} seed {}", job.run, job.model_seed_index);
+}
+
+// A run's first model keeps the name a run of one model has; its other model seeds add theirs.
 std::string run_stem(const ExperimentJob& job) {
-  return fmt::format("{}-run{:03d}", job.method, job.run);
+  return job.model_seed_index == 0
+             ? fmt::format("{}-run{:03d}", job.method, job.run)
+             : fmt::format("{}-run{:03d}-seed{:02d}", job.method, job.run, job.model_seed_index);
 }
 
 // Scores where a sequence may get no prediction (nothing survived preprocessing): it counts as
@@ -464,7 +473,7 @@ PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::
 json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
                    const ConditionData& data, const ExperimentJob& job, int threads,
                    const fs::path& model_file) {
-  PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+  PipelineParams params = method_params(spec, c, job.method, job.model_seed, threads);
   json selection;
   if (auto it = spec.selections.find(job.method); it != spec.selections.end())
     params = select_variant(params, it->second, data, job, selection);
@@ -852,7 +861,7 @@ json run_stream_job(const ExperimentSpec& spec, const ExperimentCondition& c,
     result["window"] = {{"length", length}, {"stride", stride}};
     result["input"] = input_summary(params.preprocess);
   } else {
-    PipelineParams params = method_params(spec, c, job.method, job.split_seed, threads);
+    PipelineParams params = method_params(spec, c, job.method, job.model_seed, threads);
     if (params.architecture != Architecture::pyramid)
       throw std::invalid_argument("stream: only the pyramid architecture streams");
     StreamParams settings = stream_params(spec, c);
@@ -1008,7 +1017,7 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
   if (!doc.is_object()) bad_spec(source, "expected a JSON object");
   check_keys(doc,
              {"name", "description", "methods", "seeds", "conditions", "set", "reference",
-              "epoch_divisor", "baseline_reference", "select"},
+              "epoch_divisor", "baseline_reference", "select", "model_seeds"},
              source, "");
   ExperimentSpec s;
   s.source = doc;
@@ -1048,6 +1057,18 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
           x.variants.push_back(std::move(var));
         }
         s.selections[method] = std::move(x);
+      }
+    }
+    if (doc.contains("model_seeds")) {
+      if (!doc.at("model_seeds").is_object())
+        bad_spec(source, "'model_seeds' must map model methods to a number of models per run");
+      for (const auto& [method, v] : doc.at("model_seeds").items()) {
+        if (method != "gg" && method != "som" && method != "pyramid")
+          bad_spec(source, fmt::format("model_seeds.{}: only gg, som and pyramid have a model "
+                                       "seed (dtw-1nn and linear give one result a split)",
+                                       method));
+        s.model_seeds[method] =
+            integer_field(doc.at("model_seeds"), method.c_str(), 1, 1, 100, source, "model_seeds.");
       }
     }
     s.reference = doc.value("reference", json::object());
@@ -1330,9 +1351,14 @@ std::vector<ExperimentJob> plan_jobs(const ExperimentSpec& spec, int seeds_overr
       if (prepared) prepared->emplace(std::pair{ci, std::uint64_t{0}}, std::move(d));
     }
     for (const auto& [run, fold] : runs)
-      for (const auto& m : condition_methods(spec, c))
-        jobs.push_back({ci, run, m, is_seeded(c.protocol) ? static_cast<std::uint64_t>(run) : 0,
-                        fold, run == runs.front().first});
+      for (const auto& m : condition_methods(spec, c)) {
+        const auto seed = is_seeded(c.protocol) ? static_cast<std::uint64_t>(run) : 0;
+        jobs.push_back({ci, run, m, seed, fold, run == runs.front().first, seed, 0});
+        const auto k = spec.model_seeds.find(m);
+        if (k == spec.model_seeds.end() || is_seeded(c.protocol) || is_stream(c.protocol)) continue;
+        for (int i = 1; i < k->second; ++i)
+          jobs.push_back({ci, run, m, seed, fold, false, static_cast<std::uint64_t>(i), i});
+      }
   }
   return jobs;
 }
@@ -1639,6 +1665,10 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         r["run"] = job.run;
         r["split_seed"] = job.split_seed;
         r["fold"] = job.fold;
+        if (!is_baseline(job.method)) {
+          r["model_seed"] = job.model_seed;
+          r["model_seed_index"] = job.model_seed_index;
+        }
         r["class_labels"] = data.labels;
         json names = json::array();
         for (int l : data.labels)
@@ -1653,16 +1683,17 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         running.erase(i);
         ++finished;
         if (o.log && dealer) {
-          log(fmt::format("{}{} {} run {}: test {:.2f}% ({:.1f} s; {} here, {} elapsed)", process,
-                          c.label, job.method, job.run, 100 * r["test"]["accuracy"].get<double>(),
-                          since(t0), finished, duration_text(since(start))));
+          log(fmt::format("{}{} {} {}: test {:.2f}% ({:.1f} s; {} here, {} elapsed)", process,
+                          c.label, job.method, run_name(job),
+                          100 * r["test"]["accuracy"].get<double>(), since(t0), finished,
+                          duration_text(since(start))));
         } else if (o.log) {
           // The time left at the pace so far: an over-estimate, since the longest jobs run first.
           const double elapsed = since(start);
           const auto left = static_cast<double>(todo.size() - static_cast<std::size_t>(finished));
           log(fmt::format(
-              "[{}/{}] {} {} run {}: test {:.2f}% ({:.1f} s; {} elapsed, {})",
-              finished + summary.skipped, jobs.size(), c.label, job.method, job.run,
+              "[{}/{}] {} {} {}: test {:.2f}% ({:.1f} s; {} elapsed, {})",
+              finished + summary.skipped, jobs.size(), c.label, job.method, run_name(job),
               100 * r["test"]["accuracy"].get<double>(), since(t0), duration_text(elapsed),
               left > 0 ? "at most about " + duration_text(elapsed / finished * left) + " left"
                        : std::string("done")));
@@ -1672,8 +1703,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         running.erase(i);
         ++failures;
         if (first_error.empty())
-          first_error = fmt::format("{} {} run {}: {}", c.label, job.method, job.run, e.what());
-        log(fmt::format("FAILED {}{} {} run {}: {}", process, c.label, job.method, job.run,
+          first_error =
+              fmt::format("{} {} run {}: {}", c.label, job.method, run_name(job), e.what());
+        log(fmt::format("FAILED {}{} {} run {}: {}", process, c.label, job.method, run_name(job),
                         e.what()));
       }
     }
@@ -1696,9 +1728,9 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         std::string jobs_text;
         for (const auto& [i, started] : running) {
           const auto& j = jobs[i];
-          jobs_text += fmt::format("{}{} {} run {} for {}", jobs_text.empty() ? "" : ", ",
+          jobs_text += fmt::format("{}{} {} {} for {}", jobs_text.empty() ? "" : ", ",
                                    spec.conditions[static_cast<std::size_t>(j.condition)].label,
-                                   j.method, j.run, duration_text(since(started)));
+                                   j.method, run_name(j), duration_text(since(started)));
         }
         if (dealer)
           log(fmt::format("{}[{} done here] still running: {} ({} elapsed)", process, finished,
@@ -1739,8 +1771,8 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
     for (std::size_t i = 0; i < jobs.size(); ++i)
       if (!finished_file(i))
         summary.missing.push_back(fmt::format(
-            "{} {} run {}", spec.conditions[static_cast<std::size_t>(jobs[i].condition)].label,
-            jobs[i].method, jobs[i].run));
+            "{} {} {}", spec.conditions[static_cast<std::size_t>(jobs[i].condition)].label,
+            jobs[i].method, run_name(jobs[i])));
     return summary;
   }
   if (summary.left > 0) {  // not every job has run: the experiment is unfinished

@@ -50,6 +50,20 @@ std::string pct(const json& ms) {
                      100 * ms["std"].get<double>());
 }
 
+// A method's runs, and its models per run when it trained several (model_seeds).
+std::string runs_text(const json& x) {
+  const int runs = x["runs"].get<int>();
+  if (!x.contains("model_seeds")) return std::to_string(runs);
+  return fmt::format("{} × {} seeds", runs, x["model_seeds"].get<int>());
+}
+
+// Its test accuracy over the runs, and with several model seeds a run what one seed moved.
+std::string test_text(const json& x) {
+  if (!x.contains("model_seeds")) return pct(x["test_accuracy"]);
+  return fmt::format("{} (seed sd {:.2f})", pct(x["test_accuracy"]),
+                     100 * x["seed_spread"].get<double>());
+}
+
 std::string html_escape(const std::string& s) {
   std::string o;
   for (char c : s) {
@@ -459,10 +473,24 @@ json aggregate_results(const fs::path& dir) {
       std::vector<int> run_ids;  // test[i] is run run_ids[i]'s: for paired comparisons
       std::vector<std::vector<double>> pc_test(k), pc_train(k);
       std::vector<std::vector<long>> confusion;
+      // A run of several model seeds (model_seeds) counts once, with its models' mean accuracy;
+      // `seed_spread` keeps what the seed moved (each run's standard deviation, their mean).
+      std::map<int, std::vector<double>> test_by_run, train_by_run;
       for (const json* r : rs) {
-        test.push_back((*r)["test"]["accuracy"].get<double>());
-        run_ids.push_back(r->value("run", -1));
-        if (r->contains("train")) train.push_back((*r)["train"]["accuracy"].get<double>());
+        test_by_run[r->value("run", -1)].push_back((*r)["test"]["accuracy"].get<double>());
+        if (r->contains("train"))
+          train_by_run[r->value("run", -1)].push_back((*r)["train"]["accuracy"].get<double>());
+      }
+      std::size_t model_seeds = 1;
+      std::vector<double> spreads;
+      for (const auto& [run, v] : test_by_run) {
+        run_ids.push_back(run);
+        test.push_back(mean_std(v)["mean"].get<double>());
+        model_seeds = std::max(model_seeds, v.size());
+        if (v.size() > 1) spreads.push_back(mean_std(v)["std"].get<double>());
+      }
+      for (const auto& [run, v] : train_by_run) train.push_back(mean_std(v)["mean"].get<double>());
+      for (const json* r : rs) {
         secs.push_back((*r)["seconds"]["total"].get<double>());
         if ((*r)["seconds"].contains("layer1")) {
           l1.push_back((*r)["seconds"]["layer1"].get<double>());
@@ -476,15 +504,16 @@ json aggregate_results(const fs::path& dir) {
             if (!u.is_null()) pc_train[i].push_back(u.get<double>());
           }
         }
-        confusion = add_confusion(std::move(confusion), (*r)["test"]["confusion"]);
+        // The confusion counts each test sequence once: the runs' first models'.
+        if (r->value("model_seed_index", 0) == 0)
+          confusion = add_confusion(std::move(confusion), (*r)["test"]["confusion"]);
       }
       json pct_test = json::array(), pct_train = json::array();
       for (std::size_t i = 0; i < k; ++i) {
         pct_test.push_back(mean_std(pc_test[i]));
         pct_train.push_back(mean_std(pc_train[i]));
       }
-      json m{{"runs", rs.size()},
-             {"run_ids", run_ids},
+      json m{{"run_ids", run_ids},
              {"test_accuracy", mean_std(test)},
              {"train_accuracy", mean_std(train)},
              {"per_class_test", pct_test},
@@ -493,6 +522,12 @@ json aggregate_results(const fs::path& dir) {
              {"seconds", mean_std(secs)},
              {"layer1_seconds", mean_std(l1)},
              {"layer2_seconds", mean_std(l2)}};
+      m["runs"] = run_ids.size();
+      if (model_seeds > 1) {
+        m["model_seeds"] = model_seeds;
+        m["models"] = rs.size();
+        m["seed_spread"] = mean_std(spreads)["mean"];
+      }
       if (first.contains("epochs")) m["epochs"] = first["epochs"];
       // Online recognition: the segmentation metrics, mean over the runs (folds).
       if (first.contains("stream")) {
@@ -561,6 +596,7 @@ json aggregate_results(const fs::path& dir) {
                {"run", r["run"]},
                {"split_seed", r["split_seed"]},
                {"fold", r["fold"]},
+               {"model_seed_index", r.value("model_seed_index", 0)},
                {"test_accuracy", r["test"]["accuracy"]},
                {"seconds", r["seconds"]}};
     if (r.contains("train")) brief["train_accuracy"] = r["train"]["accuracy"];
@@ -595,12 +631,11 @@ std::string table4_md(const json& agg) {
       const std::string rt = x.contains("relative_time")
                                  ? fmt::format("{:.2f}", x["relative_time"].get<double>())
                                  : "–";
-      s += fmt::format("| {} | {} | {} | {} | {} | {} | {} | {} | {:.2f} | {} |\n",
-                       c["label"].get<std::string>(), c["protocol"].get<std::string>(),
-                       x["runs"].get<int>(), method_title(m),
-                       x.contains("input") ? x["input"].get<std::string>() : std::string("–"),
-                       pct(x["test_accuracy"]), pct(x["train_accuracy"]), epochs,
-                       x["seconds"]["mean"].get<double>(), rt);
+      s += fmt::format(
+          "| {} | {} | {} | {} | {} | {} | {} | {} | {:.2f} | {} |\n",
+          c["label"].get<std::string>(), c["protocol"].get<std::string>(), runs_text(x),
+          method_title(m), x.contains("input") ? x["input"].get<std::string>() : std::string("–"),
+          test_text(x), pct(x["train_accuracy"]), epochs, x["seconds"]["mean"].get<double>(), rt);
     }
   return s;
 }
@@ -608,7 +643,7 @@ std::string table4_md(const json& agg) {
 std::string table4_csv(const json& agg) {
   std::string s =
       "condition,protocol,runs,method,test_mean,test_std,train_mean,train_std,epochs_layer1,epochs_"
-      "layer2,seconds_mean,relative_time,input\n";
+      "layer2,seconds_mean,relative_time,input,model_seeds,seed_spread\n";
   for (const auto& c : agg["conditions"])
     for (const auto& m : methods_present(c)) {
       const json& x = c["methods"][m];
@@ -616,14 +651,16 @@ std::string table4_csv(const json& agg) {
         return x[key].is_null() ? std::string() : fmt::format("{}", x[key][stat].get<double>());
       };
       s += fmt::format(
-          "{},{},{},{},{},{},{},{},{},{},{},{},{}\n", c["label"].get<std::string>(),
+          "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", c["label"].get<std::string>(),
           c["protocol"].get<std::string>(), x["runs"].get<int>(), m, f("test_accuracy", "mean"),
           f("test_accuracy", "std"), f("train_accuracy", "mean"), f("train_accuracy", "std"),
           x.contains("epochs") ? std::to_string(x["epochs"]["layer1"].get<int>()) : "",
           x.contains("epochs") ? std::to_string(x["epochs"]["layer2"].get<int>()) : "",
           x["seconds"]["mean"].get<double>(),
           x.contains("relative_time") ? fmt::format("{}", x["relative_time"].get<double>()) : "",
-          x.contains("input") ? "\"" + x["input"].get<std::string>() + "\"" : std::string());
+          x.contains("input") ? "\"" + x["input"].get<std::string>() + "\"" : std::string(),
+          x.value("model_seeds", 1),
+          x.contains("seed_spread") ? fmt::format("{}", x["seed_spread"].get<double>()) : "");
     }
   return s;
 }
@@ -981,12 +1018,16 @@ std::pair<std::string, std::string> per_run_results(const json& agg, const json&
   const std::string label = c["label"];
   const auto methods = methods_present(c);
   std::map<int, std::map<std::string, double>> by_run;
+  std::map<int, std::map<std::string, int>> models;  // a run's model seeds: their mean
   std::map<int, int> fold_of;
   for (const auto& r : agg["runs"])
     if (r["condition"] == label) {
-      by_run[r["run"].get<int>()][r["method"].get<std::string>()] =
-          100 * r["test_accuracy"].get<double>();
-      fold_of[r["run"].get<int>()] = r["fold"].get<int>();
+      const int run = r["run"].get<int>();
+      const std::string m = r["method"];
+      const int n = ++models[run][m];
+      double& acc = by_run[run][m];
+      acc += (100 * r["test_accuracy"].get<double>() - acc) / n;
+      fold_of[run] = r["fold"].get<int>();
     }
   if (by_run.size() < 2) return {};
   const bool folds = c["protocol"] != "rand25";
@@ -1257,9 +1298,8 @@ Versus versus_baseline(const std::vector<json>& aggs) {
       v.rows += fmt::format(
           "| {} | {} | {}{} | {} | {} | {} | {} | {:+.2f} | {} | {} |\n",
           agg["experiment"].get<std::string>(), c["label"].get<std::string>(), protocol,
-          honest ? "" : " (leaking)", ms["pyramid"]["runs"].get<int>(),
-          pct(ms["pyramid"]["test_accuracy"]), method_title(best), pct(ms[best]["test_accuracy"]),
-          a - b,
+          honest ? "" : " (leaking)", runs_text(ms["pyramid"]), test_text(ms["pyramid"]),
+          method_title(best), pct(ms[best]["test_accuracy"]), a - b,
           p.runs > 1 ? fmt::format("{:.2f} ({} / {} / {})", p.se, p.ahead, p.level, p.behind)
                      : std::string("–"),
           ahead ? "**pyramid**" : method_title(best));

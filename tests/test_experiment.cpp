@@ -1268,6 +1268,114 @@ TEST(Experiment, NestedSelectionOverSeedsRecordsEachSeedsInnerAccuracy) {
                 : "tau-0.5");
 }
 
+// model_seeds: a fold-based run trains k models on its split, seeds 0 .. k-1, the first the
+// model (and file) a run of one gives; the report counts the run once, at its models' mean
+// accuracy, pairs it with the baselines' run, and keeps what the seed moved. The rand25
+// protocols, which draw a seed per run already, run one model a run.
+TEST(Experiment, ModelSeedsTrainSeveralModelsARunAndTheReportAveragesThem) {
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_experiment();
+  doc["methods"] = {"pyramid", "dtw-1nn"};
+  doc["conditions"] = json::parse(R"([
+    {"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 2},
+    {"label": "synth-rand25", "dataset": "generic", "protocol": "rand25"}])");
+  json seeded = doc;
+  seeded["model_seeds"] = {{"pyramid", 3}};
+  const ExperimentSpec spec = parse_experiment(seeded, "unit.json");
+  const auto jobs = plan_experiment(spec, 0, data);
+  std::map<std::string, int> count;  // "method condition" -> jobs
+  for (const auto& j : jobs) ++count[fmt::format("{} {}", j.method, j.condition)];
+  EXPECT_EQ(count["pyramid 0"], 2 * 3);
+  EXPECT_EQ(count["dtw-1nn 0"], 2);
+  EXPECT_EQ(count["pyramid 1"], 2);  // rand25: one model a run
+  for (const auto& j : jobs) {
+    EXPECT_EQ(j.model_seed, j.model_seed_index == 0
+                                ? j.split_seed
+                                : static_cast<std::uint64_t>(j.model_seed_index));
+    EXPECT_TRUE(j.model_seed_index == 0 || (j.condition == 0 && j.method == "pyramid"));
+  }
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "seeded";
+  o.jobs = 2;
+  run_experiment(spec, o);
+  ExperimentOptions plain = o;
+  plain.output = tmp / "plain";
+  json one = doc;
+  one["conditions"] = json::array({doc["conditions"][0]});
+  run_experiment(parse_experiment(one, "unit.json"), plain);
+  const fs::path runs = tmp / "seeded" / "runs" / "synth-loso";
+  auto run = [&](const fs::path& dir, const std::string& stem) {
+    return json::parse(test::read_text(dir / (stem + ".json")));
+  };
+  // The first model of each run is the run of one model, to the bit; the others their seeds'.
+  for (const auto& e : fs::directory_iterator(tmp / "plain" / "runs" / "synth-loso")) {
+    const std::string stem = e.path().stem().string();
+    if (stem.rfind("pyramid-", 0) != 0) continue;
+    const json a = run(runs, stem), b = run(e.path().parent_path(), stem);
+    EXPECT_EQ(a["test"], b["test"]) << stem;
+    EXPECT_EQ(a["model_seed_index"], 0);
+    EXPECT_EQ(test::read_text(tmp / "seeded" / a["model"].get<std::string>()),
+              test::read_text(tmp / "plain" / b["model"].get<std::string>()))
+        << stem;
+    for (int i = 1; i < 3; ++i) {
+      const json r = run(runs, fmt::format("{}-seed{:02d}", stem, i));
+      EXPECT_EQ(r["run"], a["run"]);
+      EXPECT_EQ(r["model_seed"], i);
+      EXPECT_EQ(r["model_seed_index"], i);
+      EXPECT_EQ(load_model(tmp / "seeded" / r["model"].get<std::string>()).params.seed,
+                static_cast<std::uint64_t>(i));
+    }
+  }
+  // The report's arithmetic, on accuracies set by hand: a run is its models' mean.
+  const std::vector<std::vector<double>> acc = {{0.5, 0.75, 1.0}, {0.25, 0.25, 0.5}};
+  json run_ids = json::array();
+  for (const auto& e : fs::directory_iterator(runs))
+    if (e.path().stem().string().rfind("dtw-1nn-", 0) == 0)
+      run_ids.push_back(run(runs, e.path().stem().string())["run"]);
+  ASSERT_EQ(run_ids.size(), 2u);
+  std::sort(run_ids.begin(), run_ids.end());
+  for (int r = 0; r < 2; ++r)
+    for (int i = 0; i < 3; ++i) {
+      std::string stem = fmt::format("pyramid-run{:03d}", run_ids[r].get<int>());
+      if (i > 0) stem += fmt::format("-seed{:02d}", i);
+      json x = run(runs, stem);
+      x["test"]["accuracy"] = acc[r][i];
+      std::ofstream(runs / (stem + ".json")) << x.dump();
+    }
+  const json agg = aggregate_results(tmp / "seeded");
+  const json& c = agg["conditions"][0];
+  ASSERT_EQ(c["label"], "synth-loso");
+  const json& m = c["methods"]["pyramid"];
+  EXPECT_EQ(m["runs"], 2);
+  EXPECT_EQ(m["model_seeds"], 3);
+  EXPECT_EQ(m["models"], 6);
+  EXPECT_EQ(m["run_ids"], run_ids);
+  EXPECT_DOUBLE_EQ(m["test_accuracy"]["values"][0].get<double>(), 0.75);
+  EXPECT_DOUBLE_EQ(m["test_accuracy"]["values"][1].get<double>(), 1.0 / 3);
+  EXPECT_DOUBLE_EQ(m["test_accuracy"]["mean"].get<double>(), (0.75 + 1.0 / 3) / 2);
+  // Each run's standard deviation over its seeds (0.25 and 0.1443...), their mean.
+  EXPECT_NEAR(m["seed_spread"].get<double>(), (0.25 + std::sqrt(1.0 / 48)) / 2, 1e-12);
+  EXPECT_FALSE(c["methods"]["dtw-1nn"].contains("model_seeds"));
+  EXPECT_FALSE(agg["conditions"][1]["methods"]["pyramid"].contains("model_seeds"));
+  // The confusion counts each test sequence once, as the baseline's does.
+  long ours = 0, theirs = 0;
+  for (const auto& row : m["confusion"])
+    for (const auto& v : row) ours += v.get<long>();
+  for (const auto& row : c["methods"]["dtw-1nn"]["confusion"])
+    for (const auto& v : row) theirs += v.get<long>();
+  EXPECT_EQ(ours, theirs);
+  const std::string md = results_markdown({tmp / "seeded"});
+  EXPECT_NE(md.find(fmt::format("| synth-loso | loso | 2 × 3 seeds | pyramid | heading, body size, "
+                                "p | {:.2f} ± {:.2f} (seed sd {:.2f}) |",
+                                100 * m["test_accuracy"]["mean"].get<double>(),
+                                100 * m["test_accuracy"]["std"].get<double>(),
+                                100 * m["seed_spread"].get<double>())),
+            std::string::npos)
+      << md;
+}
+
 TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
@@ -1524,6 +1632,10 @@ TEST(Experiment, RejectsBadFilesNamingTheProblem) {
   bad("baseline_reference", json{{"nowhere", {{"dtw-1nn", 90}}}}, "nowhere");
   bad("baseline_reference", json{{"synth-rand25", {{"gg", 90}}}}, "gg");
   bad("baseline_reference", json{{"synth-rand25", {{"linear", "high"}}}}, "linear");
+  bad("model_seeds", 3, "'model_seeds' must map");
+  bad("model_seeds", json{{"dtw-1nn", 3}}, "model_seeds.dtw-1nn: only gg, som and pyramid");
+  bad("model_seeds", json{{"pyramid", 0}}, "model_seeds.pyramid = 0");
+  bad("model_seeds", json{{"pyramid", 101}}, "model_seeds.pyramid = 101");
   json twice = small_experiment();
   twice["conditions"][1]["label"] = "synth-rand25";
   EXPECT_THROW(parse_experiment(twice, "x.json"), std::invalid_argument);

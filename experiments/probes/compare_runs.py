@@ -6,7 +6,7 @@
 DIR_A and DIR_B are `hgg experiment NAME -o DIR` directories (or docs/runs/NAME, or a copy of
 one taken from an earlier commit, for example with `git archive COMMIT docs/runs/honest | tar -x
 -C /tmp/old`) of the same experiment; METHOD defaults to pyramid. For every condition both hold:
-the runs both have, B minus A in points run by run, their mean and standard error, and the runs
+the runs both have, B minus A in points run by run (a run of several model seeds at their mean), their mean and standard error, and the runs
 where B is ahead, level and behind. Standard library only.
 """
 import glob
@@ -18,12 +18,15 @@ import sys
 
 
 def accuracies(root, method):
+    """Condition -> run -> test accuracy in points; a run of several model seeds (model_seeds:
+    its -seedII files beside it) at its models' mean, as the report takes it."""
     found = {}
     for path in glob.glob(os.path.join(root, "runs", "*", f"{method}-run*.json")):
         with open(path) as f:
             run = json.load(f)
-        found.setdefault(run["condition"], {})[run["run"]] = 100 * run["test"]["accuracy"]
-    return found
+        models = found.setdefault(run["condition"], {}).setdefault(run["run"], [])
+        models.append(100 * run["test"]["accuracy"])
+    return {c: {r: statistics.mean(v) for r, v in runs.items()} for c, runs in found.items()}
 
 
 def main():

@@ -30,7 +30,8 @@ def main():
     conditions = [c["label"] for c in spec["conditions"]]
     variants, rows = None, []
     for c in conditions:
-        files = sorted(glob.glob(os.path.join(runs_dir, c, f"{method}-run*.json")))
+        # A run's first model (model_seeds adds -seedII files): the run's own selection.
+        files = sorted(glob.glob(os.path.join(runs_dir, c, f"{method}-run[0-9][0-9][0-9].json")))
         sel = [json.load(open(f)).get("selection") for f in files]
         sel = [s for s in sel if s and "inner_seed_accuracy" in s]
         if not sel:

@@ -65,6 +65,14 @@ struct ExperimentSpec {
   // > 1: every model method's epochs divided by it (divide_epochs; hgg experiment under
   // HGG_QUICK), for checking that an experiment runs; recorded like any other key.
   int epoch_divisor = 1;
+  // Models per run, by model method ("gg", "som", "pyramid"; JSON "model_seeds"): on the
+  // fold-based protocols (cs, cs-all, loso) a run is one split of the subjects, and its model
+  // one draw of the seed; with k > 1 the run trains k models on the same split, with model
+  // seeds 0 .. k-1 (seed 0, the run's file of before, is the model a run of one trains), and
+  // the report takes a run's accuracy as the mean of its k models' (what a seed moves, beside
+  // it). The rand25 protocols draw a seed per run already, and stream conditions run one: for
+  // them k is 1. Methods without a seed (dtw-1nn, linear) are refused. Absent: 1.
+  std::map<std::string, int> model_seeds;
   nlohmann::json source;  // the file's JSON, kept in the results for --resume checks
 };
 
@@ -101,6 +109,10 @@ struct ExperimentJob {
   std::uint64_t split_seed = 0;
   int fold = -1;         // fold of the split (-1: rand25-cv10, which uses all ten)
   bool figures = false;  // the condition's first run keeps what the report's figures need
+  // The model's seed (method_params), and which of the run's model_seeds it is (0: the
+  // run's own, split_seed; i > 0: seed i, in a run file of its own).
+  std::uint64_t model_seed = 0;
+  int model_seed_index = 0;
 };
 
 // Processes that share one experiment (hgg experiment under mpirun or srun: tools/mpi_dealer.h
