@@ -34,6 +34,12 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: side_mode_share must be in [0, 1)");
   if (!(p.ensemble_size_spread >= 0) || !(p.ensemble_size_spread <= 0.9))
     throw std::invalid_argument("pyramid: ensemble_size_spread must be in [0, 0.9]");
+  if (!(p.trajectory_map_scale >= 0.25) || !(p.trajectory_map_scale <= 8))
+    throw std::invalid_argument("pyramid: trajectory_map_scale must be in [0.25, 8]");
+  if (p.trajectory_map_scale != 1 && !(p.trajectories && p.shared_trajectories && p.ensemble > 1))
+    throw std::invalid_argument(
+        "pyramid: trajectory_map_scale sizes the maps of an ensemble's shared trajectory layer: "
+        "it needs trajectories, shared_trajectories and an ensemble of two or more");
   if (!(p.map_mode_share > 0) || !(p.map_mode_share <= 0.5))
     throw std::invalid_argument("pyramid: map_mode_share must be in (0, 0.5]");
   if (p.map_modes && p.side_modes)

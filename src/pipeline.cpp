@@ -577,15 +577,20 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
                    const PhaseCallback& between_phases) {
   PipelineParams one = params;
   one.pyramid.ensemble = 1;
+  one.pyramid.trajectory_map_scale = 1;  // an ensemble's: sized() applies it to the first member
   TrainingReport report;
   const bool shared = params.pyramid.trajectories && params.pyramid.shared_trajectories;
   std::vector<int> path_folds;
   // pyramid.ensemble_size_spread: each member's map sizes (the first member's computed the same
   // way, so that an even ensemble's first member is not the set size either).
+  // pyramid.trajectory_map_scale: the first member's, which hold the shared layer's paths,
+  // that much larger.
   const auto sized = [&](PipelineParams q, int k) {
     const double spread = params.pyramid.ensemble_size_spread;
-    if (spread == 0) return q;
-    const double f = 1 + spread * ensemble_size_offset(k, params.pyramid.ensemble);
+    const double scale = k == 0 && shared ? params.pyramid.trajectory_map_scale : 1.0;
+    if (spread == 0 && scale == 1) return q;
+    const double f =
+        (spread == 0 ? 1.0 : 1 + spread * ensemble_size_offset(k, params.pyramid.ensemble)) * scale;
     for (GrowingGridParams* g : {&q.pyramid_map, &q.motion_map})
       g->max_neurons = std::max(4, static_cast<int>(std::lround(g->max_neurons * f)));
     return q;
@@ -600,6 +605,7 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
         fit_model_releasing(member, topology, training, class_names, progress, nullptr, {}, {}));
   }
   m.params.pyramid.ensemble = params.pyramid.ensemble;
+  m.params.pyramid.trajectory_map_scale = params.pyramid.trajectory_map_scale;
   // The ensemble's parameters are the set ones (its first member's maps may be sized otherwise).
   m.params.pyramid_map.max_neurons = params.pyramid_map.max_neurons;
   m.params.motion_map.max_neurons = params.motion_map.max_neurons;

@@ -1883,6 +1883,60 @@ TEST(PyramidModel, AnEnsembleSpreadsItsMembersMapSizesAroundTheSetOne) {
   }
 }
 
+// pyramid.trajectory_map_scale: the first member's maps, which hold the shared trajectory
+// layer's paths, that much larger than the others'; the other members are the models they were,
+// the ensemble's parameters keep the set sizes, and a file keeps the scale.
+TEST(PyramidModel, TheSharedLayersMapsAloneAreScaled) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.ensemble = 3;
+  p.pyramid.trajectories = p.pyramid.shared_trajectories = true;
+  const Model same = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.trajectory_map_scale = 2;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  EXPECT_EQ(m.params.pyramid_map.max_neurons, 30);  // the set sizes
+  EXPECT_EQ(m.params.motion_map.max_neurons, 20);
+  EXPECT_LE(m.layer1.size(), 60);
+  EXPECT_LE(m.motion_map.size(), 40);
+  EXPECT_GT(m.layer1.size(), same.layer1.size());
+  EXPECT_GT(m.motion_map.size(), same.motion_map.size());
+  ASSERT_EQ(m.members.size(), 2u);
+  for (std::size_t k = 0; k < m.members.size(); ++k) {
+    EXPECT_TRUE(m.members[k].layer1.weights() == same.members[k].layer1.weights()) << k;
+    EXPECT_TRUE(m.members[k].motion_map.weights() == same.members[k].motion_map.weights()) << k;
+  }
+  // The paths are over the first member's maps: their winners index its larger posture map.
+  int most = 0;
+  for (const int w : m.trajectories.posture) most = std::max(most, w);
+  EXPECT_LT(most, m.layer1.size());
+  PipelineParams t = p;
+  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_TRUE(threaded.layer1.weights() == m.layer1.weights());
+  EXPECT_TRUE(threaded.motion_map.weights() == m.motion_map.weights());
+  EXPECT_EQ(threaded.predict(toy.frames[5]).scores, m.predict(toy.frames[5]).scores);
+  const std::string bytes = serialise_model(m);
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.params.pyramid.trajectory_map_scale, 2.0);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  for (double bad : {0.2, 8.5}) {
+    PipelineParams q = p;
+    q.pyramid.trajectory_map_scale = bad;
+    EXPECT_THROW(validate(q), std::invalid_argument) << bad;
+  }
+  PipelineParams alone = p;  // no ensemble: no first member to scale
+  alone.pyramid.ensemble = 1;
+  try {
+    validate(alone);
+    ADD_FAILURE() << "trajectory_map_scale without an ensemble was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("trajectory_map_scale"), std::string::npos) << e.what();
+  }
+}
+
 TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   const Toy toy = make_toy();
   const Model m =

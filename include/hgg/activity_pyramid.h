@@ -69,6 +69,13 @@ struct PyramidParams {
   // shared_trajectories the trajectory layer's, are the set size's. The ensemble's parameters
   // keep the set sizes, each member's its own. In [0, 0.9]; 0: every member the same size.
   double ensemble_size_spread = 0;
+  // With an ensemble's shared trajectory layer (trajectories, shared_trajectories, K > 1): the
+  // first member's maps, over which every path runs (and which its read-out also sees), at
+  // this times the size the other members' are (both maps' max_neurons, after
+  // ensemble_size_spread, rounded), so that the paths quantise postures and motions more
+  // finely than the pooled activities need. The ensemble's parameters keep the set sizes. In
+  // [0.25, 8]; 1: the first member's maps the others' size.
+  double trajectory_map_scale = 1;
   // Train on each training sequence and on its mirror image (Preprocessor::mirrored: left and
   // right swapped), the copy keeping the sequence's label and subject, so that an action done
   // with the other hand is not new to the model. Training only: prediction is unchanged. Needs
@@ -154,7 +161,8 @@ struct PyramidParams {
 // side_mode_share in [0, 1), map_mode_share in (0, 0.5], map_modes not with side_modes,
 // trajectory_stride in [1, 16] (1 with trajectory_frames), trajectory_motion_weight in [0, 16],
 // trajectory_neighbours in [1, 16], shared_trajectories not with trajectory_frames,
-// trajectory_mirror not with mirror.
+// trajectory_mirror not with mirror, trajectory_map_scale in [0.25, 8] and other than 1 only
+// with an ensemble's shared trajectory layer.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
