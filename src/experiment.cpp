@@ -1703,9 +1703,8 @@ ExperimentSummary run_experiment(const ExperimentSpec& spec, const ExperimentOpt
         running.erase(i);
         ++failures;
         if (first_error.empty())
-          first_error =
-              fmt::format("{} {} run {}: {}", c.label, job.method, run_name(job), e.what());
-        log(fmt::format("FAILED {}{} {} run {}: {}", process, c.label, job.method, run_name(job),
+          first_error = fmt::format("{} {} {}: {}", c.label, job.method, run_name(job), e.what());
+        log(fmt::format("FAILED {}{} {} {}: {}", process, c.label, job.method, run_name(job),
                         e.what()));
       }
     }

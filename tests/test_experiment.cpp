@@ -1299,7 +1299,18 @@ TEST(Experiment, ModelSeedsTrainSeveralModelsARunAndTheReportAveragesThem) {
   o.data_root = data;
   o.output = tmp / "seeded";
   o.jobs = 2;
+  std::vector<std::string> lines;  // (the harness logs one line at a time)
+  o.log = [&](const std::string& line) { lines.push_back(line); };
   run_experiment(spec, o);
+  // The log names each model: "run N" for the first, "run N seed I" for the others.
+  const std::regex seeded_line(R"(\] synth-loso pyramid run \d+ seed 2: test )");
+  const std::regex first_line(R"(\] synth-loso pyramid run \d+: test )");
+  EXPECT_EQ(std::count_if(lines.begin(), lines.end(),
+                          [&](const std::string& l) { return std::regex_search(l, seeded_line); }),
+            2);
+  EXPECT_EQ(std::count_if(lines.begin(), lines.end(),
+                          [&](const std::string& l) { return std::regex_search(l, first_line); }),
+            2);
   ExperimentOptions plain = o;
   plain.output = tmp / "plain";
   json one = doc;
