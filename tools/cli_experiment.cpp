@@ -134,7 +134,9 @@ void add_experiment(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_option("-o,--output", o->output,
                   "Results directory (must not exist or be empty, "
                   "unless --resume or --force)");
-  sub->add_option("--seeds", o->seeds, "Runs of seeded protocols (rand25*), overriding the file's")
+  sub->add_option("--seeds", o->seeds,
+                  "Runs of seeded protocols (rand25*), overriding the file's (the models a run "
+                  "of cs, cs-all or loso trains are the file's model_seeds: docs/EXPERIMENTS.md)")
       ->check(CLI::PositiveNumber);
   sub->add_option("--jobs", o->jobs, "Jobs in parallel (each then trains on one thread)")
       ->check(CLI::PositiveNumber)
