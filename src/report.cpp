@@ -484,10 +484,11 @@ json aggregate_results(const fs::path& dir) {
       std::size_t model_seeds = 1;
       std::vector<double> spreads;
       for (const auto& [run, v] : test_by_run) {
+        const json ms = mean_std(v);
         run_ids.push_back(run);
-        test.push_back(mean_std(v)["mean"].get<double>());
+        test.push_back(ms["mean"].get<double>());
         model_seeds = std::max(model_seeds, v.size());
-        if (v.size() > 1) spreads.push_back(mean_std(v)["std"].get<double>());
+        if (v.size() > 1) spreads.push_back(ms["std"].get<double>());
       }
       for (const auto& [run, v] : train_by_run) train.push_back(mean_std(v)["mean"].get<double>());
       for (const json* r : rs) {
@@ -1017,18 +1018,16 @@ std::string per_class_chart(const json& c) {
 std::pair<std::string, std::string> per_run_results(const json& agg, const json& c) {
   const std::string label = c["label"];
   const auto methods = methods_present(c);
+  // Each method's runs as the aggregate has them (a run of several model seeds at its mean).
   std::map<int, std::map<std::string, double>> by_run;
-  std::map<int, std::map<std::string, int>> models;  // a run's model seeds: their mean
+  for (const auto& m : methods) {
+    const json& x = c["methods"][m];
+    for (std::size_t i = 0; i < x["run_ids"].size(); ++i)
+      by_run[x["run_ids"][i].get<int>()][m] = 100 * x["test_accuracy"]["values"][i].get<double>();
+  }
   std::map<int, int> fold_of;
   for (const auto& r : agg["runs"])
-    if (r["condition"] == label) {
-      const int run = r["run"].get<int>();
-      const std::string m = r["method"];
-      const int n = ++models[run][m];
-      double& acc = by_run[run][m];
-      acc += (100 * r["test_accuracy"].get<double>() - acc) / n;
-      fold_of[run] = r["fold"].get<int>();
-    }
+    if (r["condition"] == label) fold_of[r["run"].get<int>()] = r["fold"].get<int>();
   if (by_run.size() < 2) return {};
   const bool folds = c["protocol"] != "rand25";
   std::string md = std::string("| ") + (folds ? "fold" : "seed");
