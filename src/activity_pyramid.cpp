@@ -1,5 +1,7 @@
 #include "hgg/activity_pyramid.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -53,6 +55,14 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         "pyramid: trajectory_frames needs shared_trajectories off (the ensemble's shared layer "
         "aligns paths)");
+  if ((p.side_view || p.side_blend) && p.mirror)
+    throw std::invalid_argument(
+        fmt::format("pyramid: {} needs mirror off (the maps would already see both sides)",
+                    p.side_view ? "side_view" : "side_blend"));
+  if (p.side_view && p.side_blend)
+    throw std::invalid_argument(
+        "pyramid: side_view and side_blend are two uses of one view: "
+        "choose one");
   if (p.trajectory_mirror && p.mirror)
     throw std::invalid_argument(
         "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
@@ -76,7 +86,7 @@ int pyramid_level(int s) {
 int pyramid_segments(const PyramidParams& p) { return (1 << p.levels) - 1; }
 
 int pyramid_values_per_neuron(const PyramidParams& p) {
-  return 1 + (p.pool_max ? 1 : 0) + (p.pool_time ? 1 : 0);
+  return (1 + (p.pool_max ? 1 : 0) + (p.pool_time ? 1 : 0)) * (p.side_view ? 2 : 1);
 }
 
 std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
@@ -145,6 +155,9 @@ std::vector<double> frame_activities(const NeuronGrid& map, const float* x, std:
 void pool_activities(const double* activity, std::size_t frames, std::size_t n,
                      const PyramidParams& p, double* out) {
   if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
+  if (p.side_view || p.side_blend)
+    throw std::invalid_argument(
+        "pyramid: pool_activities pools one view (side_view and side_blend are off)");
   const int segments = pyramid_segments(p);
   const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(p)) * n;
   std::fill(out, out + static_cast<std::size_t>(segments) * width, 0.0);
@@ -177,17 +190,42 @@ std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons) {
 }
 
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
-                                     const PyramidParams& p, double temperature) {
+                                     const PyramidParams& p, double temperature, const float* view,
+                                     std::size_t view_frames) {
   validate(p);
   if (temperature < 0 || !std::isfinite(temperature))
     throw std::invalid_argument("pyramid: temperature must be positive and finite");
   if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
-  const auto activity =
-      frame_activities(map, x, frames, temperature > 0 ? temperature : p.temperature);
+  if (view != nullptr && view_frames == 0)
+    throw std::invalid_argument("pyramid: an empty side view");
+  const double tau = temperature > 0 ? temperature : p.temperature;
   const auto n = static_cast<std::size_t>(map.size());
-  std::vector<double> out(pyramid_size(p, n));
-  pool_activities(activity.data(), frames, n, p, out.data());
-  return out;
+  PyramidParams one = p;  // the values of one view
+  one.side_view = one.side_blend = false;
+  const auto activity = frame_activities(map, x, frames, tau);
+  std::vector<double> out(pyramid_size(one, n));
+  pool_activities(activity.data(), frames, n, one, out.data());
+  if (!p.side_view && !p.side_blend) return out;
+  std::vector<double> seen = out;  // the view: the sequence itself unless given
+  if (view != nullptr) {
+    const auto view_activity = frame_activities(map, view, view_frames, tau);
+    pool_activities(view_activity.data(), view_frames, n, one, seen.data());
+  }
+  if (p.side_blend) {  // (o + o) / 2 is o exactly: a sequence without a view keeps its values
+    for (std::size_t k = 0; k < out.size(); ++k) out[k] = (out[k] + seen[k]) / 2;
+    return out;
+  }
+  // Segment by segment: the sequence's values, then the view's.
+  const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(one)) * n;
+  std::vector<double> both;
+  both.reserve(2 * out.size());
+  for (std::size_t at = 0; at < out.size(); at += width) {
+    both.insert(both.end(), out.begin() + static_cast<long>(at),
+                out.begin() + static_cast<long>(at + width));
+    both.insert(both.end(), seen.begin() + static_cast<long>(at),
+                seen.begin() + static_cast<long>(at + width));
+  }
+  return both;
 }
 
 std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, int lag,

@@ -98,6 +98,8 @@ void fields(PyramidParams& p, F&& f) {
   f("side_mode_share", p.side_mode_share);
   f("map_modes", p.map_modes);
   f("map_mode_share", p.map_mode_share);
+  f("side_view", p.side_view);
+  f("side_blend", p.side_blend);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

@@ -63,6 +63,10 @@ void validate(const PipelineParams& p) {
     if (p.pyramid.motion) validate(p.motion_map);
     validate(p.pyramid);
     validate(p.readout);
+    if ((p.pyramid.side_view || p.pyramid.side_blend) && p.preprocess.canonical_side)
+      throw std::invalid_argument(fmt::format(
+          "pyramid.{} needs preprocess.canonical_side off (its frames are already on one side)",
+          p.pyramid.side_view ? "side_view" : "side_blend"));
     return;  // the paper's layers and labeller play no part
   }
   if (p.architecture == Architecture::gg) {
@@ -241,11 +245,30 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                      params.pyramid.trajectory_mirror;
   std::vector<float> twin_all;
   std::vector<std::pair<std::size_t, std::size_t>> twin_blocks(twins ? training.size() : 0);
+  // pyramid.side_view (or side_blend): the features of each left-led sequence's mirror image,
+  // apart from `all` as the twins' are (view_blocks[i]: sequence i's; empty: the view is the
+  // sequence itself).
+  const bool side_view = params.architecture == Architecture::pyramid &&
+                         (params.pyramid.side_view || params.pyramid.side_blend) &&
+                         has_sides(topology);
+  const std::vector<int> view_partners = side_view ? mirror_partners(topology) : std::vector<int>{};
+  std::vector<float> view_all;
+  std::vector<std::pair<std::size_t, std::size_t>> view_blocks(side_view ? training.size() : 0);
   for (std::size_t i = 0; i < training.size(); ++i) {
     const Frames feats = pre.transform(*training[i].frames).features;
-    const Frames mirrored =
-        mirror || twins ? pre.transform(pre.mirrored(*training[i].frames)).features : Frames();
+    const bool left_led =
+        side_view && left_side_dominance(*training[i].frames, topology, view_partners) >
+                         params.preprocess.side_margin;
+    const Frames mirrored = mirror || twins || left_led
+                                ? pre.transform(pre.mirrored(*training[i].frames)).features
+                                : Frames();
     if (release) release(i);
+    if (left_led && mirrored.rows() > 0) {
+      const std::size_t begin = view_all.size() / dim;
+      const auto f = to_float(mirrored, "fit", static_cast<long>(i));
+      view_all.insert(view_all.end(), f.begin(), f.end());
+      view_blocks[i] = {begin, begin + static_cast<std::size_t>(mirrored.rows())};
+    }
     if (feats.rows() > 0) block_of[i] = add_block(feats, i);
     if (mirrored.rows() > 0 && mirror) mirror_block_of[i] = add_block(mirrored, i);
     if (mirrored.rows() > 0 && twins) {
@@ -313,10 +336,19 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         const std::size_t block = mirror_rows ? mirror_block_of[i] : block_of[i];
         if (block == SIZE_MAX) continue;
         const auto [b, e] = blocks[block];
-        auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid);
+        // pyramid.side_view: the view's frames and motion (none: the sequence itself).
+        const auto [vb, ve] = side_view ? view_blocks[i] : std::pair<std::size_t, std::size_t>{};
+        const float* view = ve > vb ? view_all.data() + vb * dim : nullptr;
+        auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid, 0, view,
+                                  ve - vb);
         if (params.pyramid.motion) {
-          const auto mv = activity_pyramid(m.motion_map, motion.data() + b * dim, e - b,
-                                           params.pyramid, m.motion_temperature);
+          const auto view_motion =
+              view ? motion_frames(view, ve - vb, dim, params.pyramid.motion_lag,
+                                   params.pyramid.motion_gain)
+                   : std::vector<float>{};
+          const auto mv =
+              activity_pyramid(m.motion_map, motion.data() + b * dim, e - b, params.pyramid,
+                               m.motion_temperature, view ? view_motion.data() : nullptr, ve - vb);
           v.insert(v.end(), mv.begin(), mv.end());
         }
         row_block.push_back(block);
@@ -730,15 +762,32 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
   if (frames_used) *frames_used = static_cast<std::size_t>(feats.rows());
   const auto x = to_float(feats, "predict");
   const auto frames_kept = static_cast<std::size_t>(feats.rows());
-  auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid);
+  // pyramid.side_view (side_blend): a left-led sequence's mirror image, as fit made it (none:
+  // the sequence itself).
+  std::vector<float> view;
+  if ((params.pyramid.side_view || params.pyramid.side_blend) && has_sides(topology) &&
+      left_side_dominance(frames, topology, mirror_partners(topology)) >
+          params.preprocess.side_margin) {
+    const Preprocessor pre(topology, params.preprocess, preprocess_stats);
+    const Frames mirrored = pre.transform(pre.mirrored(frames)).features;
+    if (mirrored.rows() > 0) view = to_float(mirrored, "predict");
+  }
+  const std::size_t view_frames = view.size() / static_cast<std::size_t>(layer1.dim());
+  auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid, 0,
+                            view.empty() ? nullptr : view.data(), view_frames);
   std::vector<float> motion;
   if (params.pyramid.motion) {
     if (motion_map.dim() != layer1.dim())
       throw std::invalid_argument("model: the motion map does not match layer 1");
     motion = motion_frames(x.data(), frames_kept, layer1.dim(), params.pyramid.motion_lag,
                            params.pyramid.motion_gain);
-    const auto mv = activity_pyramid(motion_map, motion.data(), frames_kept, params.pyramid,
-                                     motion_temperature);
+    const auto view_motion =
+        view.empty() ? std::vector<float>{}
+                     : motion_frames(view.data(), view_frames, layer1.dim(),
+                                     params.pyramid.motion_lag, params.pyramid.motion_gain);
+    const auto mv =
+        activity_pyramid(motion_map, motion.data(), frames_kept, params.pyramid, motion_temperature,
+                         view.empty() ? nullptr : view_motion.data(), view_frames);
     v.insert(v.end(), mv.begin(), mv.end());
   }
   if (query) {

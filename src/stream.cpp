@@ -44,6 +44,11 @@ const Model& require_streamable(const Model& model) {
     throw std::invalid_argument(
         "stream: the model's preprocessing looks at whole sequences (attention or dynamics): "
         "streaming needs preprocess.attention = none and preprocess.dynamics_order = 0");
+  if (model.params.pyramid.side_view || model.params.pyramid.side_blend)
+    throw std::invalid_argument(fmt::format(
+        "stream: the model's read-out sees each sequence's side view (pyramid.{}), which the "
+        "stream recogniser does not score: train with it false",
+        model.params.pyramid.side_view ? "side_view" : "side_blend"));
   return model;
 }
 

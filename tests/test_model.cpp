@@ -15,6 +15,7 @@
 #include "hgg/ordered_vector.h"
 #include "hgg/pipeline.h"
 #include "hgg/random.h"
+#include "hgg/stream.h"
 #include "test_support.h"
 
 namespace hgg {
@@ -511,6 +512,124 @@ void expect_modes_model_reproducible(const PipelineParams& p, const Toy& toy,
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
+}
+
+// pyramid.side_view: beside each segment's values, those of the sequence's canonical-side view
+// (its mirror image when its left side leads, else itself) over the same maps. The maps are the
+// same models; the view of a right-led sequence repeats it, a left-led one's is its mirror
+// image's pattern, segment by segment. pyramid.side_blend: the same view averaged in.
+TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTheSame) {
+  const Toy toy = make_toy();  // left-led: every sequence but those with i % 3 == 1
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.side_view = true;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), plain.motion_map.weights());
+  ASSERT_GT(m.motion_map.size(), 0);
+  const auto n1 = static_cast<std::size_t>(m.layer1.size()),
+             n2 = static_cast<std::size_t>(m.motion_map.size());
+  const auto segments = static_cast<std::size_t>(pyramid_segments(m.params.pyramid));
+  const auto one_view = static_cast<std::size_t>(pyramid_values_per_neuron(plain.params.pyramid));
+  EXPECT_EQ(pyramid_values_per_neuron(m.params.pyramid), 2 * static_cast<int>(one_view));
+  EXPECT_EQ(m.readout.state().features, static_cast<int>(segments * 2 * one_view * (n1 + n2)));
+  // The same model reading one view: the reference patterns.
+  Model single = m;
+  single.params.pyramid.side_view = false;
+  const auto& v = m.preprocess_stats.vertical;
+  ASSERT_EQ(v.size(), 3u);
+  const std::vector<int> partners = mirror_partners(toy.topology);
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    const bool left_led = i % 3 != 1;
+    const auto own = single.pyramid_pattern(toy.frames[i]);
+    const auto seen = left_led ? single.pyramid_pattern(mirror_frames(
+                                     toy.frames[i], partners, Eigen::Vector3d(v[0], v[1], v[2])))
+                               : own;
+    const auto both = m.pyramid_pattern(toy.frames[i]);
+    ASSERT_EQ(both.size(), 2 * own.size()) << i;
+    // Each map's block, segment by segment: the sequence's values, then the view's.
+    std::size_t at = 0, from = 0;
+    for (const std::size_t n : {n1, n2}) {
+      const std::size_t width = one_view * n;
+      for (std::size_t s = 0; s < segments; ++s, from += width) {
+        for (std::size_t k = 0; k < width; ++k) ASSERT_EQ(both[at + k], own[from + k]) << i;
+        for (std::size_t k = 0; k < width; ++k)
+          ASSERT_EQ(both[at + width + k], seen[from + k]) << i;
+        at += 2 * width;
+      }
+    }
+    if (left_led) EXPECT_NE(own, seen) << i;  // the arm moved is the other one
+  }
+  // Deterministic, thread-count independent, and the file keeps it.
+  const std::string bytes = serialise_model(m);
+  PipelineParams t = p;
+  t.readout.threads = 3;
+  t.pyramid_map.threads = t.motion_map.threads = 3;
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
+  EXPECT_EQ(threaded.predict(toy.frames[4]).scores, m.predict(toy.frames[4]).scores);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_TRUE(back.params.pyramid.side_view);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  // Files written before it load without it.
+  EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.side_view);
+  // Not with the frames already on one side, nor with the mirror images in the maps.
+  auto refused = [&](PipelineParams q, const std::string& message) {
+    try {
+      (void)fit_model(q, toy.topology, training, toy.names);
+      ADD_FAILURE() << "accepted: " << message;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
+    }
+  };
+  PipelineParams canonical = p;
+  canonical.preprocess.canonical_side = true;
+  refused(canonical, "side_view needs preprocess.canonical_side off");
+  PipelineParams mirrored = p;
+  mirrored.pyramid.mirror = true;
+  refused(mirrored, "side_view needs mirror off");
+  PipelineParams two = p;
+  two.pyramid.side_blend = true;
+  refused(two, "side_view and side_blend are two uses of one view");
+  // pyramid.side_blend: the same view blended in, each value the mean of the sequence's and the
+  // view's; a right-led sequence's pattern is its own, bit for bit, and the columns are one
+  // view's.
+  PipelineParams b = small_pyramid_params();
+  b.pyramid.side_blend = true;
+  const Model blend = fit_model(b, toy.topology, training, toy.names);
+  EXPECT_EQ(blend.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(pyramid_values_per_neuron(blend.params.pyramid), static_cast<int>(one_view));
+  Model blend_single = blend;
+  blend_single.params.pyramid.side_blend = false;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    const auto own = blend_single.pyramid_pattern(toy.frames[i]);
+    const auto seen = i % 3 != 1 ? blend_single.pyramid_pattern(mirror_frames(
+                                       toy.frames[i], partners, Eigen::Vector3d(v[0], v[1], v[2])))
+                                 : own;
+    const auto mixed = blend.pyramid_pattern(toy.frames[i]);
+    ASSERT_EQ(mixed.size(), own.size()) << i;
+    for (std::size_t k = 0; k < own.size(); ++k) ASSERT_EQ(mixed[k], (own[k] + seen[k]) / 2) << i;
+    if (i % 3 == 1) EXPECT_EQ(mixed, own) << i;
+  }
+  EXPECT_TRUE(deserialise_model(serialise_model(blend), "memory").params.pyramid.side_blend);
+  PipelineParams blend_canonical = b;
+  blend_canonical.preprocess.canonical_side = true;
+  refused(blend_canonical, "side_blend needs preprocess.canonical_side off");
+  PipelineParams blend_mirrored = b;
+  blend_mirrored.pyramid.mirror = true;
+  refused(blend_mirrored, "side_blend needs mirror off");
+  // The stream recogniser scores windows with one view: it refuses either model by name.
+  for (const auto& [model, name] : {std::pair<const Model*, std::string>{&m, "pyramid.side_view"},
+                                    {&blend, "pyramid.side_blend"}}) {
+    try {
+      StreamRecogniser r(*model);
+      ADD_FAILURE() << "a stream recogniser took a model with " << name;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(name), std::string::npos) << error.what();
+    }
+  }
 }
 
 // pyramid.side_modes: one action done with either arm. The read-out gives its left-led

@@ -154,6 +154,23 @@ struct PyramidParams {
   bool map_modes = false;
   // With map_modes: the smaller group's least share of its class's rows, in (0, 0.5].
   double map_mode_share = 0.2;
+  // Beside each segment's values (mean, max, time) the same values of the sequence's
+  // canonical-side view over the same maps: its mirror image (Preprocessor::mirrored) when its
+  // left side leads (left_side_dominance past preprocess.side_margin), else the sequence
+  // itself, so that an action done with the left hand has, next to what it looks like, what
+  // the same action done with the right looks like. The maps never see the mirror images and
+  // the view as recorded stays, so two classes that differ by side alone are still apart in
+  // it; the read-out weighs the two. Doubles the read-out's columns; on a topology without
+  // sides the view is the sequence itself. Not with mirror or preprocess.canonical_side (the
+  // frames would already be on one side); the stream recogniser does not score it.
+  bool side_view = false;
+  // The same view blended in instead of set beside: each segment's values the mean of the
+  // sequence's and its view's, so that a right-led sequence's pattern is its own, bit for bit,
+  // and only a left-led one's moves, halfway to what the same action done with the right looks
+  // like (its own left-side activity stays, so a class done with the left arm alone is still
+  // apart from its right-arm twin). The read-out's columns are as without; not with side_view,
+  // and under the same conditions.
+  bool side_blend = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -162,13 +179,15 @@ struct PyramidParams {
 // trajectory_stride in [1, 16] (1 with trajectory_frames), trajectory_motion_weight in [0, 16],
 // trajectory_neighbours in [1, 16], shared_trajectories not with trajectory_frames,
 // trajectory_mirror not with mirror, trajectory_map_scale in [0.25, 8] and other than 1 only
-// with an ensemble's shared trajectory layer.
+// with an ensemble's shared trajectory layer, side_view and side_blend not with mirror nor
+// with each other.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
 int pyramid_segments(const PyramidParams& params);
 // Values per segment and neuron: 1 (the mean), + 1 with pool_max (the maximum), + 1 with
-// pool_time (the first moment in time), in that order.
+// pool_time (the first moment in time), in that order; twice as many with side_view (the
+// sequence's, then its canonical-side view's).
 int pyramid_values_per_neuron(const PyramidParams& params);
 
 // ensemble_size_spread's c_j of member `member` (0 = the first) of an ensemble of K members.
@@ -193,10 +212,13 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
 // The pyramid pattern of a sequence: for each segment in pyramid_segment order, the mean soft
 // activity of its frames (map.size() values summing to 1), followed with pool_max by their
 // maximum: pyramid_segments(params) * pyramid_values_per_neuron(params) * map.size() values.
-// `temperature` > 0 replaces params.temperature (the motion map's). Requires: frames >= 1; x holds
-// frames * map.dim() values, row-major.
+// `temperature` > 0 replaces params.temperature (the motion map's). With side_view each
+// segment's values are followed by those of the view (`view`, view_frames rows; null: the
+// sequence itself); with side_blend they are the mean of the two. Requires: frames >= 1
+// (view_frames >= 1 with a view); x holds frames * map.dim() values, row-major, as view does.
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
-                                     const PyramidParams& params, double temperature = 0);
+                                     const PyramidParams& params, double temperature = 0,
+                                     const float* view = nullptr, std::size_t view_frames = 0);
 
 // The two steps of activity_pyramid, apart, for a caller that pools the same frames' activities
 // over many windows (StreamRecogniser): each frame's soft activity over the map's neurons,
@@ -206,7 +228,7 @@ std::vector<double> frame_activities(const NeuronGrid& map, const float* x, std:
                                      double temperature);
 // The pyramid pattern of `frames` rows of `n` activities each into out[0 .. pyramid_size(p, n)):
 // activity_pyramid's values for the frames those activities came from, bit for bit.
-// Requires: frames >= 1.
+// Requires: frames >= 1; p.side_view and p.side_blend off (one view's values).
 void pool_activities(const double* activity, std::size_t frames, std::size_t n,
                      const PyramidParams& p, double* out);
 // The length of a pyramid pattern over a map of `neurons` neurons.
