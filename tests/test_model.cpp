@@ -492,11 +492,11 @@ TEST(PyramidModel, LearnsIsDeterministicThreadIndependentAndRoundTrips) {
   EXPECT_EQ(back.motion_temperature, m.motion_temperature);
 }
 
-// A read-out with modes (side_modes, map_modes) on `training`: the same model for the same seed
-// (byte for byte), the same read-out on another thread count, and a file that keeps its targets
-// and predicts as it does.
-void expect_modes_model_reproducible(const PipelineParams& p, const Toy& toy,
-                                     const std::vector<LabelledFrames>& training, const Model& m) {
+// A pyramid's read-out (with modes, side_modes or map_modes, or a side view) on `training`: the
+// same model for the same seed (byte for byte), the same read-out on another thread count, and a
+// file that keeps its parameters and targets and predicts as it does.
+void expect_reproducible_readout(const PipelineParams& p, const Toy& toy,
+                                 const std::vector<LabelledFrames>& training, const Model& m) {
   const std::string bytes = serialise_model(m);
   PipelineParams t = p;
   t.readout.threads = 3;
@@ -509,6 +509,8 @@ void expect_modes_model_reproducible(const PipelineParams& p, const Toy& toy,
   const Model back = deserialise_model(bytes, "memory");
   EXPECT_EQ(back.params.pyramid.side_modes, p.pyramid.side_modes);
   EXPECT_EQ(back.params.pyramid.map_modes, p.pyramid.map_modes);
+  EXPECT_EQ(back.params.pyramid.side_view, p.pyramid.side_view);
+  EXPECT_EQ(back.params.pyramid.side_blend, p.pyramid.side_blend);
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
@@ -562,17 +564,7 @@ TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTh
     if (left_led) EXPECT_NE(own, seen) << i;  // the arm moved is the other one
   }
   // Deterministic, thread-count independent, and the file keeps it.
-  const std::string bytes = serialise_model(m);
-  PipelineParams t = p;
-  t.readout.threads = 3;
-  t.pyramid_map.threads = t.motion_map.threads = 3;
-  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
-  const Model threaded = fit_model(t, toy.topology, training, toy.names);
-  EXPECT_EQ(threaded.readout.state().weights, m.readout.state().weights);
-  EXPECT_EQ(threaded.predict(toy.frames[4]).scores, m.predict(toy.frames[4]).scores);
-  const Model back = deserialise_model(bytes, "memory");
-  EXPECT_TRUE(back.params.pyramid.side_view);
-  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  expect_reproducible_readout(p, toy, training, m);
   // Files written before it load without it.
   EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.side_view);
   // Not with the frames already on one side, nor with the mirror images in the maps.
@@ -613,7 +605,7 @@ TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTh
     for (std::size_t k = 0; k < own.size(); ++k) ASSERT_EQ(mixed[k], (own[k] + seen[k]) / 2) << i;
     if (i % 3 == 1) EXPECT_EQ(mixed, own) << i;
   }
-  EXPECT_TRUE(deserialise_model(serialise_model(blend), "memory").params.pyramid.side_blend);
+  expect_reproducible_readout(b, toy, training, blend);
   PipelineParams blend_canonical = b;
   blend_canonical.preprocess.canonical_side = true;
   refused(blend_canonical, "side_blend needs preprocess.canonical_side off");
@@ -666,7 +658,7 @@ TEST(PyramidModel, SideModesSplitAClassByItsLeadingSideAndNothingElse) {
   EXPECT_EQ(report.training_correct, correct);
   EXPECT_GE(correct, 16u);
   // Deterministic, thread-count independent, and the file keeps the targets.
-  expect_modes_model_reproducible(p, toy, training, m);
+  expect_reproducible_readout(p, toy, training, m);
   // pyramid.side_mode_share: "an arm" is left-led in half its rows, so a share up to a half keeps
   // the split (the same model), past it the class keeps one target (the model without modes).
   PipelineParams half = p;
@@ -769,7 +761,7 @@ TEST(PyramidModel, MapModesFindTheArmsTwoWaysFromTheMapsAlone) {
   }
   EXPECT_EQ(report.training_correct, correct);
   EXPECT_GE(correct, 16u);
-  expect_modes_model_reproducible(p, toy, training, m);
+  expect_reproducible_readout(p, toy, training, m);
 }
 
 // Switched off, the motion pathway leaves the posture pyramid exactly as it was before it
