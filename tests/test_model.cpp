@@ -567,7 +567,7 @@ TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTh
   expect_reproducible_readout(p, toy, training, m);
   // Files written before it load without it.
   EXPECT_FALSE(deserialise_model(serialise_model(plain), "memory").params.pyramid.side_view);
-  // Not with the frames already on one side, nor with the mirror images in the maps.
+  // Bad combinations are refused by name.
   auto refused = [&](PipelineParams q, const std::string& message) {
     try {
       (void)fit_model(q, toy.topology, training, toy.names);
@@ -576,12 +576,17 @@ TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTh
       EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
     }
   };
-  PipelineParams canonical = p;
-  canonical.preprocess.canonical_side = true;
-  refused(canonical, "side_view needs preprocess.canonical_side off");
-  PipelineParams mirrored = p;
-  mirrored.pyramid.mirror = true;
-  refused(mirrored, "side_view needs mirror off");
+  // Neither view with the frames already on one side, nor with the mirror images in the maps.
+  for (const std::string which : {"side_view", "side_blend"}) {
+    PipelineParams q = small_pyramid_params();
+    (which == "side_view" ? q.pyramid.side_view : q.pyramid.side_blend) = true;
+    PipelineParams canonical = q;
+    canonical.preprocess.canonical_side = true;
+    refused(canonical, which + " needs preprocess.canonical_side off");
+    PipelineParams mirrored = q;
+    mirrored.pyramid.mirror = true;
+    refused(mirrored, which + " needs mirror off");
+  }
   PipelineParams two = p;
   two.pyramid.side_blend = true;
   refused(two, "side_view and side_blend are two uses of one view");
@@ -606,12 +611,6 @@ TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTh
     if (i % 3 == 1) EXPECT_EQ(mixed, own) << i;
   }
   expect_reproducible_readout(b, toy, training, blend);
-  PipelineParams blend_canonical = b;
-  blend_canonical.preprocess.canonical_side = true;
-  refused(blend_canonical, "side_blend needs preprocess.canonical_side off");
-  PipelineParams blend_mirrored = b;
-  blend_mirrored.pyramid.mirror = true;
-  refused(blend_mirrored, "side_blend needs mirror off");
   // The stream recogniser scores windows with one view: it refuses either model by name.
   for (const auto& [model, name] : {std::pair<const Model*, std::string>{&m, "pyramid.side_view"},
                                     {&blend, "pyramid.side_blend"}}) {
