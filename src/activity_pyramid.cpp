@@ -206,16 +206,19 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
   std::vector<double> out(pyramid_size(one, n));
   pool_activities(activity.data(), frames, n, one, out.data());
   if (!p.side_view && !p.side_blend) return out;
-  std::vector<double> seen = out;  // the view: the sequence itself unless given
+  std::vector<double> pooled_view;
   if (view != nullptr) {
     const auto view_activity = frame_activities(map, view, view_frames, tau);
-    pool_activities(view_activity.data(), view_frames, n, one, seen.data());
+    pooled_view.resize(out.size());
+    pool_activities(view_activity.data(), view_frames, n, one, pooled_view.data());
   }
-  if (p.side_blend) {  // (o + o) / 2 is o exactly: a sequence without a view keeps its values
-    for (std::size_t k = 0; k < out.size(); ++k) out[k] = (out[k] + seen[k]) / 2;
+  if (p.side_blend) {  // a sequence without a view keeps its values, as (o + o) / 2 would
+    if (view != nullptr)
+      for (std::size_t k = 0; k < out.size(); ++k) out[k] = (out[k] + pooled_view[k]) / 2;
     return out;
   }
-  // Segment by segment: the sequence's values, then the view's.
+  // Segment by segment: the sequence's values, then the view's (without one, its own again).
+  const std::vector<double>& seen = view ? pooled_view : out;
   const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(one)) * n;
   std::vector<double> both;
   both.reserve(2 * out.size());

@@ -153,6 +153,25 @@ std::vector<float> to_float(const Frames& f, const char* what, long sequence = -
   return out;
 }
 
+// A sequence's read-out input: its activity pyramid over the posture map, then, with `motion`
+// (its motion frames; null without a motion map), over the motion map. With pyramid.side_view
+// or side_blend each comes with its view's (`view`, view_frames rows; null: the sequence
+// itself), the view's motion taken as the sequence's is.
+std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const NeuronGrid& motion_map,
+                                     double motion_temperature, const PyramidParams& p,
+                                     const float* x, const float* motion, std::size_t frames,
+                                     const float* view, std::size_t view_frames) {
+  auto v = activity_pyramid(posture_map, x, frames, p, 0, view, view_frames);
+  if (motion == nullptr) return v;
+  const auto view_motion =
+      view ? motion_frames(view, view_frames, posture_map.dim(), p.motion_lag, p.motion_gain)
+           : std::vector<float>{};
+  const auto mv = activity_pyramid(motion_map, motion, frames, p, motion_temperature,
+                                   view ? view_motion.data() : nullptr, view_frames);
+  v.insert(v.end(), mv.begin(), mv.end());
+  return v;
+}
+
 std::vector<Activation> winners_of(const NeuronGrid& grid, const std::vector<float>& x, int dim) {
   const std::size_t n = x.size() / dim;
   std::vector<Winner> w(n);
@@ -339,18 +358,9 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         // pyramid.side_view: the view's frames and motion (none: the sequence itself).
         const auto [vb, ve] = side_view ? view_blocks[i] : std::pair<std::size_t, std::size_t>{};
         const float* view = ve > vb ? view_all.data() + vb * dim : nullptr;
-        auto v = activity_pyramid(m.layer1, all.data() + b * dim, e - b, params.pyramid, 0, view,
-                                  ve - vb);
-        if (params.pyramid.motion) {
-          const auto view_motion =
-              view ? motion_frames(view, ve - vb, dim, params.pyramid.motion_lag,
-                                   params.pyramid.motion_gain)
-                   : std::vector<float>{};
-          const auto mv =
-              activity_pyramid(m.motion_map, motion.data() + b * dim, e - b, params.pyramid,
-                               m.motion_temperature, view ? view_motion.data() : nullptr, ve - vb);
-          v.insert(v.end(), mv.begin(), mv.end());
-        }
+        const auto v = sequence_pyramid(
+            m.layer1, m.motion_map, m.motion_temperature, params.pyramid, all.data() + b * dim,
+            params.pyramid.motion ? motion.data() + b * dim : nullptr, e - b, view, ve - vb);
         row_block.push_back(block);
         row_sequence.push_back(i);
         if (params.pyramid.trajectories) {  // the path, row by row as x
@@ -772,24 +782,17 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
     const Frames mirrored = pre.transform(pre.mirrored(frames)).features;
     if (mirrored.rows() > 0) view = to_float(mirrored, "predict");
   }
-  const std::size_t view_frames = view.size() / static_cast<std::size_t>(layer1.dim());
-  auto v = activity_pyramid(layer1, x.data(), frames_kept, params.pyramid, 0,
-                            view.empty() ? nullptr : view.data(), view_frames);
   std::vector<float> motion;
   if (params.pyramid.motion) {
     if (motion_map.dim() != layer1.dim())
       throw std::invalid_argument("model: the motion map does not match layer 1");
     motion = motion_frames(x.data(), frames_kept, layer1.dim(), params.pyramid.motion_lag,
                            params.pyramid.motion_gain);
-    const auto view_motion =
-        view.empty() ? std::vector<float>{}
-                     : motion_frames(view.data(), view_frames, layer1.dim(),
-                                     params.pyramid.motion_lag, params.pyramid.motion_gain);
-    const auto mv =
-        activity_pyramid(motion_map, motion.data(), frames_kept, params.pyramid, motion_temperature,
-                         view.empty() ? nullptr : view_motion.data(), view_frames);
-    v.insert(v.end(), mv.begin(), mv.end());
   }
+  const auto v = sequence_pyramid(layer1, motion_map, motion_temperature, params.pyramid, x.data(),
+                                  motion.empty() ? nullptr : motion.data(), frames_kept,
+                                  view.empty() ? nullptr : view.data(),
+                                  view.size() / static_cast<std::size_t>(layer1.dim()));
   if (query) {
     if (params.pyramid.trajectory_frames) {
       *query =
