@@ -63,6 +63,14 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         "pyramid: side_view and side_blend are two uses of one view: "
         "choose one");
+  if (!(p.motion_posture >= 0) || !(p.motion_posture <= 16))
+    throw std::invalid_argument("pyramid: motion_posture must be in [0, 16]");
+  if (!(p.crop_fraction >= 0) || !(p.crop_fraction <= 0.45))
+    throw std::invalid_argument("pyramid: crop_fraction must be in [0, 0.45]");
+  if (p.crop_fraction > 0 && (p.side_view || p.side_blend))
+    throw std::invalid_argument(
+        fmt::format("pyramid: crop_fraction needs {} off (the crops have no view)",
+                    p.side_view ? "side_view" : "side_blend"));
   if (p.trajectory_mirror && p.mirror)
     throw std::invalid_argument(
         "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
@@ -242,6 +250,26 @@ std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, in
     const float* prev = x + (t >= l ? t - l : 0) * d;
     for (std::size_t k = 0; k < d; ++k)
       out[t * d + k] = static_cast<float>((static_cast<double>(next[k]) - prev[k]) * gain);
+  }
+  return out;
+}
+
+int motion_input_dim(const PyramidParams& p, int dim) {
+  return p.motion_posture > 0 ? 2 * dim : dim;
+}
+
+std::vector<float> motion_inputs(const float* x, std::size_t frames, int dim,
+                                 const PyramidParams& p) {
+  auto motion = motion_frames(x, frames, dim, p.motion_lag, p.motion_gain);
+  if (!(p.motion_posture > 0)) return motion;
+  const auto d = static_cast<std::size_t>(dim);
+  std::vector<float> out(2 * frames * d);
+  for (std::size_t t = 0; t < frames; ++t) {
+    std::copy(motion.begin() + static_cast<long>(t * d),
+              motion.begin() + static_cast<long>((t + 1) * d),
+              out.begin() + static_cast<long>(2 * t * d));
+    for (std::size_t k = 0; k < d; ++k)
+      out[(2 * t + 1) * d + k] = static_cast<float>(x[t * d + k] * p.motion_posture);
   }
   return out;
 }

@@ -100,6 +100,8 @@ void fields(PyramidParams& p, F&& f) {
   f("map_mode_share", p.map_mode_share);
   f("side_view", p.side_view);
   f("side_blend", p.side_blend);
+  f("crop_fraction", p.crop_fraction);
+  f("motion_posture", p.motion_posture);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

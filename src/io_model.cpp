@@ -413,7 +413,8 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     for (int c : own)
       if (!std::binary_search(m.class_labels.begin(), m.class_labels.end(), c))
         fail("the read-out's classes are not the model's");
-    if (m.params.pyramid.motion && m.motion_map.dim() != m.layer1.dim())
+    if (m.params.pyramid.motion &&
+        m.motion_map.dim() != motion_input_dim(m.params.pyramid, m.layer1.dim()))
       fail("the motion map does not match layer 1");
     const auto expected = static_cast<long>(pyramid_segments(m.params.pyramid)) *
                           pyramid_values_per_neuron(m.params.pyramid) *

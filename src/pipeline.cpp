@@ -164,8 +164,7 @@ std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const Neuron
   auto v = activity_pyramid(posture_map, x, frames, p, 0, view, view_frames);
   if (motion == nullptr) return v;
   const auto view_motion =
-      view ? motion_frames(view, view_frames, posture_map.dim(), p.motion_lag, p.motion_gain)
-           : std::vector<float>{};
+      view ? motion_inputs(view, view_frames, posture_map.dim(), p) : std::vector<float>{};
   const auto mv = activity_pyramid(motion_map, motion, frames, p, motion_temperature,
                                    view ? view_motion.data() : nullptr, view_frames);
   v.insert(v.end(), mv.begin(), mv.end());
@@ -197,14 +196,16 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
 
 // `shared_path_folds` (not null: the first member of an ensemble whose trajectory layer is
 // shared) keeps every path with no weight chosen, for fit_ensemble to weigh, and receives each
-// path's read-out fold.
+// path's read-out fold; `shared_path_rows` the number of read-out rows with a path, the first
+// ones (the rest are pyramid.crop_fraction's).
 Model fit_model_releasing(const PipelineParams& params, const Topology& topology,
                           const std::vector<LabelledFrames>& training,
                           const std::vector<std::string>& class_names,
                           const ProgressCallback& progress, TrainingReport* report_out,
                           const std::function<void(std::size_t)>& release,
                           const PhaseCallback& between_phases,
-                          std::vector<int>* shared_path_folds = nullptr) {
+                          std::vector<int>* shared_path_folds = nullptr,
+                          std::size_t* shared_path_rows = nullptr) {
   validate(params);
   if (params.architecture == Architecture::pyramid && params.pyramid.ensemble > 1)
     return fit_ensemble(params, topology, training, class_names, progress, report_out, release,
@@ -322,16 +323,17 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     // 2m. The motion map over every training frame's motion, its tau scaled by its own
     // quantisation error.
     std::vector<float> motion;
+    // Values a frame of `motion`: dim, or twice with pyramid.motion_posture.
+    const int mdim = motion_input_dim(params.pyramid, dim);
     if (params.pyramid.motion) {
-      motion.reserve(all.size());
+      motion.reserve(all.size() / dim * mdim);
       for (const auto& [b, e] : blocks) {
-        const auto v = motion_frames(all.data() + b * dim, e - b, dim, params.pyramid.motion_lag,
-                                     params.pyramid.motion_gain);
+        const auto v = motion_inputs(all.data() + b * dim, e - b, dim, params.pyramid);
         motion.insert(motion.end(), v.begin(), v.end());
       }
-      TrainingSet set_m{motion.data(), motion.size() / dim, dim, blocks};
+      TrainingSet set_m{motion.data(), motion.size() / mdim, mdim, blocks};
       m.motion_map = train_layer(params, 2, set_m, progress, report.layer2);
-      const double q = mean_quantisation_error(m.motion_map, motion.data(), motion.size() / dim);
+      const double q = mean_quantisation_error(m.motion_map, motion.data(), motion.size() / mdim);
       // A sequence set without motion (every sequence one frame) leaves q = 0: any tau will do.
       m.motion_temperature = params.pyramid.motion_temperature * (q > 0 ? q : 1.0);
     }
@@ -350,24 +352,42 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     if (params.pyramid.side_modes && has_sides(topology)) side_partners = mirror_partners(topology);
     bool subjects_known = true;
     std::size_t originals = 0;  // rows of x from the training sequences themselves
-    for (const bool mirror_rows : {false, true})
+    // The rows with a path (pyramid.trajectories): the sequences' and their mirror images';
+    // pyramid.crop_fraction's rows after them have none.
+    std::size_t path_rows = 0;
+    // Passes over the sequences: themselves, their mirror images (pyramid.mirror), then with
+    // pyramid.crop_fraction the sequences with their first, then their last frames cut.
+    const int passes = params.pyramid.crop_fraction > 0 ? 4 : 2;
+    for (int pass = 0; pass < passes; ++pass) {
+      const bool mirror_rows = pass == 1;
+      const bool crop_rows = pass >= 2;
+      if (crop_rows && path_rows == 0) path_rows = row_block.size();
       for (std::size_t i = 0; i < training.size(); ++i) {
         const std::size_t block = mirror_rows ? mirror_block_of[i] : block_of[i];
         if (block == SIZE_MAX) continue;
-        const auto [b, e] = blocks[block];
+        auto [b, e] = blocks[block];
+        if (crop_rows) {
+          const auto cut = static_cast<std::size_t>(
+              std::lround(params.pyramid.crop_fraction * static_cast<double>(e - b)));
+          if (cut == 0 || cut >= e - b) continue;
+          if (pass == 2)
+            b += cut;
+          else
+            e -= cut;
+        }
         // pyramid.side_view: the view's frames and motion (none: the sequence itself).
         const auto [vb, ve] = side_view ? view_blocks[i] : std::pair<std::size_t, std::size_t>{};
         const float* view = ve > vb ? view_all.data() + vb * dim : nullptr;
         const auto v = sequence_pyramid(
             m.layer1, m.motion_map, m.motion_temperature, params.pyramid, all.data() + b * dim,
-            params.pyramid.motion ? motion.data() + b * dim : nullptr, e - b, view, ve - vb);
+            params.pyramid.motion ? motion.data() + b * mdim : nullptr, e - b, view, ve - vb);
         row_block.push_back(block);
         row_sequence.push_back(i);
-        if (params.pyramid.trajectories) {  // the path, row by row as x
+        if (params.pyramid.trajectories && !crop_rows) {  // the path, row by row as x
           append_winners(m.layer1, all.data() + b * dim, e - b, paths.posture,
                          params.pyramid.trajectory_stride);
           if (params.pyramid.motion)
-            append_winners(m.motion_map, motion.data() + b * dim, e - b, paths.motion,
+            append_winners(m.motion_map, motion.data() + b * mdim, e - b, paths.motion,
                            params.pyramid.trajectory_stride);
           paths.starts.push_back(paths.posture.size());
         }
@@ -383,20 +403,21 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           modes.push_back(lead > margin ? 1 : 0);
         }
         subjects_known = subjects_known && training[i].subject >= 0;
-        originals += !mirror_rows;
+        originals += pass == 0;
       }
+    }
+    if (path_rows == 0) path_rows = row_block.size();
     // pyramid.trajectory_mirror: after the rows' paths, each row's mirror image's path over
     // the same maps (twin_row: its row), of the row's class and fold.
     std::vector<std::size_t> twin_row;
     if (twins) {
-      for (std::size_t r = 0; r < row_sequence.size(); ++r) {
+      for (std::size_t r = 0; r < path_rows; ++r) {
         const auto [b, e] = twin_blocks[row_sequence[r]];
         if (e == b) continue;
         append_winners(m.layer1, twin_all.data() + b * dim, e - b, paths.posture,
                        params.pyramid.trajectory_stride);
         if (params.pyramid.motion) {
-          const auto mv = motion_frames(twin_all.data() + b * dim, e - b, dim,
-                                        params.pyramid.motion_lag, params.pyramid.motion_gain);
+          const auto mv = motion_inputs(twin_all.data() + b * dim, e - b, dim, params.pyramid);
           append_winners(m.motion_map, mv.data(), e - b, paths.motion,
                          params.pyramid.trajectory_stride);
         }
@@ -486,22 +507,26 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       if (!params.pyramid.trajectory_frames) return query_from_path(memory.view(r), memory.tables);
       const auto be = blocks[row_block[r]];
       return query_from_frames(m.layer1, all.data() + be.first * dim, m.motion_map,
-                               motion.empty() ? nullptr : motion.data() + be.first * dim,
+                               motion.empty() ? nullptr : motion.data() + be.first * mdim,
                                be.second - be.first, params.pyramid.trajectory_motion_weight);
     };
-    const auto& held_out = m.readout.held_out_scores();
+    // The held-out scores of the rows with a path (pyramid.crop_fraction's rows come after).
+    const auto& classes = m.readout.state().classes;
+    std::vector<double> held_out = m.readout.held_out_scores();
+    held_out.resize(std::min(held_out.size(), path_rows * classes.size()));
     if (params.pyramid.trajectories && !held_out.empty()) {
-      const auto& classes = m.readout.state().classes;
       paths.class_count = static_cast<int>(classes.size());
-      for (const int l : labels)
+      for (std::size_t r = 0; r < path_rows; ++r)
         paths.classes.push_back(static_cast<int>(
-            std::lower_bound(classes.begin(), classes.end(), l) - classes.begin()));
+            std::lower_bound(classes.begin(), classes.end(), labels[r]) - classes.begin()));
       const std::vector<int> row_classes = paths.classes;
       // Every stored path's fold: the rows' folds (pyramid.trajectory_by_subject: their
-      // subjects), then each mirror image's row's.
+      // subjects; folds made over every row, as the read-out's are), then each mirror image's
+      // row's.
       std::vector<int> path_folds = params.pyramid.trajectory_by_subject
                                         ? groups
                                         : grouped_folds(groups, params.readout.folds);
+      path_folds.resize(path_rows);
       for (const std::size_t r : twin_row) {
         paths.classes.push_back(row_classes[r]);
         path_folds.push_back(path_folds[r]);
@@ -511,6 +536,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       paths.neighbours = params.pyramid.trajectory_neighbours;
       if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores
         *shared_path_folds = std::move(path_folds);
+        if (shared_path_rows) *shared_path_rows = path_rows;
         m.trajectories = std::move(paths);
         report.labeller_seconds = since(t0);
         report.training_sequences = training.size();
@@ -623,6 +649,7 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
   TrainingReport report;
   const bool shared = params.pyramid.trajectories && params.pyramid.shared_trajectories;
   std::vector<int> path_folds;
+  std::size_t path_rows = 0;  // the read-out's rows with a path (pyramid.crop_fraction)
   // pyramid.ensemble_size_spread: each member's map sizes (the first member's computed the same
   // way, so that an even ensemble's first member is not the set size either).
   // pyramid.trajectory_map_scale: the first member's, which hold the shared layer's paths,
@@ -638,7 +665,8 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
     return q;
   };
   Model m = fit_model_releasing(sized(one, 0), topology, training, class_names, progress, &report,
-                                {}, between_phases, shared ? &path_folds : nullptr);
+                                {}, between_phases, shared ? &path_folds : nullptr,
+                                shared ? &path_rows : nullptr);
   if (shared) one.pyramid.trajectories = one.pyramid.shared_trajectories = false;
   for (int k = 1; k < params.pyramid.ensemble; ++k) {
     PipelineParams member = sized(one, k);
@@ -663,8 +691,10 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
     }
     for (double& v : held_out) v /= static_cast<double>(m.members.size() + 1);
     TrajectoryMemory& paths = m.trajectories;
-    // The rows' classes: the paths after them are mirror images (pyramid.trajectory_mirror).
+    // The rows with a path: pyramid.crop_fraction's rows after them have none.
     const std::size_t k = m.readout.state().classes.size();
+    held_out.resize(std::min(held_out.size(), path_rows * k));
+    // The rows' classes: the paths after them are mirror images (pyramid.trajectory_mirror).
     const std::vector<int> row_classes(
         paths.classes.begin(),
         paths.classes.begin() + static_cast<std::ptrdiff_t>(held_out.size() / k));
@@ -784,10 +814,9 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
   }
   std::vector<float> motion;
   if (params.pyramid.motion) {
-    if (motion_map.dim() != layer1.dim())
+    if (motion_map.dim() != motion_input_dim(params.pyramid, layer1.dim()))
       throw std::invalid_argument("model: the motion map does not match layer 1");
-    motion = motion_frames(x.data(), frames_kept, layer1.dim(), params.pyramid.motion_lag,
-                           params.pyramid.motion_gain);
+    motion = motion_inputs(x.data(), frames_kept, layer1.dim(), params.pyramid);
   }
   const auto v = sequence_pyramid(layer1, motion_map, motion_temperature, params.pyramid, x.data(),
                                   motion.empty() ? nullptr : motion.data(), frames_kept,

@@ -49,6 +49,10 @@ const Model& require_streamable(const Model& model) {
         "stream: the model's read-out sees each sequence's side view (pyramid.{}), which the "
         "stream recogniser does not score: train with it false",
         model.params.pyramid.side_view ? "side_view" : "side_blend"));
+  if (model.params.pyramid.motion_posture > 0)
+    throw std::invalid_argument(
+        "stream: the model's motion map sees postures too (pyramid.motion_posture), which the "
+        "stream recogniser does not score: train with it 0");
   return model;
 }
 

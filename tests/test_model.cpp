@@ -511,6 +511,8 @@ void expect_reproducible_readout(const PipelineParams& p, const Toy& toy,
   EXPECT_EQ(back.params.pyramid.map_modes, p.pyramid.map_modes);
   EXPECT_EQ(back.params.pyramid.side_view, p.pyramid.side_view);
   EXPECT_EQ(back.params.pyramid.side_blend, p.pyramid.side_blend);
+  EXPECT_EQ(back.params.pyramid.crop_fraction, p.pyramid.crop_fraction);
+  EXPECT_EQ(back.params.pyramid.motion_posture, p.pyramid.motion_posture);
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
@@ -620,6 +622,65 @@ TEST(PyramidModel, TheSideViewSitsBesideEachSegmentOrIsBlendedInAndTheMapsStayTh
     } catch (const std::invalid_argument& error) {
       EXPECT_NE(std::string(error.what()).find(name), std::string::npos) << error.what();
     }
+  }
+}
+
+// pyramid.motion_posture: the motion map's input is each frame's motion and then its features
+// scaled; the posture map is the same model, the motion map twice as wide.
+TEST(PyramidModel, TheMotionMapCanSeeStatesAndThePostureMapStaysTheSame) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.motion_posture = 0.5;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  const int dim = plain.layer1.dim();
+  EXPECT_EQ(motion_input_dim(plain.params.pyramid, dim), dim);
+  EXPECT_EQ(motion_input_dim(m.params.pyramid, dim), 2 * dim);
+  EXPECT_EQ(m.motion_map.dim(), 2 * dim);
+  EXPECT_NE(m.readout.state().weights, plain.readout.state().weights);
+  // The input's layout: a frame's motion, then its features times the weight.
+  std::vector<float> x(5 * static_cast<std::size_t>(dim));
+  for (std::size_t i = 0; i < x.size(); ++i) x[i] = static_cast<float>(std::sin(0.37 * i));
+  const auto motion = motion_frames(x.data(), 5, dim, p.pyramid.motion_lag, p.pyramid.motion_gain);
+  const auto states = motion_inputs(x.data(), 5, dim, m.params.pyramid);
+  ASSERT_EQ(states.size(), 2 * x.size());
+  const auto d = static_cast<std::size_t>(dim);
+  for (std::size_t t = 0; t < 5; ++t)
+    for (std::size_t k = 0; k < d; ++k) {
+      ASSERT_EQ(states[2 * t * d + k], motion[t * d + k]) << t << " " << k;
+      ASSERT_EQ(states[(2 * t + 1) * d + k], static_cast<float>(x[t * d + k] * 0.5))
+          << t << " " << k;
+    }
+  EXPECT_EQ(motion_inputs(x.data(), 5, dim, plain.params.pyramid), motion);
+  // Deterministic, thread-count independent, and the file keeps it; older files load without.
+  expect_reproducible_readout(p, toy, training, m);
+  EXPECT_EQ(deserialise_model(serialise_model(m), "memory").params.pyramid.motion_posture, 0.5);
+  EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").params.pyramid.motion_posture, 0);
+  // A file whose motion map is not as wide as its setting says is refused.
+  Model narrow = m;
+  narrow.params.pyramid.motion_posture = 0;
+  EXPECT_THROW((void)deserialise_model(serialise_model(narrow), "memory"), DataError);
+  // Out of range, and in a stream, refused by name.
+  for (const double bad : {-1.0, 17.0, std::nan("")}) {
+    PipelineParams q = small_pyramid_params();
+    q.pyramid.motion_posture = bad;
+    try {
+      (void)fit_model(q, toy.topology, training, toy.names);
+      ADD_FAILURE() << "accepted motion_posture " << bad;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("motion_posture must be in [0, 16]"),
+                std::string::npos)
+          << error.what();
+    }
+  }
+  try {
+    StreamRecogniser r(m);
+    ADD_FAILURE() << "a stream recogniser took a model with pyramid.motion_posture";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("pyramid.motion_posture"), std::string::npos)
+        << error.what();
   }
 }
 
@@ -1363,6 +1424,66 @@ TEST(Trajectories, MirrorImagesPathsJoinTheLayerAndNothingElse) {
           memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); },
           held, {}, labels, folds),
       std::invalid_argument);
+}
+
+// pyramid.crop_fraction: the read-out also trains on each sequence with its first and with its
+// last frames cut; the maps and the trajectory layer's paths are the training sequences' alone,
+// and the layer is weighed on the sequences' held-out rows, not the crops'.
+TEST(Trajectories, CroppedSequencesJoinTheReadoutAndNothingElse) {
+  const Toy toy = make_order_toy();  // 24 sequences of 24 frames
+  const auto training = toy_with_subjects(toy, 4);
+  const std::size_t n = toy.frames.size();
+  for (const int members : {1, 2}) {
+    PipelineParams p = order_toy_params();
+    p.pyramid.ensemble = members;
+    p.pyramid.shared_trajectories = members > 1;
+    TrainingReport plain_report, report;
+    const Model plain = fit_model(p, toy.topology, training, toy.names, {}, &plain_report);
+    p.pyramid.crop_fraction = 0.25;  // six frames of 24, from the start or from the end
+    const Model m = fit_model(p, toy.topology, training, toy.names, {}, &report);
+    EXPECT_EQ(m.layer1.weights(), plain.layer1.weights()) << members;
+    EXPECT_EQ(report.training_frames, plain_report.training_frames) << members;
+    // Three read-out rows a sequence (each member's), the trajectory layer's paths one.
+    const std::size_t classes = m.readout.state().classes.size();
+    EXPECT_EQ(m.readout.held_out_scores().size(), 3 * n * classes) << members;
+    EXPECT_EQ(plain.readout.held_out_scores().size(), n * classes) << members;
+    if (members > 1)
+      EXPECT_EQ(m.members[0].readout.held_out_scores().size(), 3 * n * classes) << members;
+    EXPECT_NE(m.readout.state().weights, plain.readout.state().weights) << members;
+    EXPECT_GT(report.trajectory_weight, 0) << members;
+    ASSERT_FALSE(m.trajectories.empty()) << members;
+    ASSERT_EQ(m.trajectories.sequences(), n) << members;
+    EXPECT_EQ(m.trajectories.posture, plain.trajectories.posture) << members;
+    EXPECT_EQ(m.trajectories.classes, plain.trajectories.classes) << members;
+    EXPECT_EQ(report.training_sequences, n) << members;
+    // Prediction reads the pyramid it always did.
+    EXPECT_EQ(m.pyramid_pattern(toy.frames[3]), plain.pyramid_pattern(toy.frames[3])) << members;
+    expect_reproducible_readout(p, toy, training, m);
+    EXPECT_EQ(deserialise_model(serialise_model(m), "memory").params.pyramid.crop_fraction, 0.25);
+  }
+  // Files written before it load without crops; a fraction out of range, or crops with a side
+  // view (the crops have none), are refused by name.
+  const Model plain = fit_model(order_toy_params(), toy.topology, training, toy.names);
+  EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").params.pyramid.crop_fraction, 0);
+  const auto refused = [&](const PipelineParams& q, const std::string& message) {
+    try {
+      (void)fit_model(q, toy.topology, training, toy.names);
+      ADD_FAILURE() << "accepted: " << message;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
+    }
+  };
+  for (const double bad : {-0.1, 0.5, std::nan("")}) {
+    PipelineParams q = order_toy_params();
+    q.pyramid.crop_fraction = bad;
+    refused(q, "crop_fraction must be in [0, 0.45]");
+  }
+  for (const bool blend : {false, true}) {
+    PipelineParams q = order_toy_params();
+    q.pyramid.crop_fraction = 0.1;
+    (blend ? q.pyramid.side_blend : q.pyramid.side_view) = true;
+    refused(q, blend ? "crop_fraction needs side_blend off" : "crop_fraction needs side_view off");
+  }
 }
 
 // pyramid.trajectory_by_subject: while the weight is chosen each held-out row meets the paths of

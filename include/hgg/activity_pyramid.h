@@ -171,6 +171,19 @@ struct PyramidParams {
   // apart from its right-arm twin). The read-out's columns are as without; not with side_view,
   // and under the same conditions.
   bool side_blend = false;
+  // Beside each training sequence's read-out row, two more of the same label and subject: its
+  // pyramid with the first crop_fraction of its frames cut, and with the last cut (rounded; a
+  // cut of no frame adds no row), so that the read-out meets each action started and ended a
+  // little earlier or later than it was recorded, where the halves and quarters move most.
+  // The maps and the trajectory layer's paths are untouched; prediction is as without. Not with
+  // side_view or side_blend. In [0, 0.45]; 0: no crops.
+  double crop_fraction = 0;
+  // The motion map's input carries each frame's posture too: its motion, then its features times
+  // this, so that the map's neurons are states (where the body is and where it is going) and
+  // two actions through the same postures and the same motions, paired otherwise (a circle
+  // drawn and a cross), pool apart. Twice the motion map's dimension; the posture map is
+  // untouched. In [0, 16]; 0: motion alone. The stream recogniser does not score it.
+  double motion_posture = 0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -180,7 +193,8 @@ struct PyramidParams {
 // trajectory_neighbours in [1, 16], shared_trajectories not with trajectory_frames,
 // trajectory_mirror not with mirror, trajectory_map_scale in [0.25, 8] and other than 1 only
 // with an ensemble's shared trajectory layer, side_view and side_blend not with mirror nor
-// with each other.
+// with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
+// motion_posture in [0, 16].
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
@@ -237,6 +251,13 @@ std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons);
 // The motion of each frame: out[t] = (x[min(t + lag, T - 1)] - x[max(t - lag, 0)]) * gain, for
 // T frames of dim values (row-major). Requires: frames >= 1, dim >= 1, lag >= 1.
 std::vector<float> motion_frames(const float* x, std::size_t frames, int dim, int lag, double gain);
+// The motion map's input: motion_frames with p's lag and gain, each frame followed by its
+// features times p.motion_posture when that is not 0 (motion_input_dim values a frame).
+// Requires as motion_frames.
+std::vector<float> motion_inputs(const float* x, std::size_t frames, int dim,
+                                 const PyramidParams& p);
+// Values a frame of motion_inputs: dim, or 2 dim with motion_posture.
+int motion_input_dim(const PyramidParams& p, int dim);
 
 // pyramid.map_modes: each row's mode, 0 or 1. Every column of x is standardised over all rows
 // (a column without spread is left out); then each class's rows (labels, one per row) are
