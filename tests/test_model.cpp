@@ -1447,8 +1447,9 @@ TEST(Trajectories, CroppedSequencesJoinTheReadoutAndNothingElse) {
     const std::size_t classes = m.readout.state().classes.size();
     EXPECT_EQ(m.readout.held_out_scores().size(), 3 * n * classes) << members;
     EXPECT_EQ(plain.readout.held_out_scores().size(), n * classes) << members;
-    if (members > 1)
+    if (members > 1) {
       EXPECT_EQ(m.members[0].readout.held_out_scores().size(), 3 * n * classes) << members;
+    }
     EXPECT_NE(m.readout.state().weights, plain.readout.state().weights) << members;
     EXPECT_GT(report.trajectory_weight, 0) << members;
     ASSERT_FALSE(m.trajectories.empty()) << members;
