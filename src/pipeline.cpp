@@ -361,7 +361,6 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     for (int pass = 0; pass < passes; ++pass) {
       const bool mirror_rows = pass == 1;
       const bool crop_rows = pass >= 2;
-      if (crop_rows && path_rows == 0) path_rows = row_block.size();
       for (std::size_t i = 0; i < training.size(); ++i) {
         const std::size_t block = mirror_rows ? mirror_block_of[i] : block_of[i];
         if (block == SIZE_MAX) continue;
@@ -405,8 +404,8 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         subjects_known = subjects_known && training[i].subject >= 0;
         originals += pass == 0;
       }
+      if (pass == 1) path_rows = row_block.size();  // the crops' rows, if any, follow
     }
-    if (path_rows == 0) path_rows = row_block.size();
     // pyramid.trajectory_mirror: after the rows' paths, each row's mirror image's path over
     // the same maps (twin_row: its row), of the row's class and fold.
     std::vector<std::size_t> twin_row;
