@@ -71,6 +71,13 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         fmt::format("pyramid: crop_fraction needs {} off (the crops have no view)",
                     p.side_view ? "side_view" : "side_blend"));
+  if (!(p.segment_motion >= 0) || !(p.segment_motion <= 1))
+    throw std::invalid_argument("pyramid: segment_motion must be in [0, 1]");
+  if (p.segment_motion > 0 && (p.side_view || p.side_blend))
+    throw std::invalid_argument(
+        fmt::format("pyramid: segment_motion needs {} off (the view's frames have places of "
+                    "their own)",
+                    p.side_view ? "side_view" : "side_blend"));
   if (p.trajectory_mirror && p.mirror)
     throw std::invalid_argument(
         "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
@@ -108,6 +115,63 @@ std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
   if (end > begin) return {begin, end};
   const std::size_t at = std::min(frames - 1, (2 * i + 1) * frames / (2 * parts));
   return {at, at + 1};
+}
+
+std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
+                                                    const PyramidParams& p, const double* place) {
+  if (place == nullptr) return pyramid_segment(frames, s, p);
+  if (frames == 0 || s < 0 || s >= pyramid_segments(p))
+    throw std::invalid_argument("pyramid: no such segment, or an empty sequence");
+  const int level = pyramid_level(s);
+  const auto parts = std::size_t{1} << level;
+  const auto i = static_cast<std::size_t>(s - ((1 << level) - 1));
+  const double lo = static_cast<double>(i) / static_cast<double>(parts);
+  const double hi = static_cast<double>(i + 1) / static_cast<double>(parts);
+  const double* end_of = place + frames;
+  const auto begin = i == 0 ? std::size_t{0}
+                            : static_cast<std::size_t>(std::lower_bound(place, end_of, lo) - place);
+  const auto end = i + 1 == parts
+                       ? frames
+                       : static_cast<std::size_t>(std::lower_bound(place, end_of, hi) - place);
+  if (end > begin) return {begin, end};
+  const double middle = (lo + hi) / 2;
+  std::size_t at = 0;
+  for (std::size_t t = 1; t < frames; ++t)
+    if (std::abs(place[t] - middle) < std::abs(place[at] - middle)) at = t;
+  return {at, at + 1};
+}
+
+std::vector<double> segment_places(const float* x, std::size_t frames, int dim, double m) {
+  if (frames == 0 || dim < 1 || !(m >= 0) || !(m <= 1))
+    throw std::invalid_argument("segment_places: an empty sequence, or m outside [0, 1]");
+  const auto d = static_cast<std::size_t>(dim);
+  // share[t]: frame t's part of the motion, half of each step it is an end of.
+  std::vector<double> share(frames, 0.0);
+  double total = 0;
+  for (std::size_t t = 1; t < frames; ++t) {
+    double sq = 0;
+    for (std::size_t k = 0; k < d; ++k) {
+      const double diff = static_cast<double>(x[t * d + k]) - x[(t - 1) * d + k];
+      sq += diff * diff;
+    }
+    const double step = std::sqrt(sq);
+    share[t - 1] += step / 2;
+    share[t] += step / 2;
+    total += step;
+  }
+  const bool moves = total > 0 && std::isfinite(total);
+  std::vector<double> place(frames);
+  double before = 0;
+  const auto count = static_cast<double>(frames);
+  for (std::size_t t = 0; t < frames; ++t) {
+    const double time = (static_cast<double>(t) + 0.5) / count;
+    const double motion = moves ? (before + share[t] / 2) / total : time;
+    place[t] = std::clamp((1 - m) * time + m * motion, 0.0, 1.0);
+    before += share[t];
+  }
+  // Rounding must not make the places step back.
+  for (std::size_t t = 1; t < frames; ++t) place[t] = std::max(place[t], place[t - 1]);
+  return place;
 }
 
 namespace {
@@ -161,7 +225,7 @@ std::vector<double> frame_activities(const NeuronGrid& map, const float* x, std:
 }
 
 void pool_activities(const double* activity, std::size_t frames, std::size_t n,
-                     const PyramidParams& p, double* out) {
+                     const PyramidParams& p, double* out, const double* place) {
   if (frames == 0) throw std::invalid_argument("pyramid: an empty sequence");
   if (p.side_view || p.side_blend)
     throw std::invalid_argument(
@@ -170,7 +234,7 @@ void pool_activities(const double* activity, std::size_t frames, std::size_t n,
   const auto width = static_cast<std::size_t>(pyramid_values_per_neuron(p)) * n;
   std::fill(out, out + static_cast<std::size_t>(segments) * width, 0.0);
   for (int s = 0; s < segments; ++s) {
-    const auto [b, e] = pyramid_segment(frames, s, p);
+    const auto [b, e] = pyramid_segment(frames, s, p, place);
     double* o = &out[static_cast<std::size_t>(s) * width];
     for (std::size_t t = b; t < e; ++t)
       for (std::size_t k = 0; k < n; ++k) o[k] += activity[t * n + k];
@@ -199,7 +263,7 @@ std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons) {
 
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
                                      const PyramidParams& p, double temperature, const float* view,
-                                     std::size_t view_frames) {
+                                     std::size_t view_frames, const double* place) {
   validate(p);
   if (temperature < 0 || !std::isfinite(temperature))
     throw std::invalid_argument("pyramid: temperature must be positive and finite");
@@ -212,7 +276,7 @@ std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std:
   one.side_view = one.side_blend = false;
   const auto activity = frame_activities(map, x, frames, tau);
   std::vector<double> out(pyramid_size(one, n));
-  pool_activities(activity.data(), frames, n, one, out.data());
+  pool_activities(activity.data(), frames, n, one, out.data(), place);
   if (!p.side_view && !p.side_blend) return out;
   std::vector<double> pooled_view;
   if (view != nullptr) {

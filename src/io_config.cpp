@@ -102,6 +102,7 @@ void fields(PyramidParams& p, F&& f) {
   f("side_blend", p.side_blend);
   f("crop_fraction", p.crop_fraction);
   f("motion_posture", p.motion_posture);
+  f("segment_motion", p.segment_motion);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

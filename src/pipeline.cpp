@@ -156,17 +156,22 @@ std::vector<float> to_float(const Frames& f, const char* what, long sequence = -
 // A sequence's read-out input: its activity pyramid over the posture map, then, with `motion`
 // (its motion frames; null without a motion map), over the motion map. With pyramid.side_view
 // or side_blend each comes with its view's (`view`, view_frames rows; null: the sequence
-// itself), the view's motion taken as the sequence's is.
+// itself), the view's motion taken as the sequence's is. With pyramid.segment_motion both
+// pyramids are cut by the places of the frames' postures (segment_places).
 std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const NeuronGrid& motion_map,
                                      double motion_temperature, const PyramidParams& p,
                                      const float* x, const float* motion, std::size_t frames,
                                      const float* view, std::size_t view_frames) {
-  auto v = activity_pyramid(posture_map, x, frames, p, 0, view, view_frames);
+  const auto places = p.segment_motion > 0
+                          ? segment_places(x, frames, posture_map.dim(), p.segment_motion)
+                          : std::vector<double>{};
+  const double* place = places.empty() ? nullptr : places.data();
+  auto v = activity_pyramid(posture_map, x, frames, p, 0, view, view_frames, place);
   if (motion == nullptr) return v;
   const auto view_motion =
       view ? motion_inputs(view, view_frames, posture_map.dim(), p) : std::vector<float>{};
   const auto mv = activity_pyramid(motion_map, motion, frames, p, motion_temperature,
-                                   view ? view_motion.data() : nullptr, view_frames);
+                                   view ? view_motion.data() : nullptr, view_frames, place);
   v.insert(v.end(), mv.begin(), mv.end());
   return v;
 }

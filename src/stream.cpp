@@ -53,6 +53,10 @@ const Model& require_streamable(const Model& model) {
     throw std::invalid_argument(
         "stream: the model's motion map sees postures too (pyramid.motion_posture), which the "
         "stream recogniser does not score: train with it 0");
+  if (model.params.pyramid.segment_motion > 0)
+    throw std::invalid_argument(
+        "stream: the model cuts its halves and quarters by motion (pyramid.segment_motion), "
+        "which the stream recogniser does not score: train with it 0");
   return model;
 }
 

@@ -513,6 +513,7 @@ void expect_reproducible_readout(const PipelineParams& p, const Toy& toy,
   EXPECT_EQ(back.params.pyramid.side_blend, p.pyramid.side_blend);
   EXPECT_EQ(back.params.pyramid.crop_fraction, p.pyramid.crop_fraction);
   EXPECT_EQ(back.params.pyramid.motion_posture, p.pyramid.motion_posture);
+  EXPECT_EQ(back.params.pyramid.segment_motion, p.pyramid.segment_motion);
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
@@ -680,6 +681,117 @@ TEST(PyramidModel, TheMotionMapCanSeeStatesAndThePostureMapStaysTheSame) {
     ADD_FAILURE() << "a stream recogniser took a model with pyramid.motion_posture";
   } catch (const std::invalid_argument& error) {
     EXPECT_NE(std::string(error.what()).find("pyramid.motion_posture"), std::string::npos)
+        << error.what();
+  }
+}
+
+// pyramid.segment_motion: the halves and quarters cut by where the body moves, not by frames;
+// the maps and the whole sequence's values are the same, and a sequence that stands still is cut
+// by frames.
+TEST(PyramidModel, MotionCanCutTheHalvesAndQuartersAndNothingElse) {
+  using Range = std::pair<std::size_t, std::size_t>;
+  // One feature, still for four frames and then moving by one a frame: each step's length is
+  // shared by its two frames, so the places are 0, 0, 0, 1/8, 1/2, 7/8.
+  const std::vector<float> x{0, 0, 0, 0, 1, 2};
+  const auto at = segment_places(x.data(), 6, 1, 1.0);
+  const std::vector<double> expected{0, 0, 0, 0.125, 0.5, 0.875};
+  ASSERT_EQ(at.size(), 6U);
+  for (std::size_t t = 0; t < 6; ++t) EXPECT_DOUBLE_EQ(at[t], expected[t]) << t;
+  PyramidParams p;  // three levels
+  EXPECT_EQ(pyramid_segment(6, 0, p, at.data()), (Range{0, 6}));
+  EXPECT_EQ(pyramid_segment(6, 1, p, at.data()), (Range{0, 4}));  // by frames: 0 to 3
+  EXPECT_EQ(pyramid_segment(6, 2, p, at.data()), (Range{4, 6}));
+  EXPECT_EQ(pyramid_segment(6, 3, p, at.data()), (Range{0, 4}));
+  EXPECT_EQ(pyramid_segment(6, 4, p, at.data()), (Range{4, 5}));  // empty: the frame nearest 3/8
+  EXPECT_EQ(pyramid_segment(6, 5, p, at.data()), (Range{4, 5}));
+  EXPECT_EQ(pyramid_segment(6, 6, p, at.data()), (Range{5, 6}));
+  // Halfway between time and motion; a still sequence, and m = 0, have the frames' own places.
+  const auto half = segment_places(x.data(), 6, 1, 0.5);
+  for (std::size_t t = 0; t < 6; ++t)
+    EXPECT_DOUBLE_EQ(half[t], 0.5 * (t + 0.5) / 6 + 0.5 * expected[t]) << t;
+  const std::vector<float> still(12, 3.0F);  // six frames of two features
+  const auto by_time = segment_places(x.data(), 6, 1, 0.0);
+  const auto standing = segment_places(still.data(), 6, 2, 1.0);
+  for (std::size_t t = 0; t < 6; ++t) {
+    EXPECT_DOUBLE_EQ(by_time[t], (t + 0.5) / 6) << t;
+    EXPECT_DOUBLE_EQ(standing[t], (t + 0.5) / 6) << t;
+  }
+  // Pooling by places: each segment's mean and maximum over its own frames.
+  std::vector<double> activity(6 * 2);
+  for (std::size_t t = 0; t < 6; ++t) {
+    activity[2 * t + 1] = static_cast<double>(t) / 5;
+    activity[2 * t] = 1 - activity[2 * t + 1];
+  }
+  std::vector<double> pooled(pyramid_size(p, 2));
+  pool_activities(activity.data(), 6, 2, p, pooled.data(), at.data());
+  for (int s = 0; s < pyramid_segments(p); ++s) {
+    const auto [b, e] = pyramid_segment(6, s, p, at.data());
+    double mean = 0, top = 0;
+    for (std::size_t t = b; t < e; ++t) {
+      mean += activity[2 * t + 1] / static_cast<double>(e - b);
+      top = std::max(top, activity[2 * t + 1]);
+    }
+    EXPECT_DOUBLE_EQ(pooled[4 * static_cast<std::size_t>(s) + 1], mean) << s;
+    EXPECT_DOUBLE_EQ(pooled[4 * static_cast<std::size_t>(s) + 3], top) << s;
+  }
+  EXPECT_THROW((void)segment_places(x.data(), 6, 1, 1.5), std::invalid_argument);
+  EXPECT_THROW((void)segment_places(x.data(), 0, 1, 1.0), std::invalid_argument);
+
+  // A model: the same maps; the whole sequence's values the same, the halves' not all.
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams q = small_pyramid_params();
+  q.pyramid.choose_levels = false;  // every level, so that the halves are in the read-out
+  const Model plain = fit_model(q, toy.topology, training, toy.names);
+  q.pyramid.segment_motion = 1;
+  const Model m = fit_model(q, toy.topology, training, toy.names);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), plain.motion_map.weights());
+  const auto per_neuron = static_cast<std::size_t>(pyramid_values_per_neuron(m.params.pyramid));
+  const auto n1 = static_cast<std::size_t>(m.layer1.size()),
+             n2 = static_cast<std::size_t>(m.motion_map.size());
+  const auto posture_part =
+      static_cast<std::size_t>(pyramid_segments(m.params.pyramid)) * per_neuron * n1;
+  bool halves_moved = false;
+  for (const auto& f : toy.frames) {
+    const auto a = m.pyramid_pattern(f), b = plain.pyramid_pattern(f);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < per_neuron * n1; ++k) ASSERT_EQ(a[k], b[k]) << k;
+    for (std::size_t k = 0; k < per_neuron * n2; ++k)
+      ASSERT_EQ(a[posture_part + k], b[posture_part + k]) << k;
+    halves_moved = halves_moved || a != b;
+  }
+  EXPECT_TRUE(halves_moved);
+  EXPECT_NE(m.readout.state().weights, plain.readout.state().weights);
+  expect_reproducible_readout(q, toy, training, m);
+  EXPECT_EQ(deserialise_model(serialise_model(m), "memory").params.pyramid.segment_motion, 1);
+  EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").params.pyramid.segment_motion, 0);
+  // Out of range, with a side view, and in a stream, refused by name.
+  const auto refused = [&](const PipelineParams& r, const std::string& message) {
+    try {
+      (void)fit_model(r, toy.topology, training, toy.names);
+      ADD_FAILURE() << "accepted: " << message;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
+    }
+  };
+  for (const double bad : {-0.5, 1.5, std::nan("")}) {
+    PipelineParams r = small_pyramid_params();
+    r.pyramid.segment_motion = bad;
+    refused(r, "segment_motion must be in [0, 1]");
+  }
+  for (const bool blend : {false, true}) {
+    PipelineParams r = small_pyramid_params();
+    r.pyramid.segment_motion = 0.5;
+    (blend ? r.pyramid.side_blend : r.pyramid.side_view) = true;
+    refused(r,
+            blend ? "segment_motion needs side_blend off" : "segment_motion needs side_view off");
+  }
+  try {
+    StreamRecogniser r(m);
+    ADD_FAILURE() << "a stream recogniser took a model with pyramid.segment_motion";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("pyramid.segment_motion"), std::string::npos)
         << error.what();
   }
 }

@@ -184,6 +184,14 @@ struct PyramidParams {
   // drawn and a cross), pool apart. Twice the motion map's dimension; the posture map is
   // untouched. In [0, 16]; 0: motion alone. The stream recogniser does not score it.
   double motion_posture = 0;
+  // Where the halves and quarters are cut: by frames (0), or with m > 0 by each frame's place
+  // (1 - m) x its share of the time + m x its share of the sequence's motion, the path length
+  // of its features from frame to frame, so that at 1 each half holds half of what the body
+  // moves however long it stands still at the start or the end, or lingers on one stroke of a
+  // drawing. The whole sequence's values are as without; a sequence that does not move is cut
+  // by frames. In [0, 1]; 0: by frames (the cut of pyramid_segment). Not with side_view or
+  // side_blend; the stream recogniser does not score it.
+  double segment_motion = 0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -194,7 +202,7 @@ struct PyramidParams {
 // trajectory_mirror not with mirror, trajectory_map_scale in [0.25, 8] and other than 1 only
 // with an ensemble's shared trajectory layer, side_view and side_blend not with mirror nor
 // with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
-// motion_posture in [0, 16].
+// motion_posture in [0, 16], segment_motion in [0, 1] and not with side_view or side_blend.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
@@ -218,6 +226,21 @@ int pyramid_level(int s);
 // frame at floor((i + 1/2) T / 2^l). Requires: frames >= 1, 0 <= s < pyramid_segments.
 std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
                                                     const PyramidParams& params);
+// The same cut by frames' places (pyramid.segment_motion): segment i of level l holds the frames
+// whose place is in [i / 2^l, (i + 1) / 2^l) (the last segment also any at 1), `place` a
+// non-decreasing array of `frames` values in [0, 1] (segment_places); a segment that would be
+// empty is the one frame whose place is nearest its middle (ties: the earlier). Requires as
+// pyramid_segment.
+std::pair<std::size_t, std::size_t> pyramid_segment(std::size_t frames, int s,
+                                                    const PyramidParams& params,
+                                                    const double* place);
+// Each frame's place for pyramid.segment_motion m: (1 - m) (t + 1/2) / T + m a_t, where a_t is
+// the share of the sequence's motion before the frame's middle: each step's length
+// |x[t] - x[t - 1]| (Euclidean over the dim features) is shared half and half by its two
+// frames, and a_t is the frames' lengths before t plus half of t's, over the total. A
+// sequence without motion (or one frame, or a non-finite length) has a_t = (t + 1/2) / T.
+// Non-decreasing, in [0, 1]. Requires: frames >= 1, dim >= 1, m in [0, 1].
+std::vector<double> segment_places(const float* x, std::size_t frames, int dim, double m);
 
 // One frame's soft activity over the map's neurons (sums to 1), into out[0 .. map.size()).
 // Requires: x has map.dim() values, out room for map.size().
@@ -228,11 +251,13 @@ void soft_activity(const NeuronGrid& map, const float* x, double temperature, do
 // maximum: pyramid_segments(params) * pyramid_values_per_neuron(params) * map.size() values.
 // `temperature` > 0 replaces params.temperature (the motion map's). With side_view each
 // segment's values are followed by those of the view (`view`, view_frames rows; null: the
-// sequence itself); with side_blend they are the mean of the two. Requires: frames >= 1
-// (view_frames >= 1 with a view); x holds frames * map.dim() values, row-major, as view does.
+// sequence itself); with side_blend they are the mean of the two. With `place` the segments
+// are cut by the frames' places (pool_activities). Requires: frames >= 1 (view_frames >= 1 with
+// a view); x holds frames * map.dim() values, row-major, as view does.
 std::vector<double> activity_pyramid(const NeuronGrid& map, const float* x, std::size_t frames,
                                      const PyramidParams& params, double temperature = 0,
-                                     const float* view = nullptr, std::size_t view_frames = 0);
+                                     const float* view = nullptr, std::size_t view_frames = 0,
+                                     const double* place = nullptr);
 
 // The two steps of activity_pyramid, apart, for a caller that pools the same frames' activities
 // over many windows (StreamRecogniser): each frame's soft activity over the map's neurons,
@@ -242,9 +267,11 @@ std::vector<double> frame_activities(const NeuronGrid& map, const float* x, std:
                                      double temperature);
 // The pyramid pattern of `frames` rows of `n` activities each into out[0 .. pyramid_size(p, n)):
 // activity_pyramid's values for the frames those activities came from, bit for bit.
-// Requires: frames >= 1; p.side_view and p.side_blend off (one view's values).
+// With `place` (segment_places, frames values; null: pyramid_segment's cut by frames) the
+// segments are cut by the frames' places. Requires: frames >= 1; p.side_view and p.side_blend
+// off (one view's values).
 void pool_activities(const double* activity, std::size_t frames, std::size_t n,
-                     const PyramidParams& p, double* out);
+                     const PyramidParams& p, double* out, const double* place = nullptr);
 // The length of a pyramid pattern over a map of `neurons` neurons.
 std::size_t pyramid_size(const PyramidParams& p, std::size_t neurons);
 
