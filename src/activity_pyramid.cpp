@@ -71,6 +71,17 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         fmt::format("pyramid: crop_fraction needs {} off (the crops have no view)",
                     p.side_view ? "side_view" : "side_blend"));
+  if (p.ensemble_lag_spread < 0 || p.ensemble_lag_spread > 8)
+    throw std::invalid_argument("pyramid: ensemble_lag_spread must be in [0, 8]");
+  if (p.ensemble_lag_spread > 0 && !(p.ensemble > 1 && p.motion))
+    throw std::invalid_argument(
+        "pyramid: ensemble_lag_spread spreads the motion lags of an ensemble's members: it "
+        "needs an ensemble of two or more and the motion map");
+  if (p.ensemble_lag_spread >= p.motion_lag && p.ensemble_lag_spread > 0)
+    throw std::invalid_argument(fmt::format(
+        "pyramid: ensemble_lag_spread ({}) must be below motion_lag ({}): every member's lag "
+        "is at least 1",
+        p.ensemble_lag_spread, p.motion_lag));
   if (!(p.segment_motion >= 0) || !(p.segment_motion <= 1))
     throw std::invalid_argument("pyramid: segment_motion must be in [0, 1]");
   if (p.segment_motion > 0 && (p.side_view || p.side_blend))

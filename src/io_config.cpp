@@ -83,6 +83,7 @@ void fields(PyramidParams& p, F&& f) {
   f("pool_time", p.pool_time);
   f("ensemble", p.ensemble);
   f("ensemble_size_spread", p.ensemble_size_spread);
+  f("ensemble_lag_spread", p.ensemble_lag_spread);
   f("trajectory_map_scale", p.trajectory_map_scale);
   f("mirror", p.mirror);
   f("trajectories", p.trajectories);

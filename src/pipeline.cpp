@@ -650,6 +650,7 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
   PipelineParams one = params;
   one.pyramid.ensemble = 1;
   one.pyramid.trajectory_map_scale = 1;  // an ensemble's: sized() applies it to the first member
+  one.pyramid.ensemble_lag_spread = 0;   // and this to the others
   TrainingReport report;
   const bool shared = params.pyramid.trajectories && params.pyramid.shared_trajectories;
   std::vector<int> path_folds;
@@ -658,7 +659,11 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
   // way, so that an even ensemble's first member is not the set size either).
   // pyramid.trajectory_map_scale: the first member's, which hold the shared layer's paths,
   // that much larger.
+  // pyramid.ensemble_lag_spread: each other member's motion lag.
   const auto sized = [&](PipelineParams q, int k) {
+    if (k > 0 && params.pyramid.ensemble_lag_spread > 0)
+      q.pyramid.motion_lag += static_cast<int>(std::lround(
+          params.pyramid.ensemble_lag_spread * ensemble_size_offset(k, params.pyramid.ensemble)));
     const double spread = params.pyramid.ensemble_size_spread;
     const double scale = k == 0 && shared ? params.pyramid.trajectory_map_scale : 1.0;
     if (spread == 0 && scale == 1) return q;
@@ -680,6 +685,7 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
   }
   m.params.pyramid.ensemble = params.pyramid.ensemble;
   m.params.pyramid.trajectory_map_scale = params.pyramid.trajectory_map_scale;
+  m.params.pyramid.ensemble_lag_spread = params.pyramid.ensemble_lag_spread;
   // The ensemble's parameters are the set ones (its first member's maps may be sized otherwise).
   m.params.pyramid_map.max_neurons = params.pyramid_map.max_neurons;
   m.params.motion_map.max_neurons = params.motion_map.max_neurons;

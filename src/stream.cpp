@@ -53,6 +53,13 @@ const Model& require_streamable(const Model& model) {
     throw std::invalid_argument(
         "stream: the model's motion map sees postures too (pyramid.motion_posture), which the "
         "stream recogniser does not score: train with it 0");
+  for (const Model& member : model.members)
+    if (member.params.pyramid.motion_lag != model.params.pyramid.motion_lag)
+      throw std::invalid_argument(fmt::format(
+          "stream: the ensemble's members have motion lags {} and {} "
+          "(pyramid.ensemble_lag_spread), and the stream recogniser computes one motion a "
+          "frame: train with it 0",
+          model.params.pyramid.motion_lag, member.params.pyramid.motion_lag));
   if (model.params.pyramid.segment_motion > 0)
     throw std::invalid_argument(
         "stream: the model cuts its halves and quarters by motion (pyramid.segment_motion), "

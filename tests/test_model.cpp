@@ -2227,6 +2227,81 @@ TEST(PyramidModel, AnEnsembleSpreadsItsMembersMapSizesAroundTheSetOne) {
   }
 }
 
+// pyramid.ensemble_lag_spread: the other members' motion maps over motions of other lags, the
+// first member the model it was; each member's file keeps its lag, and a stream, which
+// computes one motion a frame, refuses the ensemble by name.
+TEST(PyramidModel, AnEnsembleSpreadsItsMembersMotionLags) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.ensemble = 3;
+  ASSERT_EQ(p.pyramid.motion_lag, 2);
+  const Model same = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.ensemble_lag_spread = 1;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  ASSERT_EQ(m.members.size(), 2u);
+  EXPECT_EQ(m.params.pyramid.motion_lag, 2);
+  EXPECT_EQ(m.members[0].params.pyramid.motion_lag, 1);  // c = -1
+  EXPECT_EQ(m.members[1].params.pyramid.motion_lag, 3);  // c = +1
+  EXPECT_EQ(m.layer1.weights(), same.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), same.motion_map.weights());
+  EXPECT_EQ(m.readout.state().weights, same.readout.state().weights);
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(m.members[k].layer1.weights(), same.members[k].layer1.weights()) << k;
+    EXPECT_NE(m.members[k].motion_map.weights(), same.members[k].motion_map.weights()) << k;
+  }
+  // A member predicts with its own lag: its motion map's pyramid is that of its lag's motions.
+  bool scores_moved = false;
+  for (const auto& f : toy.frames)
+    scores_moved = scores_moved || m.predict(f).scores != same.predict(f).scores;
+  EXPECT_TRUE(scores_moved);
+  const std::string bytes = serialise_model(m);
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  PipelineParams t = p;
+  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  for (std::size_t k = 0; k < m.members.size(); ++k)
+    EXPECT_TRUE(threaded.members[k].motion_map.weights() == m.members[k].motion_map.weights()) << k;
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.params.pyramid.ensemble_lag_spread, 1);
+  EXPECT_EQ(back.members[1].params.pyramid.motion_lag, 3);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  EXPECT_EQ(deserialise_model(serialise_model(same), "memory").params.pyramid.ensemble_lag_spread,
+            0);
+  // Refused by name: out of range, not below the lag, without an ensemble or a motion map.
+  const auto refused = [](const PipelineParams& q, const std::string& message) {
+    try {
+      validate(q);
+      ADD_FAILURE() << "accepted: " << message;
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
+    }
+  };
+  for (const int bad : {-1, 9}) {
+    PipelineParams q = p;
+    q.pyramid.ensemble_lag_spread = bad;
+    refused(q, "ensemble_lag_spread must be in [0, 8]");
+  }
+  PipelineParams q = p;
+  q.pyramid.ensemble_lag_spread = 2;
+  refused(q, "ensemble_lag_spread (2) must be below motion_lag (2)");
+  q = p;
+  q.pyramid.ensemble = 1;
+  refused(q, "needs an ensemble of two or more and the motion map");
+  q = p;
+  q.pyramid.motion = false;
+  refused(q, "needs an ensemble of two or more and the motion map");
+  try {
+    StreamRecogniser r(m);
+    ADD_FAILURE() << "a stream recogniser took members of other motion lags";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("pyramid.ensemble_lag_spread"), std::string::npos)
+        << error.what();
+  }
+  StreamRecogniser plain(same);  // one lag: streamable
+}
+
 // pyramid.trajectory_map_scale: the first member's maps, which hold the shared trajectory
 // layer's paths, that much larger than the others'; the other members are the models they were,
 // the ensemble's parameters keep the set sizes, and a file keeps the scale.

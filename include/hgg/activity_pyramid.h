@@ -69,6 +69,14 @@ struct PyramidParams {
   // shared_trajectories the trajectory layer's, are the set size's. The ensemble's parameters
   // keep the set sizes, each member's its own. In [0, 0.9]; 0: every member the same size.
   double ensemble_size_spread = 0;
+  // With an ensemble (K > 1) and a motion map: the members' motion maps over motions of several
+  // lags, so that the members differ in what they see and not only in their seeds. Member k > 0
+  // has motion_lag + round(ensemble_lag_spread x c_k), c_k as for ensemble_size_spread
+  // (ensemble_size_offset); the first member, which holds a shared trajectory layer's paths,
+  // keeps motion_lag (seven members at lag 2 and spread 1: 2, 1, 1, 2, 2, 3, 3). Each member's
+  // file holds its own lag. In [0, 8] and below motion_lag; 0: every member at motion_lag. The
+  // stream recogniser, which computes one motion per frame, refuses members of other lags.
+  int ensemble_lag_spread = 0;
   // With an ensemble's shared trajectory layer (trajectories, shared_trajectories, K > 1): the
   // first member's maps, over which every path runs (and which its read-out also sees), at
   // this times the size the other members' are (both maps' max_neurons, after
@@ -202,7 +210,9 @@ struct PyramidParams {
 // trajectory_mirror not with mirror, trajectory_map_scale in [0.25, 8] and other than 1 only
 // with an ensemble's shared trajectory layer, side_view and side_blend not with mirror nor
 // with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
-// motion_posture in [0, 16], segment_motion in [0, 1] and not with side_view or side_blend.
+// motion_posture in [0, 16], ensemble_lag_spread in [0, 8], below motion_lag and other than 0
+// only with an ensemble of two or more and a motion map, segment_motion in [0, 1] and not with
+// side_view or side_blend.
 void validate(const PyramidParams& params);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
