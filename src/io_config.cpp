@@ -104,6 +104,7 @@ void fields(PyramidParams& p, F&& f) {
   f("crop_fraction", p.crop_fraction);
   f("motion_posture", p.motion_posture);
   f("segment_motion", p.segment_motion);
+  f("trajectory_weight_loss", p.trajectory_weight_loss);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

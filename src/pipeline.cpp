@@ -553,8 +553,9 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       const TrajectoryChoice choice = choose_trajectory_weight(
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
           {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads,
-          chosen_neighbours(params.pyramid));
+          chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss);
       report.trajectory_accuracy = choice.accuracy;
+      report.trajectory_log_loss = choice.log_loss;
       report.trajectory_neighbours = choice.neighbours;
       report.trajectory_weight = choice.weight;
       if (paths.weight > 0) m.trajectories = std::move(paths);
@@ -711,8 +712,9 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
     const TrajectoryChoice choice = choose_trajectory_weight(
         paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
         held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads,
-        chosen_neighbours(params.pyramid));
+        chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss);
     report.trajectory_accuracy = choice.accuracy;
+    report.trajectory_log_loss = choice.log_loss;
     report.trajectory_neighbours = choice.neighbours;
     report.trajectory_weight = choice.weight;
     if (choice.weight == 0) m.trajectories = TrajectoryMemory();

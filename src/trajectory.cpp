@@ -393,10 +393,66 @@ const std::vector<double>& trajectory_weight_candidates() {
   return w;
 }
 
+namespace {
+
+// Fused scores as calibration takes them: a class no other fold holds scores -inf, and 200 below
+// the row's lowest finite score is a probability of nothing.
+void finite_scores(std::vector<double>& fused, std::size_t n, std::size_t k) {
+  for (std::size_t r = 0; r < n; ++r) {
+    const auto b = fused.begin() + static_cast<std::ptrdiff_t>(r * k);
+    double lo = kInf;
+    for (std::size_t c = 0; c < k; ++c)
+      if (std::isfinite(b[static_cast<std::ptrdiff_t>(c)]))
+        lo = std::min(lo, b[static_cast<std::ptrdiff_t>(c)]);
+    for (std::size_t c = 0; c < k; ++c)
+      if (!std::isfinite(b[static_cast<std::ptrdiff_t>(c)]))
+        b[static_cast<std::ptrdiff_t>(c)] = std::isfinite(lo) ? lo - 200 : -200;
+  }
+}
+
+// The least mean log-loss of softmax(scores / T) against the labels over T in [1e-3, 1e3]
+// (golden section on log T), for pyramid.trajectory_weight_loss: how well a candidate's fused
+// scores rank the right class, every row's margin counted, not only whether it wins.
+double least_log_loss(const std::vector<double>& scores, std::size_t n, std::size_t k,
+                      const std::vector<int>& labels) {
+  const auto loss = [&](double log_t) {
+    const double inv = std::exp(-log_t);
+    double total = 0;
+    for (std::size_t r = 0; r < n; ++r) {
+      const double* row = scores.data() + r * k;
+      double top = -kInf;
+      for (std::size_t c = 0; c < k; ++c) top = std::max(top, row[c] * inv);
+      double sum = 0;
+      for (std::size_t c = 0; c < k; ++c) sum += std::exp(row[c] * inv - top);
+      total += top + std::log(sum) - row[static_cast<std::size_t>(labels[r])] * inv;
+    }
+    return total / static_cast<double>(n);
+  };
+  const double phi = (std::sqrt(5.0) - 1) / 2;
+  double a = std::log(1e-3), b = std::log(1e3);
+  double c = b - phi * (b - a), d = a + phi * (b - a);
+  double fc = loss(c), fd = loss(d);
+  for (int i = 0; i < 60; ++i) {
+    if (fc <= fd) {
+      b = d, d = c, fd = fc;
+      c = b - phi * (b - a);
+      fc = loss(c);
+    } else {
+      a = c, c = d, fc = fd;
+      d = a + phi * (b - a);
+      fd = loss(d);
+    }
+  }
+  return std::min(fc, fd);
+}
+
+}  // namespace
+
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
-    const std::vector<int>& labels, const std::vector<int>& fold, int threads, int max_neighbours) {
+    const std::vector<int>& labels, const std::vector<int>& fold, int threads, int max_neighbours,
+    bool by_log_loss) {
   const std::size_t n = labels.size();
   const std::size_t stored = memory.sequences();
   const auto k = static_cast<std::size_t>(memory.class_count);
@@ -428,6 +484,7 @@ TrajectoryChoice choose_trajectory_weight(
   if (failure) std::rethrow_exception(failure);
   TrajectoryChoice choice;
   long best = -1;
+  double best_loss = kInf;  // with by_log_loss
   double best_scale = 1;
   std::vector<double> fused(n * k), best_fused;
   for (int kk = max_neighbours > 0 ? 1 : memory.neighbours; kk <= widest; ++kk) {
@@ -437,7 +494,7 @@ TrajectoryChoice choose_trajectory_weight(
       mean_of_nearest(near.data() + r * k * nk, k, nk, static_cast<std::size_t>(kk),
                       d.data() + r * k);
     memory.scale = median_nearest_distance(d, n, k);
-    std::vector<double> accuracy;
+    std::vector<double> accuracy, losses;
     bool chosen = false;
     for (const double w : trajectory_weight_candidates()) {
       memory.weight = w;
@@ -454,31 +511,32 @@ TrajectoryChoice choose_trajectory_weight(
       }
       accuracy.push_back(static_cast<double>(correct) / static_cast<double>(n));
       // Ties: fewer neighbours, then the smaller weight.
-      if (correct > best) {
+      bool better = correct > best;
+      if (by_log_loss) {
+        std::vector<double> finite = fused;
+        finite_scores(finite, n, k);
+        const double loss = least_log_loss(finite, n, k, labels);
+        losses.push_back(loss);
+        better = loss < best_loss;
+        if (better) best_loss = loss;
+      }
+      if (better) {
         best = correct, choice.weight = w, choice.neighbours = kk, best_fused = fused;
         best_scale = memory.scale;
         chosen = true;
       }
     }
-    if (chosen) choice.accuracy = std::move(accuracy);
+    if (chosen) {
+      choice.accuracy = std::move(accuracy);
+      choice.log_loss = std::move(losses);
+    }
   }
   memory.neighbours = choice.neighbours;
   memory.scale = best_scale;
   memory.weight = choice.weight;
   memory.calibration = {};
   if (choice.weight > 0) {
-    // A class no other fold holds scores -inf; calibration needs finite scores, and 200 below
-    // the row's lowest finite one is a probability of nothing.
-    for (std::size_t r = 0; r < n; ++r) {
-      const auto b = best_fused.begin() + static_cast<std::ptrdiff_t>(r * k);
-      double lo = kInf;
-      for (std::size_t c = 0; c < k; ++c)
-        if (std::isfinite(b[static_cast<std::ptrdiff_t>(c)]))
-          lo = std::min(lo, b[static_cast<std::ptrdiff_t>(c)]);
-      for (std::size_t c = 0; c < k; ++c)
-        if (!std::isfinite(b[static_cast<std::ptrdiff_t>(c)]))
-          b[static_cast<std::ptrdiff_t>(c)] = std::isfinite(lo) ? lo - 200 : -200;
-    }
+    finite_scores(best_fused, n, k);  // calibration needs finite scores
     memory.calibration = calibrate(best_fused, static_cast<int>(k), labels);
   }
   return choice;

@@ -1743,6 +1743,99 @@ TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
   }
 }
 
+// pyramid.trajectory_weight_loss: the weight of least held-out mean log-loss (each candidate's
+// fused scores at their own best temperature) in place of the most accurate one; the accuracy
+// curve is the same, every loss at most the one at temperature 1, and a fit reports the losses,
+// keeps the least one's weight and writes the setting into the file.
+TEST(Trajectories, TheWeightCanBeChosenByHeldOutLogLoss) {
+  // Two classes of one-frame paths over a line of ten neurons, class 1 on its first half and
+  // class 0 on its second; noisy read-out scores that are right a little more often than not.
+  NeuronGrid line(1, 10, 1);
+  std::vector<float> positions(10);
+  for (int i = 0; i < 10; ++i) positions[static_cast<std::size_t>(i)] = static_cast<float>(i);
+  line.set_weights(positions);
+  Random rng(11);
+  TrajectoryMemory layer;
+  layer.class_count = 2;
+  layer.tables = trajectory_tables(line, NeuronGrid());
+  layer.starts = {0};
+  const std::size_t n = 40, k = 2;
+  std::vector<double> held(n * k);
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = static_cast<int>(i % 2);
+    layer.posture.push_back(static_cast<int>(rng.below(5)) + (c == 0 ? 5 : 0));
+    layer.starts.push_back(layer.posture.size());
+    layer.classes.push_back(c);
+    held[i * k + static_cast<std::size_t>(c)] = 0.3 * rng.uniform();
+    held[i * k + static_cast<std::size_t>(1 - c)] = 0.4 * rng.uniform();
+  }
+  std::vector<int> folds(n);
+  for (std::size_t i = 0; i < n; ++i) folds[i] = static_cast<int>((i / 2) % 4);
+  const Calibration cal{1.0, 0.0};
+  auto choose = [&](bool by_loss, TrajectoryMemory& memory) {
+    memory = layer;
+    return choose_trajectory_weight(
+        memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); }, held,
+        cal, memory.classes, folds, 0, 0, by_loss);
+  };
+  TrajectoryMemory by_accuracy, by_loss;
+  const TrajectoryChoice a = choose(false, by_accuracy);
+  const TrajectoryChoice c = choose(true, by_loss);
+  const auto& weights = trajectory_weight_candidates();
+  EXPECT_TRUE(a.log_loss.empty());
+  EXPECT_EQ(c.accuracy, a.accuracy);
+  ASSERT_EQ(c.log_loss.size(), weights.size());
+  const auto least = std::min_element(c.log_loss.begin(), c.log_loss.end()) - c.log_loss.begin();
+  EXPECT_EQ(c.weight, weights[static_cast<std::size_t>(least)]);
+  EXPECT_GT(c.weight, 0);  // the paths sharpen the right class's lead on most rows
+  EXPECT_NE(c.log_loss.front(), c.log_loss.back());
+  // Each loss is at most its fused scores' at T = 1, recomputed here.
+  for (std::size_t w = 0; w < weights.size(); ++w) {
+    TrajectoryMemory memory = by_loss;
+    memory.weight = weights[w];
+    double at_one = 0;
+    for (std::size_t r = 0; r < n; ++r) {
+      std::vector<char> exclude(n);
+      for (std::size_t j = 0; j < n; ++j) exclude[j] = folds[j] == folds[r];
+      const auto d =
+          memory.class_distances(query_from_path(memory.view(r), memory.tables), exclude);
+      const std::vector<double> s(held.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                  held.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+      const auto f = memory.fused_scores(s, cal, d);
+      const double top = std::max(f[0], f[1]);
+      at_one += top + std::log(std::exp(f[0] - top) + std::exp(f[1] - top)) -
+                f[static_cast<std::size_t>(layer.classes[r])];
+    }
+    EXPECT_LE(c.log_loss[w], at_one / n + 1e-12) << w;
+    EXPECT_GE(c.log_loss[w], 0) << w;
+  }
+  EXPECT_GT(by_loss.calibration.temperature, 0);
+  // A fit: the losses reported, the least one's weight kept, the setting in the file.
+  const Toy toy = make_order_toy();
+  const auto training = toy_with_subjects(toy, 4);
+  PipelineParams p = order_toy_params();
+  TrainingReport plain_report, report;
+  const Model plain = fit_model(p, toy.topology, training, toy.names, {}, &plain_report);
+  p.pyramid.trajectory_weight_loss = true;
+  const Model m = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  EXPECT_TRUE(plain_report.trajectory_log_loss.empty());
+  ASSERT_EQ(report.trajectory_log_loss.size(), weights.size());
+  EXPECT_EQ(report.trajectory_accuracy, plain_report.trajectory_accuracy);
+  const auto kept =
+      std::min_element(report.trajectory_log_loss.begin(), report.trajectory_log_loss.end()) -
+      report.trajectory_log_loss.begin();
+  EXPECT_EQ(report.trajectory_weight, weights[static_cast<std::size_t>(kept)]);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.readout.state().weights, plain.readout.state().weights);
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.trajectory_weight_loss);
+  EXPECT_FALSE(
+      deserialise_model(serialise_model(plain), "memory").params.pyramid.trajectory_weight_loss);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) ==
+              serialise_model(m));
+}
+
 // The alignments run sixteen paths at a time, each lane taking the next path as its own ends,
 // against a limit of its class's least distance so far: every class's least distance is still
 // the least of trajectory_dtw over its paths, bit for bit, however long the paths (some past a

@@ -57,6 +57,15 @@ void warn_unfinished_growth(std::ostream& err, const LayerReport& layer, const c
              section, layer.epochs.size(), max_neurons, section, section);
 }
 
+// The held-out accuracy at the trajectory weight the fit kept (the best accuracy unless the
+// log-loss chose).
+double chosen_accuracy(const TrainingReport& report) {
+  const auto& weights = trajectory_weight_candidates();
+  for (std::size_t w = 0; w < report.trajectory_accuracy.size() && w < weights.size(); ++w)
+    if (weights[w] == report.trajectory_weight) return report.trajectory_accuracy[w];
+  return *std::max_element(report.trajectory_accuracy.begin(), report.trajectory_accuracy.end());
+}
+
 }  // namespace
 
 void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
@@ -278,15 +287,21 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                      "  trajectories: weight {:g} ({} paths kept), held-out accuracy {:.2f}% "
                      "against {:.2f}% for the read-out alone\n",
                      report.trajectory_weight, m.trajectories.sequences(),
-                     100.0 * *std::max_element(report.trajectory_accuracy.begin(),
-                                               report.trajectory_accuracy.end()),
-                     100.0 * report.trajectory_accuracy.front());
+                     100.0 * chosen_accuracy(report), 100.0 * report.trajectory_accuracy.front());
           std::string curve;  // the whole curve: how much the paths carry
           const auto& weights = trajectory_weight_candidates();
           for (std::size_t w = 0; w < report.trajectory_accuracy.size() && w < weights.size(); ++w)
             curve += fmt::format("{}{:g}: {:.2f}%", w ? ", " : "", weights[w],
                                  100.0 * report.trajectory_accuracy[w]);
           fmt::print(out, "  held-out accuracy by trajectory weight: {}\n", curve);
+          if (!report.trajectory_log_loss.empty()) {
+            std::string losses;
+            for (std::size_t w = 0; w < report.trajectory_log_loss.size() && w < weights.size();
+                 ++w)
+              losses += fmt::format("{}{:g}: {:.4f}", w ? ", " : "", weights[w],
+                                    report.trajectory_log_loss[w]);
+            fmt::print(out, "  held-out log-loss by trajectory weight (which chose): {}\n", losses);
+          }
           if (params.pyramid.choose_trajectory_neighbours)
             fmt::print(out, "  trajectory neighbours: {} chosen among 1-{} (the curve's)\n",
                        report.trajectory_neighbours, params.pyramid.trajectory_neighbours);

@@ -125,6 +125,10 @@ struct PyramidParams {
   // the same held-out rows (the pair of highest accuracy; ties: fewer neighbours), so that each
   // fit decides whether its classes are better told by their nearest path or by several.
   bool choose_trajectory_neighbours = false;
+  // With trajectories: choose the weight (and the neighbours) by the held-out rows' least mean
+  // log-loss of the fused scores rather than by their accuracy (choose_trajectory_weight's
+  // by_log_loss), so that the margins of every row, not a few rows' wins, decide.
+  bool trajectory_weight_loss = false;
   // With trajectories: the layer also keeps each training sequence's mirror image's path
   // (Preprocessor::mirrored, left and right swapped) over the same maps, of the sequence's class
   // and read-out fold, so that an action done with the other hand than every training subject's

@@ -88,6 +88,8 @@ struct TrainingReport {
   // pyramid.trajectories: the held-out accuracy of each weight the fit chose among
   // (trajectory_weight_candidates() order; empty when nothing was chosen), and the weight kept.
   std::vector<double> trajectory_accuracy;
+  // With pyramid.trajectory_weight_loss: each weight's held-out mean log-loss, which chose.
+  std::vector<double> trajectory_log_loss;
   double trajectory_weight = 0;
   int trajectory_neighbours = 1;  // the neighbours kept (pyramid.choose_trajectory_neighbours)
 };

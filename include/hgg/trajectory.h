@@ -113,6 +113,8 @@ const std::vector<double>& trajectory_weight_candidates();
 // What choosing the weight measured: the held-out accuracy of each candidate.
 struct TrajectoryChoice {
   std::vector<double> accuracy;  // per trajectory_weight_candidates() entry, at `neighbours`
+  // With by_log_loss: each candidate's least held-out mean log-loss, at `neighbours`.
+  std::vector<double> log_loss;
   double weight = 0;
   int neighbours = 1;  // the chosen (or fixed) memory.neighbours
 };
@@ -129,10 +131,14 @@ struct TrajectoryChoice {
 // (pyramid.choose_trajectory_neighbours) memory.neighbours is chosen with the weight among 1 ..
 // max_neighbours, the pair of highest accuracy winning (ties: fewer neighbours, then the
 // smaller weight), from one alignment of each row with each path; 0: memory.neighbours as it is.
+// With by_log_loss (pyramid.trajectory_weight_loss) the candidate of least mean log-loss of its
+// fused scores wins instead, each candidate at its own best temperature (softmax(f / T), T in
+// [1e-3, 1e3]; the same ties), so that how far the right class leads counts, not only whether it
+// does.
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0,
-    int max_neighbours = 0);
+    int max_neighbours = 0, bool by_log_loss = false);
 
 }  // namespace hgg
