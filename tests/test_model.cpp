@@ -519,6 +519,28 @@ void expect_reproducible_readout(const PipelineParams& p, const Toy& toy,
   EXPECT_TRUE(serialise_model(back) == bytes);
 }
 
+// fit_model refuses q with a std::invalid_argument whose message holds `message`.
+void expect_fit_refused(const PipelineParams& q, const Toy& toy,
+                        const std::vector<LabelledFrames>& training, const std::string& message) {
+  try {
+    (void)fit_model(q, toy.topology, training, toy.names);
+    ADD_FAILURE() << "accepted: " << message;
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
+  }
+}
+// q (a parameter set that needs no side view) refused with side_view, then with side_blend, as
+// "<name> needs side_view off" and "<name> needs side_blend off".
+void expect_refused_with_side_views(const PipelineParams& q, const std::string& name,
+                                    const Toy& toy, const std::vector<LabelledFrames>& training) {
+  for (const bool blend : {false, true}) {
+    PipelineParams r = q;
+    (blend ? r.pyramid.side_blend : r.pyramid.side_view) = true;
+    expect_fit_refused(r, toy, training,
+                       name + (blend ? " needs side_blend off" : " needs side_view off"));
+  }
+}
+
 // pyramid.side_view: beside each segment's values, those of the sequence's canonical-side view
 // (its mirror image when its left side leads, else itself) over the same maps. The maps are the
 // same models; the view of a right-led sequence repeats it, a left-led one's is its mirror
@@ -767,26 +789,14 @@ TEST(PyramidModel, MotionCanCutTheHalvesAndQuartersAndNothingElse) {
   EXPECT_EQ(deserialise_model(serialise_model(m), "memory").params.pyramid.segment_motion, 1);
   EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").params.pyramid.segment_motion, 0);
   // Out of range, with a side view, and in a stream, refused by name.
-  const auto refused = [&](const PipelineParams& r, const std::string& message) {
-    try {
-      (void)fit_model(r, toy.topology, training, toy.names);
-      ADD_FAILURE() << "accepted: " << message;
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
-    }
-  };
   for (const double bad : {-0.5, 1.5, std::nan("")}) {
     PipelineParams r = small_pyramid_params();
     r.pyramid.segment_motion = bad;
-    refused(r, "segment_motion must be in [0, 1]");
+    expect_fit_refused(r, toy, training, "segment_motion must be in [0, 1]");
   }
-  for (const bool blend : {false, true}) {
-    PipelineParams r = small_pyramid_params();
-    r.pyramid.segment_motion = 0.5;
-    (blend ? r.pyramid.side_blend : r.pyramid.side_view) = true;
-    refused(r,
-            blend ? "segment_motion needs side_blend off" : "segment_motion needs side_view off");
-  }
+  PipelineParams cut = small_pyramid_params();
+  cut.pyramid.segment_motion = 0.5;
+  expect_refused_with_side_views(cut, "segment_motion", toy, training);
   try {
     StreamRecogniser r(m);
     ADD_FAILURE() << "a stream recogniser took a model with pyramid.segment_motion";
@@ -1578,25 +1588,14 @@ TEST(Trajectories, CroppedSequencesJoinTheReadoutAndNothingElse) {
   // view (the crops have none), are refused by name.
   const Model plain = fit_model(order_toy_params(), toy.topology, training, toy.names);
   EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").params.pyramid.crop_fraction, 0);
-  const auto refused = [&](const PipelineParams& q, const std::string& message) {
-    try {
-      (void)fit_model(q, toy.topology, training, toy.names);
-      ADD_FAILURE() << "accepted: " << message;
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find(message), std::string::npos) << error.what();
-    }
-  };
   for (const double bad : {-0.1, 0.5, std::nan("")}) {
     PipelineParams q = order_toy_params();
     q.pyramid.crop_fraction = bad;
-    refused(q, "crop_fraction must be in [0, 0.45]");
+    expect_fit_refused(q, toy, training, "crop_fraction must be in [0, 0.45]");
   }
-  for (const bool blend : {false, true}) {
-    PipelineParams q = order_toy_params();
-    q.pyramid.crop_fraction = 0.1;
-    (blend ? q.pyramid.side_blend : q.pyramid.side_view) = true;
-    refused(q, blend ? "crop_fraction needs side_blend off" : "crop_fraction needs side_view off");
-  }
+  PipelineParams cropped = order_toy_params();
+  cropped.pyramid.crop_fraction = 0.1;
+  expect_refused_with_side_views(cropped, "crop_fraction", toy, training);
 }
 
 // pyramid.trajectory_by_subject: while the weight is chosen each held-out row meets the paths of
