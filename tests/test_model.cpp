@@ -1657,6 +1657,20 @@ TEST(Trajectories, WeighedLeavingOneSubjectOutWhenAsked) {
   EXPECT_LT(es.trajectories.scale, efold.trajectories.scale);
 }
 
+// An empty trajectory layer of two classes whose paths run over a line of ten neurons, at 0, 1,
+// ..., 9 (a frame's cost the distance between two neurons' positions).
+TrajectoryMemory two_classes_over_a_line() {
+  NeuronGrid line(1, 10, 1);
+  std::vector<float> positions(10);
+  for (int i = 0; i < 10; ++i) positions[static_cast<std::size_t>(i)] = static_cast<float>(i);
+  line.set_weights(positions);
+  TrajectoryMemory layer;
+  layer.class_count = 2;
+  layer.tables = trajectory_tables(line, NeuronGrid());
+  layer.starts = {0};
+  return layer;
+}
+
 // pyramid.choose_trajectory_neighbours: the neighbours chosen with the weight, the pair of
 // highest held-out accuracy over every count's curve (ties: fewer neighbours, then the smaller
 // weight), each count's curve, scale and calibration those of a layer fixed at that count; the
@@ -1666,15 +1680,8 @@ TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
   // class 0 on its second, but every fourth path of class 0 a stray on the first half: a
   // class-1 row's nearest path is then often a stray (ties go to class 0), its three nearest
   // are not.
-  NeuronGrid line(1, 10, 1);
-  std::vector<float> positions(10);
-  for (int i = 0; i < 10; ++i) positions[static_cast<std::size_t>(i)] = static_cast<float>(i);
-  line.set_weights(positions);
   Random rng(5);
-  TrajectoryMemory layer;
-  layer.class_count = 2;
-  layer.tables = trajectory_tables(line, NeuronGrid());
-  layer.starts = {0};
+  TrajectoryMemory layer = two_classes_over_a_line();
   const std::size_t n = 48, k = 2;
   for (std::size_t i = 0; i < n; ++i) {
     const int c = static_cast<int>(i % 2);
@@ -1749,15 +1756,8 @@ TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
 TEST(Trajectories, TheWeightCanBeChosenByHeldOutLogLoss) {
   // Two classes of one-frame paths over a line of ten neurons, class 1 on its first half and
   // class 0 on its second; noisy read-out scores that are right a little more often than not.
-  NeuronGrid line(1, 10, 1);
-  std::vector<float> positions(10);
-  for (int i = 0; i < 10; ++i) positions[static_cast<std::size_t>(i)] = static_cast<float>(i);
-  line.set_weights(positions);
   Random rng(11);
-  TrajectoryMemory layer;
-  layer.class_count = 2;
-  layer.tables = trajectory_tables(line, NeuronGrid());
-  layer.starts = {0};
+  TrajectoryMemory layer = two_classes_over_a_line();
   const std::size_t n = 40, k = 2;
   std::vector<double> held(n * k);
   for (std::size_t i = 0; i < n; ++i) {
@@ -2262,6 +2262,27 @@ TEST(PyramidModel, AnEnsembleAveragesItsMembersScores) {
   }
 }
 
+// An ensemble fitted from p: the same file for the same seed, every member's maps the same on
+// three threads, and a file that predicts as the model does and writes back the same bytes.
+// Returns the model the file loads as.
+Model expect_reproducible_ensemble(const PipelineParams& p, const Toy& toy,
+                                   const std::vector<LabelledFrames>& training, const Model& m) {
+  const std::string bytes = serialise_model(m);
+  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
+  PipelineParams t = p;
+  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_EQ(threaded.members.size(), m.members.size());
+  for (std::size_t k = 0; k < m.members.size() && k < threaded.members.size(); ++k) {
+    EXPECT_TRUE(threaded.members[k].layer1.weights() == m.members[k].layer1.weights()) << k;
+    EXPECT_TRUE(threaded.members[k].motion_map.weights() == m.members[k].motion_map.weights()) << k;
+  }
+  Model back = deserialise_model(bytes, "memory");
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  return back;
+}
+
 // pyramid.ensemble_size_spread: the members' maps at several sizes, spaced evenly around the
 // set one, the first member at the middle; the ensemble's parameters stay the set ones, the
 // members' their own, and a file keeps both.
@@ -2300,18 +2321,9 @@ TEST(PyramidModel, AnEnsembleSpreadsItsMembersMapSizesAroundTheSetOne) {
   for (std::size_t i = 0; i < toy.frames.size(); ++i)
     correct += m.predict(toy.frames[i]).label == toy.labels[i];
   EXPECT_GE(correct, 16u);
-  const std::string bytes = serialise_model(m);
-  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
-  PipelineParams t = p;
-  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
-  const Model threaded = fit_model(t, toy.topology, training, toy.names);
-  for (std::size_t k = 0; k < m.members.size(); ++k)
-    EXPECT_TRUE(threaded.members[k].layer1.weights() == m.members[k].layer1.weights()) << k;
-  const Model back = deserialise_model(bytes, "memory");
+  const Model back = expect_reproducible_ensemble(p, toy, training, m);
   EXPECT_EQ(back.params.pyramid.ensemble_size_spread, 0.5);
   EXPECT_EQ(back.members[1].params.pyramid_map.max_neurons, 45);
-  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  EXPECT_TRUE(serialise_model(back) == bytes);
   for (double bad : {-0.1, 0.95}) {
     PipelineParams q = small_pyramid_params();
     q.pyramid.ensemble_size_spread = bad;
@@ -2347,18 +2359,9 @@ TEST(PyramidModel, AnEnsembleSpreadsItsMembersMotionLags) {
   for (const auto& f : toy.frames)
     scores_moved = scores_moved || m.predict(f).scores != same.predict(f).scores;
   EXPECT_TRUE(scores_moved);
-  const std::string bytes = serialise_model(m);
-  EXPECT_TRUE(serialise_model(fit_model(p, toy.topology, training, toy.names)) == bytes);
-  PipelineParams t = p;
-  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
-  const Model threaded = fit_model(t, toy.topology, training, toy.names);
-  for (std::size_t k = 0; k < m.members.size(); ++k)
-    EXPECT_TRUE(threaded.members[k].motion_map.weights() == m.members[k].motion_map.weights()) << k;
-  const Model back = deserialise_model(bytes, "memory");
+  const Model back = expect_reproducible_ensemble(p, toy, training, m);
   EXPECT_EQ(back.params.pyramid.ensemble_lag_spread, 1);
   EXPECT_EQ(back.members[1].params.pyramid.motion_lag, 3);
-  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  EXPECT_TRUE(serialise_model(back) == bytes);
   EXPECT_EQ(deserialise_model(serialise_model(same), "memory").params.pyramid.ensemble_lag_spread,
             0);
   // Refused by name: out of range, not below the lag, without an ensemble or a motion map.
