@@ -2,7 +2,8 @@
 """The screenings' paired rule on nested selection's inner folds, without the outer runs.
 
     experiments/probes/inner_paired.py [--binary build/bench/inner_dtw] [--seeds 3]
-        [--cache DIR] [--only LABEL] [--base SET ...] [--base-binary B] --set SET [--set SET ...]
+        [--cache DIR] [--only LABEL] [--base SET ...] [--base-binary B [--check-base LABEL]]
+        --set SET [--set SET ...]
 
 Fits the pyramid on the inner folds of the six screening conditions (inner_dtw --pyramid yes
 --runs yes: each run's training subjects dealt to five subject-grouped folds, as nested
@@ -19,8 +20,9 @@ is still what decides a default (docs/MODEL.md). No test subject is loaded into 
 --cache keeps each (probe binary, sets, seed)'s output, so that the defaults are fitted once;
 --base-binary fits (or finds in the cache) the defaults with another build of the probe, one
 whose defaults are the same models (a change that adds a parameter; check it on one condition
-with --only first), so that a new parameter's variants need not refit them. Standard
-library only.
+with --only first), so that a new parameter's variants need not refit them; --check-base LABEL
+makes that check first (seed 0, condition LABEL: both builds' defaults, with the --base sets,
+must give the same inner accuracy on every run, or the probe stops). Standard library only.
 """
 import argparse
 import hashlib
@@ -76,10 +78,23 @@ def main():
     ap.add_argument("--only", default="")
     ap.add_argument("--base", action="append", default=[])
     ap.add_argument("--base-binary", default="")
+    ap.add_argument("--check-base", default="", metavar="LABEL")
     ap.add_argument("--set", dest="sets", action="append", default=[], required=True)
     a = ap.parse_args()
     if a.seeds < 1:
         sys.exit("inner_paired: --seeds must be at least 1")
+    if a.check_base:
+        if not a.base_binary:
+            sys.exit("inner_paired: --check-base compares --binary's defaults with --base-binary's: "
+                     "give --base-binary")
+        want = inner(a.base_binary, a.base, 0, a.cache, a.check_base)
+        got = inner(a.binary, a.base, 0, a.cache, a.check_base)
+        if got != want:
+            sys.exit(f"inner_paired: {a.binary}'s defaults are not {a.base_binary}'s models on "
+                     f"{a.check_base} (seed 0: {got} against {want}); fit the defaults with "
+                     f"--binary itself (no --base-binary)")
+        print(f"inner_paired: {a.binary}'s defaults fit {a.check_base} as {a.base_binary}'s do "
+              f"(seed 0: {want})", file=sys.stderr)
     base = [inner(a.base_binary or a.binary, a.base, k, a.cache, a.only) for k in range(a.seeds)]
     var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in range(a.seeds)]
     print(f"{' '.join(a.sets)} against the defaults{' with ' + ' '.join(a.base) if a.base else ''}"
