@@ -466,8 +466,10 @@ Calibration fit_calibration(const Eigen::Ref<const Matrix>& scores, const std::v
 
 }  // namespace
 
-Calibration calibrate(const std::vector<double>& scores, int classes,
-                      const std::vector<int>& labels) {
+namespace {
+// calibrate()'s and least_softmax_log_loss()'s input as a matrix, checked.
+Matrix checked_calibration_scores(const std::vector<double>& scores, int classes,
+                                  const std::vector<int>& labels) {
   if (classes < 1 || labels.empty() ||
       scores.size() != labels.size() * static_cast<std::size_t>(classes))
     throw std::invalid_argument("calibration: needs one row of scores per label");
@@ -475,8 +477,38 @@ Calibration calibrate(const std::vector<double>& scores, int classes,
     if (!std::isfinite(v)) throw std::invalid_argument("calibration: a score is not finite");
   for (int l : labels)
     if (l < 0 || l >= classes) throw std::invalid_argument("calibration: a label out of range");
-  const Matrix m = RowsView(scores.data(), static_cast<Eigen::Index>(labels.size()), classes);
-  return fit_calibration(m, labels);
+  return RowsView(scores.data(), static_cast<Eigen::Index>(labels.size()), classes);
+}
+}  // namespace
+
+Calibration calibrate(const std::vector<double>& scores, int classes,
+                      const std::vector<int>& labels) {
+  return fit_calibration(checked_calibration_scores(scores, classes, labels), labels);
+}
+
+double least_softmax_log_loss(const std::vector<double>& scores, int classes,
+                              const std::vector<int>& labels) {
+  const Matrix m = checked_calibration_scores(scores, classes, labels);
+  const std::vector<double> plain{0.0};  // no uniform share
+  const auto loss = [&](double log_t) {
+    return calibration_losses(m, labels, std::exp(-log_t), plain)[0];
+  };
+  const double phi = (std::sqrt(5.0) - 1) / 2;
+  double a = std::log(1e-3), b = std::log(1e3);
+  double c = b - phi * (b - a), d = a + phi * (b - a);
+  double fc = loss(c), fd = loss(d);
+  for (int i = 0; i < 60; ++i) {
+    if (fc <= fd) {
+      b = d, d = c, fd = fc;
+      c = b - phi * (b - a);
+      fc = loss(c);
+    } else {
+      a = c, c = d, fc = fd;
+      d = a + phi * (b - a);
+      fd = loss(d);
+    }
+  }
+  return std::min(fc, fd);
 }
 
 std::vector<double> calibrated_probabilities(const std::vector<double>& scores,

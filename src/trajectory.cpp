@@ -410,42 +410,6 @@ void finite_scores(std::vector<double>& fused, std::size_t n, std::size_t k) {
   }
 }
 
-// The least mean log-loss of softmax(scores / T) against the labels over T in [1e-3, 1e3]
-// (golden section on log T), for pyramid.trajectory_weight_loss: how well a candidate's fused
-// scores rank the right class, every row's margin counted, not only whether it wins.
-double least_log_loss(const std::vector<double>& scores, std::size_t n, std::size_t k,
-                      const std::vector<int>& labels) {
-  const auto loss = [&](double log_t) {
-    const double inv = std::exp(-log_t);
-    double total = 0;
-    for (std::size_t r = 0; r < n; ++r) {
-      const double* row = scores.data() + r * k;
-      double top = -kInf;
-      for (std::size_t c = 0; c < k; ++c) top = std::max(top, row[c] * inv);
-      double sum = 0;
-      for (std::size_t c = 0; c < k; ++c) sum += std::exp(row[c] * inv - top);
-      total += top + std::log(sum) - row[static_cast<std::size_t>(labels[r])] * inv;
-    }
-    return total / static_cast<double>(n);
-  };
-  const double phi = (std::sqrt(5.0) - 1) / 2;
-  double a = std::log(1e-3), b = std::log(1e3);
-  double c = b - phi * (b - a), d = a + phi * (b - a);
-  double fc = loss(c), fd = loss(d);
-  for (int i = 0; i < 60; ++i) {
-    if (fc <= fd) {
-      b = d, d = c, fd = fc;
-      c = b - phi * (b - a);
-      fc = loss(c);
-    } else {
-      a = c, c = d, fc = fd;
-      d = a + phi * (b - a);
-      fd = loss(d);
-    }
-  }
-  return std::min(fc, fd);
-}
-
 }  // namespace
 
 TrajectoryChoice choose_trajectory_weight(
@@ -515,7 +479,7 @@ TrajectoryChoice choose_trajectory_weight(
       if (by_log_loss) {
         std::vector<double> finite = fused;
         finite_scores(finite, n, k);
-        const double loss = least_log_loss(finite, n, k, labels);
+        const double loss = least_softmax_log_loss(finite, static_cast<int>(k), labels);
         losses.push_back(loss);
         better = loss < best_loss;
         if (better) best_loss = loss;

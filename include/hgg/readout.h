@@ -115,6 +115,12 @@ bool valid_target_classes(const std::vector<int>& target_class, std::size_t clas
 // 0.003, 0.01, 0.03, 0.1, 0.2, 0.3 and 0.5. Throws std::invalid_argument otherwise.
 Calibration calibrate(const std::vector<double>& scores, int classes,
                       const std::vector<int>& labels);
+// The least mean log-loss of softmax(scores / T) (u = 0) against the labels over T in [1e-3,
+// 1e3], by golden section on log T (60 steps over the whole range): how well the scores rank the
+// right class, every row's margin counted (pyramid.trajectory_weight_loss). Requires as
+// calibrate.
+double least_softmax_log_loss(const std::vector<double>& scores, int classes,
+                              const std::vector<int>& labels);
 // Requires: c.temperature > 0, 0 <= c.uniform < 1. Ensures: the probabilities above, in the
 // scores' order; a score of -inf gets 0; all 0 if no score is finite.
 std::vector<double> calibrated_probabilities(const std::vector<double>& scores,
