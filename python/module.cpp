@@ -634,6 +634,13 @@ PYBIND11_MODULE(_core, m) {
           "no rows without one (gg, som, or pyramid.motion off).")
       .def_readonly("motion_temperature", &hgg::Model::motion_temperature,
                     "The motion map's absolute tau (0 without one).")
+      .def_property_readonly(
+          "hand_weights", [](const hgg::Model& mo) { return weights_array(mo.hand_map); },
+          "A pyramid model's hand map (pyramid.hand_map: both arms relative to the head, the "
+          "left mirrored), (neurons, features) float32 in row-major grid order; no rows without "
+          "one.")
+      .def_readonly("hand_temperature", &hgg::Model::hand_temperature,
+                    "The hand map's absolute tau (0 without one).")
       .def(
           "layer_shape",
           [](const hgg::Model& mo, int layer) {

@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "hgg/preprocess.h"
+
 namespace hgg {
 
 void validate(const PyramidParams& p) {
@@ -93,6 +95,83 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
         "every mirror image's)");
+  if (p.hand_map < 0 || p.hand_map > 10000)
+    throw std::invalid_argument("pyramid: hand_map must be in [0, 10000] (0: no hand map)");
+  if (p.hand_map > 0 && (p.side_view || p.side_blend))
+    throw std::invalid_argument(
+        fmt::format("pyramid: hand_map needs {} off (the view has no hand map)",
+                    p.side_view ? "side_view" : "side_blend"));
+  if (!(p.hand_temperature > 0) || !std::isfinite(p.hand_temperature))
+    throw std::invalid_argument("pyramid: hand_temperature must be positive and finite");
+}
+
+ArmJoints arm_joints(const Topology& topology) {
+  ArmJoints arms;
+  const std::vector<int> partners = mirror_partners(topology);
+  const auto& left = topology.parts[static_cast<int>(BodyPart::left_arm)];
+  arms.right = topology.parts[static_cast<int>(BodyPart::right_arm)];
+  if (arms.right.empty())
+    throw std::invalid_argument(
+        fmt::format("pyramid.hand_map: topology '{}' has no right arm", topology.name));
+  for (const int j : arms.right) {
+    const int partner = partners[static_cast<std::size_t>(j)];
+    if (partner == j || std::find(left.begin(), left.end(), partner) == left.end())
+      throw std::invalid_argument(fmt::format(
+          "pyramid.hand_map: the right arm's joint '{}' of topology '{}' has no partner by "
+          "name in the left arm",
+          topology.joint_names[static_cast<std::size_t>(j)], topology.name));
+    arms.left.push_back(partner);
+  }
+  // The head: the torso joint farthest from the stomach along the bones.
+  const BoneTree tree = bone_tree(topology);
+  int best_depth = 0;
+  for (const int j : topology.parts[static_cast<int>(BodyPart::torso)]) {
+    int depth = 0;
+    for (int k = j; tree.parent[static_cast<std::size_t>(k)] >= 0;
+         k = tree.parent[static_cast<std::size_t>(k)])
+      ++depth;
+    if (depth > best_depth || (depth == best_depth && depth > 0 && j < arms.head))
+      best_depth = depth, arms.head = j;
+  }
+  if (arms.head < 0)
+    throw std::invalid_argument(fmt::format(
+        "pyramid.hand_map: topology '{}' has no torso joint but the stomach", topology.name));
+  return arms;
+}
+
+std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, const ArmJoints& arms) {
+  if (frames == 0) throw std::invalid_argument("hand_inputs: an empty sequence");
+  const auto d = static_cast<std::size_t>(dim);
+  const auto a = static_cast<std::size_t>(arms.dim());
+  for (const int j : {arms.head, *std::max_element(arms.right.begin(), arms.right.end()),
+                      *std::max_element(arms.left.begin(), arms.left.end())})
+    if (j < 0 || 3 * static_cast<std::size_t>(j) + 3 > d)
+      throw std::invalid_argument("hand_inputs: a joint beyond the frames' features");
+  std::vector<float> out(2 * frames * a);
+  for (std::size_t t = 0; t < frames; ++t) {
+    const float* f = x + t * d;
+    const float* head = f + 3 * static_cast<std::size_t>(arms.head);
+    float* right = &out[2 * t * a];
+    float* left = right + a;
+    for (std::size_t i = 0; i < arms.right.size(); ++i)
+      for (std::size_t c = 0; c < 3; ++c) {
+        right[3 * i + c] = f[3 * static_cast<std::size_t>(arms.right[i]) + c] - head[c];
+        const float l = f[3 * static_cast<std::size_t>(arms.left[i]) + c] - head[c];
+        left[3 * i + c] = c == 0 ? -l : l;  // the mirror: the lateral coordinate negated
+      }
+  }
+  return out;
+}
+
+std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_input,
+                                    std::size_t frames, double temperature) {
+  const auto n = static_cast<std::size_t>(map.size());
+  const auto both = frame_activities(map, arms_input, 2 * frames, temperature);
+  std::vector<double> out(frames * n);
+  for (std::size_t t = 0; t < frames; ++t)
+    for (std::size_t k = 0; k < n; ++k)
+      out[t * n + k] = (both[2 * t * n + k] + both[(2 * t + 1) * n + k]) / 2;
+  return out;
 }
 
 double ensemble_size_offset(int member, int members) {

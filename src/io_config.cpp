@@ -105,6 +105,8 @@ void fields(PyramidParams& p, F&& f) {
   f("motion_posture", p.motion_posture);
   f("segment_motion", p.segment_motion);
   f("trajectory_weight_loss", p.trajectory_weight_loss);
+  f("hand_map", p.hand_map);
+  f("hand_temperature", p.hand_temperature);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

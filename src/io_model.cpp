@@ -156,6 +156,10 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
         doc["motion_map"] = grid_json(m.motion_map);
         doc["motion_temperature"] = m.motion_temperature;
       }
+      if (m.params.pyramid.hand_map > 0) {
+        doc["hand_map"] = grid_json(m.hand_map);
+        doc["hand_temperature"] = m.hand_temperature;
+      }
       if (!m.trajectories.empty()) {
         const TrajectoryMemory& t = m.trajectories;
         std::vector<int> lengths;
@@ -199,7 +203,8 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                    {"test_ids", info.test_ids}};
     const std::size_t weights = static_cast<std::size_t>(m.layer1.size()) * m.layer1.dim() +
                                 static_cast<std::size_t>(m.layer2.size()) * m.layer2.dim() +
-                                static_cast<std::size_t>(m.motion_map.size()) * m.motion_map.dim();
+                                static_cast<std::size_t>(m.motion_map.size()) * m.motion_map.dim() +
+                                static_cast<std::size_t>(m.hand_map.size()) * m.hand_map.dim();
     cbor.reserve(weights * sizeof(float) + m.labeller.weights().size() * sizeof(double) +
                  (std::size_t{1} << 16));
     json::to_cbor(doc, cbor);
@@ -314,6 +319,12 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
         if (!(m.motion_temperature > 0) || !std::isfinite(m.motion_temperature))
           fail("the motion map's temperature is not positive and finite");
       }
+      if (m.params.pyramid.hand_map > 0) {
+        m.hand_map = grid_from(doc.at("hand_map"), "hand_map");
+        m.hand_temperature = doc.at("hand_temperature").get<double>();
+        if (!(m.hand_temperature > 0) || !std::isfinite(m.hand_temperature))
+          fail("the hand map's temperature is not positive and finite");
+      }
       if (doc.contains("trajectories")) {
         if (!m.params.pyramid.trajectories)
           fail("trajectories in a model whose pyramid.trajectories is off");
@@ -416,11 +427,21 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     if (m.params.pyramid.motion &&
         m.motion_map.dim() != motion_input_dim(m.params.pyramid, m.layer1.dim()))
       fail("the motion map does not match layer 1");
-    const auto expected = static_cast<long>(pyramid_segments(m.params.pyramid)) *
-                          pyramid_values_per_neuron(m.params.pyramid) *
-                          (static_cast<long>(m.layer1.size()) + m.motion_map.size());
+    if (m.params.pyramid.hand_map > 0) {
+      int arms_dim = 0;
+      try {
+        arms_dim = arm_joints(m.topology).dim();
+      } catch (const std::invalid_argument& e) {
+        fail(e.what());
+      }
+      if (m.hand_map.dim() != arms_dim) fail("the hand map does not match the topology's arms");
+    }
+    const auto expected =
+        static_cast<long>(pyramid_segments(m.params.pyramid)) *
+        pyramid_values_per_neuron(m.params.pyramid) *
+        (static_cast<long>(m.layer1.size()) + m.motion_map.size() + m.hand_map.size());
     if (m.readout.state().features != expected)
-      fail("the read-out does not match layer 1 and the motion map");
+      fail("the read-out does not match layer 1, the motion map and the hand map");
   } else {
     if (static_cast<int>(m.class_labels.size()) != m.labeller.classes())
       fail("classes do not match the labeller");

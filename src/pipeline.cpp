@@ -67,6 +67,12 @@ void validate(const PipelineParams& p) {
       throw std::invalid_argument(fmt::format(
           "pyramid.{} needs preprocess.canonical_side off (its frames are already on one side)",
           p.pyramid.side_view ? "side_view" : "side_blend"));
+    if (p.pyramid.hand_map > 0 &&
+        (p.preprocess.frame != BodyFrame::heading || p.preprocess.standardise ||
+         p.preprocess.attention != AttentionMode::none || p.preprocess.dynamics_order != 0))
+      throw std::invalid_argument(
+          "pyramid.hand_map needs preprocess.frame heading with standardise off, attention none "
+          "and dynamics_order 0 (it reads the features as joint coordinates, x lateral)");
     return;  // the paper's layers and labeller play no part
   }
   if (p.architecture == Architecture::gg) {
@@ -90,9 +96,9 @@ double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-// The map of a layer (1 or 2; the pyramid's 2 is its motion map) under the configured
-// architecture, its seed derived from the pipeline's: the one place that knows which kind of map
-// each architecture uses.
+// The map of a layer (1 or 2; the pyramid's 2 is its motion map, its 3 the hand map) under the
+// configured architecture, its seed derived from the pipeline's: the one place that knows which
+// kind of map each architecture uses.
 std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
   const std::uint64_t seed = derive_seed(p.seed, 10 + static_cast<std::uint64_t>(layer));
   switch (p.architecture) {
@@ -107,6 +113,10 @@ std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
       GrowingGridParams gp = pyramid      ? (layer == 1 ? p.pyramid_map : p.motion_map)
                              : layer == 1 ? p.layer1_gg
                                           : p.layer2_gg;
+      if (pyramid && layer == 3) {  // the hand map: the posture map's parameters, its own size
+        gp = p.pyramid_map;
+        gp.max_neurons = p.pyramid.hand_map;
+      }
       gp.seed = seed;
       return std::make_unique<GrowingGrid>(gp);
     }
@@ -118,6 +128,7 @@ std::unique_ptr<MapLayer> make_map_layer(const PipelineParams& p, int layer) {
 NeuronGrid train_layer(const PipelineParams& p, int layer, const TrainingSet& set,
                        const ProgressCallback& progress, LayerReport& report) {
   const std::string name = layer == 1                                ? "layer1"
+                           : layer == 3                              ? "hands"
                            : p.architecture == Architecture::pyramid ? "motion"
                                                                      : "layer2";
   const auto start = Clock::now();
@@ -157,22 +168,38 @@ std::vector<float> to_float(const Frames& f, const char* what, long sequence = -
 // (its motion frames; null without a motion map), over the motion map. With pyramid.side_view
 // or side_blend each comes with its view's (`view`, view_frames rows; null: the sequence
 // itself), the view's motion taken as the sequence's is. With pyramid.segment_motion both
-// pyramids are cut by the places of the frames' postures (segment_places).
+// pyramids are cut by the places of the frames' postures (segment_places). With `hands` (not
+// null: pyramid.hand_map) the hand map's pyramid follows, over the frames' arms.
+struct HandMap {
+  const NeuronGrid& map;
+  double temperature;
+  const ArmJoints& arms;
+};
 std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const NeuronGrid& motion_map,
                                      double motion_temperature, const PyramidParams& p,
                                      const float* x, const float* motion, std::size_t frames,
-                                     const float* view, std::size_t view_frames) {
+                                     const float* view, std::size_t view_frames,
+                                     const HandMap* hands = nullptr) {
   const auto places = p.segment_motion > 0
                           ? segment_places(x, frames, posture_map.dim(), p.segment_motion)
                           : std::vector<double>{};
   const double* place = places.empty() ? nullptr : places.data();
   auto v = activity_pyramid(posture_map, x, frames, p, 0, view, view_frames, place);
-  if (motion == nullptr) return v;
-  const auto view_motion =
-      view ? motion_inputs(view, view_frames, posture_map.dim(), p) : std::vector<float>{};
-  const auto mv = activity_pyramid(motion_map, motion, frames, p, motion_temperature,
-                                   view ? view_motion.data() : nullptr, view_frames, place);
-  v.insert(v.end(), mv.begin(), mv.end());
+  if (motion != nullptr) {
+    const auto view_motion =
+        view ? motion_inputs(view, view_frames, posture_map.dim(), p) : std::vector<float>{};
+    const auto mv = activity_pyramid(motion_map, motion, frames, p, motion_temperature,
+                                     view ? view_motion.data() : nullptr, view_frames, place);
+    v.insert(v.end(), mv.begin(), mv.end());
+  }
+  if (hands != nullptr) {
+    const auto arms = hand_inputs(x, frames, posture_map.dim(), hands->arms);
+    const auto a = hand_activities(hands->map, arms.data(), frames, hands->temperature);
+    const auto n = static_cast<std::size_t>(hands->map.size());
+    const std::size_t at = v.size();
+    v.resize(at + pyramid_size(p, n));
+    pool_activities(a.data(), frames, n, p, v.data() + at, place);
+  }
   return v;
 }
 
@@ -342,6 +369,27 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       // A sequence set without motion (every sequence one frame) leaves q = 0: any tau will do.
       m.motion_temperature = params.pyramid.motion_temperature * (q > 0 ? q : 1.0);
     }
+    // 2h. pyramid.hand_map: the hand map over both arms of every training frame.
+    const ArmJoints arms = params.pyramid.hand_map > 0 ? arm_joints(topology) : ArmJoints{};
+    if (params.pyramid.hand_map > 0) {
+      std::vector<float> arm_rows;
+      arm_rows.reserve(2 * (all.size() / dim) * static_cast<std::size_t>(arms.dim()));
+      std::vector<std::pair<std::size_t, std::size_t>> arm_blocks;
+      for (const auto& [b, e] : blocks) {
+        const auto v = hand_inputs(all.data() + b * dim, e - b, dim, arms);
+        const std::size_t begin = arm_rows.size() / static_cast<std::size_t>(arms.dim());
+        arm_blocks.emplace_back(begin, begin + 2 * (e - b));  // both arms of each frame, in turn
+        arm_rows.insert(arm_rows.end(), v.begin(), v.end());
+      }
+      TrainingSet set_h{arm_rows.data(), arm_rows.size() / arms.dim(), arms.dim(), arm_blocks};
+      LayerReport hand_report;
+      m.hand_map = train_layer(params, 3, set_h, progress, hand_report);
+      const double q =
+          mean_quantisation_error(m.hand_map, arm_rows.data(), arm_rows.size() / arms.dim());
+      m.hand_temperature = params.pyramid.hand_temperature * (q > 0 ? q : 1.0);
+    }
+    const HandMap hand_map{m.hand_map, m.hand_temperature, arms};
+    const HandMap* hands = params.pyramid.hand_map > 0 ? &hand_map : nullptr;
     // 3p. Each sequence's activity pyramids, then the read-out on them.
     t0 = Clock::now();
     FeatureRows x;
@@ -382,9 +430,10 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         // pyramid.side_view: the view's frames and motion (none: the sequence itself).
         const auto [vb, ve] = side_view ? view_blocks[i] : std::pair<std::size_t, std::size_t>{};
         const float* view = ve > vb ? view_all.data() + vb * dim : nullptr;
-        const auto v = sequence_pyramid(
-            m.layer1, m.motion_map, m.motion_temperature, params.pyramid, all.data() + b * dim,
-            params.pyramid.motion ? motion.data() + b * mdim : nullptr, e - b, view, ve - vb);
+        const auto v = sequence_pyramid(m.layer1, m.motion_map, m.motion_temperature,
+                                        params.pyramid, all.data() + b * dim,
+                                        params.pyramid.motion ? motion.data() + b * mdim : nullptr,
+                                        e - b, view, ve - vb, hands);
         row_block.push_back(block);
         row_sequence.push_back(i);
         if (params.pyramid.trajectories && !crop_rows) {  // the path, row by row as x
@@ -457,28 +506,33 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     const auto n1 = per_neuron * static_cast<std::size_t>(m.layer1.size());
     const auto n2 =
         params.pyramid.motion ? per_neuron * static_cast<std::size_t>(m.motion_map.size()) : 0;
+    const auto n3 = hands ? per_neuron * static_cast<std::size_t>(m.hand_map.size()) : 0;
     // The read-out's weight of each column of a pyramid of `segments` segments: level_weight^l
-    // for the segments of level l, posture columns first, then motion ones. Empty when all 1.
+    // for the segments of level l, posture columns first, then motion ones, then the hand
+    // map's. Empty when all 1.
     auto level_weights = [&](std::size_t segments) {
       std::vector<double> w;
       if (params.pyramid.level_weight == 1.0) return w;
-      for (const std::size_t per_segment : {n1, n2})
+      for (const std::size_t per_segment : {n1, n2, n3})
         for (std::size_t sg = 0; sg < segments; ++sg)
           w.insert(w.end(), per_segment,
                    std::pow(params.pyramid.level_weight, pyramid_level(static_cast<int>(sg))));
       return w;
     };
-    // The first `segments` segments of each map's pyramid: posture columns, then motion ones.
+    // The first `segments` segments of each map's pyramid: posture columns, then motion ones,
+    // then the hand map's.
     const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
     const auto first_segments = [&](std::size_t segments) {
       FeatureRows xc;
-      xc.features = static_cast<int>(segments * (n1 + n2));
+      xc.features = static_cast<int>(segments * (n1 + n2 + n3));
       xc.values.reserve(x.rows() * static_cast<std::size_t>(xc.features));
       for (std::size_t r = 0; r < x.rows(); ++r) {
         const double* row = x.row(r);
         xc.values.insert(xc.values.end(), row, row + segments * n1);
         const double* mrow = row + all_segments * n1;
         xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
+        const double* hrow = mrow + all_segments * n2;
+        xc.values.insert(xc.values.end(), hrow, hrow + segments * n3);
       }
       return xc;
     };
@@ -830,10 +884,16 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
       throw std::invalid_argument("model: the motion map does not match layer 1");
     motion = motion_inputs(x.data(), frames_kept, layer1.dim(), params.pyramid);
   }
+  // pyramid.hand_map: the arms the map was trained on, from the model's topology.
+  const ArmJoints arms = params.pyramid.hand_map > 0 ? arm_joints(topology) : ArmJoints{};
+  if (params.pyramid.hand_map > 0 && hand_map.dim() != arms.dim())
+    throw std::invalid_argument("model: the hand map does not match the topology's arms");
+  const HandMap hand{hand_map, hand_temperature, arms};
   const auto v = sequence_pyramid(layer1, motion_map, motion_temperature, params.pyramid, x.data(),
                                   motion.empty() ? nullptr : motion.data(), frames_kept,
                                   view.empty() ? nullptr : view.data(),
-                                  view.size() / static_cast<std::size_t>(layer1.dim()));
+                                  view.size() / static_cast<std::size_t>(layer1.dim()),
+                                  params.pyramid.hand_map > 0 ? &hand : nullptr);
   if (query) {
     if (params.pyramid.trajectory_frames) {
       *query =

@@ -3,12 +3,14 @@
 
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <numeric>
 #include <random>
 #include <set>
 
 #include "hgg/config.h"
 #include "hgg/eval.h"
+#include "hgg/growing_grid.h"
 #include "hgg/io.h"
 #include "hgg/labeller.h"
 #include "hgg/model_io.h"
@@ -514,6 +516,9 @@ void expect_reproducible_readout(const PipelineParams& p, const Toy& toy,
   EXPECT_EQ(back.params.pyramid.crop_fraction, p.pyramid.crop_fraction);
   EXPECT_EQ(back.params.pyramid.motion_posture, p.pyramid.motion_posture);
   EXPECT_EQ(back.params.pyramid.segment_motion, p.pyramid.segment_motion);
+  EXPECT_EQ(back.params.pyramid.hand_map, p.pyramid.hand_map);
+  EXPECT_EQ(back.hand_map.weights(), m.hand_map.weights());
+  EXPECT_EQ(back.hand_temperature, m.hand_temperature);
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
@@ -802,6 +807,132 @@ TEST(PyramidModel, MotionCanCutTheHalvesAndQuartersAndNothingElse) {
     ADD_FAILURE() << "a stream recogniser took a model with pyramid.segment_motion";
   } catch (const std::invalid_argument& error) {
     EXPECT_NE(std::string(error.what()).find("pyramid.segment_motion"), std::string::npos)
+        << error.what();
+  }
+}
+
+// pyramid.hand_map: a third map over both arms relative to the head, the left one mirrored, so
+// that its activity is the same whichever arm does the action; the other maps are untouched.
+TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
+  // The arms and the head of each built-in topology.
+  const auto named = [](const Topology& t, const std::vector<int>& joints) {
+    std::vector<std::string> names;
+    for (const int j : joints) names.push_back(t.joint_names[static_cast<std::size_t>(j)]);
+    return names;
+  };
+  const Topology msr = msr_topology(), florence = florence_topology();
+  const ArmJoints msr_arms = arm_joints(msr);
+  EXPECT_EQ(named(msr, {msr_arms.head}), std::vector<std::string>{"head"});
+  EXPECT_EQ(named(msr, msr_arms.right), (std::vector<std::string>{"right_shoulder", "right_elbow",
+                                                                  "right_wrist", "right_hand"}));
+  EXPECT_EQ(named(msr, msr_arms.left),
+            (std::vector<std::string>{"left_shoulder", "left_elbow", "left_wrist", "left_hand"}));
+  EXPECT_EQ(msr_arms.dim(), 12);
+  const ArmJoints fl = arm_joints(florence);
+  EXPECT_EQ(named(florence, {fl.head}), std::vector<std::string>{"head"});
+  EXPECT_EQ(named(florence, fl.left),
+            (std::vector<std::string>{"left_shoulder", "left_elbow", "left_wrist"}));
+  EXPECT_EQ(named(utkinect_topology(), {arm_joints(utkinect_topology()).head}),
+            std::vector<std::string>{"head"});
+
+  // One frame: the right arm's joints minus the head, then the left's with x negated.
+  std::vector<float> frame(static_cast<std::size_t>(msr.feature_count()));
+  for (std::size_t k = 0; k < frame.size(); ++k) frame[k] = static_cast<float>(k % 7) - 2.5F;
+  const auto arms = hand_inputs(frame.data(), 1, msr.feature_count(), msr_arms);
+  ASSERT_EQ(arms.size(), 24U);
+  const auto at = [&](int joint, int c) { return frame[3 * static_cast<std::size_t>(joint) + c]; };
+  for (std::size_t i = 0; i < 4; ++i)
+    for (int c = 0; c < 3; ++c) {
+      const float r = at(msr_arms.right[i], c) - at(msr_arms.head, c);
+      const float l = at(msr_arms.left[i], c) - at(msr_arms.head, c);
+      EXPECT_EQ(arms[3 * i + c], r) << i << " " << c;
+      EXPECT_EQ(arms[12 + 3 * i + c], c == 0 ? -l : l) << i << " " << c;
+    }
+  EXPECT_THROW((void)hand_inputs(frame.data(), 1, 30, msr_arms), std::invalid_argument);
+  // A frame's activity is its two arms' mean, rows summing to 1.
+  GrowingGridParams gp;
+  gp.max_neurons = 6;
+  gp.epochs = 3;
+  gp.seed = 2;
+  GrowingGrid grid(gp);
+  grid.fit(rows_as_blocks(arms.data(), 2, 12));
+  const auto a = hand_activities(grid.grid(), arms.data(), 1, 0.7);
+  std::vector<double> right(static_cast<std::size_t>(grid.grid().size())), left(right.size());
+  soft_activity(grid.grid(), arms.data(), 0.7, right.data());
+  soft_activity(grid.grid(), arms.data() + 12, 0.7, left.data());
+  ASSERT_EQ(a.size(), right.size());
+  double total = 0;
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    EXPECT_DOUBLE_EQ(a[k], (right[k] + left[k]) / 2) << k;
+    total += a[k];
+  }
+  EXPECT_NEAR(total, 1.0, 1e-12);
+
+  // A model: the posture and motion maps as without, the hand map's columns after theirs, and a
+  // sequence's mirror image (the left arm doing what the right did) pooling alike on it.
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams q = small_pyramid_params();
+  q.pyramid.choose_levels = false;
+  const Model plain = fit_model(q, toy.topology, training, toy.names);
+  q.pyramid.hand_map = 9;
+  const Model m = fit_model(q, toy.topology, training, toy.names);
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), plain.motion_map.weights());
+  ASSERT_GT(m.hand_map.size(), 1);
+  EXPECT_LE(m.hand_map.size(), 9);
+  EXPECT_EQ(m.hand_map.dim(), 12);
+  EXPECT_GT(m.hand_temperature, 0);
+  const std::size_t hand_part = pyramid_size(m.params.pyramid, m.hand_map.size());
+  Preprocessor pre(toy.topology, q.preprocess, m.preprocess_stats);
+  for (const auto& f : toy.frames) {
+    const auto with = m.pyramid_pattern(f), without = plain.pyramid_pattern(f);
+    ASSERT_EQ(with.size(), without.size() + hand_part);
+    for (std::size_t k = 0; k < without.size(); ++k) ASSERT_EQ(with[k], without[k]) << k;
+    const auto mirrored = m.pyramid_pattern(pre.mirrored(f));
+    for (std::size_t k = without.size(); k < with.size(); ++k)
+      ASSERT_NEAR(mirrored[k], with[k], 1e-9) << k;
+  }
+  EXPECT_NE(m.readout.state().weights, plain.readout.state().weights);
+  expect_reproducible_readout(q, toy, training, m);
+  EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").hand_map.size(), 0);
+  // A file whose hand map does not fit its topology's arms is refused.
+  Model wrong = m;
+  wrong.hand_map = m.layer1;
+  try {
+    (void)deserialise_model(serialise_model(wrong), "wrong.model");
+    ADD_FAILURE() << "loaded a hand map that does not fit the arms";
+  } catch (const std::exception& error) {
+    EXPECT_NE(std::string(error.what()).find("hand map"), std::string::npos) << error.what();
+  }
+  // Out of range, with a side view, on another frame or features, without paired arms, and in a
+  // stream, refused by name.
+  for (const int bad : {-1, 10001}) {
+    PipelineParams r = small_pyramid_params();
+    r.pyramid.hand_map = bad;
+    expect_fit_refused(r, toy, training, "hand_map must be in [0, 10000]");
+  }
+  PipelineParams cold = q;
+  cold.pyramid.hand_temperature = 0;
+  expect_fit_refused(cold, toy, training, "hand_temperature must be positive");
+  expect_refused_with_side_views(q, "hand_map", toy, training);
+  for (const auto& change : std::vector<std::function<void(PreprocessParams&)>>{
+           [](PreprocessParams& pp) { pp.frame = BodyFrame::ego; },
+           [](PreprocessParams& pp) { pp.standardise = true; },
+           [](PreprocessParams& pp) { pp.dynamics_order = 1; }}) {
+    PipelineParams r = q;
+    change(r.preprocess);
+    expect_fit_refused(r, toy, training, "pyramid.hand_map needs preprocess.frame heading");
+  }
+  Toy unpaired = toy;
+  for (std::string& name : unpaired.topology.joint_names)
+    if (name == "left_elbow") name = "elbow_l";
+  expect_fit_refused(q, unpaired, toy_with_subjects(unpaired), "'right_elbow'");
+  try {
+    StreamRecogniser r(m);
+    ADD_FAILURE() << "a stream recogniser took a model with pyramid.hand_map";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("pyramid.hand_map"), std::string::npos)
         << error.what();
   }
 }

@@ -275,9 +275,13 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
         fmt::print(out, "  motion   {}x{} neurons, {}, tau {:.3g}, {:.1f} s\n", m.motion_map.rows(),
                    m.motion_map.cols(), epochs_text(report.layer2, true), m.motion_temperature,
                    report.layer2.seconds);
+      if (params.pyramid.hand_map > 0)
+        fmt::print(out, "  hands    {}x{} neurons, tau {:.3g}\n", m.hand_map.rows(),
+                   m.hand_map.cols(), m.hand_temperature);
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
-                 pyramid_segments(m.params.pyramid), m.layer1.size() + m.motion_map.size(),
-                 m.readout.state().c, report.labeller_seconds);
+                 pyramid_segments(m.params.pyramid),
+                 m.layer1.size() + m.motion_map.size() + m.hand_map.size(), m.readout.state().c,
+                 report.labeller_seconds);
       if (params.pyramid.trajectories) {
         if (report.trajectory_accuracy.empty())
           fmt::print(out,

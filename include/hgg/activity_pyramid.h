@@ -9,6 +9,7 @@
 
 #include "hgg/map.h"
 #include "hgg/readout.h"
+#include "hgg/skeleton.h"
 
 namespace hgg {
 
@@ -204,6 +205,20 @@ struct PyramidParams {
   // by frames. In [0, 1]; 0: by frames (the cut of pyramid_segment). Not with side_view or
   // side_blend; the stream recogniser does not score it.
   double segment_motion = 0;
+  // A third growing grid, of this many neurons at most, over where the arms are relative to the
+  // head, fed both arms of every frame with the left one mirrored (its lateral coordinate
+  // negated, its joints in its right partners' order), so that its activity says "a hand at the
+  // ear" whichever hand it is, beside the whole-body maps that still say which. Each frame's
+  // activity over it is the mean of its two arms' (hand_activities); it is pooled as the other
+  // maps' are, its columns after theirs. Needs a topology whose arms pair by name (arm_joints),
+  // the heading frame without standardisation, attention or dynamics (the features are then
+  // the joints' coordinates, x lateral), and side_view and side_blend off. The map's other
+  // parameters are the posture map's. In [0, 10000]; 0: no hand map. The stream recogniser
+  // does not score it.
+  int hand_map = 0;
+  // tau of the hand map's soft activity relative to its mean squared quantisation error over
+  // the training arms, as motion_temperature is the motion map's. > 0 and finite.
+  double hand_temperature = 1.0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -216,8 +231,33 @@ struct PyramidParams {
 // with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
 // motion_posture in [0, 16], ensemble_lag_spread in [0, 8], below motion_lag and other than 0
 // only with an ensemble of two or more and a motion map, segment_motion in [0, 1] and not with
-// side_view or side_blend.
+// side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend,
+// hand_temperature > 0 and finite.
 void validate(const PyramidParams& params);
+
+// The joints the hand map sees (pyramid.hand_map): `right` the right arm's joints in its part's
+// order, `left[i]` the mirror partner of right[i] (mirror_partners), and `head` the torso joint
+// farthest from the stomach along the bones (ties: the lowest index). Requires:
+// validate_topology(topology) passes. Throws std::invalid_argument when the right arm is empty,
+// the torso holds no joint but the stomach, or a right-arm joint's partner is not in the left
+// arm.
+struct ArmJoints {
+  std::vector<int> right, left;
+  int head = -1;
+  int dim() const { return 3 * static_cast<int>(right.size()); }
+};
+ArmJoints arm_joints(const Topology& topology);
+
+// The hand map's input for `frames` rows of joint coordinates (dim = 3 x the topology's joints,
+// x y z each, x lateral): per frame, the right arm's joints minus the head, then the left arm's
+// minus the head with x negated, each arms.dim() values (2 x frames rows). Requires: frames >=
+// 1, every joint of `arms` below dim / 3.
+std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, const ArmJoints& arms);
+// Each frame's activity over the hand map: the mean of its two arms' soft activities at
+// `temperature` (frames x map.size() values, each row summing to 1). Requires: `arms_input`
+// from hand_inputs (2 x frames rows of map.dim() values), temperature > 0 and finite.
+std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_input,
+                                    std::size_t frames, double temperature);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
 int pyramid_segments(const PyramidParams& params);

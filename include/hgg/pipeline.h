@@ -118,6 +118,8 @@ class Model {
   NeuronGrid layer1, layer2;      // pyramid: layer1 is its posture map, layer2 empty
   NeuronGrid motion_map;          // pyramid with motion: the map over the frames' motion
   double motion_temperature = 0;  // ... and its absolute tau (from pyramid.motion_temperature)
+  NeuronGrid hand_map;            // pyramid.hand_map: the map over both arms, left mirrored
+  double hand_temperature = 0;    // ... and its absolute tau (from pyramid.hand_temperature)
   // pyramid: the training sequences' lengths in frames kept by preprocessing, at the 10th,
   // 25th, 50th, 75th and 90th percentiles (the i-th is the sorted lengths' element
   // floor(n x pct / 100)): the windows a stream is scored over (stream.h). Empty in files

@@ -394,6 +394,9 @@ class RealData(unittest.TestCase):
         self.assertGreater(motions, 0)  # the motion map is on by default
         self.assertGreater(model.motion_temperature, 0)
         self.assertEqual(model.motion_weights.shape[1], model.layer_weights(1).shape[1])
+        # No hand map by default (pyramid.hand_map 0): no rows, no tau.
+        self.assertEqual(model.hand_weights.shape[0], 0)
+        self.assertEqual(model.hand_temperature, 0)
         # The read-out kept 1, 2 or 3 levels of the pyramid (1, 3 or 7 segments).
         levels = json.loads(model.params_json)["pyramid"]["levels"]
         self.assertIn(levels, (1, 2, 3))
