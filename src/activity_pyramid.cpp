@@ -103,6 +103,11 @@ void validate(const PyramidParams& p) {
                     p.side_view ? "side_view" : "side_blend"));
   if (!(p.hand_temperature > 0) || !std::isfinite(p.hand_temperature))
     throw std::invalid_argument("pyramid: hand_temperature must be positive and finite");
+  if (!(p.hand_weight > 0) || !(p.hand_weight <= 16))
+    throw std::invalid_argument("pyramid: hand_weight must be in (0, 16]");
+  if (p.choose_hand_map && p.hand_map == 0)
+    throw std::invalid_argument(
+        "pyramid: choose_hand_map chooses whether to keep the hand map: it needs hand_map > 0");
 }
 
 ArmJoints arm_joints(const Topology& topology) {

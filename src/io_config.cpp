@@ -107,6 +107,8 @@ void fields(PyramidParams& p, F&& f) {
   f("trajectory_weight_loss", p.trajectory_weight_loss);
   f("hand_map", p.hand_map);
   f("hand_temperature", p.hand_temperature);
+  f("hand_weight", p.hand_weight);
+  f("choose_hand_map", p.choose_hand_map);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

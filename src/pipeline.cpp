@@ -509,22 +509,29 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     const auto n3 = hands ? per_neuron * static_cast<std::size_t>(m.hand_map.size()) : 0;
     // The read-out's weight of each column of a pyramid of `segments` segments: level_weight^l
     // for the segments of level l, posture columns first, then motion ones, then the hand
-    // map's. Empty when all 1.
-    auto level_weights = [&](std::size_t segments) {
+    // map's, these times pyramid.hand_weight. Empty when all 1.
+    // Without `with_hands` the hand map's columns are left out.
+    auto level_weights = [&](std::size_t segments, bool with_hands = true) {
       std::vector<double> w;
-      if (params.pyramid.level_weight == 1.0) return w;
-      for (const std::size_t per_segment : {n1, n2, n3})
+      if (params.pyramid.level_weight == 1.0 &&
+          (n3 == 0 || !with_hands || params.pyramid.hand_weight == 1.0))
+        return w;
+      const std::pair<std::size_t, double> maps[] = {
+          {n1, 1.0}, {n2, 1.0}, {with_hands ? n3 : 0, params.pyramid.hand_weight}};
+      for (const auto& [per_segment, map_weight] : maps)
         for (std::size_t sg = 0; sg < segments; ++sg)
           w.insert(w.end(), per_segment,
-                   std::pow(params.pyramid.level_weight, pyramid_level(static_cast<int>(sg))));
+                   std::pow(params.pyramid.level_weight, pyramid_level(static_cast<int>(sg))) *
+                       map_weight);
       return w;
     };
     // The first `segments` segments of each map's pyramid: posture columns, then motion ones,
-    // then the hand map's.
+    // then the hand map's (none without `with_hands`).
     const auto all_segments = static_cast<std::size_t>(pyramid_segments(params.pyramid));
-    const auto first_segments = [&](std::size_t segments) {
+    const auto first_segments = [&](std::size_t segments, bool with_hands = true) {
+      const std::size_t n_hands = with_hands ? n3 : 0;
       FeatureRows xc;
-      xc.features = static_cast<int>(segments * (n1 + n2 + n3));
+      xc.features = static_cast<int>(segments * (n1 + n2 + n_hands));
       xc.values.reserve(x.rows() * static_cast<std::size_t>(xc.features));
       for (std::size_t r = 0; r < x.rows(); ++r) {
         const double* row = x.row(r);
@@ -532,7 +539,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         const double* mrow = row + all_segments * n1;
         xc.values.insert(xc.values.end(), mrow, mrow + segments * n2);
         const double* hrow = mrow + all_segments * n2;
-        xc.values.insert(xc.values.end(), hrow, hrow + segments * n3);
+        xc.values.insert(xc.values.end(), hrow, hrow + segments * n_hands);
       }
       return xc;
     };
@@ -541,19 +548,30 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     if (params.pyramid.map_modes)
       modes = activity_modes(first_segments(1), labels, params.pyramid.map_mode_share);
     if (choose) {
-      // Each cut's columns: the first segments of the posture pyramid, then of the motion one.
+      // Each cut's columns: the first segments of the posture pyramid, then of the motion one,
+      // then of the hand map's; with pyramid.choose_hand_map every cut without the hand map
+      // first, then every cut with it (ties keep the earlier: fewer levels, no hand map).
+      const bool choose_hands = hands != nullptr && params.pyramid.choose_hand_map;
       std::vector<FeatureRows> cuts;
-      for (int levels = 1; levels <= params.pyramid.levels; ++levels) {
-        PyramidParams cut = params.pyramid;
-        cut.levels = levels;
-        const auto segments = static_cast<std::size_t>(pyramid_segments(cut));
-        FeatureRows xc = first_segments(segments);
-        xc.weights = level_weights(segments);
-        cuts.push_back(std::move(xc));
-      }
+      for (int with_hands = choose_hands ? 0 : 1; with_hands <= 1; ++with_hands)
+        for (int levels = 1; levels <= params.pyramid.levels; ++levels) {
+          PyramidParams cut = params.pyramid;
+          cut.levels = levels;
+          const auto segments = static_cast<std::size_t>(pyramid_segments(cut));
+          FeatureRows xc = first_segments(segments, with_hands == 1);
+          xc.weights = level_weights(segments, with_hands == 1);
+          cuts.push_back(std::move(xc));
+        }
       x = FeatureRows();  // every cut holds its copy: the whole pyramid is not needed again
       const std::size_t kept = m.readout.fit_choosing(cuts, labels, groups, modes);
-      m.params.pyramid.levels = static_cast<int>(kept) + 1;
+      const auto per_choice = static_cast<std::size_t>(params.pyramid.levels);
+      m.params.pyramid.levels = static_cast<int>(kept % per_choice) + 1;
+      if (choose_hands && kept < per_choice) {  // the hand map left out: the model has none
+        m.params.pyramid.hand_map = 0;
+        m.params.pyramid.choose_hand_map = false;  // a choice made: nothing left to choose
+        m.hand_map = NeuronGrid();
+        m.hand_temperature = 0;
+      }
       x = std::move(cuts[kept]);  // the training rows as the kept read-out sees them
     } else {
       x.weights = level_weights(static_cast<std::size_t>(pyramid_segments(params.pyramid)));

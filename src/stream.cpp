@@ -64,7 +64,9 @@ const Model& require_streamable(const Model& model) {
     throw std::invalid_argument(
         "stream: the model cuts its halves and quarters by motion (pyramid.segment_motion), "
         "which the stream recogniser does not score: train with it 0");
-  if (model.params.pyramid.hand_map > 0)
+  if (model.params.pyramid.hand_map > 0 ||
+      std::any_of(model.members.begin(), model.members.end(),
+                  [](const Model& member) { return member.params.pyramid.hand_map > 0; }))
     throw std::invalid_argument(
         "stream: the model has a hand map (pyramid.hand_map), which the stream recogniser does "
         "not score: train with it 0");

@@ -517,6 +517,7 @@ void expect_reproducible_readout(const PipelineParams& p, const Toy& toy,
   EXPECT_EQ(back.params.pyramid.motion_posture, p.pyramid.motion_posture);
   EXPECT_EQ(back.params.pyramid.segment_motion, p.pyramid.segment_motion);
   EXPECT_EQ(back.params.pyramid.hand_map, p.pyramid.hand_map);
+  EXPECT_EQ(back.params.pyramid.hand_weight, p.pyramid.hand_weight);
   EXPECT_EQ(back.hand_map.weights(), m.hand_map.weights());
   EXPECT_EQ(back.hand_temperature, m.hand_temperature);
   EXPECT_EQ(back.readout.state().target_class, m.readout.state().target_class);
@@ -896,6 +897,20 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   EXPECT_NE(m.readout.state().weights, plain.readout.state().weights);
   expect_reproducible_readout(q, toy, training, m);
   EXPECT_EQ(deserialise_model(serialise_model(plain), "memory").hand_map.size(), 0);
+  // The hand map's columns weighed more: the same maps, another read-out (its scale holds the
+  // weight, so a file predicts as the model does).
+  PipelineParams heavy = q;
+  heavy.pyramid.hand_weight = 2;
+  const Model h = fit_model(heavy, toy.topology, training, toy.names);
+  EXPECT_EQ(h.hand_map.weights(), m.hand_map.weights());
+  EXPECT_EQ(h.layer1.weights(), m.layer1.weights());
+  EXPECT_NE(h.readout.state().scale, m.readout.state().scale);
+  const std::size_t hand_from = static_cast<std::size_t>(m.readout.state().features) - hand_part;
+  for (std::size_t k = 0; k < hand_from; ++k)
+    ASSERT_EQ(h.readout.state().scale[k], m.readout.state().scale[k]) << k;
+  for (std::size_t k = hand_from; k < h.readout.state().scale.size(); ++k)
+    ASSERT_DOUBLE_EQ(h.readout.state().scale[k], 2 * m.readout.state().scale[k]) << k;
+  expect_reproducible_readout(heavy, toy, training, h);
   // A file whose hand map does not fit its topology's arms is refused.
   Model wrong = m;
   wrong.hand_map = m.layer1;
@@ -915,6 +930,11 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   PipelineParams cold = q;
   cold.pyramid.hand_temperature = 0;
   expect_fit_refused(cold, toy, training, "hand_temperature must be positive");
+  for (const double bad : {0.0, 17.0}) {
+    PipelineParams r = q;
+    r.pyramid.hand_weight = bad;
+    expect_fit_refused(r, toy, training, "hand_weight must be in (0, 16]");
+  }
   expect_refused_with_side_views(q, "hand_map", toy, training);
   for (const auto& change : std::vector<std::function<void(PreprocessParams&)>>{
            [](PreprocessParams& pp) { pp.frame = BodyFrame::ego; },
@@ -1139,6 +1159,44 @@ TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
   PipelineParams c_fixed = small_pyramid_params();
   c_fixed.readout.c = 1;
   EXPECT_EQ(fit_model(c_fixed, toy.topology, training, toy.names).params.pyramid.levels, 3);
+}
+
+// pyramid.choose_hand_map: the grouped folds choose among every cut without the hand map, then
+// every cut with it; a model that leaves it out has none, and without folds it is kept.
+TEST(PyramidModel, TheHandMapIsKeptWhereTheGroupedFoldsScoreItBest) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  const Model without = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.hand_map = 9;
+  const Model with = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.choose_hand_map = true;
+  const Model chosen = fit_model(p, toy.topology, training, toy.names);
+  const auto best = [](const Model& m) {
+    const auto& a = m.readout.c_accuracy();
+    return *std::max_element(a.begin(), a.end());
+  };
+  EXPECT_EQ(chosen.layer1.weights(), with.layer1.weights());
+  EXPECT_EQ(best(chosen), std::max(best(without), best(with)));
+  const bool kept = best(with) > best(without);  // ties: without
+  EXPECT_EQ(chosen.hand_map.size() > 0, kept);
+  EXPECT_EQ(chosen.params.pyramid.hand_map, kept ? 9 : 0);
+  EXPECT_EQ(chosen.params.pyramid.choose_hand_map, kept);
+  const Model& same = kept ? with : without;
+  EXPECT_EQ(chosen.params.pyramid.levels, same.params.pyramid.levels);
+  EXPECT_EQ(chosen.readout.state().weights, same.readout.state().weights);
+  for (const auto& f : toy.frames) EXPECT_EQ(chosen.predict(f).scores, same.predict(f).scores);
+  const Model back = deserialise_model(serialise_model(chosen), "memory");
+  EXPECT_EQ(back.hand_map.size(), chosen.hand_map.size());
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, chosen.predict(f).scores);
+  // No folds to choose on (no subjects, or C fixed): the hand map is kept.
+  EXPECT_EQ(fit_model(p, toy.topology, toy.training(), toy.names).params.pyramid.hand_map, 9);
+  PipelineParams c_fixed = p;
+  c_fixed.readout.c = 1;
+  EXPECT_GT(fit_model(c_fixed, toy.topology, training, toy.names).hand_map.size(), 0);
+  PipelineParams none = small_pyramid_params();
+  none.pyramid.choose_hand_map = true;
+  expect_fit_refused(none, toy, training, "choose_hand_map");
 }
 
 // level_weight w scales the read-out's standardised columns of level l by w^l (the model's

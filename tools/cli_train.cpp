@@ -275,9 +275,21 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
         fmt::print(out, "  motion   {}x{} neurons, {}, tau {:.3g}, {:.1f} s\n", m.motion_map.rows(),
                    m.motion_map.cols(), epochs_text(report.layer2, true), m.motion_temperature,
                    report.layer2.seconds);
-      if (params.pyramid.hand_map > 0)
-        fmt::print(out, "  hands    {}x{} neurons, tau {:.3g}\n", m.hand_map.rows(),
-                   m.hand_map.cols(), m.hand_temperature);
+      if (params.pyramid.hand_map > 0) {
+        // pyramid.choose_hand_map: each model's grouped folds keep its hand map or not.
+        const auto kept = (m.hand_map.size() > 0 ? 1 : 0) +
+                          std::count_if(m.members.begin(), m.members.end(),
+                                        [](const Model& k) { return k.hand_map.size() > 0; });
+        const std::string of_models = m.members.empty() ? ""
+                                                        : fmt::format(", kept by {} of {} models",
+                                                                      kept, m.members.size() + 1);
+        if (m.hand_map.size() > 0)
+          fmt::print(out, "  hands    {}x{} neurons, tau {:.3g}{}\n", m.hand_map.rows(),
+                     m.hand_map.cols(), m.hand_temperature, of_models);
+        else
+          fmt::print(out, "  hands    left out by the grouped folds (pyramid.choose_hand_map){}\n",
+                     of_models);
+      }
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
                  pyramid_segments(m.params.pyramid),
                  m.layer1.size() + m.motion_map.size() + m.hand_map.size(), m.readout.state().c,

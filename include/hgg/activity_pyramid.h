@@ -219,6 +219,16 @@ struct PyramidParams {
   // tau of the hand map's soft activity relative to its mean squared quantisation error over
   // the training arms, as motion_temperature is the motion map's. > 0 and finite.
   double hand_temperature = 1.0;
+  // With hand_map: the read-out multiplies the hand map's standardised columns by this, so that
+  // the ridge penalty holds them back less (w > 1) or more (w < 1) than the whole-body maps'.
+  // In (0, 16].
+  double hand_weight = 1.0;
+  // With hand_map and choose_levels: the read-out's subject-grouped folds also choose whether to
+  // keep the hand map's columns, each cut of the pyramid with and without them (ties: without).
+  // A model that leaves them out has no hand map (its pyramid.hand_map 0, this false: the
+  // choice is made), as one that keeps
+  // fewer levels has those; without the folds (no subjects, or C fixed) it is kept.
+  bool choose_hand_map = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -232,7 +242,7 @@ struct PyramidParams {
 // motion_posture in [0, 16], ensemble_lag_spread in [0, 8], below motion_lag and other than 0
 // only with an ensemble of two or more and a motion map, segment_motion in [0, 1] and not with
 // side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend,
-// hand_temperature > 0 and finite.
+// hand_temperature > 0 and finite, hand_weight in (0, 16], choose_hand_map only with hand_map.
 void validate(const PyramidParams& params);
 
 // The joints the hand map sees (pyramid.hand_map): `right` the right arm's joints in its part's
