@@ -213,8 +213,8 @@ struct PyramidParams {
   // maps' are, its columns after theirs. Needs a topology whose arms pair by name (arm_joints),
   // the heading frame without standardisation, attention or dynamics (the features are then
   // the joints' coordinates, x lateral), and side_view and side_blend off. The map's other
-  // parameters are the posture map's. In [0, 10000]; 0: no hand map. The stream recogniser
-  // does not score it.
+  // parameters are the posture map's (ensemble_size_spread does not size it). In [0, 10000];
+  // 0: no hand map. The stream recogniser does not score it.
   int hand_map = 0;
   // tau of the hand map's soft activity relative to its mean squared quantisation error over
   // the training arms, as motion_temperature is the motion map's. > 0 and finite.
@@ -225,9 +225,9 @@ struct PyramidParams {
   double hand_weight = 1.0;
   // With hand_map and choose_levels: the read-out's subject-grouped folds also choose whether to
   // keep the hand map's columns, each cut of the pyramid with and without them (ties: without).
-  // A model that leaves them out has no hand map (its pyramid.hand_map 0, this false: the
-  // choice is made), as one that keeps
-  // fewer levels has those; without the folds (no subjects, or C fixed) it is kept.
+  // A model that leaves them out has no hand map (its pyramid.hand_map 0 and this false: the
+  // choice is made), as one that keeps fewer levels has those; without the folds (no subjects,
+  // or C fixed) it is kept. Each member of an ensemble chooses for itself.
   bool choose_hand_map = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
