@@ -108,6 +108,8 @@ void validate(const PyramidParams& p) {
   if (p.choose_hand_map && p.hand_map == 0)
     throw std::invalid_argument(
         "pyramid: choose_hand_map chooses whether to keep the hand map: it needs hand_map > 0");
+  if (!(p.hand_map_share >= 0) || !(p.hand_map_share <= 0.5))
+    throw std::invalid_argument("pyramid: hand_map_share must be in [0, 0.5] (0: always built)");
 }
 
 ArmJoints arm_joints(const Topology& topology) {

@@ -239,6 +239,24 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                           std::vector<int>* shared_path_folds = nullptr,
                           std::size_t* shared_path_rows = nullptr) {
   validate(params);
+  // pyramid.hand_map_share: decided once, on every training sequence, for a whole ensemble.
+  if (params.architecture == Architecture::pyramid && params.pyramid.hand_map > 0 &&
+      params.pyramid.hand_map_share > 0) {
+    std::vector<const Frames*> sequences;
+    for (const auto& t : training) sequences.push_back(t.frames);
+    const double share = either_side_share(sequences, topology, params.preprocess.side_margin);
+    PipelineParams decided = params;
+    decided.pyramid.hand_map_share = 0;  // nothing left to measure below
+    if (share < params.pyramid.hand_map_share) {
+      decided.pyramid.hand_map = 0;  // as if not asked for: the model has none
+      decided.pyramid.choose_hand_map = false;
+    }
+    Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
+                                  release, between_phases, shared_path_folds, shared_path_rows);
+    m.params.pyramid.hand_map_share = params.pyramid.hand_map_share;
+    if (report_out) report_out->hand_side_share = share;
+    return m;
+  }
   if (params.architecture == Architecture::pyramid && params.pyramid.ensemble > 1)
     return fit_ensemble(params, topology, training, class_names, progress, report_out, release,
                         between_phases);

@@ -575,6 +575,19 @@ double left_side_dominance(const Frames& frames, const Topology& t,
   return left + right > 0 ? (left - right) / (left + right) : 0.0;
 }
 
+double either_side_share(const std::vector<const Frames*>& sequences, const Topology& t,
+                         double margin) {
+  if (sequences.empty() || !has_sides(t)) return 0;
+  const std::vector<int> partners = mirror_partners(t);
+  std::size_t left = 0, right = 0;
+  for (const Frames* f : sequences) {
+    const double lead = left_side_dominance(*f, t, partners);
+    left += lead > margin;
+    right += lead < -margin;
+  }
+  return static_cast<double>(std::min(left, right)) / static_cast<double>(sequences.size());
+}
+
 Frames Preprocessor::mirrored(const Frames& frames) const {
   if (!fitted_) throw std::logic_error("Preprocessor: mirrored before fit");
   require_skeleton(frames, topology_, "mirroring");

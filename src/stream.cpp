@@ -64,12 +64,6 @@ const Model& require_streamable(const Model& model) {
     throw std::invalid_argument(
         "stream: the model cuts its halves and quarters by motion (pyramid.segment_motion), "
         "which the stream recogniser does not score: train with it 0");
-  if (model.params.pyramid.hand_map > 0 ||
-      std::any_of(model.members.begin(), model.members.end(),
-                  [](const Model& member) { return member.params.pyramid.hand_map > 0; }))
-    throw std::invalid_argument(
-        "stream: the model has a hand map (pyramid.hand_map), which the stream recogniser does "
-        "not score: train with it 0");
   return model;
 }
 
@@ -120,9 +114,12 @@ StreamRecogniser::StreamRecogniser(const Model& model, StreamParams params)
   recent_limit_ = params_.relabel ? std::max<std::size_t>(8 * longest_, 64) : 0;
   members_.push_back({&model, {}});
   for (const Model& member : model.members) members_.push_back({&member, {}});
+  const auto hands = [](const Member& m) { return m.model->params.pyramid.hand_map > 0; };
+  if (std::any_of(members_.begin(), members_.end(), hands)) arms_ = arm_joints(model.topology);
   for (const Member& m : members_)
     if (m.model->layer1.dim() != pre_.feature_count() ||
-        (m.model->params.pyramid.motion && m.model->motion_map.dim() != pre_.feature_count()))
+        (m.model->params.pyramid.motion && m.model->motion_map.dim() != pre_.feature_count()) ||
+        (hands(m) && m.model->hand_map.dim() != arms_.dim()))
       throw std::invalid_argument("stream: the model's maps do not match its preprocessing");
   reset();
 }
@@ -261,8 +258,16 @@ std::vector<double> StreamRecogniser::activity_row(const Model& model, const std
   const auto n1 = static_cast<std::size_t>(model.layer1.size());
   const auto n2 = model.params.pyramid.motion ? static_cast<std::size_t>(model.motion_map.size())
                                               : std::size_t{0};
-  std::vector<double> row(n1 + n2);
+  const auto n3 = model.params.pyramid.hand_map > 0
+                      ? static_cast<std::size_t>(model.hand_map.size())
+                      : std::size_t{0};
+  std::vector<double> row(n1 + n2 + n3);
   soft_activity(model.layer1, x.data(), model.params.pyramid.temperature, row.data());
+  if (n3 > 0) {  // the frame's two arms, as Model::predict sees them
+    const auto arms = hand_inputs(x.data(), 1, static_cast<int>(x.size()), arms_);
+    const auto a = hand_activities(model.hand_map, arms.data(), 1, model.hand_temperature);
+    std::copy(a.begin(), a.end(), row.begin() + static_cast<long>(n1 + n2));
+  }
   if (n2 > 0) {
     const double gain = model.params.pyramid.motion_gain;
     std::vector<float> motion(x.size());
@@ -308,7 +313,7 @@ bool StreamRecogniser::window_mirrored(std::size_t len) const {
 std::vector<double> StreamRecogniser::evidence() {
   const std::size_t classes = model_.class_labels.size();
   std::vector<double> mean(classes, 0.0);
-  std::vector<double> a1, a2, pattern, scores(classes);
+  std::vector<double> a1, a2, a3, pattern, scores(classes);
   for (const int window : windows_) {
     std::fill(scores.begin(), scores.end(), 0.0);
     const bool mirrored =
@@ -319,17 +324,23 @@ std::vector<double> StreamRecogniser::evidence() {
       const std::size_t len = std::min(static_cast<std::size_t>(window), m.activity.size());
       const auto n1 = static_cast<std::size_t>(model.layer1.size());
       const auto n2 = pp.motion ? static_cast<std::size_t>(model.motion_map.size()) : 0;
+      const auto n3 = pp.hand_map > 0 ? static_cast<std::size_t>(model.hand_map.size()) : 0;
       a1.resize(len * n1);
       a2.resize(len * n2);
+      a3.resize(len * n3);
       const std::size_t first = m.activity.size() - len;
       for (std::size_t t = 0; t < len; ++t) {
         const std::vector<double>& row = (mirrored ? m.mirror_activity : m.activity)[first + t];
-        std::copy(row.begin(), row.begin() + static_cast<long>(n1), a1.begin() + t * n1);
-        std::copy(row.begin() + static_cast<long>(n1), row.end(), a2.begin() + t * n2);
+        const auto at = [&](std::size_t k) { return row.begin() + static_cast<long>(k); };
+        std::copy(at(0), at(n1), a1.begin() + static_cast<long>(t * n1));
+        std::copy(at(n1), at(n1 + n2), a2.begin() + static_cast<long>(t * n2));
+        std::copy(at(n1 + n2), row.end(), a3.begin() + static_cast<long>(t * n3));
       }
-      pattern.resize(pyramid_size(pp, n1) + (n2 > 0 ? pyramid_size(pp, n2) : 0));
+      const std::size_t p1 = pyramid_size(pp, n1), p2 = n2 > 0 ? pyramid_size(pp, n2) : 0;
+      pattern.resize(p1 + p2 + (n3 > 0 ? pyramid_size(pp, n3) : 0));
       pool_activities(a1.data(), len, n1, pp, pattern.data());
-      if (n2 > 0) pool_activities(a2.data(), len, n2, pp, pattern.data() + pyramid_size(pp, n1));
+      if (n2 > 0) pool_activities(a2.data(), len, n2, pp, pattern.data() + p1);
+      if (n3 > 0) pool_activities(a3.data(), len, n3, pp, pattern.data() + p1 + p2);
       if (pattern.size() != static_cast<std::size_t>(model.readout.state().features))
         throw std::invalid_argument("stream: the model's read-out does not match its pyramid");
       const std::vector<double> own = model.readout.scores(pattern.data());

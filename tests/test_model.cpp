@@ -920,8 +920,8 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   } catch (const std::exception& error) {
     EXPECT_NE(std::string(error.what()).find("hand map"), std::string::npos) << error.what();
   }
-  // Out of range, with a side view, on another frame or features, without paired arms, and in a
-  // stream, refused by name.
+  // Out of range, with a side view, on another frame or features, and without paired arms,
+  // refused by name.
   for (const int bad : {-1, 10001}) {
     PipelineParams r = small_pyramid_params();
     r.pyramid.hand_map = bad;
@@ -948,13 +948,48 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   for (std::string& name : unpaired.topology.joint_names)
     if (name == "left_elbow") name = "elbow_l";
   expect_fit_refused(q, unpaired, toy_with_subjects(unpaired), "'right_elbow'");
-  try {
-    StreamRecogniser r(m);
-    ADD_FAILURE() << "a stream recogniser took a model with pyramid.hand_map";
-  } catch (const std::invalid_argument& error) {
-    EXPECT_NE(std::string(error.what()).find("pyramid.hand_map"), std::string::npos)
-        << error.what();
+  // A stream scores the hand map as a sequence is scored: a read-out that sees the hand map's
+  // columns alone (the others' weights 0) decides a stream and its mirror image alike, frame by
+  // frame, where the whole read-out tells them apart.
+  Model hands_only = m;
+  ReadoutState state = m.readout.state();
+  const auto features = static_cast<std::size_t>(state.features);
+  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
+    for (std::size_t k = 0; k < hand_from; ++k) state.weights[t * features + k] = 0;
+  hands_only.readout.set_state(state);
+  const std::vector<double>& v = m.preprocess_stats.vertical;
+  ASSERT_EQ(v.size(), 3u);
+  Frames stream(0, toy.frames[0].cols());
+  for (const std::size_t i : {0, 1, 2, 3}) {  // the two arms, each twice
+    stream.conservativeResize(stream.rows() + toy.frames[i].rows(), Eigen::NoChange);
+    stream.bottomRows(toy.frames[i].rows()) = toy.frames[i];
   }
+  const Frames mirror =
+      mirror_frames(stream, mirror_partners(toy.topology), Eigen::Vector3d(v[0], v[1], v[2]));
+  const auto largest_difference = [&](const Model& model) {
+    StreamParams sp;
+    sp.windows = {6, 12};
+    StreamRecogniser a(model, sp), b(model, sp);
+    std::vector<StreamDecision> da, db;
+    for (Eigen::Index t = 0; t < stream.rows(); ++t) {
+      for (const auto& d : a.push(stream.row(t).data(), static_cast<std::size_t>(stream.cols())))
+        da.push_back(d);
+      for (const auto& d : b.push(mirror.row(t).data(), static_cast<std::size_t>(mirror.cols())))
+        db.push_back(d);
+    }
+    for (const auto& d : a.finish()) da.push_back(d);
+    for (const auto& d : b.finish()) db.push_back(d);
+    EXPECT_EQ(da.size(), static_cast<std::size_t>(stream.rows()));
+    EXPECT_EQ(db.size(), da.size());
+    double most = 0;
+    for (std::size_t i = 0; i < std::min(da.size(), db.size()); ++i) {
+      EXPECT_EQ(da[i].frame, i);
+      most = std::max(most, std::abs(da[i].score - db[i].score));
+    }
+    return most;
+  };
+  EXPECT_LT(largest_difference(hands_only), 1e-9);
+  EXPECT_GT(largest_difference(m), 1e-3);
 }
 
 // pyramid.side_modes: one action done with either arm. The read-out gives its left-led
@@ -1197,6 +1232,69 @@ TEST(PyramidModel, TheHandMapIsKeptWhereTheGroupedFoldsScoreItBest) {
   PipelineParams none = small_pyramid_params();
   none.pyramid.choose_hand_map = true;
   expect_fit_refused(none, toy, training, "choose_hand_map");
+}
+
+// pyramid.hand_map_share: the hand map only where a share of the training sequences is led by
+// each side (either_side_share, label-free); elsewhere the model is the one without, bit for
+// bit; an ensemble decides once for every member.
+TEST(PyramidModel, TheHandMapIsBuiltOnlyWhereEitherSideLeadsItsShare) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  // The toy's left arm and legs lead with the left (i % 3 != 1), its right arm with the right.
+  std::vector<const Frames*> every, right_arm;
+  for (std::size_t i = 0; i < toy.frames.size(); ++i) {
+    every.push_back(&toy.frames[i]);
+    if (i % 3 == 1) right_arm.push_back(&toy.frames[i]);
+  }
+  EXPECT_NEAR(either_side_share(every, toy.topology, 1.0 / 3.0), 1.0 / 3.0, 1e-12);
+  EXPECT_EQ(either_side_share(right_arm, toy.topology, 1.0 / 3.0), 0.0);
+  EXPECT_EQ(either_side_share({}, toy.topology, 1.0 / 3.0), 0.0);
+  PipelineParams p = small_pyramid_params();
+  const Model without = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.hand_map = 9;
+  const Model with = fit_model(p, toy.topology, training, toy.names);
+  ASSERT_GT(with.hand_map.size(), 0);
+  for (const double share : {0.3, 0.34}) {
+    PipelineParams q = p;
+    q.pyramid.hand_map_share = share;
+    TrainingReport report;
+    const Model m = fit_model(q, toy.topology, training, toy.names, {}, &report);
+    EXPECT_NEAR(report.hand_side_share, 1.0 / 3.0, 1e-12);
+    const bool built = share < 1.0 / 3.0;
+    const Model& same = built ? with : without;
+    EXPECT_EQ(m.hand_map.weights(), same.hand_map.weights()) << share;
+    EXPECT_EQ(m.params.pyramid.hand_map, built ? 9 : 0) << share;
+    EXPECT_EQ(m.params.pyramid.hand_map_share, share);
+    EXPECT_EQ(m.layer1.weights(), same.layer1.weights());
+    EXPECT_EQ(m.readout.state().weights, same.readout.state().weights) << share;
+    const Model back = deserialise_model(serialise_model(m), "memory");
+    EXPECT_EQ(back.params.pyramid.hand_map_share, share);
+    EXPECT_EQ(back.params.pyramid.hand_map, m.params.pyramid.hand_map);
+    for (const auto& f : toy.frames) {
+      EXPECT_EQ(m.predict(f).scores, same.predict(f).scores) << share;
+      EXPECT_EQ(back.predict(f).scores, m.predict(f).scores) << share;
+    }
+  }
+  // An ensemble decides once, for every member.
+  for (const double share : {0.3, 0.34}) {
+    PipelineParams e = p;
+    e.pyramid.ensemble = 3;
+    e.pyramid.hand_map_share = share;
+    const Model m = fit_model(e, toy.topology, training, toy.names);
+    ASSERT_EQ(m.members.size(), 2u);
+    EXPECT_EQ(m.hand_map.size() > 0, share < 1.0 / 3.0);
+    for (const Model& k : m.members) EXPECT_EQ(k.hand_map.size(), m.hand_map.size()) << share;
+  }
+  // Without a hand map the share does nothing; out of [0, 0.5] it is refused.
+  PipelineParams none = small_pyramid_params();
+  none.pyramid.hand_map_share = 0.2;
+  const Model plain = fit_model(none, toy.topology, training, toy.names);
+  for (const auto& f : toy.frames) EXPECT_EQ(plain.predict(f).scores, without.predict(f).scores);
+  for (const double bad : {-0.1, 0.6, std::nan("")}) {
+    PipelineParams r = p;
+    r.pyramid.hand_map_share = bad;
+    expect_fit_refused(r, toy, training, "hand_map_share must be in [0, 0.5]");
+  }
 }
 
 // level_weight w scales the read-out's standardised columns of level l by w^l (the model's

@@ -214,7 +214,7 @@ struct PyramidParams {
   // the heading frame without standardisation, attention or dynamics (the features are then
   // the joints' coordinates, x lateral), and side_view and side_blend off. The map's other
   // parameters are the posture map's (ensemble_size_spread does not size it). In [0, 10000];
-  // 0: no hand map. The stream recogniser does not score it.
+  // 0: no hand map. The stream recogniser scores it frame by frame, as the other maps.
   int hand_map = 0;
   // tau of the hand map's soft activity relative to its mean squared quantisation error over
   // the training arms, as motion_temperature is the motion map's. > 0 and finite.
@@ -229,6 +229,13 @@ struct PyramidParams {
   // choice is made), as one that keeps fewer levels has those; without the folds (no subjects,
   // or C fixed) it is kept. Each member of an ensemble chooses for itself.
   bool choose_hand_map = false;
+  // With hand_map: the hand map is built only where the training subjects do actions with
+  // either hand, at least this share of the training sequences led by the left side and at
+  // least this share by the right (either_side_share, preprocess.side_margin); elsewhere the
+  // model has none (its pyramid.hand_map 0), as if it had not been asked for, so that a
+  // dataset done with one hand is left as it was. Label-free, measured once on the training
+  // sequences for a whole ensemble. In [0, 0.5]; 0: the hand map is always built.
+  double hand_map_share = 0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -242,7 +249,8 @@ struct PyramidParams {
 // motion_posture in [0, 16], ensemble_lag_spread in [0, 8], below motion_lag and other than 0
 // only with an ensemble of two or more and a motion map, segment_motion in [0, 1] and not with
 // side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend,
-// hand_temperature > 0 and finite, hand_weight in (0, 16], choose_hand_map only with hand_map.
+// hand_temperature > 0 and finite, hand_weight in (0, 16], choose_hand_map only with hand_map,
+// hand_map_share in [0, 0.5].
 void validate(const PyramidParams& params);
 
 // The joints the hand map sees (pyramid.hand_map): `right` the right arm's joints in its part's

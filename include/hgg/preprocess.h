@@ -115,6 +115,13 @@ Frames mirror_frames(const Frames& frames, const std::vector<int>& partners,
 double left_side_dominance(const Frames& frames, const Topology& topology,
                            const std::vector<int>& partners);
 
+// How far a set of sequences is done with either side: the smaller of the shares of them whose
+// left side leads (left_side_dominance > margin) and whose right side does (< -margin), in
+// [0, 0.5]. 0 for no sequences or a topology without sides (has_sides false). Label-free.
+// Requires: every frames.cols() == topology.feature_count(), margin >= 0.
+double either_side_share(const std::vector<const Frames*>& sequences, const Topology& topology,
+                         double margin);
+
 // A sequence's size: the mean distance from the hips' midpoint to upper_reference(topology)
 // over its frames (0 for no frames). Rotation- and translation-invariant.
 double body_size(const Frames& frames, const Topology& topology);

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "hgg/activity_pyramid.h"
 #include "hgg/dataset.h"
 #include "hgg/pipeline.h"
 #include "hgg/preprocess.h"
@@ -142,7 +143,8 @@ class StreamRecogniser {
   };
   struct Member {  // one model of an ensemble: its activities over the last frames
     const Model* model;
-    std::deque<std::vector<double>> activity;  // per kept frame: posture then motion activity
+    // per kept frame: posture, then motion, then hand map activity (pyramid.hand_map)
+    std::deque<std::vector<double>> activity;
     std::deque<std::vector<double>> mirror_activity;  // the same of its mirror (canonical_side)
   };
   struct KeptFrame {  // a kept frame's features, and with canonical_side its mirror's and raw
@@ -174,6 +176,8 @@ class StreamRecogniser {
   // images' activities, as Model::predict would score it as a sequence.
   bool sided_ = false;
   std::vector<int> partners_;
+  // pyramid.hand_map: the arms a member's hand map sees (every member's, from the topology).
+  ArmJoints arms_;
   // Running state of one stream.
   std::size_t next_frame_ = 0;  // index the next pushed frame gets
   double size_sum_ = 0, size_weight_ = 0;
