@@ -97,7 +97,7 @@ void validate(const PyramidParams& p) {
         "every mirror image's)");
   if (p.hand_map < 0 || p.hand_map > 10000)
     throw std::invalid_argument("pyramid: hand_map must be in [0, 10000] (0: no hand map)");
-  if (p.hand_map > 0 && (p.side_view || p.side_blend))
+  if (p.hand_map > 0 && p.hand_map_share == 0 && (p.side_view || p.side_blend))
     throw std::invalid_argument(
         fmt::format("pyramid: hand_map needs {} off (the view has no hand map)",
                     p.side_view ? "side_view" : "side_blend"));

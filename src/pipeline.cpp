@@ -67,7 +67,7 @@ void validate(const PipelineParams& p) {
       throw std::invalid_argument(fmt::format(
           "pyramid.{} needs preprocess.canonical_side off (its frames are already on one side)",
           p.pyramid.side_view ? "side_view" : "side_blend"));
-    if (p.pyramid.hand_map > 0 &&
+    if (p.pyramid.hand_map > 0 && p.pyramid.hand_map_share == 0 &&
         (p.preprocess.frame != BodyFrame::heading || p.preprocess.standardise ||
          p.preprocess.attention != AttentionMode::none || p.preprocess.dynamics_order != 0))
       throw std::invalid_argument(
@@ -239,22 +239,48 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                           std::vector<int>* shared_path_folds = nullptr,
                           std::size_t* shared_path_rows = nullptr) {
   validate(params);
-  // pyramid.hand_map_share: decided once, on every training sequence, for a whole ensemble.
+  // pyramid.hand_map_share: decided once, on every training sequence, for a whole ensemble;
+  // where the hand map cannot be built (another frame or features, a side view, arms that do
+  // not pair) it is not, and the report says why, rather than the fit being refused.
   if (params.architecture == Architecture::pyramid && params.pyramid.hand_map > 0 &&
       params.pyramid.hand_map_share > 0) {
+    const PyramidParams& pp = params.pyramid;
+    const PreprocessParams& pre = params.preprocess;
     std::vector<const Frames*> sequences;
     for (const auto& t : training) sequences.push_back(t.frames);
-    const double share = either_side_share(sequences, topology, params.preprocess.side_margin);
+    const double share = either_side_share(sequences, topology, pre.side_margin);
+    std::string absent;
+    if (pre.frame != BodyFrame::heading || pre.standardise ||
+        pre.attention != AttentionMode::none || pre.dynamics_order != 0)
+      absent =
+          "it reads the heading frame's joint coordinates (preprocess.frame heading, standardise "
+          "off, attention none, dynamics_order 0)";
+    else if (pp.side_view || pp.side_blend)
+      absent = fmt::format("pyramid.{} is on", pp.side_view ? "side_view" : "side_blend");
+    else
+      try {
+        (void)arm_joints(topology);
+      } catch (const std::invalid_argument& e) {
+        absent = fmt::format("the topology's arms do not pair ({})", e.what());
+      }
+    if (absent.empty() && share < pp.hand_map_share)
+      absent = fmt::format(
+          "one side leads only {:.1f} % of the training sequences, under pyramid.hand_map_share "
+          "{:g} %",
+          100 * share, 100 * pp.hand_map_share);
     PipelineParams decided = params;
-    decided.pyramid.hand_map_share = 0;  // nothing left to measure below
-    if (share < params.pyramid.hand_map_share) {
+    decided.pyramid.hand_map_share = 0;  // nothing left to decide below
+    if (!absent.empty()) {
       decided.pyramid.hand_map = 0;  // as if not asked for: the model has none
       decided.pyramid.choose_hand_map = false;
     }
     Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
                                   release, between_phases, shared_path_folds, shared_path_rows);
-    m.params.pyramid.hand_map_share = params.pyramid.hand_map_share;
-    if (report_out) report_out->hand_side_share = share;
+    m.params.pyramid.hand_map_share = pp.hand_map_share;
+    if (report_out) {
+      report_out->hand_side_share = share;
+      report_out->hand_map_absent = absent;
+    }
     return m;
   }
   if (params.architecture == Architecture::pyramid && params.pyramid.ensemble > 1)

@@ -1285,6 +1285,37 @@ TEST(PyramidModel, TheHandMapIsBuiltOnlyWhereEitherSideLeadsItsShare) {
     EXPECT_EQ(m.hand_map.size() > 0, share < 1.0 / 3.0);
     for (const Model& k : m.members) EXPECT_EQ(k.hand_map.size(), m.hand_map.size()) << share;
   }
+  // With a share, a fit where the hand map cannot be built builds none and says why, where
+  // without one it is refused (PyramidModel.AHandMapSeesEitherArmAlike).
+  {
+    PipelineParams q = p;
+    q.pyramid.hand_map_share = 0.1;
+    TrainingReport report;
+    const Model m = fit_model(q, toy.topology, training, toy.names, {}, &report);
+    EXPECT_GT(m.hand_map.size(), 0);
+    EXPECT_EQ(report.hand_map_absent, "");
+    const auto not_built = [&](const PipelineParams& r, const Toy& t,
+                               const std::vector<LabelledFrames>& set, const std::string& why) {
+      TrainingReport rr;
+      const Model k = fit_model(r, t.topology, set, t.names, {}, &rr);
+      EXPECT_EQ(k.hand_map.size(), 0) << why;
+      EXPECT_EQ(k.params.pyramid.hand_map, 0) << why;
+      EXPECT_NE(rr.hand_map_absent.find(why), std::string::npos) << rr.hand_map_absent;
+    };
+    PipelineParams standardised = q;
+    standardised.preprocess.standardise = true;
+    not_built(standardised, toy, training, "preprocess.frame heading");
+    PipelineParams viewed = q;
+    viewed.pyramid.side_view = true;
+    not_built(viewed, toy, training, "pyramid.side_view is on");
+    Toy unpaired = toy;
+    for (std::string& name : unpaired.topology.joint_names)
+      if (name == "left_elbow") name = "elbow_l";
+    not_built(q, unpaired, toy_with_subjects(unpaired), "arms do not pair");
+    PipelineParams high = q;
+    high.pyramid.hand_map_share = 0.4;
+    not_built(high, toy, training, "one side leads only 33.3 % of the training sequences");
+  }
   // Without a hand map the share does nothing; out of [0, 0.5] it is refused.
   PipelineParams none = small_pyramid_params();
   none.pyramid.hand_map_share = 0.2;

@@ -292,12 +292,8 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
         if (m.hand_map.size() > 0)
           fmt::print(out, "  hands    {}x{} neurons, tau {:.3g}{}{}\n", m.hand_map.rows(),
                      m.hand_map.cols(), m.hand_temperature, of_models, share);
-        else if (m.params.pyramid.hand_map == 0 && report.hand_side_share >= 0)
-          fmt::print(
-              out,
-              "  hands    not built: one side leads only {:.1f} % of the training sequences, "
-              "under pyramid.hand_map_share {:g} %\n",
-              100 * report.hand_side_share, 100 * m.params.pyramid.hand_map_share);
+        else if (!report.hand_map_absent.empty())
+          fmt::print(out, "  hands    not built: {}\n", report.hand_map_absent);
         else
           fmt::print(out, "  hands    left out by the grouped folds (pyramid.choose_hand_map){}\n",
                      of_models);

@@ -234,7 +234,10 @@ struct PyramidParams {
   // least this share by the right (either_side_share, preprocess.side_margin); elsewhere the
   // model has none (its pyramid.hand_map 0), as if it had not been asked for, so that a
   // dataset done with one hand is left as it was. Label-free, measured once on the training
-  // sequences for a whole ensemble. In [0, 0.5]; 0: the hand map is always built.
+  // sequences for a whole ensemble. With it, a fit where the hand map cannot be built (another
+  // frame or features, side_view or side_blend, arms that do not pair) builds none rather
+  // than being refused (TrainingReport::hand_map_absent says why). In [0, 0.5]; 0: the hand
+  // map is always built, and those fits are refused.
   double hand_map_share = 0;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
@@ -248,7 +251,8 @@ struct PyramidParams {
 // with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
 // motion_posture in [0, 16], ensemble_lag_spread in [0, 8], below motion_lag and other than 0
 // only with an ensemble of two or more and a motion map, segment_motion in [0, 1] and not with
-// side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend,
+// side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend
+// (unless hand_map_share > 0),
 // hand_temperature > 0 and finite, hand_weight in (0, 16], choose_hand_map only with hand_map,
 // hand_map_share in [0, 0.5].
 void validate(const PyramidParams& params);

@@ -95,6 +95,8 @@ struct TrainingReport {
   // pyramid.hand_map_share: the training sequences' either_side_share, which decided whether the
   // hand map was built (-1: not measured).
   double hand_side_share = -1;
+  // With it: why the hand map was not built (empty: it was).
+  std::string hand_map_absent;
 };
 
 // Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.
