@@ -518,6 +518,11 @@ PipelineParams paper_params(const std::string& dataset, const std::string& subse
     p.pyramid.trajectories = true;
     p.pyramid.shared_trajectories = true;
     p.pyramid.trajectory_stride = 2;
+    // A hand map of 400 where each side leads a tenth of the training sequences or more (none
+    // elsewhere: MSRAction3D, UTKinect): adopted by the paired rule of
+    // experiments/pyramid-select-hand-map.json (docs/MODEL.md). PyramidParams{} keeps none.
+    p.pyramid.hand_map = 400;
+    p.pyramid.hand_map_share = 0.1;
     return p;
   }
   const bool msr = dataset == "msr" || dataset == "msr-screen";

@@ -1321,20 +1321,22 @@ std::string pyramid_architecture_svg() {
     const char* fill;
   };
   const Box boxes[] = {
-      {10, 95, 120, 50, "skeleton frames", "T x 3J, metres", "#eeeeee"},
-      {160, 95, 130, 50, "heading frame,", "body size (no labels)", "#eeeeee"},
-      {320, 30, 150, 50, "posture map", "growing grid, <= 200", "#cfe3f7"},
-      {320, 160, 150, 50, "motion map", "grid over x(t+2) - x(t-2)", "#cfe3f7"},
-      {500, 30, 150, 50, "soft activity", "exp(-d^2 / tau) per frame", "#dcefd8"},
-      {500, 160, 150, 50, "soft activity", "tau x quantisation error", "#dcefd8"},
-      {680, 95, 160, 50, "temporal pyramid", "whole, halves, quarters", "#fbe7c6"},
-      {870, 95, 150, 50, "ridge read-out", "C, cut: grouped folds", "#f6d2d2"},
-      {500, 265, 150, 50, "paths", "both maps' winners", "#dcefd8"},
-      {680, 265, 160, 50, "trajectory layer", "DTW: each class's nearest", "#fbe7c6"},
-      {870, 265, 150, 50, "joined", "weight: grouped folds", "#f6d2d2"},
+      {10, 165, 120, 50, "skeleton frames", "T x 3J, metres", "#eeeeee"},
+      {160, 165, 130, 50, "heading frame,", "body size (no labels)", "#eeeeee"},
+      {320, 30, 150, 50, "hand map", "arms - head, left mirrored", "#cfe3f7"},
+      {320, 100, 150, 50, "posture map", "growing grid, <= 200", "#cfe3f7"},
+      {320, 230, 150, 50, "motion map", "grid over x(t+2) - x(t-2)", "#cfe3f7"},
+      {500, 30, 150, 50, "soft activity", "mean of the two arms", "#dcefd8"},
+      {500, 100, 150, 50, "soft activity", "exp(-d^2 / tau) per frame", "#dcefd8"},
+      {500, 230, 150, 50, "soft activity", "tau x quantisation error", "#dcefd8"},
+      {680, 165, 160, 50, "temporal pyramid", "whole, halves, quarters", "#fbe7c6"},
+      {870, 165, 150, 50, "ridge read-out", "C, cut: grouped folds", "#f6d2d2"},
+      {500, 335, 150, 50, "paths", "both maps' winners", "#dcefd8"},
+      {680, 335, 160, 50, "trajectory layer", "DTW: each class's nearest", "#fbe7c6"},
+      {870, 335, 150, 50, "joined", "weight: grouped folds", "#f6d2d2"},
   };
   std::string s =
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"370\" "
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"455\" "
       "font-family=\"sans-serif\" font-size=\"12\">\n"
       "<text x=\"10\" y=\"18\" font-size=\"14\" font-weight=\"bold\">The pyramid architecture "
       "(docs/MODEL.md): self-organising, growing maps, then one supervised read-out</text>\n";
@@ -1355,28 +1357,34 @@ std::string pyramid_architecture_svg() {
         "points=\"{},{} {:.1f},{:.1f} {:.1f},{:.1f}\" fill=\"#555\"/>\n",
         x1, y1, bx, by, x2, y2, bx - 4 * uy, by + 4 * ux, bx + 4 * uy, by - 4 * ux);
   };
-  arrow(130, 120, 158, 120);
-  arrow(290, 110, 318, 60);
-  arrow(290, 130, 318, 180);
+  arrow(130, 190, 158, 190);
+  arrow(290, 170, 318, 60);  // the hand map: built where each side leads a share
+  arrow(290, 180, 318, 130);
+  arrow(290, 200, 318, 250);
   arrow(470, 55, 498, 55);
-  arrow(470, 185, 498, 185);
-  arrow(650, 55, 678, 110);
-  arrow(650, 185, 678, 130);
-  arrow(840, 120, 868, 120);
+  arrow(470, 125, 498, 125);
+  arrow(470, 255, 498, 255);
+  arrow(650, 55, 678, 170);
+  arrow(650, 125, 678, 180);
+  arrow(650, 255, 678, 200);
+  arrow(840, 190, 868, 190);
   // The paths: both maps' winners (every second frame), off the motion map's arrow.
-  s += "<line x1=\"484\" y1=\"185\" x2=\"484\" y2=\"290\" stroke=\"#555\"/>\n";
-  arrow(484, 290, 498, 290);
-  arrow(650, 290, 678, 290);
-  arrow(840, 290, 868, 290);
-  arrow(945, 145, 945, 263);  // the read-out's probabilities, joined to the paths' distances
-  arrow(1020, 290, 1090, 290);
-  s += "<text x=\"1045\" y=\"280\" text-anchor=\"middle\">action</text>\n"
-       "<text x=\"160\" y=\"245\" font-size=\"10\" fill=\"#555\">maps trained on the "
-       "training frames alone, no label</text><text x=\"600\" y=\"245\" font-size=\"10\" "
-       "fill=\"#555\">7 segments x (posture + motion neurons) values per sequence</text>\n"
-       "<text x=\"10\" y=\"350\" font-size=\"11\" fill=\"#555\">An ensemble of seven such "
+  s += "<line x1=\"484\" y1=\"255\" x2=\"484\" y2=\"360\" stroke=\"#555\"/>\n";
+  arrow(484, 360, 498, 360);
+  arrow(650, 360, 678, 360);
+  arrow(840, 360, 868, 360);
+  arrow(945, 215, 945, 333);  // the read-out's probabilities, joined to the paths' distances
+  arrow(1020, 360, 1090, 360);
+  s += "<text x=\"1045\" y=\"350\" text-anchor=\"middle\">action</text>\n"
+       "<text x=\"160\" y=\"315\" font-size=\"10\" fill=\"#555\">maps trained on the "
+       "training frames alone, no label</text><text x=\"600\" y=\"315\" font-size=\"10\" "
+       "fill=\"#555\">7 segments x (posture + motion + hand neurons) values per sequence</text>\n"
+       "<text x=\"10\" y=\"420\" font-size=\"11\" fill=\"#555\">An ensemble of seven such "
        "models over seeds, their read-out scores averaged; one trajectory layer for the "
        "ensemble, on the first model's maps, over every second frame.</text>\n"
+       "<text x=\"10\" y=\"440\" font-size=\"11\" fill=\"#555\">The hand map is built only "
+       "where each side leads a tenth of the training sequences or more "
+       "(pyramid.hand_map_share; label-free): none on MSRAction3D or UTKinect.</text>\n"
        "</svg>\n";
   return s;
 }

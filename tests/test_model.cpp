@@ -416,6 +416,8 @@ PipelineParams small_pyramid_params() {
   // and no trajectory layer (Trajectories.*: with one)
   p.pyramid.trajectories = p.pyramid.shared_trajectories = false;
   p.pyramid.trajectory_stride = 1;
+  p.pyramid.hand_map = 0;  // and no hand map (PyramidModel.*HandMap*: with one)
+  p.pyramid.hand_map_share = 0;
   p.pyramid_map.max_neurons = 30;
   p.pyramid_map.epochs = 10;
   p.motion_map.max_neurons = 20;
@@ -2999,9 +3001,10 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 // parameters are measured in the issue notes, not here).
 // The pyramid architecture on Florence3D leave-one-subject-out, every other fold (the even
 // ones: five subjects held out in turn; half the cost, under the sanitizers too): over all ten
-// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 89.0 % (docs/MODEL.md;
-// on these five folds pooled 89.9 %); the floor is far above what the paper's pipeline reaches,
-// so it fails if the pooled activity or the read-out is switched off.
+// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 92.1 % (docs/MODEL.md,
+// with its hand map since 2026-12-24; on these five folds pooled 90.8 %, 89.9 before it); the
+// floor is far above what the paper's pipeline reaches, so it fails if the pooled activity or
+// the read-out is switched off.
 TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
   HGG_REQUIRE_REAL_DATA();
   const Dataset d = load_dataset({"florence", test::data_root(), "all", ""});
@@ -3013,6 +3016,9 @@ TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
     for (const auto* s : select(d, fold.train)) train.push_back({&s->frames, s->label, s->subject});
     const Model m = fit_model(paper_params("florence", "all", Architecture::pyramid), d.topology,
                               train, d.class_names);
+    // The defaults' hand map: each side leads over a tenth of Florence3D's training sequences.
+    EXPECT_GT(m.hand_map.size(), 0) << "fold " << f;
+    for (const Model& k : m.members) EXPECT_GT(k.hand_map.size(), 0);
     for (const auto* s : select(d, fold.test)) {
       correct += m.predict(s->frames).label == s->label;
       ++total;

@@ -394,9 +394,12 @@ class RealData(unittest.TestCase):
         self.assertGreater(motions, 0)  # the motion map is on by default
         self.assertGreater(model.motion_temperature, 0)
         self.assertEqual(model.motion_weights.shape[1], model.layer_weights(1).shape[1])
-        # No hand map by default (pyramid.hand_map 0): no rows, no tau.
+        # No hand map on AS1 by default: its training subjects lead with one side
+        # (pyramid.hand_map_share), so no rows, no tau.
         self.assertEqual(model.hand_weights.shape[0], 0)
         self.assertEqual(model.hand_temperature, 0)
+        self.assertEqual(json.loads(model.params_json)["pyramid"]["hand_map"], 0)
+        self.assertEqual(hgg.default_params(self.data)["pyramid"]["hand_map"], 400)
         # The read-out kept 1, 2 or 3 levels of the pyramid (1, 3 or 7 segments).
         levels = json.loads(model.params_json)["pyramid"]["levels"]
         self.assertIn(levels, (1, 2, 3))
