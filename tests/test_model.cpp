@@ -816,6 +816,13 @@ TEST(PyramidModel, MotionCanCutTheHalvesAndQuartersAndNothingElse) {
 
 // pyramid.hand_map: a third map over both arms relative to the head, the left one mirrored, so
 // that its activity is the same whichever arm does the action; the other maps are untouched.
+// The toy whose left elbow is named so that no right joint pairs with it (arm_joints refuses it).
+Toy with_unpaired_left_elbow(Toy toy) {
+  for (std::string& name : toy.topology.joint_names)
+    if (name == "left_elbow") name = "elbow_l";
+  return toy;
+}
+
 TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   // The arms and the head of each built-in topology.
   const auto named = [](const Topology& t, const std::vector<int>& joints) {
@@ -946,9 +953,7 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
     change(r.preprocess);
     expect_fit_refused(r, toy, training, "pyramid.hand_map needs preprocess.frame heading");
   }
-  Toy unpaired = toy;
-  for (std::string& name : unpaired.topology.joint_names)
-    if (name == "left_elbow") name = "elbow_l";
+  const Toy unpaired = with_unpaired_left_elbow(toy);
   expect_fit_refused(q, unpaired, toy_with_subjects(unpaired), "'right_elbow'");
   // A stream scores the hand map as a sequence is scored: a read-out that sees the hand map's
   // columns alone (the others' weights 0) decides a stream and its mirror image alike, frame by
@@ -1310,9 +1315,7 @@ TEST(PyramidModel, TheHandMapIsBuiltOnlyWhereEitherSideLeadsItsShare) {
     PipelineParams viewed = q;
     viewed.pyramid.side_view = true;
     not_built(viewed, toy, training, "pyramid.side_view is on");
-    Toy unpaired = toy;
-    for (std::string& name : unpaired.topology.joint_names)
-      if (name == "left_elbow") name = "elbow_l";
+    const Toy unpaired = with_unpaired_left_elbow(toy);
     not_built(q, unpaired, toy_with_subjects(unpaired), "arms do not pair");
     PipelineParams high = q;
     high.pyramid.hand_map_share = 0.4;
