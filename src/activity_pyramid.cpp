@@ -110,6 +110,9 @@ void validate(const PyramidParams& p) {
         "pyramid: choose_hand_map chooses whether to keep the hand map: it needs hand_map > 0");
   if (!(p.hand_map_share >= 0) || !(p.hand_map_share <= 0.5))
     throw std::invalid_argument("pyramid: hand_map_share must be in [0, 0.5] (0: always built)");
+  if (p.hand_pairs && p.hand_map == 0)
+    throw std::invalid_argument(
+        "pyramid: hand_pairs splits the hand map's activity by arm: it needs hand_map > 0");
 }
 
 ArmJoints arm_joints(const Topology& topology) {
@@ -171,14 +174,38 @@ std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, cons
 }
 
 std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_input,
-                                    std::size_t frames, double temperature) {
+                                    std::size_t frames, double temperature, bool pairs) {
   const auto n = static_cast<std::size_t>(map.size());
   const auto both = frame_activities(map, arms_input, 2 * frames, temperature);
-  std::vector<double> out(frames * n);
-  for (std::size_t t = 0; t < frames; ++t)
-    for (std::size_t k = 0; k < n; ++k)
-      out[t * n + k] = (both[2 * t * n + k] + both[(2 * t + 1) * n + k]) / 2;
+  if (!pairs) {
+    std::vector<double> out(frames * n);
+    for (std::size_t t = 0; t < frames; ++t)
+      for (std::size_t k = 0; k < n; ++k)
+        out[t * n + k] = (both[2 * t * n + k] + both[(2 * t + 1) * n + k]) / 2;
+    return out;
+  }
+  // Which arm is higher: the sum of its joints' heights relative to the head (the mirror leaves
+  // y alone, so a mirror image finds the same arm, the other side's).
+  const auto a = static_cast<std::size_t>(map.dim());
+  const auto height = [&](std::size_t row) {
+    double h = 0;
+    for (std::size_t i = 1; i < a; i += 3) h += arms_input[row * a + i];
+    return h;
+  };
+  std::vector<double> out(frames * 2 * n);
+  for (std::size_t t = 0; t < frames; ++t) {
+    const std::size_t right = 2 * t, left = 2 * t + 1;
+    const bool left_higher = height(left) > height(right);
+    const double* higher = &both[(left_higher ? left : right) * n];
+    const double* other = &both[(left_higher ? right : left) * n];
+    std::copy(higher, higher + n, out.begin() + static_cast<long>(2 * t * n));
+    std::copy(other, other + n, out.begin() + static_cast<long>((2 * t + 1) * n));
+  }
   return out;
+}
+
+std::size_t hand_activity_width(const PyramidParams& params, const NeuronGrid& map) {
+  return static_cast<std::size_t>(map.size()) * (params.hand_pairs ? 2 : 1);
 }
 
 double ensemble_size_offset(int member, int members) {

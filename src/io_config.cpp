@@ -110,6 +110,7 @@ void fields(PyramidParams& p, F&& f) {
   f("hand_weight", p.hand_weight);
   f("choose_hand_map", p.choose_hand_map);
   f("hand_map_share", p.hand_map_share);
+  f("hand_pairs", p.hand_pairs);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

@@ -436,10 +436,10 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
       }
       if (m.hand_map.dim() != arms_dim) fail("the hand map does not match the topology's arms");
     }
-    const auto expected =
-        static_cast<long>(pyramid_segments(m.params.pyramid)) *
-        pyramid_values_per_neuron(m.params.pyramid) *
-        (static_cast<long>(m.layer1.size()) + m.motion_map.size() + m.hand_map.size());
+    const auto expected = static_cast<long>(pyramid_segments(m.params.pyramid)) *
+                          pyramid_values_per_neuron(m.params.pyramid) *
+                          (static_cast<long>(m.layer1.size()) + m.motion_map.size() +
+                           static_cast<long>(hand_activity_width(m.params.pyramid, m.hand_map)));
     if (m.readout.state().features != expected)
       fail("the read-out does not match layer 1, the motion map and the hand map");
   } else {

@@ -174,6 +174,7 @@ struct HandMap {
   const NeuronGrid& map;
   double temperature;
   const ArmJoints& arms;
+  bool pairs;  // pyramid.hand_pairs
 };
 std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const NeuronGrid& motion_map,
                                      double motion_temperature, const PyramidParams& p,
@@ -194,8 +195,9 @@ std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const Neuron
   }
   if (hands != nullptr) {
     const auto arms = hand_inputs(x, frames, posture_map.dim(), hands->arms);
-    const auto a = hand_activities(hands->map, arms.data(), frames, hands->temperature);
-    const auto n = static_cast<std::size_t>(hands->map.size());
+    const auto a =
+        hand_activities(hands->map, arms.data(), frames, hands->temperature, hands->pairs);
+    const auto n = static_cast<std::size_t>(hands->map.size()) * (hands->pairs ? 2 : 1);
     const std::size_t at = v.size();
     v.resize(at + pyramid_size(p, n));
     pool_activities(a.data(), frames, n, p, v.data() + at, place);
@@ -273,6 +275,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     if (!absent.empty()) {
       decided.pyramid.hand_map = 0;  // as if not asked for: the model has none
       decided.pyramid.choose_hand_map = false;
+      decided.pyramid.hand_pairs = false;
     }
     Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
                                   release, between_phases, shared_path_folds, shared_path_rows);
@@ -432,7 +435,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           mean_quantisation_error(m.hand_map, arm_rows.data(), arm_rows.size() / arms.dim());
       m.hand_temperature = params.pyramid.hand_temperature * (q > 0 ? q : 1.0);
     }
-    const HandMap hand_map{m.hand_map, m.hand_temperature, arms};
+    const HandMap hand_map{m.hand_map, m.hand_temperature, arms, params.pyramid.hand_pairs};
     const HandMap* hands = params.pyramid.hand_map > 0 ? &hand_map : nullptr;
     // 3p. Each sequence's activity pyramids, then the read-out on them.
     t0 = Clock::now();
@@ -550,7 +553,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     const auto n1 = per_neuron * static_cast<std::size_t>(m.layer1.size());
     const auto n2 =
         params.pyramid.motion ? per_neuron * static_cast<std::size_t>(m.motion_map.size()) : 0;
-    const auto n3 = hands ? per_neuron * static_cast<std::size_t>(m.hand_map.size()) : 0;
+    const auto n3 = hands ? per_neuron * hand_activity_width(params.pyramid, m.hand_map) : 0;
     // The read-out's weight of each column of a pyramid of `segments` segments: level_weight^l
     // for the segments of level l, posture columns first, then motion ones, then the hand
     // map's, these times pyramid.hand_weight. Empty when all 1.
@@ -613,6 +616,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       if (choose_hands && kept < per_choice) {  // the hand map left out: the model has none
         m.params.pyramid.hand_map = 0;
         m.params.pyramid.choose_hand_map = false;  // a choice made: nothing left to choose
+        m.params.pyramid.hand_pairs = false;
         m.hand_map = NeuronGrid();
         m.hand_temperature = 0;
       }
@@ -950,7 +954,7 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
   const ArmJoints arms = params.pyramid.hand_map > 0 ? arm_joints(topology) : ArmJoints{};
   if (params.pyramid.hand_map > 0 && hand_map.dim() != arms.dim())
     throw std::invalid_argument("model: the hand map does not match the topology's arms");
-  const HandMap hand{hand_map, hand_temperature, arms};
+  const HandMap hand{hand_map, hand_temperature, arms, params.pyramid.hand_pairs};
   const auto v = sequence_pyramid(layer1, motion_map, motion_temperature, params.pyramid, x.data(),
                                   motion.empty() ? nullptr : motion.data(), frames_kept,
                                   view.empty() ? nullptr : view.data(),

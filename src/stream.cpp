@@ -259,13 +259,14 @@ std::vector<double> StreamRecogniser::activity_row(const Model& model, const std
   const auto n2 = model.params.pyramid.motion ? static_cast<std::size_t>(model.motion_map.size())
                                               : std::size_t{0};
   const auto n3 = model.params.pyramid.hand_map > 0
-                      ? static_cast<std::size_t>(model.hand_map.size())
+                      ? hand_activity_width(model.params.pyramid, model.hand_map)
                       : std::size_t{0};
   std::vector<double> row(n1 + n2 + n3);
   soft_activity(model.layer1, x.data(), model.params.pyramid.temperature, row.data());
   if (n3 > 0) {  // the frame's two arms, as Model::predict sees them
     const auto arms = hand_inputs(x.data(), 1, static_cast<int>(x.size()), arms_);
-    const auto a = hand_activities(model.hand_map, arms.data(), 1, model.hand_temperature);
+    const auto a = hand_activities(model.hand_map, arms.data(), 1, model.hand_temperature,
+                                   model.params.pyramid.hand_pairs);
     std::copy(a.begin(), a.end(), row.begin() + static_cast<long>(n1 + n2));
   }
   if (n2 > 0) {
@@ -324,7 +325,7 @@ std::vector<double> StreamRecogniser::evidence() {
       const std::size_t len = std::min(static_cast<std::size_t>(window), m.activity.size());
       const auto n1 = static_cast<std::size_t>(model.layer1.size());
       const auto n2 = pp.motion ? static_cast<std::size_t>(model.motion_map.size()) : 0;
-      const auto n3 = pp.hand_map > 0 ? static_cast<std::size_t>(model.hand_map.size()) : 0;
+      const auto n3 = pp.hand_map > 0 ? hand_activity_width(pp, model.hand_map) : 0;
       a1.resize(len * n1);
       a2.resize(len * n2);
       a3.resize(len * n3);

@@ -823,6 +823,42 @@ Toy with_unpaired_left_elbow(Toy toy) {
   return toy;
 }
 
+// The largest difference, frame by frame, between the scores a stream recogniser of `model`
+// gives a stream of the toy's first four sequences (the two arms, each twice) and those it
+// gives the stream's mirror image.
+double stream_mirror_difference(const Model& model, const Toy& toy) {
+  const std::vector<double>& v = model.preprocess_stats.vertical;
+  EXPECT_EQ(v.size(), 3u);
+  if (v.size() != 3) return 0;
+  Frames stream(0, toy.frames[0].cols());
+  for (const std::size_t i : {0, 1, 2, 3}) {
+    stream.conservativeResize(stream.rows() + toy.frames[i].rows(), Eigen::NoChange);
+    stream.bottomRows(toy.frames[i].rows()) = toy.frames[i];
+  }
+  const Frames mirror =
+      mirror_frames(stream, mirror_partners(toy.topology), Eigen::Vector3d(v[0], v[1], v[2]));
+  StreamParams sp;
+  sp.windows = {6, 12};
+  StreamRecogniser a(model, sp), b(model, sp);
+  std::vector<StreamDecision> da, db;
+  for (Eigen::Index t = 0; t < stream.rows(); ++t) {
+    for (const auto& d : a.push(stream.row(t).data(), static_cast<std::size_t>(stream.cols())))
+      da.push_back(d);
+    for (const auto& d : b.push(mirror.row(t).data(), static_cast<std::size_t>(mirror.cols())))
+      db.push_back(d);
+  }
+  for (const auto& d : a.finish()) da.push_back(d);
+  for (const auto& d : b.finish()) db.push_back(d);
+  EXPECT_EQ(da.size(), static_cast<std::size_t>(stream.rows()));
+  EXPECT_EQ(db.size(), da.size());
+  double most = 0;
+  for (std::size_t i = 0; i < std::min(da.size(), db.size()); ++i) {
+    EXPECT_EQ(da[i].frame, i);
+    most = std::max(most, std::abs(da[i].score - db[i].score));
+  }
+  return most;
+}
+
 TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   // The arms and the head of each built-in topology.
   const auto named = [](const Topology& t, const std::vector<int>& joints) {
@@ -964,39 +1000,111 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   for (std::size_t t = 0; t < state.weights.size() / features; ++t)
     for (std::size_t k = 0; k < hand_from; ++k) state.weights[t * features + k] = 0;
   hands_only.readout.set_state(state);
-  const std::vector<double>& v = m.preprocess_stats.vertical;
-  ASSERT_EQ(v.size(), 3u);
-  Frames stream(0, toy.frames[0].cols());
-  for (const std::size_t i : {0, 1, 2, 3}) {  // the two arms, each twice
-    stream.conservativeResize(stream.rows() + toy.frames[i].rows(), Eigen::NoChange);
-    stream.bottomRows(toy.frames[i].rows()) = toy.frames[i];
+  EXPECT_LT(stream_mirror_difference(hands_only, toy), 1e-9);
+  EXPECT_GT(stream_mirror_difference(m, toy), 1e-3);
+}
+
+// pyramid.hand_pairs: the hand map's activity in two blocks, the higher arm's and the other's,
+// so that one hand raised while the other rests is told from both raised; the maps are the
+// same models, and a mirror image gives the same blocks.
+TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
+  // One frame whose left arm is higher than its right (relative to the head): the left arm's
+  // activity first, then the right's; with the arms swapped (the mirror image) the same.
+  const Topology msr = msr_topology();
+  const ArmJoints arms = arm_joints(msr);
+  std::vector<float> frame(static_cast<std::size_t>(msr.feature_count()));
+  for (std::size_t k = 0; k < frame.size(); ++k) frame[k] = static_cast<float>(k % 5) * 0.3F;
+  for (const int j : arms.left) frame[3 * static_cast<std::size_t>(j) + 1] += 2.0F;
+  const auto input = hand_inputs(frame.data(), 1, msr.feature_count(), arms);
+  GrowingGridParams gp;
+  gp.max_neurons = 6;
+  gp.epochs = 3;
+  gp.seed = 2;
+  GrowingGrid grid(gp);
+  grid.fit(rows_as_blocks(input.data(), 2, 12));
+  const auto n = static_cast<std::size_t>(grid.grid().size());
+  std::vector<double> right(n), left(n);
+  soft_activity(grid.grid(), input.data(), 0.7, right.data());
+  soft_activity(grid.grid(), input.data() + 12, 0.7, left.data());
+  const auto pairs = hand_activities(grid.grid(), input.data(), 1, 0.7, true);
+  ASSERT_EQ(pairs.size(), 2 * n);
+  for (std::size_t k = 0; k < n; ++k) {
+    EXPECT_DOUBLE_EQ(pairs[k], left[k]) << k;
+    EXPECT_DOUBLE_EQ(pairs[n + k], right[k]) << k;
   }
-  const Frames mirror =
-      mirror_frames(stream, mirror_partners(toy.topology), Eigen::Vector3d(v[0], v[1], v[2]));
-  const auto largest_difference = [&](const Model& model) {
-    StreamParams sp;
-    sp.windows = {6, 12};
-    StreamRecogniser a(model, sp), b(model, sp);
-    std::vector<StreamDecision> da, db;
-    for (Eigen::Index t = 0; t < stream.rows(); ++t) {
-      for (const auto& d : a.push(stream.row(t).data(), static_cast<std::size_t>(stream.cols())))
-        da.push_back(d);
-      for (const auto& d : b.push(mirror.row(t).data(), static_cast<std::size_t>(mirror.cols())))
-        db.push_back(d);
-    }
-    for (const auto& d : a.finish()) da.push_back(d);
-    for (const auto& d : b.finish()) db.push_back(d);
-    EXPECT_EQ(da.size(), static_cast<std::size_t>(stream.rows()));
-    EXPECT_EQ(db.size(), da.size());
-    double most = 0;
-    for (std::size_t i = 0; i < std::min(da.size(), db.size()); ++i) {
-      EXPECT_EQ(da[i].frame, i);
-      most = std::max(most, std::abs(da[i].score - db[i].score));
-    }
-    return most;
-  };
-  EXPECT_LT(largest_difference(hands_only), 1e-9);
-  EXPECT_GT(largest_difference(m), 1e-3);
+  std::vector<float> swapped(input.begin() + 12, input.end());
+  swapped.insert(swapped.end(), input.begin(), input.begin() + 12);
+  EXPECT_EQ(hand_activities(grid.grid(), swapped.data(), 1, 0.7, true), pairs);
+  // Arms at the same height: the right arm first.
+  std::vector<float> level(input.begin(), input.begin() + 12);
+  level.insert(level.end(), input.begin(), input.begin() + 12);
+  level[12] += 1;  // a lateral difference only
+  const auto tied = hand_activities(grid.grid(), level.data(), 1, 0.7, true);
+  std::vector<double> first(n);
+  soft_activity(grid.grid(), level.data(), 0.7, first.data());
+  for (std::size_t k = 0; k < n; ++k) EXPECT_DOUBLE_EQ(tied[k], first[k]) << k;
+  PyramidParams pp;
+  pp.hand_map = 6;
+  EXPECT_EQ(hand_activity_width(pp, grid.grid()), n);
+  pp.hand_pairs = true;
+  EXPECT_EQ(hand_activity_width(pp, grid.grid()), 2 * n);
+
+  // A model: the same maps as the hand map's mean, twice its columns, alike for a sequence and
+  // its mirror image, in a file and in a stream.
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams q = small_pyramid_params();
+  q.pyramid.choose_levels = false;
+  q.pyramid.hand_map = 9;
+  const Model mean = fit_model(q, toy.topology, training, toy.names);
+  q.pyramid.hand_pairs = true;
+  const Model m = fit_model(q, toy.topology, training, toy.names);
+  EXPECT_EQ(m.layer1.weights(), mean.layer1.weights());
+  EXPECT_EQ(m.motion_map.weights(), mean.motion_map.weights());
+  EXPECT_EQ(m.hand_map.weights(), mean.hand_map.weights());
+  EXPECT_EQ(m.hand_temperature, mean.hand_temperature);
+  const std::size_t hand_part = pyramid_size(m.params.pyramid, m.hand_map.size());
+  EXPECT_EQ(m.readout.state().features,
+            mean.readout.state().features + static_cast<int>(hand_part));
+  Preprocessor pre(toy.topology, q.preprocess, m.preprocess_stats);
+  bool other_arm_differs = false;
+  for (const auto& f : toy.frames) {
+    const auto with = m.pyramid_pattern(f), plain = mean.pyramid_pattern(f);
+    ASSERT_EQ(with.size(), plain.size() + hand_part);
+    const std::size_t from = plain.size() - hand_part;
+    for (std::size_t k = 0; k < from; ++k) ASSERT_EQ(with[k], plain[k]) << k;
+    const auto mirrored = m.pyramid_pattern(pre.mirrored(f));
+    for (std::size_t k = from; k < with.size(); ++k) ASSERT_NEAR(mirrored[k], with[k], 1e-9) << k;
+    other_arm_differs =
+        other_arm_differs || !std::equal(plain.begin() + static_cast<long>(from), plain.end(),
+                                         with.begin() + static_cast<long>(from));
+  }
+  EXPECT_TRUE(other_arm_differs);
+  expect_reproducible_readout(q, toy, training, m);
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.hand_pairs);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  Model hands_only = m;
+  ReadoutState state = m.readout.state();
+  const auto features = static_cast<std::size_t>(state.features);
+  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
+    for (std::size_t k = 0; k < features - 2 * hand_part; ++k) state.weights[t * features + k] = 0;
+  hands_only.readout.set_state(state);
+  EXPECT_LT(stream_mirror_difference(hands_only, toy), 1e-9);
+  // A file that claims pairs with a read-out of the mean's columns is refused.
+  Model wrong = mean;
+  wrong.params.pyramid.hand_pairs = true;
+  EXPECT_THROW((void)deserialise_model(serialise_model(wrong), "wrong.model"), std::exception);
+  // Without a hand map refused by name; where the share builds none, turned off with it.
+  PipelineParams alone = small_pyramid_params();
+  alone.pyramid.hand_pairs = true;
+  expect_fit_refused(alone, toy, training, "hand_pairs");
+  PipelineParams gated = q;
+  gated.pyramid.hand_map_share = 0.4;  // the toy's share is 1/3
+  const Model none = fit_model(gated, toy.topology, training, toy.names);
+  EXPECT_EQ(none.hand_map.size(), 0);
+  EXPECT_FALSE(none.params.pyramid.hand_pairs);
+  EXPECT_FALSE(deserialise_model(serialise_model(none), "memory").params.pyramid.hand_pairs);
 }
 
 // pyramid.side_modes: one action done with either arm. The read-out gives its left-led

@@ -290,8 +290,10 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                 : fmt::format(", each side leading {:.1f} % of the training sequences or more",
                               100 * report.hand_side_share);
         if (m.hand_map.size() > 0)
-          fmt::print(out, "  hands    {}x{} neurons, tau {:.3g}{}{}\n", m.hand_map.rows(),
-                     m.hand_map.cols(), m.hand_temperature, of_models, share);
+          fmt::print(out, "  hands    {}x{} neurons, tau {:.3g}{}{}{}\n", m.hand_map.rows(),
+                     m.hand_map.cols(), m.hand_temperature,
+                     m.params.pyramid.hand_pairs ? ", the higher arm apart from the other" : "",
+                     of_models, share);
         else if (!report.hand_map_absent.empty())
           fmt::print(out, "  hands    not built: {}\n", report.hand_map_absent);
         else

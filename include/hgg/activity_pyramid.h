@@ -239,6 +239,14 @@ struct PyramidParams {
   // than being refused (TrainingReport::hand_map_absent says why). In [0, 0.5]; 0: the hand
   // map is always built, and those fits are refused.
   double hand_map_share = 0;
+  // With hand_map: each frame's activity over the hand map is two blocks of its neurons, the
+  // higher arm's (the larger sum of its joints' heights above the head, y being the vertical)
+  // and then the other's, rather than their mean, so that what one hand does while the other
+  // rests (reading a watch) is told from both hands doing it (clapping); a sequence's mirror
+  // image gives the same blocks (ties: the right arm first). Twice the hand map's columns.
+  // Needs hand_map > 0 (a fit that builds no hand map, by hand_map_share or choose_hand_map,
+  // turns it off with it).
+  bool hand_pairs = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -254,7 +262,7 @@ struct PyramidParams {
 // side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend
 // (unless hand_map_share > 0),
 // hand_temperature > 0 and finite, hand_weight in (0, 16], choose_hand_map only with hand_map,
-// hand_map_share in [0, 0.5].
+// hand_map_share in [0, 0.5], hand_pairs only with hand_map.
 void validate(const PyramidParams& params);
 
 // The joints the hand map sees (pyramid.hand_map): `right` the right arm's joints in its part's
@@ -276,10 +284,15 @@ ArmJoints arm_joints(const Topology& topology);
 // 1, every joint of `arms` below dim / 3.
 std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, const ArmJoints& arms);
 // Each frame's activity over the hand map: the mean of its two arms' soft activities at
-// `temperature` (frames x map.size() values, each row summing to 1). Requires: `arms_input`
-// from hand_inputs (2 x frames rows of map.dim() values), temperature > 0 and finite.
+// `temperature` (frames x map.size() values, each row summing to 1); with `pairs`
+// (pyramid.hand_pairs) the higher arm's activity, then the other's (frames x 2 map.size()
+// values, each half summing to 1), the higher the arm whose values at y (the second of each
+// joint's three) sum to more (ties: the right arm). Requires: `arms_input` from hand_inputs
+// (2 x frames rows of map.dim() values), temperature > 0 and finite.
 std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_input,
-                                    std::size_t frames, double temperature);
+                                    std::size_t frames, double temperature, bool pairs = false);
+// The hand map's activity values per frame: map.size(), twice that with pyramid.hand_pairs.
+std::size_t hand_activity_width(const PyramidParams& params, const NeuronGrid& map);
 
 // Segments of the pyramid over all levels: 2^levels - 1.
 int pyramid_segments(const PyramidParams& params);
