@@ -228,6 +228,31 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
                    TrainingReport* report_out, const std::function<void(std::size_t)>& release,
                    const PhaseCallback& between_phases);
 
+// pyramid.hand_map_share: why a fit whose training sequences have either_side_share `share`
+// builds no hand map (its features are not the heading frame's joints, a side view is on, the
+// arms do not pair, or one side leads less than the share), or "" where it builds one.
+std::string why_no_hand_map(const PipelineParams& params, const Topology& topology, double share) {
+  const PyramidParams& pp = params.pyramid;
+  const PreprocessParams& pre = params.preprocess;
+  if (pre.frame != BodyFrame::heading || pre.standardise || pre.attention != AttentionMode::none ||
+      pre.dynamics_order != 0)
+    return "it reads the heading frame's joint coordinates (preprocess.frame heading, standardise "
+           "off, attention none, dynamics_order 0)";
+  if (pp.side_view || pp.side_blend)
+    return fmt::format("pyramid.{} is on", pp.side_view ? "side_view" : "side_blend");
+  try {
+    (void)arm_joints(topology);
+  } catch (const std::invalid_argument& e) {
+    return fmt::format("the topology's arms do not pair ({})", e.what());
+  }
+  if (share < pp.hand_map_share)
+    return fmt::format(
+        "one side leads only {:.1f} % of the training sequences, under pyramid.hand_map_share "
+        "{:g} %",
+        100 * share, 100 * pp.hand_map_share);
+  return "";
+}
+
 // `shared_path_folds` (not null: the first member of an ensemble whose trajectory layer is
 // shared) keeps every path with no weight chosen, for fit_ensemble to weigh, and receives each
 // path's read-out fold; `shared_path_rows` the number of read-out rows with a path, the first
@@ -247,29 +272,10 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   if (params.architecture == Architecture::pyramid && params.pyramid.hand_map > 0 &&
       params.pyramid.hand_map_share > 0) {
     const PyramidParams& pp = params.pyramid;
-    const PreprocessParams& pre = params.preprocess;
     std::vector<const Frames*> sequences;
     for (const auto& t : training) sequences.push_back(t.frames);
-    const double share = either_side_share(sequences, topology, pre.side_margin);
-    std::string absent;
-    if (pre.frame != BodyFrame::heading || pre.standardise ||
-        pre.attention != AttentionMode::none || pre.dynamics_order != 0)
-      absent =
-          "it reads the heading frame's joint coordinates (preprocess.frame heading, standardise "
-          "off, attention none, dynamics_order 0)";
-    else if (pp.side_view || pp.side_blend)
-      absent = fmt::format("pyramid.{} is on", pp.side_view ? "side_view" : "side_blend");
-    else
-      try {
-        (void)arm_joints(topology);
-      } catch (const std::invalid_argument& e) {
-        absent = fmt::format("the topology's arms do not pair ({})", e.what());
-      }
-    if (absent.empty() && share < pp.hand_map_share)
-      absent = fmt::format(
-          "one side leads only {:.1f} % of the training sequences, under pyramid.hand_map_share "
-          "{:g} %",
-          100 * share, 100 * pp.hand_map_share);
+    const double share = either_side_share(sequences, topology, params.preprocess.side_margin);
+    const std::string absent = why_no_hand_map(params, topology, share);
     PipelineParams decided = params;
     decided.pyramid.hand_map_share = 0;  // nothing left to decide below
     if (!absent.empty()) {
