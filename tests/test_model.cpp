@@ -823,6 +823,18 @@ Toy with_unpaired_left_elbow(Toy toy) {
   return toy;
 }
 
+// A small growing grid (6 neurons, 3 epochs) over one frame's two arms, as hand_inputs gives them
+// for the MSRAction3D topology (2 rows of 12 values).
+GrowingGrid two_arm_grid(const std::vector<float>& arms) {
+  GrowingGridParams gp;
+  gp.max_neurons = 6;
+  gp.epochs = 3;
+  gp.seed = 2;
+  GrowingGrid grid(gp);
+  grid.fit(rows_as_blocks(arms.data(), 2, 12));
+  return grid;
+}
+
 // The largest difference, frame by frame, between the scores a stream recogniser of `model`
 // gives a stream of the toy's first four sequences (the two arms, each twice) and those it
 // gives the stream's mirror image.
@@ -896,12 +908,7 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
     }
   EXPECT_THROW((void)hand_inputs(frame.data(), 1, 30, msr_arms), std::invalid_argument);
   // A frame's activity is its two arms' mean, rows summing to 1.
-  GrowingGridParams gp;
-  gp.max_neurons = 6;
-  gp.epochs = 3;
-  gp.seed = 2;
-  GrowingGrid grid(gp);
-  grid.fit(rows_as_blocks(arms.data(), 2, 12));
+  const GrowingGrid grid = two_arm_grid(arms);
   const auto a = hand_activities(grid.grid(), arms.data(), 1, 0.7);
   std::vector<double> right(static_cast<std::size_t>(grid.grid().size())), left(right.size());
   soft_activity(grid.grid(), arms.data(), 0.7, right.data());
@@ -1016,12 +1023,7 @@ TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
   for (std::size_t k = 0; k < frame.size(); ++k) frame[k] = static_cast<float>(k % 5) * 0.3F;
   for (const int j : arms.left) frame[3 * static_cast<std::size_t>(j) + 1] += 2.0F;
   const auto input = hand_inputs(frame.data(), 1, msr.feature_count(), arms);
-  GrowingGridParams gp;
-  gp.max_neurons = 6;
-  gp.epochs = 3;
-  gp.seed = 2;
-  GrowingGrid grid(gp);
-  grid.fit(rows_as_blocks(input.data(), 2, 12));
+  const GrowingGrid grid = two_arm_grid(input);
   const auto n = static_cast<std::size_t>(grid.grid().size());
   std::vector<double> right(n), left(n);
   soft_activity(grid.grid(), input.data(), 0.7, right.data());
