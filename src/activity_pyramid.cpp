@@ -113,6 +113,9 @@ void validate(const PyramidParams& p) {
   if (p.hand_pairs && p.hand_map == 0)
     throw std::invalid_argument(
         "pyramid: hand_pairs splits the hand map's activity by arm: it needs hand_map > 0");
+  if (p.hand_other && p.hand_map == 0)
+    throw std::invalid_argument(
+        "pyramid: hand_other adds the other hand to the hand map's input: it needs hand_map > 0");
 }
 
 ArmJoints arm_joints(const Topology& topology) {
@@ -146,6 +149,22 @@ ArmJoints arm_joints(const Topology& topology) {
   if (arms.head < 0)
     throw std::invalid_argument(fmt::format(
         "pyramid.hand_map: topology '{}' has no torso joint but the stomach", topology.name));
+  // The hands: the right arm's joint farthest from the torso along the bones, and its partner.
+  int hand_depth = -1;
+  for (std::size_t i = 0; i < arms.right.size(); ++i) {
+    int depth = 0;
+    for (int k = arms.right[i]; tree.parent[static_cast<std::size_t>(k)] >= 0;
+         k = tree.parent[static_cast<std::size_t>(k)])
+      ++depth;
+    if (depth > hand_depth)
+      hand_depth = depth, arms.right_hand = arms.right[i], arms.left_hand = arms.left[i];
+  }
+  return arms;
+}
+
+ArmJoints arm_joints(const Topology& topology, const PyramidParams& params) {
+  ArmJoints arms = arm_joints(topology);
+  arms.other_hand = params.hand_other;
   return arms;
 }
 
@@ -169,6 +188,16 @@ std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, cons
         const float l = f[3 * static_cast<std::size_t>(arms.left[i]) + c] - head[c];
         left[3 * i + c] = c == 0 ? -l : l;  // the mirror: the lateral coordinate negated
       }
+    if (arms.other_hand) {  // pyramid.hand_other: the other hand relative to this one
+      const float* rh = f + 3 * static_cast<std::size_t>(arms.right_hand);
+      const float* lh = f + 3 * static_cast<std::size_t>(arms.left_hand);
+      const std::size_t at = 3 * arms.right.size();
+      for (std::size_t c = 0; c < 3; ++c) {
+        right[at + c] = lh[c] - rh[c];
+        const float l = rh[c] - lh[c];
+        left[at + c] = c == 0 ? -l : l;
+      }
+    }
   }
   return out;
 }

@@ -111,6 +111,7 @@ void fields(PyramidParams& p, F&& f) {
   f("choose_hand_map", p.choose_hand_map);
   f("hand_map_share", p.hand_map_share);
   f("hand_pairs", p.hand_pairs);
+  f("hand_other", p.hand_other);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's

@@ -430,7 +430,7 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     if (m.params.pyramid.hand_map > 0) {
       int arms_dim = 0;
       try {
-        arms_dim = arm_joints(m.topology).dim();
+        arms_dim = arm_joints(m.topology, m.params.pyramid).dim();
       } catch (const std::invalid_argument& e) {
         fail(e.what());
       }

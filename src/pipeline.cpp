@@ -282,6 +282,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       decided.pyramid.hand_map = 0;  // as if not asked for: the model has none
       decided.pyramid.choose_hand_map = false;
       decided.pyramid.hand_pairs = false;
+      decided.pyramid.hand_other = false;
     }
     Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
                                   release, between_phases, shared_path_folds, shared_path_rows);
@@ -423,7 +424,8 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       m.motion_temperature = params.pyramid.motion_temperature * (q > 0 ? q : 1.0);
     }
     // 2h. pyramid.hand_map: the hand map over both arms of every training frame.
-    const ArmJoints arms = params.pyramid.hand_map > 0 ? arm_joints(topology) : ArmJoints{};
+    const ArmJoints arms =
+        params.pyramid.hand_map > 0 ? arm_joints(topology, params.pyramid) : ArmJoints{};
     if (params.pyramid.hand_map > 0) {
       std::vector<float> arm_rows;
       arm_rows.reserve(2 * (all.size() / dim) * static_cast<std::size_t>(arms.dim()));
@@ -623,6 +625,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         m.params.pyramid.hand_map = 0;
         m.params.pyramid.choose_hand_map = false;  // a choice made: nothing left to choose
         m.params.pyramid.hand_pairs = false;
+        m.params.pyramid.hand_other = false;
         m.hand_map = NeuronGrid();
         m.hand_temperature = 0;
       }
@@ -957,7 +960,8 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
     motion = motion_inputs(x.data(), frames_kept, layer1.dim(), params.pyramid);
   }
   // pyramid.hand_map: the arms the map was trained on, from the model's topology.
-  const ArmJoints arms = params.pyramid.hand_map > 0 ? arm_joints(topology) : ArmJoints{};
+  const ArmJoints arms =
+      params.pyramid.hand_map > 0 ? arm_joints(topology, params.pyramid) : ArmJoints{};
   if (params.pyramid.hand_map > 0 && hand_map.dim() != arms.dim())
     throw std::invalid_argument("model: the hand map does not match the topology's arms");
   const HandMap hand{hand_map, hand_temperature, arms, params.pyramid.hand_pairs};

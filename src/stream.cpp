@@ -115,7 +115,11 @@ StreamRecogniser::StreamRecogniser(const Model& model, StreamParams params)
   members_.push_back({&model, {}});
   for (const Model& member : model.members) members_.push_back({&member, {}});
   const auto hands = [](const Member& m) { return m.model->params.pyramid.hand_map > 0; };
-  if (std::any_of(members_.begin(), members_.end(), hands)) arms_ = arm_joints(model.topology);
+  // The arms as the first model with a hand map sees them (pyramid.choose_hand_map may leave
+  // others without; pyramid.hand_other is the same for all that have one).
+  const auto with_hands = std::find_if(members_.begin(), members_.end(), hands);
+  if (with_hands != members_.end())
+    arms_ = arm_joints(model.topology, with_hands->model->params.pyramid);
   for (const Member& m : members_)
     if (m.model->layer1.dim() != pre_.feature_count() ||
         (m.model->params.pyramid.motion && m.model->motion_map.dim() != pre_.feature_count()) ||

@@ -1109,6 +1109,82 @@ TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
   EXPECT_FALSE(deserialise_model(serialise_model(none), "memory").params.pyramid.hand_pairs);
 }
 
+// pyramid.hand_other: each arm's input to the hand map ends with the other hand relative to its
+// own, so that the map sees the hands meet; a mirror image gives the same inputs, arms swapped.
+TEST(PyramidModel, HandOtherAddsTheOtherHandToEachArm) {
+  const Topology msr = msr_topology(), florence = florence_topology();
+  PyramidParams pp;
+  pp.hand_map = 6;
+  pp.hand_other = true;
+  const ArmJoints arms = arm_joints(msr, pp);
+  EXPECT_EQ(msr.joint_names[static_cast<std::size_t>(arms.right_hand)], "right_hand");
+  EXPECT_EQ(msr.joint_names[static_cast<std::size_t>(arms.left_hand)], "left_hand");
+  EXPECT_EQ(arms.dim(), 15);
+  const ArmJoints fl = arm_joints(florence, pp);
+  EXPECT_EQ(florence.joint_names[static_cast<std::size_t>(fl.right_hand)], "right_wrist");
+  EXPECT_EQ(fl.dim(), 12);
+  std::vector<float> frame(static_cast<std::size_t>(msr.feature_count()));
+  for (std::size_t k = 0; k < frame.size(); ++k) frame[k] = static_cast<float>(k % 7) - 2.5F;
+  const auto input = hand_inputs(frame.data(), 1, msr.feature_count(), arms);
+  const auto plain = hand_inputs(frame.data(), 1, msr.feature_count(), arm_joints(msr));
+  ASSERT_EQ(input.size(), 30U);
+  const auto at = [&](int joint, int c) { return frame[3 * static_cast<std::size_t>(joint) + c]; };
+  for (int c = 0; c < 3; ++c) {
+    for (std::size_t i = 0; i < 4; ++i) {  // the arms as without
+      EXPECT_EQ(input[3 * i + c], plain[3 * i + c]);
+      EXPECT_EQ(input[15 + 3 * i + c], plain[12 + 3 * i + c]);
+    }
+    const float other = at(arms.left_hand, c) - at(arms.right_hand, c);
+    EXPECT_EQ(input[12 + c], other) << c;
+    EXPECT_EQ(input[27 + c], c == 0 ? other : -other) << c;  // -(R - L) mirrored: x negated
+  }
+
+  // A model: the posture and motion maps as without, a hand map of dimension 15 on the toy's
+  // MSRAction3D topology, alike for a sequence and its mirror image, in a file and a stream.
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams q = small_pyramid_params();
+  q.pyramid.choose_levels = false;
+  q.pyramid.hand_map = 9;
+  const Model without = fit_model(q, toy.topology, training, toy.names);
+  q.pyramid.hand_other = true;
+  const Model m = fit_model(q, toy.topology, training, toy.names);
+  EXPECT_EQ(m.layer1.weights(), without.layer1.weights());
+  EXPECT_EQ(m.hand_map.dim(), without.hand_map.dim() + 3);
+  EXPECT_NE(m.readout.state().weights, without.readout.state().weights);
+  const std::size_t hand_part = pyramid_size(m.params.pyramid, m.hand_map.size());
+  Preprocessor pre(toy.topology, q.preprocess, m.preprocess_stats);
+  for (const auto& f : toy.frames) {
+    const auto with = m.pyramid_pattern(f), mirrored = m.pyramid_pattern(pre.mirrored(f));
+    for (std::size_t k = with.size() - hand_part; k < with.size(); ++k)
+      ASSERT_NEAR(mirrored[k], with[k], 1e-9) << k;
+  }
+  expect_reproducible_readout(q, toy, training, m);
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_TRUE(back.params.pyramid.hand_other);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  Model hands_only = m;
+  ReadoutState state = m.readout.state();
+  const auto features = static_cast<std::size_t>(state.features);
+  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
+    for (std::size_t k = 0; k < features - hand_part; ++k) state.weights[t * features + k] = 0;
+  hands_only.readout.set_state(state);
+  EXPECT_LT(stream_mirror_difference(hands_only, toy), 1e-9);
+  // A file whose hand map lacks the other hand is refused.
+  Model wrong = without;
+  wrong.params.pyramid.hand_other = true;
+  EXPECT_THROW((void)deserialise_model(serialise_model(wrong), "wrong.model"), std::exception);
+  // Without a hand map refused by name; where the share builds none, turned off with it.
+  PipelineParams alone = small_pyramid_params();
+  alone.pyramid.hand_other = true;
+  expect_fit_refused(alone, toy, training, "hand_other");
+  PipelineParams gated = q;
+  gated.pyramid.hand_map_share = 0.4;  // the toy's share is 1/3
+  const Model none = fit_model(gated, toy.topology, training, toy.names);
+  EXPECT_EQ(none.hand_map.size(), 0);
+  EXPECT_FALSE(none.params.pyramid.hand_other);
+}
+
 // pyramid.side_modes: one action done with either arm. The read-out gives its left-led
 // sequences a target of their own (the legs, one way, keep one); the maps are the same models.
 // The side is the one the maps see: after canonical_side nothing leads with the left, and a

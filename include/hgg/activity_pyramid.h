@@ -247,6 +247,13 @@ struct PyramidParams {
   // Needs hand_map > 0 (a fit that builds no hand map, by hand_map_share or choose_hand_map,
   // turns it off with it).
   bool hand_pairs = false;
+  // With hand_map: each arm's input to the hand map also holds where the other hand is relative
+  // to its own (the arms' last joints along the bones: the left hand minus the right one for
+  // the right arm, the right minus the left, mirrored, for the left), so that the map sees the
+  // hands meet (clapping) or one before the other (reading a watch). The hand map's dimension
+  // grows by 3; a mirror image gives the same inputs, the arms swapped. Needs hand_map > 0
+  // (turned off with it where none is built).
+  bool hand_other = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,
@@ -262,7 +269,7 @@ struct PyramidParams {
 // side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend
 // (unless hand_map_share > 0),
 // hand_temperature > 0 and finite, hand_weight in (0, 16], choose_hand_map only with hand_map,
-// hand_map_share in [0, 0.5], hand_pairs only with hand_map.
+// hand_map_share in [0, 0.5], hand_pairs and hand_other only with hand_map.
 void validate(const PyramidParams& params);
 
 // The joints the hand map sees (pyramid.hand_map): `right` the right arm's joints in its part's
@@ -274,14 +281,22 @@ void validate(const PyramidParams& params);
 struct ArmJoints {
   std::vector<int> right, left;
   int head = -1;
-  int dim() const { return 3 * static_cast<int>(right.size()); }
+  // pyramid.hand_other: each arm's input ends with the other hand relative to its own, the
+  // hands being right_hand and left_hand (its partner), the right arm's joint farthest from
+  // the torso along the bones.
+  bool other_hand = false;
+  int right_hand = -1, left_hand = -1;
+  int dim() const { return 3 * static_cast<int>(right.size() + (other_hand ? 1 : 0)); }
 };
 ArmJoints arm_joints(const Topology& topology);
+// The same, with other_hand set by params.hand_other.
+ArmJoints arm_joints(const Topology& topology, const PyramidParams& params);
 
 // The hand map's input for `frames` rows of joint coordinates (dim = 3 x the topology's joints,
 // x y z each, x lateral): per frame, the right arm's joints minus the head, then the left arm's
-// minus the head with x negated, each arms.dim() values (2 x frames rows). Requires: frames >=
-// 1, every joint of `arms` below dim / 3.
+// minus the head with x negated, each arms.dim() values (2 x frames rows); with
+// arms.other_hand each row ends with the other hand minus its own (x negated in the left's).
+// Requires: frames >= 1, every joint of `arms` below dim / 3.
 std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, const ArmJoints& arms);
 // Each frame's activity over the hand map: the mean of its two arms' soft activities at
 // `temperature` (frames x map.size() values, each row summing to 1); with `pairs`
