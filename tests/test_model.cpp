@@ -835,6 +835,53 @@ GrowingGrid two_arm_grid(const std::vector<float>& arms) {
   return grid;
 }
 
+// `m` with every read-out weight set to 0 but those of its last `columns` features (the hand
+// map's), so that its scores are what the hand map alone says.
+Model seeing_only_the_last(const Model& m, std::size_t columns) {
+  Model out = m;
+  ReadoutState state = m.readout.state();
+  const auto features = static_cast<std::size_t>(state.features);
+  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
+    for (std::size_t k = 0; k + columns < features; ++k) state.weights[t * features + k] = 0;
+  out.readout.set_state(state);
+  return out;
+}
+
+// A switch of the hand map (`option`, named `name`): without a hand map a fit is refused by
+// name; where pyramid.hand_map_share builds none it is off in the model and in its file.
+// `with_hand_map` has a hand map and the switch on.
+void expect_needs_a_hand_map(bool PyramidParams::*option, const std::string& name,
+                             const PipelineParams& with_hand_map, const Toy& toy,
+                             const std::vector<LabelledFrames>& training) {
+  PipelineParams alone = small_pyramid_params();
+  alone.pyramid.*option = true;
+  expect_fit_refused(alone, toy, training, name);
+  PipelineParams gated = with_hand_map;
+  gated.pyramid.hand_map_share = 0.4;  // the toy's share is 1/3
+  const Model none = fit_model(gated, toy.topology, training, toy.names);
+  EXPECT_EQ(none.hand_map.size(), 0) << name;
+  EXPECT_FALSE(none.params.pyramid.*option) << name;
+  EXPECT_FALSE(deserialise_model(serialise_model(none), "memory").params.pyramid.*option) << name;
+}
+
+// The toy's pyramid with a hand map of 9 and every level kept, fitted without and with a
+// switch of the hand map (`option`); `params` the fit with it.
+struct HandMapFits {
+  PipelineParams params;
+  Model without, with;
+};
+HandMapFits fit_with_and_without(bool PyramidParams::*option, const Toy& toy,
+                                 const std::vector<LabelledFrames>& training) {
+  HandMapFits fits;
+  fits.params = small_pyramid_params();
+  fits.params.pyramid.choose_levels = false;
+  fits.params.pyramid.hand_map = 9;
+  fits.without = fit_model(fits.params, toy.topology, training, toy.names);
+  fits.params.pyramid.*option = true;
+  fits.with = fit_model(fits.params, toy.topology, training, toy.names);
+  return fits;
+}
+
 // The largest difference, frame by frame, between the scores a stream recogniser of `model`
 // gives a stream of the toy's first four sequences (the two arms, each twice) and those it
 // gives the stream's mirror image.
@@ -1001,13 +1048,7 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   // A stream scores the hand map as a sequence is scored: a read-out that sees the hand map's
   // columns alone (the others' weights 0) decides a stream and its mirror image alike, frame by
   // frame, where the whole read-out tells them apart.
-  Model hands_only = m;
-  ReadoutState state = m.readout.state();
-  const auto features = static_cast<std::size_t>(state.features);
-  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
-    for (std::size_t k = 0; k < hand_from; ++k) state.weights[t * features + k] = 0;
-  hands_only.readout.set_state(state);
-  EXPECT_LT(stream_mirror_difference(hands_only, toy), 1e-9);
+  EXPECT_LT(stream_mirror_difference(seeing_only_the_last(m, hand_part), toy), 1e-9);
   EXPECT_GT(stream_mirror_difference(m, toy), 1e-3);
 }
 
@@ -1055,12 +1096,9 @@ TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
   // its mirror image, in a file and in a stream.
   const Toy toy = make_toy();
   const auto training = toy_with_subjects(toy);
-  PipelineParams q = small_pyramid_params();
-  q.pyramid.choose_levels = false;
-  q.pyramid.hand_map = 9;
-  const Model mean = fit_model(q, toy.topology, training, toy.names);
-  q.pyramid.hand_pairs = true;
-  const Model m = fit_model(q, toy.topology, training, toy.names);
+  const HandMapFits fits = fit_with_and_without(&PyramidParams::hand_pairs, toy, training);
+  const PipelineParams& q = fits.params;
+  const Model &mean = fits.without, &m = fits.with;
   EXPECT_EQ(m.layer1.weights(), mean.layer1.weights());
   EXPECT_EQ(m.motion_map.weights(), mean.motion_map.weights());
   EXPECT_EQ(m.hand_map.weights(), mean.hand_map.weights());
@@ -1086,27 +1124,12 @@ TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
   const Model back = deserialise_model(serialise_model(m), "memory");
   EXPECT_TRUE(back.params.pyramid.hand_pairs);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  Model hands_only = m;
-  ReadoutState state = m.readout.state();
-  const auto features = static_cast<std::size_t>(state.features);
-  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
-    for (std::size_t k = 0; k < features - 2 * hand_part; ++k) state.weights[t * features + k] = 0;
-  hands_only.readout.set_state(state);
-  EXPECT_LT(stream_mirror_difference(hands_only, toy), 1e-9);
+  EXPECT_LT(stream_mirror_difference(seeing_only_the_last(m, 2 * hand_part), toy), 1e-9);
   // A file that claims pairs with a read-out of the mean's columns is refused.
   Model wrong = mean;
   wrong.params.pyramid.hand_pairs = true;
   EXPECT_THROW((void)deserialise_model(serialise_model(wrong), "wrong.model"), std::exception);
-  // Without a hand map refused by name; where the share builds none, turned off with it.
-  PipelineParams alone = small_pyramid_params();
-  alone.pyramid.hand_pairs = true;
-  expect_fit_refused(alone, toy, training, "hand_pairs");
-  PipelineParams gated = q;
-  gated.pyramid.hand_map_share = 0.4;  // the toy's share is 1/3
-  const Model none = fit_model(gated, toy.topology, training, toy.names);
-  EXPECT_EQ(none.hand_map.size(), 0);
-  EXPECT_FALSE(none.params.pyramid.hand_pairs);
-  EXPECT_FALSE(deserialise_model(serialise_model(none), "memory").params.pyramid.hand_pairs);
+  expect_needs_a_hand_map(&PyramidParams::hand_pairs, "hand_pairs", q, toy, training);
 }
 
 // pyramid.hand_other: each arm's input to the hand map ends with the other hand relative to its
@@ -1143,12 +1166,9 @@ TEST(PyramidModel, HandOtherAddsTheOtherHandToEachArm) {
   // MSRAction3D topology, alike for a sequence and its mirror image, in a file and a stream.
   const Toy toy = make_toy();
   const auto training = toy_with_subjects(toy);
-  PipelineParams q = small_pyramid_params();
-  q.pyramid.choose_levels = false;
-  q.pyramid.hand_map = 9;
-  const Model without = fit_model(q, toy.topology, training, toy.names);
-  q.pyramid.hand_other = true;
-  const Model m = fit_model(q, toy.topology, training, toy.names);
+  const HandMapFits fits = fit_with_and_without(&PyramidParams::hand_other, toy, training);
+  const PipelineParams& q = fits.params;
+  const Model &without = fits.without, &m = fits.with;
   EXPECT_EQ(m.layer1.weights(), without.layer1.weights());
   EXPECT_EQ(m.hand_map.dim(), without.hand_map.dim() + 3);
   EXPECT_NE(m.readout.state().weights, without.readout.state().weights);
@@ -1163,26 +1183,12 @@ TEST(PyramidModel, HandOtherAddsTheOtherHandToEachArm) {
   const Model back = deserialise_model(serialise_model(m), "memory");
   EXPECT_TRUE(back.params.pyramid.hand_other);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  Model hands_only = m;
-  ReadoutState state = m.readout.state();
-  const auto features = static_cast<std::size_t>(state.features);
-  for (std::size_t t = 0; t < state.weights.size() / features; ++t)
-    for (std::size_t k = 0; k < features - hand_part; ++k) state.weights[t * features + k] = 0;
-  hands_only.readout.set_state(state);
-  EXPECT_LT(stream_mirror_difference(hands_only, toy), 1e-9);
+  EXPECT_LT(stream_mirror_difference(seeing_only_the_last(m, hand_part), toy), 1e-9);
   // A file whose hand map lacks the other hand is refused.
   Model wrong = without;
   wrong.params.pyramid.hand_other = true;
   EXPECT_THROW((void)deserialise_model(serialise_model(wrong), "wrong.model"), std::exception);
-  // Without a hand map refused by name; where the share builds none, turned off with it.
-  PipelineParams alone = small_pyramid_params();
-  alone.pyramid.hand_other = true;
-  expect_fit_refused(alone, toy, training, "hand_other");
-  PipelineParams gated = q;
-  gated.pyramid.hand_map_share = 0.4;  // the toy's share is 1/3
-  const Model none = fit_model(gated, toy.topology, training, toy.names);
-  EXPECT_EQ(none.hand_map.size(), 0);
-  EXPECT_FALSE(none.params.pyramid.hand_other);
+  expect_needs_a_hand_map(&PyramidParams::hand_other, "hand_other", q, toy, training);
 }
 
 // pyramid.side_modes: one action done with either arm. The read-out gives its left-led
