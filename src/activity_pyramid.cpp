@@ -135,14 +135,19 @@ ArmJoints arm_joints(const Topology& topology) {
           topology.joint_names[static_cast<std::size_t>(j)], topology.name));
     arms.left.push_back(partner);
   }
-  // The head: the torso joint farthest from the stomach along the bones.
+  // Bones from the stomach to joint j.
   const BoneTree tree = bone_tree(topology);
-  int best_depth = 0;
-  for (const int j : topology.parts[static_cast<int>(BodyPart::torso)]) {
+  const auto depth_of = [&](int j) {
     int depth = 0;
     for (int k = j; tree.parent[static_cast<std::size_t>(k)] >= 0;
          k = tree.parent[static_cast<std::size_t>(k)])
       ++depth;
+    return depth;
+  };
+  // The head: the torso joint farthest from the stomach along the bones.
+  int best_depth = 0;
+  for (const int j : topology.parts[static_cast<int>(BodyPart::torso)]) {
+    const int depth = depth_of(j);
     if (depth > best_depth || (depth == best_depth && depth > 0 && j < arms.head))
       best_depth = depth, arms.head = j;
   }
@@ -152,10 +157,7 @@ ArmJoints arm_joints(const Topology& topology) {
   // The hands: the right arm's joint farthest from the torso along the bones, and its partner.
   int hand_depth = -1;
   for (std::size_t i = 0; i < arms.right.size(); ++i) {
-    int depth = 0;
-    for (int k = arms.right[i]; tree.parent[static_cast<std::size_t>(k)] >= 0;
-         k = tree.parent[static_cast<std::size_t>(k)])
-      ++depth;
+    const int depth = depth_of(arms.right[i]);
     if (depth > hand_depth)
       hand_depth = depth, arms.right_hand = arms.right[i], arms.left_hand = arms.left[i];
   }
@@ -203,10 +205,11 @@ std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, cons
 }
 
 std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_input,
-                                    std::size_t frames, double temperature, bool pairs) {
+                                    std::size_t frames, double temperature,
+                                    const ArmJoints* pairs) {
   const auto n = static_cast<std::size_t>(map.size());
   const auto both = frame_activities(map, arms_input, 2 * frames, temperature);
-  if (!pairs) {
+  if (pairs == nullptr) {
     std::vector<double> out(frames * n);
     for (std::size_t t = 0; t < frames; ++t)
       for (std::size_t k = 0; k < n; ++k)
@@ -214,11 +217,13 @@ std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_inp
     return out;
   }
   // Which arm is higher: the sum of its joints' heights relative to the head (the mirror leaves
-  // y alone, so a mirror image finds the same arm, the other side's).
+  // y alone, so a mirror image finds the same arm, the other side's); pyramid.hand_other's
+  // values after the joints are not heights and are left out.
   const auto a = static_cast<std::size_t>(map.dim());
+  const std::size_t joint_values = 3 * pairs->right.size();
   const auto height = [&](std::size_t row) {
     double h = 0;
-    for (std::size_t i = 1; i < a; i += 3) h += arms_input[row * a + i];
+    for (std::size_t i = 1; i < joint_values; i += 3) h += arms_input[row * a + i];
     return h;
   };
   std::vector<double> out(frames * 2 * n);

@@ -174,7 +174,6 @@ struct HandMap {
   const NeuronGrid& map;
   double temperature;
   const ArmJoints& arms;
-  bool pairs;  // pyramid.hand_pairs
 };
 std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const NeuronGrid& motion_map,
                                      double motion_temperature, const PyramidParams& p,
@@ -195,9 +194,9 @@ std::vector<double> sequence_pyramid(const NeuronGrid& posture_map, const Neuron
   }
   if (hands != nullptr) {
     const auto arms = hand_inputs(x, frames, posture_map.dim(), hands->arms);
-    const auto a =
-        hand_activities(hands->map, arms.data(), frames, hands->temperature, hands->pairs);
-    const auto n = static_cast<std::size_t>(hands->map.size()) * (hands->pairs ? 2 : 1);
+    const auto a = hand_activities(hands->map, arms.data(), frames, hands->temperature,
+                                   p.hand_pairs ? &hands->arms : nullptr);
+    const std::size_t n = hand_activity_width(p, hands->map);
     const std::size_t at = v.size();
     v.resize(at + pyramid_size(p, n));
     pool_activities(a.data(), frames, n, p, v.data() + at, place);
@@ -443,7 +442,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           mean_quantisation_error(m.hand_map, arm_rows.data(), arm_rows.size() / arms.dim());
       m.hand_temperature = params.pyramid.hand_temperature * (q > 0 ? q : 1.0);
     }
-    const HandMap hand_map{m.hand_map, m.hand_temperature, arms, params.pyramid.hand_pairs};
+    const HandMap hand_map{m.hand_map, m.hand_temperature, arms};
     const HandMap* hands = params.pyramid.hand_map > 0 ? &hand_map : nullptr;
     // 3p. Each sequence's activity pyramids, then the read-out on them.
     t0 = Clock::now();
@@ -964,7 +963,7 @@ std::vector<double> Model::pattern_and_query(const Frames& frames, std::size_t* 
       params.pyramid.hand_map > 0 ? arm_joints(topology, params.pyramid) : ArmJoints{};
   if (params.pyramid.hand_map > 0 && hand_map.dim() != arms.dim())
     throw std::invalid_argument("model: the hand map does not match the topology's arms");
-  const HandMap hand{hand_map, hand_temperature, arms, params.pyramid.hand_pairs};
+  const HandMap hand{hand_map, hand_temperature, arms};
   const auto v = sequence_pyramid(layer1, motion_map, motion_temperature, params.pyramid, x.data(),
                                   motion.empty() ? nullptr : motion.data(), frames_kept,
                                   view.empty() ? nullptr : view.data(),

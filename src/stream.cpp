@@ -270,7 +270,7 @@ std::vector<double> StreamRecogniser::activity_row(const Model& model, const std
   if (n3 > 0) {  // the frame's two arms, as Model::predict sees them
     const auto arms = hand_inputs(x.data(), 1, static_cast<int>(x.size()), arms_);
     const auto a = hand_activities(model.hand_map, arms.data(), 1, model.hand_temperature,
-                                   model.params.pyramid.hand_pairs);
+                                   model.params.pyramid.hand_pairs ? &arms_ : nullptr);
     std::copy(a.begin(), a.end(), row.begin() + static_cast<long>(n1 + n2));
   }
   if (n2 > 0) {

@@ -824,14 +824,14 @@ Toy with_unpaired_left_elbow(Toy toy) {
 }
 
 // A small growing grid (6 neurons, 3 epochs) over one frame's two arms, as hand_inputs gives them
-// for the MSRAction3D topology (2 rows of 12 values).
+// (2 rows of arms.size() / 2 values).
 GrowingGrid two_arm_grid(const std::vector<float>& arms) {
   GrowingGridParams gp;
   gp.max_neurons = 6;
   gp.epochs = 3;
   gp.seed = 2;
   GrowingGrid grid(gp);
-  grid.fit(rows_as_blocks(arms.data(), 2, 12));
+  grid.fit(rows_as_blocks(arms.data(), 2, static_cast<int>(arms.size() / 2)));
   return grid;
 }
 
@@ -1069,7 +1069,7 @@ TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
   std::vector<double> right(n), left(n);
   soft_activity(grid.grid(), input.data(), 0.7, right.data());
   soft_activity(grid.grid(), input.data() + 12, 0.7, left.data());
-  const auto pairs = hand_activities(grid.grid(), input.data(), 1, 0.7, true);
+  const auto pairs = hand_activities(grid.grid(), input.data(), 1, 0.7, &arms);
   ASSERT_EQ(pairs.size(), 2 * n);
   for (std::size_t k = 0; k < n; ++k) {
     EXPECT_DOUBLE_EQ(pairs[k], left[k]) << k;
@@ -1077,12 +1077,12 @@ TEST(PyramidModel, HandPairsKeepTheHigherArmApartFromTheOther) {
   }
   std::vector<float> swapped(input.begin() + 12, input.end());
   swapped.insert(swapped.end(), input.begin(), input.begin() + 12);
-  EXPECT_EQ(hand_activities(grid.grid(), swapped.data(), 1, 0.7, true), pairs);
+  EXPECT_EQ(hand_activities(grid.grid(), swapped.data(), 1, 0.7, &arms), pairs);
   // Arms at the same height: the right arm first.
   std::vector<float> level(input.begin(), input.begin() + 12);
   level.insert(level.end(), input.begin(), input.begin() + 12);
   level[12] += 1;  // a lateral difference only
-  const auto tied = hand_activities(grid.grid(), level.data(), 1, 0.7, true);
+  const auto tied = hand_activities(grid.grid(), level.data(), 1, 0.7, &arms);
   std::vector<double> first(n);
   soft_activity(grid.grid(), level.data(), 0.7, first.data());
   for (std::size_t k = 0; k < n; ++k) EXPECT_DOUBLE_EQ(tied[k], first[k]) << k;
@@ -1161,6 +1161,18 @@ TEST(PyramidModel, HandOtherAddsTheOtherHandToEachArm) {
     EXPECT_EQ(input[12 + c], other) << c;
     EXPECT_EQ(input[27 + c], c == 0 ? other : -other) << c;  // -(R - L) mirrored: x negated
   }
+  // With pyramid.hand_pairs too, the higher arm is the one whose joints are higher, whatever the
+  // other hand's place: here the right hand alone is raised, which puts the left hand below the
+  // right one in the right arm's input and above it in the left's.
+  std::vector<float> raised(frame.size(), 0.0F);
+  raised[3 * static_cast<std::size_t>(arms.right_hand) + 1] = 1.0F;
+  const auto raised_input = hand_inputs(raised.data(), 1, msr.feature_count(), arms);
+  const GrowingGrid grid = two_arm_grid(input);
+  const auto n = static_cast<std::size_t>(grid.grid().size());
+  std::vector<double> right(n);
+  soft_activity(grid.grid(), raised_input.data(), 0.7, right.data());
+  const auto pairs = hand_activities(grid.grid(), raised_input.data(), 1, 0.7, &arms);
+  for (std::size_t k = 0; k < n; ++k) EXPECT_DOUBLE_EQ(pairs[k], right[k]) << k;
 
   // A model: the posture and motion maps as without, a hand map of dimension 15 on the toy's
   // MSRAction3D topology, alike for a sequence and its mirror image, in a file and a stream.

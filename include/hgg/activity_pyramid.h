@@ -299,13 +299,15 @@ ArmJoints arm_joints(const Topology& topology, const PyramidParams& params);
 // Requires: frames >= 1, every joint of `arms` below dim / 3.
 std::vector<float> hand_inputs(const float* x, std::size_t frames, int dim, const ArmJoints& arms);
 // Each frame's activity over the hand map: the mean of its two arms' soft activities at
-// `temperature` (frames x map.size() values, each row summing to 1); with `pairs`
-// (pyramid.hand_pairs) the higher arm's activity, then the other's (frames x 2 map.size()
-// values, each half summing to 1), the higher the arm whose values at y (the second of each
-// joint's three) sum to more (ties: the right arm). Requires: `arms_input` from hand_inputs
-// (2 x frames rows of map.dim() values), temperature > 0 and finite.
+// `temperature` (frames x map.size() values, each row summing to 1); with `pairs` (not null:
+// pyramid.hand_pairs, the arms `arms_input` was made from) the higher arm's activity, then the
+// other's (frames x 2 map.size() values, each half summing to 1), the higher the arm whose
+// joints' values at y (the second of each joint's three) sum to more (ties: the right arm).
+// Requires: `arms_input` from hand_inputs (2 x frames rows of map.dim() values), temperature >
+// 0 and finite.
 std::vector<double> hand_activities(const NeuronGrid& map, const float* arms_input,
-                                    std::size_t frames, double temperature, bool pairs = false);
+                                    std::size_t frames, double temperature,
+                                    const ArmJoints* pairs = nullptr);
 // The hand map's activity values per frame: map.size(), twice that with pyramid.hand_pairs.
 std::size_t hand_activity_width(const PyramidParams& params, const NeuronGrid& map);
 
