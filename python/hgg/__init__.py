@@ -175,11 +175,19 @@ Model.params = property(_params, doc="The model's parameters, as a dict of secti
 try:  # scikit-learn is optional: hgg works without it, the estimator needs it
     from sklearn.base import BaseEstimator as _BaseEstimator
     from sklearn.base import ClassifierMixin as _ClassifierMixin
-except ImportError:  # pragma: no cover
-    _BaseEstimator, _ClassifierMixin = object, object
+    _ESTIMATOR_BASES = (_ClassifierMixin, _BaseEstimator)
+except ImportError:
+    # Without scikit-learn the module still imports (a class cannot derive from object twice,
+    # which is what this once tried); the estimator refuses to be made, saying what it needs.
+    class _NeedsScikitLearn:
+        def __new__(cls, *args, **kwargs):  # before ActionClassifier's own __init__
+            raise ImportError("hgg.ActionClassifier needs scikit-learn (Debian: python3-sklearn); "
+                              "the rest of hgg works without it")
+
+    _ESTIMATOR_BASES = (_NeedsScikitLearn,)
 
 
-class ActionClassifier(_ClassifierMixin, _BaseEstimator):
+class ActionClassifier(*_ESTIMATOR_BASES):
     """A scikit-learn classifier of skeleton sequences (docs/PYTHON.md):
 
         clf = hgg.ActionClassifier(topology="msr", arch="pyramid")

@@ -603,6 +603,33 @@ class CliExperiment(unittest.TestCase):
                 self.assertNotIn("Unfinished experiment", f.read())
 
 
+class WithoutScikitLearn(unittest.TestCase):
+    """scikit-learn is optional: without it hgg imports and trains, and only the estimator
+    refuses, saying what it needs (it once failed at import: a class derived from object
+    twice)."""
+
+    def test_hgg_imports_and_the_estimator_names_what_it_needs(self):
+        import sys
+        script = "\n".join([
+            "import sys",
+            "sys.modules['sklearn'] = None  # import sklearn now raises ImportError",
+            "import hgg",
+            "assert 'florence' in hgg.dataset_names(), hgg.dataset_names()",
+            "assert hgg.default_params('florence')['architecture'] == 'pyramid'",
+            "try:",
+            "    hgg.ActionClassifier()",
+            "except ImportError as e:",
+            "    print(e)",
+            "else:",
+            "    raise SystemExit('ActionClassifier was made without scikit-learn')",
+        ])
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+        r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+        self.assertEqual(r.returncode, 0, r.stderr + r.stdout)
+        self.assertIn("python3-sklearn", r.stdout)
+
+
 class Estimator(unittest.TestCase):
     """hgg.ActionClassifier: scikit-learn's conventions, on real data (issue 16, item 4)."""
 
