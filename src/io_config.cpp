@@ -112,6 +112,7 @@ void fields(PyramidParams& p, F&& f) {
   f("hand_map_share", p.hand_map_share);
   f("hand_pairs", p.hand_pairs);
   f("hand_other", p.hand_other);
+  f("sequence_folds", p.sequence_folds);
 }
 template <class F>
 void fields(ReadoutParams& p, F&& f) {  // its seed derives from the pipeline's
@@ -437,7 +438,8 @@ json to_json(const TrainingReport& r) {
           {"k_max", r.k_max},
           {"training_frames", r.training_frames},
           {"training_sequences", r.training_sequences},
-          {"training_correct", r.training_correct}};
+          {"training_correct", r.training_correct},
+          {"folds_by_sequence", r.folds_by_sequence}};
 }
 
 std::string override_section(const std::string& assignment) {

@@ -265,6 +265,30 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
                           std::vector<int>* shared_path_folds = nullptr,
                           std::size_t* shared_path_rows = nullptr) {
   validate(params);
+  // The pyramid's choices need groups to hold out. Without the subjects (one unknown, or a single
+  // subject), or with pyramid.sequence_folds, each sequence is its own group, so that C, the
+  // cut and the paths' weight are still chosen rather than fixed; the sequences' order decides
+  // their folds (grouped_folds), with no seed. gg and som do not use subjects.
+  if (params.architecture == Architecture::pyramid && training.size() >= 2) {
+    const bool unknown = std::any_of(training.begin(), training.end(),
+                                     [](const LabelledFrames& t) { return t.subject < 0; });
+    const bool one = std::all_of(training.begin(), training.end(), [&](const LabelledFrames& t) {
+      return t.subject == training.front().subject;
+    });
+    if (unknown || one || params.pyramid.sequence_folds) {
+      std::vector<LabelledFrames> by_sequence = training;
+      for (std::size_t i = 0; i < by_sequence.size(); ++i)
+        by_sequence[i].subject = static_cast<int>(i);
+      PipelineParams decided = params;
+      decided.pyramid.sequence_folds = false;  // decided: the groups are the sequences now
+      Model m =
+          fit_model_releasing(decided, topology, by_sequence, class_names, progress, report_out,
+                              release, between_phases, shared_path_folds, shared_path_rows);
+      m.params.pyramid.sequence_folds = params.pyramid.sequence_folds;
+      if (report_out) report_out->folds_by_sequence = true;
+      return m;
+    }
+  }
   // pyramid.hand_map_share: decided once, on every training sequence, for a whole ensemble;
   // where the hand map cannot be built (another frame or features, a side view, arms that do
   // not pair) it is not, and the report says why, rather than the fit being refused.

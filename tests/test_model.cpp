@@ -1372,8 +1372,9 @@ TEST(PyramidModel, WithoutMotionTheReadoutSeesPosturesAlone) {
 }
 
 // The cut of the pyramid is chosen by the read-out's grouped folds: among the cuts 1..levels the
-// kept one scores highest (fewest levels on ties). Without subjects, or with C fixed, nothing
-// is chosen and every level is kept.
+// kept one scores highest (fewest levels on ties). With C fixed nothing is chosen and every
+// level is kept; without subjects each sequence is its own fold
+// (PyramidModel.WithoutSubjectsEachSequenceIsItsOwnGroup).
 TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
   const Toy toy = make_toy();
   const auto training = toy_with_subjects(toy);
@@ -1399,12 +1400,72 @@ TEST(PyramidModel, TheLevelsKeptAreTheGroupedFoldsBest) {
       EXPECT_EQ(fixed.readout.state().weights, m.readout.state().weights);
     }
   }
-  EXPECT_EQ(fit_model(small_pyramid_params(), toy.topology, toy.training(), toy.names)
-                .params.pyramid.levels,
-            3);  // no subjects: no folds to choose on
   PipelineParams c_fixed = small_pyramid_params();
   c_fixed.readout.c = 1;
   EXPECT_EQ(fit_model(c_fixed, toy.topology, training, toy.names).params.pyramid.levels, 3);
+}
+
+// Without the training subjects (one unknown, or every sequence the same subject) the pyramid
+// still chooses C, its cut and its paths' weight and calibrates, on folds of single sequences:
+// the model of each sequence its own subject, bit for bit, and the report says so. With
+// subjects nothing changes, and gg, which does not use them, is the same either way.
+TEST(PyramidModel, WithoutSubjectsEachSequenceIsItsOwnGroup) {
+  const Toy toy = make_toy();
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.trajectories = true;
+  const auto fit = [&](const PipelineParams& q, const std::vector<LabelledFrames>& training,
+                       TrainingReport* report) {
+    return serialise_model(fit_model(q, toy.topology, training, toy.names, {}, report));
+  };
+  std::vector<LabelledFrames> own = toy.training(), one = toy.training(),
+                              some = toy_with_subjects(toy);
+  for (std::size_t i = 0; i < own.size(); ++i) {
+    own[i].subject = static_cast<int>(i);
+    one[i].subject = 7;
+  }
+  some[2].subject = -1;
+  TrainingReport r_own, r_none, r_one, r_some, r_subjects;
+  const std::string by_sequence = fit(p, own, &r_own);
+  EXPECT_FALSE(r_own.folds_by_sequence);
+  EXPECT_TRUE(fit(p, toy.training(), &r_none) == by_sequence);  // bytes: no dump on failure
+  EXPECT_TRUE(fit(p, one, &r_one) == by_sequence);
+  EXPECT_TRUE(fit(p, some, &r_some) == by_sequence);
+  for (const TrainingReport* r : {&r_none, &r_one, &r_some}) {
+    EXPECT_TRUE(r->folds_by_sequence);
+    EXPECT_EQ(r->trajectory_accuracy, r_own.trajectory_accuracy);
+    EXPECT_EQ(r->training_correct, r_own.training_correct);
+  }
+  const Model m = fit_model(p, toy.topology, toy.training(), toy.names);
+  EXPECT_EQ(m.readout.c_accuracy().size(), penalty_candidates().size());  // C was chosen
+  EXPECT_NE(m.calibration().temperature, 1.0);
+  EXPECT_EQ(r_own.trajectory_accuracy.size(), trajectory_weight_candidates().size());
+  // With subjects: their folds, not the sequences'.
+  EXPECT_FALSE(fit(p, toy_with_subjects(toy), &r_subjects) == by_sequence);
+  EXPECT_FALSE(r_subjects.folds_by_sequence);
+  // pyramid.sequence_folds: the sequences' folds even with subjects known.
+  PipelineParams q = p;
+  q.pyramid.sequence_folds = true;
+  TrainingReport r_q;
+  const std::string asked = fit(q, toy_with_subjects(toy), &r_q);
+  EXPECT_TRUE(asked == fit(q, own, nullptr));
+  EXPECT_TRUE(r_q.folds_by_sequence);
+  EXPECT_EQ(r_q.trajectory_accuracy, r_own.trajectory_accuracy);
+  const Model asked_model = deserialise_model(asked, "memory");
+  EXPECT_TRUE(asked_model.params.pyramid.sequence_folds);
+  EXPECT_EQ(asked_model.readout.state().weights,
+            deserialise_model(by_sequence, "memory").readout.state().weights);
+  // An ensemble decides once, for every member.
+  PipelineParams k = p;
+  k.pyramid.ensemble = 3;
+  k.pyramid.shared_trajectories = true;
+  TrainingReport r_k;
+  EXPECT_TRUE(fit(k, toy.training(), &r_k) == fit(k, own, nullptr));
+  EXPECT_TRUE(r_k.folds_by_sequence);
+  // gg does not use subjects.
+  TrainingReport r_gg;
+  EXPECT_TRUE(fit(small_params(Architecture::gg), toy.training(), &r_gg) ==
+              fit(small_params(Architecture::gg), own, nullptr));
+  EXPECT_FALSE(r_gg.folds_by_sequence);
 }
 
 // pyramid.choose_hand_map: the grouped folds choose among every cut without the hand map, then
@@ -1435,8 +1496,7 @@ TEST(PyramidModel, TheHandMapIsKeptWhereTheGroupedFoldsScoreItBest) {
   const Model back = deserialise_model(serialise_model(chosen), "memory");
   EXPECT_EQ(back.hand_map.size(), chosen.hand_map.size());
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, chosen.predict(f).scores);
-  // No folds to choose on (no subjects, or C fixed): the hand map is kept.
-  EXPECT_EQ(fit_model(p, toy.topology, toy.training(), toy.names).params.pyramid.hand_map, 9);
+  // No folds to choose on (C fixed): the hand map is kept.
   PipelineParams c_fixed = p;
   c_fixed.readout.c = 1;
   EXPECT_GT(fit_model(c_fixed, toy.topology, training, toy.names).hand_map.size(), 0);
@@ -1980,12 +2040,22 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   p.pyramid.trajectories = false;
   const Model without = fit_model(p, easy.topology, toy_with_subjects(easy), easy.names);
   EXPECT_EQ(kept_none.predict(easy.frames[0]).scores, without.predict(easy.frames[0]).scores);
-  // Without subjects there are no folds to weigh them on: nothing is kept.
+  // With C fixed there are no folds to weigh them on: nothing is kept.
+  PipelineParams c_fixed = order_toy_params();
+  c_fixed.readout.c = 1;
   TrainingReport no_folds;
   const Model plain =
-      fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &no_folds);
+      fit_model(c_fixed, toy.topology, toy_with_subjects(toy, 4), toy.names, {}, &no_folds);
   EXPECT_TRUE(plain.trajectories.empty());
   EXPECT_TRUE(no_folds.trajectory_accuracy.empty());
+  // Without subjects they are weighed on folds of single sequences.
+  TrainingReport by_sequence;
+  const Model weighed =
+      fit_model(order_toy_params(), toy.topology, toy.training(), toy.names, {}, &by_sequence);
+  EXPECT_TRUE(by_sequence.folds_by_sequence);
+  EXPECT_EQ(by_sequence.trajectory_accuracy.size(), trajectory_weight_candidates().size());
+  EXPECT_GT(by_sequence.trajectory_weight, 0);
+  EXPECT_FALSE(weighed.trajectories.empty());
 }
 
 // pyramid.trajectory_mirror: the layer also holds every training sequence's mirror image's path,
@@ -2677,7 +2747,7 @@ TEST(Calibration, TheTemperatureAndUniformShareOfLeastLogLoss) {
 
 // A pyramid model's probabilities are its read-out's calibration of its scores, fitted on the
 // grouped folds; it round-trips, and a file written before it loads as the plain softmax.
-// Without subjects nothing is calibrated; gg's probabilities are the plain softmax.
+// With C fixed nothing is calibrated; gg's probabilities are the plain softmax.
 TEST(PyramidModel, ProbabilitiesAreCalibratedOnTheGroupedFolds) {
   const Toy toy = make_toy();
   const Model m =
@@ -2711,9 +2781,10 @@ TEST(PyramidModel, ProbabilitiesAreCalibratedOnTheGroupedFolds) {
   doc["readout"]["temperature"] = 1.0;
   doc["readout"]["uniform"] = 1.0;
   EXPECT_THROW(deserialise_model(with_payload(bytes, doc), "bad.hgg"), DataError);
-  const Model no_subjects =
-      fit_model(small_pyramid_params(), toy.topology, toy.training(), toy.names);
-  EXPECT_EQ(no_subjects.calibration().temperature, 1.0);  // no folds to calibrate on
+  PipelineParams c_fixed = small_pyramid_params();
+  c_fixed.readout.c = 1;
+  const Model no_folds = fit_model(c_fixed, toy.topology, toy_with_subjects(toy), toy.names);
+  EXPECT_EQ(no_folds.calibration().temperature, 1.0);  // no folds to calibrate on
   const Model gg =
       fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
   EXPECT_EQ(gg.calibration().temperature, 1.0);

@@ -304,10 +304,16 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
                  pyramid_segments(m.params.pyramid),
                  m.layer1.size() + m.motion_map.size() + m.hand_map.size(), m.readout.state().c,
                  report.labeller_seconds);
+      if (report.folds_by_sequence)
+        fmt::print(out,
+                   "  folds    by sequence: {}, so the read-out's choices held out single "
+                   "sequences, not subjects (somewhat optimistic)\n",
+                   params.pyramid.sequence_folds
+                       ? "pyramid.sequence_folds"
+                       : "the training sequences' subjects are unknown or all one");
       if (params.pyramid.trajectories) {
         if (report.trajectory_accuracy.empty())
-          fmt::print(out,
-                     "  trajectories: none kept (no subject-grouped folds to weigh them on)\n");
+          fmt::print(out, "  trajectories: none kept (C fixed: no folds to weigh them on)\n");
         else {
           fmt::print(out,
                      "  trajectories: weight {:g} ({} paths kept), held-out accuracy {:.2f}% "

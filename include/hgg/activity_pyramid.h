@@ -94,9 +94,9 @@ struct PyramidParams {
   // and motion maps, and join to the read-out's calibrated log-probabilities each class's
   // nearest path by dynamic time warping, with a weight chosen on the read-out's
   // subject-grouped folds among trajectory_weight_candidates() (0, the read-out alone, among
-  // them: a model whose folds choose 0 keeps no paths). Needs the read-out's C chosen and
-  // subjects, as choose_levels does; without them nothing is kept. Prediction then costs one
-  // alignment per training sequence (most abandoned early).
+  // them: a model whose folds choose 0 keeps no paths). Needs the read-out's C chosen, as
+  // choose_levels does (without subjects on folds of single sequences); with C fixed nothing
+  // is kept. Prediction then costs one alignment per training sequence (most abandoned early).
   bool trajectories = false;
   // With trajectories: align the sequence's own frames (their distances to every neuron)
   // against the stored paths, so that only the stored side is quantised; otherwise its own path
@@ -226,8 +226,8 @@ struct PyramidParams {
   // With hand_map and choose_levels: the read-out's subject-grouped folds also choose whether to
   // keep the hand map's columns, each cut of the pyramid with and without them (ties: without).
   // A model that leaves them out has no hand map (its pyramid.hand_map 0 and this false: the
-  // choice is made), as one that keeps fewer levels has those; without the folds (no subjects,
-  // or C fixed) it is kept. Each member of an ensemble chooses for itself.
+  // choice is made), as one that keeps fewer levels has those; without the folds (C fixed) it
+  // is kept. Each member of an ensemble chooses for itself.
   bool choose_hand_map = false;
   // With hand_map: the hand map is built only where the training subjects do actions with
   // either hand, at least this share of the training sequences led by the left side and at
@@ -254,6 +254,13 @@ struct PyramidParams {
   // grows by 3; a mirror image gives the same inputs, the arms swapped. Needs hand_map > 0
   // (turned off with it where none is built).
   bool hand_other = false;
+  // The read-out's folds (its C, its cut, the trajectory layer's weight, the calibration,
+  // choose_hand_map) hold out single sequences, each its own group (a mirror image and crops
+  // with it), even when the subjects are known: folds of all subjects at once rather than of
+  // one or two subjects each. What a fit does without subjects (TrainingReport::
+  // folds_by_sequence) either way; the held-out sequence's subject is then in training, so the
+  // folds' accuracies are optimistic, and only which candidate wins is used.
+  bool sequence_folds = false;
 };
 // Throws std::invalid_argument naming the field: levels in [1, 8], temperature and
 // motion_temperature > 0 and finite, motion_lag in [1, 100], motion_gain > 0 and finite,

@@ -97,6 +97,12 @@ struct TrainingReport {
   double hand_side_share = -1;
   // With it: why the hand map was not built (empty: it was).
   std::string hand_map_absent;
+  // pyramid: the training sequences' subjects were not all known, or were all one (or
+  // pyramid.sequence_folds asked for it), so the read-out's folds (its C, its cut, the trajectory
+  // layer's weight, the calibration) held out sequences rather than subjects, each sequence its own
+  // group. Such folds see the held-out sequence's subject in training and choose somewhat
+  // optimistically; without them nothing would be chosen at all (C = 1, every level, no paths).
+  bool folds_by_sequence = false;
 };
 
 // Progress: which layer ("layer1", "layer2") and the epoch just finished, with the total.
@@ -191,8 +197,11 @@ Model without_trajectories(Model m);
 // One labelled training sequence.
 struct LabelledFrames {
   const Frames* frames;
-  int label;         // dataset label
-  int subject = -1;  // who performed it (-1: unknown); the pyramid's read-out validates by it
+  int label;  // dataset label
+  // Who performed it (-1: unknown). The pyramid's read-out makes its choices on folds grouped
+  // by it; when a sequence's subject is unknown, or every sequence has the same one, each
+  // sequence is its own group instead (TrainingReport::folds_by_sequence).
+  int subject = -1;
 };
 
 // Fits every stage on `training` only. `class_names` are the dataset's (indexed by label).

@@ -124,7 +124,9 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
     arrays in metres, `labels` their class indices into `class_names`, `topology` a Topology
     (builtin_topology or read_topology). Defaults are the paper's for a non-MSR dataset;
     `progress` is as for fit. `subjects` (one int per sequence) lets the pyramid's read-out
-    choose its penalty and its cut on subject-grouped folds, as it does on a dataset."""
+    choose its penalty, its cut and its paths' weight on subject-grouped folds, as it does on a
+    dataset; without them it chooses on folds of single sequences (the report's
+    "folds_by_sequence"), which see each held-out sequence's subject in training."""
     params = dict(params or {})
     if seed is not None:
         params["seed"] = int(seed)
@@ -199,8 +201,9 @@ class ActionClassifier(*_ESTIMATOR_BASES):
     Topology. `params` is a dict of sections as `hgg train --dry-run` prints them; set_params
     also takes one key as section__key (GridSearchCV: {"pyramid__temperature": [0.25, 0.5]}).
     `arch` is "pyramid" (the default) or "gg" / "som", the paper's architectures.
-    predict_proba is the model's probabilities: calibrated for the pyramid when fit had
-    `subjects` (temperature scaling on subject-grouped folds), the plain softmax otherwise.
+    predict_proba is the model's probabilities: for the pyramid calibrated by temperature
+    scaling on the read-out's folds (grouped by `subjects` when fit has them, else folds of
+    single sequences), for gg and som the plain softmax.
     Models are trained on one thread per fit when n_jobs parallelises the fits."""
 
     def __init__(self, topology="msr", arch="pyramid", params=None, seed=0):

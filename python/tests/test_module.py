@@ -376,6 +376,30 @@ class RealData(unittest.TestCase):
         correct = sum(self.model.predict(s.frames).label == s.label for s in self.test)
         self.assertGreaterEqual(correct / len(self.test), 0.30)
 
+    def test_the_pyramid_without_subjects_chooses_on_folds_of_sequences(self):
+        # Arrays without subjects: each sequence its own group (the model of subjects 0..n-1,
+        # bit for bit), and the report says so; with the dataset's subjects it does not.
+        fold = self.split.folds[0]
+        by_id = {s.id: s for s in self.data.sequences}
+        train = [by_id[i] for i in fold.train]
+        seqs = [np.array(s.frames) for s in train]
+        labels = [s.label for s in train]
+        small = {"pyramid": {"ensemble": 1}, "pyramid_map": {"max_neurons": 40, "epochs": 10},
+                 "motion_map": {"max_neurons": 30, "epochs": 10}}
+        fits = {}
+        for name, subjects in (("none", None), ("own", list(range(len(train)))),
+                               ("dataset", [s.subject for s in train])):
+            fits[name] = hgg.fit_arrays(seqs, labels, self.data.class_names, self.data.topology,
+                                        params=small, seed=0, subjects=subjects)
+        self.assertTrue(fits["none"][1]["folds_by_sequence"])
+        self.assertFalse(fits["own"][1]["folds_by_sequence"])
+        self.assertFalse(fits["dataset"][1]["folds_by_sequence"])
+        for s in self.test[:5]:
+            np.testing.assert_array_equal(fits["none"][0].predict(s.frames).scores,
+                                          fits["own"][0].predict(s.frames).scores)
+        self.assertEqual(fits["none"][0].params["pyramid"]["levels"],
+                         fits["own"][0].params["pyramid"]["levels"])
+
     def test_the_pyramid_architecture(self):
         # The same AS1 cross-subject fold. Measured at seed 0: 79.2 % (84 of 106; 75.5 % without
         # the motion map, the paper's GG with the quick settings above 47 %); the read-out chose
