@@ -177,6 +177,8 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
         // from the parameters' count.
         if (t.neighbours != m.params.pyramid.trajectory_neighbours)
           doc["trajectories"]["neighbours"] = t.neighbours;
+        // Likewise the band (choose_trajectory_band).
+        if (t.band != m.params.pyramid.trajectory_band) doc["trajectories"]["band"] = t.band;
       }
       // An ensemble's other members, each a whole model file of its own (checked on loading as
       // any file is).
@@ -362,6 +364,8 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
         t.tables =
             trajectory_tables(m.layer1, m.motion_map, m.params.pyramid.trajectory_motion_weight);
         t.neighbours = tj.value("neighbours", m.params.pyramid.trajectory_neighbours);
+        t.band = tj.value("band", m.params.pyramid.trajectory_band);
+        if (!(t.band >= 0) || !(t.band <= 1)) fail("trajectories: band must be in [0, 1]");
         if (t.neighbours < 1 || t.neighbours > 16)
           fail("trajectories: neighbours must be in [1, 16]");
         m.trajectories = std::move(t);

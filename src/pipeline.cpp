@@ -690,6 +690,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       paths.tables =
           trajectory_tables(m.layer1, m.motion_map, params.pyramid.trajectory_motion_weight);
       paths.neighbours = params.pyramid.trajectory_neighbours;
+      paths.band = params.pyramid.trajectory_band;
       if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores
         *shared_path_folds = std::move(path_folds);
         if (shared_path_rows) *shared_path_rows = path_rows;
@@ -705,7 +706,9 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       const TrajectoryChoice choice = choose_trajectory_weight(
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
           {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads,
-          chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss);
+          chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss,
+          params.pyramid.choose_trajectory_band);
+      report.trajectory_band = choice.band;
       report.trajectory_accuracy = choice.accuracy;
       report.trajectory_log_loss = choice.log_loss;
       report.trajectory_neighbours = choice.neighbours;
@@ -864,7 +867,9 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
     const TrajectoryChoice choice = choose_trajectory_weight(
         paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
         held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads,
-        chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss);
+        chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss,
+        params.pyramid.choose_trajectory_band);
+    report.trajectory_band = choice.band;
     report.trajectory_accuracy = choice.accuracy;
     report.trajectory_log_loss = choice.log_loss;
     report.trajectory_neighbours = choice.neighbours;

@@ -3,6 +3,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <exception>
@@ -118,8 +119,21 @@ TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
   return q;
 }
 
-double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold) {
+BandColumns band_columns(std::size_t i, std::size_t n, std::size_t m, double band) {
+  if (band <= 0 || n <= 1) return {0, m - 1};
+  const double slope = static_cast<double>(m - 1) / static_cast<double>(n - 1);
+  const double r = std::max({band * static_cast<double>(std::max(n, m)), slope, 1.0});
+  const double centre = static_cast<double>(i) * slope;
+  BandColumns c;
+  c.lo = centre - r <= 0 ? 0 : static_cast<std::size_t>(std::ceil(centre - r));
+  c.hi = std::min(m - 1, static_cast<std::size_t>(std::floor(centre + r)));
+  return c;
+}
+
+double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold,
+                      double band) {
   if (q.frames == 0 || b.frames == 0) throw std::invalid_argument("trajectories: an empty path");
+  if (!(band >= 0)) throw std::invalid_argument("trajectories: the band must be >= 0");
   const std::size_t n = q.frames, m = b.frames;
   const bool motion = b.motion && q.motion_neurons > 0;
   const double limit = threshold >= 0 ? threshold * static_cast<double>(n + m) : kInf;
@@ -133,7 +147,12 @@ double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double 
     const float* pr = q.posture.data() + i * pn;
     const float* mr = motion ? q.motion.data() + i * mn : nullptr;
     float row_min = std::numeric_limits<float>::infinity();
+    const BandColumns cols = band_columns(i, n, m, band);
     for (std::size_t j = 0; j < m; ++j) {
+      if (j < cols.lo || j > cols.hi) {  // outside the band: no alignment passes here
+        cur[j] = std::numeric_limits<float>::infinity();
+        continue;
+      }
       const float c = pr[b.posture[j]] + (mr ? mr[b.motion[j]] : 0.0f);
       float best;
       if (i == 0)
@@ -153,9 +172,9 @@ double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double 
 }
 
 double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
-                      double threshold) {
+                      double threshold, double band) {
   if (a.frames == 0 || b.frames == 0) throw std::invalid_argument("trajectories: an empty path");
-  return trajectory_dtw(query_from_path(a, t), b, threshold);
+  return trajectory_dtw(query_from_path(a, t), b, threshold, band);
 }
 
 TrajectoryView TrajectoryMemory::view(std::size_t i) const {
@@ -257,14 +276,43 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
   widest();
   const Lanes zero = simd::broadcast(0.0f), infs = simd::broadcast(inf);
   const IndexLanes ones = IndexLanes{} + 1, last_row = IndexLanes{} + static_cast<int>(n - 1);
+  // memory.band: each lane's columns of its own row; a cell outside them costs +inf, added as
+  // the padding is (the bits of +inf where outside, of +0 inside: c + 0 is c).
+  const bool banded = memory.band > 0;
+  const auto inf_bits = std::bit_cast<IndexLanes>(infs);
+  IndexLanes band_lo{}, band_hi{};
   while (width > 0) {                  // until every lane is idle
     prev[0] = row == 0 ? zero : infs;  // column -1: 0 in row 0, +inf below
     const IndexLanes posture_row = row * pn, motion_row = row * mn;  // the rows' first costs
+    // The columns some lane's band holds, [first, last): outside them every cell is +inf, so
+    // they are only written, not computed (every column without a band).
+    std::size_t first = 0, last = width;
+    if (banded) {
+      first = width, last = 0;
+      for (int l = 0; l < kLanes; ++l) {
+        const BandColumns cols =
+            active[l] ? band_columns(static_cast<std::size_t>(row[l]), n, length[l], memory.band)
+                      : BandColumns{0, longest};  // idle: +inf everywhere by its padding
+        band_lo[l] = static_cast<std::int32_t>(cols.lo);
+        band_hi[l] = static_cast<std::int32_t>(cols.hi);
+        if (active[l]) first = std::min(first, cols.lo), last = std::max(last, cols.hi + 1);
+      }
+      last = std::min(last, width);
+      first = std::min(first, last);
+      for (std::size_t j = 0; j < first; ++j) cur[j + 1] = infs;
+      for (std::size_t j = last; j < width; ++j) cur[j + 1] = infs;
+    }
     Lanes left = infs, row_min = infs;
-    for (std::size_t j = 0; j < width; ++j) {
+    for (std::size_t j = first; j < last; ++j) {
       Lanes c = simd::gather(q.posture.data(), posture_row + posture_index[j]);
       c = motion ? c + simd::gather(q.motion.data(), motion_row + motion_index[j]) : c + zero;
       c = c + padding[j];
+      if (banded) {
+        const IndexLanes column = IndexLanes{} + static_cast<std::int32_t>(j);
+        const IndexLanes outside = (column < band_lo) | (column > band_hi);
+        const IndexLanes add = outside & inf_bits;
+        c = c + std::bit_cast<Lanes>(add);
+      }
       left = simd::lane_min(simd::lane_min(prev[j + 1], prev[j]), left) + c;
       cur[j + 1] = left;
       row_min = simd::lane_min(row_min, left);
@@ -416,7 +464,7 @@ TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads, int max_neighbours,
-    bool by_log_loss) {
+    bool by_log_loss, bool choose_band) {
   const std::size_t n = labels.size();
   const std::size_t stored = memory.sequences();
   const auto k = static_cast<std::size_t>(memory.class_count);
@@ -429,72 +477,81 @@ TrajectoryChoice choose_trajectory_weight(
   // The neighbours tried: 1 .. max_neighbours, or the memory's own.
   const int widest = max_neighbours > 0 ? max_neighbours : memory.neighbours;
   const auto nk = static_cast<std::size_t>(widest);
-  // Each row's least distances to the other folds' sequences, class by class (widest of them).
-  std::vector<double> near(n * k * nk);
-  std::exception_ptr failure;
-  const int t = threads > 0 ? threads : omp_get_max_threads();
-#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
-  for (std::size_t r = 0; r < n; ++r) {
-    try {
-      std::vector<char> exclude(stored);
-      for (std::size_t j = 0; j < stored; ++j) exclude[j] = fold[j] == fold[r];
-      const auto row = memory.class_nearest(query_of(r), exclude, widest);
-      std::copy(row.begin(), row.end(), near.begin() + static_cast<std::ptrdiff_t>(r * k * nk));
-    } catch (...) {
-#pragma omp critical(hgg_trajectory_failure)
-      if (!failure) failure = std::current_exception();
-    }
-  }
-  if (failure) std::rethrow_exception(failure);
+  // The bands tried: none first (ties keep it), then the set one; or the set one alone.
+  const double set_band = memory.band;
+  std::vector<double> bands{set_band};
+  if (choose_band && set_band > 0) bands = {0.0, set_band};
   TrajectoryChoice choice;
   long best = -1;
   double best_loss = kInf;  // with by_log_loss
   double best_scale = 1;
   std::vector<double> fused(n * k), best_fused;
-  for (int kk = max_neighbours > 0 ? 1 : memory.neighbours; kk <= widest; ++kk) {
-    // The rows' class distances with kk neighbours, and their unit.
-    std::vector<double> d(n * k);
-    for (std::size_t r = 0; r < n; ++r)
-      mean_of_nearest(near.data() + r * k * nk, k, nk, static_cast<std::size_t>(kk),
-                      d.data() + r * k);
-    memory.scale = median_nearest_distance(d, n, k);
-    std::vector<double> accuracy, losses;
-    bool chosen = false;
-    for (const double w : trajectory_weight_candidates()) {
-      memory.weight = w;
-      long correct = 0;
-      for (std::size_t r = 0; r < n; ++r) {
-        const std::vector<double> s(
-            held_out_scores.begin() + static_cast<std::ptrdiff_t>(r * k),
-            held_out_scores.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
-        const std::vector<double> dr(d.begin() + static_cast<std::ptrdiff_t>(r * k),
-                                     d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
-        const auto f = memory.fused_scores(s, readout_calibration, dr);
-        std::copy(f.begin(), f.end(), fused.begin() + static_cast<std::ptrdiff_t>(r * k));
-        correct += static_cast<int>(argmax(f.data(), k)) == labels[r];
-      }
-      accuracy.push_back(static_cast<double>(correct) / static_cast<double>(n));
-      // Ties: fewer neighbours, then the smaller weight.
-      bool better = correct > best;
-      if (by_log_loss) {
-        std::vector<double> finite = fused;
-        finite_scores(finite, n, k);
-        const double loss = least_softmax_log_loss(finite, static_cast<int>(k), labels);
-        losses.push_back(loss);
-        better = loss < best_loss;
-        if (better) best_loss = loss;
-      }
-      if (better) {
-        best = correct, choice.weight = w, choice.neighbours = kk, best_fused = fused;
-        best_scale = memory.scale;
-        chosen = true;
+  for (const double band : bands) {
+    memory.band = band;
+    // Each row's least distances to the other folds' sequences, class by class (widest of them).
+    std::vector<double> near(n * k * nk);
+    std::exception_ptr failure;
+    const int t = threads > 0 ? threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
+    for (std::size_t r = 0; r < n; ++r) {
+      try {
+        std::vector<char> exclude(stored);
+        for (std::size_t j = 0; j < stored; ++j) exclude[j] = fold[j] == fold[r];
+        const auto row = memory.class_nearest(query_of(r), exclude, widest);
+        std::copy(row.begin(), row.end(), near.begin() + static_cast<std::ptrdiff_t>(r * k * nk));
+      } catch (...) {
+#pragma omp critical(hgg_trajectory_failure)
+        if (!failure) failure = std::current_exception();
       }
     }
-    if (chosen) {
-      choice.accuracy = std::move(accuracy);
-      choice.log_loss = std::move(losses);
+    if (failure) std::rethrow_exception(failure);
+    for (int kk = max_neighbours > 0 ? 1 : memory.neighbours; kk <= widest; ++kk) {
+      // The rows' class distances with kk neighbours, and their unit.
+      std::vector<double> d(n * k);
+      for (std::size_t r = 0; r < n; ++r)
+        mean_of_nearest(near.data() + r * k * nk, k, nk, static_cast<std::size_t>(kk),
+                        d.data() + r * k);
+      memory.scale = median_nearest_distance(d, n, k);
+      std::vector<double> accuracy, losses;
+      bool chosen = false;
+      for (const double w : trajectory_weight_candidates()) {
+        memory.weight = w;
+        long correct = 0;
+        for (std::size_t r = 0; r < n; ++r) {
+          const std::vector<double> s(
+              held_out_scores.begin() + static_cast<std::ptrdiff_t>(r * k),
+              held_out_scores.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+          const std::vector<double> dr(d.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                       d.begin() + static_cast<std::ptrdiff_t>((r + 1) * k));
+          const auto f = memory.fused_scores(s, readout_calibration, dr);
+          std::copy(f.begin(), f.end(), fused.begin() + static_cast<std::ptrdiff_t>(r * k));
+          correct += static_cast<int>(argmax(f.data(), k)) == labels[r];
+        }
+        accuracy.push_back(static_cast<double>(correct) / static_cast<double>(n));
+        // Ties: no band, then fewer neighbours, then the smaller weight.
+        bool better = correct > best;
+        if (by_log_loss) {
+          std::vector<double> finite = fused;
+          finite_scores(finite, n, k);
+          const double loss = least_softmax_log_loss(finite, static_cast<int>(k), labels);
+          losses.push_back(loss);
+          better = loss < best_loss;
+          if (better) best_loss = loss;
+        }
+        if (better) {
+          best = correct, choice.weight = w, choice.neighbours = kk, best_fused = fused;
+          choice.band = band;
+          best_scale = memory.scale;
+          chosen = true;
+        }
+      }
+      if (chosen) {
+        choice.accuracy = std::move(accuracy);
+        choice.log_loss = std::move(losses);
+      }
     }
   }
+  memory.band = choice.band;
   memory.neighbours = choice.neighbours;
   memory.scale = best_scale;
   memory.weight = choice.weight;

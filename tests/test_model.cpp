@@ -2346,6 +2346,93 @@ TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
   }
 }
 
+// pyramid.trajectory_band with choose_trajectory_band: the band chosen with the weight between
+// none and the set one, the pair of highest held-out accuracy (ties: none), each band's curve,
+// scale and calibration those of a layer fixed at it; a band that holds every column ties and
+// is not kept; the fit keeps the choice, reports it and writes it into the file; out-of-range
+// bands are refused, by name.
+TEST(Trajectories, TheBandIsChosenWithTheWeight) {
+  Random rng(9);
+  TrajectoryMemory layer = two_classes_over_a_line();
+  const std::size_t n = 40, k = 2;
+  // Paths of 12 to 24 frames from one end of the line to the other, class 0 a quarter of the
+  // way through and class 1 three quarters: an alignment free to stretch any stretch matches
+  // them at no cost, a band cannot.
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = static_cast<int>(i % 2);
+    const std::size_t frames = 12 + rng.below(13);
+    for (std::size_t f = 0; f < frames; ++f) {
+      const bool after = 4 * f >= (c == 0 ? 1 : 3) * frames;
+      layer.posture.push_back(static_cast<int>(rng.below(2)) + (after ? 8 : 0));
+    }
+    layer.starts.push_back(layer.posture.size());
+    layer.classes.push_back(c);
+  }
+  std::vector<double> held(n * k);
+  for (double& v : held) v = 0.2 * (rng.uniform() - 0.5);
+  std::vector<int> folds(n);
+  for (std::size_t i = 0; i < n; ++i) folds[i] = static_cast<int>((i / 2) % 4);
+  const Calibration cal{1.0, 0.05};
+  auto choose = [&](double band, bool choose_band, TrajectoryMemory& memory) {
+    memory = layer;
+    memory.band = band;
+    return choose_trajectory_weight(
+        memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); }, held,
+        cal, memory.classes, folds, 0, 0, false, choose_band);
+  };
+  for (const double band : {0.05, 0.3}) {
+    TrajectoryMemory none, fixed, joint;
+    const TrajectoryChoice a = choose(0, false, none), b = choose(band, false, fixed),
+                           c = choose(band, true, joint);
+    EXPECT_EQ(a.band, 0.0);
+    EXPECT_EQ(b.band, band);
+    const double best_a = *std::max_element(a.accuracy.begin(), a.accuracy.end());
+    const double best_b = *std::max_element(b.accuracy.begin(), b.accuracy.end());
+    const bool banded = best_b > best_a;
+    EXPECT_TRUE(banded) << band << ": " << best_a << " against " << best_b;
+    EXPECT_EQ(c.band, banded ? band : 0.0) << band;
+    EXPECT_EQ(joint.band, c.band);
+    EXPECT_EQ(c.accuracy, banded ? b.accuracy : a.accuracy);
+    EXPECT_EQ(c.weight, banded ? b.weight : a.weight);
+    EXPECT_EQ(joint.scale, banded ? fixed.scale : none.scale);
+    EXPECT_EQ(joint.calibration.temperature,
+              banded ? fixed.calibration.temperature : none.calibration.temperature);
+    if (band == 0.05) EXPECT_NE(a.accuracy, b.accuracy) << "the band changes nothing here";
+  }
+  TrajectoryMemory whole;
+  EXPECT_EQ(choose(1.0, true, whole).band, 0.0);  // every column: a tie, and none kept
+
+  // In a fit: the choice kept and reported, its file the same model.
+  const Toy toy = make_order_toy();
+  const auto training = toy_with_subjects(toy, 2);
+  PipelineParams p = order_toy_params();
+  p.pyramid.trajectory_band = 0.2;
+  p.pyramid.choose_trajectory_band = true;
+  TrainingReport report;
+  const Model chosen = fit_model(p, toy.topology, training, toy.names, {}, &report);
+  ASSERT_FALSE(chosen.trajectories.empty());
+  EXPECT_EQ(chosen.trajectories.band, report.trajectory_band);
+  EXPECT_TRUE(report.trajectory_band == 0.0 || report.trajectory_band == 0.2);
+  Model other = chosen;  // a band other than the parameters' is written into the file
+  other.trajectories.band = chosen.trajectories.band == 0 ? 0.2 : 0.0;
+  for (const Model* model : {&chosen, static_cast<const Model*>(&other)}) {
+    const Model back = deserialise_model(serialise_model(*model), "memory");
+    EXPECT_EQ(back.trajectories.band, model->trajectories.band);
+    EXPECT_EQ(back.predict(toy.frames[2]).scores, model->predict(toy.frames[2]).scores);
+  }
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    PipelineParams wrong = p;
+    wrong.pyramid.trajectory_band = bad;
+    try {
+      (void)fit_model(wrong, toy.topology, training, toy.names);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("trajectory_band"), std::string::npos)
+          << error.what();
+    }
+  }
+}
+
 // pyramid.trajectory_weight_loss: the weight of least held-out mean log-loss (each candidate's
 // fused scores at their own best temperature) in place of the most accurate one; the accuracy
 // curve is the same, every loss at most the one at temperature 1, and a fit reports the losses,
@@ -2477,6 +2564,21 @@ TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
         }
       EXPECT_EQ(memory.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}), expected)
           << with_motion << " " << trial;
+      // pyramid.trajectory_band: each lane keeps to its own row's band, as trajectory_dtw does.
+      for (const double band : {0.05, 0.2, 1.0}) {
+        std::vector<double> banded(4, std::numeric_limits<double>::infinity());
+        for (std::size_t i = 0; i < memory.sequences(); ++i)
+          if (!exclude[i]) {
+            double& e = banded[static_cast<std::size_t>(memory.classes[i])];
+            e = std::min(e, trajectory_dtw(q, memory.view(i), -1, band));
+          }
+        TrajectoryMemory narrow = memory;
+        narrow.band = band;
+        EXPECT_EQ(narrow.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}), banded)
+            << with_motion << " " << trial << " " << band;
+        for (std::size_t c = 0; c < 4; ++c) EXPECT_GE(banded[c], expected[c]);  // fewer alignments
+        if (band == 1.0) EXPECT_EQ(banded, expected);  // the band holds every column
+      }
       // pyramid.trajectory_neighbours: the mean of each class's k least (of all it has when
       // fewer), each of them trajectory_dtw's bit for bit.
       for (const int k : {2, 3, 40}) {

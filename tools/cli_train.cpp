@@ -337,6 +337,9 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
           if (params.pyramid.choose_trajectory_neighbours)
             fmt::print(out, "  trajectory neighbours: {} chosen among 1-{} (the curve's)\n",
                        report.trajectory_neighbours, params.pyramid.trajectory_neighbours);
+          if (params.pyramid.choose_trajectory_band && params.pyramid.trajectory_band > 0)
+            fmt::print(out, "  trajectory band: {:g} chosen between 0 and {:g} (the curve's)\n",
+                       report.trajectory_band, params.pyramid.trajectory_band);
         }
       }
       if (!m.members.empty())

@@ -122,6 +122,15 @@ struct PyramidParams {
   // has, when fewer), not its nearest alone, so that one stray path of another class near the
   // sequence weighs less against several of its own class. In [1, 16]; 1: the nearest.
   int trajectory_neighbours = 1;
+  // With trajectories: the alignments keep to a band about the straight line from first frames
+  // to last (band_columns: a Sakoe-Chiba window of this share of the longer path), so that a
+  // path cannot match a whole stretch of the other to one of its frames, as a speed change
+  // cannot; in [0, 1], 0: no band (every alignment).
+  double trajectory_band = 0;
+  // With trajectories and trajectory_band > 0: choose the band with the weight, between none
+  // and trajectory_band, on the same held-out rows (ties: none), so that each fit decides
+  // whether its classes are told better with or without it.
+  bool choose_trajectory_band = false;
   // With trajectories: choose the neighbours among 1 .. trajectory_neighbours with the weight, on
   // the same held-out rows (the pair of highest accuracy; ties: fewer neighbours), so that each
   // fit decides whether its classes are better told by their nearest path or by several.

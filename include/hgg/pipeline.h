@@ -92,6 +92,7 @@ struct TrainingReport {
   std::vector<double> trajectory_log_loss;
   double trajectory_weight = 0;
   int trajectory_neighbours = 1;  // the neighbours kept (pyramid.choose_trajectory_neighbours)
+  double trajectory_band = 0;     // the band kept (pyramid.choose_trajectory_band)
   // pyramid.hand_map_share: the training sequences' either_side_share, which decided whether the
   // hand map was built (-1: not measured).
   double hand_side_share = -1;

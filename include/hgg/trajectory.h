@@ -63,10 +63,22 @@ TrajectoryQuery query_from_frames(const NeuronGrid& posture_map, const float* x,
 // cell of a row of the cumulative costs above threshold x (n + m)), so that a search for the
 // nearest needs to finish only the alignments that can win. Requires: both non-empty, b's
 // winners within q's rows.
-double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold = -1);
-// The same for two stored paths: trajectory_dtw(query_from_path(a, t), b, threshold).
+// With `band` > 0 (pyramid.trajectory_band) only the cells of band_columns are used.
+double trajectory_dtw(const TrajectoryQuery& q, const TrajectoryView& b, double threshold = -1,
+                      double band = 0);
+// The same for two stored paths: trajectory_dtw(query_from_path(a, t), b, threshold, band).
 double trajectory_dtw(const TrajectoryView& a, const TrajectoryView& b, const TrajectoryTables& t,
-                      double threshold = -1);
+                      double threshold = -1, double band = 0);
+
+// The columns [lo, hi] of row i (of n) that an alignment with a path of m frames may use under a
+// band (a Sakoe-Chiba window) about the straight line from the first cell to the last: the
+// columns within r of i (m - 1) / (n - 1), r the band times the longer length, at least that
+// slope and at least 1, so that a monotone, continuous alignment always exists and a row is
+// never empty. band 0 (or n = 1): every column. Requires: n, m >= 1, i < n, band >= 0.
+struct BandColumns {
+  std::size_t lo = 0, hi = 0;
+};
+BandColumns band_columns(std::size_t i, std::size_t n, std::size_t m, double band);
 
 // The trajectory layer a fitted pyramid model holds.
 struct TrajectoryMemory {
@@ -82,6 +94,9 @@ struct TrajectoryMemory {
   // fewer), so that one near path of another class does not outweigh several of the right one:
   // pyramid.trajectory_neighbours, set from the parameters on fitting and loading; 1: the least.
   int neighbours = 1;
+  // The alignments' band (pyramid.trajectory_band), set from the parameters on fitting and
+  // loading; 0: none.
+  double band = 0;
   Calibration calibration;  // of the fused scores, fitted on the held-out rows
   TrajectoryTables tables;  // from the model's maps: recomputed on loading, never saved
 
@@ -117,6 +132,7 @@ struct TrajectoryChoice {
   std::vector<double> log_loss;
   double weight = 0;
   int neighbours = 1;  // the chosen (or fixed) memory.neighbours
+  double band = 0;     // the chosen (or fixed) memory.band
 };
 
 // Chooses memory.weight on held-out rows: row r's read-out scores (held_out_scores, rows x
@@ -134,11 +150,12 @@ struct TrajectoryChoice {
 // With by_log_loss (pyramid.trajectory_weight_loss) the candidate of least mean log-loss of its
 // fused scores wins instead, each candidate at its own best temperature (softmax(f / T), T in
 // [1e-3, 1e3]; the same ties), so that how far the right class leads counts, not only whether it
-// does.
+// does. With choose_band (pyramid.choose_trajectory_band) memory.band is chosen with them
+// between 0 (no band, tried first, so that ties keep it) and memory.band as it is set.
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0,
-    int max_neighbours = 0, bool by_log_loss = false);
+    int max_neighbours = 0, bool by_log_loss = false, bool choose_band = false);
 
 }  // namespace hgg
