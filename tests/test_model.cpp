@@ -2268,6 +2268,55 @@ TrajectoryMemory two_classes_over_a_line() {
   return layer;
 }
 
+// Weak, noisy read-out scores for n rows of k classes, so that the curves differ between
+// weights too, and folds of two rows each over four folds.
+struct NoisyHeldOut {
+  std::vector<double> scores;
+  std::vector<int> folds;
+};
+NoisyHeldOut noisy_held_out(Random& rng, std::size_t n, std::size_t k) {
+  NoisyHeldOut h;
+  h.scores.resize(n * k);
+  for (double& v : h.scores) v = 0.2 * (rng.uniform() - 0.5);
+  h.folds.resize(n);
+  for (std::size_t i = 0; i < n; ++i) h.folds[i] = static_cast<int>((i / 2) % 4);
+  return h;
+}
+
+// A path of class c appended to the layer.
+void add_path(TrajectoryMemory& layer, const std::vector<int>& winners, int c) {
+  layer.posture.insert(layer.posture.end(), winners.begin(), winners.end());
+  layer.starts.push_back(layer.posture.size());
+  layer.classes.push_back(c);
+}
+
+// choose_trajectory_weight with the layer's own paths as the rows' queries and `h`'s scores and
+// folds (the read-out calibrated at T = 1 with a uniform share of 0.05).
+TrajectoryChoice choose_on_own_paths(TrajectoryMemory& memory, const NoisyHeldOut& h,
+                                     int max_neighbours, bool choose_band = false) {
+  return choose_trajectory_weight(
+      memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); },
+      h.scores, {1.0, 0.05}, memory.classes, h.folds, 0, max_neighbours, false, choose_band);
+}
+
+// The order toy fitted with `p` (two subjects), its trajectory layer kept.
+Model fit_order_toy_with_layer(const PipelineParams& p, const Toy& toy, TrainingReport& report) {
+  Model m = fit_model(p, toy.topology, toy_with_subjects(toy, 2), toy.names, {}, &report);
+  EXPECT_FALSE(m.trajectories.empty());
+  return m;
+}
+
+// Both models' files load with the layer's setting that `setting` reads, and score as they do.
+template <class Setting>
+void expect_layer_setting_round_trips(const Model& a, const Model& b, const Toy& toy,
+                                      Setting setting) {
+  for (const Model* model : {&a, &b}) {
+    const Model back = deserialise_model(serialise_model(*model), "memory");
+    EXPECT_EQ(setting(back.trajectories), setting(model->trajectories));
+    EXPECT_EQ(back.predict(toy.frames[2]).scores, model->predict(toy.frames[2]).scores);
+  }
+}
+
 // pyramid.choose_trajectory_neighbours: the neighbours chosen with the weight, the pair of
 // highest held-out accuracy over every count's curve (ties: fewer neighbours, then the smaller
 // weight), each count's curve, scale and calibration those of a layer fixed at that count; the
@@ -2283,23 +2332,13 @@ TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
   for (std::size_t i = 0; i < n; ++i) {
     const int c = static_cast<int>(i % 2);
     const bool stray = c == 0 && i % 8 == 0;
-    layer.posture.push_back(static_cast<int>(rng.below(5)) + (c == 0 && !stray ? 5 : 0));
-    layer.starts.push_back(layer.posture.size());
-    layer.classes.push_back(c);
+    add_path(layer, {static_cast<int>(rng.below(5)) + (c == 0 && !stray ? 5 : 0)}, c);
   }
-  // Weak, noisy read-out scores, so that the curves differ between weights too.
-  std::vector<double> held(n * k);
-  for (double& v : held) v = 0.2 * (rng.uniform() - 0.5);
-  std::vector<int> folds(n);
-  for (std::size_t i = 0; i < n; ++i) folds[i] = static_cast<int>((i / 2) % 4);
-  const Calibration cal{1.0, 0.05};
-  const TrajectoryMemory m_layer = layer;
+  const NoisyHeldOut noisy = noisy_held_out(rng, n, k);
   auto choose = [&](int fixed, int max_neighbours, TrajectoryMemory& memory) {
-    memory = m_layer;
+    memory = layer;
     memory.neighbours = fixed;
-    return choose_trajectory_weight(
-        memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); }, held,
-        cal, memory.classes, folds, 0, max_neighbours);
+    return choose_on_own_paths(memory, noisy, max_neighbours);
   };
   std::vector<TrajectoryChoice> each;
   std::vector<TrajectoryMemory> memories(4);
@@ -2327,23 +2366,18 @@ TEST(Trajectories, TheNeighboursAreChosenWithTheWeight) {
 
   // In a fit: the choice kept and reported, its file the same model.
   const Toy toy = make_order_toy();
-  const auto training = toy_with_subjects(toy, 2);
   PipelineParams p = order_toy_params();
   p.pyramid.trajectory_neighbours = 3;
   p.pyramid.choose_trajectory_neighbours = true;
   TrainingReport report;
-  const Model chosen = fit_model(p, toy.topology, training, toy.names, {}, &report);
-  ASSERT_FALSE(chosen.trajectories.empty());
+  const Model chosen = fit_order_toy_with_layer(p, toy, report);
   EXPECT_EQ(chosen.trajectories.neighbours, report.trajectory_neighbours);
   EXPECT_GE(report.trajectory_neighbours, 1);
   EXPECT_LE(report.trajectory_neighbours, 3);
   Model other = chosen;  // a count other than the parameters' is written into the file
   other.trajectories.neighbours = 2;
-  for (const Model* model : {&chosen, static_cast<const Model*>(&other)}) {
-    const Model back = deserialise_model(serialise_model(*model), "memory");
-    EXPECT_EQ(back.trajectories.neighbours, model->trajectories.neighbours);
-    EXPECT_EQ(back.predict(toy.frames[2]).scores, model->predict(toy.frames[2]).scores);
-  }
+  expect_layer_setting_round_trips(chosen, other, toy,
+                                   [](const TrajectoryMemory& t) { return t.neighbours; });
 }
 
 // pyramid.trajectory_band with choose_trajectory_band: the band chosen with the weight between
@@ -2361,24 +2395,18 @@ TEST(Trajectories, TheBandIsChosenWithTheWeight) {
   for (std::size_t i = 0; i < n; ++i) {
     const int c = static_cast<int>(i % 2);
     const std::size_t frames = 12 + rng.below(13);
+    std::vector<int> winners;
     for (std::size_t f = 0; f < frames; ++f) {
       const bool after = 4 * f >= (c == 0 ? 1 : 3) * frames;
-      layer.posture.push_back(static_cast<int>(rng.below(2)) + (after ? 8 : 0));
+      winners.push_back(static_cast<int>(rng.below(2)) + (after ? 8 : 0));
     }
-    layer.starts.push_back(layer.posture.size());
-    layer.classes.push_back(c);
+    add_path(layer, winners, c);
   }
-  std::vector<double> held(n * k);
-  for (double& v : held) v = 0.2 * (rng.uniform() - 0.5);
-  std::vector<int> folds(n);
-  for (std::size_t i = 0; i < n; ++i) folds[i] = static_cast<int>((i / 2) % 4);
-  const Calibration cal{1.0, 0.05};
+  const NoisyHeldOut noisy = noisy_held_out(rng, n, k);
   auto choose = [&](double band, bool choose_band, TrajectoryMemory& memory) {
     memory = layer;
     memory.band = band;
-    return choose_trajectory_weight(
-        memory, [&](std::size_t r) { return query_from_path(memory.view(r), memory.tables); }, held,
-        cal, memory.classes, folds, 0, 0, false, choose_band);
+    return choose_on_own_paths(memory, noisy, 0, choose_band);
   };
   for (const double band : {0.05, 0.3}) {
     TrajectoryMemory none, fixed, joint;
@@ -2404,27 +2432,22 @@ TEST(Trajectories, TheBandIsChosenWithTheWeight) {
 
   // In a fit: the choice kept and reported, its file the same model.
   const Toy toy = make_order_toy();
-  const auto training = toy_with_subjects(toy, 2);
   PipelineParams p = order_toy_params();
   p.pyramid.trajectory_band = 0.2;
   p.pyramid.choose_trajectory_band = true;
   TrainingReport report;
-  const Model chosen = fit_model(p, toy.topology, training, toy.names, {}, &report);
-  ASSERT_FALSE(chosen.trajectories.empty());
+  const Model chosen = fit_order_toy_with_layer(p, toy, report);
   EXPECT_EQ(chosen.trajectories.band, report.trajectory_band);
   EXPECT_TRUE(report.trajectory_band == 0.0 || report.trajectory_band == 0.2);
   Model other = chosen;  // a band other than the parameters' is written into the file
   other.trajectories.band = chosen.trajectories.band == 0 ? 0.2 : 0.0;
-  for (const Model* model : {&chosen, static_cast<const Model*>(&other)}) {
-    const Model back = deserialise_model(serialise_model(*model), "memory");
-    EXPECT_EQ(back.trajectories.band, model->trajectories.band);
-    EXPECT_EQ(back.predict(toy.frames[2]).scores, model->predict(toy.frames[2]).scores);
-  }
+  expect_layer_setting_round_trips(chosen, other, toy,
+                                   [](const TrajectoryMemory& t) { return t.band; });
   for (const double bad : {-0.1, 1.5, std::nan("")}) {
     PipelineParams wrong = p;
     wrong.pyramid.trajectory_band = bad;
     try {
-      (void)fit_model(wrong, toy.topology, training, toy.names);
+      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 2), toy.names);
       ADD_FAILURE() << bad << " accepted";
     } catch (const std::invalid_argument& error) {
       EXPECT_NE(std::string(error.what()).find("trajectory_band"), std::string::npos)
