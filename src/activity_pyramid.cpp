@@ -36,6 +36,8 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: trajectory_neighbours must be in [1, 16]");
   if (!(p.trajectory_band >= 0) || !(p.trajectory_band <= 1))
     throw std::invalid_argument("pyramid: trajectory_band must be in [0, 1]");
+  if (!(p.map_frame_spacing >= 0) || !(p.map_frame_spacing <= 8))
+    throw std::invalid_argument("pyramid: map_frame_spacing must be in [0, 8]");
   if (!(p.side_mode_share >= 0) || !(p.side_mode_share < 1))
     throw std::invalid_argument("pyramid: side_mode_share must be in [0, 1)");
   if (!(p.ensemble_size_spread >= 0) || !(p.ensemble_size_spread <= 0.9))

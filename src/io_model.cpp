@@ -179,6 +179,7 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
           doc["trajectories"]["neighbours"] = t.neighbours;
         // Likewise the band (choose_trajectory_band).
         if (t.band != m.params.pyramid.trajectory_band) doc["trajectories"]["band"] = t.band;
+        if (!t.radius.empty()) doc["trajectories"]["radius"] = blob(t.radius);
       }
       // An ensemble's other members, each a whole model file of its own (checked on loading as
       // any file is).
@@ -368,6 +369,12 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
         if (!(t.band >= 0) || !(t.band <= 1)) fail("trajectories: band must be in [0, 1]");
         if (t.neighbours < 1 || t.neighbours > 16)
           fail("trajectories: neighbours must be in [1, 16]");
+        if (m.params.pyramid.trajectory_radius) {
+          t.radius = unblob<double>(tj.at("radius"), t.sequences(), "trajectories: radii");
+          for (const double r : t.radius)
+            if (!(r > 0) || !std::isfinite(r))
+              fail("trajectories: a path's radius must be positive and finite");
+        }
         m.trajectories = std::move(t);
       }
       const int ensemble = m.params.pyramid.ensemble;

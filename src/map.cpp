@@ -50,6 +50,43 @@ EpochStats EpochTally::finish(int epoch, const NeuronGrid& grid, std::size_t inp
   return s;
 }
 
+TrainingSet thinned_frames(const TrainingSet& set, double spacing, std::vector<float>& out) {
+  if (!(spacing >= 0) || !std::isfinite(spacing))
+    throw std::invalid_argument("thinned_frames: the spacing must be >= 0 and finite");
+  validate(set);
+  const auto dim = static_cast<std::size_t>(set.dim);
+  std::vector<float> steps;
+  for (const auto& [b, e] : set.blocks)
+    for (std::size_t r = b + 1; r < e; ++r)
+      steps.push_back(std::sqrt(squared_distance(set.row(r), set.row(r - 1), set.dim)));
+  float median = 0;
+  if (!steps.empty()) {
+    std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2),
+                     steps.end());
+    median = steps[steps.size() / 2];
+  }
+  const float least = static_cast<float>(spacing) * median;
+  TrainingSet thin;
+  thin.dim = set.dim;
+  out.clear();
+  for (const auto& [b, e] : set.blocks) {
+    const std::size_t begin = out.size() / dim;
+    std::size_t last = b;
+    out.insert(out.end(), set.row(b), set.row(b) + dim);
+    for (std::size_t r = b + 1; r < e; ++r) {
+      const float d = std::sqrt(squared_distance(set.row(r), set.row(last), set.dim));
+      if (d >= least && d > 0) {
+        out.insert(out.end(), set.row(r), set.row(r) + dim);
+        last = r;
+      }
+    }
+    thin.blocks.emplace_back(begin, out.size() / dim);
+  }
+  thin.data = out.data();
+  thin.rows = out.size() / dim;
+  return thin;
+}
+
 TrainingSet rows_as_blocks(const float* data, std::size_t rows, int dim) {
   TrainingSet set{data, rows, dim, {}};
   set.blocks.reserve(rows);

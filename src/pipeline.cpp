@@ -414,7 +414,12 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
 
   // 2. Layer 1 over all training frames.
   TrainingSet set1{all.data(), all.size() / dim, dim, blocks};
+  std::vector<float> thinned;  // pyramid.map_frame_spacing: the posture map's frames
+  if (params.architecture == Architecture::pyramid && params.pyramid.map_frame_spacing > 0) {
+    set1 = thinned_frames(set1, params.pyramid.map_frame_spacing, thinned);
+  }
   m.layer1 = train_layer(params, 1, set1, progress, report.layer1);
+  std::vector<float>().swap(thinned);
 
   if (params.architecture == Architecture::pyramid) {
     // The training sequences' lengths (frames kept; mirror images are as long as their
@@ -707,7 +712,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
           {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads,
           chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss,
-          params.pyramid.choose_trajectory_band);
+          params.pyramid.choose_trajectory_band, params.pyramid.trajectory_radius);
       report.trajectory_band = choice.band;
       report.trajectory_accuracy = choice.accuracy;
       report.trajectory_log_loss = choice.log_loss;
@@ -868,7 +873,7 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
         paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
         held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads,
         chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss,
-        params.pyramid.choose_trajectory_band);
+        params.pyramid.choose_trajectory_band, params.pyramid.trajectory_radius);
     report.trajectory_band = choice.band;
     report.trajectory_accuracy = choice.accuracy;
     report.trajectory_log_loss = choice.log_loss;

@@ -264,8 +264,9 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
     for (std::size_t j = 1; j <= length[l]; ++j) prev[j][l] = inf;  // row -1
     row[l] = 0;
     live[l] = active[l] ? -1 : 0;
-    const double b =
+    double b =
         active[l] ? best[static_cast<std::size_t>(memory.classes[path[l]]) * k + k - 1] : kInf;
+    if (active[l] && !memory.radius.empty()) b *= memory.radius[path[l]];  // in its own units
     limit[l] = std::isfinite(b) ? float_at_or_above(b * static_cast<double>(n + length[l])) : inf;
   };
   auto widest = [&] {
@@ -327,9 +328,10 @@ void lane_distances(const TrajectoryQuery& q, const TrajectoryMemory& memory,
     if (!any) continue;
     for (int l = 0; l < kLanes; ++l) {
       if (!active[l] || ended[l] == 0) continue;
-      const double d = abandoned[l] != 0 ? kInf
-                                         : static_cast<double>(prev[length[l]][l]) /
-                                               static_cast<double>(n + length[l]);
+      double d = abandoned[l] != 0
+                     ? kInf
+                     : static_cast<double>(prev[length[l]][l]) / static_cast<double>(n + length[l]);
+      if (!memory.radius.empty()) d /= memory.radius[path[l]];
       // Into its class's k least, kept ascending (with k = 1: the least).
       double* b = best.data() + static_cast<std::size_t>(memory.classes[path[l]]) * k;
       if (d < b[k - 1]) {
@@ -460,11 +462,74 @@ void finite_scores(std::vector<double>& fused, std::size_t n, std::size_t k) {
 
 }  // namespace
 
+namespace {
+// Every pair of stored paths' trajectory_dtw at the memory's band, +inf for a pair of one class
+// (a path and itself included): n x n, symmetric.
+std::vector<double> enemy_distances(const TrajectoryMemory& memory, int threads) {
+  const std::size_t n = memory.sequences();
+  std::vector<double> d(n * n, kInf);
+  std::exception_ptr failure;
+  const int t = threads > 0 ? threads : omp_get_max_threads();
+#pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
+  for (std::size_t i = 0; i < n; ++i) {
+    try {
+      const TrajectoryQuery q = query_from_path(memory.view(i), memory.tables);
+      for (std::size_t j = i + 1; j < n; ++j)
+        if (memory.classes[i] != memory.classes[j])
+          d[i * n + j] = trajectory_dtw(q, memory.view(j), -1, memory.band);
+    } catch (...) {
+#pragma omp critical(hgg_trajectory_failure)
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < i; ++j) d[i * n + j] = d[j * n + i];
+  return d;
+}
+
+// Each path's radius from enemy_distances, among the paths use marks (empty: all);
+// trajectory_radii's rules for 0 and for a path without a neighbour of another class.
+std::vector<double> radii_from(const std::vector<double>& d, std::size_t n,
+                               const std::vector<char>& use) {
+  std::vector<double> r(n, kInf);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = 0; j < n; ++j)
+      if (use.empty() || use[j]) r[i] = std::min(r[i], d[i * n + j]);
+  double least = kInf;
+  std::vector<double> finite;
+  for (const double v : r)
+    if (std::isfinite(v)) {
+      finite.push_back(v);
+      if (v > 0) least = std::min(least, v);
+    }
+  double median = 1;
+  if (!finite.empty()) {
+    std::nth_element(finite.begin(),
+                     finite.begin() + static_cast<std::ptrdiff_t>(finite.size() / 2), finite.end());
+    median = finite[finite.size() / 2];
+  }
+  if (!(median > 0)) median = std::isfinite(least) ? least : 1;
+  for (double& v : r) {
+    if (!std::isfinite(v)) v = median;
+    if (!(v > 0)) v = std::isfinite(least) ? least : 1;
+  }
+  return r;
+}
+}  // namespace
+
+std::vector<double> trajectory_radii(const TrajectoryMemory& memory, const std::vector<char>& use,
+                                     int threads) {
+  if (!use.empty() && use.size() != memory.sequences())
+    throw std::invalid_argument("trajectories: a use flag per stored path");
+  return radii_from(enemy_distances(memory, threads), memory.sequences(), use);
+}
+
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads, int max_neighbours,
-    bool by_log_loss, bool choose_band) {
+    bool by_log_loss, bool choose_band, bool radius) {
   const std::size_t n = labels.size();
   const std::size_t stored = memory.sequences();
   const auto k = static_cast<std::size_t>(memory.class_count);
@@ -486,18 +551,41 @@ TrajectoryChoice choose_trajectory_weight(
   double best_loss = kInf;  // with by_log_loss
   double best_scale = 1;
   std::vector<double> fused(n * k), best_fused;
+  std::vector<double> all_radii;  // with radius: every path's, from all the others
+  // With radius, the memory each fold's rows meet: the other folds' paths' radii among
+  // themselves, so that a held-out row never sets the radius of a path it is measured against.
+  std::vector<TrajectoryMemory> fold_memory;
+  int folds = 0;
+  for (const int f : fold) {
+    if (f < 0) throw std::invalid_argument("trajectories: a negative fold");
+    folds = std::max(folds, f + 1);
+  }
+  memory.radius.clear();
   for (const double band : bands) {
     memory.band = band;
+    const int t = threads > 0 ? threads : omp_get_max_threads();
+    fold_memory.clear();
+    if (radius) {
+      const std::vector<double> d = enemy_distances(memory, t);
+      all_radii = radii_from(d, stored, {});
+      for (int f = 0; f < folds; ++f) {
+        std::vector<char> use(stored);
+        for (std::size_t j = 0; j < stored; ++j) use[j] = fold[j] != f;
+        fold_memory.push_back(memory);
+        fold_memory.back().radius = radii_from(d, stored, use);
+      }
+    }
     // Each row's least distances to the other folds' sequences, class by class (widest of them).
     std::vector<double> near(n * k * nk);
     std::exception_ptr failure;
-    const int t = threads > 0 ? threads : omp_get_max_threads();
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
     for (std::size_t r = 0; r < n; ++r) {
       try {
         std::vector<char> exclude(stored);
         for (std::size_t j = 0; j < stored; ++j) exclude[j] = fold[j] == fold[r];
-        const auto row = memory.class_nearest(query_of(r), exclude, widest);
+        const TrajectoryMemory& meet =
+            radius ? fold_memory[static_cast<std::size_t>(fold[r])] : memory;
+        const auto row = meet.class_nearest(query_of(r), exclude, widest);
         std::copy(row.begin(), row.end(), near.begin() + static_cast<std::ptrdiff_t>(r * k * nk));
       } catch (...) {
 #pragma omp critical(hgg_trajectory_failure)
@@ -552,6 +640,11 @@ TrajectoryChoice choose_trajectory_weight(
     }
   }
   memory.band = choice.band;
+  if (radius) {  // the final radii, at the band kept, from every path
+    if (bands.size() > 1 && choice.band != bands.back())
+      all_radii = trajectory_radii(memory, {}, threads);
+    memory.radius = std::move(all_radii);
+  }
   memory.neighbours = choice.neighbours;
   memory.scale = best_scale;
   memory.weight = choice.weight;

@@ -539,6 +539,33 @@ TEST(GrowingGrid, NeighbourhoodIsTheWinnerAndItsDirectNeighbours) {
   EXPECT_EQ(insertion_interval(p, 10), 7);
 }
 
+// thinned_frames (pyramid.map_frame_spacing): each block keeps its first row and then the rows
+// that have moved at least spacing x the median step from the last one kept; a still block
+// keeps its first row alone; spacing 0 keeps every row that moves.
+TEST(MapLayer, ThinnedFramesKeepTheRowsThatMove) {
+  // Block 0 on a line: steps 0.25, 0.25, 1.5, 0.125, 1.875; block 1 still. The median step over
+  // both blocks' seven steps (two of them 0) is 0.25.
+  const std::vector<float> x{0, 0.25f, 0.5f, 2, 2.125f, 4, 1, 1, 1};
+  TrainingSet set{x.data(), 9, 1, {{0, 6}, {6, 9}}};
+  auto kept = [&](double spacing) {
+    std::vector<float> out;
+    const TrainingSet t = thinned_frames(set, spacing, out);
+    EXPECT_EQ(t.dim, 1);
+    EXPECT_EQ(t.rows, out.size());
+    EXPECT_EQ(t.blocks.size(), 2u);
+    EXPECT_EQ(t.blocks.back().second, t.rows);
+    EXPECT_EQ(t.blocks[1].second - t.blocks[1].first, 1u);  // the still block: its first row
+    EXPECT_EQ(t.blocks[0].second, t.blocks[1].first);
+    return std::vector<float>(out.begin(), out.begin() + static_cast<long>(t.blocks[0].second));
+  };
+  EXPECT_EQ(kept(0), (std::vector<float>{0, 0.25f, 0.5f, 2, 2.125f, 4}));
+  EXPECT_EQ(kept(1), (std::vector<float>{0, 0.25f, 0.5f, 2, 4}));
+  EXPECT_EQ(kept(2), (std::vector<float>{0, 0.5f, 2, 4}));
+  EXPECT_EQ(kept(100), (std::vector<float>{0}));
+  std::vector<float> out;
+  EXPECT_THROW((void)thinned_frames(set, -1, out), std::invalid_argument);
+}
+
 TEST(MapLayer, GrowingGridAndSomTrainAndReportThroughOneInterface) {
   const auto data = random_data(200, 5, 21);
   const TrainingSet set = rows_as_blocks(data.data(), 200, 5);

@@ -2456,6 +2456,98 @@ TEST(Trajectories, TheBandIsChosenWithTheWeight) {
   }
 }
 
+// pyramid.trajectory_radius: a path's radius is its least alignment to a path of another class
+// (among the paths used), 0 becoming the least positive radius and a path with no other class
+// the median; the weight is chosen with the other folds' radii among themselves, and the fit
+// keeps every path's radius from all the others and writes them into its file.
+TEST(Trajectories, EachPathsDistancesAreInUnitsOfItsRadius) {
+  TrajectoryMemory layer = two_classes_over_a_line();
+  // One-frame paths: an alignment of two is half their neurons' distance.
+  const std::vector<int> at{0, 1, 3, 3, 6, 9}, of{0, 0, 1, 0, 1, 1};
+  for (std::size_t i = 0; i < at.size(); ++i) add_path(layer, {at[i]}, of[i]);
+  // Path 2 (class 1 at 3) and path 3 (class 0 at 3) coincide: radius 0, so the least positive.
+  const std::vector<double> all = trajectory_radii(layer, {});
+  EXPECT_EQ(all, (std::vector<double>{1.5, 1.0, 1.0, 1.0, 1.5, 3.0}));
+  // Without paths 2 and 3, paths 0 and 1 meet class 1 at 6 first; 4 and 5 class 0 at 1.
+  const std::vector<double> some = trajectory_radii(layer, {1, 1, 0, 0, 1, 1});
+  EXPECT_EQ(some, (std::vector<double>{3.0, 2.5, 1.0, 1.5, 2.5, 4.0}));
+  TrajectoryMemory lonely = two_classes_over_a_line();  // no other class: every radius 1
+  add_path(lonely, {2}, 0);
+  add_path(lonely, {5}, 0);
+  EXPECT_EQ(trajectory_radii(lonely, {}), (std::vector<double>{1.0, 1.0}));
+  EXPECT_THROW((void)trajectory_radii(layer, {1, 0}), std::invalid_argument);
+
+  // The choice: each row meets the other folds' paths in the units of their radii among
+  // themselves, as a model without that fold would have them.
+  Random rng(13);
+  TrajectoryMemory many = two_classes_over_a_line();
+  const std::size_t n = 40, k = 2;
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = static_cast<int>(i % 2);
+    std::vector<int>
+        winners;  // three frames: class 0's on the upper seven neurons, class 1's lower
+    for (int f = 0; f < 3; ++f)
+      winners.push_back(static_cast<int>(rng.below(7)) + (c == 0 ? 3 : 0));
+    add_path(many, winners, c);
+  }
+  const NoisyHeldOut noisy = noisy_held_out(rng, n, k);
+  std::vector<std::vector<double>> d(n);
+  for (int f = 0; f < 4; ++f) {
+    std::vector<char> use(n), exclude(n);
+    for (std::size_t j = 0; j < n; ++j) use[j] = noisy.folds[j] != f, exclude[j] = !use[j];
+    TrajectoryMemory met = many;
+    met.radius = trajectory_radii(many, use);
+    for (std::size_t r = 0; r < n; ++r)
+      if (noisy.folds[r] == f)
+        d[r] = met.class_distances(query_from_path(many.view(r), many.tables), exclude);
+  }
+  std::vector<double> nearest;
+  for (const auto& row : d) nearest.push_back(std::min(row[0], row[1]));
+  std::nth_element(nearest.begin(), nearest.begin() + n / 2, nearest.end());
+  TrajectoryMemory fused = many;
+  fused.scale = nearest[n / 2] > 0 ? nearest[n / 2] : 1;
+  std::vector<double> expected;
+  for (const double w : trajectory_weight_candidates()) {
+    fused.weight = w;
+    int correct = 0;
+    for (std::size_t r = 0; r < n; ++r) {
+      const std::vector<double> s(noisy.scores.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                  noisy.scores.begin() + static_cast<std::ptrdiff_t>(r * k + k));
+      const auto f = fused.fused_scores(s, {1.0, 0.05}, d[r]);
+      correct += (f[1] > f[0] ? 1 : 0) == many.classes[r];
+    }
+    expected.push_back(static_cast<double>(correct) / static_cast<double>(n));
+  }
+  TrajectoryMemory chosen = many, plain = many;
+  const TrajectoryChoice c = choose_trajectory_weight(
+      chosen, [&](std::size_t r) { return query_from_path(chosen.view(r), chosen.tables); },
+      noisy.scores, {1.0, 0.05}, many.classes, noisy.folds, 0, 0, false, false, true);
+  EXPECT_EQ(c.accuracy, expected);
+  EXPECT_EQ(chosen.scale, fused.scale);
+  EXPECT_EQ(chosen.radius, trajectory_radii(many, {}));  // the model's: from every path
+  EXPECT_NE(c.accuracy, choose_on_own_paths(plain, noisy, 0).accuracy);
+  EXPECT_TRUE(plain.radius.empty());
+
+  // In a fit: every kept path has its radius, and the file keeps them; a file without them, or
+  // with one that is not positive, is refused.
+  const Toy toy = make_order_toy();
+  PipelineParams p = order_toy_params();
+  p.pyramid.trajectory_radius = true;
+  TrainingReport report;
+  const Model m = fit_order_toy_with_layer(p, toy, report);
+  EXPECT_EQ(m.trajectories.radius.size(), m.trajectories.sequences());
+  Model other = m;
+  other.trajectories.radius.assign(m.trajectories.sequences(), 2.0);
+  expect_layer_setting_round_trips(m, other, toy,
+                                   [](const TrajectoryMemory& t) { return t.radius; });
+  EXPECT_NE(m.predict(toy.frames[2]).scores, other.predict(toy.frames[2]).scores);
+  Model broken = m;
+  broken.trajectories.radius.clear();
+  EXPECT_THROW((void)deserialise_model(serialise_model(broken), "memory"), std::runtime_error);
+  broken.trajectories.radius.assign(m.trajectories.sequences(), 0.0);
+  EXPECT_THROW((void)deserialise_model(serialise_model(broken), "memory"), std::runtime_error);
+}
+
 // pyramid.trajectory_weight_loss: the weight of least held-out mean log-loss (each candidate's
 // fused scores at their own best temperature) in place of the most accurate one; the accuracy
 // curve is the same, every loss at most the one at temperature 1, and a fit reports the losses,
@@ -2601,6 +2693,22 @@ TEST(Trajectories, ClassDistancesAreTheLeastAlignmentOfEachClassBitForBit) {
             << with_motion << " " << trial << " " << band;
         for (std::size_t c = 0; c < 4; ++c) EXPECT_GE(banded[c], expected[c]);  // fewer alignments
         if (band == 1.0) EXPECT_EQ(banded, expected);  // the band holds every column
+      }
+      // pyramid.trajectory_radius: each path's distance divided by its own radius, the lanes
+      // abandoning against the class's least in the path's units.
+      {
+        TrajectoryMemory scaled = memory;
+        for (std::size_t i = 0; i < memory.sequences(); ++i)
+          scaled.radius.push_back(0.25 + rng.uniform());
+        std::vector<double> by_radius(4, std::numeric_limits<double>::infinity());
+        for (std::size_t i = 0; i < memory.sequences(); ++i)
+          if (!exclude[i]) {
+            double& e = by_radius[static_cast<std::size_t>(memory.classes[i])];
+            e = std::min(e, trajectory_dtw(q, memory.view(i)) / scaled.radius[i]);
+          }
+        EXPECT_EQ(scaled.class_distances(q, trial % 2 == 1 ? exclude : std::vector<char>{}),
+                  by_radius)
+            << with_motion << " " << trial << " radius";
       }
       // pyramid.trajectory_neighbours: the mean of each class's k least (of all it has when
       // fewer), each of them trajectory_dtw's bit for bit.
@@ -3118,6 +3226,43 @@ TEST(PyramidModel, AnEnsembleSpreadsItsMembersMotionLags) {
         << error.what();
   }
   StreamRecogniser plain(same);  // one lag: streamable
+}
+
+// pyramid.map_frame_spacing: the posture map trains on thinned frames, and nothing else changes
+// what it is given: the motion map is the same model bit for bit, the posture map another; the
+// fit is the same on any thread count, its file round-trips and keeps the spacing, and
+// spacings out of range are refused by name.
+TEST(PyramidModel, TheFrameSpacingThinsOnlyThePostureMapsFrames) {
+  const Toy toy = make_toy();
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  p.pyramid.trajectories = true;
+  const Model every = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.map_frame_spacing = 1;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  EXPECT_TRUE(m.motion_map.weights() == every.motion_map.weights());
+  EXPECT_FALSE(m.layer1.weights() == every.layer1.weights());
+  PipelineParams t = p;
+  t.pyramid_map.threads = t.motion_map.threads = t.readout.threads = 3;
+  const Model threaded = fit_model(t, toy.topology, training, toy.names);
+  EXPECT_TRUE(threaded.layer1.weights() == m.layer1.weights());
+  EXPECT_EQ(threaded.predict(toy.frames[5]).scores, m.predict(toy.frames[5]).scores);
+  const std::string bytes = serialise_model(m);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.params.pyramid.map_frame_spacing, 1.0);
+  for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  EXPECT_TRUE(serialise_model(back) == bytes);
+  for (const double bad : {-0.5, 8.5, std::nan("")}) {
+    PipelineParams q = p;
+    q.pyramid.map_frame_spacing = bad;
+    try {
+      validate(q);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("map_frame_spacing"), std::string::npos)
+          << error.what();
+    }
+  }
 }
 
 // pyramid.trajectory_map_scale: the first member's maps, which hold the shared trajectory

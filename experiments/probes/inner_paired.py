@@ -2,12 +2,14 @@
 """The screenings' paired rule on nested selection's inner folds, without the outer runs.
 
     experiments/probes/inner_paired.py [--binary build/bench/inner_dtw] [--seeds 3]
-        [--cache DIR] [--only LABEL] [--base SET ...] [--base-binary B [--check-base LABEL]]
+        [--first-seed 0] [--cache DIR] [--only LABEL] [--base SET ...] [--base-binary B [--check-base LABEL]]
         --set SET [--set SET ...]
 
 Fits the pyramid on the inner folds of the six screening conditions (inner_dtw --pyramid yes
 --runs yes: each run's training subjects dealt to five subject-grouped folds, as nested
-selection deals them) with seeds 0 .. seeds-1 (inner_dtw --seed: the seeds of select.pyramid.seeds),
+selection deals them) with seeds 0 .. seeds-1 (inner_dtw --seed: the seeds of select.pyramid.seeds;
+--first-seed K: K .. K+seeds-1, fresh draws of the seed for the defaults as for the variant, since
+the defaults were chosen on seeds 0-2 and their inner accuracies there are the best of many),
 once at the defaults (with the --base sets) and once with the --set ones added, and prints the
 paired rule of experiments/probes/paired_gain.py over the runs' inner accuracies: g_c, the mean
 over a condition's runs and seeds of the variant's gain in points, se_c over the runs' mean gains
@@ -74,6 +76,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--binary", default="build/bench/inner_dtw")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--cache", default="")
     ap.add_argument("--only", default="")
     ap.add_argument("--base", action="append", default=[])
@@ -83,6 +86,8 @@ def main():
     a = ap.parse_args()
     if a.seeds < 1:
         sys.exit("inner_paired: --seeds must be at least 1")
+    if a.first_seed < 0:
+        sys.exit("inner_paired: --first-seed must be at least 0")
     if a.check_base:
         if not a.base_binary:
             sys.exit("inner_paired: --check-base compares --binary's defaults with --base-binary's: "
@@ -95,10 +100,11 @@ def main():
                      f"--binary itself (no --base-binary)")
         print(f"inner_paired: {a.binary}'s defaults fit {a.check_base} as {a.base_binary}'s do "
               f"(seed 0: {want})", file=sys.stderr)
-    base = [inner(a.base_binary or a.binary, a.base, k, a.cache, a.only) for k in range(a.seeds)]
-    var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in range(a.seeds)]
+    seeds = range(a.first_seed, a.first_seed + a.seeds)
+    base = [inner(a.base_binary or a.binary, a.base, k, a.cache, a.only) for k in seeds]
+    var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in seeds]
     print(f"{' '.join(a.sets)} against the defaults{' with ' + ' '.join(a.base) if a.base else ''}"
-          f", {a.seeds} seeds:")
+          f", {a.seeds} seeds" + (f" from {a.first_seed}" if a.first_seed else "") + ":")
     conditions, baseline = [], {}
     for c in base[0]:
         runs = sorted(base[0][c])

@@ -131,6 +131,18 @@ struct PyramidParams {
   // and trajectory_band, on the same held-out rows (ties: none), so that each fit decides
   // whether its classes are told better with or without it.
   bool choose_trajectory_band = false;
+  // With trajectories: each stored path's distances divided by its radius, its distance to the
+  // nearest stored path of another class (adaptive nearest neighbour: a path deep inside its
+  // class reaches further, one beside another class's paths less far), the radii of the
+  // held-out rows' choice from the other folds' paths alone; off: every path's distances as
+  // they are.
+  bool trajectory_radius = false;
+  // The posture map trains on each training sequence's frames thinned, a frame kept only where
+  // it has moved at least this times the median step between consecutive training frames from
+  // the last one kept (the first always kept), so that the still stretches at either end of a
+  // recording do not take the map's neurons from the postures that tell actions apart; the
+  // pyramid, the paths and the other maps see every frame. In [0, 8]; 0: every frame.
+  double map_frame_spacing = 0;
   // With trajectories: choose the neighbours among 1 .. trajectory_neighbours with the weight, on
   // the same held-out rows (the pair of highest accuracy; ties: fewer neighbours), so that each
   // fit decides whether its classes are better told by their nearest path or by several.

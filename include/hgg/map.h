@@ -45,6 +45,12 @@ struct TrainingSet {
 void validate(const TrainingSet& set);
 // Each row its own block (layer 2).
 TrainingSet rows_as_blocks(const float* data, std::size_t rows, int dim);
+// Each block's rows thinned (pyramid.map_frame_spacing), into `out`: the block's first row, then
+// each row whose Euclidean distance from the last one kept is at least spacing x the median
+// distance between consecutive rows over every block, and positive. Requires: a valid set,
+// spacing >= 0. Ensures: the same blocks in the same order, each non-empty, their rows the
+// set's in order; `out` holds them (the result points into it).
+TrainingSet thinned_frames(const TrainingSet& set, double spacing, std::vector<float>& out);
 
 enum class InitMode { uniform, zeros, samples };
 const char* init_mode_name(InitMode mode);

@@ -97,6 +97,9 @@ struct TrajectoryMemory {
   // The alignments' band (pyramid.trajectory_band), set from the parameters on fitting and
   // loading; 0: none.
   double band = 0;
+  // Per stored path, the radius its distances are divided by (pyramid.trajectory_radius: its
+  // least distance to a path of another class), empty: none (every radius 1).
+  std::vector<double> radius;
   Calibration calibration;  // of the fused scores, fitted on the held-out rows
   TrajectoryTables tables;  // from the model's maps: recomputed on loading, never saved
 
@@ -156,6 +159,15 @@ TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0,
-    int max_neighbours = 0, bool by_log_loss = false, bool choose_band = false);
+    int max_neighbours = 0, bool by_log_loss = false, bool choose_band = false,
+    bool radius = false);
+
+// Each stored path's radius (TrajectoryMemory::radius): its least trajectory_dtw (at the memory's
+// band) to a stored path of another class, among the paths j with use[j] non-zero (use empty:
+// all); a radius of 0 becomes the least positive one, and a path with no such neighbour gets the
+// median of the others' (1 when none has one). OpenMP over paths; the result does not depend
+// on the threads.
+std::vector<double> trajectory_radii(const TrajectoryMemory& memory, const std::vector<char>& use,
+                                     int threads = 0);
 
 }  // namespace hgg
