@@ -109,7 +109,8 @@ struct TrajectoryMemory {
   // Per class, the least distance from `query` to the stored sequences of that class (+infinity
   // for a class with none), leaving out sequence i where exclude[i] is non-zero (exclude empty:
   // none left out); with neighbours k > 1 the mean of the class's k least. Each is the least
-  // trajectory_dtw bit for bit (the mean of those); the alignments run sixteen paths at a time
+  // trajectory_dtw bit for bit (the mean of those), each path's divided by its radius where
+  // `radius` is not empty; the alignments run sixteen paths at a time
   // in vector lanes. Throws std::invalid_argument for an empty query or path, or
   // a query of more than 2^31 frames x neurons.
   std::vector<double> class_distances(const TrajectoryQuery& query,
@@ -154,7 +155,10 @@ struct TrajectoryChoice {
 // fused scores wins instead, each candidate at its own best temperature (softmax(f / T), T in
 // [1e-3, 1e3]; the same ties), so that how far the right class leads counts, not only whether it
 // does. With choose_band (pyramid.choose_trajectory_band) memory.band is chosen with them
-// between 0 (no band, tried first, so that ties keep it) and memory.band as it is set.
+// between 0 (no band, tried first, so that ties keep it) and memory.band as it is set. With
+// radius (pyramid.trajectory_radius) a row of fold f meets the other folds' paths with their
+// radii among themselves (trajectory_radii over the paths outside f), and memory.radius ends as
+// every path's radius from all the others; without it memory.radius ends empty.
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
