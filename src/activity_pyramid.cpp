@@ -36,6 +36,12 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: trajectory_neighbours must be in [1, 16]");
   if (!(p.trajectory_band >= 0) || !(p.trajectory_band <= 1))
     throw std::invalid_argument("pyramid: trajectory_band must be in [0, 1]");
+  if (!(p.trajectory_prototypes >= 0) || !(p.trajectory_prototypes <= 1))
+    throw std::invalid_argument("pyramid: trajectory_prototypes must be in [0, 1]");
+  if (p.trajectory_prototypes > 0 && p.trajectory_radius)
+    throw std::invalid_argument(
+        "pyramid: trajectory_prototypes needs trajectory_radius off (the radii are every "
+        "path's)");
   if (!(p.map_frame_spacing >= 0) || !(p.map_frame_spacing <= 8))
     throw std::invalid_argument("pyramid: map_frame_spacing must be in [0, 8]");
   if (!(p.side_mode_share >= 0) || !(p.side_mode_share < 1))

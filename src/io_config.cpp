@@ -95,6 +95,7 @@ void fields(PyramidParams& p, F&& f) {
   f("trajectory_band", p.trajectory_band);
   f("choose_trajectory_band", p.choose_trajectory_band);
   f("trajectory_radius", p.trajectory_radius);
+  f("trajectory_prototypes", p.trajectory_prototypes);
   f("map_frame_spacing", p.map_frame_spacing);
   f("choose_trajectory_neighbours", p.choose_trajectory_neighbours);
   f("trajectory_mirror", p.trajectory_mirror);

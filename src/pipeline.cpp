@@ -675,6 +675,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     const auto& classes = m.readout.state().classes;
     std::vector<double> held_out = m.readout.held_out_scores();
     held_out.resize(std::min(held_out.size(), path_rows * classes.size()));
+    TrajectoryMemory row_paths;  // with pyramid.trajectory_prototypes: every row's path
     if (params.pyramid.trajectories && !held_out.empty()) {
       paths.class_count = static_cast<int>(classes.size());
       for (std::size_t r = 0; r < path_rows; ++r)
@@ -708,11 +709,15 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         return m;
       }
       const ReadoutState& rs = m.readout.state();
+      // pyramid.trajectory_prototypes: the choice keeps the prototypes alone, and the training
+      // accuracy below still aligns each row's own path.
+      if (params.pyramid.trajectory_prototypes > 0 && report_out) row_paths = paths;
       const TrajectoryChoice choice = choose_trajectory_weight(
           paths, [&](std::size_t r) { return query_of(paths, r); }, held_out,
           {rs.temperature, rs.uniform}, row_classes, path_folds, params.readout.threads,
           chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss,
-          params.pyramid.choose_trajectory_band, params.pyramid.trajectory_radius);
+          params.pyramid.choose_trajectory_band, params.pyramid.trajectory_radius,
+          params.pyramid.trajectory_prototypes);
       report.trajectory_band = choice.band;
       report.trajectory_accuracy = choice.accuracy;
       report.trajectory_log_loss = choice.log_loss;
@@ -730,9 +735,10 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         // As predict scores them: each path is its own nearest, as a training sequence's is.
         const ReadoutState& rs = m.readout.state();
         for (std::size_t i = 0; i < originals; ++i) {
-          const auto f = m.trajectories.fused_scores(
-              m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
-              m.trajectories.class_distances(query_of(m.trajectories, i)));
+          const auto f =
+              m.trajectories.fused_scores(m.readout.scores(x.row(i)), {rs.temperature, rs.uniform},
+                                          m.trajectories.class_distances(query_of(
+                                              row_paths.empty() ? m.trajectories : row_paths, i)));
           const auto c = std::max_element(f.begin(), f.end()) - f.begin();
           report.training_correct += rs.classes[static_cast<std::size_t>(c)] == labels[i];
         }
@@ -873,7 +879,8 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
         paths, [&](std::size_t r) { return query_from_path(paths.view(r), paths.tables); },
         held_out, m.readout_calibration(), row_classes, path_folds, params.readout.threads,
         chosen_neighbours(params.pyramid), params.pyramid.trajectory_weight_loss,
-        params.pyramid.choose_trajectory_band, params.pyramid.trajectory_radius);
+        params.pyramid.choose_trajectory_band, params.pyramid.trajectory_radius,
+        params.pyramid.trajectory_prototypes);
     report.trajectory_band = choice.band;
     report.trajectory_accuracy = choice.accuracy;
     report.trajectory_log_loss = choice.log_loss;

@@ -463,9 +463,10 @@ void finite_scores(std::vector<double>& fused, std::size_t n, std::size_t k) {
 }  // namespace
 
 namespace {
-// Every pair of stored paths' trajectory_dtw at the memory's band, +inf for a pair of one class
-// (a path and itself included): n x n, symmetric.
-std::vector<double> enemy_distances(const TrajectoryMemory& memory, int threads) {
+// Every pair of stored paths' trajectory_dtw at the memory's band where their classes are the
+// same (same_class: the prototypes' distances, a path and itself 0) or differ (otherwise: the
+// radii's), +inf for every other pair: n x n, symmetric.
+std::vector<double> pair_distances(const TrajectoryMemory& memory, bool same_class, int threads) {
   const std::size_t n = memory.sequences();
   std::vector<double> d(n * n, kInf);
   std::exception_ptr failure;
@@ -473,9 +474,10 @@ std::vector<double> enemy_distances(const TrajectoryMemory& memory, int threads)
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
   for (std::size_t i = 0; i < n; ++i) {
     try {
+      if (same_class) d[i * n + i] = 0;
       const TrajectoryQuery q = query_from_path(memory.view(i), memory.tables);
       for (std::size_t j = i + 1; j < n; ++j)
-        if (memory.classes[i] != memory.classes[j])
+        if ((memory.classes[i] == memory.classes[j]) == same_class)
           d[i * n + j] = trajectory_dtw(q, memory.view(j), -1, memory.band);
     } catch (...) {
 #pragma omp critical(hgg_trajectory_failure)
@@ -488,7 +490,7 @@ std::vector<double> enemy_distances(const TrajectoryMemory& memory, int threads)
   return d;
 }
 
-// Each path's radius from enemy_distances, among the paths use marks (empty: all);
+// Each path's radius from pair_distances(..., false), among the paths use marks (empty: all);
 // trajectory_radii's rules for 0 and for a path without a neighbour of another class.
 std::vector<double> radii_from(const std::vector<double>& d, std::size_t n,
                                const std::vector<char>& use) {
@@ -518,18 +520,135 @@ std::vector<double> radii_from(const std::vector<double>& d, std::size_t n,
 }
 }  // namespace
 
+namespace {
+// One class's prototypes (trajectory_prototypes) among its paths `paths`, from pair_distances(...,
+// true).
+std::vector<std::size_t> class_prototypes(const std::vector<double>& d, std::size_t n,
+                                          const std::vector<std::size_t>& paths, double share) {
+  const std::size_t m = paths.size();
+  const auto wanted = static_cast<std::size_t>(std::lround(share * static_cast<double>(m)));
+  const std::size_t p = std::clamp<std::size_t>(wanted, 1, m);
+  if (p >= m) return paths;
+  const auto dist = [&](std::size_t a, std::size_t b) { return d[paths[a] * n + paths[b]]; };
+  // The medoid first, then each next the path furthest from those chosen (ties: the first).
+  std::vector<std::size_t> neuron;  // per neuron: an index into paths
+  {
+    std::size_t medoid = 0;
+    double least = kInf;
+    for (std::size_t a = 0; a < m; ++a) {
+      double sum = 0;
+      for (std::size_t b = 0; b < m; ++b) sum += dist(a, b);
+      if (sum < least) least = sum, medoid = a;
+    }
+    neuron.push_back(medoid);
+    std::vector<double> nearest(m);
+    for (std::size_t a = 0; a < m; ++a) nearest[a] = dist(a, medoid);
+    while (neuron.size() < p) {
+      std::size_t far = 0;
+      for (std::size_t a = 1; a < m; ++a)
+        if (nearest[a] > nearest[far]) far = a;
+      neuron.push_back(far);
+      for (std::size_t a = 0; a < m; ++a) nearest[a] = std::min(nearest[a], dist(a, far));
+    }
+  }
+  constexpr int kEpochs = 8;
+  const double wide = std::max(0.3, static_cast<double>(p) / 4), narrow = 0.3;
+  std::vector<std::size_t> winner(m);
+  for (int e = 0; e < kEpochs; ++e) {
+    const double sigma = wide * std::pow(narrow / wide, static_cast<double>(e) / (kEpochs - 1));
+    for (std::size_t a = 0; a < m; ++a) {
+      std::size_t best = 0;
+      for (std::size_t k = 1; k < p; ++k)
+        if (dist(a, neuron[k]) < dist(a, neuron[best])) best = k;
+      winner[a] = best;
+    }
+    for (std::size_t k = 0; k < p; ++k) {
+      std::vector<double> h(m);
+      for (std::size_t a = 0; a < m; ++a) {
+        const double gap = static_cast<double>(k) - static_cast<double>(winner[a]);
+        h[a] = std::exp(-gap * gap / (2 * sigma * sigma));
+      }
+      std::size_t best = neuron[k];
+      double least = kInf;
+      for (std::size_t b = 0; b < m; ++b) {
+        double sum = 0;
+        for (std::size_t a = 0; a < m; ++a) sum += h[a] * dist(a, b);
+        if (sum < least) least = sum, best = b;
+      }
+      neuron[k] = best;
+    }
+  }
+  std::vector<std::size_t> kept;
+  for (const std::size_t k : neuron) kept.push_back(paths[k]);
+  std::sort(kept.begin(), kept.end());
+  kept.erase(std::unique(kept.begin(), kept.end()), kept.end());
+  return kept;
+}
+
+std::vector<std::size_t> prototypes_from(const std::vector<double>& d,
+                                         const TrajectoryMemory& memory,
+                                         const std::vector<char>& use, double share) {
+  const std::size_t n = memory.sequences();
+  std::vector<std::vector<std::size_t>> by_class(static_cast<std::size_t>(memory.class_count));
+  for (std::size_t j = 0; j < n; ++j)
+    if (use.empty() || use[j]) by_class[static_cast<std::size_t>(memory.classes[j])].push_back(j);
+  std::vector<std::size_t> kept;
+  for (const auto& paths : by_class) {
+    if (paths.empty()) continue;
+    const auto c = class_prototypes(d, n, paths, share);
+    kept.insert(kept.end(), c.begin(), c.end());
+  }
+  std::sort(kept.begin(), kept.end());
+  return kept;
+}
+}  // namespace
+
+std::vector<std::size_t> trajectory_prototypes(const TrajectoryMemory& memory,
+                                               const std::vector<char>& use, double share,
+                                               int threads) {
+  if (!(share > 0)) throw std::invalid_argument("trajectories: the prototypes' share must be > 0");
+  if (!use.empty() && use.size() != memory.sequences())
+    throw std::invalid_argument("trajectories: a use flag per stored path");
+  if (memory.classes.size() != memory.sequences())
+    throw std::invalid_argument("trajectories: a class per stored path");
+  return prototypes_from(pair_distances(memory, true, threads), memory, use, share);
+}
+
+TrajectoryMemory memory_subset(const TrajectoryMemory& memory,
+                               const std::vector<std::size_t>& keep) {
+  TrajectoryMemory out = memory;
+  out.posture.clear();
+  out.motion.clear();
+  out.classes.clear();
+  out.radius.clear();
+  out.starts.assign(1, 0);
+  for (const std::size_t i : keep) {
+    if (i >= memory.sequences()) throw std::invalid_argument("trajectories: no such stored path");
+    const std::size_t b = memory.starts[i], e = memory.starts[i + 1];
+    out.posture.insert(out.posture.end(), memory.posture.begin() + static_cast<std::ptrdiff_t>(b),
+                       memory.posture.begin() + static_cast<std::ptrdiff_t>(e));
+    if (!memory.motion.empty())
+      out.motion.insert(out.motion.end(), memory.motion.begin() + static_cast<std::ptrdiff_t>(b),
+                        memory.motion.begin() + static_cast<std::ptrdiff_t>(e));
+    out.starts.push_back(out.posture.size());
+    out.classes.push_back(memory.classes[i]);
+    if (!memory.radius.empty()) out.radius.push_back(memory.radius[i]);
+  }
+  return out;
+}
+
 std::vector<double> trajectory_radii(const TrajectoryMemory& memory, const std::vector<char>& use,
                                      int threads) {
   if (!use.empty() && use.size() != memory.sequences())
     throw std::invalid_argument("trajectories: a use flag per stored path");
-  return radii_from(enemy_distances(memory, threads), memory.sequences(), use);
+  return radii_from(pair_distances(memory, false, threads), memory.sequences(), use);
 }
 
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads, int max_neighbours,
-    bool by_log_loss, bool choose_band, bool radius) {
+    bool by_log_loss, bool choose_band, bool radius, double prototypes) {
   const std::size_t n = labels.size();
   const std::size_t stored = memory.sequences();
   const auto k = static_cast<std::size_t>(memory.class_count);
@@ -539,6 +658,9 @@ TrajectoryChoice choose_trajectory_weight(
         "sequence");
   if (max_neighbours < 0 || memory.neighbours < 1)
     throw std::invalid_argument("trajectories: neighbours must be at least 1");
+  if (!(prototypes >= 0) || (prototypes > 0 && radius))
+    throw std::invalid_argument(
+        "trajectories: the prototypes' share must be >= 0, and prototypes need radius off");
   // The neighbours tried: 1 .. max_neighbours, or the memory's own.
   const int widest = max_neighbours > 0 ? max_neighbours : memory.neighbours;
   const auto nk = static_cast<std::size_t>(widest);
@@ -555,6 +677,7 @@ TrajectoryChoice choose_trajectory_weight(
   // With radius, the memory each fold's rows meet: the other folds' paths' radii among
   // themselves, so that a held-out row never sets the radius of a path it is measured against.
   std::vector<TrajectoryMemory> fold_memory;
+  std::vector<double> friends;  // with prototypes: the distances of every pair of one class
   int folds = 0;
   for (const int f : fold) {
     if (f < 0) throw std::invalid_argument("trajectories: a negative fold");
@@ -565,8 +688,17 @@ TrajectoryChoice choose_trajectory_weight(
     memory.band = band;
     const int t = threads > 0 ? threads : omp_get_max_threads();
     fold_memory.clear();
+    if (prototypes > 0) {
+      friends = pair_distances(memory, true, t);
+      for (int f = 0; f < folds; ++f) {
+        std::vector<char> use(stored);
+        for (std::size_t j = 0; j < stored; ++j) use[j] = fold[j] != f;
+        fold_memory.push_back(
+            memory_subset(memory, prototypes_from(friends, memory, use, prototypes)));
+      }
+    }
     if (radius) {
-      const std::vector<double> d = enemy_distances(memory, t);
+      const std::vector<double> d = pair_distances(memory, false, t);
       all_radii = radii_from(d, stored, {});
       for (int f = 0; f < folds; ++f) {
         std::vector<char> use(stored);
@@ -581,10 +713,11 @@ TrajectoryChoice choose_trajectory_weight(
 #pragma omp parallel for schedule(dynamic) num_threads(std::max(1, t))
     for (std::size_t r = 0; r < n; ++r) {
       try {
-        std::vector<char> exclude(stored);
-        for (std::size_t j = 0; j < stored; ++j) exclude[j] = fold[j] == fold[r];
+        // A fold's prototypes hold no path of the fold: nothing to leave out.
+        std::vector<char> exclude(prototypes > 0 ? 0 : stored);
+        for (std::size_t j = 0; j < exclude.size(); ++j) exclude[j] = fold[j] == fold[r];
         const TrajectoryMemory& meet =
-            radius ? fold_memory[static_cast<std::size_t>(fold[r])] : memory;
+            radius || prototypes > 0 ? fold_memory[static_cast<std::size_t>(fold[r])] : memory;
         const auto row = meet.class_nearest(query_of(r), exclude, widest);
         std::copy(row.begin(), row.end(), near.begin() + static_cast<std::ptrdiff_t>(r * k * nk));
       } catch (...) {
@@ -644,6 +777,11 @@ TrajectoryChoice choose_trajectory_weight(
     if (bands.size() > 1 && choice.band != bands.back())
       all_radii = trajectory_radii(memory, {}, threads);
     memory.radius = std::move(all_radii);
+  }
+  if (prototypes > 0) {  // the prototypes of every path, at the band kept
+    if (bands.size() > 1 && choice.band != bands.back())
+      friends = pair_distances(memory, true, threads);
+    memory = memory_subset(memory, prototypes_from(friends, memory, {}, prototypes));
   }
   memory.neighbours = choice.neighbours;
   memory.scale = best_scale;

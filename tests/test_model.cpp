@@ -2456,6 +2456,45 @@ TEST(Trajectories, TheBandIsChosenWithTheWeight) {
   }
 }
 
+// Forty three-frame paths of two classes over two_classes_over_a_line, alternating: class 0's
+// winners on the upper seven neurons, class 1's on the lower seven.
+TrajectoryMemory three_frame_paths(Random& rng, std::size_t n) {
+  TrajectoryMemory many = two_classes_over_a_line();
+  for (std::size_t i = 0; i < n; ++i) {
+    const int c = static_cast<int>(i % 2);
+    std::vector<int> winners;
+    for (int f = 0; f < 3; ++f)
+      winners.push_back(static_cast<int>(rng.below(7)) + (c == 0 ? 3 : 0));
+    add_path(many, winners, c);
+  }
+  return many;
+}
+
+// The held-out accuracy of each weight as choose_trajectory_weight computes it from the rows'
+// class distances d (two classes), the scale set to the median nearest distance.
+std::vector<double> held_out_curve(TrajectoryMemory& fused, const NoisyHeldOut& noisy,
+                                   const std::vector<std::vector<double>>& d) {
+  const std::size_t n = d.size(), k = 2;
+  std::vector<double> nearest;
+  for (const auto& row : d) nearest.push_back(std::min(row[0], row[1]));
+  std::nth_element(nearest.begin(), nearest.begin() + static_cast<std::ptrdiff_t>(n / 2),
+                   nearest.end());
+  fused.scale = nearest[n / 2] > 0 ? nearest[n / 2] : 1;
+  std::vector<double> expected;
+  for (const double w : trajectory_weight_candidates()) {
+    fused.weight = w;
+    int correct = 0;
+    for (std::size_t r = 0; r < n; ++r) {
+      const std::vector<double> s(noisy.scores.begin() + static_cast<std::ptrdiff_t>(r * k),
+                                  noisy.scores.begin() + static_cast<std::ptrdiff_t>(r * k + k));
+      const auto f = fused.fused_scores(s, {1.0, 0.05}, d[r]);
+      correct += (f[1] > f[0] ? 1 : 0) == fused.classes[r];
+    }
+    expected.push_back(static_cast<double>(correct) / static_cast<double>(n));
+  }
+  return expected;
+}
+
 // pyramid.trajectory_radius: a path's radius is its least alignment to a path of another class
 // (among the paths used), 0 becoming the least positive radius and a path with no other class
 // the median; the weight is chosen with the other folds' radii among themselves, and the fit
@@ -2480,16 +2519,8 @@ TEST(Trajectories, EachPathsDistancesAreInUnitsOfItsRadius) {
   // The choice: each row meets the other folds' paths in the units of their radii among
   // themselves, as a model without that fold would have them.
   Random rng(13);
-  TrajectoryMemory many = two_classes_over_a_line();
   const std::size_t n = 40, k = 2;
-  for (std::size_t i = 0; i < n; ++i) {
-    const int c = static_cast<int>(i % 2);
-    std::vector<int>
-        winners;  // three frames: class 0's on the upper seven neurons, class 1's lower
-    for (int f = 0; f < 3; ++f)
-      winners.push_back(static_cast<int>(rng.below(7)) + (c == 0 ? 3 : 0));
-    add_path(many, winners, c);
-  }
+  const TrajectoryMemory many = three_frame_paths(rng, n);
   const NoisyHeldOut noisy = noisy_held_out(rng, n, k);
   std::vector<std::vector<double>> d(n);
   for (int f = 0; f < 4; ++f) {
@@ -2501,23 +2532,8 @@ TEST(Trajectories, EachPathsDistancesAreInUnitsOfItsRadius) {
       if (noisy.folds[r] == f)
         d[r] = met.class_distances(query_from_path(many.view(r), many.tables), exclude);
   }
-  std::vector<double> nearest;
-  for (const auto& row : d) nearest.push_back(std::min(row[0], row[1]));
-  std::nth_element(nearest.begin(), nearest.begin() + n / 2, nearest.end());
   TrajectoryMemory fused = many;
-  fused.scale = nearest[n / 2] > 0 ? nearest[n / 2] : 1;
-  std::vector<double> expected;
-  for (const double w : trajectory_weight_candidates()) {
-    fused.weight = w;
-    int correct = 0;
-    for (std::size_t r = 0; r < n; ++r) {
-      const std::vector<double> s(noisy.scores.begin() + static_cast<std::ptrdiff_t>(r * k),
-                                  noisy.scores.begin() + static_cast<std::ptrdiff_t>(r * k + k));
-      const auto f = fused.fused_scores(s, {1.0, 0.05}, d[r]);
-      correct += (f[1] > f[0] ? 1 : 0) == many.classes[r];
-    }
-    expected.push_back(static_cast<double>(correct) / static_cast<double>(n));
-  }
+  const std::vector<double> expected = held_out_curve(fused, noisy, d);
   TrajectoryMemory chosen = many, plain = many;
   const TrajectoryChoice c = choose_trajectory_weight(
       chosen, [&](std::size_t r) { return query_from_path(chosen.view(r), chosen.tables); },
@@ -2546,6 +2562,101 @@ TEST(Trajectories, EachPathsDistancesAreInUnitsOfItsRadius) {
   EXPECT_THROW((void)deserialise_model(serialise_model(broken), "memory"), std::runtime_error);
   broken.trajectories.radius.assign(m.trajectories.sequences(), 0.0);
   EXPECT_THROW((void)deserialise_model(serialise_model(broken), "memory"), std::runtime_error);
+}
+
+// pyramid.trajectory_prototypes: each class keeps the paths a median self-organising map over
+// its own paths finds (the medoid first, then the furthest path, then batch epochs); the weight
+// is chosen with each fold's rows meeting the other folds' prototypes alone, and the fit keeps
+// the prototypes of every path, which its file holds as it holds any layer's paths.
+TEST(Trajectories, AClassKeepsThePrototypesOfItsPaths) {
+  TrajectoryMemory layer = two_classes_over_a_line();
+  // One-frame paths (an alignment of two is half their neurons' distance): class 0 at 0, 1, 2
+  // and 8, class 1 at 5 and 6.
+  const std::vector<int> at{0, 1, 2, 8, 5, 6}, of{0, 0, 0, 0, 1, 1};
+  for (std::size_t i = 0; i < at.size(); ++i) add_path(layer, {at[i]}, of[i]);
+  // Half of class 0's four paths: its medoid (1; 2 ties it and comes later) and the path
+  // furthest from it (8), which the epochs keep; of class 1's two, one: its medoid, 5 (ties: the
+  // first).
+  EXPECT_EQ(trajectory_prototypes(layer, {}, 0.5), (std::vector<std::size_t>{1, 3, 4}));
+  // Without path 1, class 0's three paths keep round(1.5) = 2: their medoid 2 and then 8.
+  EXPECT_EQ(trajectory_prototypes(layer, {1, 0, 1, 1, 1, 1}, 0.5),
+            (std::vector<std::size_t>{2, 3, 4}));
+  EXPECT_EQ(trajectory_prototypes(layer, {}, 1.0), (std::vector<std::size_t>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(trajectory_prototypes(layer, {}, 0.01), (std::vector<std::size_t>{1, 4}));
+  EXPECT_THROW((void)trajectory_prototypes(layer, {}, 0.0), std::invalid_argument);
+  EXPECT_THROW((void)trajectory_prototypes(layer, {1, 0}, 0.5), std::invalid_argument);
+  const TrajectoryMemory kept = memory_subset(layer, {1, 3, 4});
+  ASSERT_EQ(kept.sequences(), 3u);
+  EXPECT_EQ(kept.posture, (std::vector<int>{1, 8, 5}));
+  EXPECT_EQ(kept.classes, (std::vector<int>{0, 0, 1}));
+  EXPECT_THROW((void)memory_subset(layer, {6}), std::invalid_argument);
+
+  // The choice: each row meets the prototypes of the other folds' paths, as a model without
+  // that fold would keep them.
+  Random rng(17);
+  const std::size_t n = 40, k = 2;
+  const TrajectoryMemory many = three_frame_paths(rng, n);
+  const NoisyHeldOut noisy = noisy_held_out(rng, n, k);
+  const double share = 0.3;
+  std::vector<std::vector<double>> d(n);
+  for (int f = 0; f < 4; ++f) {
+    std::vector<char> use(n);
+    for (std::size_t j = 0; j < n; ++j) use[j] = noisy.folds[j] != f;
+    const TrajectoryMemory met = memory_subset(many, trajectory_prototypes(many, use, share));
+    EXPECT_LT(met.sequences(), n / 2);
+    for (std::size_t r = 0; r < n; ++r)
+      if (noisy.folds[r] == f)
+        d[r] = met.class_distances(query_from_path(many.view(r), many.tables));
+  }
+  TrajectoryMemory fused = many;
+  const std::vector<double> expected = held_out_curve(fused, noisy, d);
+  TrajectoryMemory chosen = many, plain = many;
+  const TrajectoryChoice c = choose_trajectory_weight(
+      chosen, [&](std::size_t r) { return query_from_path(many.view(r), many.tables); },
+      noisy.scores, {1.0, 0.05}, many.classes, noisy.folds, 0, 0, false, false, false, share);
+  EXPECT_EQ(c.accuracy, expected);
+  EXPECT_EQ(chosen.scale, fused.scale);
+  const TrajectoryMemory all = memory_subset(many, trajectory_prototypes(many, {}, share));
+  EXPECT_EQ(chosen.posture, all.posture);  // the model's: the prototypes of every path
+  EXPECT_EQ(chosen.starts, all.starts);
+  EXPECT_EQ(chosen.classes, all.classes);
+  EXPECT_NE(c.accuracy, choose_on_own_paths(plain, noisy, 0).accuracy);
+  EXPECT_EQ(plain.sequences(), n);
+  EXPECT_THROW(
+      (void)choose_trajectory_weight(
+          plain, [&](std::size_t r) { return query_from_path(many.view(r), many.tables); },
+          noisy.scores, {1.0, 0.05}, many.classes, noisy.folds, 0, 0, false, false, true, share),
+      std::invalid_argument);
+
+  // In a fit: fewer paths than without, a file that round-trips, and bad settings refused by
+  // name.
+  const Toy toy = make_order_toy();
+  PipelineParams p = order_toy_params();
+  TrainingReport report;
+  const Model every = fit_order_toy_with_layer(p, toy, report);
+  p.pyramid.trajectory_prototypes = 0.5;
+  const Model m = fit_order_toy_with_layer(p, toy, report);
+  EXPECT_LT(m.trajectories.sequences(), every.trajectories.sequences());
+  EXPECT_GT(m.trajectories.sequences(), 0u);
+  const Model back = deserialise_model(serialise_model(m), "memory");
+  EXPECT_EQ(back.params.pyramid.trajectory_prototypes, 0.5);
+  EXPECT_EQ(back.trajectories.posture, m.trajectories.posture);
+  EXPECT_EQ(back.predict(toy.frames[2]).scores, m.predict(toy.frames[2]).scores);
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    PipelineParams wrong = p;
+    wrong.pyramid.trajectory_prototypes = bad;
+    try {
+      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 2), toy.names);
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find("trajectory_prototypes"), std::string::npos)
+          << error.what();
+    }
+  }
+  PipelineParams both = p;
+  both.pyramid.trajectory_radius = true;
+  EXPECT_THROW((void)fit_model(both, toy.topology, toy_with_subjects(toy, 2), toy.names),
+               std::invalid_argument);
 }
 
 // pyramid.trajectory_weight_loss: the weight of least held-out mean log-loss (each candidate's

@@ -137,6 +137,13 @@ struct PyramidParams {
   // held-out rows' choice from the other folds' paths alone; off: every path's distances as
   // they are.
   bool trajectory_radius = false;
+  // With trajectories: the layer keeps, of each class's paths, only the prototypes a median
+  // self-organising map over them finds (trajectory_prototypes: this share of the class's paths
+  // as its neurons, each neuron a typical execution), so that a class is remembered by how it
+  // is usually done rather than by every recording, and a prediction aligns that share of the
+  // paths; the held-out rows' choice meets the other folds' prototypes alone. In [0, 1]; 0 (or
+  // 1): every path. Not with trajectory_radius.
+  double trajectory_prototypes = 0;
   // The posture map trains on each training sequence's frames thinned, a frame kept only where
   // it has moved at least this times the median step between consecutive training frames from
   // the last one kept (the first always kept), so that the still stretches at either end of a

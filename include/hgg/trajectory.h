@@ -158,13 +158,36 @@ struct TrajectoryChoice {
 // between 0 (no band, tried first, so that ties keep it) and memory.band as it is set. With
 // radius (pyramid.trajectory_radius) a row of fold f meets the other folds' paths with their
 // radii among themselves (trajectory_radii over the paths outside f), and memory.radius ends as
-// every path's radius from all the others; without it memory.radius ends empty.
+// every path's radius from all the others; without it memory.radius ends empty. With
+// prototypes > 0 (pyramid.trajectory_prototypes) a row of fold f meets only the prototypes of
+// the other folds' paths (trajectory_prototypes over the paths outside f, at that share), and
+// memory ends holding the prototypes of all its paths (memory_subset); not with radius.
 TrajectoryChoice choose_trajectory_weight(
     TrajectoryMemory& memory, const std::function<TrajectoryQuery(std::size_t)>& query_of,
     const std::vector<double>& held_out_scores, const Calibration& readout_calibration,
     const std::vector<int>& labels, const std::vector<int>& fold, int threads = 0,
-    int max_neighbours = 0, bool by_log_loss = false, bool choose_band = false,
-    bool radius = false);
+    int max_neighbours = 0, bool by_log_loss = false, bool choose_band = false, bool radius = false,
+    double prototypes = 0);
+
+// The trajectory layer's own self-organising layer (pyramid.trajectory_prototypes): the stored
+// paths each class keeps as its prototypes, a median self-organising map over the class's paths
+// (among those with use[j] non-zero; use empty: all) whose neurons are paths, so that a class is
+// remembered by its typical executions rather than every one. Class c's m paths get
+// max(1, round(share x m)) neurons on a line, the first the class's medoid (least summed
+// trajectory_dtw to the others, at the memory's band), each next the path furthest from those
+// chosen; then eight batch epochs, each path's winner its nearest neuron (ties: the first) and
+// each neuron's new path the one of least summed distance to the class's paths weighted by a
+// Gaussian of their winners' distance along the line, its width from a quarter of the line
+// down to 0.3 (the last epochs a k-medoids step). Returns the kept paths' indices, ascending,
+// each once. share >= 1 (or a class of one path): every path. OpenMP over paths for the
+// distances; the result does not depend on the threads. Requires: share > 0.
+std::vector<std::size_t> trajectory_prototypes(const TrajectoryMemory& memory,
+                                               const std::vector<char>& use, double share,
+                                               int threads = 0);
+// The memory holding only the paths `keep` lists (their winners, classes and radii, in that
+// order), every other field as it is.
+TrajectoryMemory memory_subset(const TrajectoryMemory& memory,
+                               const std::vector<std::size_t>& keep);
 
 // Each stored path's radius (TrajectoryMemory::radius): its least trajectory_dtw (at the memory's
 // band) to a stored path of another class, among the paths j with use[j] non-zero (use empty:
