@@ -518,9 +518,7 @@ std::vector<double> radii_from(const std::vector<double>& d, std::size_t n,
   }
   return r;
 }
-}  // namespace
 
-namespace {
 // One class's prototypes (trajectory_prototypes) among its paths `paths`, from pair_distances(...,
 // true).
 std::vector<std::size_t> class_prototypes(const std::vector<double>& d, std::size_t n,
@@ -683,6 +681,12 @@ TrajectoryChoice choose_trajectory_weight(
     if (f < 0) throw std::invalid_argument("trajectories: a negative fold");
     folds = std::max(folds, f + 1);
   }
+  // The paths outside fold f: those its rows meet.
+  const auto outside = [&](int f) {
+    std::vector<char> use(stored);
+    for (std::size_t j = 0; j < stored; ++j) use[j] = fold[j] != f;
+    return use;
+  };
   memory.radius.clear();
   for (const double band : bands) {
     memory.band = band;
@@ -690,21 +694,16 @@ TrajectoryChoice choose_trajectory_weight(
     fold_memory.clear();
     if (prototypes > 0) {
       friends = pair_distances(memory, true, t);
-      for (int f = 0; f < folds; ++f) {
-        std::vector<char> use(stored);
-        for (std::size_t j = 0; j < stored; ++j) use[j] = fold[j] != f;
+      for (int f = 0; f < folds; ++f)
         fold_memory.push_back(
-            memory_subset(memory, prototypes_from(friends, memory, use, prototypes)));
-      }
+            memory_subset(memory, prototypes_from(friends, memory, outside(f), prototypes)));
     }
     if (radius) {
       const std::vector<double> d = pair_distances(memory, false, t);
       all_radii = radii_from(d, stored, {});
       for (int f = 0; f < folds; ++f) {
-        std::vector<char> use(stored);
-        for (std::size_t j = 0; j < stored; ++j) use[j] = fold[j] != f;
         fold_memory.push_back(memory);
-        fold_memory.back().radius = radii_from(d, stored, use);
+        fold_memory.back().radius = radii_from(d, stored, outside(f));
       }
     }
     // Each row's least distances to the other folds' sequences, class by class (widest of them).
