@@ -32,6 +32,11 @@
 
 namespace hgg {
 namespace fs = std::filesystem;
+
+std::uint64_t inner_selection_seed(std::uint64_t run_seed, int k) {
+  if (k < 0) throw std::invalid_argument("nested selection: an inner seed must be >= 0");
+  return k == 0 ? run_seed : derive_seed(run_seed, 7000 + static_cast<std::uint64_t>(k));
+}
 using nlohmann::json;
 
 std::vector<std::string> experiment_method_names() {
@@ -425,6 +430,13 @@ std::pair<std::vector<int>, int> inner_folds(const std::vector<const Item*>& ite
   return {std::move(fold), count};
 }
 
+// The inner seeds a selection fits (first_seed .. first_seed + seeds - 1), for its record.
+json inner_seed_range(const ExperimentSpec::Selection& sel) {
+  json seeds = json::array();
+  for (int k = sel.first_seed; k < sel.first_seed + sel.seeds; ++k) seeds.push_back(k);
+  return seeds;
+}
+
 // Nested selection (ExperimentSpec::selections) on one run's training sequences: each variant
 // trained on the inner folds' training subjects and scored on their held-out subjects. Returns
 // the chosen variant's parameters; `record` gets every variant's inner accuracy and the choice.
@@ -442,9 +454,9 @@ PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::
     for (const auto& set : v.sets) p = apply_override(p, set);
     long correct = 0;  // over every seed
     json seed_accuracy = json::array();
-    for (int k = 0; k < sel.seeds; ++k) {
+    for (int k = sel.first_seed; k < sel.first_seed + sel.seeds; ++k) {
       PipelineParams q = p;
-      if (k > 0) q.seed = derive_seed(p.seed, 7000 + static_cast<std::uint64_t>(k));
+      q.seed = inner_selection_seed(p.seed, k);
       long seed_correct = 0;
       for (int f = 0; f < folds; ++f) {
         std::vector<const Sequence*> in, out;
@@ -467,6 +479,7 @@ PipelineParams select_variant(const PipelineParams& base, const ExperimentSpec::
   record = {
       {"variants", names}, {"inner_accuracy", accuracy}, {"chosen", chosen}, {"folds", folds}};
   if (sel.seeds > 1) record["inner_seed_accuracy"] = std::move(by_seed);  // variant x seed
+  if (sel.first_seed > 0) record["inner_seeds"] = inner_seed_range(sel);
   return best;
 }
 
@@ -745,7 +758,7 @@ std::pair<PipelineParams, StreamParams> select_stream_variant(
   }
   std::vector<SegmentScore> total(candidates.size());
   std::vector<std::vector<double>> by_seed(candidates.size());
-  for (int k = 0; k < sel.seeds; ++k) {
+  for (int k = sel.first_seed; k < sel.first_seed + sel.seeds; ++k) {
     std::vector<SegmentScore> seed_total(candidates.size());
     for (int f = 0; f < folds; ++f) {
       std::vector<const Recording*> in, out;
@@ -756,7 +769,7 @@ std::pair<PipelineParams, StreamParams> select_stream_variant(
         auto it = models.find(x.model_key);
         if (it == models.end()) {
           PipelineParams q = x.model;
-          if (k > 0) q.seed = derive_seed(q.seed, 7000 + static_cast<std::uint64_t>(k));
+          q.seed = inner_selection_seed(q.seed, k);
           it = models
                    .emplace(x.model_key,
                             fit_model(q, dataset.topology, stream_training_set(in, none),
@@ -789,6 +802,7 @@ std::pair<PipelineParams, StreamParams> select_stream_variant(
             {"chosen", names[best]},
             {"folds", folds}};
   if (sel.seeds > 1) record["inner_seed_accuracy"] = by_seed;
+  if (sel.first_seed > 0) record["inner_seeds"] = inner_seed_range(sel);
   return {candidates[best].model, candidates[best].stream};
 }
 
@@ -1037,10 +1051,13 @@ ExperimentSpec parse_experiment(const json& doc, const std::string& source) {
       for (const auto& [method, sel] : doc.at("select").items()) {
         if (method != "gg" && method != "som" && method != "pyramid")
           bad_spec(source, fmt::format("select.{}: only gg, som and pyramid select", method));
-        check_keys(sel, {"folds", "seeds", "variants"}, source, " in select." + method);
+        check_keys(sel, {"folds", "seeds", "first_seed", "variants"}, source,
+                   " in select." + method);
         ExperimentSpec::Selection x;
         x.folds = integer_field(sel, "folds", 5, 2, 1000, source, "select." + method + ".");
         x.seeds = integer_field(sel, "seeds", 1, 1, 100, source, "select." + method + ".");
+        x.first_seed =
+            integer_field(sel, "first_seed", 0, 0, 100000, source, "select." + method + ".");
         if (!sel.contains("variants") || !sel.at("variants").is_array() ||
             sel.at("variants").empty())
           bad_spec(source, fmt::format("select.{}.variants must be a non-empty list", method));

@@ -32,3 +32,8 @@ if(HGG_MPI AND NOT HGG_SANITIZE)
       ${MPIEXEC_EXECUTABLE})
   set_tests_properties(mpi_experiment PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()
+
+# The probes' seed ledger (experiments/probes/inner_paired.py --first-seed fresh, --record) against
+# a stand-in for inner_dtw, and the committed ledger read by the probe's own reader.
+add_test(NAME probe_ledger COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/probe_ledger.py)
+set_tests_properties(probe_ledger PROPERTIES TIMEOUT 120)

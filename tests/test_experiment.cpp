@@ -1218,9 +1218,33 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
           "select.pyramid.folds = 4294967298");
   refused(R"({"pyramid": {"variants": [{"name": "a"}, {"name": "a"}]}})", "distinct");
   refused(R"({"pyramid": {"seeds": 0, "variants": [{"name": "a"}]}})", "seeds = 0");
+  refused(R"({"pyramid": {"first_seed": -1, "variants": [{"name": "a"}]}})", "first_seed = -1");
+  refused(R"({"pyramid": {"first_seed": 1.5, "variants": [{"name": "a"}]}})", "first_seed");
   refused(R"({"pyramid": {"variants": [{"name": "a", "set": ["pyramid.levels=0"]}]}})",
           "variant 'a'");
 }
+
+namespace {
+// The pyramid alone on small maps, one loso fold of the synthetic dataset: what the selection
+// tests below vary their `select` over.
+json small_pyramid_loso_experiment() {
+  json doc = small_experiment();
+  doc["methods"] = {"pyramid"};
+  doc["set"]["pyramid"] = {"pyramid_map.max_neurons=12", "pyramid_map.epochs=5",
+                           "motion_map.max_neurons=12", "motion_map.epochs=5"};
+  doc["conditions"] = json::parse(
+      R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 1}])");
+  return doc;
+}
+
+// The `selection` record of the pyramid's run in a results directory of that experiment.
+json pyramid_selection(const fs::path& out) {
+  for (const auto& e : fs::directory_iterator(out / "runs" / "synth-loso"))
+    if (e.path().filename().string().rfind("pyramid-", 0) == 0)
+      return json::parse(test::read_text(e.path()))["selection"];
+  return json();
+}
+}  // namespace
 
 // select.seeds = K: each variant's inner accuracy is the mean over K models per inner fold, the
 // first with the run's seed; each seed's accuracy is recorded, and the first is what a
@@ -1228,12 +1252,7 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
 TEST(Experiment, NestedSelectionOverSeedsRecordsEachSeedsInnerAccuracy) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
-  json doc = small_experiment();
-  doc["methods"] = {"pyramid"};
-  doc["set"]["pyramid"] = {"pyramid_map.max_neurons=12", "pyramid_map.epochs=5",
-                           "motion_map.max_neurons=12", "motion_map.epochs=5"};
-  doc["conditions"] = json::parse(
-      R"([{"label": "synth-loso", "dataset": "generic", "protocol": "loso", "folds": 1}])");
+  json doc = small_pyramid_loso_experiment();
   auto inner = [&](int seeds, const fs::path& out) {
     json d = doc;
     d["select"] = json::parse(fmt::format(R"({{"pyramid": {{"folds": 3, "seeds": {}, "variants": [
@@ -1244,10 +1263,7 @@ TEST(Experiment, NestedSelectionOverSeedsRecordsEachSeedsInnerAccuracy) {
     o.data_root = data;
     o.output = out;
     run_experiment(parse_experiment(d, "unit.json"), o);
-    for (const auto& e : fs::directory_iterator(out / "runs" / "synth-loso"))
-      if (e.path().filename().string().rfind("pyramid-", 0) == 0)
-        return json::parse(test::read_text(e.path()))["selection"];
-    return json();
+    return pyramid_selection(out);
   };
   const json one = inner(1, tmp / "one"), three = inner(3, tmp / "three");
   EXPECT_FALSE(one.contains("inner_seed_accuracy"));
@@ -1266,6 +1282,36 @@ TEST(Experiment, NestedSelectionOverSeedsRecordsEachSeedsInnerAccuracy) {
             three["inner_accuracy"][1].get<double>() > three["inner_accuracy"][0].get<double>()
                 ? "tau-0.1"
                 : "tau-0.5");
+  EXPECT_FALSE(three.contains("inner_seeds"));  // seeds 0 .. 2, the plain block
+}
+
+// select.first_seed K: the inner seeds K .. K+seeds-1, each the model seed inner_dtw --seed
+// gives; seed 0 is the run's own and the others are derived from it, none equal.
+TEST(Experiment, NestedSelectionFromALaterFirstSeedRecordsItsSeeds) {
+  EXPECT_EQ(inner_selection_seed(42, 0), 42u);
+  EXPECT_EQ(inner_selection_seed(42, 1), derive_seed(42, 7001));
+  EXPECT_EQ(inner_selection_seed(42, 3), derive_seed(42, 7003));
+  std::set<std::uint64_t> seen;
+  for (int k = 0; k < 50; ++k) seen.insert(inner_selection_seed(42, k));
+  EXPECT_EQ(seen.size(), 50u);
+  EXPECT_THROW((void)inner_selection_seed(42, -1), std::invalid_argument);
+
+  TempDir tmp;
+  const fs::path data = write_synthetic_dataset(tmp / "synthetic");
+  json doc = small_pyramid_loso_experiment();
+  doc["select"] = json::parse(R"({"pyramid": {"folds": 2, "seeds": 2, "first_seed": 3,
+      "variants": [{"name": "tau-0.5", "set": ["pyramid.temperature=0.5"]}]}})");
+  const ExperimentSpec spec = parse_experiment(doc, "unit.json");
+  EXPECT_EQ(spec.selections.at("pyramid").first_seed, 3);
+  ExperimentOptions o;
+  o.data_root = data;
+  o.output = tmp / "out";
+  run_experiment(spec, o);
+  const json selection = pyramid_selection(o.output);
+  ASSERT_TRUE(selection.is_object());
+  EXPECT_EQ(selection["inner_seeds"], json::parse("[3, 4]"));
+  ASSERT_EQ(selection["inner_seed_accuracy"].size(), 1u);
+  EXPECT_EQ(selection["inner_seed_accuracy"][0].size(), 2u);
 }
 
 // model_seeds: a fold-based run trains k models on its split, seeds 0 .. k-1, the first the

@@ -14,8 +14,9 @@
 // leads (left_side_dominance past 1/3, as preprocess.canonical_side decides) and the others;
 // --set (repeatable) changes the pyramid's parameters from its defaults, as hgg train's; --seed K
 // (K >= 1) fits it with the seed nested selection gives its K-th extra model per inner fold
-// (select.pyramid.seeds: derive_seed(run seed, 7000 + K), the run seed 0 on these protocols), so
-// that K = 0, 1, 2 are the three seeds of the pyramid-select* screenings' inner accuracies.
+// (select.pyramid.seeds: inner_selection_seed(run seed, K), the run seed 0 on these protocols),
+// so that K = 0, 1, 2 are the three seeds of the pyramid-select* screenings' inner accuracies,
+// and K = 3, 4, 5 those of a screening with select.pyramid.first_seed 3.
 // experiments/probes/inner_paired.py runs it over seeds and applies the screenings' paired rule.
 #include <fmt/format.h>
 
@@ -28,6 +29,7 @@
 #include "hgg/baselines.h"
 #include "hgg/config.h"
 #include "hgg/eval.h"
+#include "hgg/experiment.h"
 #include "hgg/io.h"
 #include "hgg/pipeline.h"
 #include "hgg/preprocess.h"
@@ -150,8 +152,7 @@ int main(int argc, char** argv) {
                 in.push_back({&train[i]->frames, train[i]->label, train[i]->subject});
             PipelineParams pp_model = paper_params(c.dataset, c.subset, Architecture::pyramid);
             for (const std::string& o : overrides) pp_model = apply_override(pp_model, o);
-            if (seed > 0)
-              pp_model.seed = derive_seed(pp_model.seed, 7000 + static_cast<std::uint64_t>(seed));
+            pp_model.seed = inner_selection_seed(pp_model.seed, seed);
             const Model m = fit_model(pp_model, ds.topology, in, ds.class_names);
             for (const Sequence* q : asked) p_got.push_back(m.predict(q->frames).label);
           }

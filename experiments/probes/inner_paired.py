@@ -2,8 +2,8 @@
 """The screenings' paired rule on nested selection's inner folds, without the outer runs.
 
     experiments/probes/inner_paired.py [--binary build/bench/inner_dtw] [--seeds 3]
-        [--first-seed 0] [--cache DIR] [--only LABEL] [--base SET ...] [--base-binary B [--check-base LABEL]]
-        --set SET [--set SET ...]
+        [--first-seed K|fresh] [--ledger FILE] [--record] [--cache DIR] [--only LABEL]
+        [--base SET ...] [--base-binary B [--check-base LABEL]] --set SET [--set SET ...]
 
 Fits the pyramid on the inner folds of the six screening conditions (inner_dtw --pyramid yes
 --runs yes: each run's training subjects dealt to five subject-grouped folds, as nested
@@ -24,10 +24,21 @@ is still what decides a default (docs/MODEL.md). No test subject is loaded into 
 whose defaults are the same models (a change that adds a parameter; check it on one condition
 with --only first), so that a new parameter's variants need not refit them; --check-base LABEL
 makes that check first (seed 0, condition LABEL: both builds' defaults, with the --base sets,
-must give the same inner accuracy on every run, or the probe stops). Standard library only.
+must give the same inner accuracy on every run, or the probe stops).
+
+The seed ledger (--ledger, default seed_ledger.json beside this script) lists the decisions each
+block of seeds has judged. A block that has judged a decision is worn for the next one: the
+defaults that survived it are, on those seeds, the best of several draws, and a variant meets
+them at a disadvantage (docs/MODEL.md, "The probes' seeds are worn"). --first-seed fresh takes
+the lowest block of --seeds seeds none of which the ledger holds; any other block is run as
+asked, with a warning that says how many decisions it has judged. --record appends this probe's
+decision to the ledger (the seeds, the sets, every condition's gain and the verdict; not with
+--only, which decides nothing). Standard library only.
 """
 import argparse
+import datetime
 import hashlib
+import json
 import os
 import re
 import statistics
@@ -72,11 +83,52 @@ def inner(binary, sets, seed, cache, only):
     return acc
 
 
+def read_ledger(path):
+    """The ledger's entries, [] when the file does not exist yet; a damaged file stops the probe."""
+    if not os.path.exists(path):
+        return []
+    try:
+        with open(path) as f:
+            entries = json.load(f)["entries"]
+        for i, e in enumerate(entries):
+            seeds = e["seeds"]
+            if not seeds or not all(isinstance(k, int) and k >= 0 for k in seeds):
+                raise ValueError(f"entry {i}: seeds must be a list of seeds >= 0")
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        sys.exit(f"inner_paired: {path}: not a seed ledger ({err})")
+    return entries
+
+
+def fresh_block(entries, count):
+    """The lowest first seed K such that none of K .. K+count-1 has judged a decision."""
+    worn = {k for e in entries for k in e["seeds"]}
+    k = 0
+    while any(s in worn for s in range(k, k + count)):
+        k += 1
+    return k
+
+
+def decisions_on(entries, seeds):
+    """The entries that judged a decision on any of these seeds."""
+    return [e for e in entries if set(e["seeds"]) & set(seeds)]
+
+
+def append_entry(path, entries, entry):
+    """Writes the ledger with one more entry, whole or not at all."""
+    with open(path + ".tmp", "w") as f:
+        json.dump({"entries": entries + [entry]}, f, indent=1, ensure_ascii=False)
+        f.write("\n")
+    os.replace(path + ".tmp", path)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--binary", default="build/bench/inner_dtw")
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--first-seed", default="0", metavar="K|fresh")
+    ap.add_argument("--ledger", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                     "seed_ledger.json"))
+    ap.add_argument("--record", action="store_true")
     ap.add_argument("--cache", default="")
     ap.add_argument("--only", default="")
     ap.add_argument("--base", action="append", default=[])
@@ -86,8 +138,20 @@ def main():
     a = ap.parse_args()
     if a.seeds < 1:
         sys.exit("inner_paired: --seeds must be at least 1")
-    if a.first_seed < 0:
-        sys.exit("inner_paired: --first-seed must be at least 0")
+    entries = read_ledger(a.ledger)
+    if a.first_seed == "fresh":
+        a.first_seed = fresh_block(entries, a.seeds)
+        print(f"inner_paired: seeds {a.first_seed}-{a.first_seed + a.seeds - 1} have judged no "
+              f"decision ({a.ledger})", file=sys.stderr)
+    else:
+        try:
+            a.first_seed = int(a.first_seed)
+        except ValueError:
+            sys.exit(f"inner_paired: --first-seed must be a seed or fresh, not {a.first_seed!r}")
+        if a.first_seed < 0:
+            sys.exit("inner_paired: --first-seed must be at least 0")
+    if a.record and a.only:
+        sys.exit("inner_paired: --record with --only: one condition decides nothing")
     if a.check_base:
         if not a.base_binary:
             sys.exit("inner_paired: --check-base compares --binary's defaults with --base-binary's: "
@@ -101,6 +165,11 @@ def main():
         print(f"inner_paired: {a.binary}'s defaults fit {a.check_base} as {a.base_binary}'s do "
               f"(seed 0: {want})", file=sys.stderr)
     seeds = range(a.first_seed, a.first_seed + a.seeds)
+    worn = decisions_on(entries, seeds)
+    if worn:
+        print(f"inner_paired: warning: seeds {seeds[0]}-{seeds[-1]} have judged {len(worn)} "
+              f"decision(s) already ({a.ledger}; --first-seed fresh draws unworn ones)",
+              file=sys.stderr)
     base = [inner(a.base_binary or a.binary, a.base, k, a.cache, a.only) for k in seeds]
     var = [inner(a.binary, a.base + a.sets, k, a.cache, a.only) for k in seeds]
     print(f"{' '.join(a.sets)} against the defaults{' with ' + ' '.join(a.base) if a.base else ''}"
@@ -111,7 +180,21 @@ def main():
         conditions.append((c, [[var[k][c][r] - base[k][c][r] for k in range(a.seeds)]
                                for r in runs]))
         baseline[c] = statistics.mean(base[k][c][r] for k in range(a.seeds) for r in runs)
-    print(f"  {paired_rule(conditions, baseline)} (on the inner folds alone)")
+    verdict = paired_rule(conditions, baseline)
+    print(f"  {verdict} (on the inner folds alone)")
+    if a.record:
+        # Read again: another probe may have recorded a decision while this one ran.
+        append_entry(a.ledger, read_ledger(a.ledger), {
+            "date": datetime.date.today().isoformat(),
+            "seeds": list(seeds),
+            "sets": a.sets,
+            "base": a.base,
+            "binary": a.binary,
+            "gains": {c: round(statistics.mean(statistics.mean(x) for x in d), 2) + 0.0
+                      for c, d in conditions},
+            "verdict": verdict,
+        })
+        print(f"inner_paired: recorded in {a.ledger}", file=sys.stderr)
 
 if __name__ == "__main__":
     main()

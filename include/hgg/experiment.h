@@ -59,6 +59,12 @@ struct ExperimentSpec {
     // (`inner_seed_accuracy`), so that a difference between variants can be read against how
     // much one model moves with its seed. 1: the run's seed alone (the files before it).
     int seeds = 1;
+    // The first of the `seeds` inner seeds (inner_selection_seed): 0, the run's own seed, and
+    // the derived ones after it. A later block (first_seed K: seeds K .. K+seeds-1) judges a
+    // variant on draws of the seed that earlier decisions have not seen, for the defaults and
+    // the variant alike (docs/EXPERIMENTS.md, "Fresh seeds"). Recorded as `inner_seeds` when
+    // not 0.
+    int first_seed = 0;
     std::vector<Variant> variants;
   };
   std::map<std::string, Selection> selections;
@@ -189,6 +195,12 @@ struct ExperimentSummary {
 };
 
 // The jobs of an experiment, in a fixed order. Needs the datasets for fold counts.
+// The model seed of nested selection's k-th inner seed in a run whose models have `run_seed`:
+// the run's seed itself for k = 0, derive_seed(run_seed, 7000 + k) after it. The same seeds as
+// experiments/probes/inner_dtw's --seed k, so that a probe and a screening fit the same models.
+// Requires k >= 0.
+std::uint64_t inner_selection_seed(std::uint64_t run_seed, int k);
+
 std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
                                            const std::filesystem::path& data_root);
 
