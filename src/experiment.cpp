@@ -32,12 +32,12 @@
 
 namespace hgg {
 namespace fs = std::filesystem;
+using nlohmann::json;
 
 std::uint64_t inner_selection_seed(std::uint64_t run_seed, int k) {
   if (k < 0) throw std::invalid_argument("nested selection: an inner seed must be >= 0");
   return k == 0 ? run_seed : derive_seed(run_seed, 7000 + static_cast<std::uint64_t>(k));
 }
-using nlohmann::json;
 
 std::vector<std::string> experiment_method_names() {
   return {"gg", "som", "pyramid", "pyramid-window", "dtw-1nn", "linear"};

@@ -194,13 +194,13 @@ struct ExperimentSummary {
   double seconds = 0;
 };
 
-// The jobs of an experiment, in a fixed order. Needs the datasets for fold counts.
 // The model seed of nested selection's k-th inner seed in a run whose models have `run_seed`:
 // the run's seed itself for k = 0, derive_seed(run_seed, 7000 + k) after it. The same seeds as
 // experiments/probes/inner_dtw's --seed k, so that a probe and a screening fit the same models.
 // Requires k >= 0.
 std::uint64_t inner_selection_seed(std::uint64_t run_seed, int k);
 
+// The jobs of an experiment, in a fixed order. Needs the datasets for fold counts.
 std::vector<ExperimentJob> plan_experiment(const ExperimentSpec& spec, int seeds_override,
                                            const std::filesystem::path& data_root);
 
