@@ -579,6 +579,8 @@ json aggregate_results(const fs::path& dir) {
         m["selection"] = {{"folds", first["selection"]["folds"]}, {"variants", variants}};
         if (first["selection"].contains("criterion"))  // stream conditions': not an accuracy
           m["selection"]["criterion"] = first["selection"]["criterion"];
+        if (first["selection"].contains("inner_seeds"))  // select.first_seed > 0
+          m["selection"]["inner_seeds"] = first["selection"]["inner_seeds"];
       }
       cond["methods"][method] = m;
     }
@@ -1069,11 +1071,17 @@ std::string selection_md(const json& agg) {
     const json& first = (*conds.front())["methods"][method]["selection"];
     std::vector<std::string> names;
     for (const auto& v : first["variants"]) names.push_back(v["name"]);
+    // A block of fresh seeds (select.first_seed) is named, so that the table says which draws of
+    // the seed decided it.
+    std::string seeds;
+    if (first.contains("inner_seeds") && !first["inner_seeds"].empty())
+      seeds = fmt::format(", inner seeds {}–{}", first["inner_seeds"].front().get<int>(),
+                          first["inner_seeds"].back().get<int>());
     out += fmt::format(
         "\n{}: inner {} % of each variant ({} subject-grouped folds of each run's training "
-        "subjects, mean over the runs; in brackets, the runs that chose it):\n\n| condition |",
+        "subjects{}, mean over the runs; in brackets, the runs that chose it):\n\n| condition |",
         method_title(method), first.value("criterion", std::string("accuracy")),
-        first["folds"].get<int>());
+        first["folds"].get<int>(), seeds);
     for (const auto& n : names) out += " " + n + " |";
     out += "\n|---|";
     for (std::size_t i = 0; i < names.size(); ++i) out += "---|";

@@ -1312,6 +1312,13 @@ TEST(Experiment, NestedSelectionFromALaterFirstSeedRecordsItsSeeds) {
   EXPECT_EQ(selection["inner_seeds"], json::parse("[3, 4]"));
   ASSERT_EQ(selection["inner_seed_accuracy"].size(), 1u);
   EXPECT_EQ(selection["inner_seed_accuracy"][0].size(), 2u);
+  // The report's selection table names the block that decided it.
+  EXPECT_EQ(aggregate_results(
+                o.output)["conditions"][0]["methods"]["pyramid"]["selection"]["inner_seeds"],
+            json::parse("[3, 4]"));
+  EXPECT_NE(
+      results_markdown({o.output}).find("folds of each run's training subjects, inner seeds 3–4"),
+      std::string::npos);
 }
 
 // model_seeds: a fold-based run trains k models on its split, seeds 0 .. k-1, the first the
