@@ -122,19 +122,35 @@ def append_entry(path, entries, entry):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--binary", default="build/bench/inner_dtw")
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--first-seed", default="0", metavar="K|fresh")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                 epilog="The whole story: this script's docstring, and "
+                                        "docs/EXPERIMENTS.md (\"Fresh seeds\").")
+    ap.add_argument("--binary", default="build/bench/inner_dtw",
+                    help="the inner_dtw build that fits the variant (default: %(default)s)")
+    ap.add_argument("--seeds", type=int, default=3,
+                    help="inner seeds per fold and side (default: %(default)s)")
+    ap.add_argument("--first-seed", default="0", metavar="K|fresh",
+                    help="the block's first seed, or fresh: the lowest block no decision in the "
+                         "ledger has used (default: %(default)s)")
     ap.add_argument("--ledger", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                                     "seed_ledger.json"))
-    ap.add_argument("--record", action="store_true")
-    ap.add_argument("--cache", default="")
-    ap.add_argument("--only", default="")
-    ap.add_argument("--base", action="append", default=[])
-    ap.add_argument("--base-binary", default="")
-    ap.add_argument("--check-base", default="", metavar="LABEL")
-    ap.add_argument("--set", dest="sets", action="append", default=[], required=True)
+                                                     "seed_ledger.json"),
+                    help="the seed ledger (default: seed_ledger.json beside this script)")
+    ap.add_argument("--record", action="store_true",
+                    help="append this decision to the ledger (not with --only)")
+    ap.add_argument("--cache", default="", metavar="DIR",
+                    help="keep each fit's output here, so that the defaults are fitted once")
+    ap.add_argument("--only", default="", metavar="LABEL",
+                    help="one condition alone (a look, not a decision)")
+    ap.add_argument("--base", action="append", default=[], metavar="SET",
+                    help="a section.key=value both sides get (repeatable)")
+    ap.add_argument("--base-binary", default="", metavar="B",
+                    help="another inner_dtw build, whose defaults are the same models, for the "
+                         "defaults' side")
+    ap.add_argument("--check-base", default="", metavar="LABEL",
+                    help="first check on condition LABEL, seed 0, that both builds' defaults "
+                         "are the same models")
+    ap.add_argument("--set", dest="sets", action="append", default=[], required=True,
+                    metavar="SET", help="a section.key=value of the variant (repeatable)")
     a = ap.parse_args()
     if a.seeds < 1:
         sys.exit("inner_paired: --seeds must be at least 1")
