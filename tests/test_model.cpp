@@ -2317,6 +2317,23 @@ void expect_layer_setting_round_trips(const Model& a, const Model& b, const Toy&
   }
 }
 
+// Each of `values`, set into a copy of `p` by `set`, makes `run` throw invalid_argument naming
+// `key`.
+template <class Set, class Run>
+void expect_values_refused(const PipelineParams& p, std::initializer_list<double> values,
+                           const std::string& key, Set set, Run run) {
+  for (const double bad : values) {
+    PipelineParams wrong = p;
+    set(wrong, bad);
+    try {
+      run(wrong);
+      ADD_FAILURE() << key << " = " << bad << " accepted";
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what()).find(key), std::string::npos) << error.what();
+    }
+  }
+}
+
 // pyramid.choose_trajectory_neighbours: the neighbours chosen with the weight, the pair of
 // highest held-out accuracy over every count's curve (ties: fewer neighbours, then the smaller
 // weight), each count's curve, scale and calibration those of a layer fixed at that count; the
@@ -2443,17 +2460,12 @@ TEST(Trajectories, TheBandIsChosenWithTheWeight) {
   other.trajectories.band = chosen.trajectories.band == 0 ? 0.2 : 0.0;
   expect_layer_setting_round_trips(chosen, other, toy,
                                    [](const TrajectoryMemory& t) { return t.band; });
-  for (const double bad : {-0.1, 1.5, std::nan("")}) {
-    PipelineParams wrong = p;
-    wrong.pyramid.trajectory_band = bad;
-    try {
-      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 2), toy.names);
-      ADD_FAILURE() << bad << " accepted";
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find("trajectory_band"), std::string::npos)
-          << error.what();
-    }
-  }
+  expect_values_refused(
+      p, {-0.1, 1.5, std::nan("")}, "trajectory_band",
+      [](PipelineParams& q, double v) { q.pyramid.trajectory_band = v; },
+      [&](const PipelineParams& q) {
+        (void)fit_model(q, toy.topology, toy_with_subjects(toy, 2), toy.names);
+      });
 }
 
 // Forty three-frame paths of two classes over two_classes_over_a_line, alternating: class 0's
@@ -2642,17 +2654,12 @@ TEST(Trajectories, AClassKeepsThePrototypesOfItsPaths) {
   EXPECT_EQ(back.params.pyramid.trajectory_prototypes, 0.5);
   EXPECT_EQ(back.trajectories.posture, m.trajectories.posture);
   EXPECT_EQ(back.predict(toy.frames[2]).scores, m.predict(toy.frames[2]).scores);
-  for (const double bad : {-0.1, 1.5, std::nan("")}) {
-    PipelineParams wrong = p;
-    wrong.pyramid.trajectory_prototypes = bad;
-    try {
-      (void)fit_model(wrong, toy.topology, toy_with_subjects(toy, 2), toy.names);
-      ADD_FAILURE() << bad << " accepted";
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find("trajectory_prototypes"), std::string::npos)
-          << error.what();
-    }
-  }
+  expect_values_refused(
+      p, {-0.1, 1.5, std::nan("")}, "trajectory_prototypes",
+      [](PipelineParams& q, double v) { q.pyramid.trajectory_prototypes = v; },
+      [&](const PipelineParams& q) {
+        (void)fit_model(q, toy.topology, toy_with_subjects(toy, 2), toy.names);
+      });
   PipelineParams both = p;
   both.pyramid.trajectory_radius = true;
   EXPECT_THROW((void)fit_model(both, toy.topology, toy_with_subjects(toy, 2), toy.names),
@@ -3363,17 +3370,10 @@ TEST(PyramidModel, TheFrameSpacingThinsOnlyThePostureMapsFrames) {
   EXPECT_EQ(back.params.pyramid.map_frame_spacing, 1.0);
   for (const auto& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
   EXPECT_TRUE(serialise_model(back) == bytes);
-  for (const double bad : {-0.5, 8.5, std::nan("")}) {
-    PipelineParams q = p;
-    q.pyramid.map_frame_spacing = bad;
-    try {
-      validate(q);
-      ADD_FAILURE() << bad << " accepted";
-    } catch (const std::invalid_argument& error) {
-      EXPECT_NE(std::string(error.what()).find("map_frame_spacing"), std::string::npos)
-          << error.what();
-    }
-  }
+  expect_values_refused(
+      p, {-0.5, 8.5, std::nan("")}, "map_frame_spacing",
+      [](PipelineParams& q, double v) { q.pyramid.map_frame_spacing = v; },
+      [](const PipelineParams& q) { validate(q); });
 }
 
 // pyramid.trajectory_map_scale: the first member's maps, which hold the shared trajectory
