@@ -286,6 +286,7 @@ class PyPreprocessor {
     d["feature_mean"] = pre_->stats().feature_mean;
     d["feature_scale"] = pre_->stats().feature_scale;
     d["vertical"] = pre_->stats().vertical;
+    d["joint_weights"] = pre_->stats().joint_weights;
     return d;
   }
 

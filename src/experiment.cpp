@@ -230,6 +230,7 @@ std::string input_summary(const PreprocessParams& p) {
   s += p.dynamics_order == 0 ? ", p" : p.dynamics_order == 1 ? ", p+v" : ", p+v+a";
   if (p.standardise) s += ", standardised";
   if (p.canonical_side) s += ", canonical side";
+  if (p.joint_weight_power > 0) s += fmt::format(", joint weights {:g}", p.joint_weight_power);
   return s;
 }
 

@@ -28,6 +28,7 @@ void fields(PreprocessParams& p, F&& f) {
   f("standardise", p.standardise);
   f("canonical_side", p.canonical_side);
   f("side_margin", p.side_margin);
+  f("joint_weight_power", p.joint_weight_power);
 }
 template <class F>
 void fields(GrowingGridParams& p, F&& f) {

@@ -135,6 +135,8 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
                                {"feature_scale", blob(m.preprocess_stats.feature_scale)}};
     if (!m.preprocess_stats.vertical.empty())
       doc["preprocess_stats"]["vertical"] = blob(m.preprocess_stats.vertical);
+    if (!m.preprocess_stats.joint_weights.empty())
+      doc["preprocess_stats"]["joint_weights"] = blob(m.preprocess_stats.joint_weights);
     doc["layer1"] = grid_json(m.layer1);
     if (m.params.architecture == Architecture::pyramid) {
       const ReadoutState& r = m.readout.state();
@@ -278,6 +280,8 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
     m.preprocess_stats.feature_mean = doubles(ps.at("feature_mean"));
     m.preprocess_stats.feature_scale = doubles(ps.at("feature_scale"));
     if (ps.contains("vertical")) m.preprocess_stats.vertical = doubles(ps.at("vertical"));
+    if (ps.contains("joint_weights"))
+      m.preprocess_stats.joint_weights = doubles(ps.at("joint_weights"));
     m.layer1 = grid_from(doc.at("layer1"), "layer1");
     if (m.params.architecture == Architecture::pyramid) {
       const auto& rj = doc.at("readout");

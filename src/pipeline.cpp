@@ -69,10 +69,12 @@ void validate(const PipelineParams& p) {
           p.pyramid.side_view ? "side_view" : "side_blend"));
     if (p.pyramid.hand_map > 0 && p.pyramid.hand_map_share == 0 &&
         (p.preprocess.frame != BodyFrame::heading || p.preprocess.standardise ||
-         p.preprocess.attention != AttentionMode::none || p.preprocess.dynamics_order != 0))
+         p.preprocess.attention != AttentionMode::none || p.preprocess.dynamics_order != 0 ||
+         p.preprocess.joint_weight_power > 0))
       throw std::invalid_argument(
-          "pyramid.hand_map needs preprocess.frame heading with standardise off, attention none "
-          "and dynamics_order 0 (it reads the features as joint coordinates, x lateral)");
+          "pyramid.hand_map needs preprocess.frame heading with standardise off, attention none, "
+          "dynamics_order 0 and joint_weight_power 0 (it reads the features as joint "
+          "coordinates, x lateral)");
     return;  // the paper's layers and labeller play no part
   }
   if (p.architecture == Architecture::gg) {
@@ -234,9 +236,9 @@ std::string why_no_hand_map(const PipelineParams& params, const Topology& topolo
   const PyramidParams& pp = params.pyramid;
   const PreprocessParams& pre = params.preprocess;
   if (pre.frame != BodyFrame::heading || pre.standardise || pre.attention != AttentionMode::none ||
-      pre.dynamics_order != 0)
+      pre.dynamics_order != 0 || pre.joint_weight_power > 0)
     return "it reads the heading frame's joint coordinates (preprocess.frame heading, standardise "
-           "off, attention none, dynamics_order 0)";
+           "off, attention none, dynamics_order 0, joint_weight_power 0)";
   if (pp.side_view || pp.side_blend)
     return fmt::format("pyramid.{} is on", pp.side_view ? "side_view" : "side_blend");
   try {

@@ -428,6 +428,9 @@ void validate(const PreprocessParams& p) {
   if (!(p.side_margin >= 0 && p.side_margin < 1))
     throw std::invalid_argument(fmt::format(
         "side_margin {} is not in [0, 1): a share of the two sides' movement", p.side_margin));
+  if (!(p.joint_weight_power >= 0 && p.joint_weight_power <= 4))
+    throw std::invalid_argument(fmt::format(
+        "joint_weight_power {} is not in [0, 4] (0: no joint weights)", p.joint_weight_power));
 }
 
 Preprocessor::Preprocessor(Topology topology, PreprocessParams params)
@@ -457,6 +460,18 @@ Preprocessor::Preprocessor(Topology topology, PreprocessParams params, Preproces
                               stats.feature_scale.size() != stats.feature_mean.size()))
     throw std::invalid_argument(
         "preprocessing statistics: standardisation does not match the features");
+  if (params_.joint_weight_power > 0) {
+    if (static_cast<int>(stats.joint_weights.size()) != topology_.joint_count())
+      throw std::invalid_argument(
+          "preprocessing statistics: the joint weights do not match the topology");
+    for (const double w : stats.joint_weights)
+      if (!(w >= 0) || !std::isfinite(w))
+        throw std::invalid_argument(
+            "preprocessing statistics: a joint weight is negative or not finite");
+  } else if (!stats.joint_weights.empty()) {
+    throw std::invalid_argument(
+        "preprocessing statistics: joint weights without preprocess.joint_weight_power");
+  }
   stats_ = std::move(stats);
   fitted_ = true;
 }
@@ -516,6 +531,79 @@ std::vector<int> mirror_partners(const Topology& t) {
         "left_X needs one named right_X)",
         t.name));
   return partner;
+}
+
+namespace {
+
+// Per joint, the sums variance_joint_weights needs, one sequence at a time.
+class JointVarianceSums {
+ public:
+  explicit JointVarianceSums(int joints)
+      : sum_(Eigen::MatrixXd::Zero(joints, 3)), square_(Eigen::VectorXd::Zero(joints)) {}
+  void add(const Frames& positions) {
+    const Eigen::Index joints = sum_.rows();
+    if (positions.cols() != 3 * joints)
+      throw std::invalid_argument(fmt::format("joint weights: frames of {} values for {} joints",
+                                              positions.cols(), joints));
+    for (Eigen::Index r = 0; r < positions.rows(); ++r) {
+      if (!positions.row(r).allFinite()) continue;
+      for (Eigen::Index j = 0; j < joints; ++j) {
+        const Eigen::RowVector3d p = positions.row(r).segment<3>(3 * j);
+        sum_.row(j) += p;
+        square_[j] += p.squaredNorm();
+      }
+      rows_ += 1;
+    }
+  }
+  std::vector<double> weights(const Topology& topology, double power) const {
+    if (rows_ == 0) throw std::invalid_argument("joint weights: no training frame to measure");
+    const Eigen::Index joints = sum_.rows();
+    std::vector<double> v(static_cast<std::size_t>(joints));
+    for (Eigen::Index j = 0; j < joints; ++j)
+      v[j] = std::max(0.0, square_[j] / rows_ - (sum_.row(j) / rows_).squaredNorm());
+    if (has_sides(topology)) {
+      std::vector<int> partner;
+      try {
+        partner = mirror_partners(topology);
+      } catch (const std::invalid_argument&) {
+        partner.clear();  // ambiguous names: each joint its own
+      }
+      if (!partner.empty()) {
+        std::vector<double> both(v.size());
+        for (std::size_t j = 0; j < v.size(); ++j) both[j] = 0.5 * (v[j] + v[partner[j]]);
+        v = both;
+      }
+    }
+    double total = 0, weighted = 0;
+    std::vector<double> w(v.size());
+    for (std::size_t j = 0; j < v.size(); ++j) {
+      w[j] = v[j] > 0 ? std::pow(v[j], power / 2) : 0.0;
+      total += v[j];
+      weighted += w[j] * w[j] * v[j];
+    }
+    if (!(total > 0) || !(weighted > 0) || !std::isfinite(weighted))
+      throw std::invalid_argument("joint weights: no joint moves over the training frames");
+    const double k = std::sqrt(total / weighted);
+    for (double& x : w) x *= k;
+    return w;
+  }
+
+ private:
+  Eigen::MatrixXd sum_;
+  Eigen::VectorXd square_;
+  double rows_ = 0;
+};
+
+}  // namespace
+
+std::vector<double> variance_joint_weights(const std::vector<const Frames*>& positions,
+                                           const Topology& topology, double power) {
+  if (!(power > 0) || !std::isfinite(power))
+    throw std::invalid_argument(
+        fmt::format("joint weights: the power {} is not positive and finite", power));
+  JointVarianceSums sums(topology.joint_count());
+  for (const Frames* f : positions) sums.add(*f);
+  return sums.weights(topology, power);
 }
 
 Frames mirror_frames(const Frames& frames, const std::vector<int>& partners, const Vec3& vertical) {
@@ -641,23 +729,37 @@ Preprocessed Preprocessor::geometric(const Frames& frames) const {
   return geometric_in_place(frames);
 }
 
-Preprocessed Preprocessor::geometric_in_place(const Frames& frames) const {
+void Preprocessor::scale_by_size(Preprocessed& out, double size) const {
+  // A skeleton of no size has no scale to take: nothing of it is kept.
+  if (!(size >= params_.ego_params.epsilon) || !std::isfinite(size)) {
+    out.features.resize(0, out.features.cols());
+    out.kept_rows.clear();
+  } else {
+    out.features /= size;
+  }
+}
+
+void Preprocessor::weigh_joints(Frames& positions) const {
+  for (std::size_t j = 0; j < stats_.joint_weights.size(); ++j)
+    positions.middleCols(static_cast<Eigen::Index>(3 * j), 3) *= stats_.joint_weights[j];
+}
+
+Preprocessed Preprocessor::positioned(const Frames& frames) const {
   Preprocessed out;
   EgoResult framed = in_frame(frames);
-  Frames positions = std::move(framed.frames);
+  out.features = std::move(framed.frames);
   out.kept_rows = std::move(framed.kept_rows);
   if (params_.scale == ScaleMode::links && !stats_.bone_lengths.empty())
-    positions = scale_links(positions, topology_, stats_.bone_lengths);
-  if (params_.scale == ScaleMode::body && positions.rows() > 0) {
-    const double size = body_size(positions, topology_);
-    // A skeleton of no size has no scale to take: nothing of it is kept.
-    if (!(size >= params_.ego_params.epsilon) || !std::isfinite(size)) {
-      positions.resize(0, positions.cols());
-      out.kept_rows.clear();
-    } else {
-      positions /= size;
-    }
-  }
+    out.features = scale_links(out.features, topology_, stats_.bone_lengths);
+  if (params_.scale == ScaleMode::body && out.features.rows() > 0)
+    scale_by_size(out, body_size(out.features, topology_));
+  weigh_joints(out.features);
+  return out;
+}
+
+Preprocessed Preprocessor::geometric_in_place(const Frames& frames) const {
+  Preprocessed out = positioned(frames);
+  Frames positions = std::move(out.features);
   if (positions.rows() > 0)
     positions = apply_attention(positions, topology_, params_.attention, &out.attended);
   else if (params_.attention == AttentionMode::part)
@@ -686,6 +788,15 @@ void Preprocessor::fit(const std::vector<const Frames*>& training) {
     for (const Frames* f : training)
       sums.add(in_frame(mirrors(*f) ? mirror_frames(*f, partners_, mirror_vertical()) : *f).frames);
     stats_.bone_lengths = sums.means();
+  }
+  if (params_.joint_weight_power > 0) {
+    // The weights are measured on the positions they will multiply: after the frame and
+    // scaling steps (the bone lengths above; no weights yet), one sequence at a time.
+    JointVarianceSums sums(topology_.joint_count());
+    for (const Frames* f : training)
+      sums.add(
+          positioned(mirrors(*f) ? mirror_frames(*f, partners_, mirror_vertical()) : *f).features);
+    stats_.joint_weights = sums.weights(topology_, params_.joint_weight_power);
   }
   if (params_.standardise) {
     const int d = feature_count();
@@ -727,19 +838,12 @@ Preprocessed Preprocessor::in_stream(EgoResult framed, double size) const {
         "streaming needs preprocess.attention = none, preprocess.dynamics_order = 0 and "
         "preprocess.canonical_side = false (each looks at a whole sequence)");
   Preprocessed out;
-  Frames positions = std::move(framed.frames);
+  out.features = std::move(framed.frames);
   out.kept_rows = std::move(framed.kept_rows);
   if (params_.scale == ScaleMode::links && !stats_.bone_lengths.empty())
-    positions = scale_links(positions, topology_, stats_.bone_lengths);
-  if (params_.scale == ScaleMode::body && positions.rows() > 0) {
-    if (!(size >= params_.ego_params.epsilon) || !std::isfinite(size)) {
-      positions.resize(0, positions.cols());
-      out.kept_rows.clear();
-    } else {
-      positions /= size;
-    }
-  }
-  out.features = std::move(positions);
+    out.features = scale_links(out.features, topology_, stats_.bone_lengths);
+  if (params_.scale == ScaleMode::body && out.features.rows() > 0) scale_by_size(out, size);
+  weigh_joints(out.features);
   standardise_rows(out.features);
   return out;
 }

@@ -128,7 +128,20 @@ TEST(Cli, PreprocessWritesCsvAndNpyAndNeverOverwrites) {
     for (int k = 0; k < 3; ++k)
       EXPECT_NEAR(h.data[row * 45 + 3 * t.left_hip + k] + h.data[row * 45 + 3 * t.right_hip + k],
                   0.0, 1e-9);
-  for (const char* bad : {"--frame=torso", "--scale=bones"}) {
+  // --joint-weights P: each joint's columns times one weight, learned from the frames read.
+  const std::string weighed = (dir / "w.npy").string();
+  r = hgg_run({"preprocess", "--dataset", "florence", "--data", data(), "--frame", "heading",
+               "--scale", "body", "--joint-weights", "1", "-o", weighed});
+  ASSERT_EQ(r.status, 0) << r.err;
+  const NpyArray w = read_npy(weighed);
+  ASSERT_EQ(w.rows, h.rows);
+  ASSERT_EQ(w.cols, h.cols);
+  const std::size_t wrist = 3 * static_cast<std::size_t>(t.parts[2].back()) + 1;  // a height
+  const double ratio = w.data[wrist] / h.data[wrist];
+  EXPECT_GT(ratio, 1.05);  // the wrists move more than the joints' mean
+  for (std::size_t row = 0; row < h.rows; row += 97)
+    EXPECT_NEAR(w.data[row * 45 + wrist], ratio * h.data[row * 45 + wrist], 1e-9) << row;
+  for (const char* bad : {"--frame=torso", "--scale=bones", "--joint-weights=5"}) {
     r = hgg_run({"preprocess", "--dataset", "florence", "--data", data(), bad, "-o",
                  (dir / "x.csv").string()});
     EXPECT_EQ(r.status, 2) << bad;

@@ -1038,7 +1038,8 @@ TEST(PyramidModel, AHandMapSeesEitherArmAlike) {
   for (const auto& change : std::vector<std::function<void(PreprocessParams&)>>{
            [](PreprocessParams& pp) { pp.frame = BodyFrame::ego; },
            [](PreprocessParams& pp) { pp.standardise = true; },
-           [](PreprocessParams& pp) { pp.dynamics_order = 1; }}) {
+           [](PreprocessParams& pp) { pp.dynamics_order = 1; },
+           [](PreprocessParams& pp) { pp.joint_weight_power = 1; }}) {
     PipelineParams r = q;
     change(r.preprocess);
     expect_fit_refused(r, toy, training, "pyramid.hand_map needs preprocess.frame heading");
@@ -1576,6 +1577,9 @@ TEST(PyramidModel, TheHandMapIsBuiltOnlyWhereEitherSideLeadsItsShare) {
     PipelineParams standardised = q;
     standardised.preprocess.standardise = true;
     not_built(standardised, toy, training, "preprocess.frame heading");
+    PipelineParams weighed = q;
+    weighed.preprocess.joint_weight_power = 1;
+    not_built(weighed, toy, training, "joint_weight_power 0");
     PipelineParams viewed = q;
     viewed.pyramid.side_view = true;
     not_built(viewed, toy, training, "pyramid.side_view is on");
@@ -3430,6 +3434,33 @@ TEST(PyramidModel, TheSharedLayersMapsAloneAreScaled) {
   }
 }
 
+// preprocess.joint_weight_power: the weights learned from the training frames are in the file,
+// and a model read back predicts as the one written; a file whose weights were taken out, or
+// whose parameters do not ask for the weights it holds, is refused.
+TEST(ModelFile, JointWeightsRoundTripAndMustFitTheirParameters) {
+  const Toy toy = make_toy();
+  PipelineParams p = small_params(Architecture::gg);
+  p.preprocess.joint_weight_power = 1;
+  const Model m = fit_model(p, toy.topology, toy.training(), toy.names);
+  ASSERT_EQ(static_cast<int>(m.preprocess_stats.joint_weights.size()), toy.topology.joint_count());
+  const std::string bytes = serialise_model(m);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.preprocess_stats, m.preprocess_stats);
+  EXPECT_EQ(back.params.preprocess.joint_weight_power, 1);
+  for (const Frames& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  // The weights change what the model sees.
+  const Model plain =
+      fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
+  EXPECT_TRUE(plain.preprocess_stats.joint_weights.empty());
+  EXPECT_NE(plain.layer1.weights(), m.layer1.weights());
+  nlohmann::json doc = payload(bytes);
+  doc["preprocess_stats"].erase("joint_weights");
+  rejects(with_payload(bytes, doc), "joint weights do not match");
+  doc = payload(bytes);
+  doc["params"]["preprocess"]["joint_weight_power"] = 0;
+  rejects(with_payload(bytes, doc), "joint_weight_power");
+}
+
 TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
   const Toy toy = make_toy();
   const Model m =
@@ -3571,6 +3602,11 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_EQ(apply_override(b, "dtw.band=0.1").dtw.band, 0.1);
   EXPECT_EQ(apply_override(b, "linear.kernel=rbf").linear.readout.kernel, LinearKernel::rbf);
   EXPECT_EQ(apply_override(b, "preprocess.frame=camera").preprocess.frame, BodyFrame::camera);
+  EXPECT_EQ(b.preprocess.joint_weight_power, 0);
+  EXPECT_EQ(apply_override(b, "preprocess.joint_weight_power=0.5").preprocess.joint_weight_power,
+            0.5);
+  EXPECT_THROW(validate(apply_override(p, "preprocess.joint_weight_power=5").preprocess),
+               std::invalid_argument);
   EXPECT_THROW(apply_override(b, "layer1_gg.epochs=3"), std::invalid_argument);
   EXPECT_THROW(apply_override(b, "dtw.bandwidth=3"), std::invalid_argument);
   EXPECT_THROW(apply_override(b, "linear.c=-1"), std::invalid_argument);

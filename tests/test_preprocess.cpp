@@ -3,7 +3,9 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
+#include <string>
 
 #include "hgg/io.h"
 #include "hgg/preprocess.h"
@@ -586,6 +588,132 @@ TEST(Preprocessor, RejectsBadParameters) {
   EXPECT_THROW(pre.fit({}), std::invalid_argument);
   const Frames wrong = Frames::Zero(3, 45);
   EXPECT_THROW(pre.fit({&wrong}), std::invalid_argument);
+}
+
+// `make` throws std::invalid_argument whose message holds `name`.
+template <class F>
+void refused_naming(F&& make, const std::string& name) {
+  try {
+    make();
+    ADD_FAILURE() << "not refused: " << name;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+  }
+}
+
+// Positions (20 MSR joints) where the right hand swings far, the left hand a little, the hip
+// centre never moves and every other joint jitters.
+Frames swinging_hands(int frames, unsigned seed) {
+  Frames f = test::msr_pose_sequence(frames, seed, 0.01);
+  for (int r = 0; r < frames; ++r) {
+    f(r, 3 * 12) += 0.4 * std::sin(0.3 * r);      // right hand
+    f(r, 3 * 11 + 1) += 0.1 * std::cos(0.2 * r);  // left hand
+    f(r, 3 * 6) = 0.0;                            // the hip centre: still
+    f(r, 3 * 6 + 1) = 0.02;
+    f(r, 3 * 6 + 2) = 2.55;
+  }
+  return f;
+}
+
+// Each joint's mean squared distance from its mean position over the rows of `frames`.
+std::vector<double> joint_variances(const std::vector<Frames>& frames) {
+  std::vector<double> v(20, 0.0);
+  Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(20, 3);
+  double n = 0;
+  for (const Frames& f : frames)
+    for (Eigen::Index r = 0; r < f.rows(); ++r, ++n)
+      for (int j = 0; j < 20; ++j) {
+        sum.row(j) += f.row(r).segment<3>(3 * j);
+        v[j] += f.row(r).segment<3>(3 * j).squaredNorm();
+      }
+  for (int j = 0; j < 20; ++j) v[j] = v[j] / n - (sum.row(j) / n).squaredNorm();
+  return v;
+}
+
+TEST(JointWeights, SpreadToThePowerMirrorPartnersAlikeTotalVarianceKept) {
+  const Topology t = msr_topology();
+  const std::vector<Frames> train{swinging_hands(40, 3), swinging_hands(30, 5)};
+  const std::vector<double> v = joint_variances(train);
+  const std::vector<int> partner = mirror_partners(t);
+  for (const double power : {0.5, 1.0, 2.0}) {
+    const std::vector<double> w = variance_joint_weights({&train[0], &train[1]}, t, power);
+    ASSERT_EQ(w.size(), 20u);
+    double total = 0, weighted = 0;
+    for (int j = 0; j < 20; ++j) {
+      const double both = 0.5 * (v[j] + v[partner[j]]);
+      EXPECT_EQ(w[j], w[partner[j]]) << j;  // a sequence and its mirror image alike
+      total += v[j];
+      weighted += w[j] * w[j] * both;
+    }
+    EXPECT_NEAR(weighted, total, 1e-9 * total) << power;
+    EXPECT_EQ(w[6], 0.0);  // the still hip centre
+    // The hands (a pair) outweigh the spine and the head (their own partners), in proportion
+    // to the spread to the power.
+    EXPECT_GT(w[12], 3 * w[3]);
+    EXPECT_NEAR(w[3] / w[19], std::pow(v[3] / v[19], power / 2), 1e-9);
+    EXPECT_NEAR(w[12] / w[3], std::pow(0.5 * (v[11] + v[12]) / v[3], power / 2), 1e-9);
+  }
+  // A row with a value that is not finite is skipped.
+  Frames holed = train[1];
+  holed.conservativeResize(holed.rows() + 1, Eigen::NoChange);
+  holed.row(holed.rows() - 1).setConstant(std::numeric_limits<double>::quiet_NaN());
+  EXPECT_EQ(variance_joint_weights({&train[0], &holed}, t, 1),
+            variance_joint_weights({&train[0], &train[1]}, t, 1));
+  // Refusals: a power that is not positive and finite, no row, nothing moving, wrong columns.
+  for (const double bad : {0.0, -1.0, std::numeric_limits<double>::quiet_NaN()})
+    EXPECT_THROW(variance_joint_weights({&train[0]}, t, bad), std::invalid_argument);
+  const Frames none(0, 60), still = Frames::Ones(5, 60), narrow = Frames::Zero(3, 45);
+  EXPECT_THROW(variance_joint_weights({&none}, t, 1), std::invalid_argument);
+  EXPECT_THROW(variance_joint_weights({&still}, t, 1), std::invalid_argument);
+  EXPECT_THROW(variance_joint_weights({&narrow}, t, 1), std::invalid_argument);
+}
+
+TEST(Preprocessor, JointWeightsAreLearnedOnTrainingFramesAndMultiplyEachJoint) {
+  const Topology t = msr_topology();
+  const std::vector<Frames> train{swinging_hands(40, 7), swinging_hands(35, 9)};
+  const Frames unseen = swinging_hands(25, 11) * 1.2;
+  PreprocessParams plain;
+  plain.frame = BodyFrame::heading;
+  plain.scale = ScaleMode::body;
+  PreprocessParams weighed = plain;
+  weighed.joint_weight_power = 1;
+  Preprocessor a(t, plain), b(t, weighed);
+  a.fit({&train[0], &train[1]});
+  b.fit({&train[0], &train[1]});
+  EXPECT_TRUE(a.stats().joint_weights.empty());
+  // The weights are those of the training frames' positions after the frame and scaling
+  // steps, and the features are those positions times them, joint by joint.
+  const std::vector<Frames> positions{a.transform(train[0]).features,
+                                      a.transform(train[1]).features};
+  const std::vector<double> w = variance_joint_weights({&positions[0], &positions[1]}, t, 1);
+  EXPECT_EQ(b.stats().joint_weights, w);
+  const Frames x = a.transform(unseen).features, y = b.transform(unseen).features;
+  ASSERT_EQ(y.rows(), x.rows());
+  for (int j = 0; j < 20; ++j)
+    EXPECT_LT((y.middleCols(3 * j, 3) - w[j] * x.middleCols(3 * j, 3)).cwiseAbs().maxCoeff(), 1e-12)
+        << j;
+  // Transforming other data never changes what was learned; the statistics rebuild it; the
+  // stream's two steps give the same features.
+  EXPECT_EQ(b.stats().joint_weights, w);
+  const Preprocessor again(t, weighed, b.stats());
+  EXPECT_EQ(again.transform(unseen).features, y);
+  EgoResult framed = b.in_frame(unseen);
+  const double size = body_size(framed.frames, t);
+  EXPECT_LT((b.in_stream(std::move(framed), size).features - y).cwiseAbs().maxCoeff(), 1e-12);
+  // Statistics that do not fit are refused by name: too few weights, a negative one, weights
+  // the parameters do not ask for; and a power outside [0, 4].
+  PreprocessStats short_stats = b.stats();
+  short_stats.joint_weights.pop_back();
+  refused_naming([&] { Preprocessor(t, weighed, short_stats); }, "joint weights");
+  PreprocessStats negative = b.stats();
+  negative.joint_weights[2] = -1;
+  refused_naming([&] { Preprocessor(t, weighed, negative); }, "joint weight");
+  refused_naming([&] { Preprocessor(t, plain, b.stats()); }, "joint_weight_power");
+  for (const double bad : {-0.5, 4.5, std::numeric_limits<double>::quiet_NaN()}) {
+    PreprocessParams p = weighed;
+    p.joint_weight_power = bad;
+    refused_naming([&] { Preprocessor(t, p); }, "joint_weight_power");
+  }
 }
 
 TEST(EgoDiagnosticsOnRealData, MsrStomachAxisPointsAlongDepthSpineAxisIsUpright) {

@@ -101,6 +101,11 @@ void add_preprocess(CLI::App& app, std::ostream& out, std::ostream& err) {
   sub->add_flag("--canonical-side", o->params.canonical_side,
                 "Mirror each sequence whose left side moves more than its right, so that every "
                 "sequence's more-moving side is its right (column 'mirrored' of the index)");
+  sub->add_option("--joint-weights", o->params.joint_weight_power,
+                  "Multiply each joint by its positional spread over the selected sequences to "
+                  "this power (mirror partners alike, the total variance kept); 0: off")
+      ->check(CLI::Range(0.0, 4.0))
+      ->capture_default_str();
   sub->callback([o, &out, &err] {
     const fs::path output = o->output;
     const std::string ext = output.extension().string();

@@ -182,6 +182,21 @@ Frames apply_attention(const Frames& frames, const Topology& topology, Attention
 Frames add_dynamics(const Frames& positions, int order, double velocity_gain,
                     double acceleration_gain);
 
+// ---- Joint weights ---------------------------------------------------------------------------
+
+// The weights preprocess.joint_weight_power gives the joints, from the training sequences'
+// positions (each frames x 3J, after the frame and scaling steps): v_j, joint j's mean squared
+// distance from its mean position over every row of every sequence, is averaged with its mirror
+// partner's (mirror_partners, where the topology's joints pair by name; otherwise each its own),
+// so that a sequence and its mirror image are weighed alike; w_j = v_j^(power / 2), all scaled by
+// one factor so that sum_j w_j^2 v_j = sum_j v_j (the training rows' total variance, and with it
+// the scale of squared distances, is kept). A joint that never moves gets weight 0. Rows with a
+// value that is not finite are skipped. Requires: power > 0 and finite; every sequence's
+// columns topology.feature_count(); some row, and some joint that moves (std::invalid_argument
+// otherwise).
+std::vector<double> variance_joint_weights(const std::vector<const Frames*>& positions,
+                                           const Topology& topology, double power);
+
 // ---- The chain -------------------------------------------------------------------------------
 
 // The coordinate frame every joint is expressed in. ego: the paper's torso-fixed frame (eqs
@@ -226,6 +241,12 @@ struct PreprocessParams {
   // least twice as much as the right, so that two-sided actions (a clap, a golf swing), whose
   // share stays near 0, are left as recorded rather than mirrored by chance.
   double side_margin = 1.0 / 3.0;
+  // Each joint's three coordinates multiplied by a weight learned from the training frames,
+  // after the frame and scaling steps and before attention: variance_joint_weights at this
+  // power, so that the joints that move more count for more in every Euclidean distance (DTW's
+  // frame cost, a map's winner search). Label-free. 0: off (no weights, the chain as without).
+  // In [0, 4].
+  double joint_weight_power = 0;
 };
 // Throws std::invalid_argument naming the offending field.
 void validate(const PreprocessParams& params);
@@ -236,6 +257,7 @@ struct PreprocessStats {
   std::vector<double> vertical;       // unit x, y, z of the heading frame (empty unless heading)
   std::vector<double> feature_mean;   // per output feature (empty when standardise is off)
   std::vector<double> feature_scale;  // 1/std per output feature
+  std::vector<double> joint_weights;  // per joint (empty unless joint_weight_power > 0)
   bool operator==(const PreprocessStats&) const = default;
 };
 
@@ -252,8 +274,8 @@ class Preprocessor {
   Preprocessor(Topology topology, PreprocessParams params);
   Preprocessor(Topology topology, PreprocessParams params, PreprocessStats stats);
 
-  // Learns the vertical (heading frame, when the topology gives none), bone lengths and
-  // standardisation statistics from training sequences only.
+  // Learns the vertical (heading frame, when the topology gives none), bone lengths, joint
+  // weights and standardisation statistics from training sequences only.
   // Requires: at least one sequence with at least one frame that survives the ego step.
   void fit(const std::vector<const Frames*>& training);
   bool fitted() const { return fitted_; }
@@ -292,9 +314,14 @@ class Preprocessor {
  private:
   Preprocessed geometric(const Frames& frames) const;           // everything but standardisation
   Preprocessed geometric_in_place(const Frames& frames) const;  // the same, canonical_side aside
-  bool mirrors(const Frames& frames) const;       // canonical_side replaces these frames
-  void standardise_rows(Frames& features) const;  // standardisation (when it is on)
-  Eigen::Vector3d vertical() const;               // the heading frame's, from stats_
+  // The frame and scaling steps (the body's own size with scale == body), then the joint
+  // weights when they are learned: the positions attention and dynamics start from.
+  Preprocessed positioned(const Frames& frames) const;
+  void scale_by_size(Preprocessed& out, double size) const;  // scale == body's one factor
+  void weigh_joints(Frames& positions) const;                // the joint weights (when on)
+  bool mirrors(const Frames& frames) const;                  // canonical_side replaces these frames
+  void standardise_rows(Frames& features) const;             // standardisation (when it is on)
+  Eigen::Vector3d vertical() const;                          // the heading frame's, from stats_
   Topology topology_;
   PreprocessParams params_;
   PreprocessStats stats_;

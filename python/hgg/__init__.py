@@ -141,7 +141,7 @@ def fit_arrays(sequences, labels, class_names, topology, params=None, arch=None,
 class Preprocessor(_core.Preprocessor):
     """The label-free preprocessing chain with the keys of the preprocess section (ego,
     ego_epsilon, scale, attention, dynamics_order, velocity_gain, acceleration_gain,
-    standardise, canonical_side, side_margin):
+    standardise, canonical_side, side_margin, joint_weight_power):
 
         pre = hgg.Preprocessor(data.topology, attention="part", dynamics_order=1)
         pre.fit([s.frames for s in training])     # bone lengths from training sequences only
