@@ -6,7 +6,7 @@
 //   dtw_bench [--data DIR] [--dataset msr] [--subset cvpr12] [--protocol cs] [--repeats 5]
 //             [--band -1] [--threads 2]
 // Defaults: MSRAction3D's 20 classes on the 557-sequence list, cross-subject, the baselines'
-// preprocessing (default_baseline_params), no band.
+// preprocessing (default_baseline_params("dtw-1nn")), no band.
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   const bench::LoadedSplit loaded = bench::load_split(o);
   const hgg::Dataset& d = loaded.dataset;
   const auto &train = loaded.train, &test = loaded.test;
-  const hgg::BaselineParams params = hgg::default_baseline_params();
+  const hgg::BaselineParams params = hgg::default_baseline_params("dtw-1nn");
   hgg::Preprocessor pre(d.topology, params.preprocess);
   std::vector<const hgg::Frames*> raw;
   for (const auto* s : train) raw.push_back(&s->frames);

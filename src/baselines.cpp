@@ -467,4 +467,14 @@ BaselineParams default_baseline_params() {
   return p;
 }
 
+BaselineParams default_baseline_params(const std::string& method) {
+  BaselineParams p = default_baseline_params();
+  if (method == "dtw-1nn")
+    p.preprocess.joint_weight_power = 1;
+  else if (method != "linear")
+    throw std::invalid_argument(
+        fmt::format("baselines: no method '{}' (dtw-1nn or linear)", method));
+  return p;
+}
+
 }  // namespace hgg

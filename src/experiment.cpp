@@ -212,7 +212,7 @@ StreamParams stream_params(const ExperimentSpec& spec, const ExperimentCondition
 
 BaselineParams baseline_params(const ExperimentSpec& spec, const ExperimentCondition& c,
                                const std::string& method, int threads) {
-  BaselineParams p = default_baseline_params();
+  BaselineParams p = default_baseline_params(method);
   if (auto it = spec.method_sets.find(method); it != spec.method_sets.end())
     for (const auto& s : it->second) p = apply_override(p, s);
   for (const auto& s : c.sets)
@@ -578,7 +578,8 @@ json run_model_job(const ExperimentSpec& spec, const ExperimentCondition& c,
 
 json run_baseline_job(const ExperimentSpec& spec, const ExperimentCondition& c,
                       const ConditionData& data, const ExperimentJob& job, int threads) {
-  // The baseline's own preprocessing (default_baseline_params), fitted on the training side.
+  // The baseline's own preprocessing (default_baseline_params(method)), fitted on the training
+  // side.
   const BaselineParams params = baseline_params(spec, c, job.method, threads);
   // Under rand25-cv10 a baseline selects on the training subjects itself (the DTW band, the
   // SVM's C), so it trains on all non-test sequences.

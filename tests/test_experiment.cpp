@@ -1465,8 +1465,9 @@ TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {
   EXPECT_EQ(run("synth-loso", "gg-run000")["input"], "ego, links, p");
   EXPECT_EQ(run("synth-loso-heading", "gg-run000")["input"], "heading, body size, p");
   const json dtw = run("synth-loso", "dtw-1nn-run000");
-  EXPECT_EQ(dtw["input"], "heading, body size, p");
+  EXPECT_EQ(dtw["input"], "heading, body size, p, joint weights 1");
   EXPECT_EQ(dtw["params"]["preprocess"]["frame"], "heading");
+  EXPECT_EQ(dtw["params"]["preprocess"]["joint_weight_power"], 1.0);
   EXPECT_TRUE(dtw["band"].is_null());
   const json linear = run("synth-loso", "linear-run000");
   EXPECT_EQ(linear["c"], 0.01);  // the experiment's override
@@ -1477,8 +1478,9 @@ TEST(Experiment, ConditionMethodsInputsAndTheBaselineBar) {
   EXPECT_NE(md.find("## The bar"), std::string::npos);
   EXPECT_NE(md.find("| 101.0 |"), std::string::npos);
   EXPECT_NE(md.find("**below**"), std::string::npos);
-  EXPECT_NE(md.find("| synth-loso | loso | 2 | DTW 1-NN | heading, body size, p |"),
-            std::string::npos)
+  EXPECT_NE(
+      md.find("| synth-loso | loso | 2 | DTW 1-NN | heading, body size, p, joint weights 1 |"),
+      std::string::npos)
       << md;
 }
 

@@ -3602,7 +3602,12 @@ TEST(Config, EveryParameterRoundTripsAndUnknownKeysAreRejected) {
   EXPECT_EQ(apply_override(b, "dtw.band=0.1").dtw.band, 0.1);
   EXPECT_EQ(apply_override(b, "linear.kernel=rbf").linear.readout.kernel, LinearKernel::rbf);
   EXPECT_EQ(apply_override(b, "preprocess.frame=camera").preprocess.frame, BodyFrame::camera);
+  // Each baseline's own: DTW 1-NN weighs the joints (baseline-variants), the SVM, which
+  // standardises every feature, does not; another name is refused.
   EXPECT_EQ(b.preprocess.joint_weight_power, 0);
+  EXPECT_EQ(default_baseline_params("dtw-1nn").preprocess.joint_weight_power, 1);
+  EXPECT_EQ(to_json(default_baseline_params("linear")), to_json(b));
+  EXPECT_THROW(default_baseline_params("svm"), std::invalid_argument);
   EXPECT_EQ(apply_override(b, "preprocess.joint_weight_power=0.5").preprocess.joint_weight_power,
             0.5);
   EXPECT_THROW(validate(apply_override(p, "preprocess.joint_weight_power=5").preprocess),

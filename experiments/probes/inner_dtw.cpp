@@ -8,6 +8,7 @@
 //
 //   build/bench/inner_dtw [--data DIR] [--folds 5] [--only LABEL] [--pyramid yes]
 //                         [--runs yes] [--sides yes] [--seed K] [--set section.key=value ...]
+//                         [--dtw-joint-weights P]
 // --pyramid yes also fits the pyramid at its defaults (seed 0) on each inner fold and prints its
 // recall beside DTW's, and how many sequences only one of the two gets right; --runs yes each
 // run's inner accuracy; --sides yes each class's recall apart for the sequences whose left side
@@ -17,6 +18,9 @@
 // (select.pyramid.seeds: inner_selection_seed(run seed, K), the run seed 0 on these protocols),
 // so that K = 0, 1, 2 are the three seeds of the pyramid-select* screenings' inner accuracies,
 // and K = 3, 4, 5 those of a screening with select.pyramid.first_seed 3.
+// --dtw-joint-weights P: DTW 1-NN's preprocess.joint_weight_power (default 1, the baseline's
+// since 2026-12-25; 0: the recipe before it, which every DTW inner accuracy quoted in
+// docs/MODEL.md before that day used). The pyramid's fits do not depend on it.
 // experiments/probes/inner_paired.py runs it over seeds and applies the screenings' paired rule.
 #include <fmt/format.h>
 
@@ -41,6 +45,7 @@ using namespace hgg;
 int main(int argc, char** argv) {
   std::string data, only;
   int folds = 5, seed = 0;
+  double dtw_joint_weights = 1;
   bool pyramid = false, runs = false, sides = false;
   std::vector<std::string> overrides;
   if (argc % 2 == 0) {
@@ -65,6 +70,8 @@ int main(int argc, char** argv) {
       seed = std::stoi(v);
     else if (k == "--set")
       overrides.push_back(v);
+    else if (k == "--dtw-joint-weights")
+      dtw_joint_weights = std::stod(v);
     else {
       fmt::print(stderr, "inner_dtw: unknown option {}\n", k);
       return 2;
@@ -72,6 +79,10 @@ int main(int argc, char** argv) {
   }
   if (seed < 0) {
     fmt::print(stderr, "inner_dtw: --seed must be at least 0\n");
+    return 2;
+  }
+  if (!(dtw_joint_weights >= 0 && dtw_joint_weights <= 4)) {
+    fmt::print(stderr, "inner_dtw: --dtw-joint-weights must be in [0, 4]\n");
     return 2;
   }
   try {  // a bad --set is refused before anything runs
@@ -100,9 +111,10 @@ int main(int argc, char** argv) {
       if (!only.empty() && c.label != only) continue;
       const Dataset ds = load_dataset({c.dataset, root, c.subset, ""});
       const Split split = make_split(ds, c.subset, c.protocol, 0);
-      // The honest runs' baseline input: the pyramid's preprocessing (heading frame, body size).
-      const PreprocessParams pp =
-          paper_params(c.dataset, c.subset, Architecture::pyramid).preprocess;
+      // The honest runs' baseline input (default_baseline_params("dtw-1nn"): heading frame,
+      // body size, the joint weights at --dtw-joint-weights).
+      PreprocessParams pp = default_baseline_params("dtw-1nn").preprocess;
+      pp.joint_weight_power = dtw_joint_weights;
       double sum = 0;
       std::map<int, std::pair<long, long>> recall;  // class: right, total
       std::map<int, long> pyramid_right;            // class: right

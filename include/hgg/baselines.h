@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "hgg/preprocess.h"
@@ -152,5 +153,11 @@ struct BaselineParams {
 // one on the training subjects gained nothing, at five times the cost); the linear SVM on 16
 // resampled frames, C chosen on subject-grouped folds of the training subjects.
 BaselineParams default_baseline_params();
+// One baseline's defaults ("dtw-1nn" or "linear"): default_baseline_params(), and for DTW 1-NN
+// each joint weighed by its spread over the training frames (preprocess.joint_weight_power 1,
+// chosen by the baseline-variants experiment: docs/EXPERIMENTS.md). The linear SVM
+// standardises every feature, which undoes any weight a joint is given, so it has none. Throws
+// std::invalid_argument for another name.
+BaselineParams default_baseline_params(const std::string& method);
 
 }  // namespace hgg
