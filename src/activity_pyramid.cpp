@@ -32,6 +32,12 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument("pyramid: trajectory_stride must be in [1, 16]");
   if (!(p.trajectory_motion_weight >= 0) || !(p.trajectory_motion_weight <= 16))
     throw std::invalid_argument("pyramid: trajectory_motion_weight must be in [0, 16]");
+  if (!(p.trajectory_joint_weights >= 0) || !(p.trajectory_joint_weights <= 4))
+    throw std::invalid_argument("pyramid: trajectory_joint_weights must be in [0, 4]");
+  if (p.trajectory_joint_weights > 0 && p.trajectory_frames)
+    throw std::invalid_argument(
+        "pyramid: trajectory_joint_weights needs trajectory_frames off (it weighs the tables of "
+        "the maps' neurons)");
   if (p.trajectory_neighbours < 1 || p.trajectory_neighbours > 16)
     throw std::invalid_argument("pyramid: trajectory_neighbours must be in [1, 16]");
   if (!(p.trajectory_band >= 0) || !(p.trajectory_band <= 1))

@@ -92,6 +92,7 @@ void fields(PyramidParams& p, F&& f) {
   f("shared_trajectories", p.shared_trajectories);
   f("trajectory_stride", p.trajectory_stride);
   f("trajectory_motion_weight", p.trajectory_motion_weight);
+  f("trajectory_joint_weights", p.trajectory_joint_weights);
   f("trajectory_neighbours", p.trajectory_neighbours);
   f("trajectory_band", p.trajectory_band);
   f("choose_trajectory_band", p.choose_trajectory_band);

@@ -182,6 +182,7 @@ std::string serialise_model(const Model& m, const ModelInfo& info) {
         // Likewise the band (choose_trajectory_band).
         if (t.band != m.params.pyramid.trajectory_band) doc["trajectories"]["band"] = t.band;
         if (!t.radius.empty()) doc["trajectories"]["radius"] = blob(t.radius);
+        if (!t.joint_weights.empty()) doc["trajectories"]["joint_weights"] = blob(t.joint_weights);
       }
       // An ensemble's other members, each a whole model file of its own (checked on loading as
       // any file is).
@@ -366,8 +367,19 @@ Model deserialise_model(const std::string& bytes, const std::string& source, Mod
           fail("trajectories: the weight and the scale must be positive and finite");
         if (!valid_calibration(t.calibration.temperature, t.calibration.uniform))
           fail("trajectories: its calibration needs T > 0 and a uniform share in [0, 1)");
+        if (m.params.pyramid.trajectory_joint_weights > 0) {
+          t.joint_weights = unblob<double>(tj.at("joint_weights"),
+                                           static_cast<std::size_t>(m.topology.joint_count()),
+                                           "trajectories: joint weights");
+          for (const double w : t.joint_weights)
+            if (!(w >= 0) || !std::isfinite(w))
+              fail("trajectories: a joint weight is negative or not finite");
+        } else if (tj.contains("joint_weights")) {
+          fail("trajectories: joint weights without pyramid.trajectory_joint_weights");
+        }
         t.tables =
-            trajectory_tables(m.layer1, m.motion_map, m.params.pyramid.trajectory_motion_weight);
+            trajectory_tables(m.layer1, m.motion_map, m.params.pyramid.trajectory_motion_weight,
+                              joint_feature_scale(t.joint_weights, m.layer1.dim()));
         t.neighbours = tj.value("neighbours", m.params.pyramid.trajectory_neighbours);
         t.band = tj.value("band", m.params.pyramid.trajectory_band);
         if (!(t.band >= 0) || !(t.band <= 1)) fail("trajectories: band must be in [0, 1]");

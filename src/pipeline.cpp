@@ -67,6 +67,11 @@ void validate(const PipelineParams& p) {
       throw std::invalid_argument(fmt::format(
           "pyramid.{} needs preprocess.canonical_side off (its frames are already on one side)",
           p.pyramid.side_view ? "side_view" : "side_blend"));
+    if (p.pyramid.trajectory_joint_weights > 0 &&
+        (p.preprocess.attention == AttentionMode::part || p.preprocess.dynamics_order != 0))
+      throw std::invalid_argument(
+          "pyramid.trajectory_joint_weights needs features that are joint positions "
+          "(preprocess.attention none or mask, dynamics_order 0)");
     if (p.pyramid.hand_map > 0 && p.pyramid.hand_map_share == 0 &&
         (p.preprocess.frame != BodyFrame::heading || p.preprocess.standardise ||
          p.preprocess.attention != AttentionMode::none || p.preprocess.dynamics_order != 0 ||
@@ -695,8 +700,19 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
         paths.classes.push_back(row_classes[r]);
         path_folds.push_back(path_folds[r]);
       }
+      if (params.pyramid.trajectory_joint_weights > 0) {
+        // The joints' spread over every frame the maps trained on, as the preprocessing's
+        // joint weights measure it (the same function), weighed into the tables alone.
+        const Frames every_frame =
+            Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+                all.data(), static_cast<Eigen::Index>(all.size() / dim), dim)
+                .cast<double>();
+        paths.joint_weights = variance_joint_weights({&every_frame}, topology,
+                                                     params.pyramid.trajectory_joint_weights);
+      }
       paths.tables =
-          trajectory_tables(m.layer1, m.motion_map, params.pyramid.trajectory_motion_weight);
+          trajectory_tables(m.layer1, m.motion_map, params.pyramid.trajectory_motion_weight,
+                            joint_feature_scale(paths.joint_weights, dim));
       paths.neighbours = params.pyramid.trajectory_neighbours;
       paths.band = params.pyramid.trajectory_band;
       if (shared_path_folds) {  // the ensemble weighs them on its members' mean scores

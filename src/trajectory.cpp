@@ -1,5 +1,6 @@
 #include "hgg/trajectory.h"
 
+#include <fmt/format.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -18,9 +19,15 @@ namespace hgg {
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::vector<float> distance_table(const NeuronGrid& map) {
+std::vector<float> distance_table(const NeuronGrid& map, const std::vector<float>& scale) {
   const int n = map.size(), dim = map.dim();
-  const std::vector<float> w = map.weights();
+  std::vector<float> w = map.weights();
+  if (!scale.empty()) {
+    if (static_cast<int>(scale.size()) != dim)
+      throw std::invalid_argument(fmt::format(
+          "trajectories: {} feature factors for a map of {} features", scale.size(), dim));
+    for (std::size_t i = 0; i < w.size(); ++i) w[i] *= scale[i % static_cast<std::size_t>(dim)];
+  }
   std::vector<float> t(static_cast<std::size_t>(n) * static_cast<std::size_t>(n), 0.0f);
   for (int a = 0; a < n; ++a)
     for (int b = a + 1; b < n; ++b) {
@@ -41,16 +48,32 @@ std::size_t argmax(const double* v, std::size_t n) {
 }
 }  // namespace
 
+std::vector<float> joint_feature_scale(const std::vector<double>& joint_weights, int dim) {
+  if (joint_weights.empty()) return {};
+  if (dim != 3 * static_cast<int>(joint_weights.size()))
+    throw std::invalid_argument(fmt::format(
+        "trajectories: joint weights for {} joints, features of {} values (not 3 a joint)",
+        joint_weights.size(), dim));
+  std::vector<float> s;
+  s.reserve(static_cast<std::size_t>(dim));
+  for (const double w : joint_weights)
+    for (int k = 0; k < 3; ++k) s.push_back(static_cast<float>(w));
+  return s;
+}
+
 TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion,
-                                   double motion_weight) {
+                                   double motion_weight, const std::vector<float>& feature_scale) {
   if (posture.size() < 1) throw std::invalid_argument("trajectories: an empty posture map");
   if (!(motion_weight >= 0) || !std::isfinite(motion_weight))
     throw std::invalid_argument("trajectories: the motion weight must be >= 0 and finite");
   TrajectoryTables t;
-  t.posture = distance_table(posture);
+  t.posture = distance_table(posture, feature_scale);
   t.posture_neurons = posture.size();
   if (motion.size() > 0) {
-    t.motion = distance_table(motion);
+    std::vector<float> motion_scale = feature_scale;
+    if (!feature_scale.empty() && motion.dim() == 2 * posture.dim())
+      motion_scale.insert(motion_scale.end(), feature_scale.begin(), feature_scale.end());
+    t.motion = distance_table(motion, motion_scale);
     if (motion_weight != 1)
       for (float& d : t.motion) d *= static_cast<float>(motion_weight);
     t.motion_neurons = motion.size();

@@ -1964,6 +1964,84 @@ PipelineParams order_toy_params() {
   return p;
 }
 
+// pyramid.trajectory_joint_weights: the paths' frame costs weigh each joint as the preprocessing's
+// joint weights would, measured on the frames the maps trained on; the maps are the unweighed
+// model's, bit for bit; the weights are in the file; settings that cannot hold are refused.
+TEST(Trajectories, JointWeightsWeighTheTablesAloneAndRoundTrip) {
+  const Toy toy = make_order_toy();
+  const auto training = toy_with_subjects(toy, 4);
+  PipelineParams p = order_toy_params();  // without a motion map: its paths are kept
+  const Model plain = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.trajectory_joint_weights = 1;
+  const Model m = fit_model(p, toy.topology, training, toy.names);
+  ASSERT_FALSE(m.trajectories.empty());
+  EXPECT_TRUE(plain.trajectories.joint_weights.empty());
+  EXPECT_EQ(m.layer1.weights(), plain.layer1.weights());
+  // The weights: those of the preprocessed training frames (the maps' input, held as floats).
+  Preprocessor pre(toy.topology, p.preprocess);
+  std::vector<const Frames*> raw;
+  for (const auto& t : training) raw.push_back(t.frames);
+  pre.fit(raw);
+  std::vector<Frames> features;
+  for (const auto& t : training) features.push_back(pre.transform(*t.frames).features);
+  std::vector<const Frames*> views;
+  for (const Frames& f : features) views.push_back(&f);
+  const std::vector<double> w = variance_joint_weights(views, toy.topology, 1);
+  ASSERT_EQ(m.trajectories.joint_weights.size(), w.size());
+  for (std::size_t j = 0; j < w.size(); ++j)
+    EXPECT_NEAR(m.trajectories.joint_weights[j], w[j], 1e-5 * (1 + w[j])) << j;
+  const int dim = m.layer1.dim();
+  const TrajectoryTables weighed = trajectory_tables(
+      m.layer1, m.motion_map, 1, joint_feature_scale(m.trajectories.joint_weights, dim));
+  EXPECT_EQ(m.trajectories.tables.posture, weighed.posture);
+  EXPECT_EQ(m.trajectories.tables.motion, weighed.motion);
+  EXPECT_NE(m.trajectories.tables.posture, trajectory_tables(m.layer1, m.motion_map).posture);
+  EXPECT_THROW(joint_feature_scale(w, dim + 1), std::invalid_argument);
+  // A motion map's table takes the same factors (twice over for pyramid.motion_posture's
+  // input of twice the features): its distances are a map of scaled weights' plain distances.
+  for (const bool doubled : {false, true}) {
+    const int mdim = doubled ? 2 * dim : dim;
+    NeuronGrid motion(2, 3, mdim);
+    std::vector<float> mw;
+    for (int i = 0; i < 6 * mdim; ++i) mw.push_back(static_cast<float>(std::sin(0.7 * i + 1)));
+    motion.set_weights(mw);
+    const std::vector<float> scale = joint_feature_scale(w, dim);
+    NeuronGrid scaled = motion;
+    std::vector<float> sw = motion.weights();
+    for (std::size_t i = 0; i < sw.size(); ++i) sw[i] *= scale[i % scale.size()];
+    scaled.set_weights(sw);
+    const auto a = trajectory_tables(m.layer1, motion, 1, scale).motion;
+    const auto b = trajectory_tables(m.layer1, scaled, 1).motion;
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(a[i], b[i], 1e-5f * (1 + b[i])) << i;
+  }
+  // The file keeps the weights and rebuilds the same tables.
+  const std::string bytes = serialise_model(m);
+  const Model back = deserialise_model(bytes, "memory");
+  EXPECT_EQ(back.trajectories.joint_weights, m.trajectories.joint_weights);
+  EXPECT_EQ(back.trajectories.tables.posture, m.trajectories.tables.posture);
+  for (const Frames& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
+  nlohmann::json doc = payload(bytes);
+  doc["trajectories"].erase("joint_weights");
+  rejects(with_payload(bytes, doc), "joint_weights");
+  doc = payload(bytes);
+  doc["params"]["pyramid"]["trajectory_joint_weights"] = 0;
+  rejects(with_payload(bytes, doc), "without pyramid.trajectory_joint_weights");
+  // Refused: out of [0, 4], with the query's own frames, on features that are not positions.
+  for (const double bad : {-1.0, 5.0}) {
+    PipelineParams q = p;
+    q.pyramid.trajectory_joint_weights = bad;
+    expect_fit_refused(q, toy, training, "trajectory_joint_weights must be in [0, 4]");
+  }
+  PipelineParams frames = p;
+  frames.pyramid.trajectory_frames = true;
+  frames.pyramid.shared_trajectories = false;
+  expect_fit_refused(frames, toy, training, "needs trajectory_frames off");
+  PipelineParams moving = p;
+  moving.preprocess.dynamics_order = 1;
+  expect_fit_refused(moving, toy, training, "needs features that are joint positions");
+}
+
 TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   const Toy toy = make_order_toy();  // six subjects of four
   TrainingReport report;

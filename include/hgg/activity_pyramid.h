@@ -118,6 +118,13 @@ struct PyramidParams {
   // their posture winners plus this times the distance between their motion winners, so that
   // the paths can weigh what a frame moves against what it holds. In [0, 16]; 0: postures alone.
   double trajectory_motion_weight = 1;
+  // With trajectories: the frame costs (the distances between winners' weight vectors, both
+  // maps') measured with each joint's coordinates weighed as preprocess.joint_weight_power
+  // weighs them (variance_joint_weights of the training frames at this power), so that the
+  // paths are compared as DTW 1-NN compares frames since 2026-12-25; the maps, the pyramid and
+  // the read-out see the features unweighed. Needs features that are joint positions (attention
+  // none, dynamics_order 0); not with trajectory_frames. In [0, 4]; 0: unweighed.
+  double trajectory_joint_weights = 0;
   // With trajectories: a class's distance is the mean of its this many nearest paths (of all it
   // has, when fewer), not its nearest alone, so that one stray path of another class near the
   // sequence weighs less against several of its own class. In [1, 16]; 1: the nearest.

@@ -27,8 +27,17 @@ struct TrajectoryTables {
 };
 // Requires: posture.size() >= 1; motion empty (size 0) for a model without a motion map;
 // motion_weight >= 0 and finite (1: the motion table the distances themselves, bit for bit).
+// feature_scale (pyramid.trajectory_joint_weights), empty or one factor per posture feature:
+// every distance is between the weight vectors with each feature multiplied by its factor; the
+// motion map's features the same factors (twice over when its input is twice the posture's,
+// pyramid.motion_posture). Empty: the plain distances, bit for bit.
 TrajectoryTables trajectory_tables(const NeuronGrid& posture, const NeuronGrid& motion,
-                                   double motion_weight = 1);
+                                   double motion_weight = 1,
+                                   const std::vector<float>& feature_scale = {});
+// The factors trajectory_tables weighs features with: each joint's weight
+// (TrajectoryMemory::joint_weights) three times, one per coordinate. Requires: dim == 3 x
+// joint_weights.size() (std::invalid_argument otherwise); empty weights give no factors.
+std::vector<float> joint_feature_scale(const std::vector<double>& joint_weights, int dim);
 
 // One sequence's path: per frame its posture winner and (with a motion map) its motion winner.
 struct TrajectoryView {
@@ -100,6 +109,9 @@ struct TrajectoryMemory {
   // Per stored path, the radius its distances are divided by (pyramid.trajectory_radius: its
   // least distance to a path of another class), empty: none (every radius 1).
   std::vector<double> radius;
+  // pyramid.trajectory_joint_weights: per joint, the weight its coordinates get in the tables
+  // (empty: none); in the file, since the tables are not.
+  std::vector<double> joint_weights;
   Calibration calibration;  // of the fused scores, fitted on the held-out rows
   TrajectoryTables tables;  // from the model's maps: recomputed on loading, never saved
 
