@@ -1818,6 +1818,21 @@ nlohmann::json payload(const std::string& file) {
   return nlohmann::json::from_cbor(file.begin() + 24, file.end() - 8);
 }
 
+// Statistics a parameter asks for must be in the file, and only then: `bytes` with
+// doc[section][key] taken out is refused naming `missing`, and with the parameter
+// params[group][param] set to 0 (off) naming `unasked`.
+void expect_stored_only_when_asked(const std::string& bytes, const std::string& section,
+                                   const std::string& key, const std::string& group,
+                                   const std::string& param, const std::string& missing,
+                                   const std::string& unasked) {
+  nlohmann::json doc = payload(bytes);
+  doc[section].erase(key);
+  rejects(with_payload(bytes, doc), missing);
+  doc = payload(bytes);
+  doc["params"][group][param] = 0;
+  rejects(with_payload(bytes, doc), unasked);
+}
+
 // A pyramid file written before the setting `flag` (the key `key`) existed has no such key:
 // with the setting off the model loads so and predicts as it did; with the key removed from a
 // model that has it on, the read-out no longer fits and the file is refused.
@@ -2021,12 +2036,9 @@ TEST(Trajectories, JointWeightsWeighTheTablesAloneAndRoundTrip) {
   EXPECT_EQ(back.trajectories.joint_weights, m.trajectories.joint_weights);
   EXPECT_EQ(back.trajectories.tables.posture, m.trajectories.tables.posture);
   for (const Frames& f : toy.frames) EXPECT_EQ(back.predict(f).scores, m.predict(f).scores);
-  nlohmann::json doc = payload(bytes);
-  doc["trajectories"].erase("joint_weights");
-  rejects(with_payload(bytes, doc), "joint_weights");
-  doc = payload(bytes);
-  doc["params"]["pyramid"]["trajectory_joint_weights"] = 0;
-  rejects(with_payload(bytes, doc), "without pyramid.trajectory_joint_weights");
+  expect_stored_only_when_asked(bytes, "trajectories", "joint_weights", "pyramid",
+                                "trajectory_joint_weights", "joint_weights",
+                                "without pyramid.trajectory_joint_weights");
   // Refused: out of [0, 4], with the query's own frames, on features that are not positions.
   for (const double bad : {-1.0, 5.0}) {
     PipelineParams q = p;
@@ -3531,12 +3543,9 @@ TEST(ModelFile, JointWeightsRoundTripAndMustFitTheirParameters) {
       fit_model(small_params(Architecture::gg), toy.topology, toy.training(), toy.names);
   EXPECT_TRUE(plain.preprocess_stats.joint_weights.empty());
   EXPECT_NE(plain.layer1.weights(), m.layer1.weights());
-  nlohmann::json doc = payload(bytes);
-  doc["preprocess_stats"].erase("joint_weights");
-  rejects(with_payload(bytes, doc), "joint weights do not match");
-  doc = payload(bytes);
-  doc["params"]["preprocess"]["joint_weight_power"] = 0;
-  rejects(with_payload(bytes, doc), "joint_weight_power");
+  expect_stored_only_when_asked(bytes, "preprocess_stats", "joint_weights", "preprocess",
+                                "joint_weight_power", "joint weights do not match",
+                                "joint_weight_power");
 }
 
 TEST(ModelFile, SoundChecksumButUnsoundContentsAreRejected) {
