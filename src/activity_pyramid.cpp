@@ -111,6 +111,9 @@ void validate(const PyramidParams& p) {
     throw std::invalid_argument(
         "pyramid: trajectory_mirror needs mirror off (with mirror the paths already include "
         "every mirror image's)");
+  if (!(p.mirror_share >= 0) || !(p.mirror_share <= 0.5))
+    throw std::invalid_argument(
+        "pyramid: mirror_share must be in [0, 0.5] (0: the mirror images always used)");
   if (p.hand_map < 0 || p.hand_map > 10000)
     throw std::invalid_argument("pyramid: hand_map must be in [0, 10000] (0: no hand map)");
   if (p.hand_map > 0 && p.hand_map_share == 0 && (p.side_view || p.side_blend))

@@ -101,6 +101,7 @@ void fields(PyramidParams& p, F&& f) {
   f("map_frame_spacing", p.map_frame_spacing);
   f("choose_trajectory_neighbours", p.choose_trajectory_neighbours);
   f("trajectory_mirror", p.trajectory_mirror);
+  f("mirror_share", p.mirror_share);
   f("trajectory_by_subject", p.trajectory_by_subject);
   f("side_modes", p.side_modes);
   f("side_mode_share", p.side_mode_share);

@@ -296,6 +296,27 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       return m;
     }
   }
+  // pyramid.mirror_share: decided once, on every training sequence, for a whole ensemble, as
+  // the hand map's share is (below); under it the model has no mirror images, as if none had
+  // been asked for.
+  if (params.architecture == Architecture::pyramid && params.pyramid.mirror_share > 0 &&
+      (params.pyramid.mirror || params.pyramid.trajectory_mirror)) {
+    std::vector<const Frames*> sequences;
+    for (const auto& t : training) sequences.push_back(t.frames);
+    const double share = either_side_share(sequences, topology, params.preprocess.side_margin);
+    PipelineParams decided = params;
+    decided.pyramid.mirror_share = 0;  // nothing left to decide below
+    const bool off = share < params.pyramid.mirror_share;
+    if (off) decided.pyramid.mirror = decided.pyramid.trajectory_mirror = false;
+    Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
+                                  release, between_phases, shared_path_folds, shared_path_rows);
+    m.params.pyramid.mirror_share = params.pyramid.mirror_share;
+    if (report_out) {
+      report_out->mirror_side_share = share;
+      report_out->mirror_off = off;
+    }
+    return m;
+  }
   // pyramid.hand_map_share: decided once, on every training sequence, for a whole ensemble;
   // where the hand map cannot be built (another frame or features, a side view, arms that do
   // not pair) it is not, and the report says why, rather than the fit being refused.

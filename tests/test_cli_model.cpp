@@ -307,8 +307,8 @@ TEST_F(CliModel, ThePyramidIsTheDefaultArchitecture) {
             std::string::npos)
       << r.out;
   EXPECT_NE(r.out.find("kept by 7 of 7 models, each side leading "), std::string::npos) << r.out;
-  for (const char* bad :
-       {"pyramid.levels=0", "pyramid.temperature=-1", "pyramid_map.epochs=0", "readout.folds=1"}) {
+  for (const char* bad : {"pyramid.levels=0", "pyramid.temperature=-1", "pyramid_map.epochs=0",
+                          "readout.folds=1", "pyramid.mirror_share=0.7"}) {
     r = dry_run({"--set", bad});
     EXPECT_EQ(r.status, 2) << bad;
     const std::string key = std::string(bad).substr(0, std::string(bad).find('='));

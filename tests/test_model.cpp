@@ -2152,6 +2152,85 @@ TEST(Trajectories, WeighedOnTheGroupedFoldsKeptWhereTheyHelpAndRoundTrip) {
   EXPECT_FALSE(weighed.trajectories.empty());
 }
 
+// pyramid.mirror_share: the mirror images (pyramid.mirror, pyramid.trajectory_mirror) only where
+// a share of the training sequences is led by each side, as the hand map's gate; elsewhere the
+// model is the one without them, bit for bit; an ensemble decides once for every member.
+TEST(PyramidModel, MirrorImagesAreUsedOnlyWhereEitherSideLeadsItsShare) {
+  const Toy toy = make_toy();  // either side leads a third of its sequences
+  const auto training = toy_with_subjects(toy);
+  PipelineParams p = small_pyramid_params();
+  const Model without = fit_model(p, toy.topology, training, toy.names);
+  p.pyramid.mirror = true;
+  const Model with = fit_model(p, toy.topology, training, toy.names);
+  ASSERT_NE(with.layer1.weights(), without.layer1.weights());
+  for (const double share : {0.3, 0.34}) {
+    PipelineParams q = p;
+    q.pyramid.mirror_share = share;
+    TrainingReport report;
+    const Model m = fit_model(q, toy.topology, training, toy.names, {}, &report);
+    EXPECT_NEAR(report.mirror_side_share, 1.0 / 3.0, 1e-12);
+    const bool used = share < 1.0 / 3.0;
+    EXPECT_EQ(report.mirror_off, !used);
+    const Model& same = used ? with : without;
+    EXPECT_EQ(m.layer1.weights(), same.layer1.weights()) << share;
+    EXPECT_EQ(m.motion_map.weights(), same.motion_map.weights()) << share;
+    EXPECT_EQ(m.readout.state().weights, same.readout.state().weights) << share;
+    EXPECT_EQ(m.params.pyramid.mirror, used);
+    EXPECT_EQ(m.params.pyramid.mirror_share, share);
+    const Model back = deserialise_model(serialise_model(m), "memory");
+    EXPECT_EQ(back.params.pyramid.mirror_share, share);
+    EXPECT_EQ(back.params.pyramid.mirror, used);
+    for (const auto& f : toy.frames) {
+      EXPECT_EQ(m.predict(f).scores, same.predict(f).scores) << share;
+      EXPECT_EQ(back.predict(f).scores, m.predict(f).scores) << share;
+    }
+  }
+  // An ensemble decides once, for every member.
+  for (const double share : {0.3, 0.34}) {
+    PipelineParams e = p;
+    e.pyramid.ensemble = 3;
+    e.pyramid.mirror_share = share;
+    const Model m = fit_model(e, toy.topology, training, toy.names);
+    ASSERT_EQ(m.members.size(), 2u);
+    EXPECT_EQ(m.params.pyramid.mirror, share < 1.0 / 3.0);
+    for (const Model& k : m.members) EXPECT_EQ(k.params.pyramid.mirror, share < 1.0 / 3.0);
+  }
+  // The trajectory layer's mirror images the same way: under the share, the paths are the
+  // sequences' own alone.
+  {
+    const Toy order = make_order_toy();
+    const auto sequences = toy_with_subjects(order, 4);
+    std::vector<const Frames*> every;
+    for (const auto& f : order.frames) every.push_back(&f);
+    const double share = either_side_share(every, order.topology, 1.0 / 3.0);
+    ASSERT_LT(share, 0.5);
+    PipelineParams t = order_toy_params();
+    const Model plain = fit_model(t, order.topology, sequences, order.names);
+    t.pyramid.trajectory_mirror = true;
+    t.pyramid.mirror_share = 0.5;
+    TrainingReport report;
+    const Model m = fit_model(t, order.topology, sequences, order.names, {}, &report);
+    EXPECT_TRUE(report.mirror_off);
+    EXPECT_FALSE(m.params.pyramid.trajectory_mirror);
+    EXPECT_EQ(m.trajectories.sequences(), plain.trajectories.sequences());
+    EXPECT_EQ(m.trajectories.posture, plain.trajectories.posture);
+    EXPECT_EQ(m.predict(order.frames[3]).scores, plain.predict(order.frames[3]).scores);
+  }
+  // Without mirror images asked for the share does nothing and is not measured; out of
+  // [0, 0.5] it is refused.
+  PipelineParams none = small_pyramid_params();
+  none.pyramid.mirror_share = 0.2;
+  TrainingReport none_report;
+  const Model plain = fit_model(none, toy.topology, training, toy.names, {}, &none_report);
+  EXPECT_EQ(none_report.mirror_side_share, -1);
+  for (const auto& f : toy.frames) EXPECT_EQ(plain.predict(f).scores, without.predict(f).scores);
+  for (const double bad : {-0.1, 0.6, std::nan("")}) {
+    PipelineParams r = p;
+    r.pyramid.mirror_share = bad;
+    expect_fit_refused(r, toy, training, "mirror_share must be in [0, 0.5]");
+  }
+}
+
 // pyramid.trajectory_mirror: the layer also holds every training sequence's mirror image's path,
 // of its class, after the sequences' own; the maps and the read-out are the models without it,
 // and each mirror image's path is the one a prediction computes for the mirrored sequence.

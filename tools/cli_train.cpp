@@ -300,6 +300,13 @@ void add_train(CLI::App& app, std::ostream& out, std::ostream& err) {
           fmt::print(out, "  hands    left out by the grouped folds (pyramid.choose_hand_map){}\n",
                      of_models);
       }
+      // pyramid.mirror_share: whether the mirror images were used, and the share that decided.
+      if (report.mirror_side_share >= 0)
+        fmt::print(out,
+                   "  mirror   {} (the side leading less leads {:.1f} % of the training "
+                   "sequences; pyramid.mirror_share {:g} %)\n",
+                   report.mirror_off ? "no mirror images" : "the mirror images used",
+                   100 * report.mirror_side_share, 100 * params.pyramid.mirror_share);
       fmt::print(out, "  pyramid  {} segments x {} neurons, read-out C = {:g}, {:.1f} s\n",
                  pyramid_segments(m.params.pyramid),
                  m.layer1.size() + m.motion_map.size() + m.hand_map.size(), m.readout.state().c,

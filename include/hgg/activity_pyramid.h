@@ -173,6 +173,15 @@ struct PyramidParams {
   // as many paths. Needs joints that pair by name (mirror_partners); not with mirror, whose
   // paths already include the mirror images.
   bool trajectory_mirror = false;
+  // With mirror or trajectory_mirror: the mirror images are used only where the training
+  // subjects do actions with either hand, at least this share of the training sequences led by
+  // the left side and at least this share by the right (either_side_share,
+  // preprocess.side_margin: the hand map's gate, hand_map_share); elsewhere the model has
+  // neither (its mirror and trajectory_mirror false), as if they had not been asked for, so
+  // that a dataset done with one hand, where a mirror image is an action nobody does, is left
+  // as it was. Label-free, measured once on the training sequences for a whole ensemble. In
+  // [0, 0.5]; 0: no gate, the mirror images always used.
+  double mirror_share = 0;
   // With trajectories: while the weight is chosen, each held-out row is aligned with the paths
   // of every other subject (leave one subject out) instead of those of the read-out's other
   // folds, so that it meets as many paths as a new subject meets in the trained model: a nearest
@@ -303,9 +312,9 @@ struct PyramidParams {
 // side_mode_share in [0, 1), map_mode_share in (0, 0.5], map_modes not with side_modes,
 // trajectory_stride in [1, 16] (1 with trajectory_frames), trajectory_motion_weight in [0, 16],
 // trajectory_neighbours in [1, 16], shared_trajectories not with trajectory_frames,
-// trajectory_mirror not with mirror, trajectory_map_scale in [0.25, 8] and other than 1 only
-// with an ensemble's shared trajectory layer, side_view and side_blend not with mirror nor
-// with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
+// trajectory_mirror not with mirror, mirror_share in [0, 0.5], trajectory_map_scale in [0.25, 8]
+// and other than 1 only with an ensemble's shared trajectory layer, side_view and side_blend not
+// with mirror nor with each other, crop_fraction in [0, 0.45] and not with side_view or side_blend,
 // motion_posture in [0, 16], ensemble_lag_spread in [0, 8], below motion_lag and other than 0
 // only with an ensemble of two or more and a motion map, segment_motion in [0, 1] and not with
 // side_view or side_blend, hand_map in [0, 10000] and not with side_view or side_blend

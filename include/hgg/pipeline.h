@@ -98,6 +98,10 @@ struct TrainingReport {
   double hand_side_share = -1;
   // With it: why the hand map was not built (empty: it was).
   std::string hand_map_absent;
+  // pyramid.mirror_share: the training sequences' either_side_share, which decided whether the
+  // mirror images were used (-1: not measured), and whether it turned them off.
+  double mirror_side_share = -1;
+  bool mirror_off = false;
   // pyramid: the training sequences' subjects were not all known, or were all one (or
   // pyramid.sequence_folds asked for it), so the read-out's folds (its C, its cut, the trajectory
   // layer's weight, the calibration) held out sequences rather than subjects, each sequence its own
