@@ -1506,6 +1506,16 @@ TEST(PyramidModel, TheHandMapIsKeptWhereTheGroupedFoldsScoreItBest) {
   expect_fit_refused(none, toy, training, "choose_hand_map");
 }
 
+// A model fitted where a gate (pyramid.hand_map_share, mirror_share) decided, and its file read
+// back, score every toy sequence as `same`, the model fitted as the gate decided.
+void expect_scores_as(const Model& m, const Model& back, const Model& same, const Toy& toy,
+                      double share) {
+  for (const auto& f : toy.frames) {
+    EXPECT_EQ(m.predict(f).scores, same.predict(f).scores) << share;
+    EXPECT_EQ(back.predict(f).scores, m.predict(f).scores) << share;
+  }
+}
+
 // pyramid.hand_map_share: the hand map only where a share of the training sequences is led by
 // each side (either_side_share, label-free); elsewhere the model is the one without, bit for
 // bit; an ensemble decides once for every member.
@@ -1542,10 +1552,7 @@ TEST(PyramidModel, TheHandMapIsBuiltOnlyWhereEitherSideLeadsItsShare) {
     const Model back = deserialise_model(serialise_model(m), "memory");
     EXPECT_EQ(back.params.pyramid.hand_map_share, share);
     EXPECT_EQ(back.params.pyramid.hand_map, m.params.pyramid.hand_map);
-    for (const auto& f : toy.frames) {
-      EXPECT_EQ(m.predict(f).scores, same.predict(f).scores) << share;
-      EXPECT_EQ(back.predict(f).scores, m.predict(f).scores) << share;
-    }
+    expect_scores_as(m, back, same, toy, share);
   }
   // An ensemble decides once, for every member.
   for (const double share : {0.3, 0.34}) {
@@ -2180,10 +2187,7 @@ TEST(PyramidModel, MirrorImagesAreUsedOnlyWhereEitherSideLeadsItsShare) {
     const Model back = deserialise_model(serialise_model(m), "memory");
     EXPECT_EQ(back.params.pyramid.mirror_share, share);
     EXPECT_EQ(back.params.pyramid.mirror, used);
-    for (const auto& f : toy.frames) {
-      EXPECT_EQ(m.predict(f).scores, same.predict(f).scores) << share;
-      EXPECT_EQ(back.predict(f).scores, m.predict(f).scores) << share;
-    }
+    expect_scores_as(m, back, same, toy, share);
   }
   // An ensemble decides once, for every member.
   for (const double share : {0.3, 0.34}) {
