@@ -237,6 +237,15 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
 // pyramid.hand_map_share: why a fit whose training sequences have either_side_share `share`
 // builds no hand map (its features are not the heading frame's joints, a side view is on, the
 // arms do not pair, or one side leads less than the share), or "" where it builds one.
+// The share of the training sequences the side leading less leads (either_side_share): the
+// gate of pyramid.mirror_share and pyramid.hand_map_share alike.
+double training_side_share(const PipelineParams& params, const Topology& topology,
+                           const std::vector<LabelledFrames>& training) {
+  std::vector<const Frames*> sequences;
+  for (const auto& t : training) sequences.push_back(t.frames);
+  return either_side_share(sequences, topology, params.preprocess.side_margin);
+}
+
 std::string why_no_hand_map(const PipelineParams& params, const Topology& topology, double share) {
   const PyramidParams& pp = params.pyramid;
   const PreprocessParams& pre = params.preprocess;
@@ -301,9 +310,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   // been asked for.
   if (params.architecture == Architecture::pyramid && params.pyramid.mirror_share > 0 &&
       (params.pyramid.mirror || params.pyramid.trajectory_mirror)) {
-    std::vector<const Frames*> sequences;
-    for (const auto& t : training) sequences.push_back(t.frames);
-    const double share = either_side_share(sequences, topology, params.preprocess.side_margin);
+    const double share = training_side_share(params, topology, training);
     PipelineParams decided = params;
     decided.pyramid.mirror_share = 0;  // nothing left to decide below
     const bool off = share < params.pyramid.mirror_share;
@@ -323,9 +330,7 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
   if (params.architecture == Architecture::pyramid && params.pyramid.hand_map > 0 &&
       params.pyramid.hand_map_share > 0) {
     const PyramidParams& pp = params.pyramid;
-    std::vector<const Frames*> sequences;
-    for (const auto& t : training) sequences.push_back(t.frames);
-    const double share = either_side_share(sequences, topology, params.preprocess.side_margin);
+    const double share = training_side_share(params, topology, training);
     const std::string absent = why_no_hand_map(params, topology, share);
     PipelineParams decided = params;
     decided.pyramid.hand_map_share = 0;  // nothing left to decide below
