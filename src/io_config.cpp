@@ -535,6 +535,12 @@ PipelineParams paper_params(const std::string& dataset, const std::string& subse
     // experiments/pyramid-select-hand-map.json (docs/MODEL.md). PyramidParams{} keeps none.
     p.pyramid.hand_map = 400;
     p.pyramid.hand_map_share = 0.1;
+    // Each training sequence joined by its mirror image (maps, read-out and paths) behind the
+    // same gate (Florence3D's folds; none of MSRAction3D's or UTKinect's, where the model is the
+    // one without, bit for bit): adopted by the paired rule of the probe on fresh seeds 24-26
+    // (experiments/probes/seed_ledger.json, docs/MODEL.md). PyramidParams{} keeps none.
+    p.pyramid.mirror = true;
+    p.pyramid.mirror_share = 0.1;
     return p;
   }
   const bool msr = dataset == "msr" || dataset == "msr-screen";

@@ -292,13 +292,15 @@ TEST_F(CliModel, ThePyramidIsTheDefaultArchitecture) {
   EXPECT_EQ(j["params"]["pyramid"]["pool_max"], true);
   EXPECT_EQ(j["params"]["pyramid"]["hand_map"], 400);
   EXPECT_EQ(j["params"]["pyramid"]["hand_map_share"], 0.1);
+  EXPECT_EQ(j["params"]["pyramid"]["mirror"], true);
+  EXPECT_EQ(j["params"]["pyramid"]["mirror_share"], 0.1);
   r = dry_run({"--arch", "gg"});
   ASSERT_EQ(r.status, 0) << r.err;
   j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["params"]["architecture"], "gg");
   EXPECT_EQ(j["params"]["preprocess"]["frame"], "ego");  // the paper's
   // A trained pyramid says how its probabilities are made, and (Florence3D's subjects leading
-  // with either side) that it built its hand map.
+  // with either side) that it built its hand map and used the mirror images.
   r = hgg_run({"train", "--dataset", "florence", "--data", data, "--protocol", "loso", "--set",
                "pyramid_map.epochs=3", "--set", "motion_map.epochs=3", "-o",
                (dir / "p.hgg").string()});
@@ -307,6 +309,7 @@ TEST_F(CliModel, ThePyramidIsTheDefaultArchitecture) {
             std::string::npos)
       << r.out;
   EXPECT_NE(r.out.find("kept by 7 of 7 models, each side leading "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("  mirror   the mirror images used"), std::string::npos) << r.out;
   for (const char* bad : {"pyramid.levels=0", "pyramid.temperature=-1", "pyramid_map.epochs=0",
                           "readout.folds=1", "pyramid.mirror_share=0.7"}) {
     r = dry_run({"--set", bad});

@@ -418,6 +418,8 @@ PipelineParams small_pyramid_params() {
   p.pyramid.trajectory_stride = 1;
   p.pyramid.hand_map = 0;  // and no hand map (PyramidModel.*HandMap*: with one)
   p.pyramid.hand_map_share = 0;
+  p.pyramid.mirror = false;  // and no mirror images (PyramidModel.MirrorImages*: with them)
+  p.pyramid.mirror_share = 0;
   p.pyramid_map.max_neurons = 30;
   p.pyramid_map.epochs = 10;
   p.motion_map.max_neurons = 20;
@@ -3889,6 +3891,8 @@ TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
     // The defaults' hand map: each side leads over a tenth of Florence3D's training sequences.
     EXPECT_GT(m.hand_map.size(), 0) << "fold " << f;
     for (const Model& k : m.members) EXPECT_GT(k.hand_map.size(), 0);
+    // And the mirror images, behind the same gate.
+    EXPECT_TRUE(m.params.pyramid.mirror) << "fold " << f;
     for (const auto* s : select(d, fold.test)) {
       correct += m.predict(s->frames).label == s->label;
       ++total;

@@ -424,6 +424,9 @@ class RealData(unittest.TestCase):
         self.assertEqual(model.hand_temperature, 0)
         self.assertEqual(json.loads(model.params_json)["pyramid"]["hand_map"], 0)
         self.assertEqual(hgg.default_params(self.data)["pyramid"]["hand_map"], 400)
+        # Nor mirror images, behind the same gate: off in the model, on in the defaults.
+        self.assertFalse(json.loads(model.params_json)["pyramid"]["mirror"])
+        self.assertTrue(hgg.default_params(self.data)["pyramid"]["mirror"])
         # The read-out kept 1, 2 or 3 levels of the pyramid (1, 3 or 7 segments).
         levels = json.loads(model.params_json)["pyramid"]["levels"]
         self.assertIn(levels, (1, 2, 3))
