@@ -1344,7 +1344,7 @@ std::string pyramid_architecture_svg() {
       {870, 335, 150, 50, "joined", "weight: grouped folds", "#f6d2d2"},
   };
   std::string s =
-      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"455\" "
+      "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"1100\" height=\"470\" "
       "font-family=\"sans-serif\" font-size=\"12\">\n"
       "<text x=\"10\" y=\"18\" font-size=\"14\" font-weight=\"bold\">The pyramid architecture "
       "(docs/MODEL.md): self-organising, growing maps, then one supervised read-out</text>\n";
@@ -1390,9 +1390,12 @@ std::string pyramid_architecture_svg() {
        "<text x=\"10\" y=\"420\" font-size=\"11\" fill=\"#555\">An ensemble of seven such "
        "models over seeds, their read-out scores averaged; one trajectory layer for the "
        "ensemble, on the first model's maps, over every second frame.</text>\n"
-       "<text x=\"10\" y=\"440\" font-size=\"11\" fill=\"#555\">The hand map is built only "
-       "where each side leads a tenth of the training sequences or more "
-       "(pyramid.hand_map_share; label-free): none on MSRAction3D or UTKinect.</text>\n"
+       "<text x=\"10\" y=\"440\" font-size=\"11\" fill=\"#555\">Where each side leads a "
+       "tenth of the training sequences or more (pyramid.hand_map_share, mirror_share; "
+       "label-free), the hand map is built and every training sequence</text>\n"
+       "<text x=\"10\" y=\"456\" font-size=\"11\" fill=\"#555\">is joined by its mirror "
+       "image (left and right swapped) for the maps, the read-out and the paths: on every "
+       "Florence3D fold, on no MSRAction3D or UTKinect one.</text>\n"
        "</svg>\n";
   return s;
 }

@@ -1102,6 +1102,34 @@ TEST(Experiment, UpdatingAResultsPageReplacesOnlyTheGivenExperiments) {
                std::invalid_argument);
 }
 
+// The figure of RESULTS.md and the report: one box per stage, every label closed, and the text
+// names the gated parts (the hand map, the mirror images) so that the figure says what the
+// defaults do.
+TEST(Experiment, TheArchitectureFigureDrawsEveryStageAndItsGates) {
+  const std::string svg = pyramid_architecture_svg();
+  ASSERT_EQ(svg.rfind("<svg ", 0), 0u);
+  ASSERT_GE(svg.size(), 7u);
+  EXPECT_EQ(svg.substr(svg.size() - 7), "</svg>\n");
+  auto count = [&](const std::string& what) {
+    std::size_t n = 0;
+    for (std::size_t at = svg.find(what); at != std::string::npos; at = svg.find(what, at + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("<rect "), 13u);
+  EXPECT_EQ(count("<text "), count("</text>"));
+  for (const char* stage : {"posture map", "motion map", "hand map", "soft activity",
+                            "temporal pyramid", "ridge read-out", "trajectory layer",
+                            "An ensemble of seven", "mirror image", "mirror_share"})
+    EXPECT_NE(svg.find(stage), std::string::npos) << stage;
+  // Each line of small print fits the figure's width (about 6 px a character at 11 px).
+  const std::regex small(R"(<text x="10" y="\d+" font-size="11"[^>]*>([^<]*)</text>)");
+  std::size_t lines = 0;
+  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), small); it != std::sregex_iterator();
+       ++it, ++lines)
+    EXPECT_LE((*it)[1].length() * 6 + 10, 1100u) << (*it)[1];
+  EXPECT_GE(lines, 3u);
+}
+
 TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
   TempDir tmp;
   const fs::path data = write_synthetic_dataset(tmp / "synthetic");
