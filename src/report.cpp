@@ -1274,13 +1274,16 @@ Paired paired_difference(const json& a, const json& b) {
 }
 
 // Per condition of every experiment that ran the pyramid beside a baseline: the pyramid against
-// the stronger of DTW 1-NN and linear there (by mean test accuracy), and which is ahead.
+// the stronger of DTW 1-NN and linear there (by mean test accuracy), and which is ahead. The
+// counts are of conditions (labels), not rows: a condition that two experiments measure (the
+// honest experiment's Florence3D loso and florence-loso's) is one, ahead only if ahead in both.
 struct Versus {
   std::string rows;
   int ahead = 0, total = 0, honest_ahead = 0, honest_total = 0;
 };
 Versus versus_baseline(const std::vector<json>& aggs) {
   Versus v;
+  std::map<std::string, std::pair<bool, bool>> conditions;  // label: honest, ahead in every row
   for (const auto& agg : aggs)
     for (const auto& c : agg["conditions"]) {
       const json& ms = c["methods"];
@@ -1297,10 +1300,8 @@ Versus versus_baseline(const std::vector<json>& aggs) {
       const std::string protocol = c["protocol"];
       const bool honest = protocol.rfind("rand25", 0) != 0;
       const bool ahead = a >= b;
-      ++v.total;
-      v.ahead += ahead;
-      v.honest_total += honest;
-      v.honest_ahead += honest && ahead;
+      const auto [at, first] = conditions.try_emplace(c["label"].get<std::string>(), honest, ahead);
+      if (!first) at->second.second = at->second.second && ahead;
       const Paired p = paired_difference(ms["pyramid"], ms[best]);
       v.rows += fmt::format(
           "| {} | {} | {}{} | {} | {} | {} | {} | {:+.2f} | {} | {} |\n",
@@ -1311,6 +1312,13 @@ Versus versus_baseline(const std::vector<json>& aggs) {
                      : std::string("–"),
           ahead ? "**pyramid**" : method_title(best));
     }
+  for (const auto& [label, state] : conditions) {
+    const auto [honest, ahead] = state;
+    ++v.total;
+    v.ahead += ahead;
+    v.honest_total += honest;
+    v.honest_ahead += honest && ahead;
+  }
   return v;
 }
 const char* const kVersusHeader =

@@ -1223,6 +1223,28 @@ TEST(Experiment, NestedSelectionChoosesOnTrainingSubjectsAndRecordsIt) {
       << md;
   EXPECT_NE(md.find(fmt::format("Ahead on **{} of 1** honest conditions", diff >= 0 ? 1 : 0)),
             std::string::npos);
+  // A second experiment measuring the same condition adds a row, not a condition; the condition
+  // counts as ahead only if the pyramid is ahead in both.
+  {
+    fs::copy(tmp / "out", tmp / "again", fs::copy_options::recursive);
+    json manifest = json::parse(test::read_text(tmp / "again" / "experiment.json"));
+    manifest["spec"]["name"] = "unit-again";
+    test::write_text(tmp / "again" / "experiment.json", manifest.dump(1) + "\n");
+    const std::string both = results_markdown({tmp / "out", tmp / "again"});
+    EXPECT_NE(both.find("| unit-again | synth-loso | loso | 2 |"), std::string::npos) << both;
+    EXPECT_NE(both.find(fmt::format("Ahead on **{} of 1** honest conditions", diff >= 0 ? 1 : 0)),
+              std::string::npos)
+        << both;
+    // The copy's pyramid put behind its baseline: the condition is no longer ahead.
+    for (const auto& e : fs::directory_iterator(tmp / "again" / "runs" / "synth-loso")) {
+      json run = json::parse(test::read_text(e.path()));
+      if (run["method"] != "pyramid") continue;
+      run["test"]["accuracy"] = -1.0;
+      test::write_text(e.path(), run.dump(1) + "\n");
+    }
+    const std::string behind = results_markdown({tmp / "out", tmp / "again"});
+    EXPECT_NE(behind.find("Ahead on **0 of 1** honest conditions"), std::string::npos) << behind;
+  }
   write_report(tmp / "out");
   const std::string html = test::read_text(tmp / "out" / "report.html");
   EXPECT_NE(html.find("The pyramid against the strongest baseline"), std::string::npos);
