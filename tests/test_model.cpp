@@ -3873,8 +3873,9 @@ TEST(Splits, ProtocolsAreStratifiedDisjointAndReproducible) {
 // parameters are measured in the issue notes, not here).
 // The pyramid architecture on Florence3D leave-one-subject-out, every other fold (the even
 // ones: five subjects held out in turn; half the cost, under the sanitizers too): over all ten
-// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 92.1 % (docs/MODEL.md,
-// with its hand map since 2026-12-24; on these five folds pooled 90.8 %, 89.9 before it); the
+// folds the paper's GG scores 63.1 % (docs/RESULTS.md) and the pyramid 93.2 % (docs/MODEL.md,
+// with its hand map since 2026-12-24 and mirror images since 2026-12-25; on these five folds
+// pooled 92.7 %, 90.8 before the mirror images, 89.9 before the hand map); the
 // floor is far above what the paper's pipeline reaches, so it fails if the pooled activity or
 // the read-out is switched off.
 TEST(RealAccuracy, PyramidFlorenceLosoAboveWhatThePapersGGReaches) {
