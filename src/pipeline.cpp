@@ -234,9 +234,6 @@ Model fit_ensemble(const PipelineParams& params, const Topology& topology,
                    TrainingReport* report_out, const std::function<void(std::size_t)>& release,
                    const PhaseCallback& between_phases);
 
-// pyramid.hand_map_share: why a fit whose training sequences have either_side_share `share`
-// builds no hand map (its features are not the heading frame's joints, a side view is on, the
-// arms do not pair, or one side leads less than the share), or "" where it builds one.
 // The share of the training sequences the side leading less leads (either_side_share): the
 // gate of pyramid.mirror_share and pyramid.hand_map_share alike.
 double training_side_share(const PipelineParams& params, const Topology& topology,
@@ -246,6 +243,9 @@ double training_side_share(const PipelineParams& params, const Topology& topolog
   return either_side_share(sequences, topology, params.preprocess.side_margin);
 }
 
+// pyramid.hand_map_share: why a fit whose training sequences have either_side_share `share`
+// builds no hand map (its features are not the heading frame's joints, a side view is on, the
+// arms do not pair, or one side leads less than the share), or "" where it builds one.
 std::string why_no_hand_map(const PipelineParams& params, const Topology& topology, double share) {
   const PyramidParams& pp = params.pyramid;
   const PreprocessParams& pre = params.preprocess;
@@ -305,35 +305,23 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
       return m;
     }
   }
-  // pyramid.mirror_share: decided once, on every training sequence, for a whole ensemble, as
-  // the hand map's share is (below); under it the model has no mirror images, as if none had
-  // been asked for.
-  if (params.architecture == Architecture::pyramid && params.pyramid.mirror_share > 0 &&
-      (params.pyramid.mirror || params.pyramid.trajectory_mirror)) {
+  // The side-share gates, pyramid.mirror_share and pyramid.hand_map_share: decided once, on
+  // every training sequence, for a whole ensemble, from one measurement of the share. Under
+  // mirror_share the model has no mirror images, as if none had been asked for; where the hand
+  // map cannot be built (another frame or features, a side view, arms that do not pair, the
+  // share) it is not, and the report says why, rather than the fit being refused.
+  const PyramidParams& pp = params.pyramid;
+  const bool pyramid = params.architecture == Architecture::pyramid;
+  const bool mirror_gate = pyramid && pp.mirror_share > 0 && (pp.mirror || pp.trajectory_mirror);
+  const bool hand_gate = pyramid && pp.hand_map > 0 && pp.hand_map_share > 0;
+  if (mirror_gate || hand_gate) {
     const double share = training_side_share(params, topology, training);
     PipelineParams decided = params;
-    decided.pyramid.mirror_share = 0;  // nothing left to decide below
-    const bool off = share < params.pyramid.mirror_share;
-    if (off) decided.pyramid.mirror = decided.pyramid.trajectory_mirror = false;
-    Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
-                                  release, between_phases, shared_path_folds, shared_path_rows);
-    m.params.pyramid.mirror_share = params.pyramid.mirror_share;
-    if (report_out) {
-      report_out->mirror_side_share = share;
-      report_out->mirror_off = off;
-    }
-    return m;
-  }
-  // pyramid.hand_map_share: decided once, on every training sequence, for a whole ensemble;
-  // where the hand map cannot be built (another frame or features, a side view, arms that do
-  // not pair) it is not, and the report says why, rather than the fit being refused.
-  if (params.architecture == Architecture::pyramid && params.pyramid.hand_map > 0 &&
-      params.pyramid.hand_map_share > 0) {
-    const PyramidParams& pp = params.pyramid;
-    const double share = training_side_share(params, topology, training);
-    const std::string absent = why_no_hand_map(params, topology, share);
-    PipelineParams decided = params;
-    decided.pyramid.hand_map_share = 0;  // nothing left to decide below
+    const bool mirror_off = mirror_gate && share < pp.mirror_share;
+    if (mirror_gate) decided.pyramid.mirror_share = 0;  // nothing left to decide below
+    if (mirror_off) decided.pyramid.mirror = decided.pyramid.trajectory_mirror = false;
+    const std::string absent = hand_gate ? why_no_hand_map(params, topology, share) : "";
+    if (hand_gate) decided.pyramid.hand_map_share = 0;
     if (!absent.empty()) {
       decided.pyramid.hand_map = 0;  // as if not asked for: the model has none
       decided.pyramid.choose_hand_map = false;
@@ -342,8 +330,13 @@ Model fit_model_releasing(const PipelineParams& params, const Topology& topology
     }
     Model m = fit_model_releasing(decided, topology, training, class_names, progress, report_out,
                                   release, between_phases, shared_path_folds, shared_path_rows);
+    m.params.pyramid.mirror_share = pp.mirror_share;
     m.params.pyramid.hand_map_share = pp.hand_map_share;
-    if (report_out) {
+    if (report_out && mirror_gate) {
+      report_out->mirror_side_share = share;
+      report_out->mirror_off = mirror_off;
+    }
+    if (report_out && hand_gate) {
       report_out->hand_side_share = share;
       report_out->hand_map_absent = absent;
     }
